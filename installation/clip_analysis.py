@@ -1,0 +1,48 @@
+"""Glue between a clip file and the core: decode, features, analysis, with progress."""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from capture import LoadedClip, load_clip
+from installation.progress import StageProgress
+from installation.texture.analysis import Analysis, TextureParams, analyze_features, with_penalty
+from installation.texture.control import mean_cost, parse_range, range_penalty
+from installation.texture.features import frame_features
+
+
+@dataclass
+class ClipTexture:
+    clip: LoadedClip
+    features: np.ndarray
+    analysis: Analysis  # unconstrained
+    target: tuple[int, int] | None = None
+    controlled: Analysis | None = None  # with the target-range term, when one is given
+
+    @property
+    def playing(self) -> Analysis:
+        """The analysis that playback follows."""
+        return self.controlled or self.analysis
+
+
+def load_and_analyze(path: str, params: TextureParams, target: str | None = None,
+                     target_weight: float = 4.0, progress: bool = True) -> ClipTexture:
+    clip = load_clip(path)
+    if clip.truncated:
+        print(f"warning: {clip.describe_truncation()}", file=sys.stderr)
+    bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)
+    try:
+        feats = frame_features(clip.frames, params.feature_width)
+        analysis = analyze_features(feats, params, progress=bar)
+        result = ClipTexture(clip=clip, features=feats, analysis=analysis)
+        if target is not None:
+            a, b = parse_range(target, analysis.n)
+            unit = mean_cost(analysis.cost_p)
+            penalty = range_penalty(analysis.n, a, b, target_weight, unit)
+            result.target = (a, b)
+            result.controlled = with_penalty(analysis, penalty)
+    finally:
+        bar.close()
+    return result

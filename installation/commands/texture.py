@@ -1,0 +1,163 @@
+"""``analyze`` and ``synth``: the batch video-texture pipeline on one clip."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from installation.clip_analysis import load_and_analyze
+from installation.texture.analysis import Analysis, TextureParams
+
+DEFAULTS = TextureParams()
+
+
+def add_texture_options(p: argparse.ArgumentParser) -> None:
+    """The method's parameters, shared by every command that analyses a clip."""
+    g = p.add_argument_group("video-texture parameters")
+    g.add_argument("--feature-width", type=int, default=DEFAULTS.feature_width,
+                   help="frames are shrunk by a whole factor to about this width for matching")
+    g.add_argument("--taps", type=int, default=DEFAULTS.taps,
+                   help="half-width m of the dynamics-preserving filter (0 turns it off)")
+    g.add_argument("--p", type=float, default=DEFAULTS.p, help="exponent on transition costs")
+    g.add_argument("--alpha", type=float, default=DEFAULTS.alpha,
+                   help="discount of the future cost, in (0, 1)")
+    g.add_argument("--sigma", type=float, default=None,
+                   help="temperature of the jump probabilities (default: --sigma-multiple x "
+                        "mean transition cost)")
+    g.add_argument("--sigma-multiple", type=float, default=DEFAULTS.sigma_multiple,
+                   help="sigma as a multiple of the mean finite non-zero cost")
+    g.add_argument("--prune", type=float, default=DEFAULTS.prune_threshold,
+                   help="drop transitions less likely than this")
+    g.add_argument("--min-gap", type=int, default=DEFAULTS.min_gap,
+                   help="forbid jumps landing within this many frames of the next frame "
+                        "(no frozen frames, no tiny loops)")
+    g.add_argument("--target", metavar="A:B", default=None,
+                   help="steer playback into frames A..B and keep it there")
+    g.add_argument("--target-weight", type=float, default=4.0,
+                   help="strength of the --target term, in mean transition costs")
+
+
+def params_from(args: argparse.Namespace) -> TextureParams:
+    params = TextureParams(feature_width=args.feature_width, taps=args.taps, p=args.p,
+                           alpha=args.alpha, sigma=args.sigma,
+                           sigma_multiple=args.sigma_multiple, prune_threshold=args.prune,
+                           min_gap=args.min_gap)
+    params.validate()
+    return params
+
+
+def summary(a: Analysis, feature_len: int, clip_frames: int) -> dict:
+    return {
+        "frames": int(clip_frames),
+        "feature_size": int(feature_len),
+        "sigma": a.sigma,
+        "sweeps": a.future.sweeps,
+        "tolerance": a.future.tolerance,
+        "kept_transitions": int(a.graph.src.size),
+        "kept_jumps": a.graph.jump_count,
+        "best_backward": [{"from": t.src, "to": t.dst, "cost": t.cost}
+                          for t in a.best_backward(10)],
+        "best_loops": [{"length": lp.length, "cost": lp.cost} for lp in a.best_loops(10)],
+    }
+
+
+def print_summary(s: dict) -> None:
+    print(f"frames:            {s['frames']}")
+    print(f"feature size:      {s['feature_size']}")
+    print(f"sigma:             {s['sigma']:.6g}")
+    print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative)")
+    print(f"kept transitions:  {s['kept_transitions']} ({s['kept_jumps']} jumps)")
+    print("best backward transitions (from -> to, cost):")
+    for t in s["best_backward"]:
+        print(f"  {t['from']:6d} -> {t['to']:<6d} {t['cost']:.4f}")
+    print("best loops (length, cost):")
+    for lp in s["best_loops"]:
+        print(f"  {lp['length']:6d}  {lp['cost']:.4f}")
+
+
+def save_graph(path: str, a: Analysis) -> None:
+    g = a.graph
+    params = {f"param_{k}": (np.nan if v is None else v) for k, v in a.params.to_dict().items()}
+    np.savez(path, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
+             prob=g.prob.astype(np.float32), future_cost=a.future.min_cost.astype(np.float32),
+             sigma=np.float64(a.sigma), sweeps=np.int32(a.future.sweeps), **params)
+
+
+def run_analyze(args: argparse.Namespace) -> int:
+    tex = load_and_analyze(args.clip, params_from(args), target=args.target,
+                           target_weight=args.target_weight)
+    a = tex.playing
+    s = summary(a, tex.features.shape[1], len(tex.clip.frames))
+    if args.out:
+        save_graph(args.out, a)
+    if args.plot:
+        from installation.plot import write_analysis_plot
+        write_analysis_plot(a, args.plot)
+    if args.json:
+        json.dump(s, sys.stdout)
+        print()
+    else:
+        print_summary(s)
+    return 0
+
+
+def parse_span(text: str, what: str) -> tuple[int, int]:
+    try:
+        a, b = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise ValueError(f"{what} {text!r} must look like A:B (two whole numbers)") from None
+    if not 1 <= a <= b:
+        raise ValueError(f"{what} {text!r} needs 1 <= A <= B")
+    return a, b
+
+
+def run_synth(args: argparse.Namespace) -> int:
+    from installation.synth import SynthOptions, sequence_document, synthesize_clip, write_json
+    options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
+                           crossfade=args.crossfade,
+                           loop_range=parse_span(args.loop_range, "--loop-range")
+                           if args.loop_range else None)
+    tex = load_and_analyze(args.clip, params_from(args), target=args.target,
+                           target_weight=args.target_weight)
+    seq = synthesize_clip(tex.playing, options)
+    if args.sequence_out:
+        write_json(args.sequence_out, sequence_document(seq, tex.clip.fps, mode=args.mode,
+                                                        seed=args.seed))
+    if args.out:
+        from installation.render_video import render_steps
+        written = render_steps(tex.clip.frames, [seq.steps], args.out, tex.clip.fps,
+                               transition=args.transition)
+        print(f"wrote {written} frames to {args.out}", file=sys.stderr)
+    print(f"synthesized {len(seq.steps)} frames with {len(seq.jumps)} jumps", file=sys.stderr)
+    return 0
+
+
+def register(sub) -> None:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    p = sub.add_parser("analyze", help="analyse a clip: transitions, probabilities, loops",
+                       formatter_class=fmt)
+    p.add_argument("clip", help="video file")
+    p.add_argument("--out", metavar="GRAPH.npz", help="write the pruned graph as .npz")
+    p.add_argument("--plot", metavar="PNG", help="write D, P and the future cost as one PNG")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    add_texture_options(p)
+    p.set_defaults(handler=run_analyze)
+
+    p = sub.add_parser("synth", help="synthesize an endless texture offline", formatter_class=fmt)
+    p.add_argument("clip", help="video file")
+    p.add_argument("--frames", type=int, required=True, help="output frames to synthesize")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random walk")
+    p.add_argument("--mode", choices=("random", "loop"), default="random",
+                   help="random play, or the best video loop played forever")
+    p.add_argument("--loop-range", metavar="A:B", default=None,
+                   help="length range in frames for --mode loop (default: min gap .. 400)")
+    p.add_argument("--crossfade", type=int, default=3, metavar="K",
+                   help="frames of crossfade after each jump (0: cuts)")
+    p.add_argument("--transition", choices=("crossfade", "morph"), default="crossfade",
+                   help="how the renderer blends a jump (morph warps along optical flow)")
+    p.add_argument("--sequence-out", metavar="SEQ.json", help="write the played sequence")
+    p.add_argument("--out", metavar="VIDEO", help="render the texture to a video file")
+    add_texture_options(p)
+    p.set_defaults(handler=run_synth)

@@ -1,0 +1,1 @@
+"""Controller input (placeholder, filled in below)."""

@@ -1,0 +1,50 @@
+"""``--plot``: the distance, probability and future-cost matrices side by side in one PNG."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from installation.texture.analysis import Analysis
+
+PANEL = 420  # pixels per matrix panel
+MARGIN = 48
+
+
+def _panel(values: np.ndarray, title: str, log: bool = False) -> np.ndarray:
+    v = values.astype(np.float64)
+    finite = np.isfinite(v)
+    if log:
+        v = np.log10(np.where(finite & (v > 0), v, np.nan))
+        finite = np.isfinite(v)
+    lo, hi = (np.nanpercentile(v[finite], [1, 99]) if finite.any() else (0.0, 1.0))
+    scaled = np.zeros(v.shape, np.uint8)
+    if hi > lo:
+        scaled[finite] = np.clip((v[finite] - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8)
+    img = cv2.applyColorMap(scaled, cv2.COLORMAP_VIRIDIS)
+    img[~finite] = 0  # forbidden / impossible: black
+    img = cv2.resize(img, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)
+    canvas = np.full((PANEL + 2 * MARGIN, PANEL + MARGIN, 3), 255, np.uint8)
+    canvas[MARGIN:MARGIN + PANEL, MARGIN:] = img
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(canvas, title, (MARGIN, 30), font, 0.6, (0, 0, 0), 1, cv2.LINE_AA)
+    n = values.shape[0]
+    cv2.putText(canvas, f"to frame j (0..{n - 1})", (MARGIN, MARGIN + PANEL + 30), font, 0.45,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    side = np.full((MARGIN, PANEL, 3), 255, np.uint8)
+    cv2.putText(side, f"from frame i (0..{n - 1})", (4, 30), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    side = cv2.rotate(side, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    canvas[MARGIN:MARGIN + PANEL, :MARGIN] = side
+    return canvas
+
+
+def write_analysis_plot(analysis: Analysis, path: str) -> None:
+    """One labelled PNG: D (frame distances), P (jump probabilities, log scale) and F (future
+    cost); black marks +inf (forbidden jumps, the dead end)."""
+    panels = [
+        _panel(analysis.distance, "D: distance between frames"),
+        _panel(analysis.prob, "P: transition probability (log10)", log=True),
+        _panel(analysis.future_matrix(), "F: future cost of i -> j"),
+    ]
+    img = np.concatenate(panels, axis=1)
+    if not cv2.imwrite(path, img):
+        raise OSError(f"{path}: cannot write the plot (check the folder exists and is writable)")

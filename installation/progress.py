@@ -1,0 +1,31 @@
+"""A progress bar on stderr for work that takes more than a second (tqdm, shown after 1 s)."""
+from __future__ import annotations
+
+import sys
+
+from tqdm import tqdm
+
+
+class StageProgress:
+    """Adapts the core's ``progress(stage, done, total)`` callback to one tqdm bar."""
+
+    def __init__(self, description: str, enabled: bool = True):
+        self._bar = None
+        self._description = description
+        self._enabled = enabled
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self._enabled:
+            return
+        if self._bar is None:
+            self._bar = tqdm(total=total, desc=self._description, file=sys.stderr, delay=1.0,
+                             leave=False, unit="step")
+        self._bar.set_postfix_str(stage, refresh=False)
+        self._bar.update(done - self._bar.n)  # update() honours tqdm's delay; refresh() not
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None

@@ -1,0 +1,40 @@
+"""Renders a synthesized sequence to a video file through the project's one renderer."""
+from __future__ import annotations
+
+import numpy as np
+
+import render
+from installation.texture.player import Step
+
+CLIP_ID = "clip"
+
+
+def layers_for(step: Step, transition: str, region: int = 0) -> render.RegionLayer:
+    """What the renderer draws for one player step of one region."""
+    if step.weight <= 0.0 or step.a == step.b:
+        return render.RegionLayer(region, (CLIP_ID, step.a), None, 0.0, "cut")
+    return render.RegionLayer(region, (CLIP_ID, step.a), (CLIP_ID, step.b), step.weight,
+                              transition)
+
+
+def render_steps(frames: np.ndarray, region_steps: list[list[Step]], path: str, fps: float,
+                 masks: list[np.ndarray] | None = None, transition: str = "crossfade",
+                 output_size: tuple[int, int] | None = None, feather_px: float = 0.0) -> int:
+    """Draw ``region_steps[r][t]`` for every region r and output frame t into ``path``.
+
+    One region with no mask covers the whole picture. Returns the number of frames written.
+    """
+    h, w = frames.shape[1:3]
+    size = output_size or (w, h)
+    count = len(region_steps[0])
+    with render.create_context(headless=True) as context:
+        with render.Renderer(context, source_size=(w, h), output_size=size,
+                             frame_provider=lambda clip, i: frames[i]) as renderer:
+            if masks is not None:
+                renderer.set_regions(masks, feather_px=feather_px)
+            with render.VideoFileOutput(path, fps=fps, size=size) as out:
+                for t in range(count):
+                    renderer.draw([layers_for(steps[t], transition, r)
+                                   for r, steps in enumerate(region_steps)])
+                    out.write(renderer)
+    return count

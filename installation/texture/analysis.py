@@ -1,0 +1,133 @@
+"""The batch analysis: features in, a transition graph and its loops out."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
+from installation.texture.future_cost import DEFAULT_TOLERANCE, FutureCost, solve_future_cost
+from installation.texture.loops import CompoundLoop, PrimitiveLoop, compound_loops, primitive_loops
+from installation.texture.probabilities import TransitionGraph, choose_sigma, probabilities, prune
+
+Progress = Callable[[str, int, int], None]  # (stage, done, total)
+
+
+@dataclass(frozen=True)
+class TextureParams:
+    """Parameters of the method; the defaults work on real footage (see --help)."""
+
+    feature_width: int = 64  # features are frames shrunk to about this width
+    taps: int = 2  # m, half-width of the dynamics filter; 0 turns it off
+    p: float = 2.0  # exponent on the transition cost: favours many small errors over one big
+    alpha: float = 0.995  # discount of the future cost
+    sigma: float | None = None  # explicit sigma; None: sigma_multiple x mean cost
+    sigma_multiple: float = 0.1
+    prune_threshold: float = 0.01  # probability under which a local maximum is dropped
+    min_gap: int = 15  # jumps landing closer than this to the successor are forbidden:
+    # no frozen frames, no loops shorter than half a second at 30 fps
+    tolerance: float = DEFAULT_TOLERANCE
+    loop_candidates: int = 24  # primitive loops fed to the compound-loop DP
+    max_loop_length: int = 400
+
+    def validate(self) -> None:
+        checks = [
+            (self.feature_width >= 4, "feature width must be at least 4 pixels"),
+            (self.taps >= 0, "taps must be 0 (no filter) or more"),
+            (self.p > 0, "p must be positive"),
+            (0 < self.alpha < 1, "alpha must lie strictly between 0 and 1"),
+            (self.sigma is None or self.sigma > 0, "sigma must be positive"),
+            (self.sigma_multiple > 0, "the sigma multiple must be positive"),
+            (0 <= self.prune_threshold < 1, "the prune threshold must lie in [0, 1)"),
+            (self.min_gap >= 1, "the minimum jump gap must be at least 1 frame"),
+            (self.loop_candidates >= 1, "at least one loop candidate is needed"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(msg)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    params: TextureParams
+    distance: np.ndarray  # D, N x N
+    cost: np.ndarray  # C[i -> j] (filtered, with forbidden jumps at +inf)
+    cost_p: np.ndarray  # C^p plus any control penalty: what the future cost sums
+    sigma: float
+    future: FutureCost
+    prob: np.ndarray  # dense P before pruning (for plots)
+    graph: TransitionGraph
+    primitives: list[PrimitiveLoop] = field(default_factory=list)
+    loops: dict[int, CompoundLoop] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.distance.shape[0]
+
+    def future_matrix(self) -> np.ndarray:
+        return self.future.matrix(self.cost_p, self.params.alpha)
+
+    def best_backward(self, count: int = 10) -> list[PrimitiveLoop]:
+        return self.primitives[:count]
+
+    def best_loops(self, count: int = 10) -> list[CompoundLoop]:
+        return sorted(self.loops.values(), key=lambda lp: (lp.cost, lp.length))[:count]
+
+
+def check_clip_length(n: int, params: TextureParams) -> None:
+    need = 2 * params.taps + params.min_gap + 2
+    if n < need:
+        raise ValueError(f"the clip has {n} frames; at least {need} are needed to find a loop "
+                         f"with taps={params.taps} and min gap={params.min_gap}")
+
+
+def analyze_features(features: np.ndarray, params: TextureParams = TextureParams(),
+                     penalty: np.ndarray | None = None,
+                     progress: Progress | None = None) -> Analysis:
+    """Run the whole method on N x d features.
+
+    ``penalty`` (length N, optional) is a per-destination cost added to C^p before the
+    future-cost step: the target-range and direction control terms enter here.
+    """
+    params.validate()
+    n = features.shape[0]
+    check_clip_length(n, params)
+    report = progress or (lambda stage, done, total: None)
+    report("distances", 0, 4)
+    d = pairwise_distances(features)
+    report("filter", 1, 4)
+    cost = transition_cost(filter_dynamics(d, params.taps), params.min_gap)
+    return analyze_cost(d, cost, params, penalty, report)
+
+
+def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
+    """The same clip with a control term: reuses the distances and costs of ``base``."""
+    return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None)
+
+
+def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
+                 penalty: np.ndarray | None, report: Progress) -> Analysis:
+    """The stages after the transition cost (shared by the batch and the control paths)."""
+    cost_p = np.power(cost, params.p, dtype=np.float64)
+    sigma = params.sigma if params.sigma is not None else choose_sigma(cost_p, params.sigma_multiple)
+    if not np.isfinite(cost[np.tril_indices(cost.shape[0])]).any():
+        raise ValueError("the clip has no usable backward transition: no two moments look alike "
+                         "(try a longer clip, or lower --min-gap / --taps)")
+    if penalty is not None:
+        cost_p = cost_p + penalty[None, :]
+    report("future cost", 2, 4)
+    fut = solve_future_cost(cost_p, params.alpha, params.tolerance)
+    report("probabilities", 3, 4)
+    future = fut.matrix(cost_p, params.alpha)
+    p = probabilities(future, sigma)
+    recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
+    graph = prune(p, params.prune_threshold, recovery)
+    prims = primitive_loops(cost, params.loop_candidates, min_length=params.min_gap)
+    loops = compound_loops(prims, min(params.max_loop_length, 4 * d.shape[0]))
+    report("done", 4, 4)
+    return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma, future=fut,
+                    prob=p.astype(np.float32), graph=graph, primitives=prims, loops=loops)

@@ -1,0 +1,36 @@
+"""User-control terms: extra per-destination costs added to C^p before the future-cost step.
+
+Range control (a target range S of frames) makes the chain head for S and stay there; the
+direction term (issue 6) compares each frame's velocity with a wanted direction. One future-cost
+table is solved per control setting, so a change of control switches tables at once.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def mean_cost(cost_p: np.ndarray) -> float:
+    vals = cost_p[np.isfinite(cost_p) & (cost_p > 0)]
+    return float(vals.mean()) if vals.size else 1.0
+
+
+def parse_range(text: str, n: int) -> tuple[int, int]:
+    """'A:B' -> (A, B), inclusive 0-based frames, checked against a clip of n frames."""
+    try:
+        a_text, b_text = text.split(":")
+        a, b = int(a_text), int(b_text)
+    except ValueError:
+        raise ValueError(f"target range {text!r} must look like A:B (two frame numbers)") from None
+    if not (0 <= a <= b < n):
+        raise ValueError(f"target range {a}:{b} must lie within frames 0:{n - 1} with A <= B")
+    return a, b
+
+
+def range_penalty(n: int, start: int, end: int, weight: float, unit: float) -> np.ndarray:
+    """w * distance(j, S) for S = start..end: zero inside, ``unit`` per step outside plus a
+    slope towards S, so every frame outside has a gradient to follow back in.
+    """
+    j = np.arange(n)
+    dist = np.maximum(start - j, 0) + np.maximum(j - end, 0)
+    span = max(end - start + 1, 1)
+    return np.where(dist > 0, weight * unit * (1.0 + dist / span), 0.0)

@@ -1,0 +1,108 @@
+"""Future cost: F[i -> j] = C[i -> j]^p + alpha * min_k F[j -> k], solved to convergence.
+
+F only depends on the per-frame minimum m_j = min_k F[j -> k], so we solve the Bellman equation
+
+    m_i = min_j ( C^p[i, j] + alpha * m_j )
+
+for the vector m and form F = C^p + alpha * m[None, :] once at the end. With alpha = 0.995 plain
+simultaneous sweeps contract by only 0.5% each and need thousands of sweeps. We use policy
+iteration instead: the policy pi(i) = argmin_j is evaluated *exactly* (on the functional graph
+i -> pi(i), by pointer doubling over 2^k steps), then improved by one full sweep. It converges in a
+handful of sweeps, and every sweep updates every row from a fresh m (no aliased copy).
+
+Frames whose every path runs into the dead end (the last frame) keep m = +inf, so nothing jumps
+towards them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_TOLERANCE = 1e-7  # max relative change of m between two sweeps
+
+
+@dataclass(frozen=True)
+class FutureCost:
+    min_cost: np.ndarray  # m_i = min_k F[i -> k], float64, +inf for doomed frames
+    sweeps: int  # full Bellman sweeps (policy improvements) it took
+    residual: float  # max relative Bellman residual at the end
+    tolerance: float
+
+    def matrix(self, cost_p: np.ndarray, alpha: float) -> np.ndarray:
+        """F[i -> j] = C^p[i, j] + alpha * m_j as float64 (inf stays inf)."""
+        with np.errstate(invalid="ignore"):
+            return cost_p + alpha * self.min_cost[None, :]
+
+
+def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
+                    horizon_bits: int | None = None) -> np.ndarray:
+    """sum_t alpha^t step_cost[pi^t(i)] for every i, by pointer doubling.
+
+    After k doublings the sum covers 2^k steps; we stop when alpha^(2^k) is below float64
+    resolution relative to the sum, so the result is exact to rounding.
+    """
+    if horizon_bits is None:
+        # alpha^(2^k) < 1e-17  <=>  2^k > 17 ln 10 / -ln alpha
+        steps = 17 * np.log(10) / max(-np.log(alpha), 1e-300)
+        horizon_bits = int(np.ceil(np.log2(max(steps, 2.0))))
+    total = step_cost.astype(np.float64).copy()
+    jump = policy.copy()
+    discount = alpha
+    for _ in range(horizon_bits):
+        total = total + discount * total[jump]
+        jump = jump[jump]
+        discount *= discount
+    return total
+
+
+def initial_policy(cost_p: np.ndarray) -> np.ndarray:
+    """A policy with finite cost wherever one is easy to see, to start policy iteration from.
+
+    Plain playback runs into the dead end (infinite cost everywhere), and improvement cannot
+    start from all-infinite values. So: play forward to the source s of the cheapest backward
+    jump, take it, and from frames after s take the cheapest transition back to s or earlier.
+    Frames for which that is infinite too get finite values in later sweeps if any path exists.
+    """
+    n = cost_p.shape[0]
+    rows = np.arange(n)
+    policy = np.minimum(rows + 1, n - 1)
+    back = np.tril(np.where(np.isfinite(cost_p), cost_p, np.inf))
+    back[np.triu_indices(n, 1)] = np.inf
+    flat = int(np.argmin(back))
+    s, d = divmod(flat, n)
+    if not np.isfinite(back[s, d]):
+        return policy
+    policy[s] = d
+    if s + 1 < n:
+        policy[s + 1:] = np.argmin(cost_p[s + 1:, : s + 1], axis=1)
+    return policy
+
+
+def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAULT_TOLERANCE,
+                      max_sweeps: int = 200) -> FutureCost:
+    """Solve m_i = min_j(C^p[i, j] + alpha m_j) by policy iteration.
+
+    ``cost_p`` is C^p with +inf for forbidden transitions (and the whole last row).
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
+    n = cost_p.shape[0]
+    rows = np.arange(n)
+    policy = initial_policy(cost_p)
+    m = None
+    residual = np.inf
+    for sweep in range(1, max_sweeps + 1):
+        step = cost_p[rows, policy].astype(np.float64)
+        m = evaluate_policy(step, policy, alpha)
+        q = cost_p + (alpha * np.where(np.isfinite(m), m, np.inf))[None, :]
+        best = np.argmin(q, axis=1)
+        m_new = q[rows, best]
+        finite = np.isfinite(m_new) & np.isfinite(m)
+        scale = np.maximum(np.abs(m_new[finite]), 1e-300)
+        residual = float(np.max(np.abs(m_new[finite] - m[finite]) / scale)) if finite.any() else 0.0
+        changed = (m_new < m * (1 - 1e-12)) & np.isfinite(m_new)
+        if not changed.any() and residual <= tolerance:
+            return FutureCost(min_cost=m, sweeps=sweep, residual=residual, tolerance=tolerance)
+        policy = np.where(changed, best, policy)
+    return FutureCost(min_cost=m, sweeps=max_sweeps, residual=residual, tolerance=tolerance)

@@ -1,0 +1,126 @@
+"""Video loops: primitive loops, compound loops by dynamic programming, and their schedule.
+
+A primitive loop is one backward jump i -> j (j <= i): play j..i, jump back to j. Its length is
+i - j + 1 frames and its cost C[i -> j]. Primitive loops whose frame ranges overlap can be joined
+into a compound loop that plays as one continuous sequence; the dynamic programme finds, for every
+length up to L, the cheapest compound loop (Schödl et al. 2000, section 4).
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PrimitiveLoop:
+    src: int  # i, the frame the jump leaves
+    dst: int  # j <= i, the frame it lands on
+    cost: float
+
+    @property
+    def length(self) -> int:
+        return self.src - self.dst + 1
+
+
+@dataclass(frozen=True)
+class CompoundLoop:
+    transitions: tuple[PrimitiveLoop, ...]  # a multiset: one primitive may appear several times
+    cost: float
+
+    @property
+    def length(self) -> int:
+        return sum(t.length for t in self.transitions)
+
+
+def primitive_loops(cost: np.ndarray, limit: int, min_length: int = 1) -> list[PrimitiveLoop]:
+    """The ``limit`` cheapest finite backward transitions of at least ``min_length`` frames."""
+    n = cost.shape[0]
+    i, j = np.tril_indices(n)
+    c = cost[i, j]
+    ok = np.isfinite(c) & (i - j + 1 >= min_length)
+    i, j, c = i[ok], j[ok], c[ok]
+    order = np.argsort(c, kind="stable")[:limit]
+    return [PrimitiveLoop(int(i[k]), int(j[k]), float(c[k])) for k in order]
+
+
+def _overlaps(lo: int, hi: int, p: PrimitiveLoop) -> bool:
+    return p.dst <= hi and lo <= p.src
+
+
+def compound_loops(prims: list[PrimitiveLoop], max_length: int) -> dict[int, CompoundLoop]:
+    """The cheapest compound loop of every length 1..max_length that can be built.
+
+    Table T[l][k]: the cheapest loop of length l that uses primitive k, with its frame range. It
+    grows by adding a primitive whose range overlaps the loop's range, so the result always plays
+    as one connected sequence.
+    """
+    table: list[dict[int, tuple[float, tuple[int, ...], int, int]]] = [
+        {} for _ in range(max_length + 1)]
+    for k, p in enumerate(prims):
+        if p.length <= max_length:
+            cur = table[p.length].get(k)
+            if cur is None or p.cost < cur[0]:
+                table[p.length][k] = (p.cost, (k,), p.dst, p.src)
+    for length in range(1, max_length + 1):
+        for k, (cost, members, lo, hi) in list(table[length].items()):
+            for k2, p in enumerate(prims):
+                new_len = length + p.length
+                if new_len > max_length or not _overlaps(lo, hi, p):
+                    continue
+                cand = (cost + p.cost, tuple(sorted(members + (k2,))), min(lo, p.dst),
+                        max(hi, p.src))
+                for key in (k, k2):
+                    cur = table[new_len].get(key)
+                    if cur is None or cand[0] < cur[0]:
+                        table[new_len][key] = cand
+    best: dict[int, CompoundLoop] = {}
+    for length in range(1, max_length + 1):
+        if table[length]:
+            cost, members, _, _ = min(table[length].values(), key=lambda e: e[0])
+            best[length] = CompoundLoop(tuple(prims[k] for k in members), cost)
+    return best
+
+
+def schedule(loop: CompoundLoop) -> list[int]:
+    """One period of the frames that plays ``loop`` as a continuous sequence.
+
+    Every backward jump i -> j is taken once; between jumps the clip plays forward. A closed walk
+    that takes each jump once must walk the step k -> k+1 exactly as many times as there are
+    jumps spanning it (j <= k < i), so the schedule is an Euler circuit of that multigraph,
+    found with Hierholzer's algorithm. Overlapping ranges make the multigraph connected.
+    """
+    edges: dict[int, list[int]] = defaultdict(list)
+    span = defaultdict(int)
+    for t in loop.transitions:
+        edges[t.src].append(t.dst)
+        for k in range(t.dst, t.src):
+            span[k] += 1
+    for k, count in span.items():
+        edges[k].extend([k + 1] * count)
+    for k in edges:
+        edges[k].sort()  # take jumps (smaller targets) before walking on: deterministic order
+    start = max(t.src for t in loop.transitions)
+    stack, circuit = [start], []
+    while stack:
+        v = stack[-1]
+        if edges[v]:
+            stack.append(edges[v].pop(0))
+        else:
+            circuit.append(stack.pop())
+    circuit.reverse()
+    frames = circuit[:-1]  # the circuit returns to its start; one period leaves that out
+    if len(frames) != loop.length:
+        raise ValueError("compound loop ranges do not overlap; it cannot be scheduled")
+    # Start the period on the frame after the first jump, so it reads j, j+1, ... naturally.
+    return frames[1:] + frames[:1]
+
+
+def best_loop(loops: dict[int, CompoundLoop], min_length: int, max_length: int) -> CompoundLoop:
+    """The cheapest loop with a length in [min_length, max_length]."""
+    fitting = [lp for length, lp in loops.items() if min_length <= length <= max_length]
+    if not fitting:
+        raise ValueError(f"no loop of {min_length} to {max_length} frames exists in this clip; "
+                         f"widen --loop-range")
+    return min(fitting, key=lambda lp: (lp.cost, lp.length))

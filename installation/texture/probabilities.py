@@ -1,0 +1,92 @@
+"""Jump probabilities from future costs, and pruning to a sparse transition graph."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def choose_sigma(cost_p: np.ndarray, multiple: float) -> float:
+    """sigma = ``multiple`` x the mean finite non-zero transition cost (C^p)."""
+    if multiple <= 0:
+        raise ValueError(f"sigma multiple must be positive, got {multiple}")
+    vals = cost_p[np.isfinite(cost_p) & (cost_p > 0)]
+    if vals.size == 0:
+        raise ValueError("the clip has no usable transition besides plain playback "
+                         "(too short, or every frame differs too much)")
+    return float(multiple * vals.mean())
+
+
+def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
+    """P[i -> j] ~ exp(-F[i -> j] / sigma), each row normalised (all-zero rows stay zero).
+
+    Row minima are subtracted before exp: F values are large (sums of discounted costs) and only
+    their differences within a row matter.
+    """
+    if sigma <= 0:
+        raise ValueError(f"sigma must be positive, got {sigma}")
+    row_min = np.min(future, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", over="ignore"):
+        z = np.where(np.isfinite(future), (future - np.where(np.isfinite(row_min), row_min, 0.0))
+                     / sigma, np.inf)
+    p = np.exp(-z)
+    total = p.sum(axis=1, keepdims=True)
+    np.divide(p, total, out=p, where=total > 0)
+    return p
+
+
+@dataclass(frozen=True)
+class TransitionGraph:
+    """The pruned graph: for frame i, destinations dst[ptr[i]:ptr[i+1]] with probabilities.
+
+    A frame with no outgoing transition (the last frame, or a frame that can only run into the
+    dead end) has an empty row; players recover from it with ``recovery[i]``.
+    """
+
+    n: int
+    src: np.ndarray  # int32, sorted
+    dst: np.ndarray  # int32
+    prob: np.ndarray  # float32, each row sums to 1
+    ptr: np.ndarray  # int64, n + 1 row offsets
+    recovery: np.ndarray  # int32 destination for frames with an empty row, -1 elsewhere
+
+    def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        a, b = self.ptr[i], self.ptr[i + 1]
+        return self.dst[a:b], self.prob[a:b]
+
+    @property
+    def jump_count(self) -> int:
+        """Transitions other than the natural successor."""
+        return int(np.count_nonzero(self.dst != self.src + 1))
+
+
+def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> TransitionGraph:
+    """Keep each row's local maxima above ``threshold`` (after normalising) and the natural
+    successor where it has any probability, then renormalise.
+
+    Local maxima matter because a good jump has neighbours that are nearly as good (j-1, j+1);
+    keeping all of them would only spread probability over near-duplicates of one jump.
+    ``recovery_cost`` (N x N, e.g. D^p + alpha m) picks where a frame with an empty row goes.
+    """
+    n = p.shape[0]
+    left = np.concatenate([np.zeros((n, 1)), p[:, :-1]], axis=1)
+    right = np.concatenate([p[:, 1:], np.zeros((n, 1))], axis=1)
+    keep = (p >= left) & (p >= right) & (p > threshold)
+    succ = np.arange(n - 1)
+    keep[succ, succ + 1] |= p[succ, succ + 1] > 0
+    kept = np.where(keep, p, 0.0)
+    total = kept.sum(axis=1)
+    src, dst = np.nonzero(kept)
+    prob = (kept[src, dst] / total[src]).astype(np.float32)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=ptr[1:])
+    recovery = np.full(n, -1, dtype=np.int32)
+    empty = np.flatnonzero(total == 0)
+    if empty.size:
+        rc = recovery_cost[empty].copy()
+        rc[np.arange(empty.size), empty] = np.inf
+        best = np.argmin(rc, axis=1)
+        ok = np.isfinite(rc[np.arange(empty.size), best])
+        recovery[empty[ok]] = best[ok]
+    return TransitionGraph(n=n, src=src.astype(np.int32), dst=dst.astype(np.int32), prob=prob,
+                           ptr=ptr, recovery=recovery)
