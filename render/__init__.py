@@ -1,0 +1,41 @@
+"""render: draws what the players decide on a real GL context, headless or in a window.
+
+A leaf package: it imports nothing else of ours and takes plain data. Per output frame the
+caller passes one :class:`RegionLayer` per region: frames ``a`` and ``b`` as (clip_id, index),
+a blend ``weight`` (0 -> a, 1 -> b) and a ``transition`` (cut, crossfade or morph along DIS
+optical flow). Regions are float masks at source resolution set once with
+:meth:`Renderer.set_regions`. Frames come from ``frame_provider(clip_id, index)`` (BGR uint8)
+and are cached on the GPU (LRU within ``cache_bytes``).
+
+A minimal end-to-end run, headless, writing a video::
+
+    import numpy as np
+    import render
+
+    frames = {("clip", i): np.full((480, 640, 3), i * 8, np.uint8) for i in range(30)}
+    with render.create_context(headless=True) as context:
+        renderer = render.Renderer(context, source_size=(640, 480), output_size=(1280, 720),
+                                   frame_provider=lambda clip, i: frames[clip, i])
+        with render.VideoFileOutput("out.avi", fps=30, size=(1280, 720)) as out:
+            for i in range(29):
+                renderer.draw([render.RegionLayer(0, ("clip", i), ("clip", i + 1), 0.5)])
+                out.write(renderer)          # or: image = renderer.read()  (BGR uint8)
+        renderer.release()
+
+Live, in a window: ``context = render.create_context(headless=False, fullscreen=True,
+monitor=0)`` and ``out = render.WindowOutput(context, fps=30)``; ``out.write(renderer)`` waits
+for the frame's slot, presents it and counts ``out.dropped``; stop when ``out.should_close``.
+"""
+from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
+from .flow import FlowCache, dense_flow
+from .frame_cache import FrameCache
+from .geometry import Placement, place
+from .outputs import Output, PngOutput, VideoFileOutput, WindowOutput
+from .pacing import FramePacer
+from .renderer import TRANSITIONS, RegionLayer, Renderer
+
+__all__ = [
+    "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",
+    "FlowCache", "dense_flow", "FrameCache", "Placement", "place", "Output", "PngOutput",
+    "VideoFileOutput", "WindowOutput", "FramePacer", "TRANSITIONS", "RegionLayer", "Renderer",
+]

@@ -1,0 +1,114 @@
+"""GL contexts: one small class per backend, so the renderer never knows which it runs on.
+
+Headless (EGL) is always available and is what tests, ``synth`` and the benchmark use; the glfw
+window lives in :mod:`render.window` and is imported only when asked for, so a machine without a
+display or glfw never touches it. Every backend carries an injectable ``clock`` (seconds, a
+float) so time-driven code (frame pacing) can be tested without waiting.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import moderngl
+
+Clock = Callable[[], float]
+
+
+class GPUMemoryError(MemoryError):
+    """The GL implementation could not allocate a texture or buffer.
+
+    OpenGL reports this through ``glGetError`` only; the call that failed returns normally, so
+    :func:`check_gl` must be called after every large allocation.
+    """
+
+
+def check_gl(ctx: moderngl.Context, what: str) -> None:
+    """Raise if ``ctx.error`` reports a failure of the call that made ``what``."""
+    error = ctx.error
+    if error == "GL_NO_ERROR":
+        return
+    if error == "GL_OUT_OF_MEMORY":
+        raise GPUMemoryError(f"out of GPU memory allocating {what}; lower the budget or size")
+    raise RuntimeError(f"OpenGL error {error} while creating {what}")
+
+
+class GLContext:
+    """A moderngl context plus what a backend adds: a size, a clock, presentation hooks.
+
+    ``ctx`` is the moderngl context. ``size`` is the drawable size in pixels (for headless
+    contexts, the size asked for; nothing is drawn to it directly). Backends override
+    :meth:`screen`, :meth:`swap` and :meth:`_close`.
+    """
+
+    headless = True
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], clock: Clock | None):
+        self.ctx = ctx
+        self.size = (int(size[0]), int(size[1]))
+        self.clock: Clock = clock or time.perf_counter
+        self._released = False
+
+    @property
+    def renderer_name(self) -> str:
+        """The GL renderer string, e.g. ``llvmpipe (LLVM 15.0.6, 256 bits)``."""
+        return self.ctx.info["GL_RENDERER"]
+
+    def screen(self) -> moderngl.Framebuffer:
+        """The framebuffer a window presents; headless contexts have none."""
+        raise RuntimeError("a headless context has no screen; use Renderer.read() instead")
+
+    def swap(self) -> None:
+        """Show the screen framebuffer (waits for vsync when it is on)."""
+        raise RuntimeError("a headless context has no screen to swap")
+
+    @property
+    def should_close(self) -> bool:
+        """True once the user asked to close the window (never for headless contexts)."""
+        return False
+
+    def release(self) -> None:
+        """Release the context and what the backend holds; safe to call twice."""
+        if self._released:
+            return
+        self._released = True
+        self._close()
+
+    def _close(self) -> None:
+        self.ctx.release()
+
+    def __enter__(self) -> "GLContext":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+class HeadlessContext(GLContext):
+    """An EGL context with no surface: Mesa llvmpipe on a bare machine, the GPU where one is."""
+
+    def __init__(self, size: tuple[int, int] = (1280, 720), clock: Clock | None = None):
+        super().__init__(moderngl.create_standalone_context(backend="egl"), size, clock)
+
+
+def create_context(
+    headless: bool = True,
+    *,
+    fullscreen: bool = False,
+    monitor: str | int | None = None,
+    size: tuple[int, int] = (1280, 720),
+    vsync: bool = True,
+    title: str = "installation",
+    clock: Clock | None = None,
+) -> GLContext:
+    """Open a GL context: headless EGL, or a glfw window (windowed or full-screen).
+
+    ``monitor`` picks the full-screen monitor by index or by (a part of) its name; with
+    ``fullscreen`` the window takes that monitor's current video mode and ``size`` is ignored.
+    """
+    if headless:
+        return HeadlessContext(size, clock)
+    from .window import WindowContext
+
+    return WindowContext(size=size, fullscreen=fullscreen, monitor=monitor, vsync=vsync,
+                         title=title, clock=clock)

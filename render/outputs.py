@@ -1,0 +1,124 @@
+"""Where rendered frames go: a video file, PNG frames, or a window paced at the clip's fps.
+
+Every output has ``write(frame)``, ``close()`` and a ``dropped`` counter, and works as a context
+manager. ``frame`` is a :class:`~render.renderer.Renderer` (its last drawn output) or, for the
+file outputs, a BGR uint8 array. The window output never reads back: it draws the renderer's
+output texture straight to the screen.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .context import GLContext
+from .pacing import FramePacer
+from .renderer import Renderer
+
+FOURCC_BY_SUFFIX = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "FFV1"}
+
+
+class Output:
+    """The common interface. ``dropped`` counts frames that never reached the viewer."""
+
+    dropped = 0
+
+    def write(self, frame: Renderer | np.ndarray) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Finish the output; safe to call twice."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _image(frame: Renderer | np.ndarray, size: tuple[int, int] | None = None) -> np.ndarray:
+    """The BGR picture of ``frame``, checked against ``size`` (w, h) when one is given."""
+    image = frame if isinstance(frame, np.ndarray) else frame.read()
+    size = size or image.shape[1::-1]
+    if image.shape != (size[1], size[0], 3) or image.dtype != np.uint8:
+        raise ValueError(f"frame is {image.dtype} {image.shape}; this output takes uint8 "
+                         f"({size[1]}, {size[0]}, 3)")
+    return image
+
+
+class VideoFileOutput(Output):
+    """A video file through ``cv2.VideoWriter``; the codec follows the suffix.
+
+    ``.avi`` -> MJPG, ``.mp4`` -> mp4v, ``.mkv`` -> FFV1 (lossless) unless ``fourcc`` is given.
+    The OpenCV build here has no H.264 encoder. A frame of the wrong size raises (VideoWriter
+    would drop it silently).
+    """
+
+    def __init__(self, path: str | Path, fps: float, size: tuple[int, int],
+                 fourcc: str | None = None):
+        self.path = Path(path)
+        self.size = (int(size[0]), int(size[1]))
+        fourcc = fourcc or FOURCC_BY_SUFFIX.get(self.path.suffix.lower())
+        if fourcc is None:
+            raise ValueError(f"no codec for {self.path.suffix!r}; use one of "
+                             f"{sorted(FOURCC_BY_SUFFIX)} or pass fourcc")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*fourcc),
+                                       float(fps), self.size)
+        if not self._writer.isOpened():
+            raise OSError(f"cannot write {fourcc} video to {self.path}")
+        self.frames = 0
+
+    def write(self, frame: Renderer | np.ndarray) -> None:
+        self._writer.write(_image(frame, self.size))
+        self.frames += 1
+
+    def close(self) -> None:
+        self._writer.release()
+
+
+class PngOutput(Output):
+    """Numbered PNG files in ``folder``: frame_000000.png, frame_000001.png, ..."""
+
+    def __init__(self, folder: str | Path, pattern: str = "frame_{:06d}.png"):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.pattern = pattern
+        self.frames = 0
+
+    def write(self, frame: Renderer | np.ndarray) -> None:
+        path = self.folder / self.pattern.format(self.frames)
+        if not cv2.imwrite(str(path), _image(frame)):
+            raise OSError(f"cannot write {path}")
+        self.frames += 1
+
+
+class WindowOutput(Output):
+    """Presents a renderer's frames in a window context at ``fps``, on an absolute schedule.
+
+    Frame k is shown at t0 + k / fps (t0: the first write) whatever the display's refresh rate;
+    with vsync the swap lands on the first refresh after that. A frame too late for its slot
+    takes the next one and the missed slots count in ``dropped``. ``context.clock`` drives the
+    schedule; ``sleep`` is injectable for tests. The context stays the caller's to release.
+    """
+
+    def __init__(self, context: GLContext, fps: float, sleep=None):
+        self.context = context
+        self.pacer = FramePacer(fps, context.clock, *([sleep] if sleep else []))
+
+    @property
+    def dropped(self) -> int:
+        return self.pacer.dropped
+
+    @property
+    def should_close(self) -> bool:
+        """True once the viewer closed the window (Escape or the close button)."""
+        return self.context.should_close
+
+    def write(self, frame: Renderer) -> None:
+        if not isinstance(frame, Renderer):
+            raise TypeError("WindowOutput shows a Renderer's output; pass the renderer")
+        self.pacer.wait()
+        frame.present(self.context.screen())
+        self.context.swap()

@@ -1,0 +1,221 @@
+"""The two-pass renderer: regions composited at source resolution, then fitted to the output.
+
+Pass 1 draws each region's frame (a, a and b crossfaded, or a and b morphed along optical flow)
+into a source-sized framebuffer, through the region's mask, over the regions drawn before it.
+Only the mask's bounding box is rasterised (scissor), so regions that tile the picture cost
+about one full-frame pass between them. Pass 2 scales that picture to the output size with
+letterbox or crop. The output stays in an offscreen framebuffer whose first row is the image's
+top row: :meth:`Renderer.read` needs no flip, and a window gets it through :meth:`present`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import cv2
+import moderngl
+import numpy as np
+
+from .blit import Blit
+from .context import GLContext, check_gl
+from .flow import FlowCache
+from .frame_cache import FrameCache, FrameKey, FrameProvider
+from .geometry import place
+from .programs import fullscreen_program
+
+TRANSITIONS = ("cut", "crossfade", "morph")
+_CUT, _CROSSFADE, _MORPH = 0, 1, 2
+
+
+@dataclass(frozen=True, slots=True)
+class RegionLayer:
+    """What one region shows in one output frame.
+
+    ``a`` and ``b`` are (clip_id, frame index). ``weight`` runs from 0 (all ``a``) to 1 (all
+    ``b``). ``transition`` says how a and b meet: ``cut`` shows whichever of them the weight is
+    nearer, ``crossfade`` blends them, ``morph`` blends them while warping both along the
+    optical flow a -> b. With ``b`` None the region shows ``a``.
+    """
+
+    region: int
+    a: FrameKey
+    b: FrameKey | None = None
+    weight: float = 0.0
+    transition: str = "crossfade"
+
+    def __post_init__(self):
+        if self.transition not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {TRANSITIONS}, not {self.transition!r}")
+        if not 0.0 <= self.weight <= 1.0:
+            raise ValueError(f"weight must lie in [0, 1], not {self.weight}")
+
+    def plan(self) -> tuple[int, FrameKey, FrameKey | None]:
+        """(shader mode, first frame, second frame or None) with the trivial cases folded."""
+        if self.b is None or self.weight == 0.0:
+            return _CUT, self.a, None
+        if self.weight == 1.0 or self.transition == "cut":
+            return _CUT, (self.b if self.weight >= 0.5 else self.a), None
+        return (_MORPH if self.transition == "morph" else _CROSSFADE), self.a, self.b
+
+
+def _no_provider(clip_id: str, index: int) -> np.ndarray:
+    raise KeyError(f"frame ({clip_id!r}, {index}) is not in the frame cache and the renderer "
+                   "has no frame_provider")
+
+
+class Renderer:
+    """Draws lists of :class:`RegionLayer` on a GL context and reads the result back.
+
+    ``frame_provider(clip_id, index)`` returns a BGR uint8 frame of ``source_size`` (w, h); it
+    is called on a frame-cache miss and for the two frames of each new morph pair. Frames can
+    also be pushed with ``renderer.frames.upload(key, image)``. ``output_size`` defaults to the
+    context's size. Until :meth:`set_regions` is called there is one region covering everything.
+    """
+
+    def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
+                 output_size: tuple[int, int] | None = None, fit: str = "letterbox",
+                 frame_provider: FrameProvider | None = None, cache_bytes: int = 512 << 20,
+                 flow_downscale: int = 2, flow_preset: str = "medium", flow_capacity: int = 8):
+        self.context = context
+        self.ctx: moderngl.Context = getattr(context, "ctx", context)
+        self.source_size = (int(source_size[0]), int(source_size[1]))
+        self.output_size = tuple(int(v) for v in (output_size or context.size))
+        self.placement = place(self.source_size, self.output_size, fit)
+        self.fit = fit
+        self.provider = frame_provider or _no_provider
+        self._resources: list = []
+        try:
+            self.frames = self._own(FrameCache(self.ctx, self.source_size, cache_bytes))
+            self.flows = self._own(FlowCache(self.ctx, flow_capacity, flow_downscale, flow_preset))
+            self._blit = self._own(Blit(self.ctx))
+            self._program, self._vao = fullscreen_program(
+                self.ctx, "composite.frag.glsl", u_frames=0, u_masks=1, u_flow=2)
+            self._own(self._vao), self._own(self._program)
+            self._source, self._source_fbo = self._target(self.source_size)
+            self.output_texture, self._output_fbo = self._target(self.output_size)
+            self._masks: moderngl.TextureArray | None = None
+            self.set_regions([np.ones(self.source_size[::-1], np.float32)])
+        except BaseException:
+            self.release()
+            raise
+
+    def _own(self, resource):
+        self._resources.append(resource)
+        return resource
+
+    def _target(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+        texture = self._own(self.ctx.texture(size, 4))
+        check_gl(self.ctx, f"a {size[0]}x{size[1]} render target")
+        texture.repeat_x = texture.repeat_y = False
+        return texture, self._own(self.ctx.framebuffer(color_attachments=[texture]))
+
+    @property
+    def regions(self) -> int:
+        """How many regions :meth:`set_regions` defined."""
+        return len(self._boxes)
+
+    def set_regions(self, masks: Sequence[np.ndarray], feather_px: float = 0.0) -> None:
+        """Set the region masks: float HxW arrays in [0, 1] at source resolution, one a region.
+
+        Regions are drawn in the order of the layers passed to :meth:`draw`, each over what is
+        already there (``out = mix(out, region, mask)``, starting from black); make region 0 all
+        ones to have a background. Masks are used as given unless ``feather_px`` > 0, in which
+        case each is blurred with a Gaussian of sigma ``feather_px / 2`` (soft edge about
+        ``feather_px`` wide either side) - pass hard 0/1 masks then.
+        """
+        w, h = self.source_size
+        if not masks:
+            raise ValueError("set_regions needs at least one mask")
+        stack = np.empty((len(masks), h, w), np.uint8)
+        boxes = []
+        for i, mask in enumerate(masks):
+            mask = np.asarray(mask, np.float32)
+            if mask.shape != (h, w):
+                raise ValueError(f"mask {i} is {mask.shape}; expected ({h}, {w})")
+            if feather_px > 0:
+                mask = cv2.GaussianBlur(mask, (0, 0), feather_px / 2)
+            stack[i] = np.rint(np.clip(mask, 0.0, 1.0) * 255.0)
+            boxes.append(_bounding_box(stack[i]))
+        if self._masks is not None:
+            self._masks.release()
+            self._masks = None
+        self._masks = self.ctx.texture_array((w, h, len(masks)), 1, stack.tobytes())
+        check_gl(self.ctx, f"{len(masks)} {w}x{h} region masks")
+        self._boxes = boxes
+
+    def draw(self, layers: Sequence[RegionLayer]) -> None:
+        """Render one output frame; regions without a layer stay black (or show what lies
+        under them)."""
+        plans = [layer.plan() for layer in layers]
+        for layer in layers:
+            if not 0 <= layer.region < self.regions:
+                raise ValueError(f"region {layer.region} does not exist ({self.regions} regions)")
+        keys = [key for _, a, b in plans for key in (a, b) if key is not None]
+        slots = iter(self.frames.layers(keys, self.provider))
+
+        fbo = self._source_fbo
+        fbo.use()
+        fbo.scissor = None
+        fbo.viewport = (0, 0, *self.source_size)
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self.frames.texture.use(0)
+        self._masks.use(1)
+        program = self._program
+        program["u_size"] = self.source_size
+        for layer, (mode, a, b) in zip(layers, plans):
+            layer_a = next(slots)
+            layer_b = next(slots) if b is not None else layer_a
+            box = self._boxes[layer.region]
+            if box is None:
+                continue
+            if mode == _MORPH:
+                self.flows.texture((a, b), lambda: (self.provider(*a), self.provider(*b))).use(2)
+            program["u_mode"] = mode
+            program["u_mask"] = layer.region
+            program["u_layer_a"] = layer_a
+            program["u_layer_b"] = layer_b
+            program["u_weight"] = float(layer.weight)
+            fbo.scissor = box
+            self._vao.render(moderngl.TRIANGLES, vertices=3)
+        fbo.scissor = None
+        self._blit.draw(self._source, self._output_fbo, self.placement)
+
+    def read(self) -> np.ndarray:
+        """The last drawn output as BGR uint8 (H, W, 3), top row first."""
+        w, h = self.output_size
+        rgba = np.frombuffer(self._output_fbo.read(components=4), np.uint8).reshape(h, w, 4)
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR)
+
+    def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
+        """Draw the last output into ``framebuffer`` (a window's screen), letterboxed to its
+        size; ``flip`` because a window's first row is the bottom of the screen."""
+        placement = place(self.output_size, framebuffer.size, "letterbox")
+        self._blit.draw(self.output_texture, framebuffer, placement, flip=flip)
+
+    def release(self) -> None:
+        """Release every GL object the renderer made (not the context); safe to call twice."""
+        if self._resources:  # moderngl rebinds the bound framebuffer later: not a deleted one
+            self.ctx.detect_framebuffer(0).use()
+        for resource in reversed(self._resources):
+            resource.release()
+        self._resources.clear()
+        if getattr(self, "_masks", None) is not None:
+            self._masks.release()
+            self._masks = None
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(x, y, w, h) of the non-zero pixels of ``mask``, or None if it is empty."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1))

@@ -1,0 +1,10 @@
+#version 330
+// One triangle that covers the viewport; no vertex buffer (positions from gl_VertexID).
+// v_uv runs over [0, 1] across the viewport, v = 0 at the first framebuffer row.
+out vec2 v_uv;
+
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    v_uv = p;
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
