@@ -1,1 +1,37 @@
-"""Controller input (placeholder, filled in below)."""
+"""Game-controller input for the installation: any standard HID game controller, decoded from
+its own report descriptor, with hot-plug, recording and replay, and a mapping to steering.
+
+Layers, lowest first (each module's docstring says why it is built the way it is):
+
+* :mod:`.descriptor` - report descriptor parser and report decoder (no hid-tools: GPL).
+* :mod:`.state` - raw values to a :class:`ControlState` (axes in [-1, 1], hat, buttons).
+* :mod:`.devices` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
+* :mod:`.recording` - JSON Lines recordings and a report player that replaces the hidapi device.
+* :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines) and :func:`open_controller`.
+* :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` -> :class:`Steering`.
+
+Typical use (the render loop)::
+
+    ctl = open_controller(args.controller, clock=lambda: frame / fps)   # or spec 'auto'
+    mapper = SteeringMapper(ControlMapping.from_dict(config.get("controller")), mode=args.control)
+    steering = mapper.update(ctl.poll())     # once per output frame
+"""
+from installation.controllers.descriptor import (DescriptorError, Field, Report,
+                                                 ReportDescriptor)
+from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
+                                              find_controllers, load_backend)
+from installation.controllers.input import (ControllerEvent, ControllerInput,
+                                            ControllerSpecError, NullSource, open_controller)
+from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
+from installation.controllers.recording import (ManualClock, RealTimeClock, Recording,
+                                                RecordingError, RecordingWriter, ReplaySource,
+                                                ReportPlayer)
+from installation.controllers.state import ControlState, Normaliser
+
+__all__ = [
+    "BackendUnavailable", "ControlMapping", "ControlState", "ControllerEvent", "ControllerInput",
+    "ControllerSpecError", "DescriptorError", "DeviceInfo", "Field", "HidapiSource",
+    "ManualClock", "Normaliser", "NullSource", "RealTimeClock", "Recording", "RecordingError",
+    "RecordingWriter", "ReplaySource", "Report", "ReportDescriptor", "ReportPlayer", "Steering",
+    "SteeringMapper", "find_controllers", "load_backend", "open_controller",
+]

@@ -35,9 +35,9 @@ class ControlState:
     assignment. ``axes`` in [-1, 1] by field name ('X', 'Y', 'Rz', ...), ``hat`` a unit (x, y)
     vector or None when centred, ``buttons`` every known button by name -> pressed."""
 
-    axes: Mapping[str, float] = _EMPTY
+    axes: Mapping[str, float] = field(default_factory=lambda: _EMPTY)
     hat: tuple[float, float] | None = None
-    buttons: Mapping[str, bool] = _EMPTY
+    buttons: Mapping[str, bool] = field(default_factory=lambda: _EMPTY)
     connected: bool = False
 
     @classmethod

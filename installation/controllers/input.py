@@ -1,0 +1,305 @@
+"""The controller the installation listens to: hot-plug, reading with deadlines, a neutral
+state whenever there is no controller.
+
+Why it is built this way (see DESIGN.md, "Devices: what goes wrong in the field"):
+
+* hidapi's ``read()`` blocks forever unless the device is non-blocking, so every device is
+  opened non-blocking and read with ``timeout_ms`` (a deadline), in a background thread for a
+  live controller, or synchronously from :meth:`ControllerInput.poll` (offline rendering and
+  tests, where the clock is injected and everything must be deterministic).
+* An unplug raises ``OSError`` from ``read()``; that is a *disconnect event* and a neutral
+  state, never an exception to the caller. While disconnected the source is re-enumerated every
+  ``rescan_s`` (0.5 s), so a replugged controller works again well within 2 s. While connected
+  the same scan checks that the device is still listed, for backends (libusb) whose ``read()``
+  may not raise after an unplug.
+* The source's device object is the only thing that touches hardware, so a
+  :class:`~installation.controllers.recording.ReplaySource` runs all of this on a recording.
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
+                                              find_controllers, load_backend)
+from installation.controllers.mapping import ControlMapping
+from installation.controllers.recording import RealTimeClock, Recording, ReplaySource
+from installation.controllers.state import ControlState, Normaliser
+
+log = logging.getLogger(__name__)
+
+
+class ControllerSpecError(ValueError):
+    """A ``--controller`` value that names no known kind of controller."""
+
+
+@dataclass(frozen=True)
+class ControllerEvent:
+    kind: str            # 'connect' or 'disconnect'
+    info: DeviceInfo
+    t: float             # clock time
+    reason: str = ""
+
+
+class NullSource:
+    """No devices ever: the ``none`` controller, and the fallback without hidapi."""
+
+    name = "none"
+
+    def enumerate(self) -> list[DeviceInfo]:
+        return []
+
+    def open(self, info: DeviceInfo):
+        raise OSError("no controller")
+
+
+class ControllerInput:
+    """Reads one game controller (the first one found, or the one at ``path``) from ``source``.
+
+    ``poll()`` returns the current :class:`ControlState`; without :meth:`start` it also does the
+    reading (non-blocking, draining what is due), with :meth:`start` a thread does it.
+    """
+
+    def __init__(self, source, *, path: bytes | str | None = None,
+                 clock: Callable[[], float] = time.monotonic, rescan_s: float = 0.5,
+                 read_timeout_ms: int = 20, dead_zone: float = 0.08, unipolar: Iterable[str] = (),
+                 max_reports_per_poll: int = 1024,
+                 on_event: Callable[[ControllerEvent], None] | None = None) -> None:
+        self.source = source
+        self.path = path.encode() if isinstance(path, str) else path
+        self.clock = clock
+        self.rescan_s = rescan_s
+        self.read_timeout_ms = read_timeout_ms
+        self.dead_zone = dead_zone
+        self.unipolar = tuple(unipolar)
+        self.max_reports_per_poll = max_reports_per_poll
+        self.on_event = on_event
+        self._state = ControlState.neutral()
+        self._dev = None
+        self._info: DeviceInfo | None = None
+        self._normaliser: Normaliser | None = None
+        self._read_size = 64
+        self._last_scan: float | None = None
+        self._probe_cache: dict = {}
+        self._failed: dict[bytes, str] = {}
+        self._events: collections.deque[ControllerEvent] = collections.deque(maxlen=256)
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self.reports_read = 0
+
+    # -- public -----------------------------------------------------------------------------
+    @property
+    def state(self) -> ControlState:
+        return self._state
+
+    @property
+    def connected(self) -> DeviceInfo | None:
+        """The connected device, or None."""
+        return self._info if self._dev is not None else None
+
+    @property
+    def descriptor(self) -> ReportDescriptor | None:
+        return self._normaliser.descriptor if self._normaliser else None
+
+    def poll(self) -> ControlState:
+        if self._thread is None:
+            self._step(0)
+        return self._state
+
+    def drain_events(self) -> list[ControllerEvent]:
+        out = []
+        while self._events:
+            out.append(self._events.popleft())
+        return out
+
+    def start(self) -> "ControllerInput":
+        if self._thread is None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="controller-input", daemon=True)
+            self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 1.0) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(timeout)
+            self._thread = None
+
+    def close(self) -> None:
+        self.stop()
+        self._disconnect("closed", emit=False)
+
+    def __enter__(self) -> "ControllerInput":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- work -------------------------------------------------------------------------------
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                if self._dev is None:
+                    self._step(0)
+                    self._stop.wait(0.05)
+                else:
+                    self._step(self.read_timeout_ms)
+            except Exception:   # noqa: BLE001 - the reader thread must outlive any bug in a report
+                log.exception("controller input: unexpected error; disconnecting")
+                self._disconnect("internal error")
+                self._stop.wait(0.5)
+
+    def _emit(self, kind: str, info: DeviceInfo, reason: str = "") -> None:
+        event = ControllerEvent(kind, info, self.clock(), reason)
+        self._events.append(event)
+        log.info("controller %s: %s %s", kind, info.product or info.path_str, reason)
+        if self.on_event is not None:
+            try:
+                self.on_event(event)
+            except Exception:  # noqa: BLE001
+                log.exception("controller event handler failed")
+
+    def _enumerate(self) -> list[DeviceInfo] | None:
+        try:
+            found = find_controllers(self.source, probe_cache=self._probe_cache)
+        except OSError as exc:
+            log.warning("controller scan failed: %s", exc)
+            return None
+        if self.path is not None:
+            found = [i for i in found if i.path == self.path]
+        return found
+
+    def _step(self, block_ms: int) -> None:
+        now = self.clock()
+        due = self._last_scan is None or now - self._last_scan >= self.rescan_s
+        if self._dev is None:
+            if not due:
+                return
+            self._last_scan = now
+            self._connect()
+            if self._dev is None:
+                return
+            block_ms = 0              # read what is already due, do not wait on a fresh device
+        elif due:
+            self._last_scan = now
+            found = self._enumerate()
+            if found is not None and not any(i.path == self._info.path for i in found):
+                self._disconnect("no longer listed")
+                return
+        try:
+            n, timeout = 0, block_ms
+            feed = self._normaliser.feed
+            while n < self.max_reports_per_poll:
+                data = self._dev.read(self._read_size, timeout)
+                if not data:
+                    break
+                feed(bytes(data))
+                n, timeout = n + 1, 0
+            if n:
+                self.reports_read += n
+                self._state = self._normaliser.state
+        except OSError as exc:
+            self._disconnect(str(exc) or "read error")
+
+    def _connect(self) -> None:
+        for info in self._enumerate() or []:
+            try:
+                dev = self.source.open(info)
+            except OSError as exc:
+                self._note_failure(info, f"cannot open: {exc}")
+                continue
+            try:
+                dev.set_nonblocking(True)
+                descriptor = ReportDescriptor.parse(bytes(dev.get_report_descriptor()))
+                normaliser = Normaliser(descriptor, dead_zone=self.dead_zone, unipolar=self.unipolar)
+                if not normaliser.is_game_controller:
+                    raise ValueError("its reports have no axes, hat or buttons")
+            except (OSError, ValueError) as exc:
+                self._note_failure(info, str(exc))
+                _close_quietly(dev)
+                continue
+            self._dev, self._info, self._normaliser = dev, info, normaliser
+            self._read_size = max(64, descriptor.max_input_size + 1)
+            self._failed.pop(info.path, None)
+            self._state = normaliser.state
+            self._emit("connect", info)
+            return
+
+    def _note_failure(self, info: DeviceInfo, why: str) -> None:
+        if self._failed.get(info.path) != why:        # say it once, not every 0.5 s
+            log.warning("controller %s (%s): %s", info.path_str, info.product, why)
+            self._failed[info.path] = why
+
+    def _disconnect(self, reason: str, emit: bool = True) -> None:
+        dev, info = self._dev, self._info
+        self._dev, self._normaliser = None, None
+        self._state = ControlState.neutral()
+        self._last_scan = self.clock()
+        if dev is not None:
+            _close_quietly(dev)
+            if emit and info is not None:
+                self._emit("disconnect", info, reason)
+
+
+def _close_quietly(dev) -> None:
+    try:
+        dev.close()
+    except Exception:  # noqa: BLE001 - a vanished device may fail to close; nothing to do
+        pass
+
+
+def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | None = None,
+                    mapping: ControlMapping | None = None, threaded: bool | None = None,
+                    unplug: Iterable[tuple[float, float]] = (), loop: bool = False,
+                    sleep: Callable[[float], None] = time.sleep,
+                    on_event: Callable[[ControllerEvent], None] | None = None) -> ControllerInput:
+    """The controller named by a ``--controller`` value.
+
+    * ``None`` / ``'none'``: no controller, always neutral.
+    * ``'auto'``: the first game controller hidapi finds, with hot-plug (neutral, and a warning
+      in the log, when hidapi is not installed).
+    * ``'hidraw:/dev/hidrawN'``: that device node only, with hot-plug.
+    * ``'replay:FILE'``: a recording played by the same decoding path. ``clock`` gives the
+      recording time (default: real time from now; ``synth`` passes ``lambda: frame / fps``);
+      ``unplug`` simulates unplugged intervals, ``loop`` repeats the recording.
+
+    Live controllers are read in a background thread (``threaded`` defaults to True for them,
+    False for a replay, so that a replay driven by an injected clock is deterministic).
+    """
+    mapping = mapping or ControlMapping()
+    kw = dict(dead_zone=mapping.axis_dead_zone, unipolar=mapping.unipolar_axes, on_event=on_event)
+    text = (spec or "none").strip()
+    if text.lower() == "none":
+        return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
+    if text.lower() == "auto" or text.startswith("hidraw:"):
+        path = text[len("hidraw:"):] if text.startswith("hidraw:") else None
+        try:
+            source = HidapiSource(load_backend("hidraw" if path else "auto"))
+        except BackendUnavailable as exc:
+            if path:
+                try:
+                    source = HidapiSource(load_backend("hid"))
+                except BackendUnavailable:
+                    source = None
+            else:
+                source = None
+            if source is None:
+                log.warning("controller: %s; running without one", exc)
+                return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
+        ctl = ControllerInput(source, path=path, clock=clock or time.monotonic, **kw)
+        return ctl.start() if threaded in (None, True) else ctl
+    if text.startswith("replay:"):
+        file = Path(text[len("replay:"):]).expanduser()
+        clock = clock or RealTimeClock()
+        source = ReplaySource(Recording.load(file), clock, unplug=unplug, sleep=sleep, loop=loop,
+                              path=f"replay:{file}")
+        ctl = ControllerInput(source, clock=clock, **kw)
+        return ctl.start() if threaded else ctl
+    raise ControllerSpecError(
+        f"unknown controller {spec!r}: use none, auto, hidraw:/dev/hidrawN or replay:FILE")
