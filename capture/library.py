@@ -1,0 +1,167 @@
+"""The clip library: one folder per clip in a store directory.
+
+``STORE/NAME/video.avi`` (MJPEG, every frame a key frame) and ``STORE/NAME/meta.json`` (source,
+width, height, fps, frames, per-frame timestamps in seconds from the first frame, created). Only
+folders with a valid meta.json are clips; a folder that looks damaged is reported in
+``problems`` and skipped, never fatal. Opening a library first recovers recordings that a crash
+left behind (see :mod:`capture.partial`).
+
+The default store is ``$VT_STORE`` or else ``~/.local/share/video-texture/clips``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+from dataclasses import dataclass
+
+from capture.clip_file import ClipError
+from capture.durable import fsync_dir, tree_bytes
+from capture.partial import META, PREFIX, VIDEO, is_locked, recover
+
+log = logging.getLogger(__name__)
+
+
+def default_store() -> str:
+    return os.environ.get("VT_STORE") or os.path.expanduser("~/.local/share/video-texture/clips")
+
+
+@dataclass(frozen=True)
+class ClipInfo:
+    name: str
+    folder: str
+    source: str
+    width: int
+    height: int
+    fps: float
+    frames: int
+    timestamps: tuple[float, ...]
+    created: str  # ISO 8601, UTC
+    recovered: bool  # True when rebuilt from an interrupted recording
+    size_bytes: int
+
+    @property
+    def video(self) -> str:
+        return os.path.join(self.folder, VIDEO)
+
+    @property
+    def duration(self) -> float:
+        return self.frames / self.fps
+
+
+def read_clip(folder: str) -> ClipInfo:
+    """The clip in ``folder``; :class:`ClipError` saying what is wrong if it is not one."""
+    try:
+        with open(os.path.join(folder, META)) as f:
+            meta = json.load(f)
+    except FileNotFoundError:
+        raise ClipError(f"{folder}: no {META}; not a clip, or its recording never finished")
+    except (OSError, ValueError) as exc:
+        raise ClipError(f"{folder}: unreadable {META} ({exc})")
+    try:
+        info = ClipInfo(name=os.path.basename(folder), folder=folder, source=str(meta["source"]),
+                        width=int(meta["width"]), height=int(meta["height"]),
+                        fps=float(meta["fps"]), frames=int(meta["frames"]),
+                        timestamps=tuple(float(t) for t in meta["timestamps"]),
+                        created=str(meta["created"]), recovered=bool(meta.get("recovered")),
+                        size_bytes=tree_bytes(folder))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ClipError(f"{folder}: {META} lacks or garbles a field ({exc!r})")
+    if info.frames <= 0 or len(info.timestamps) != info.frames or info.fps <= 0:
+        raise ClipError(f"{folder}: {META} is inconsistent ({info.frames} frames, "
+                        f"{len(info.timestamps)} timestamps, fps {info.fps})")
+    try:
+        with open(info.video, "rb") as f:
+            head = f.read(12)
+    except OSError as exc:
+        raise ClipError(f"{folder}: video missing ({exc})")
+    if head[:4] != b"RIFF" or head[8:12] != b"AVI ":
+        raise ClipError(f"{folder}: {VIDEO} is not an AVI file (corrupt)")
+    return info
+
+
+class ClipLibrary:
+    """Clips in ``root`` (created if missing). ``recover=False`` leaves crash leftovers alone."""
+
+    def __init__(self, root: str | None = None, *, recover: bool = True):
+        self.root = os.path.abspath(root or default_store())
+        os.makedirs(self.root, exist_ok=True)
+        self.recovery_notes: list[str] = []
+        if recover:
+            self.recover()
+
+    def recover(self) -> list[str]:
+        """Finish or remove recordings whose process died; return what was done."""
+        notes = []
+        for entry in sorted(os.listdir(self.root)):
+            folder = os.path.join(self.root, entry)
+            if entry.startswith(".removing-"):  # a removal cut short: finish it
+                shutil.rmtree(folder, ignore_errors=True)
+            elif entry.startswith(PREFIX) and os.path.isdir(folder) and not is_locked(folder):
+                _, note = recover(folder, self.root)
+                log.warning(note)
+                notes.append(note)
+        self.recovery_notes += notes
+        return notes
+
+    def scan(self) -> tuple[list[ClipInfo], list[ClipError]]:
+        """(valid clips oldest first, problems with damaged folders)."""
+        clips, problems = [], []
+        for entry in sorted(os.listdir(self.root)):
+            folder = os.path.join(self.root, entry)
+            if entry.startswith(".") or not os.path.isdir(folder):
+                continue
+            try:
+                clips.append(read_clip(folder))
+            except ClipError as exc:
+                log.warning("skipping damaged clip: %s", exc)
+                problems.append(exc)
+        clips.sort(key=lambda c: (c.created, c.name))
+        return clips, problems
+
+    def clips(self) -> list[ClipInfo]:
+        return self.scan()[0]
+
+    def names(self) -> set[str]:
+        return {entry for entry in os.listdir(self.root) if not entry.startswith(".")}
+
+    def get(self, name: str) -> ClipInfo:
+        return read_clip(self._folder(name))
+
+    def video_path(self, name: str) -> str:
+        return self.get(name).video
+
+    def remove(self, name: str) -> None:
+        """Delete a clip: renamed away first, so a crash mid-delete leaves no half clip listed."""
+        folder = self._folder(name)
+        if not os.path.isdir(folder):
+            raise ClipError(f"no clip named {name!r} in {self.root}")
+        doomed = os.path.join(self.root, f".removing-{name}")
+        os.rename(folder, doomed)
+        fsync_dir(self.root)
+        shutil.rmtree(doomed)
+
+    def enforce_retention(self, max_clips: int | None = None, max_bytes: int | None = None,
+                          keep: tuple[str, ...] = ()) -> list[str]:
+        """Remove the oldest clips (except ``keep``) until both limits hold; return removed."""
+        clips = self.clips()
+        removed = []
+        total = sum(c.size_bytes for c in clips)
+        for clip in list(clips):
+            over_count = max_clips is not None and len(clips) > max_clips
+            over_bytes = max_bytes is not None and total > max_bytes
+            if not (over_count or over_bytes):
+                break
+            if clip.name in keep:
+                continue
+            self.remove(clip.name)
+            clips.remove(clip)
+            total -= clip.size_bytes
+            removed.append(clip.name)
+        return removed
+
+    def _folder(self, name: str) -> str:
+        if not name or name.startswith(".") or os.sep in name:
+            raise ClipError(f"{name!r} is not a clip name (no slashes, no leading dot)")
+        return os.path.join(self.root, name)

@@ -1,0 +1,146 @@
+"""A clip while it is being recorded, and its recovery after a crash.
+
+It lives in ``STORE/.recording-NAME/``: ``partial.json`` (what the recording is), ``video.avi``
+(appended frame by frame, see :mod:`capture.avi`), ``timestamps.txt`` (one line per frame) and a
+``lock`` file held with ``flock`` for as long as its process lives. ``sync()`` runs at least once
+a second: the video first, then the timestamps, so every timestamp line names a frame that is on
+disk, and a crash loses at most the last second. The leading dot keeps it out of every listing;
+:func:`recover` turns an unlocked one into a shorter whole clip, or removes it.
+"""
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import shutil
+from collections.abc import Callable
+from datetime import datetime, timezone
+
+from capture.avi import AviWriter, repair
+from capture.durable import fsync_dir, write_json
+
+PREFIX = ".recording-"
+VIDEO, META = "video.avi", "meta.json"
+_PLAN, _TIMES, _LOCK = "partial.json", "timestamps.txt", "lock"
+
+
+class PartialClip:
+    """An open recording folder. ``open_file`` opens the video; tests pass one that fills up."""
+
+    def __init__(self, store: str, name: str, *, width: int, height: int, fps: float,
+                 source: str, open_file: Callable = open):
+        self.store, self.name = store, name
+        self.folder = os.path.join(store, PREFIX + name)
+        os.mkdir(self.folder)  # fails if another recording of that name is running
+        self._lock = open(os.path.join(self.folder, _LOCK), "w")
+        fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        self.plan = dict(name=name, source=source, width=width, height=height, fps=fps,
+                         created=datetime.now(timezone.utc).isoformat(timespec="milliseconds"))
+        write_json(os.path.join(self.folder, _PLAN), self.plan)
+        self._video_file = open_file(os.path.join(self.folder, VIDEO), "wb")
+        self._times = open(os.path.join(self.folder, _TIMES), "w")
+        self.video = AviWriter(self._video_file, width, height, fps)
+        self.timestamps: list[float] = []
+
+    def append(self, jpeg: bytes, timestamp: float) -> None:
+        self.video.add(jpeg)
+        self.timestamps.append(timestamp)
+        self._times.write(f"{timestamp!r}\n")
+
+    def sync(self) -> None:
+        self.video.sync()
+        self._times.flush()
+        os.fsync(self._times.fileno())
+
+    def commit(self, final_name: str) -> str:
+        """Finish the video, write meta.json, and rename the folder to ``final_name``."""
+        self.video.close()
+        self._close_files()
+        folder = _finalize(self.folder, self.plan, self.timestamps, recovered=False)
+        return _publish(folder, self.store, final_name)
+
+    def release(self) -> None:
+        """Close the files and the lock, leaving the folder for :func:`recover` (after errors)."""
+        for f in (self._video_file, self._times):
+            try:
+                f.close()
+            except OSError:
+                pass  # a full disk can fail the last flush; recover() copes with any tail
+        self._lock.close()
+
+    def discard(self) -> None:
+        self.release()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+    def _close_files(self) -> None:
+        self._video_file.close()
+        self._times.close()
+        os.remove(os.path.join(self.folder, _TIMES))
+        self._lock.close()
+
+
+def _finalize(folder: str, plan: dict, timestamps: list[float], *, recovered: bool) -> str:
+    t0 = timestamps[0] if timestamps else 0.0
+    meta = dict(plan, frames=len(timestamps), video=VIDEO, codec="MJPG", recovered=recovered,
+                timestamps=[round(t - t0, 6) for t in timestamps])
+    write_json(os.path.join(folder, META), meta)
+    for leftover in (_PLAN, _LOCK, _TIMES):
+        try:
+            os.remove(os.path.join(folder, leftover))
+        except FileNotFoundError:
+            pass
+    return folder
+
+
+def _publish(folder: str, store: str, name: str) -> str:
+    """Rename ``folder`` to a free name in ``store`` (NAME, NAME-2, ...); return the name."""
+    candidate, n = name, 1
+    while True:
+        try:
+            os.rename(folder, os.path.join(store, candidate))  # atomic; fails if taken
+            break
+        except OSError:
+            if not os.path.exists(os.path.join(store, candidate)):
+                raise
+            n += 1
+            candidate = f"{name}-{n}"
+    fsync_dir(store)
+    return candidate
+
+
+def is_locked(folder: str) -> bool:
+    """True while the recording process that owns ``folder`` is alive."""
+    try:
+        with open(os.path.join(folder, _LOCK), "a") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+    except FileNotFoundError:
+        pass
+    return False
+
+
+def recover(folder: str, store: str) -> tuple[str | None, str]:
+    """Turn the dead recording in ``folder`` into a whole clip or remove it.
+
+    Returns (clip name or None, what happened, for the log).
+    """
+    try:
+        with open(os.path.join(folder, _PLAN)) as f:
+            plan = json.load(f)
+        with open(os.path.join(folder, _TIMES)) as f:
+            lines = f.read().split("\n")[:-1]  # a last line without newline is cut off
+        timestamps = [float(line) for line in lines]
+        kept = repair(os.path.join(folder, VIDEO), plan["width"], plan["height"],
+                      plan["fps"], len(timestamps))
+        if kept:
+            _finalize(folder, plan, timestamps[:kept], recovered=True)
+            name = _publish(folder, store, plan["name"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        shutil.rmtree(folder, ignore_errors=True)
+        return None, f"removed unrecoverable partial recording {folder} ({exc})"
+    if not kept:
+        shutil.rmtree(folder, ignore_errors=True)
+        return None, f"removed partial recording {folder}: no complete frame"
+    return name, f"recovered interrupted recording as clip {name!r} ({kept} frames)"

@@ -1,0 +1,213 @@
+"""Recording frames into the clip library, and handing them on to the analyzer at once.
+
+``write()`` hands the frame to the subscribers straight away (the analyzer must not wait for the
+disk), then queues it for a writer thread that encodes JPEG (OpenCV releases the GIL, so on two
+cores encoding runs beside capture) and appends it to the partial clip, syncing every
+``sync_interval`` seconds. The queue is short: if the disk or encoder falls behind, ``write()``
+blocks rather than losing frames or memory.
+
+When the disk fills (ENOSPC from a write, or free space under ``disk_reserve`` at a sync) the
+recording stops: what is on disk is recovered exactly as after a crash, so the library stays
+valid, and the next ``write()`` or ``finish()`` raises :class:`DiskFull` saying what was kept.
+"""
+from __future__ import annotations
+
+import errno
+import queue
+import shutil
+import threading
+import time
+from collections.abc import Callable, Iterator
+from datetime import datetime
+
+import cv2
+import numpy as np
+
+from capture.errors import DiskFull
+from capture.frame import Frame
+from capture.library import ClipInfo, ClipLibrary
+from capture.partial import PartialClip, recover
+
+Subscriber = Callable[[Frame], None]
+_END = None
+
+
+def _free_bytes(path: str) -> int:
+    return shutil.disk_usage(path).free
+
+
+class Recorder:
+    """``start(name, fps, size, source)`` -> ``write(frame)``... -> ``finish()`` or ``abort()``.
+
+    Frames passed on to subscribers carry their index within the clip (0, 1, ...), so the
+    analyzer's frame numbers are the clip's.
+    """
+
+    def __init__(self, library: ClipLibrary, *, quality: int = 90, sync_interval: float = 1.0,
+                 disk_reserve: int = 64 << 20, queue_frames: int = 8,
+                 open_file: Callable = open, free_bytes: Callable[[str], int] = _free_bytes,
+                 clock: Callable[[], float] = time.monotonic):
+        self.library = library
+        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+        self._sync_interval = sync_interval
+        self._disk_reserve = disk_reserve
+        self._queue_frames = queue_frames
+        self._open_file, self._free_bytes, self._clock = open_file, free_bytes, clock
+        self._subscribers: list[Subscriber] = []
+        self._end_callbacks: list[Callable[[], None]] = []
+        self._partial: PartialClip | None = None
+        self._size = (0, 0)
+        self._count = 0
+
+    # -- consumers ----------------------------------------------------------------------------
+    def subscribe(self, callback: Subscriber) -> Callable[[], None]:
+        """Call ``callback(frame)`` inside ``write()`` for every frame; returns unsubscribe."""
+        self._subscribers.append(callback)
+        return lambda: self._subscribers.remove(callback)
+
+    def feed(self) -> Iterator[Frame]:
+        """Frames as they are written, for a consumer thread; ends when the recording ends."""
+        inbox: queue.SimpleQueue = queue.SimpleQueue()
+        unsubscribe = self.subscribe(inbox.put)
+
+        def end() -> None:
+            unsubscribe()
+            inbox.put(_END)
+        self._end_callbacks.append(end)
+
+        def frames() -> Iterator[Frame]:
+            while (frame := inbox.get()) is not _END:
+                yield frame
+        return frames()
+
+    # -- recording ----------------------------------------------------------------------------
+    @property
+    def recording(self) -> bool:
+        return self._partial is not None
+
+    @property
+    def frames_written(self) -> int:
+        return self._count
+
+    def start(self, name: str | None = None, *, fps: float, size: tuple[int, int],
+              source: str) -> "Recorder":
+        """Begin a clip; ``size`` is (width, height). The name defaults to the local time."""
+        if self._partial is not None:
+            raise RuntimeError("a recording is already running; finish() or abort() it first")
+        name = name or datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+        self._final_name = name
+        self._partial = PartialClip(self.library.root, name, width=size[0], height=size[1],
+                                    fps=fps, source=source, open_file=self._open_file)
+        self._size = size
+        self._count = 0
+        self._error: Exception | None = None
+        self._pending: queue.Queue = queue.Queue(self._queue_frames)
+        self._writer = threading.Thread(target=self._write_loop, name="clip writer", daemon=True)
+        self._writer.start()
+        return self
+
+    def write(self, frame: Frame | np.ndarray) -> int:
+        """Record one frame (BGR uint8 of the clip's size); returns its index in the clip."""
+        if self._partial is None:
+            raise RuntimeError("not recording; call start() first")
+        self._raise_if_failed()
+        image = frame.image if isinstance(frame, Frame) else frame
+        timestamp = frame.timestamp if isinstance(frame, Frame) else self._clock()
+        if image.shape != (self._size[1], self._size[0], 3) or image.dtype != np.uint8:
+            raise ValueError(f"frame of shape {image.shape} {image.dtype} does not fit a "
+                             f"{self._size[0]}x{self._size[1]} BGR uint8 clip")
+        clip_frame = Frame(self._count, timestamp, image)
+        self._count += 1
+        for callback in list(self._subscribers):
+            callback(clip_frame)
+        self._pending.put(clip_frame)
+        return clip_frame.index
+
+    def finish(self) -> ClipInfo:
+        """Complete the clip and return it as listed by the library."""
+        if self._partial is None:
+            raise RuntimeError("not recording; call start() first")
+        self._stop_writer()
+        partial, self._partial = self._partial, None
+        if self._error is not None:
+            self._salvage(partial, self._error)
+        if self._count == 0:
+            partial.discard()
+            raise ValueError("nothing recorded: no frame was written")
+        try:
+            name = partial.commit(self._final_name)
+        except OSError as exc:
+            self._salvage(partial, exc)
+        return self.library.get(name)
+
+    def abort(self) -> None:
+        """Drop the clip being recorded."""
+        if self._partial is None:
+            return
+        self._stop_writer()
+        self._partial.discard()
+        self._partial = None
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if self._partial is not None:
+            if kind is None:
+                self.finish()
+            else:
+                self.abort()
+
+    # -- the writer thread --------------------------------------------------------------------
+    def _write_loop(self) -> None:
+        partial = self._partial
+        last_sync = self._clock()
+        while (frame := self._pending.get()) is not _END:
+            if self._error is not None:
+                continue  # keep draining so write() never blocks on a dead writer
+            try:
+                ok, jpeg = cv2.imencode(".jpg", frame.image, self._jpeg)
+                if not ok:
+                    raise RuntimeError(f"JPEG encoding failed for frame {frame.index}")
+                partial.append(jpeg.tobytes(), frame.timestamp)
+                if self._clock() - last_sync >= self._sync_interval:
+                    partial.sync()
+                    last_sync = self._clock()
+                    self._check_space()
+            except Exception as exc:  # reported by the next write() or finish()
+                self._error = exc
+        if self._error is None:
+            try:
+                partial.sync()
+            except OSError as exc:
+                self._error = exc
+
+    def _check_space(self) -> None:
+        free = self._free_bytes(self.library.root)
+        if free < self._disk_reserve:
+            raise OSError(errno.ENOSPC, f"only {free >> 20} MiB free, under the reserve of "
+                                        f"{self._disk_reserve >> 20} MiB")
+
+    def _stop_writer(self) -> None:
+        self._pending.put(_END)
+        self._writer.join()
+        for callback in self._end_callbacks:
+            callback()
+        self._end_callbacks = []
+
+    def _raise_if_failed(self) -> None:
+        if self._error is not None:
+            self._stop_writer()
+            partial, self._partial = self._partial, None
+            self._salvage(partial, self._error)
+
+    def _salvage(self, partial: PartialClip, exc: Exception):
+        """Stop after a write error: keep what reached the disk, as a crash would; raise."""
+        partial.release()
+        _, note = recover(partial.folder, self.library.root)
+        if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+            raise DiskFull(f"disk full in {self.library.root}: recording stopped "
+                           f"({exc.strerror or exc}); {note}") from exc
+        if isinstance(exc, OSError):
+            raise OSError(exc.errno, f"recording stopped by a write error ({exc}); {note}") from exc
+        raise RuntimeError(f"recording stopped ({exc!r}); {note}") from exc
