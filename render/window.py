@@ -100,8 +100,7 @@ class WindowContext(GLContext):
         return float(mode.refresh_rate) if mode and mode.refresh_rate else None
 
     def screen(self) -> moderngl.Framebuffer:
-        self.size = tuple(glfw.get_framebuffer_size(self._window))
-        return self.ctx.detect_framebuffer()
+        return self.ctx.screen  # sized when the (non-resizable) window was made
 
     def swap(self) -> None:
         glfw.swap_buffers(self._window)
