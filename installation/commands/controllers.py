@@ -1,0 +1,107 @@
+"""``installation controllers``: list game controllers, or record one to a JSON Lines file.
+
+Listing must be quick and must work with no controller (or no hidapi) at all: a gallery
+technician runs it to see whether the controller is seen and which /dev/hidraw node it has.
+Recording writes the format that ``--controller replay:FILE`` plays back (see
+installation/controllers/recording.py); each line is flushed, so Ctrl-C keeps what was recorded.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from installation.errors import UserError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "controllers", help="list game controllers, or record one (--record FILE)",
+        description="List the HID game controllers (usage page 1, usage 4 joystick or 5 game pad) "
+                    "that hidapi sees, or record the reports of one to a JSON Lines file for "
+                    "--controller replay:FILE.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--record", metavar="FILE", help="record the controller's reports to FILE")
+    p.add_argument("--seconds", type=float, default=10.0, help="how long to record")
+    p.add_argument("--device", metavar="PATH",
+                   help="record this device path (e.g. /dev/hidraw3) instead of the first controller")
+    p.add_argument("--backend", choices=("auto", "hidraw", "hid"), default="auto",
+                   help="hidapi backend: hidraw (/dev/hidraw, Linux), hid (libusb)")
+    p.set_defaults(handler=run)
+
+
+def _source(backend: str):
+    """The device source (a seam for tests, which put a fake hidapi backend here)."""
+    from installation.controllers.devices import BackendUnavailable, HidapiSource, load_backend
+    try:
+        return HidapiSource(load_backend(backend))
+    except BackendUnavailable as exc:
+        raise UserError(f"{exc}") from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    source = _source(args.backend)
+    if args.record:
+        return _record(source, args)
+    return _list(source)
+
+
+def _list(source) -> int:
+    from installation.controllers.devices import find_controllers
+    found = find_controllers(source, include_unknown=True)
+    if not found:
+        print(f"no game controllers found (backend {source.name})")
+        return 0
+    print(f"{'path':<22} {'vid:pid':<10} {'product':<32} usage")
+    for info in found:
+        usage = info.usage_str + (f"  [{info.note}]" if info.note else "")
+        print(f"{info.path_str:<22} {info.vendor_id:04x}:{info.product_id:04x}  "
+              f"{(info.product or '-')[:32]:<32} {usage}")
+    return 0
+
+
+def _record(source, args) -> int:
+    from installation.controllers.descriptor import ReportDescriptor
+    from installation.controllers.devices import find_controllers
+    from installation.controllers.recording import RecordingWriter
+    if args.seconds <= 0:
+        raise UserError("--seconds must be positive")
+    found = find_controllers(source)
+    if args.device:
+        want = args.device.encode()
+        found = [i for i in found if i.path == want] or \
+            [i for i in source.enumerate() if i.path == want]
+        if not found:
+            raise UserError(f"no HID device at {args.device}; run 'installation controllers' to list them")
+    if not found:
+        raise UserError("no game controller found; plug one in (and check /dev/hidraw* permissions) "
+                        "or pass --device PATH")
+    info = found[0]
+    dev = source.open(info)
+    try:
+        dev.set_nonblocking(True)
+        descriptor = bytes(dev.get_report_descriptor())
+        size = max(64, ReportDescriptor.parse(descriptor).max_input_size + 1)
+        print(f"recording {info.product or info.path_str} ({info.path_str}) for {args.seconds:g} s "
+              f"to {args.record}", file=sys.stderr)
+        with RecordingWriter(args.record, descriptor, vendor_id=info.vendor_id,
+                             product_id=info.product_id, product=info.product) as writer:
+            t0 = time.monotonic()
+            try:
+                while (now := time.monotonic() - t0) < args.seconds:
+                    wait_ms = max(1, min(50, int((args.seconds - now) * 1000)))
+                    data = dev.read(size, wait_ms)
+                    if data:
+                        writer.write(time.monotonic() - t0, data)
+            except KeyboardInterrupt:
+                pass
+            except OSError as exc:
+                print(f"controller lost after {time.monotonic() - t0:.1f} s ({exc}); "
+                      f"kept {writer.count} reports", file=sys.stderr)
+            print(f"{writer.count} reports written to {args.record}", file=sys.stderr)
+    finally:
+        try:
+            dev.close()
+        except Exception:  # noqa: BLE001
+            pass
+    return 0
