@@ -3,7 +3,7 @@
 ``STORE/NAME/video.avi`` (MJPEG, every frame a key frame) and ``STORE/NAME/meta.json`` (source,
 width, height, fps, frames, per-frame timestamps in seconds from the first frame, created). Only
 folders with a valid meta.json are clips; a folder that looks damaged is reported in
-``problems`` and skipped, never fatal. Opening a library first recovers recordings that a crash
+``problems`` (and logged) and skipped, never fatal. Opening a library first recovers recordings that a crash
 left behind (see :mod:`capture.partial`).
 
 The default store is ``$VT_STORE`` or else ``~/.local/share/video-texture/clips``.
@@ -100,7 +100,7 @@ class ClipLibrary:
                 shutil.rmtree(folder, ignore_errors=True)
             elif entry.startswith(PREFIX) and os.path.isdir(folder) and not is_locked(folder):
                 _, note = recover(folder, self.root)
-                log.warning(note)
+                log.info(note)
                 notes.append(note)
         self.recovery_notes += notes
         return notes
@@ -115,7 +115,7 @@ class ClipLibrary:
             try:
                 clips.append(read_clip(folder))
             except ClipError as exc:
-                log.warning("skipping damaged clip: %s", exc)
+                log.info("skipping damaged clip: %s", exc)
                 problems.append(exc)
         clips.sort(key=lambda c: (c.created, c.name))
         return clips, problems

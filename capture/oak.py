@@ -37,9 +37,13 @@ def take_image(queue, timeout: float) -> np.ndarray | None:
     return message.getCvFrame()
 
 
+_USER_SEARCH_TIMEOUT = "DEPTHAI_SEARCH_TIMEOUT" in os.environ
+
+
 def short_search(seconds: float) -> None:
     """Limit depthai's device search unless the user chose a limit in the environment."""
-    os.environ.setdefault("DEPTHAI_SEARCH_TIMEOUT", str(int(seconds * 1000)))
+    if not _USER_SEARCH_TIMEOUT:
+        os.environ["DEPTHAI_SEARCH_TIMEOUT"] = str(int(seconds * 1000))
 
 
 def list_oak_devices(search_seconds: float = 0.5) -> list[tuple[str, str, str]]:
@@ -153,12 +157,12 @@ class DepthaiReplaySource(Source):
         replay.setReplayVideoFile(self._path)
         replay.setOutFrameType(dai.ImgFrame.Type.BGR888i)
         replay.setLoop(self._loop)
-        if not self._pace:
-            replay.setFps(10_000.0)
+        fps = fps if fps > 0 else 30.0
+        replay.setFps(fps if self._pace else 10_000.0)  # ReplayVideo's own default is not the file's
         self._queue = replay.out.createOutputQueue(maxSize=2, blocking=not self._pace)
         pipeline.start()
         self._pipeline = pipeline
-        return SourceProperties(width, height, fps if fps > 0 else 30.0, "BGR888i",
+        return SourceProperties(width, height, fps, "BGR888i",
                                 f"depthai ReplayVideo {self._path}")
 
     def _next(self, deadline: float):

@@ -11,6 +11,7 @@ from installation.errors import UserError
 COMMAND_MODULES = (
     "installation.commands.texture",
     "installation.commands.controllers",
+    "installation.commands.capture",
 )
 
 

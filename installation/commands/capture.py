@@ -1,0 +1,111 @@
+"""``record``, ``clips`` and ``devices``: the camera side of the installation.
+
+The store defaults to ``$VT_STORE`` or else ``~/.local/share/video-texture/clips``. ``record``
+keeps going through camera stalls and reconnects (it reports them on stderr) and keeps the clip
+when interrupted with Ctrl-C; a clip is only listed once it is complete.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from capture import ClipLibrary, EndOfStream, Recorder, open_source
+from capture.devices import list_devices
+from capture.library import default_store
+
+
+def run_record(args: argparse.Namespace) -> int:
+    library = ClipLibrary(args.store)
+    for note in library.recovery_notes:
+        print(note, file=sys.stderr)
+    options = {k: v for k, v in (("width", args.width), ("height", args.height),
+                                 ("fps", args.fps)) if v is not None}
+    with open_source(args.source, **options) as source:
+        props = source.properties
+        print(f"recording {props.width}x{props.height} at {props.fps:g} fps "
+              f"({props.pixel_format}) from {props.device}", file=sys.stderr)
+        with Recorder(library).start(args.name, fps=props.fps, size=(props.width, props.height),
+                                     source=args.source) as recorder:
+            _record_loop(source, recorder, args.frames, args.seconds)
+            clip = recorder.finish()
+    print(f"recorded clip {clip.name!r}: {clip.frames} frames, {clip.duration:.1f} s, "
+          f"{clip.size_bytes / 1e6:.1f} MB in {clip.folder}")
+    return 0
+
+
+def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float | None) -> None:
+    end = None if seconds is None else time.monotonic() + seconds
+    try:
+        while (frames is None or recorder.frames_written < frames) and \
+                (end is None or time.monotonic() < end):
+            try:
+                recorder.write(source.read(timeout=2.0))
+            except EndOfStream:
+                return
+            except (TimeoutError, ConnectionResetError) as exc:  # the source reconnects
+                print(f"warning: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("interrupted: keeping what was recorded", file=sys.stderr)
+
+
+def run_clips(args: argparse.Namespace) -> int:
+    library = ClipLibrary(args.store)
+    for note in library.recovery_notes:
+        print(note, file=sys.stderr)
+    clips, problems = library.scan()
+    for problem in problems:
+        print(f"skipped: {problem}", file=sys.stderr)
+    if not clips:
+        print(f"no clips in {library.root}")
+        return 0
+    print(f"{'name':<24} {'frames':>7} {'seconds':>8} {'size':>9} {'MB':>8}  source")
+    for c in clips:
+        mark = " (recovered)" if c.recovered else ""
+        print(f"{c.name:<24} {c.frames:>7} {c.duration:>8.1f} {f'{c.width}x{c.height}':>9} "
+              f"{c.size_bytes / 1e6:>8.1f}  {c.source}{mark}")
+    return 0
+
+
+def run_devices(args: argparse.Namespace) -> int:
+    devices, notes = list_devices(oak_timeout=args.timeout)
+    for d in devices:
+        print(f"{d.spec:<28} {d.name}  [{d.detail}]")
+    if not devices:
+        print("no cameras found (no /sys/class/video4linux entries, no OAK device)")
+    for note in notes:
+        print(note, file=sys.stderr)
+    return 0
+
+
+def register(sub) -> None:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    store_help = "clip library folder (default: $VT_STORE or ~/.local/share/video-texture/clips)"
+
+    p = sub.add_parser("record", help="record one clip from a camera or file into the library",
+                       formatter_class=fmt)
+    p.add_argument("--source", required=True, metavar="SPEC",
+                   help="v4l2:/dev/video0, v4l2:0, v4l2:NAME, depthai, depthai:ID, "
+                        "depthai-replay:PATH or replay:PATH")
+    limit = p.add_mutually_exclusive_group()
+    limit.add_argument("--seconds", type=float, help="stop after this long (default: until the "
+                                                     "source ends or Ctrl-C)")
+    limit.add_argument("--frames", type=int, help="stop after this many frames")
+    p.add_argument("--store", default=None, help=store_help)
+    p.add_argument("--name", default=None, help="clip name (default: the local date and time)")
+    p.add_argument("--width", type=int, help="camera width to request (cameras only)")
+    p.add_argument("--height", type=int, help="camera height to request (cameras only)")
+    p.add_argument("--fps", type=float, help="camera frame rate to request (cameras only)")
+    p.set_defaults(handler=run_record)
+
+    p = sub.add_parser("clips", help="list the clips in the library", formatter_class=fmt)
+    p.add_argument("--store", default=None, help=store_help)
+    p.set_defaults(handler=run_clips)
+
+    p = sub.add_parser("devices", help="list V4L2 and OAK cameras", formatter_class=fmt)
+    p.add_argument("--timeout", type=float, default=3.0,
+                   help="longest wait for the OAK search, seconds")
+    p.set_defaults(handler=run_devices)
+
+
+__all__ = ["register", "default_store"]
