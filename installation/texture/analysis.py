@@ -30,6 +30,7 @@ class TextureParams:
     tolerance: float = DEFAULT_TOLERANCE
     loop_candidates: int = 24  # primitive loops fed to the compound-loop DP
     max_loop_length: int = 400
+    max_jump_factor: float = 3.0  # a usable jump costs at most this x the mean frame-to-frame step
 
     def validate(self) -> None:
         checks = [
@@ -85,6 +86,21 @@ def check_clip_length(n: int, params: TextureParams) -> None:
                          f"with taps={params.taps} and min gap={params.min_gap}")
 
 
+def check_backward_transition(d: np.ndarray, cost: np.ndarray, params: TextureParams) -> None:
+    """Refuse a clip whose best backward jump would show as a cut.
+
+    Usable means at most ``max_jump_factor`` times the mean distance between consecutive frames:
+    a jump that changes the picture more than a few ordinary steps is seen by everybody.
+    """
+    n = d.shape[0]
+    step = float(np.mean(np.diagonal(d, 1))) if n > 1 else 0.0
+    back = cost[np.tril_indices(n)]
+    best = float(back.min()) if back.size else np.inf
+    if not np.isfinite(best) or best > params.max_jump_factor * max(step, 1e-12):
+        raise ValueError("the clip has no usable backward transition: no two moments look alike "
+                         "(record a longer clip of a repeating motion, or lower --min-gap)")
+
+
 def analyze_features(features: np.ndarray, params: TextureParams = TextureParams(),
                      penalty: np.ndarray | None = None,
                      progress: Progress | None = None) -> Analysis:
@@ -113,10 +129,10 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
                  penalty: np.ndarray | None, report: Progress) -> Analysis:
     """The stages after the transition cost (shared by the batch and the control paths)."""
     cost_p = np.power(cost, params.p, dtype=np.float64)
-    sigma = params.sigma if params.sigma is not None else choose_sigma(cost_p, params.sigma_multiple)
-    if not np.isfinite(cost[np.tril_indices(cost.shape[0])]).any():
-        raise ValueError("the clip has no usable backward transition: no two moments look alike "
-                         "(try a longer clip, or lower --min-gap / --taps)")
+    sigma = params.sigma
+    if sigma is None:
+        sigma = choose_sigma(cost, params.sigma_multiple, params.p)
+    check_backward_transition(d, cost, params)
     if penalty is not None:
         cost_p = cost_p + penalty[None, :]
     report("future cost", 2, 4)

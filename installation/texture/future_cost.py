@@ -56,6 +56,24 @@ def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
     return total
 
 
+def bellman_sweep(cost_p: np.ndarray, discounted: np.ndarray,
+                  rows_per_block: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """argmin_j and min_j of C^p[i, j] + discounted[j] for every row i.
+
+    Done in blocks of rows so the temporary stays in cache: the sweep is bound by reading C^p
+    once, not by writing and re-reading an N x N temporary.
+    """
+    n = cost_p.shape[0]
+    best = np.empty(n, dtype=np.int64)
+    value = np.empty(n, dtype=np.float64)
+    for lo in range(0, n, rows_per_block):
+        q = cost_p[lo:lo + rows_per_block] + discounted[None, :]
+        b = np.argmin(q, axis=1)
+        best[lo:lo + b.size] = b
+        value[lo:lo + b.size] = q[np.arange(b.size), b]
+    return best, value
+
+
 def initial_policy(cost_p: np.ndarray) -> np.ndarray:
     """A policy with finite cost wherever one is easy to see, to start policy iteration from.
 
@@ -95,9 +113,7 @@ def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAU
     for sweep in range(1, max_sweeps + 1):
         step = cost_p[rows, policy].astype(np.float64)
         m = evaluate_policy(step, policy, alpha)
-        q = cost_p + (alpha * np.where(np.isfinite(m), m, np.inf))[None, :]
-        best = np.argmin(q, axis=1)
-        m_new = q[rows, best]
+        best, m_new = bellman_sweep(cost_p, alpha * m)
         finite = np.isfinite(m_new) & np.isfinite(m)
         scale = np.maximum(np.abs(m_new[finite]), 1e-300)
         residual = float(np.max(np.abs(m_new[finite] - m[finite]) / scale)) if finite.any() else 0.0

@@ -37,12 +37,13 @@ class CompoundLoop:
 def primitive_loops(cost: np.ndarray, limit: int, min_length: int = 1) -> list[PrimitiveLoop]:
     """The ``limit`` cheapest finite backward transitions of at least ``min_length`` frames."""
     n = cost.shape[0]
-    i, j = np.tril_indices(n)
-    c = cost[i, j]
-    ok = np.isfinite(c) & (i - j + 1 >= min_length)
-    i, j, c = i[ok], j[ok], c[ok]
-    order = np.argsort(c, kind="stable")[:limit]
-    return [PrimitiveLoop(int(i[k]), int(j[k]), float(c[k])) for k in order]
+    rows, cols = np.indices((n, n), sparse=True)
+    back = np.where(rows - cols + 1 >= min_length, cost, np.inf).ravel()
+    limit = min(limit, back.size)
+    top = np.argpartition(back, limit - 1)[:limit] if limit < back.size else np.arange(back.size)
+    top = top[np.isfinite(back[top])]
+    top = top[np.lexsort((top, back[top]))]
+    return [PrimitiveLoop(int(k // n), int(k % n), float(back[k])) for k in top]
 
 
 def _overlaps(lo: int, hi: int, p: PrimitiveLoop) -> bool:

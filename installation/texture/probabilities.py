@@ -6,15 +6,21 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def choose_sigma(cost_p: np.ndarray, multiple: float) -> float:
-    """sigma = ``multiple`` x the mean finite non-zero transition cost (C^p)."""
+def choose_sigma(cost: np.ndarray, multiple: float, p: float) -> float:
+    """sigma = (``multiple`` x the mean finite non-zero transition cost C)^p.
+
+    The multiple is taken in the units of C (as in the paper, where P ~ exp(-D/sigma)), then
+    raised to p because the future cost F sums C^p. Taking the multiple of mean(C^p) instead gives
+    a temperature dominated by the many very unlike pairs: on the back-and-forth fixture a quarter
+    of all jumps then reverse the motion; with this choice none do.
+    """
     if multiple <= 0:
         raise ValueError(f"sigma multiple must be positive, got {multiple}")
-    vals = cost_p[np.isfinite(cost_p) & (cost_p > 0)]
+    vals = cost[np.isfinite(cost) & (cost > 0)]
     if vals.size == 0:
         raise ValueError("the clip has no usable transition besides plain playback "
                          "(too short, or every frame differs too much)")
-    return float(multiple * vals.mean())
+    return float((multiple * vals.mean()) ** p)
 
 
 def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
@@ -69,9 +75,9 @@ def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> Transit
     ``recovery_cost`` (N x N, e.g. D^p + alpha m) picks where a frame with an empty row goes.
     """
     n = p.shape[0]
-    left = np.concatenate([np.zeros((n, 1)), p[:, :-1]], axis=1)
-    right = np.concatenate([p[:, 1:], np.zeros((n, 1))], axis=1)
-    keep = (p >= left) & (p >= right) & (p > threshold)
+    keep = p > threshold
+    keep[:, 1:] &= p[:, 1:] >= p[:, :-1]
+    keep[:, :-1] &= p[:, :-1] >= p[:, 1:]
     succ = np.arange(n - 1)
     keep[succ, succ + 1] |= p[succ, succ + 1] > 0
     kept = np.where(keep, p, 0.0)
