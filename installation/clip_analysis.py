@@ -28,14 +28,19 @@ class ClipTexture:
 
 
 def load_and_analyze(path: str, params: TextureParams, target: str | None = None,
-                     target_weight: float = 4.0, progress: bool = True) -> ClipTexture:
+                     target_weight: float = 4.0, progress: bool = True,
+                     incremental: bool = False) -> ClipTexture:
     clip = load_clip(path)
     if clip.truncated:
         print(f"warning: {clip.describe_truncation()}", file=sys.stderr)
     bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)
     try:
         feats = frame_features(clip.frames, params.feature_width)
-        analysis = analyze_features(feats, params, progress=bar)
+        if incremental:
+            from installation.texture.incremental import analyze_incrementally
+            analysis = analyze_incrementally(feats, params, progress=bar)
+        else:
+            analysis = analyze_features(feats, params, progress=bar)
         result = ClipTexture(clip=clip, features=feats, analysis=analysis)
         if target is not None:
             a, b = parse_range(target, analysis.n)

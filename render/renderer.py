@@ -112,7 +112,12 @@ class Renderer:
     @property
     def regions(self) -> int:
         """How many regions :meth:`set_regions` defined."""
-        return len(self._boxes)
+        return len(self.region_boxes)
+
+    @property
+    def masks(self) -> moderngl.TextureArray:
+        """The R8 mask array, one layer a region (as :meth:`set_regions` stored them)."""
+        return self._masks
 
     def set_regions(self, masks: Sequence[np.ndarray], feather_px: float = 0.0) -> None:
         """Set the region masks: float HxW arrays in [0, 1] at source resolution, one a region.
@@ -141,7 +146,7 @@ class Renderer:
             self._masks = None
         self._masks = self.ctx.texture_array((w, h, len(masks)), 1, stack.tobytes())
         check_gl(self.ctx, f"{len(masks)} {w}x{h} region masks")
-        self._boxes = boxes
+        self.region_boxes: list[tuple[int, int, int, int] | None] = boxes  # (x, y, w, h)
 
     def draw(self, layers: Sequence[RegionLayer]) -> None:
         """Render one output frame; regions without a layer stay black (or show what lies
@@ -167,7 +172,7 @@ class Renderer:
         for layer, (mode, a, b) in zip(layers, plans):
             layer_a = next(slots)
             layer_b = next(slots) if b is not None else layer_a
-            box = self._boxes[layer.region]
+            box = self.region_boxes[layer.region]
             if box is None:
                 continue
             if mode == _MORPH:

@@ -12,7 +12,6 @@ import time
 
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.devices import list_devices
-from capture.library import default_store
 
 
 def run_record(args: argparse.Namespace) -> int:
@@ -107,5 +106,3 @@ def register(sub) -> None:
                    help="longest wait for the OAK search, seconds")
     p.set_defaults(handler=run_devices)
 
-
-__all__ = ["register", "default_store"]

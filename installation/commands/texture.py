@@ -87,7 +87,7 @@ def save_graph(path: str, a: Analysis) -> None:
 
 def run_analyze(args: argparse.Namespace) -> int:
     tex = load_and_analyze(args.clip, params_from(args), target=args.target,
-                           target_weight=args.target_weight)
+                           target_weight=args.target_weight, incremental=args.incremental)
     a = tex.playing
     s = summary(a, tex.features.shape[1], len(tex.clip.frames))
     if args.out:
@@ -142,6 +142,9 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="GRAPH.npz", help="write the pruned graph as .npz")
     p.add_argument("--plot", metavar="PNG", help="write D, P and the future cost as one PNG")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--incremental", action="store_true",
+                   help="grow the graph frame by frame as a live recording does (the result "
+                        "equals the batch analysis)")
     add_texture_options(p)
     p.set_defaults(handler=run_analyze)
 
