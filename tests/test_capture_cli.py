@@ -1,0 +1,54 @@
+"""``record``, ``clips`` and ``devices`` end to end, on the command module's own parser (so these
+tests do not depend on the other command groups)."""
+from __future__ import annotations
+
+import argparse
+import time
+
+import pytest
+
+from installation.commands import capture as commands
+from test_capture_support import write_clip
+
+
+def run(argv):
+    parser = argparse.ArgumentParser()
+    commands.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.handler(args)
+
+
+def test_record_then_list(tmp_path, capsys):
+    video = tmp_path / "in.avi"
+    write_clip(video, frames=40, fps=30.0)
+    store = tmp_path / "store"
+    assert run(["record", "--source", f"replay:{video}", "--store", str(store),
+                "--frames", "25", "--name", "first"]) == 0
+    assert run(["record", "--source", f"replay:{video}", "--store", str(store),
+                "--name", "whole"]) == 0  # until the file ends
+    (store / "broken").mkdir()
+    capsys.readouterr()
+    assert run(["clips", "--store", str(store)]) == 0
+    out, err = capsys.readouterr()
+    lines = {line.split()[0]: line.split() for line in out.splitlines()[1:]}
+    assert lines["first"][1:4] == ["25", "0.8", "160x120"]
+    assert lines["whole"][1] == "40" and lines["whole"][-1] == f"replay:{video}"
+    assert "broken" in err and "skipped" in err
+
+
+def test_store_defaults_to_vt_store(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("VT_STORE", str(tmp_path / "env-store"))
+    assert run(["clips"]) == 0
+    assert str(tmp_path / "env-store") in capsys.readouterr().out
+
+
+def test_devices_answers_quickly_with_no_cameras(capsys):
+    start = time.monotonic()
+    assert run(["devices", "--timeout", "3"]) == 0
+    assert time.monotonic() - start < 5.0
+    assert capsys.readouterr().out.strip()
+
+
+def test_missing_camera_is_one_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="plugged in"):
+        run(["record", "--source", "v4l2:/dev/video-absent", "--store", str(tmp_path)])
