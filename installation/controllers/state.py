@@ -118,6 +118,7 @@ class _Plan:
     hat: tuple[str, Field] | None = None
     buttons: list[str] = field(default_factory=list)
     button_arrays: list[tuple[str, tuple[str, ...]]] = field(default_factory=list)
+    decode: object = None
 
 
 class Normaliser:
@@ -153,6 +154,9 @@ class Normaliser:
                         plan.buttons.append(f.name)
                         buttons[f.name] = False
             if plan.axes or plan.hat or plan.buttons or plan.button_arrays:
+                wanted = [n for n, _, _ in plan.axes] + plan.buttons + \
+                    [n for n, _ in plan.button_arrays] + ([plan.hat[0]] if plan.hat else [])
+                plan.decode = report.decoder(wanted)
                 self._plans[rid] = plan
         self._axes = axes
         self._hat: tuple[float, float] | None = None
@@ -170,7 +174,7 @@ class Normaliser:
         plan = self._plans.get(rid)
         if plan is None:
             return self.state                # a report we do not steer with (vendor, battery)
-        raw = plan.report.decode(data)
+        raw = plan.decode(data)  # type: ignore[operator]
         for name, f, dz in plan.axes:
             if name in raw:
                 self._axes[name] = normalise_axis(raw[name], f, dz)  # type: ignore[arg-type]

@@ -1,0 +1,81 @@
+"""``installation controllers``: listing (also with none) and --record to JSON Lines."""
+from __future__ import annotations
+
+import types
+from pathlib import Path
+
+import pytest
+
+from installation import cli
+from installation.commands import controllers as command
+from installation.controllers import (HidapiSource, RealTimeClock, Recording, ReportDescriptor,
+                                      ReportPlayer)
+
+FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+
+
+def _fake_source(present=True):
+    rec = Recording.load(FIXTURE)
+    clock = RealTimeClock()
+
+    class Dev(ReportPlayer):
+        def __init__(self):
+            pass
+
+        def open_path(self, path):
+            ReportPlayer.__init__(self, rec, clock)
+
+    def enumerate_(vid=0, pid=0):
+        if not present:
+            return []
+        return [{"path": b"/dev/hidraw4", "vendor_id": 0x054C, "product_id": 0x05C4,
+                 "usage_page": 1, "usage": 5, "product_string": "Wireless Controller"}]
+
+    return HidapiSource(types.SimpleNamespace(__name__="fakehid", enumerate=enumerate_, device=Dev))
+
+
+def test_registered():
+    assert "installation.commands.controllers" in cli.COMMAND_MODULES
+
+
+def test_list_none(monkeypatch, capsys):
+    monkeypatch.setattr(command, "_source", lambda backend: _fake_source(present=False))
+    assert cli.main(["controllers"]) == 0
+    assert "no game controllers found" in capsys.readouterr().out
+
+
+def test_list_real_backend_runs(capsys):
+    assert cli.main(["controllers"]) in (0, 2)       # 2 only where hidapi is not installed
+
+
+def test_list_one(monkeypatch, capsys):
+    monkeypatch.setattr(command, "_source", lambda backend: _fake_source())
+    assert cli.main(["controllers"]) == 0
+    out = capsys.readouterr().out
+    assert "/dev/hidraw4" in out and "054c:05c4" in out and "Game Pad" in out
+
+
+def test_record(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(command, "_source", lambda backend: _fake_source())
+    out = tmp_path / "rec.jsonl"
+    assert cli.main(["controllers", "--record", str(out), "--seconds", "0.7"]) == 0
+    rec = Recording.load(out)
+    assert rec.vendor_id == 0x054C and rec.product == "Wireless Controller"
+    assert 25 <= len(rec.reports) <= 40                       # 50 Hz for 0.7 s
+    assert all(0 <= t < 0.8 for t, _ in rec.reports)
+    assert ReportDescriptor.parse(rec.descriptor).decode(rec.reports[-1][1])["X"] > 200
+
+
+def test_record_without_controller_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(command, "_source", lambda backend: _fake_source(present=False))
+    assert cli.main(["controllers", "--record", str(tmp_path / "x.jsonl"), "--seconds", "1"]) == 2
+    assert "no game controller found" in capsys.readouterr().err
+    assert cli.main(["controllers", "--record", str(tmp_path / "x.jsonl"), "--device", "/dev/hidraw9"]) == 2
+
+
+def test_decode_benchmark_function_runs():
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import controller_decode
+    r = controller_decode.decode_time_per_report(repeats=1)
+    assert r["reports"] > 100 and 0 < r["decode"] < 10_000 and 0 < r["replay_poll"] < 10_000
