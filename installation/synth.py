@@ -4,9 +4,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+import numpy as np
+
+from installation.controllers import ControlMapping, SteeringMapper, open_controller
 from installation.texture.analysis import Analysis
 from installation.texture.loops import best_loop, schedule
-from installation.texture.player import LoopPlayer, RandomPlayer, Sequence, synthesize
+from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, SteeredPlayer,
+                                         synthesize)
+from installation.texture.steering import SteeringTables
+from installation.texture.velocity import frame_velocities
 
 
 @dataclass(frozen=True)
@@ -29,13 +35,42 @@ def make_player(analysis: Analysis, options: SynthOptions):
     raise ValueError(f"unknown mode {options.mode!r}; use random or loop")
 
 
-def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:
+def check_options(options: SynthOptions) -> None:
     if options.frames < 1:
         raise ValueError(f"--frames must be at least 1, got {options.frames}")
     if options.crossfade < 0:
         raise ValueError(f"--crossfade must be 0 (cuts) or more, got {options.crossfade}")
+
+
+def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:
+    check_options(options)
     return synthesize(make_player(analysis, options), options.frames, options.crossfade,
                       analysis.n)
+
+
+def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOptions,
+                       controller: str, control: str, fps: float,
+                       mapping: ControlMapping | None = None,
+                       ranges: list[tuple[int, int]] | None = None) -> Sequence:
+    """Random play steered by a controller (a device, or ``replay:FILE``).
+
+    Offline, output frame t meets the controller at time t / fps: the recording is read on that
+    clock, not the wall clock, so the result is the same however fast it renders.
+    """
+    check_options(options)
+    velocity = frame_velocities(frames) if control == "direction" else None
+    tables = SteeringTables(analysis, velocity=velocity, ranges=ranges)
+    player = SteeredPlayer(tables, seed=options.seed)
+    now = [0.0]
+    mapper = SteeringMapper(mapping, mode=control)
+    with open_controller(controller, clock=lambda: now[0], mapping=mapping,
+                         threaded=False) as ctl:
+        def steer(t: int) -> None:
+            now[0] = t / fps
+            s = mapper.update(ctl.poll())
+            player.steer(s.mode, s.vector, s.jump_rate)
+
+        return synthesize(player, options.frames, options.crossfade, analysis.n, steer)
 
 
 def sequence_document(seq: Sequence, fps: float, **extra) -> dict:

@@ -114,14 +114,21 @@ def parse_span(text: str, what: str) -> tuple[int, int]:
 
 
 def run_synth(args: argparse.Namespace) -> int:
-    from installation.synth import SynthOptions, sequence_document, synthesize_clip, write_json
+    from installation.synth import (SynthOptions, sequence_document, synthesize_clip,
+                                   synthesize_steered, write_json)
     options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
                            crossfade=args.crossfade,
                            loop_range=parse_span(args.loop_range, "--loop-range")
                            if args.loop_range else None)
     tex = load_and_analyze(args.clip, params_from(args), target=args.target,
                            target_weight=args.target_weight)
-    seq = synthesize_clip(tex.playing, options)
+    if args.controller and args.controller != "none":
+        if args.target:
+            raise ValueError("--target and --controller both steer; give one of them")
+        seq = synthesize_steered(tex.clip.frames, tex.analysis, options, args.controller,
+                                 args.control, tex.clip.fps)
+    else:
+        seq = synthesize_clip(tex.playing, options)
     if args.sequence_out:
         write_json(args.sequence_out, sequence_document(seq, tex.clip.fps, mode=args.mode,
                                                         seed=args.seed))
@@ -161,6 +168,12 @@ def register(sub) -> None:
     p.add_argument("--transition", choices=("crossfade", "morph"), default="crossfade",
                    help="how the renderer blends a jump (morph warps along optical flow)")
     p.add_argument("--sequence-out", metavar="SEQ.json", help="write the played sequence")
+    p.add_argument("--controller", default=None, metavar="SPEC",
+                   help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
+                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    p.add_argument("--control", choices=("direction", "range"), default="direction",
+                   help="what the first stick steers: the direction of motion or the "
+                        "target range of frames")
     p.add_argument("--out", metavar="VIDEO", help="render the texture to a video file")
     add_texture_options(p)
     p.set_defaults(handler=run_synth)

@@ -8,7 +8,7 @@ swap is a single reference assignment read once per step.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -36,11 +36,14 @@ class RandomPlayer:
     freezes, and since the future cost makes the dead end expensive, this is rare.
     """
 
+    JUMP_BOOST = 8.0  # at jump_rate 1 the natural successor weighs 1/(1 + 8) of its probability
+
     def __init__(self, graph: TransitionGraph, seed: int = 0, start: int = 0,
                  min_cost: np.ndarray | None = None):
         self.graph = graph
         self.rng = np.random.default_rng(seed)
         self.frame = start
+        self.jump_rate = 0.0  # 0..1, from the controller's trigger: how much more often to jump
         self._fallback = int(np.argmin(min_cost)) if min_cost is not None else 0
 
     def step(self) -> tuple[int, bool]:
@@ -49,6 +52,8 @@ class RandomPlayer:
         i = min(self.frame, g.n - 1)
         dst, prob = g.row(i)
         if dst.size:
+            if self.jump_rate > 0 and dst.size > 1:
+                prob = np.where(dst == i + 1, prob / (1 + self.JUMP_BOOST * self.jump_rate), prob)
             nxt = int(dst[np.searchsorted(np.cumsum(prob), self.rng.random() * prob.sum())
                           .clip(0, dst.size - 1)])
         elif g.recovery[i] >= 0:
@@ -57,6 +62,41 @@ class RandomPlayer:
             nxt = self._fallback
         self.frame = nxt
         return nxt, nxt != i + 1
+
+
+class SteeredPlayer:
+    """Random play whose graph follows the steering: a table per control setting.
+
+    After the table changes, the next ``settle`` frames follow the unconstrained graph: a few
+    free transitions smooth the switch instead of forcing the cheapest jump at once.
+    """
+
+    def __init__(self, tables, seed: int = 0, start: int = 0, settle: int = 3):
+        self.tables = tables
+        self.key, self.analysis = "free", tables.base
+        self.inner = RandomPlayer(tables.base.graph, seed=seed, start=start,
+                                  min_cost=tables.base.future.min_cost)
+        self.settle = settle
+        self._left = 0
+
+    @property
+    def frame(self) -> int:
+        return self.inner.frame
+
+    def steer(self, mode: str, vector: tuple[float, float] | None, jump_rate: float = 0.0) -> None:
+        key, analysis = self.tables.select(mode, vector)
+        if key != self.key:
+            self.key, self.analysis = key, analysis
+            self._left = self.settle
+        self.inner.jump_rate = jump_rate
+
+    def step(self) -> tuple[int, bool]:
+        if self._left > 0:
+            self._left -= 1
+            self.inner.graph = self.tables.base.graph
+        else:
+            self.inner.graph = self.analysis.graph
+        return self.inner.step()
 
 
 class LoopPlayer:
@@ -115,23 +155,31 @@ class Sequence:
         return [s.shown for s in self.steps]
 
 
-def iterate_steps(player, crossfade: int, n: int) -> Iterator[tuple[Step, tuple[int, int] | None]]:
+def iterate_steps(player, crossfade: int, n: int,
+                  before_step: Callable[[int], None] | None = None
+                  ) -> Iterator[tuple[Step, tuple[int, int] | None]]:
     """Endless (step, jump) pairs from ``player``, starting with its current frame; ``jump`` is
-    (from, to) on the output frame where a jump lands, else None.
+    (from, to) on the output frame where a jump lands, else None. ``before_step(t)`` runs before
+    output frame t is chosen (steering reads the controller there).
     """
     fader = Crossfader(crossfade, n)
     prev = player.frame
     yield Step(prev, prev, 0.0), None
+    t = 1
     while True:
+        if before_step is not None:
+            before_step(t)
+        t += 1
         frame, jumped = player.step()
         yield fader.feed(frame, jumped, prev), ((prev, frame) if jumped else None)
         prev = frame
 
 
-def synthesize(player, count: int, crossfade: int, n: int) -> Sequence:
+def synthesize(player, count: int, crossfade: int, n: int,
+               before_step: Callable[[int], None] | None = None) -> Sequence:
     """The first ``count`` output frames of ``player``."""
     steps, jumps = [], []
-    for t, (step, jump) in zip(range(count), iterate_steps(player, crossfade, n)):
+    for t, (step, jump) in zip(range(count), iterate_steps(player, crossfade, n, before_step)):
         steps.append(step)
         if jump:
             jumps.append((t, *jump))

@@ -1,0 +1,85 @@
+"""Steering tables: one future-cost solution per control setting, switched as the stick moves.
+
+Range control: the clip's frames fall in K target ranges (even bins, or ranges from the config,
+e.g. slow / variable / fast parts); the stick's x picks a range. Direction control: the cost of
+landing on frame j grows with the angle between its velocity v_j and the wanted direction u
+(a * C + b * angle(v_j, u)); tables exist for the 8 compass directions, and the stick picks the
+nearest. No control (stick at rest) uses the unconstrained table. Every table is solved once,
+up front, so a change of control switches tables at once.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from installation.texture.analysis import Analysis, with_penalty
+from installation.texture.control import mean_cost, range_penalty
+
+COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
+STILL_ANGLE = math.pi / 2  # a frame that does not move counts as neither with nor against u
+
+
+def angle_to(velocity: np.ndarray, u: tuple[float, float], min_speed: float) -> np.ndarray:
+    """Angle in [0, pi] between each v_j and u; STILL_ANGLE for frames slower than min_speed."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    cos = (velocity[:, 0] * u[0] + velocity[:, 1] * u[1]) / np.maximum(speed, 1e-9)
+    ang = np.arccos(np.clip(cos, -1.0, 1.0))
+    return np.where(speed >= min_speed, ang, STILL_ANGLE)
+
+
+def direction_penalty(velocity: np.ndarray, u: tuple[float, float], weight: float,
+                      unit: float) -> np.ndarray:
+    """b * angle(v_j, u), with b = ``weight`` mean costs per radian-over-pi."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    moving = speed[speed > 0]
+    min_speed = 0.25 * float(np.median(moving)) if moving.size else np.inf
+    return weight * unit * angle_to(velocity, u, min_speed) / math.pi
+
+
+def even_ranges(n: int, count: int) -> list[tuple[int, int]]:
+    edges = np.linspace(0, n, count + 1).round().astype(int)
+    return [(int(a), int(b) - 1) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def nearest_compass(u: tuple[float, float]) -> int:
+    return int(round(math.atan2(u[1], u[0]) / (math.pi / 4))) % 8
+
+
+class SteeringTables:
+    """The unconstrained analysis plus one analysis per range and per compass direction."""
+
+    def __init__(self, base: Analysis, velocity: np.ndarray | None = None,
+                 ranges: list[tuple[int, int]] | None = None, range_weight: float = 4.0,
+                 direction_weight: float = 4.0):
+        self.base = base
+        unit = mean_cost(base.cost_p)
+        self.ranges = ranges if ranges is not None else even_ranges(base.n, 4)
+        for a, b in self.ranges:
+            if not 0 <= a <= b < base.n:
+                raise ValueError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
+        self.by_range = [with_penalty(base, range_penalty(base.n, a, b, range_weight, unit))
+                         for a, b in self.ranges]
+        self.by_direction = []
+        if velocity is not None:
+            if len(velocity) != base.n:
+                raise ValueError("one velocity per frame is needed")
+            self.by_direction = [with_penalty(base, direction_penalty(velocity, u,
+                                                                      direction_weight, unit))
+                                 for u in COMPASS]
+
+    def select(self, mode: str, vector: tuple[float, float] | None) -> tuple[str, Analysis]:
+        """(key, analysis) for a steering setting; the key changes exactly when the table does."""
+        if vector is None:
+            return "free", self.base
+        if mode == "range":
+            pos = (vector[0] + 1.0) / 2.0 * self.base.n
+            k = next((i for i, (a, b) in enumerate(self.ranges) if pos <= b + 1),
+                     len(self.ranges) - 1)
+            return f"range{k}", self.by_range[k]
+        if mode == "direction":
+            if not self.by_direction:
+                raise ValueError("direction control needs frame velocities")
+            k = nearest_compass(vector)
+            return f"dir{k}", self.by_direction[k]
+        raise ValueError(f"unknown control mode {mode!r}; use direction or range")

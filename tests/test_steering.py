@@ -1,0 +1,84 @@
+"""Steering the texture with a recorded controller stream, through the same decoding path as a
+device: stick right makes the motion go right, left goes left; the range control brings the
+played frames into the chosen part of the clip and keeps them there."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from capture import load_clip
+from installation.synth import SynthOptions, synthesize_steered
+from installation.texture.analysis import TextureParams, analyze_features
+from installation.texture.features import frame_features
+from installation.texture.steering import SteeringTables, even_ranges, nearest_compass
+from installation.texture.velocity import frame_velocities
+from conftest import ROOT, run_cli
+
+RIGHT_LEFT = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+FPS = 30.0
+# the recording: centred 0-0.5 s, right 0.5-3.5 s, left 3.5-6.5 s, centred after
+RIGHT = slice(int(0.5 * FPS) + 10, int(3.5 * FPS))
+LEFT = slice(int(3.5 * FPS) + 10, int(6.5 * FPS))
+
+
+@pytest.fixture(scope="module")
+def block(fixture_clips):
+    clip = load_clip(str(fixture_clips["back_and_forth"]))
+    return clip, analyze_features(frame_features(clip.frames), TextureParams())
+
+
+def test_velocities_follow_the_block(block, truth):
+    clip, _ = block
+    vel = frame_velocities(clip.frames)
+    direction = np.array(truth["back_and_forth"]["direction"])
+    half = truth["back_and_forth"]["half_period"]
+    inner = [j for j in range(len(direction) - 1) if 1 < j % half < half - 2]
+    assert np.all(np.sign(vel[inner, 0]) == direction[inner])
+    assert np.all(np.abs(vel[inner, 1]) < 0.25 * np.abs(vel[inner, 0]))  # it moves sideways
+
+
+def test_stick_right_moves_right_and_left_moves_left(block, truth):
+    clip, analysis = block
+    direction = np.array(truth["back_and_forth"]["direction"])
+    seq = synthesize_steered(clip.frames, analysis, SynthOptions(frames=240, seed=1,
+                                                                 crossfade=0),
+                             f"replay:{RIGHT_LEFT}", "direction", FPS)
+    frames = np.array(seq.frames)
+    assert (direction[frames[RIGHT]] == 1).mean() > 0.95
+    assert (direction[frames[LEFT]] == -1).mean() > 0.95
+
+
+def test_range_control_enters_and_keeps_the_range(block):
+    clip, analysis = block
+    ranges = even_ranges(analysis.n, 4)
+    seq = synthesize_steered(clip.frames, analysis, SynthOptions(frames=240, seed=2,
+                                                                 crossfade=0),
+                             f"replay:{RIGHT_LEFT}", "range", FPS)
+    frames = np.array(seq.frames)
+    last, first = ranges[-1], ranges[0]
+    assert ((frames[RIGHT] >= last[0]) & (frames[RIGHT] <= last[1])).mean() > 0.95
+    assert ((frames[LEFT] >= first[0]) & (frames[LEFT] <= first[1])).mean() > 0.95
+
+
+def test_tables_switch_at_once_and_neutral_is_free(block):
+    clip, analysis = block
+    tables = SteeringTables(analysis, velocity=frame_velocities(clip.frames))
+    assert tables.select("direction", None)[0] == "free"
+    assert tables.select("direction", (1.0, 0.05))[0] == "dir0"
+    assert tables.select("direction", (0.0, -1.0))[0] == f"dir{nearest_compass((0, -1))}"
+    assert tables.select("range", (-1.0, 0.0))[0] == "range0"
+    assert tables.select("range", (1.0, 0.0))[0] == "range3"
+
+
+def test_synth_cli_takes_a_controller_recording(fixture_clips, tmp_path, truth):
+    out = tmp_path / "seq.json"
+    res = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "240",
+                  "--controller", f"replay:{RIGHT_LEFT}", "--control", "direction",
+                  "--crossfade", "0", "--sequence-out", str(out))
+    assert res.returncode == 0, res.stderr
+    frames = np.array(json.loads(out.read_text())["frames"])
+    direction = np.array(truth["back_and_forth"]["direction"])
+    assert (direction[frames[RIGHT]] == 1).mean() > 0.95
