@@ -14,7 +14,12 @@ import pytest
 from installation.controllers.descriptor import DescriptorError, ReportDescriptor
 from installation.controllers.usages import full_usage_name
 
-hidtools_hid = pytest.importorskip("hidtools.hid", reason="hid-tools (test dependency) not installed")
+try:
+    import hidtools.hid as hidtools_hid       # GPL: only ever imported by tests
+except ImportError:                           # the builders below still serve other tests
+    hidtools_hid = None
+needs_hidtools = pytest.mark.skipif(hidtools_hid is None,
+                                    reason="hid-tools (a test dependency) is not installed")
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 DS4_FILE = SHARED / "controllers" / "ds4_usb.rdesc"
@@ -163,6 +168,7 @@ def _their_array_value(f, values):
     return frozenset(active)
 
 
+@needs_hidtools
 @pytest.mark.parametrize("name", sorted(_descriptors()))
 def test_layout_matches_hidtools(name):
     raw = _descriptors()[name]
@@ -190,6 +196,7 @@ def test_layout_matches_hidtools(name):
                 assert a.full_usage == b.usage, where
 
 
+@needs_hidtools
 @pytest.mark.parametrize("name", sorted(_descriptors()))
 def test_random_reports_decode_like_hidtools(name):
     raw = _descriptors()[name]
