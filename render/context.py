@@ -7,6 +7,8 @@ float) so time-driven code (frame pacing) can be tested without waiting.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import time
 from typing import Callable
 
@@ -84,11 +86,40 @@ class GLContext:
         self.release()
 
 
+def _load_egl():
+    try:
+        egl = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+    except OSError:
+        return None
+    egl.eglGetCurrentContext.restype = egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    return egl
+
+
+_EGL = _load_egl()
+
+
+def egl_current_context() -> int:
+    """The EGL context current on this thread (0 if none).
+
+    Needed because moderngl's release destroys an EGL context without unbinding it, and with one
+    still current the GLX window context cannot be made current (libglvnd: BadAccess, which
+    Xlib turns into the process exiting).
+    """
+    return (_EGL.eglGetCurrentContext() or 0) if _EGL else 0
+
+
 class HeadlessContext(GLContext):
     """An EGL context with no surface: Mesa llvmpipe on a bare machine, the GPU where one is."""
 
     def __init__(self, size: tuple[int, int] = (1280, 720), clock: Clock | None = None):
         super().__init__(moderngl.create_standalone_context(backend="egl"), size, clock)
+        self._egl_context = egl_current_context()
+
+    def _close(self) -> None:
+        self.ctx.release()
+        if self._egl_context and egl_current_context() == self._egl_context:
+            _EGL.eglMakeCurrent(_EGL.eglGetCurrentDisplay(), None, None, None)
 
 
 def create_context(

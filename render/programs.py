@@ -15,15 +15,32 @@ def shader_source(name: str) -> str:
     return (SHADERS / name).read_text()
 
 
+def build_program(ctx: moderngl.Context, vertex: str, fragment: str,
+                  defines: dict[str, int] | None = None, **uniforms) -> moderngl.Program:
+    """Compile two shader files; ``defines`` go in after each ``#version`` line."""
+    def source(name: str) -> str:
+        version, rest = shader_source(name).split("\n", 1)
+        lines = [f"#define {key} {value}" for key, value in (defines or {}).items()]
+        return "\n".join([version, *lines, rest])
+
+    program = ctx.program(vertex_shader=source(vertex), fragment_shader=source(fragment))
+    set_uniforms(program, **uniforms)
+    return program
+
+
+def set_uniforms(program: moderngl.Program, **values) -> None:
+    """Set uniforms by name, skipping those the compiler removed as unused in this variant."""
+    for name, value in values.items():
+        member = program.get(name, None)
+        if member is not None:
+            member.value = value
+
+
 def fullscreen_program(ctx: moderngl.Context, fragment: str,
                        **uniforms) -> tuple[moderngl.Program, moderngl.VertexArray]:
-    """A program of ``fullscreen.vert.glsl`` and ``fragment``, with its vertex array.
+    """``fullscreen.vert.glsl`` with ``fragment``, and its vertex array.
 
-    ``uniforms`` are set once (sampler units, say). Draw with ``vao.render(vertices=3)``;
-    release both.
+    Draw with ``vao.render(vertices=3)``; release both.
     """
-    program = ctx.program(vertex_shader=shader_source("fullscreen.vert.glsl"),
-                          fragment_shader=shader_source(fragment))
-    for name, value in uniforms.items():
-        program[name] = value
+    program = build_program(ctx, "fullscreen.vert.glsl", fragment, **uniforms)
     return program, ctx.vertex_array(program, [])

@@ -1,11 +1,12 @@
 """The two-pass renderer: regions composited at source resolution, then fitted to the output.
 
 Pass 1 draws each region's frame (a, a and b crossfaded, or a and b morphed along optical flow)
-into a source-sized framebuffer, through the region's mask, over the regions drawn before it.
-Only the mask's bounding box is rasterised (scissor), so regions that tile the picture cost
-about one full-frame pass between them. Pass 2 scales that picture to the output size with
-letterbox or crop. The output stays in an offscreen framebuffer whose first row is the image's
-top row: :meth:`Renderer.read` needs no flip, and a window gets it through :meth:`present`.
+into a source-sized framebuffer, through the region's mask, over the regions drawn before it,
+tile by tile (:mod:`render.regions`: empty tiles skipped, blending only on feathered edges).
+Pass 2 scales that picture to the output size with letterbox or crop; when the output is the
+source size it is skipped and pass 1 draws straight into the output. The output stays in an
+offscreen framebuffer whose first row is the image's top row: :meth:`Renderer.read` needs no
+flip, and a window shows it through :meth:`Renderer.present`.
 """
 from __future__ import annotations
 
@@ -21,10 +22,11 @@ from .context import GLContext, check_gl
 from .flow import FlowCache
 from .frame_cache import FrameCache, FrameKey, FrameProvider
 from .geometry import place
-from .programs import fullscreen_program
+from .programs import build_program, set_uniforms
+from .regions import prepare_masks
 
 TRANSITIONS = ("cut", "crossfade", "morph")
-_CUT, _CROSSFADE, _MORPH = 0, 1, 2
+_CUT, _CROSSFADE, _MORPH = 0, 1, 2  # the MODE each pass-1 program is compiled with
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,12 +72,15 @@ class Renderer:
     is called on a frame-cache miss and for the two frames of each new morph pair. Frames can
     also be pushed with ``renderer.frames.upload(key, image)``. ``output_size`` defaults to the
     context's size. Until :meth:`set_regions` is called there is one region covering everything.
+    ``shader`` names the pass-1 fragment shader in render/shaders (the benchmark swaps in its
+    floor); ``flow_*`` tune the morph's DIS flow (see :class:`~render.flow.FlowCache`).
     """
 
     def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
                  output_size: tuple[int, int] | None = None, fit: str = "letterbox",
                  frame_provider: FrameProvider | None = None, cache_bytes: int = 512 << 20,
-                 flow_downscale: int = 2, flow_preset: str = "medium", flow_capacity: int = 8):
+                 flow_downscale: int = 2, flow_preset: str = "medium", flow_capacity: int = 8,
+                 shader: str = "composite.frag.glsl"):
         self.context = context
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.source_size = (int(source_size[0]), int(source_size[1]))
@@ -84,16 +89,20 @@ class Renderer:
         self.fit = fit
         self.provider = frame_provider or _no_provider
         self._resources: list = []
+        self._tile_objects: list = []
         try:
             self.frames = self._own(FrameCache(self.ctx, self.source_size, cache_bytes))
             self.flows = self._own(FlowCache(self.ctx, flow_capacity, flow_downscale, flow_preset))
             self._blit = self._own(Blit(self.ctx))
-            self._program, self._vao = fullscreen_program(
-                self.ctx, "composite.frag.glsl", u_frames=0, u_masks=1, u_flow=2)
-            self._own(self._vao), self._own(self._program)
-            self._source, self._source_fbo = self._target(self.source_size)
+            self._programs = [self._own(build_program(
+                self.ctx, "tiles.vert.glsl", shader, {"MODE": mode},
+                u_frames=0, u_masks=1, u_flow=2, u_size=self.source_size))
+                for mode in (_CUT, _CROSSFADE, _MORPH)]
             self.output_texture, self._output_fbo = self._target(self.output_size)
-            self._masks: moderngl.TextureArray | None = None
+            if self.placement.viewport == (0, 0, *self.source_size):  # same size: no pass 2
+                self._source, self._source_fbo = self.output_texture, self._output_fbo
+            else:
+                self._source, self._source_fbo = self._target(self.source_size)
             self.set_regions([np.ones(self.source_size[::-1], np.float32)])
         except BaseException:
             self.release()
@@ -112,12 +121,7 @@ class Renderer:
     @property
     def regions(self) -> int:
         """How many regions :meth:`set_regions` defined."""
-        return len(self.region_boxes)
-
-    @property
-    def masks(self) -> moderngl.TextureArray:
-        """The R8 mask array, one layer a region (as :meth:`set_regions` stored them)."""
-        return self._masks
+        return len(self._tiles.opaque)
 
     def set_regions(self, masks: Sequence[np.ndarray], feather_px: float = 0.0) -> None:
         """Set the region masks: float HxW arrays in [0, 1] at source resolution, one a region.
@@ -126,66 +130,55 @@ class Renderer:
         already there (``out = mix(out, region, mask)``, starting from black); make region 0 all
         ones to have a background. Masks are used as given unless ``feather_px`` > 0, in which
         case each is blurred with a Gaussian of sigma ``feather_px / 2`` (soft edge about
-        ``feather_px`` wide either side) - pass hard 0/1 masks then.
+        ``feather_px`` wide either side) - pass hard 0/1 masks then. Masks are stored as 8 bits.
         """
         w, h = self.source_size
-        if not masks:
-            raise ValueError("set_regions needs at least one mask")
-        stack = np.empty((len(masks), h, w), np.uint8)
-        boxes = []
-        for i, mask in enumerate(masks):
-            mask = np.asarray(mask, np.float32)
-            if mask.shape != (h, w):
-                raise ValueError(f"mask {i} is {mask.shape}; expected ({h}, {w})")
-            if feather_px > 0:
-                mask = cv2.GaussianBlur(mask, (0, 0), feather_px / 2)
-            stack[i] = np.rint(np.clip(mask, 0.0, 1.0) * 255.0)
-            boxes.append(_bounding_box(stack[i]))
-        if self._masks is not None:
-            self._masks.release()
-            self._masks = None
-        self._masks = self.ctx.texture_array((w, h, len(masks)), 1, stack.tobytes())
-        check_gl(self.ctx, f"{len(masks)} {w}x{h} region masks")
-        self.region_boxes: list[tuple[int, int, int, int] | None] = boxes  # (x, y, w, h)
+        tiles = prepare_masks(masks, self.source_size, feather_px)
+        self._release_tiles()
+        self._masks = self.ctx.texture_array((w, h, len(tiles.masks)), 1, tiles.masks.tobytes())
+        self._tile_objects.append(self._masks)
+        check_gl(self.ctx, f"{len(tiles.masks)} {w}x{h} region masks")
+        buffer = self.ctx.buffer(tiles.vertices.tobytes())
+        self._tile_objects.append(buffer)
+        self._vaos = [self.ctx.vertex_array(program, [(buffer, "2f", "in_pixel")])
+                      for program in self._programs]
+        self._tile_objects.extend(self._vaos)
+        self._tiles = tiles
 
     def draw(self, layers: Sequence[RegionLayer]) -> None:
-        """Render one output frame; regions without a layer stay black (or show what lies
-        under them)."""
-        plans = [layer.plan() for layer in layers]
+        """Render one output frame; pixels that no layer's region covers stay black."""
         for layer in layers:
             if not 0 <= layer.region < self.regions:
                 raise ValueError(f"region {layer.region} does not exist ({self.regions} regions)")
+        plans = [layer.plan() for layer in layers]
         keys = [key for _, a, b in plans for key in (a, b) if key is not None]
         slots = iter(self.frames.layers(keys, self.provider))
 
         fbo = self._source_fbo
         fbo.use()
-        fbo.scissor = None
         fbo.viewport = (0, 0, *self.source_size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
-        self.ctx.enable(moderngl.BLEND)
-        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self.ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA  # premultiplied
         self.frames.texture.use(0)
         self._masks.use(1)
-        program = self._program
-        program["u_size"] = self.source_size
+        covered = False  # whether anything lies under the next region yet
         for layer, (mode, a, b) in zip(layers, plans):
             layer_a = next(slots)
             layer_b = next(slots) if b is not None else layer_a
-            box = self.region_boxes[layer.region]
-            if box is None:
-                continue
             if mode == _MORPH:
                 self.flows.texture((a, b), lambda: (self.provider(*a), self.provider(*b))).use(2)
-            program["u_mode"] = mode
-            program["u_mask"] = layer.region
-            program["u_layer_a"] = layer_a
-            program["u_layer_b"] = layer_b
-            program["u_weight"] = float(layer.weight)
-            fbo.scissor = box
-            self._vao.render(moderngl.TRIANGLES, vertices=3)
-        fbo.scissor = None
-        self._blit.draw(self._source, self._output_fbo, self.placement)
+            set_uniforms(self._programs[mode], u_mask=layer.region, u_layer_a=layer_a,
+                         u_layer_b=layer_b, u_weight=float(layer.weight))
+            vao = self._vaos[mode]
+            for (first, count), blend in ((self._tiles.opaque[layer.region], False),
+                                          (self._tiles.partial[layer.region], covered)):
+                if count:
+                    (self.ctx.enable if blend else self.ctx.disable)(moderngl.BLEND)
+                    vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+                    covered = True
+        self.ctx.disable(moderngl.BLEND)
+        if self._source is not self.output_texture:
+            self._blit.draw(self._source, self._output_fbo, self.placement)
 
     def read(self) -> np.ndarray:
         """The last drawn output as BGR uint8 (H, W, 3), top row first."""
@@ -199,28 +192,22 @@ class Renderer:
         placement = place(self.output_size, framebuffer.size, "letterbox")
         self._blit.draw(self.output_texture, framebuffer, placement, flip=flip)
 
+    def _release_tiles(self) -> None:
+        for resource in reversed(self._tile_objects):
+            resource.release()
+        self._tile_objects.clear()
+
     def release(self) -> None:
         """Release every GL object the renderer made (not the context); safe to call twice."""
         if self._resources:  # moderngl rebinds the bound framebuffer later: not a deleted one
             self.ctx.detect_framebuffer(0).use()
+        self._release_tiles()
         for resource in reversed(self._resources):
             resource.release()
         self._resources.clear()
-        if getattr(self, "_masks", None) is not None:
-            self._masks.release()
-            self._masks = None
 
     def __enter__(self) -> "Renderer":
         return self
 
     def __exit__(self, *exc) -> None:
         self.release()
-
-
-def _bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    """(x, y, w, h) of the non-zero pixels of ``mask``, or None if it is empty."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
-        return None
-    cols = np.flatnonzero(mask.any(axis=0))
-    return (int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1))

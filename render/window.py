@@ -8,7 +8,7 @@ from __future__ import annotations
 import glfw
 import moderngl
 
-from .context import Clock, GLContext
+from .context import Clock, GLContext, egl_current_context
 
 _open_windows = 0
 
@@ -57,6 +57,9 @@ class WindowContext(GLContext):
     def __init__(self, *, size: tuple[int, int], fullscreen: bool, monitor: str | int | None,
                  vsync: bool, title: str, clock: Clock | None):
         global _open_windows
+        if egl_current_context():
+            raise WindowUnavailableError("a headless (EGL) context is current on this thread; "
+                                         "release it before opening a window")
         if _open_windows == 0 and not glfw.init():
             raise WindowUnavailableError(f"glfw could not start: {_glfw_error()}")
         _open_windows += 1

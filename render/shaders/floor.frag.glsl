@@ -1,9 +1,11 @@
 #version 330
-// Benchmark floor (benchmarks/render.py): the texture reads of a crossfading region in
-// composite.frag.glsl (mask, frame a, frame b) and nothing else, to show what the real shader
-// costs above the memory traffic it cannot avoid.
+// Benchmark floor (benchmarks/render.py): the texture reads of composite.frag.glsl for each MODE
+// and nothing else, drawn through the same pipeline, to show what the real shader costs above
+// the memory traffic it cannot avoid.
 uniform sampler2DArray u_frames;
 uniform sampler2DArray u_masks;
+uniform sampler2D u_flow;
+uniform vec2 u_size;
 uniform int u_mask;
 uniform int u_layer_a;
 uniform int u_layer_b;
@@ -12,7 +14,16 @@ out vec4 f_color;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    f_color = vec4(texelFetch(u_frames, ivec3(px, u_layer_a), 0).rgb
-                   + texelFetch(u_frames, ivec3(px, u_layer_b), 0).rgb,
-                   texelFetch(u_masks, ivec3(px, u_mask), 0).r);
+    vec4 sum = texelFetch(u_masks, ivec3(px, u_mask), 0).rrrr;
+#if MODE == 2
+    vec2 uv = gl_FragCoord.xy / u_size;
+    vec2 f = texture(u_flow, uv).xy;
+    sum += texture(u_frames, vec3(uv - f, u_layer_a)) + texture(u_frames, vec3(uv + f, u_layer_b));
+#else
+    sum += texelFetch(u_frames, ivec3(px, u_layer_a), 0);
+#if MODE == 1
+    sum += texelFetch(u_frames, ivec3(px, u_layer_b), 0);
+#endif
+#endif
+    f_color = sum;
 }
