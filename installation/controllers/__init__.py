@@ -3,7 +3,8 @@ its own report descriptor, with hot-plug, recording and replay, and a mapping to
 
 Layers, lowest first (each module's docstring says why it is built the way it is):
 
-* :mod:`.descriptor` - report descriptor parser and report decoder (no hid-tools: GPL).
+* :mod:`.descriptor`, :mod:`.parser` - report descriptor model, parser, report decoder
+  (our own: hid-tools is GPL and appears only in tests).
 * :mod:`.state` - raw values to a :class:`ControlState` (axes in [-1, 1], hat, buttons).
 * :mod:`.devices` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
 * :mod:`.recording` - JSON Lines recordings and a report player that replaces the hidapi device.
