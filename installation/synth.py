@@ -51,14 +51,16 @@ def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:
 def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOptions,
                        controller: str, control: str, fps: float,
                        mapping: ControlMapping | None = None,
-                       ranges: list[tuple[int, int]] | None = None) -> Sequence:
+                       ranges: list[tuple[int, int]] | None = None,
+                       mask: np.ndarray | None = None) -> Sequence:
     """Random play steered by a controller (a device, or ``replay:FILE``).
 
     Offline, output frame t meets the controller at time t / fps: the recording is read on that
-    clock, not the wall clock, so the result is the same however fast it renders.
+    clock, not the wall clock, so the result is the same however fast it renders. ``mask``
+    restricts the velocities to a region.
     """
     check_options(options)
-    velocity = frame_velocities(frames) if control == "direction" else None
+    velocity = frame_velocities(frames, mask) if control == "direction" else None
     tables = SteeringTables(analysis, velocity=velocity, ranges=ranges)
     player = SteeredPlayer(tables, seed=options.seed)
     now = [0.0]
@@ -84,3 +86,28 @@ def write_json(path: str, doc: dict) -> None:
     with open(path, "w") as fh:
         json.dump(doc, fh)
         fh.write("\n")
+
+
+@dataclass(frozen=True)
+class Steer:
+    """How a controller steers a synthesis: its spec, the control mode, which region (or all)."""
+
+    controller: str
+    control: str = "direction"
+    region: int | None = None  # None: every region
+
+
+def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions, fps: float,
+                   steer: Steer | None, mask: np.ndarray | None = None,
+                   region_id: int | None = None) -> Sequence:
+    """A plain or a steered synthesis, as ``steer`` says for this region."""
+    if steer is not None and (steer.region is None or steer.region == region_id):
+        return synthesize_steered(frames, analysis, options, steer.controller, steer.control,
+                                  fps, mask=mask)
+    return synthesize_clip(analysis, options)
+
+
+def region_document(textures, sequences: list[Sequence]) -> list[dict]:
+    """The per-region part of SEQ.json: id, bbox [x, y, w, h], frames, jumps."""
+    return [{"id": t.region.id, "bbox": list(t.region.bbox), "frames": seq.frames,
+             "jumps": [list(j) for j in seq.jumps]} for t, seq in zip(textures, sequences)]

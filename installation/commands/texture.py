@@ -114,30 +114,76 @@ def parse_span(text: str, what: str) -> tuple[int, int]:
 
 
 def run_synth(args: argparse.Namespace) -> int:
-    from installation.synth import (SynthOptions, sequence_document, synthesize_clip,
-                                   synthesize_steered, write_json)
+    from dataclasses import replace
+
+    from installation.synth import (Steer, SynthOptions, region_document, sequence_document,
+                                    synthesize_any, write_json)
     options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
                            crossfade=args.crossfade,
                            loop_range=parse_span(args.loop_range, "--loop-range")
                            if args.loop_range else None)
-    tex = load_and_analyze(args.clip, params_from(args), target=args.target,
-                           target_weight=args.target_weight)
+    steer = None
     if args.controller and args.controller != "none":
         if args.target:
             raise ValueError("--target and --controller both steer; give one of them")
-        seq = synthesize_steered(tex.clip.frames, tex.analysis, options, args.controller,
-                                 args.control, tex.clip.fps)
-    else:
-        seq = synthesize_clip(tex.playing, options)
+        steer = Steer(args.controller, args.control,
+                      None if args.steer_region == "all" else int(args.steer_region))
+    params = params_from(args)
+    tex = load_and_analyze(args.clip, params, target=args.target,
+                           target_weight=args.target_weight)
+    frames, fps = tex.clip.frames, tex.clip.fps
+    analysis = tex.analysis if steer else tex.playing
+    seq = synthesize_any(frames, analysis, options, fps, steer, region_id=0)
+    doc = sequence_document(seq, fps, mode=args.mode, seed=args.seed)
+    region_steps, masks = [seq.steps], None
+    if args.regions:
+        from installation.region_texture import (analyze_regions, background_steps,
+                                                 region_masks)
+        regions = pick_regions(args.regions, frames)
+        textures = analyze_regions(frames, regions, params)
+        seqs = [synthesize_any(frames, t.analysis, replace(options, seed=args.seed + t.region.id),
+                               fps, steer, mask=t.region.mask, region_id=t.region.id)
+                for t in textures]
+        doc["regions"] = region_document(textures, seqs)
+        doc["background"] = args.background
+        region_steps = [background_steps(args.background, args.frames, frames, seq)]
+        region_steps += [s.steps for s in seqs]
+        masks = region_masks(regions, (frames.shape[2], frames.shape[1]))
     if args.sequence_out:
-        write_json(args.sequence_out, sequence_document(seq, tex.clip.fps, mode=args.mode,
-                                                        seed=args.seed))
+        write_json(args.sequence_out, doc)
     if args.out:
         from installation.render_video import render_steps
-        written = render_steps(tex.clip.frames, [seq.steps], args.out, tex.clip.fps,
-                               transition=args.transition)
+        written = render_steps(frames, region_steps, args.out, fps, masks=masks,
+                               transition=args.transition, feather_px=args.feather)
         print(f"wrote {written} frames to {args.out}", file=sys.stderr)
     print(f"synthesized {len(seq.steps)} frames with {len(seq.jumps)} jumps", file=sys.stderr)
+    return 0
+
+
+def pick_regions(spec: str, frames: np.ndarray):
+    from installation.regions import find_regions, regions_from_config
+    if spec == "auto":
+        regions = find_regions(frames)
+        if not regions:
+            raise ValueError("no moving region found in this clip; give masks instead of auto")
+        return regions
+    return regions_from_config(spec, (frames.shape[2], frames.shape[1]))
+
+
+def run_regions(args: argparse.Namespace) -> int:
+    from capture import load_clip
+    from installation.regions import regions_overlay
+    clip = load_clip(args.clip)
+    regions = pick_regions(args.masks or "auto", clip.frames)
+    for r in regions:
+        x, y, w, h = r.bbox
+        print(f"region {r.id}: bbox x={x} y={y} w={w} h={h}, {int(r.mask.sum())} pixels")
+    if args.plot:
+        from installation.region_texture import still_frame
+        import cv2
+        img = regions_overlay(clip.frames[still_frame(clip.frames)], regions)
+        if not cv2.imwrite(args.plot, img):
+            raise OSError(f"{args.plot}: cannot write the plot")
     return 0
 
 
@@ -175,5 +221,21 @@ def register(sub) -> None:
                    help="what the first stick steers: the direction of motion or the "
                         "target range of frames")
     p.add_argument("--out", metavar="VIDEO", help="render the texture to a video file")
+    p.add_argument("--steer-region", default="all", metavar="ID|all",
+                   help="with --regions: which region the controller steers")
+    p.add_argument("--regions", metavar="auto|MASKS", default=None,
+                   help="loop parts of the picture independently: auto (from motion), PNG "
+                        "masks (comma-separated) or a .json/.toml region file")
+    p.add_argument("--background", choices=("still", "texture"), default="still",
+                   help="with --regions: what the static background shows")
+    p.add_argument("--feather", type=float, default=6.0, metavar="PX",
+                   help="with --regions: soft edge of region masks, in pixels")
     add_texture_options(p)
     p.set_defaults(handler=run_synth)
+
+    p = sub.add_parser("regions", help="show the regions found in a clip", formatter_class=fmt)
+    p.add_argument("clip", help="video file")
+    p.add_argument("--masks", default=None, metavar="MASKS",
+                   help="PNG masks or a region file instead of finding regions from motion")
+    p.add_argument("--plot", metavar="PNG", help="draw the regions over a frame of the clip")
+    p.set_defaults(handler=run_regions)
