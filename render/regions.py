@@ -47,8 +47,8 @@ def prepare_masks(masks: Sequence[np.ndarray], size: tuple[int, int],
         stack[i] = np.rint(np.clip(mask, 0.0, 1.0) * 255.0)
         low, high = _tile_extremes(stack[i])
         spans = []
-        for rows, cols in (np.nonzero(low == 255), np.nonzero((high > 0) & (low < 255))):
-            quads = _quads(rows, cols, w, h)
+        for chosen in (low == 255, (high > 0) & (low < 255)):
+            quads = _quads(_rectangles(chosen), w, h)
             corners.append(quads)
             spans.append((count, len(quads)))
             count += len(quads)
@@ -66,9 +66,28 @@ def _tile_extremes(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tiles.min(axis=(1, 3)), tiles.max(axis=(1, 3))
 
 
-def _quads(rows: np.ndarray, cols: np.ndarray, w: int, h: int) -> np.ndarray:
-    """Two triangles (six corners) per tile, clipped to the picture."""
-    x0, y0 = cols * TILE, rows * TILE
-    x1, y1 = np.minimum(x0 + TILE, w), np.minimum(y0 + TILE, h)
+def _rectangles(chosen: np.ndarray) -> np.ndarray:
+    """Cover the True tiles of a (rows, cols) grid with few rectangles (r0, c0, r1, c1).
+
+    Runs along each row, merged with the same run in the rows below: a full mask is one
+    rectangle, a feathered quadrant a handful. llvmpipe pays per triangle, and a tile split in
+    two triangles shades its diagonal twice, so fewer, larger rectangles are much faster.
+    """
+    done, open_runs = [], {}
+    for r, row in enumerate(np.vstack([chosen, np.zeros_like(chosen[:1])])):
+        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+        runs = set(zip(edges[::2].tolist(), edges[1::2].tolist()))
+        for run in set(open_runs) - runs:
+            done.append((open_runs.pop(run), run[0], r, run[1]))
+        for run in runs - set(open_runs):
+            open_runs[run] = r
+    return np.array(done, np.int64).reshape(-1, 4)
+
+
+def _quads(rects: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Two triangles (six corners) per rectangle of tiles, in pixels clipped to the picture."""
+    r0, c0, r1, c1 = rects.T
+    x0, y0 = c0 * TILE, r0 * TILE
+    x1, y1 = np.minimum(c1 * TILE, w), np.minimum(r1 * TILE, h)
     corners = np.stack([x0, y0, x1, y0, x0, y1, x1, y0, x1, y1, x0, y1], axis=1)
     return corners.reshape(-1, 2)

@@ -94,10 +94,11 @@ class Renderer:
             self.frames = self._own(FrameCache(self.ctx, self.source_size, cache_bytes))
             self.flows = self._own(FlowCache(self.ctx, flow_capacity, flow_downscale, flow_preset))
             self._blit = self._own(Blit(self.ctx))
-            self._programs = [self._own(build_program(
-                self.ctx, "tiles.vert.glsl", shader, {"MODE": mode},
-                u_frames=0, u_masks=1, u_flow=2, u_size=self.source_size))
-                for mode in (_CUT, _CROSSFADE, _MORPH)]
+            self._programs = {  # (mode, opaque) -> program
+                (mode, opaque): self._own(build_program(
+                    self.ctx, "tiles.vert.glsl", shader, {"MODE": mode, "OPAQUE": int(opaque)},
+                    u_frames=0, u_masks=1, u_flow=2, u_size=self.source_size))
+                for mode in (_CUT, _CROSSFADE, _MORPH) for opaque in (False, True)}
             self.output_texture, self._output_fbo = self._target(self.output_size)
             if self.placement.viewport == (0, 0, *self.source_size):  # same size: no pass 2
                 self._source, self._source_fbo = self.output_texture, self._output_fbo
@@ -140,9 +141,9 @@ class Renderer:
         check_gl(self.ctx, f"{len(tiles.masks)} {w}x{h} region masks")
         buffer = self.ctx.buffer(tiles.vertices.tobytes())
         self._tile_objects.append(buffer)
-        self._vaos = [self.ctx.vertex_array(program, [(buffer, "2f", "in_pixel")])
-                      for program in self._programs]
-        self._tile_objects.extend(self._vaos)
+        self._vaos = {variant: self.ctx.vertex_array(program, [(buffer, "2f", "in_pixel")])
+                      for variant, program in self._programs.items()}
+        self._tile_objects.extend(self._vaos.values())
         self._tiles = tiles
 
     def draw(self, layers: Sequence[RegionLayer]) -> None:
@@ -167,15 +168,15 @@ class Renderer:
             layer_b = next(slots) if b is not None else layer_a
             if mode == _MORPH:
                 self.flows.texture((a, b), lambda: (self.provider(*a), self.provider(*b))).use(2)
-            set_uniforms(self._programs[mode], u_mask=layer.region, u_layer_a=layer_a,
-                         u_layer_b=layer_b, u_weight=float(layer.weight))
-            vao = self._vaos[mode]
-            for (first, count), blend in ((self._tiles.opaque[layer.region], False),
-                                          (self._tiles.partial[layer.region], covered)):
-                if count:
-                    (self.ctx.enable if blend else self.ctx.disable)(moderngl.BLEND)
-                    vao.render(moderngl.TRIANGLES, vertices=count, first=first)
-                    covered = True
+            for (first, count), opaque in ((self._tiles.opaque[layer.region], True),
+                                           (self._tiles.partial[layer.region], False)):
+                if not count:
+                    continue
+                set_uniforms(self._programs[mode, opaque], u_mask=layer.region,
+                             u_layer_a=layer_a, u_layer_b=layer_b, u_weight=float(layer.weight))
+                (self.ctx.enable if covered and not opaque else self.ctx.disable)(moderngl.BLEND)
+                self._vaos[mode, opaque].render(moderngl.TRIANGLES, vertices=count, first=first)
+                covered = True
         self.ctx.disable(moderngl.BLEND)
         if self._source is not self.output_texture:
             self._blit.draw(self._source, self._output_fbo, self.placement)

@@ -4,9 +4,10 @@
 // region's mask: blending (ONE, ONE_MINUS_SRC_ALPHA) lays the region over the regions drawn
 // before it, and where nothing lies below (or the mask is 1) it is written without blending.
 //
-// MODE is defined by the program that compiles this file (render/programs.py): 0 cut (a only),
-// 1 crossfade, 2 morph. One program per mode, because llvmpipe runs both sides of a branch,
-// even a uniform one, and the morph side's filtered reads would slow every region down.
+// MODE and OPAQUE are defined by the renderer that compiles this file: MODE 0 cut (a only),
+// 1 crossfade, 2 morph; OPAQUE 1 for tiles where the mask is 1 throughout, which skips the mask
+// read. One program per variant, because llvmpipe runs both sides of a branch, even a uniform
+// one, and each texture read costs about 4 ms a 1080p frame there.
 //
 // Texture row 0 is the image's top row (frames are uploaded straight from numpy), and so is
 // framebuffer row 0 here: pixel (x, y) of the image is gl_FragCoord (x + 0.5, y + 0.5).
@@ -23,7 +24,11 @@ out vec4 f_color;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
+#if OPAQUE
+    float mask = 1.0;
+#else
     float mask = texelFetch(u_masks, ivec3(px, u_mask), 0).r;
+#endif
     vec3 color;
 #if MODE == 2
     // Flow f maps a pixel of a to where it is in b: a(x) ~ b(x + f). At time w a point of a

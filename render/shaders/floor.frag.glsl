@@ -1,7 +1,7 @@
 #version 330
 // Benchmark floor (benchmarks/render.py): the texture reads of composite.frag.glsl for each MODE
-// and nothing else, drawn through the same pipeline, to show what the real shader costs above
-// the memory traffic it cannot avoid.
+// and OPAQUE, drawn through the same pipeline, with no arithmetic beyond adding what was read,
+// to show what the real shader costs above the memory traffic it cannot avoid.
 uniform sampler2DArray u_frames;
 uniform sampler2DArray u_masks;
 uniform sampler2D u_flow;
@@ -14,16 +14,21 @@ out vec4 f_color;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 sum = texelFetch(u_masks, ivec3(px, u_mask), 0).rrrr;
+#if OPAQUE
+    float mask = 1.0;
+#else
+    float mask = texelFetch(u_masks, ivec3(px, u_mask), 0).r;
+#endif
 #if MODE == 2
     vec2 uv = gl_FragCoord.xy / u_size;
     vec2 f = texture(u_flow, uv).xy;
-    sum += texture(u_frames, vec3(uv - f, u_layer_a)) + texture(u_frames, vec3(uv + f, u_layer_b));
+    vec3 color = texture(u_frames, vec3(uv - f, u_layer_a)).rgb
+               + texture(u_frames, vec3(uv + f, u_layer_b)).rgb;
+#elif MODE == 1
+    vec3 color = texelFetch(u_frames, ivec3(px, u_layer_a), 0).rgb
+               + texelFetch(u_frames, ivec3(px, u_layer_b), 0).rgb;
 #else
-    sum += texelFetch(u_frames, ivec3(px, u_layer_a), 0);
-#if MODE == 1
-    sum += texelFetch(u_frames, ivec3(px, u_layer_b), 0);
+    vec3 color = texelFetch(u_frames, ivec3(px, u_layer_a), 0).rgb;
 #endif
-#endif
-    f_color = sum;
+    f_color = vec4(color, mask);
 }
