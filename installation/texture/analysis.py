@@ -86,6 +86,12 @@ def check_clip_length(n: int, params: TextureParams) -> None:
                          f"with taps={params.taps} and min gap={params.min_gap}")
 
 
+def backward_is_usable(best: float, step: float, params: TextureParams) -> bool:
+    """Whether a best backward jump of cost ``best`` is usable, given the mean step between
+    consecutive frames: at most ``max_jump_factor`` steps (see :func:`check_backward_transition`)."""
+    return bool(np.isfinite(best) and best <= params.max_jump_factor * max(step, 1e-12))
+
+
 def check_backward_transition(d: np.ndarray, cost: np.ndarray, params: TextureParams) -> None:
     """Refuse a clip whose best backward jump would show as a cut.
 
@@ -96,9 +102,12 @@ def check_backward_transition(d: np.ndarray, cost: np.ndarray, params: TexturePa
     step = float(np.mean(np.diagonal(d, 1))) if n > 1 else 0.0
     back = cost[np.tril_indices(n)]
     best = float(back.min()) if back.size else np.inf
-    if not np.isfinite(best) or best > params.max_jump_factor * max(step, 1e-12):
-        raise ValueError("the clip has no usable backward transition: no two moments look alike "
-                         "(record a longer clip of a repeating motion, or lower --min-gap)")
+    if not backward_is_usable(best, step, params):
+        raise ValueError(NO_BACKWARD)
+
+
+NO_BACKWARD = ("the clip has no usable backward transition: no two moments look alike "
+               "(record a longer clip of a repeating motion, or lower --min-gap)")
 
 
 def analyze_features(features: np.ndarray, params: TextureParams = TextureParams(),
@@ -126,24 +135,44 @@ def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
 
 
 def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
-                 penalty: np.ndarray | None, report: Progress) -> Analysis:
-    """The stages after the transition cost (shared by the batch and the control paths)."""
+                 penalty: np.ndarray | None, report: Progress, auto_sigma: float | None = None,
+                 policy: np.ndarray | None = None,
+                 primitives: list[PrimitiveLoop] | None = None) -> Analysis:
+    """The stages after the transition cost (shared by the batch, control and incremental paths).
+
+    The incremental analyzer passes what it already knows: ``auto_sigma`` (from running sums of
+    the costs), ``policy`` (a warm start for the future cost) and ``primitives`` (its running list
+    of the cheapest backward transitions); None computes them here from ``cost``.
+    """
     cost_p = np.power(cost, params.p, dtype=np.float64)
     sigma = params.sigma
     if sigma is None:
-        sigma = choose_sigma(cost, params.sigma_multiple, params.p)
+        sigma = auto_sigma if auto_sigma is not None else choose_sigma(
+            cost, params.sigma_multiple, params.p)
     check_backward_transition(d, cost, params)
     if penalty is not None:
         cost_p = cost_p + penalty[None, :]
     report("future cost", 2, 4)
-    fut = solve_future_cost(cost_p, params.alpha, params.tolerance)
+    fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
     report("probabilities", 3, 4)
-    future = fut.matrix(cost_p, params.alpha)
-    p = probabilities(future, sigma)
-    recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
-    graph = prune(p, params.prune_threshold, recovery)
-    prims = primitive_loops(cost, params.loop_candidates, min_length=params.min_gap)
-    loops = compound_loops(prims, min(params.max_loop_length, 4 * d.shape[0]))
+    p, graph = transition_graph(d, cost_p, fut, sigma, params)
+    prims = primitives if primitives is not None else primitive_loops(
+        cost, params.loop_candidates, min_length=params.min_gap)
+    loops = clip_loops(prims, d.shape[0], params)
     report("done", 4, 4)
     return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma, future=fut,
                     prob=p.astype(np.float32), graph=graph, primitives=prims, loops=loops)
+
+
+def transition_graph(d: np.ndarray, cost_p: np.ndarray, fut: FutureCost, sigma: float,
+                     params: TextureParams) -> tuple[np.ndarray, TransitionGraph]:
+    """Dense probabilities and the pruned graph from a solved future cost."""
+    future = fut.matrix(cost_p, params.alpha)
+    p = probabilities(future, sigma)
+    recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
+    return p, prune(p, params.prune_threshold, recovery)
+
+
+def clip_loops(prims: list[PrimitiveLoop], n: int, params: TextureParams) -> dict[int, CompoundLoop]:
+    """The compound loops of a clip of n frames from its primitive loops."""
+    return compound_loops(prims, min(params.max_loop_length, 4 * n))

@@ -34,6 +34,39 @@ def binomial_weights(m: int) -> np.ndarray:
     return w / w.sum()
 
 
+def valid_end(n: int, m: int) -> int:
+    """End (exclusive) of the rows/cols of D' whose whole window lies in a clip of n frames.
+
+    They are ``m .. n - m`` for m > 0 (empty while n < 2m) and all of ``0 .. n - 1`` for m = 0.
+    """
+    if m == 0:
+        return n
+    return max(n - m + 1, m)
+
+
+def filter_row_block(d_rows: np.ndarray, first: int, a0: int, a1: int, m: int,
+                     n: int) -> np.ndarray:
+    """Rows a0..a1-1 of D' over columns 0..n-1, from D rows ``first ..`` (``d_rows[r]`` is
+    D[first + r, :n]; it must hold rows a0 - m .. a1 + m - 2).
+
+    Rows a0..a1-1 must be valid (``m <= a0``, ``a1 <= valid_end(n, m)``); columns outside the
+    valid range are +inf. The taps are summed in the same order as :func:`filter_dynamics`, so a
+    block equals the matching rows of the whole filtered matrix bit for bit.
+    """
+    if m == 0:
+        return np.array(d_rows[a0 - first:a1 - first, :n], dtype=np.float32)
+    w = binomial_weights(m)
+    out = np.full((max(a1 - a0, 0), n), np.inf, dtype=np.float32)
+    lo, hi = m, valid_end(n, m)
+    if hi <= lo or a1 <= a0:
+        return out
+    acc = out[:, lo:hi]
+    acc[...] = 0.0
+    for tap, k in zip(w, range(-m, m)):
+        acc += np.float32(tap) * d_rows[a0 + k - first:a1 + k - first, lo + k:hi + k]
+    return out
+
+
 def filter_dynamics(d: np.ndarray, m: int) -> np.ndarray:
     """D'[i, j] = sum_{k=-m}^{m-1} w_k D[i+k, j+k]; +inf where the window leaves the clip.
 
@@ -44,16 +77,28 @@ def filter_dynamics(d: np.ndarray, m: int) -> np.ndarray:
     n = d.shape[0]
     if m == 0:
         return d.copy()
-    w = binomial_weights(m)
     out = np.full_like(d, np.inf)
-    lo, hi = m, n - m + 1  # rows/cols whose whole window i-m .. i+m-1 lies inside the clip
+    lo, hi = m, valid_end(n, m)  # rows/cols whose whole window i-m .. i+m-1 lies inside the clip
     if hi <= lo:
         return out
-    acc = out[lo:hi, lo:hi]
-    acc[...] = 0.0
-    for tap, k in zip(w, range(-m, m)):
-        acc += np.float32(tap) * d[lo + k:hi + k, lo + k:hi + k]
+    out[lo:hi] = filter_row_block(d, 0, lo, hi, m, n)
     return out
+
+
+def apply_transition_rules(c: np.ndarray, row0: int, col0: int, n: int, min_gap: int) -> None:
+    """In place, on the block ``c`` = C[row0:, col0:] of a clip of n frames: the last frame's row
+    is +inf (the dead end), jumps landing within ``min_gap`` of the successor are +inf and the
+    natural successor i -> i+1 costs 0. Shared by the batch and the incremental analysis.
+    """
+    rows = np.arange(row0, row0 + c.shape[0])
+    cols = np.arange(col0, col0 + c.shape[1])
+    c[rows == n - 1] = np.inf
+    if min_gap > 0:
+        near = np.abs(cols[None, :] - (rows[:, None] + 1)) < min_gap
+        c[near] = np.inf
+    succ = rows + 1 - col0
+    ok = (rows < n - 1) & (succ >= 0) & (succ < c.shape[1])
+    c[np.flatnonzero(ok), succ[ok]] = 0.0
 
 
 def transition_cost(dp: np.ndarray, min_gap: int) -> np.ndarray:
@@ -63,12 +108,7 @@ def transition_cost(dp: np.ndarray, min_gap: int) -> np.ndarray:
     dead end). Jumps that land within ``min_gap`` frames of the successor are forbidden (+inf):
     they show as a frozen picture (j = i) or a tiny loop circling a few frames, never as motion.
     """
-    n = dp.shape[0]
     c = np.full_like(dp, np.inf)
     c[:-1] = dp[1:]
-    if min_gap > 0:
-        idx = np.arange(n)
-        near = np.abs(idx[None, :] - (idx[:-1, None] + 1)) < min_gap
-        c[:-1][near] = np.inf
-    c[np.arange(n - 1), np.arange(1, n)] = 0.0
+    apply_transition_rules(c, 0, 0, dp.shape[0], min_gap)
     return c

@@ -16,6 +16,7 @@ towards them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -28,6 +29,7 @@ class FutureCost:
     sweeps: int  # full Bellman sweeps (policy improvements) it took
     residual: float  # max relative Bellman residual at the end
     tolerance: float
+    policy: np.ndarray | None = None  # the final policy pi(i) (a warm start for a later solve)
 
     def matrix(self, cost_p: np.ndarray, alpha: float) -> np.ndarray:
         """F[i -> j] = C^p[i, j] + alpha * m_j as float64 (inf stays inf)."""
@@ -97,28 +99,52 @@ def initial_policy(cost_p: np.ndarray) -> np.ndarray:
     return policy
 
 
-def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAULT_TOLERANCE,
-                      max_sweeps: int = 200) -> FutureCost:
-    """Solve m_i = min_j(C^p[i, j] + alpha m_j) by policy iteration.
+def policy_iteration(sweep: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                     policy: np.ndarray, step: np.ndarray, alpha: float,
+                     tolerance: float = DEFAULT_TOLERANCE, max_sweeps: int = 200) -> FutureCost:
+    """Policy iteration from ``policy`` (with ``step[i]``, the cost of i -> policy[i]).
 
-    ``cost_p`` is C^p with +inf for forbidden transitions (and the whole last row).
+    ``sweep(discounted)`` returns, for every row i, the best destination, min_j (C^p[i, j] +
+    discounted[j]) and the C^p of that best transition. The dense solver passes a sweep over the
+    N x N matrix, the incremental analyzer's sparse mode one over each frame's kept candidates.
     """
-    if not 0.0 < alpha < 1.0:
-        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
-    n = cost_p.shape[0]
-    rows = np.arange(n)
-    policy = initial_policy(cost_p)
     m = None
     residual = np.inf
-    for sweep in range(1, max_sweeps + 1):
-        step = cost_p[rows, policy].astype(np.float64)
+    policy = np.asarray(policy, dtype=np.int64).copy()
+    step = np.asarray(step, dtype=np.float64).copy()
+    for count in range(1, max_sweeps + 1):
         m = evaluate_policy(step, policy, alpha)
-        best, m_new = bellman_sweep(cost_p, alpha * m)
+        best, m_new, best_step = sweep(alpha * m)
         finite = np.isfinite(m_new) & np.isfinite(m)
         scale = np.maximum(np.abs(m_new[finite]), 1e-300)
         residual = float(np.max(np.abs(m_new[finite] - m[finite]) / scale)) if finite.any() else 0.0
         changed = (m_new < m * (1 - 1e-12)) & np.isfinite(m_new)
         if not changed.any() and residual <= tolerance:
-            return FutureCost(min_cost=m, sweeps=sweep, residual=residual, tolerance=tolerance)
+            return FutureCost(min_cost=m, sweeps=count, residual=residual, tolerance=tolerance,
+                              policy=policy)
         policy = np.where(changed, best, policy)
-    return FutureCost(min_cost=m, sweeps=max_sweeps, residual=residual, tolerance=tolerance)
+        step = np.where(changed, best_step, step)
+    return FutureCost(min_cost=m, sweeps=max_sweeps, residual=residual, tolerance=tolerance,
+                      policy=policy)
+
+
+def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAULT_TOLERANCE,
+                      max_sweeps: int = 200, policy: np.ndarray | None = None) -> FutureCost:
+    """Solve m_i = min_j(C^p[i, j] + alpha m_j) by policy iteration.
+
+    ``cost_p`` is C^p with +inf for forbidden transitions (and the whole last row). ``policy``
+    (optional) is where to start from, e.g. the previous solution of a clip that has grown;
+    :func:`initial_policy` otherwise.
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
+    n = cost_p.shape[0]
+    rows = np.arange(n)
+    if policy is None:
+        policy = initial_policy(cost_p)
+
+    def sweep(discounted):
+        best, value = bellman_sweep(cost_p, discounted)
+        return best, value, cost_p[rows, best]
+
+    return policy_iteration(sweep, policy, cost_p[rows, policy], alpha, tolerance, max_sweeps)

@@ -14,13 +14,19 @@ def choose_sigma(cost: np.ndarray, multiple: float, p: float) -> float:
     a temperature dominated by the many very unlike pairs: on the back-and-forth fixture a quarter
     of all jumps then reverse the motion; with this choice none do.
     """
+    vals = cost[np.isfinite(cost) & (cost > 0)]
+    return sigma_from_mean(vals.mean() if vals.size else None, multiple, p)
+
+
+def sigma_from_mean(mean: float | None, multiple: float, p: float) -> float:
+    """sigma from the mean finite non-zero cost (None: there is none), as in :func:`choose_sigma`;
+    the incremental analyzer keeps that mean as running sums instead of rescanning C."""
     if multiple <= 0:
         raise ValueError(f"sigma multiple must be positive, got {multiple}")
-    vals = cost[np.isfinite(cost) & (cost > 0)]
-    if vals.size == 0:
+    if mean is None:
         raise ValueError("the clip has no usable transition besides plain playback "
                          "(too short, or every frame differs too much)")
-    return float((multiple * vals.mean()) ** p)
+    return float((multiple * mean) ** p)
 
 
 def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
