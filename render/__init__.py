@@ -22,9 +22,15 @@ A minimal end-to-end run, headless, writing a video::
                 out.write(renderer)          # or: image = renderer.read()  (BGR uint8)
         renderer.release()
 
+Regions: ``renderer.set_regions([background_ones, mask1, ...], feather_px=0)``; layers draw in
+list order, each over the ones before through its mask. Frames can be pushed instead of
+provided: ``renderer.frames.upload((clip_id, index), bgr)``.
+
 Live, in a window: ``context = render.create_context(headless=False, fullscreen=True,
 monitor=0)`` and ``out = render.WindowOutput(context, fps=30)``; ``out.write(renderer)`` waits
 for the frame's slot, presents it and counts ``out.dropped``; stop when ``out.should_close``.
+A process uses either a headless context or windows at a time: release the headless one first
+(mixing EGL and GLX contexts on one thread is refused with a clear error).
 """
 from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
 from .flow import FlowCache, dense_flow

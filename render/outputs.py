@@ -7,6 +7,7 @@ output texture straight to the screen.
 """
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import cv2
@@ -97,15 +98,20 @@ class PngOutput(Output):
 class WindowOutput(Output):
     """Presents a renderer's frames in a window context at ``fps``, on an absolute schedule.
 
-    Frame k is shown at t0 + k / fps (t0: the first write) whatever the display's refresh rate;
-    with vsync the swap lands on the first refresh after that. A frame too late for its slot
-    takes the next one and the missed slots count in ``dropped``. ``context.clock`` drives the
-    schedule; ``sleep`` is injectable for tests. The context stays the caller's to release.
+    Frame k is shown at t0 + k / fps (t0: the first write) whatever the display's refresh rate:
+    with vsync the pacer wakes half a refresh early, so the swap lands on the refresh nearest
+    the frame's time (a 25 fps clip on a 60 Hz display shows frames for 2 or 3 refreshes, and
+    never drifts). A frame too late for its slot takes the next one and the missed slots count
+    in ``dropped``; ``pacer.frame`` is the slot the next frame lands in, for a player that wants
+    to skip content to keep up. ``context.clock`` drives the schedule; ``sleep`` is injectable
+    for tests. The context stays the caller's to release.
     """
 
-    def __init__(self, context: GLContext, fps: float, sleep=None):
+    def __init__(self, context: GLContext, fps: float, sleep=time.sleep):
         self.context = context
-        self.pacer = FramePacer(fps, context.clock, *([sleep] if sleep else []))
+        refresh = getattr(context, "refresh_rate", None)
+        lead = 0.5 / refresh if refresh and getattr(context, "vsync", False) else 0.0
+        self.pacer = FramePacer(fps, context.clock, sleep, lead)
 
     @property
     def dropped(self) -> int:

@@ -11,13 +11,18 @@ from typing import Callable
 
 
 class FramePacer:
-    """Waits until each frame is due. ``clock`` and ``sleep`` are injectable for tests."""
+    """Waits until each frame is due. ``clock`` and ``sleep`` are injectable for tests.
+
+    ``lead`` wakes that many seconds before the due time: with vsync a swap waits for the next
+    refresh, so waking half a refresh early lands each frame on the refresh nearest its time.
+    """
 
     def __init__(self, fps: float, clock: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep):
+                 sleep: Callable[[float], None] = time.sleep, lead: float = 0.0):
         if fps <= 0:
             raise ValueError(f"fps must be positive, not {fps}")
         self.fps = float(fps)
+        self.lead = float(lead)
         self._clock = clock
         self._sleep = sleep
         self.t0: float | None = None
@@ -41,7 +46,7 @@ class FramePacer:
         missed = max(0, int((now - self.due(self.frame)) * self.fps))
         self.frame += missed
         self.dropped += missed
-        delay = self.due(self.frame) - now
+        delay = self.due(self.frame) - self.lead - now
         if delay > 0:
             self._sleep(delay)
         self.frame += 1

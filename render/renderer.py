@@ -86,7 +86,6 @@ class Renderer:
         self.source_size = (int(source_size[0]), int(source_size[1]))
         self.output_size = tuple(int(v) for v in (output_size or context.size))
         self.placement = place(self.source_size, self.output_size, fit)
-        self.fit = fit
         self.provider = frame_provider or _no_provider
         self._resources: list = []
         self._tile_objects: list = []
@@ -162,7 +161,7 @@ class Renderer:
         self.ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA  # premultiplied
         self.frames.texture.use(0)
         self._masks.use(1)
-        covered = False  # whether anything lies under the next region yet
+        covered = False  # whether an earlier layer drew anything (a region's tiles are disjoint)
         for layer, (mode, a, b) in zip(layers, plans):
             layer_a = next(slots)
             layer_b = next(slots) if b is not None else layer_a
@@ -176,7 +175,7 @@ class Renderer:
                              u_layer_a=layer_a, u_layer_b=layer_b, u_weight=float(layer.weight))
                 (self.ctx.enable if covered and not opaque else self.ctx.disable)(moderngl.BLEND)
                 self._vaos[mode, opaque].render(moderngl.TRIANGLES, vertices=count, first=first)
-                covered = True
+            covered = True
         self.ctx.disable(moderngl.BLEND)
         if self._source is not self.output_texture:
             self._blit.draw(self._source, self._output_fbo, self.placement)

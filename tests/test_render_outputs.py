@@ -90,3 +90,14 @@ def test_png_frames_are_exact(gl, tmp_path):
             assert np.array_equal(cv2.imread(str(tmp_path / "png" / f"frame_{out.frames - 1:06d}.png")), image)
     assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
         "frame_000000.png", "frame_000001.png", "frame_000002.png"]
+
+
+def test_pacer_wakes_early_by_its_lead_for_vsync():
+    clock = FakeClock()
+    pacer = FramePacer(25, clock, clock.sleep, lead=1 / 120)  # half a 60 Hz refresh
+    pacer.wait()
+    pacer.wait()
+    assert clock.now == pytest.approx(100.0 + 1 / 25 - 1 / 120)
+    for _ in range(500):
+        pacer.wait()
+    assert pacer.dropped == 0 and clock.now == pytest.approx(100.0 + 501 / 25 - 1 / 120)
