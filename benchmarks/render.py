@@ -2,8 +2,9 @@
 
     python benchmarks/render.py [--frames N]
 
-For 1280x720 and 1920x1080 (source = output) it times one crossfading region and four
-crossfading regions (feathered quadrants), each with and without readback, plus a morph.
+For 1280x720 and 1920x1080 (source = output: one pass) and 1280x720 shown at 1920x1080 (both
+passes) it times one crossfading region and four crossfading regions (feathered quadrants),
+each with and without readback, plus a morph.
 The floor of each figure is a second renderer whose pass-1 shader is render/shaders/floor.frag.glsl:
 the same texture reads (mask, frames, flow), the same tiles, blending and readback, no blend
 arithmetic. Real and floor runs alternate and each figure is the best of a few, to steady the
@@ -26,7 +27,7 @@ import numpy as np  # noqa: E402
 
 import render  # noqa: E402
 
-SIZES = [(1280, 720), (1920, 1080)]
+CASES = [((1280, 720), (1280, 720)), ((1920, 1080), (1920, 1080)), ((1280, 720), (1920, 1080))]
 CLIP_FRAMES = 8
 
 
@@ -93,6 +94,38 @@ def upload_ms(context, size, frames: list[np.ndarray]) -> tuple[float, float]:
     return 1e3 * (t1 - t0) / len(frames), 1e3 * (t2 - t1) / len(frames)
 
 
+FIGURES = [(1, "crossfade", False), (1, "crossfade", True), (4, "crossfade", False),
+           (4, "crossfade", True), (1, "morph", False)]  # (regions, transition, readback)
+
+
+def run_case(context, source, output, frames: int, repeat: int, rows: list, notes: list) -> None:
+    """Time every figure for one (source, output) size against its floor."""
+    w, h = source
+    label = f"{w}x{h}" + (f"->{output[0]}x{output[1]}" if output != source else "")
+    clip = {("c", i): textured(w, h, i) for i in range(CLIP_FRAMES)}
+    pair = [render.Renderer(context, source, output, shader=shader,
+                            frame_provider=lambda c, i: clip[c, i],
+                            cache_bytes=CLIP_FRAMES * w * h * 4)
+            for shader in ("composite.frag.glsl", "floor.frag.glsl")]
+    try:
+        for regions, transition, readback in FIGURES:
+            masks = quadrant_masks(w, h) if regions == 4 else [np.ones((h, w), np.float32)]
+            for r in pair:
+                r.set_regions(masks, feather_px=16)
+            if transition == "morph":
+                t0 = time.perf_counter()
+                pair[0].flows.texture(("c", 0), lambda: (clip["c", 0], clip["c", 3]))
+                notes.append(f"{label} DIS flow per morph pair (medium, at 1/2 size): "
+                             f"{1e3 * (time.perf_counter() - t0):.1f} ms")
+            real, floor = best_of(pair, repeat, regions=regions, transition=transition,
+                                  readback=readback, frames=frames)
+            rows.append((f"{label} {regions} region{'s' * (regions > 1)} {transition}"
+                         f"{' + readback' if readback else ''}", real, floor))
+    finally:
+        for r in pair:
+            r.release()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=30, help="frames per timed run")
@@ -101,36 +134,13 @@ def main() -> None:
     rows, notes = [], []
     with render.create_context(headless=True) as context:
         notes.append(f"GL renderer: {context.renderer_name}")
-        for w, h in SIZES:
-            clip = {("c", i): textured(w, h, i) for i in range(CLIP_FRAMES)}
-            pair = [render.Renderer(context, (w, h), (w, h), shader=shader,
-                                    frame_provider=lambda c, i: clip[c, i],
-                                    cache_bytes=CLIP_FRAMES * w * h * 4)
-                    for shader in ("composite.frag.glsl", "floor.frag.glsl")]
-            try:
-                figures = [(1, "crossfade", False), (1, "crossfade", True),
-                           (4, "crossfade", False), (4, "crossfade", True), (1, "morph", False)]
-                for regions, transition, readback in figures:
-                    masks = quadrant_masks(w, h) if regions == 4 else [np.ones((h, w), np.float32)]
-                    for r in pair:
-                        r.set_regions(masks, feather_px=16)
-                    if transition == "morph":
-                        t0 = time.perf_counter()
-                        pair[0].flows.texture(("c", 0), lambda: (clip["c", 0], clip["c", 3]))
-                        notes.append(f"{w}x{h} DIS flow per morph pair (medium, at 1/2 size): "
-                                     f"{1e3 * (time.perf_counter() - t0):.1f} ms")
-                    real, floor = best_of(pair, args.repeat, regions=regions,
-                                          transition=transition, readback=readback,
-                                          frames=args.frames)
-                    rows.append((f"{w}x{h} {regions} region{'s' * (regions > 1)} {transition}"
-                                 f"{' + readback' if readback else ''}", real, floor))
-            finally:
-                for r in pair:
-                    r.release()
-            fresh = [textured(w, h, 100 + i) for i in range(16)]
-            rgba_ms, rgb_ms = upload_ms(context, (w, h), fresh)
-            notes.append(f"{w}x{h} upload per frame: {rgba_ms:.2f} ms BGR->RGBA8 into the cache "
-                         f"(RGB8 direct: {rgb_ms:.2f} ms, {rgb_ms / rgba_ms:.1f}x)")
+        for source, output in CASES:
+            run_case(context, source, output, args.frames, args.repeat, rows, notes)
+        for size in sorted({source for source, _ in CASES}):
+            fresh = [textured(*size, 100 + i) for i in range(16)]
+            rgba_ms, rgb_ms = upload_ms(context, size, fresh)
+            notes.append(f"{size[0]}x{size[1]} upload per frame: {rgba_ms:.2f} ms BGR->RGBA8 "
+                         f"into the cache (RGB8 direct: {rgb_ms:.2f} ms, {rgb_ms / rgba_ms:.1f}x)")
     width = max(len(r[0]) for r in rows)
     print(f"{'figure':<{width}}  {'fps':>7}  {'floor':>7}  {'ratio':>5}")
     for name, value, base in rows:

@@ -84,6 +84,8 @@ class Renderer:
         self.context = context
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.source_size = (int(source_size[0]), int(source_size[1]))
+        if output_size is None and not hasattr(context, "size"):
+            raise ValueError("output_size is needed with a bare moderngl context")
         self.output_size = tuple(int(v) for v in (output_size or context.size))
         self.placement = place(self.source_size, self.output_size, fit)
         self.provider = frame_provider or _no_provider
