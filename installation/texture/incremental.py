@@ -1,0 +1,433 @@
+"""The incremental analyzer: the transition graph grows while the camera records.
+
+A recorder thread calls :meth:`IncrementalAnalyzer.append` with the features of each new frame
+(or a batch); a player thread reads :attr:`IncrementalAnalyzer.snapshot`. Two worker threads do
+the rest:
+
+- *ingest* takes all frames pending (at most ``max_batch``) and runs them as one batch through
+  :class:`~installation.texture.growing.GrowingCosts`: one matrix product against the stored
+  features, then only the new rows and columns of D' and C. Batching is adaptive: while one batch
+  is processed the next frames queue up, so one frame at a time costs no more than the product.
+- *refresh* solves the future cost again (policy iteration warm-started from the previous
+  policy), recomputes probabilities, pruning and loops, and publishes an immutable
+  :class:`GraphSnapshot` by one reference assignment under a lock. A player swaps to a new
+  snapshot between two frames and never sees a half-updated graph (its arrays are read-only).
+
+When all frames are in and the refresh has caught up, the dense result equals the batch analysis
+of the same frames (:func:`analyze_incrementally` returns the same :class:`Analysis`).
+
+Dense and sparse mode
+---------------------
+Up to ``dense_limit`` frames the analyzer keeps N x N D and C (float32) and every refresh runs the
+batch's dense stages. Beyond, it drops them and works on per-frame tables only: memory grows as
+N (features, N x k candidates), not N^2. How sparse mode differs from the dense analysis:
+
+1. Each frame keeps its ``k`` cheapest transitions by C (exact values: entries of C never change
+   once computed, so a row's list only ever merges new entries), plus the natural successor.
+   A transition outside a frame's k cheapest does not exist for the sparse solver, so
+2. the future cost is the exact Bellman solution *on the kept transitions*: m_i is never below
+   the dense m_i, and equal wherever the dense optimal path uses kept transitions only (the cheap
+   jumps a path takes are almost always among the k cheapest);
+3. probabilities are normalised over the kept transitions of the row, not the whole row. This
+   only matters for the prune threshold (0.01 of the row): a transition near the threshold may
+   be kept by one and dropped by the other. Local maxima are exact: each candidate stores the
+   costs of its neighbours j-1 and j+1. After pruning both renormalise over what they keep, so a
+   transition kept by both has the same probability where the kept sets agree;
+4. a frame left without transitions recovers to the cheapest D^p + alpha m_j among its ``k``
+   nearest frames by D (dense: among all frames);
+5. sigma, the mean step, the best backward transitions and the primitive loops are exact
+   (running sums and a running list of the ``loop_candidates`` cheapest backward jumps).
+
+Before a snapshot is *playable* (a usable backward transition exists, as the batch's
+``check_backward_transition`` requires, and the clip is long enough) its graph is plain playback
+(each frame to the next, the last frame back to frame 0), so a player can start at once.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from installation.texture.analysis import (Analysis, Progress, TextureParams, analyze_cost,
+                                           backward_is_usable, check_clip_length, clip_loops,
+                                           transition_graph)
+from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
+from installation.texture.growing import GrowingCosts
+from installation.texture.loops import CompoundLoop, PrimitiveLoop
+from installation.texture.probabilities import TransitionGraph, sigma_from_mean
+from installation.texture.sparse import (SparseTable, solve_sparse, sparse_graph,
+                                         sparse_initial_policy)
+
+DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
+CANDIDATES = 32  # k: transitions kept per frame in sparse mode
+MAX_BATCH = 64  # frames per ingest batch at most
+
+
+@dataclass(frozen=True)
+class GraphSnapshot:
+    """An immutable view of the graph over the first ``frames`` frames (arrays read-only)."""
+
+    frames: int
+    graph: TransitionGraph
+    min_cost: np.ndarray  # m_i (float64), +inf for doomed frames and before playable
+    sigma: float  # nan while no transition besides plain playback exists
+    playable: bool  # a usable loop exists: the graph can play a texture
+    created: float  # clock() when published
+    since_first: float  # seconds from the first appended frame to publication
+    sparse: bool
+    sweeps: int  # future-cost sweeps of this refresh (warm-started)
+    converged: bool
+    primitives: tuple[PrimitiveLoop, ...] = ()
+    loops: tuple[CompoundLoop, ...] = ()  # cheapest first
+
+
+def _freeze(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False
+
+
+def forward_graph(n: int) -> TransitionGraph:
+    """Plain playback: i -> i+1, the last frame back to frame 0 (before a loop exists)."""
+    src = np.arange(max(n - 1, 0), dtype=np.int32)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    ptr[1:n] = np.arange(1, n)
+    ptr[n] = max(n - 1, 0)
+    recovery = np.full(n, -1, dtype=np.int32)
+    if n:
+        recovery[n - 1] = 0
+    return TransitionGraph(n=n, src=src, dst=src + 1, prob=np.ones(src.size, np.float32),
+                           ptr=ptr, recovery=recovery)
+
+
+class IncrementalAnalyzer:
+    """Grows a clip's transition graph as frames arrive; publishes immutable snapshots.
+
+    ``background=False`` runs nothing in threads: :meth:`append` ingests at once and
+    :meth:`refresh` publishes (deterministic, for tests and for :func:`analyze_incrementally`'s
+    callers that want no threads). ``clock`` is injectable (seconds, monotonic).
+    """
+
+    def __init__(self, params: TextureParams = TextureParams(), *, dense_limit: int = DENSE_LIMIT,
+                 k: int = CANDIDATES, max_batch: int = MAX_BATCH, background: bool = True,
+                 clock: Callable[[], float] = time.monotonic):
+        if k < 1 or max_batch < 1:
+            raise ValueError("k and max_batch must be at least 1")
+        self.params = params
+        self.max_batch = max_batch
+        self._clock = clock
+        self._costs = GrowingCosts(params, dense_limit, k)
+        self._state = threading.Lock()  # guards _costs
+        self._cv = threading.Condition()  # guards pending, counters, snapshot, error
+        self._pending: list[np.ndarray] = []
+        self._appended = 0
+        self._ingested = 0
+        self._append_times = np.empty(1024)
+        self._delays: list[np.ndarray] = []
+        self._first: float | None = None
+        self._playable_at: float | None = None
+        self._snapshot: GraphSnapshot | None = None
+        self._future: FutureCost | None = None  # last solution (warm start)
+        self._error: BaseException | None = None
+        self._closed = False
+        self._threads: list[threading.Thread] = []
+        if background:
+            for name, target in (("ingest", self._ingest_loop), ("refresh", self._refresh_loop)):
+                t = threading.Thread(target=self._guard(target), name=f"texture-{name}",
+                                     daemon=True)
+                t.start()
+                self._threads.append(t)
+
+    # --- the recorder's side ----------------------------------------------------------------
+    def append(self, features: np.ndarray) -> None:
+        """Queue one feature row (d,) or a batch (b, d); returns at once in background mode."""
+        x = np.array(features, dtype=np.float32, copy=True, ndmin=2)
+        if x.ndim != 2:
+            raise ValueError("append takes one feature row or a batch of rows")
+        now = self._clock()
+        with self._cv:
+            self._raise_error()
+            if self._closed:
+                raise RuntimeError("the analyzer is closed")
+            if self._first is None:
+                self._first = now
+            if self._appended + x.shape[0] > self._append_times.size:
+                grown = np.empty(max(2 * self._append_times.size, self._appended + x.shape[0]))
+                grown[:self._appended] = self._append_times[:self._appended]
+                self._append_times = grown
+            self._append_times[self._appended:self._appended + x.shape[0]] = now
+            self._appended += x.shape[0]
+            self._pending.append(x)
+            self._cv.notify_all()
+        if not self._threads:
+            self._ingest_pending()
+
+    # --- the player's side ------------------------------------------------------------------
+    @property
+    def snapshot(self) -> GraphSnapshot | None:
+        """The latest published snapshot (None before the first)."""
+        with self._cv:
+            return self._snapshot
+
+    @property
+    def frames(self) -> int:
+        """Frames appended so far (ingested or not)."""
+        with self._cv:
+            return self._appended
+
+    @property
+    def time_to_playable(self) -> float | None:
+        """Seconds from the first appended frame to the first playable snapshot."""
+        with self._cv:
+            if self._playable_at is None or self._first is None:
+                return None
+            return self._playable_at - self._first
+
+    def delays(self) -> np.ndarray:
+        """Per frame: seconds from its append to the first snapshot that covers it."""
+        with self._cv:
+            return np.concatenate(self._delays) if self._delays else np.empty(0)
+
+    @property
+    def nbytes(self) -> int:
+        with self._state:
+            return self._costs.nbytes
+
+    @property
+    def sparse(self) -> bool:
+        with self._state:
+            return not self._costs.dense
+
+    def wait(self, timeout: float | None = None) -> GraphSnapshot | None:
+        """Block until every appended frame is in a published snapshot; returns it."""
+        deadline = None if timeout is None else self._clock() + timeout
+        with self._cv:
+            while True:
+                self._raise_error()
+                snap = self._snapshot
+                if snap is not None and snap.frames == self._appended and not self._pending:
+                    return snap
+                if not self._threads:
+                    break
+                left = None if deadline is None else deadline - self._clock()
+                if left is not None and left <= 0:
+                    raise TimeoutError(f"the analyzer has {self._appended} frames, the snapshot "
+                                       f"{snap.frames if snap else 0}")
+                self._cv.wait(0.05 if left is None else min(left, 0.05))
+        return self.refresh()
+
+    def close(self) -> None:
+        with self._cv:
+            self._closed = True
+            self._cv.notify_all()
+        for t in self._threads:
+            t.join()
+        self._threads = []
+
+    def __enter__(self) -> "IncrementalAnalyzer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- workers ----------------------------------------------------------------------------
+    def _guard(self, target):
+        def run():
+            try:
+                target()
+            except BaseException as exc:  # reported to the caller's next append/wait
+                with self._cv:
+                    self._error = exc
+                    self._cv.notify_all()
+        return run
+
+    def _raise_error(self) -> None:
+        if self._error is not None:
+            raise RuntimeError(f"the incremental analyzer failed: {self._error}") from self._error
+
+    def _take(self) -> np.ndarray | None:
+        """Up to max_batch pending rows (call with _cv held)."""
+        if not self._pending:
+            return None
+        x = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+        batch, rest = x[:self.max_batch], x[self.max_batch:]
+        self._pending = [rest] if rest.shape[0] else []
+        return batch
+
+    def _ingest_pending(self) -> None:
+        while True:
+            with self._cv:
+                batch = self._take()
+            if batch is None:
+                return
+            with self._state:
+                self._costs.append(batch)
+            with self._cv:
+                self._ingested += batch.shape[0]
+                self._cv.notify_all()
+
+    def _ingest_loop(self) -> None:
+        while True:
+            with self._cv:
+                while not self._pending and not self._closed:
+                    self._cv.wait()
+                if self._closed:
+                    return
+            self._ingest_pending()
+
+    def _refresh_loop(self) -> None:
+        while True:
+            with self._cv:
+                while not self._closed and (self._ingested == 0 or (
+                        self._snapshot is not None and self._snapshot.frames == self._ingested)):
+                    self._cv.wait()
+                if self._closed:
+                    return
+            self.refresh()
+
+    # --- the refresh --------------------------------------------------------------------------
+    def refresh(self) -> GraphSnapshot | None:
+        """Solve and publish a snapshot of everything ingested so far (the refresh thread calls
+        this; call it yourself with ``background=False``)."""
+        with self._state:
+            view = self._read_state()
+        if view is None:
+            return None
+        snap, fut = self._build(view)
+        with self._cv:
+            prev = self._snapshot.frames if self._snapshot is not None else 0
+            if snap.frames > prev:
+                self._delays.append(snap.created - self._append_times[prev:snap.frames])
+            if snap.playable and self._playable_at is None:
+                self._playable_at = snap.created
+            self._future = fut if fut is not None else self._future
+            self._snapshot = snap  # the one atomic swap
+            self._cv.notify_all()
+        return snap
+
+    def _read_state(self) -> dict | None:
+        """What a refresh needs, copied (or immutable) under the state lock."""
+        g = self._costs
+        n = g.n
+        if n == 0:
+            return None
+        view = dict(n=n, dense=g.dense, mean_cost=g.mean_cost(), mean_step=g.mean_step(),
+                    primitives=g.primitives())
+        if g.dense:
+            view["cost"] = g.C[:n, :n].copy()
+            view["distance"] = g.D[:n, :n]  # final for i, j < n: later batches write beyond
+        else:
+            view["cand"] = g.cand.copy(n)
+            view["near"] = g.near.copy(n)
+        return view
+
+    def _sigma(self, mean_cost: float | None) -> float:
+        if self.params.sigma is not None:
+            return self.params.sigma
+        if mean_cost is None:
+            return float("nan")
+        return sigma_from_mean(mean_cost, self.params.sigma_multiple, self.params.p)
+
+    def _playable(self, view: dict, sigma: float) -> bool:
+        prims = view["primitives"]
+        try:
+            check_clip_length(view["n"], self.params)
+        except ValueError:
+            return False
+        return bool(prims) and np.isfinite(sigma) and backward_is_usable(
+            prims[0].cost, view["mean_step"], self.params)
+
+    def _warm_policy(self, n: int, init: Callable[[], np.ndarray]) -> np.ndarray:
+        """The previous policy where it had a finite value, the initial policy elsewhere."""
+        policy = init()
+        prev = self._future
+        if prev is not None and prev.policy is not None:
+            k = min(prev.policy.size, n)
+            ok = np.isfinite(prev.min_cost[:k])
+            policy[:k] = np.where(ok, prev.policy[:k], policy[:k])
+        return policy
+
+    def _build(self, view: dict) -> tuple[GraphSnapshot, FutureCost | None]:
+        params, n = self.params, view["n"]
+        sigma = self._sigma(view["mean_cost"])
+        playable = self._playable(view, sigma)
+        fut = None
+        if not playable:
+            graph, m, sweeps, converged = forward_graph(n), np.full(n, np.inf), 0, True
+            loops: tuple[CompoundLoop, ...] = ()
+        else:
+            if view["dense"]:
+                cost_p = np.power(view["cost"], params.p, dtype=np.float64)
+                policy = self._warm_policy(n, lambda: initial_policy(cost_p))
+                fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
+                _, graph = transition_graph(view["distance"], cost_p, fut, sigma, params)
+            else:
+                table = SparseTable.from_candidates(view["cand"], n, params.p)
+                dst, cp = table.with_successor()
+                policy = self._warm_policy(n, lambda: sparse_initial_policy(dst, cp))
+                fut = solve_sparse(table, params.alpha, params.tolerance, policy=policy)
+                graph = sparse_graph(table, fut, sigma, params.alpha, params.prune_threshold,
+                                     view["near"], params.p)
+            m, sweeps = fut.min_cost, fut.sweeps
+            converged = fut.residual <= fut.tolerance
+            found = clip_loops(view["primitives"], n, params)
+            loops = tuple(sorted(found.values(), key=lambda lp: (lp.cost, lp.length)))
+        m = np.array(m, dtype=np.float64)
+        _freeze(graph.src, graph.dst, graph.prob, graph.ptr, graph.recovery, m)
+        now = self._clock()
+        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m, sigma=sigma, playable=playable,
+                             created=now, since_first=now - (self._first or now),
+                             sparse=not view["dense"], sweeps=sweeps, converged=converged,
+                             primitives=tuple(view["primitives"]), loops=loops)
+        return snap, fut
+
+    # --- the whole analysis -----------------------------------------------------------------
+    def analysis(self, report: Progress | None = None) -> Analysis:
+        """The batch :class:`Analysis` of all ingested frames (dense mode only), from the
+        analyzer's own D, C, running sigma, running primitive list and warm-started policy.
+        Raises the batch's errors (too short, no usable backward transition)."""
+        with self._state:
+            g = self._costs
+            if not g.dense:
+                raise ValueError(f"the analyzer is in sparse mode ({g.n} frames > dense limit "
+                                 f"{g.dense_limit}): there is no dense analysis to return")
+            n = g.n
+            d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
+            mean_cost, prims = g.mean_cost(), g.primitives()
+        check_clip_length(n, self.params)
+        auto = None if mean_cost is None else sigma_from_mean(
+            mean_cost, self.params.sigma_multiple, self.params.p)
+        cost_p = np.power(cost, self.params.p, dtype=np.float64)
+        policy = self._warm_policy(n, lambda: initial_policy(cost_p))
+        return analyze_cost(d, cost, self.params, None, report or (lambda *a: None),
+                            auto_sigma=auto, policy=policy, primitives=prims)
+
+
+def analyze_incrementally(features: np.ndarray, params: TextureParams = TextureParams(),
+                          progress: Progress | None = None, batch: int = 16,
+                          dense_limit: int | None = None) -> Analysis:
+    """The batch analysis of ``features``, computed by feeding them ``batch`` frames at a time
+    through an :class:`IncrementalAnalyzer` (as the live path does), waiting for the refresh to
+    catch up and returning the same :class:`Analysis` as ``analyze_features``.
+
+    ``dense_limit`` defaults to the clip's length, so the whole clip stays dense (an
+    :class:`Analysis` holds N x N matrices anyway).
+    """
+    params.validate()
+    features = np.asarray(features, dtype=np.float32)
+    n = features.shape[0]
+    check_clip_length(n, params)
+    report = progress or (lambda stage, done, total: None)
+    total = n + 2
+    with IncrementalAnalyzer(params, dense_limit=max(n, 1) if dense_limit is None else dense_limit,
+                             max_batch=batch) as inc:
+        for lo in range(0, n, batch):
+            inc.append(features[lo:lo + batch])
+            report("appending", min(lo + batch, n) // 2, total)
+        inc.wait()
+        report("refreshed", n, total)
+        result = inc.analysis()
+    report("done", total, total)
+    return result
