@@ -1,0 +1,269 @@
+"""What the installation is doing, for the technician's browser and for Prometheus.
+
+Every part of the runtime writes to one :class:`StatusBoard` (thread-safe, cheap enough to call
+per frame); :class:`StatusServer` serves it over HTTP from a daemon thread with the standard
+library only, so the endpoint adds no dependency and cannot stall the picture:
+
+* ``GET /status``: JSON (uptime, fps, dropped frames, current clip and regions, devices, parts,
+  counters, the last 20 errors with their times);
+* ``GET /metrics``: the Prometheus text exposition format (version 0.0.4).
+
+It listens on 127.0.0.1 by default. Off loopback a bearer token is required (the config refuses
+to start without one, and so does the server); with a token configured every request must carry
+``Authorization: Bearer TOKEN``, or gets 401.
+"""
+from __future__ import annotations
+
+import collections
+import datetime as dt
+import hmac
+import http.server
+import json
+import logging
+import socket
+import socketserver
+import threading
+import time
+from collections.abc import Callable
+
+from installation.runtime.config import is_loopback, parse_listen
+
+log = logging.getLogger(__name__)
+
+RECENT_ERRORS = 20
+
+# name -> help; each is exposed as installation_<name>_total and in /status "counters"
+COUNTERS = {
+    "frames_rendered": "Frames drawn to the output.",
+    "dropped_frames": "Frames that never reached the viewer (late or skipped).",
+    "clips_recorded": "Visitor clips recorded into the library.",
+    "visitor_sessions": "Visitor sessions started (someone took the controller or was seen).",
+}
+# field -> (metric help or None for JSON only, expected type); set with StatusBoard.update
+FIELDS: dict[str, tuple[str | None, tuple[type, ...]]] = {
+    "fps": ("Frames per second shown, as last measured.", (int, float)),
+    "open": ("1 while the gallery is open by its schedule, else 0.", (bool,)),
+    "library_clips": ("Clips in the library.", (int,)),
+    "library_bytes": ("Bytes the library takes on disk.", (int,)),
+    "mode": (None, (str,)),  # e.g. "starting", "attract", "visitor", "recording", "closed"
+    "clip": (None, (str,)),  # the clip on screen
+    "regions": (None, (list, tuple)),  # the regions playing (ids or names)
+}
+
+
+def _now_iso(wall: float) -> str:
+    return dt.datetime.fromtimestamp(wall).astimezone().isoformat(timespec="seconds")
+
+
+class StatusBoard:
+    """The runtime's state, written by its parts and read by :class:`StatusServer`.
+
+    ``set_device(name, state)``: a state of ``"ok"`` counts as up (metric 1), anything else
+    (``"missing"``, ``"lost"``, ``"stalled"``, ``"off"``) as down. ``set_part(part, state)``:
+    ``"running"`` counts as up. ``clock`` (monotonic) measures uptime; ``wall`` stamps errors.
+    """
+
+    def __init__(self, *, clock: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] = time.time):
+        self._clock, self._wall = clock, wall
+        self._lock = threading.Lock()
+        self._started, self._started_wall = clock(), wall()
+        self._fields: dict[str, object] = {"mode": "starting", "clip": None, "regions": [],
+                                           "fps": None, "open": None, "library_clips": None,
+                                           "library_bytes": None}
+        self._counters = dict.fromkeys(COUNTERS, 0)
+        self._devices: dict[str, dict] = {}
+        self._parts: dict[str, dict] = {}
+        self._errors: collections.deque[dict] = collections.deque(maxlen=RECENT_ERRORS)
+        self._errors_total = 0
+
+    def update(self, **fields: object) -> None:
+        """Set any of :data:`FIELDS` (``clip`` may be None); an unknown name is a TypeError."""
+        for name, value in fields.items():
+            if name not in FIELDS:
+                raise TypeError(f"unknown status field {name!r}; known: {', '.join(FIELDS)}")
+            if value is not None and not isinstance(value, FIELDS[name][1]):
+                raise TypeError(f"status field {name!r} takes {FIELDS[name][1]}, not {value!r}")
+        with self._lock:
+            self._fields.update({k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()})
+
+    def count(self, name: str, n: int = 1) -> None:
+        if name not in COUNTERS:
+            raise KeyError(f"unknown counter {name!r}; known: {', '.join(COUNTERS)}")
+        with self._lock:
+            self._counters[name] += n
+
+    def set_device(self, name: str, state: str, detail: str = "") -> None:
+        with self._lock:
+            self._devices[name] = self._entry(self._devices.get(name), state, detail=detail)
+
+    def set_part(self, part: str, state: str) -> None:
+        with self._lock:
+            old = self._parts.get(part)
+            self._parts[part] = self._entry(old, state, restarts=old["restarts"] if old else 0)
+
+    def record_restart(self, part: str) -> None:
+        with self._lock:
+            entry = self._parts.setdefault(part, self._entry(None, "restarting", restarts=0))
+            entry["restarts"] += 1
+
+    def record_error(self, part: str, message: str) -> None:
+        with self._lock:
+            self._errors.append({"time": _now_iso(self._wall()), "part": part, "message": message})
+            self._errors_total += 1
+
+    def _entry(self, old: dict | None, state: str, **extra: object) -> dict:
+        since = old["since"] if old and old["state"] == state else _now_iso(self._wall())
+        return {"state": state, "since": since, **extra}
+
+    def snapshot(self) -> dict:
+        """Everything, JSON-ready; what ``GET /status`` returns."""
+        with self._lock:
+            return {
+                "uptime_seconds": round(self._clock() - self._started, 3),
+                "started": _now_iso(self._started_wall),
+                "now": _now_iso(self._wall()),
+                **{k: (list(v) if isinstance(v, list) else v) for k, v in self._fields.items()},
+                "dropped_frames": self._counters["dropped_frames"],
+                "devices": {k: dict(v) for k, v in self._devices.items()},
+                "parts": {k: dict(v) for k, v in self._parts.items()},
+                "counters": dict(self._counters),
+                "errors_total": self._errors_total,
+                "recent_errors": list(self._errors),
+            }
+
+    def metrics(self) -> str:
+        """The Prometheus text exposition format; what ``GET /metrics`` returns."""
+        s = self.snapshot()
+        out: list[str] = []
+
+        def family(name: str, kind: str, help_text: str, samples: list[tuple[dict, object]]) -> None:
+            out.extend([f"# HELP {name} {help_text}", f"# TYPE {name} {kind}"])
+            out.extend(f"{name}{_labels(labels)} {_number(value)}" for labels, value in samples
+                       if value is not None)
+
+        family("installation_uptime_seconds", "gauge", "Seconds since the runtime started.",
+               [({}, s["uptime_seconds"])])
+        for name, (help_text, _) in FIELDS.items():
+            if help_text:
+                family(f"installation_{name}", "gauge", help_text, [({}, s[name])])
+        for name, help_text in COUNTERS.items():
+            family(f"installation_{name}_total", "counter", help_text, [({}, s["counters"][name])])
+        family("installation_errors_total", "counter", "Errors reported by any part.",
+               [({}, s["errors_total"])])
+        family("installation_part_restarts_total", "counter", "Restarts of each runtime part.",
+               [({"part": p}, e["restarts"]) for p, e in s["parts"].items()])
+        family("installation_part_up", "gauge", "1 while the part is running, else 0.",
+               [({"part": p}, e["state"] == "running") for p, e in s["parts"].items()])
+        family("installation_device_up", "gauge", "1 while the device works, else 0.",
+               [({"device": d}, e["state"] == "ok") for d, e in s["devices"].items()])
+        return "\n".join(out) + "\n"
+
+
+def _labels(labels: dict[str, str]) -> str:
+    if not labels:
+        return ""
+    esc = {k: str(v).replace("\\", r"\\").replace("\n", r"\n").replace('"', r'\"')
+           for k, v in labels.items()}
+    return "{" + ",".join(f'{k}="{v}"' for k, v in esc.items()) + "}"
+
+
+def _number(value: object) -> str:
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        if value != value:
+            return "NaN"
+        if value in (float("inf"), float("-inf")):
+            return "+Inf" if value > 0 else "-Inf"
+    return repr(value)
+
+
+class _HTTPServer(http.server.ThreadingHTTPServer):
+    daemon_threads = True
+
+    def server_bind(self) -> None:
+        # HTTPServer.server_bind asks DNS for our name (getfqdn), which can hang for seconds
+        socketserver.TCPServer.server_bind(self)
+        self.server_name, self.server_port = self.server_address[:2]
+
+
+class StatusServer:
+    """Serves ``board`` on ``listen`` ("host:port"; port 0 picks a free one, see ``address``)."""
+
+    def __init__(self, board: StatusBoard, listen: str = "127.0.0.1:8321",
+                 token: str | None = None):
+        host, port = parse_listen(listen)
+        if token is None and not is_loopback(host):
+            raise ValueError(f"the status endpoint on {listen} is reachable from other machines; "
+                             "give it a token (status.token)")
+        handler = type("StatusHandler", (_Handler,), {"board": board, "token": token})
+        server_class = type("Server", (_HTTPServer,), {
+            "address_family": socket.AF_INET6 if ":" in host else socket.AF_INET})
+        self._httpd = server_class((host, port), handler)
+        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.2},
+                                        name="status-server", daemon=True)
+        self._thread.start()
+        log.info("status endpoint on %s", self.url, extra={"listen": self.url})
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The bound (host, port): the real port when ``listen`` asked for port 0."""
+        host, port = self._httpd.server_address[:2]
+        return host, port
+
+    @property
+    def url(self) -> str:
+        host, port = self.address
+        return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
+
+    def close(self) -> None:
+        """Stop serving and release the port (requests in flight finish on their own threads)."""
+        self._httpd.shutdown()
+        self._httpd.server_close()
+        self._thread.join(timeout=5)
+
+    def __enter__(self) -> "StatusServer":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _Handler(http.server.BaseHTTPRequestHandler):
+    board: StatusBoard
+    token: str | None
+    timeout = 5  # a client that stops sending does not keep a thread forever
+    server_version = "video-texture-installation"
+
+    def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
+        if self.token is not None and not self._authorised():
+            self._send(401, "application/json", b'{"error": "a bearer token is required"}\n',
+                       {"WWW-Authenticate": 'Bearer realm="installation"'})
+            return
+        path = self.path.split("?", 1)[0]
+        if path == "/status":
+            body = json.dumps(self.board.snapshot(), indent=2).encode() + b"\n"
+            self._send(200, "application/json", body)
+        elif path == "/metrics":
+            self._send(200, "text/plain; version=0.0.4; charset=utf-8", self.board.metrics().encode())
+        else:
+            self._send(404, "application/json", b'{"error": "not found", "endpoints": '
+                                                 b'["/status", "/metrics"]}\n')
+
+    def _authorised(self) -> bool:
+        given = self.headers.get("Authorization", "")
+        return hmac.compare_digest(given.encode(), f"Bearer {self.token}".encode())
+
+    def _send(self, code: int, kind: str, body: bytes, headers: dict[str, str] | None = None) -> None:
+        self.send_response(code)
+        self.send_header("Content-Type", kind)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        for name, value in (headers or {}).items():
+            self.send_header(name, value)
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, format: str, *args: object) -> None:  # noqa: A002 (the base's name)
+        log.debug("status request: " + format, *args)
