@@ -10,7 +10,7 @@ def pairwise_distances(features: np.ndarray) -> np.ndarray:
     ``X @ X.T`` runs as one syrk call (about 1.6x the speed of a general product), and the rest is
     done in place so the N x N matrix exists once.
     """
-    x = np.ascontiguousarray(features, dtype=np.float32)
+    x = centred(np.asarray(features, dtype=np.float32))
     d = x @ x.T
     sq = np.diagonal(d).copy()
     d *= -2.0
@@ -20,6 +20,20 @@ def pairwise_distances(features: np.ndarray) -> np.ndarray:
     np.sqrt(d, out=d)
     np.fill_diagonal(d, 0.0)  # exact zero despite rounding in sq_i + sq_i - 2 G_ii
     return d
+
+
+def centred(x: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
+    """``x - origin`` (default: the first frame), float32 and contiguous.
+
+    Distances do not change, but ``sq_i + sq_j - 2 G_ij`` cancels far less: with features in 0..1
+    the squared norms are thousands while neighbouring frames differ by a few units, and float32
+    rounding of the uncentred sums would show in the probabilities (about 1e-3 relative). The
+    incremental analyzer centres on the same first frame, so both round alike.
+    """
+    if x.shape[0] == 0:
+        return np.ascontiguousarray(x, dtype=np.float32)
+    origin = x[0] if origin is None else origin
+    return np.subtract(x, origin, dtype=np.float32)
 
 
 def binomial_weights(m: int) -> np.ndarray:

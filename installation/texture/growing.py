@@ -25,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from installation.texture.analysis import TextureParams
-from installation.texture.distance import apply_transition_rules, filter_row_block, valid_end
+from installation.texture.distance import (apply_transition_rules, centred, filter_row_block,
+                                           valid_end)
 from installation.texture.loops import PrimitiveLoop
 from installation.texture.sparse import Candidates, neighbour_costs
 
@@ -42,6 +43,7 @@ class GrowingCosts:
         self.dense_limit = dense_limit
         self.n = 0
         self.dim: int | None = None
+        self.origin: np.ndarray | None = None  # the first frame: features are stored centred
         self._chunks: list[np.ndarray] = []
         self.sq = np.empty(0, np.float32)
         self.win = np.empty((0, 0), np.float32)  # D rows win0 .. n-1, all n columns
@@ -81,6 +83,7 @@ class GrowingCosts:
         return np.concatenate(parts, axis=1)
 
     def features(self) -> np.ndarray:
+        """The stored features, centred on the first frame."""
         return np.concatenate(self._chunks)[:self.n] if self._chunks else np.empty((0, 0))
 
     # --- one batch ----------------------------------------------------------------------------
@@ -92,6 +95,9 @@ class GrowingCosts:
             self.dim = x.shape[1]
         elif x.shape[1] != self.dim:
             raise ValueError(f"features have {x.shape[1]} values, earlier frames {self.dim}")
+        if self.origin is None:
+            self.origin = x[0].copy()
+        x = centred(x, self.origin)  # as pairwise_distances does: distances round alike
         n0, b = self.n, x.shape[0]
         n1 = n0 + b
         self._store(x)

@@ -1,0 +1,244 @@
+"""The incremental analyzer: equals the batch analysis, consistent snapshots, sparse vs dense."""
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from capture import load_clip
+from conftest import run_cli, shared_clip
+from installation.texture.analysis import TextureParams, analyze_features
+from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
+from installation.texture.features import frame_features
+from installation.texture.growing import GrowingCosts
+from installation.texture.incremental import IncrementalAnalyzer, analyze_incrementally
+
+_FEATURES: dict[str, np.ndarray] = {}
+
+
+def features_of(path) -> np.ndarray:
+    key = str(path)
+    if key not in _FEATURES:
+        _FEATURES[key] = frame_features(load_clip(key).frames)
+    return _FEATURES[key]
+
+
+def assert_same_analysis(a, b):
+    """The issue's check: same pruned transitions, P within 1e-4, F within 1e-4 relative."""
+    np.testing.assert_array_equal(a.graph.src, b.graph.src)
+    np.testing.assert_array_equal(a.graph.dst, b.graph.dst)
+    np.testing.assert_array_equal(a.graph.ptr, b.graph.ptr)
+    np.testing.assert_allclose(b.graph.prob, a.graph.prob, atol=1e-4)
+    np.testing.assert_array_equal(a.graph.recovery, b.graph.recovery)
+    fa, fb = a.future.min_cost, b.future.min_cost
+    np.testing.assert_array_equal(np.isfinite(fa), np.isfinite(fb))
+    fin = np.isfinite(fa)
+    np.testing.assert_allclose(fb[fin], fa[fin], rtol=1e-4)
+    np.testing.assert_allclose(b.prob, a.prob, atol=1e-4)
+    assert b.sigma == pytest.approx(a.sigma, rel=1e-5)
+    assert [(p.src, p.dst) for p in b.primitives] == [(p.src, p.dst) for p in a.primitives]
+
+
+@pytest.mark.parametrize("name", ["pendulum", "back_and_forth", "dead_end", "two_pendulums"])
+def test_incremental_equals_batch_on_fixtures(fixture_clips, name):
+    x = features_of(fixture_clips[name])
+    assert_same_analysis(analyze_features(x), analyze_incrementally(x))
+
+
+@pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])
+def test_incremental_equals_batch_on_real_clips(name):
+    x = features_of(shared_clip(name))
+    assert_same_analysis(analyze_features(x), analyze_incrementally(x))
+
+
+@pytest.mark.parametrize("taps,gap", [(2, 15), (0, 1), (1, 3), (3, 20)])
+def test_costs_grown_in_uneven_batches_equal_the_batch_matrices(fixture_clips, taps, gap):
+    x = features_of(fixture_clips["pendulum"])[:150]
+    params = TextureParams(taps=taps, min_gap=gap)
+    g = GrowingCosts(params, dense_limit=10_000, k=6)
+    rng = np.random.default_rng(taps)
+    pos = 0
+    while pos < len(x):
+        b = int(rng.integers(1, 12))
+        g.append(x[pos:pos + b])
+        pos += b
+    n = g.n
+    # Batches of 1..11 rows round differently from the batch's one syrk: float32 Gram distances
+    # carry an absolute error of about sqrt(eps |x|^2) near small distances, in both.
+    tol = 5e-3
+    d = pairwise_distances(x)
+    c = transition_cost(filter_dynamics(d, taps), gap)
+    np.testing.assert_allclose(g.D[:n, :n], d, atol=tol)
+    np.testing.assert_array_equal(np.isfinite(g.C[:n, :n]), np.isfinite(c))
+    fin = np.isfinite(c)
+    np.testing.assert_allclose(g.C[:n, :n][fin], c[fin], atol=tol)
+    vals = c[fin & (c > 0)]
+    assert g.mean_cost() == pytest.approx(float(vals.mean()), rel=1e-4)
+    assert g.mean_step() == pytest.approx(float(np.mean(np.diagonal(d, 1))), rel=1e-4)
+    # The sparse tables: each row's k cheapest jumps (successor apart), with true neighbours.
+    jumps = c.copy()
+    jumps[np.arange(n - 1), np.arange(1, n)] = np.inf
+    for i in range(n):
+        want = np.sort(jumps[i][np.isfinite(jumps[i])])[:6]
+        got = np.sort(g.cand.val[i][np.isfinite(g.cand.val[i])])
+        np.testing.assert_allclose(got, want, atol=tol)
+        for s, j in enumerate(g.cand.dst[i]):
+            if j < 0:
+                continue
+            left = c[i, j - 1] if j > 0 else np.inf
+            right = c[i, j + 1] if j + 1 < n else np.inf
+            for want_v, got_v in ((left, g.cand.extra[0][i, s]), (right, g.cand.extra[1][i, s])):
+                assert np.isinf(want_v) == np.isinf(got_v), (i, j)
+                if np.isfinite(want_v):
+                    assert abs(want_v - got_v) < tol
+
+
+def test_every_snapshot_equals_the_batch_of_its_frames(fixture_clips):
+    """The N-dependent parts (the dead end, filter windows near the end, sigma, the backward
+    check) follow the clip's length: each snapshot is the batch analysis of its frames."""
+    x = features_of(fixture_clips["pendulum"])
+    inc = IncrementalAnalyzer(TextureParams(), background=False)
+    prev = 0
+    for n in (60, 61, 62, 80, 81, 120, 121, 180):
+        inc.append(x[prev:n])
+        prev = n
+        s = inc.refresh()
+        a = analyze_features(x[:n])
+        assert s.frames == n and s.playable
+        assert s.graph.row(n - 1)[0].size == 0 and np.isinf(s.min_cost[n - 1])  # the dead end
+        np.testing.assert_array_equal(s.graph.src, a.graph.src)
+        np.testing.assert_array_equal(s.graph.dst, a.graph.dst)
+        np.testing.assert_allclose(s.graph.prob, a.graph.prob, atol=1e-4)
+        fin = np.isfinite(a.future.min_cost)
+        np.testing.assert_array_equal(np.isfinite(s.min_cost), fin)
+        np.testing.assert_allclose(s.min_cost[fin], a.future.min_cost[fin], rtol=1e-4)
+        assert s.sigma == pytest.approx(a.sigma, rel=1e-5)
+    assert inc.refresh().graph.row(120)[0].size > 0  # once the last frame, no more a dead end
+
+
+def snapshot_is_consistent(s):
+    g = s.graph
+    assert g.n == s.frames == s.min_cost.size == g.recovery.size
+    assert g.ptr.size == g.n + 1 and g.ptr[0] == 0 and g.ptr[-1] == g.src.size == g.dst.size
+    assert np.all(np.diff(g.ptr) >= 0)
+    np.testing.assert_array_equal(g.src, np.repeat(np.arange(g.n), np.diff(g.ptr)))
+    assert np.all((g.dst >= 0) & (g.dst < s.frames))
+    assert np.all(g.recovery < s.frames)
+    rows = np.diff(g.ptr) > 0
+    sums = np.add.reduceat(g.prob.astype(np.float64), g.ptr[:-1][rows]) if rows.any() else []
+    np.testing.assert_allclose(sums, 1.0, atol=1e-5)
+    assert not g.dst.flags.writeable and not g.prob.flags.writeable
+
+
+@pytest.mark.parametrize("dense_limit", [10_000, 120])
+def test_snapshots_are_consistent_under_a_concurrent_player(fixture_clips, dense_limit):
+    from installation.texture.player import RandomPlayer
+    x = features_of(fixture_clips["two_pendulums"])
+    seen, errors = [], []
+    done = threading.Event()
+
+    def player(inc):
+        rp = None
+        try:
+            while not done.is_set() or (rp is None):
+                s = inc.snapshot
+                if s is None:
+                    continue
+                if not seen or seen[-1] is not s:
+                    snapshot_is_consistent(s)
+                    seen.append(s)
+                    rp = rp or RandomPlayer(s.graph, seed=1)
+                    rp.graph = s.graph  # the swap a player does between frames
+                for _ in range(20):
+                    f, _ = rp.step()
+                    assert 0 <= f < s.frames
+        except BaseException as exc:  # noqa: BLE001  (reported below)
+            errors.append(exc)
+
+    with IncrementalAnalyzer(TextureParams(), dense_limit=dense_limit, max_batch=8) as inc:
+        t = threading.Thread(target=player, args=(inc,))
+        t.start()
+        for k in range(len(x)):
+            inc.append(x[k])  # one frame at a time, as from a camera
+        last = inc.wait(timeout=60)
+        done.set()
+        t.join(timeout=30)
+    assert not errors, errors[0]
+    assert last.frames == len(x) and last.playable
+    frames = [s.frames for s in seen]
+    assert frames == sorted(frames) and len(seen) >= 2
+    assert inc.time_to_playable is not None and inc.time_to_playable >= 0
+    delays = inc.delays()
+    assert delays.size == len(x) and np.all(delays >= 0)
+    assert last.sparse == (dense_limit < len(x))
+
+
+@pytest.mark.parametrize("name", ["pendulum", "back_and_forth", "two_pendulums"])
+def test_sparse_agrees_with_dense_on_the_pruned_set(fixture_clips, name):
+    x = features_of(fixture_clips[name])
+    snaps = {}
+    for limit in (10_000, 0):
+        inc = IncrementalAnalyzer(TextureParams(), dense_limit=limit, background=False)
+        for lo in range(0, len(x), 16):
+            inc.append(x[lo:lo + 16])
+        snaps[limit] = inc.wait()
+    dense, sparse = snaps[10_000], snaps[0]
+    assert sparse.sparse and not dense.sparse
+    assert sparse.playable and dense.playable
+    pairs = lambda s: set(zip(s.graph.src.tolist(), s.graph.dst.tolist()))  # noqa: E731
+    pd, ps = pairs(dense), pairs(sparse)
+    assert len(pd ^ ps) <= 0.01 * len(pd), (len(pd), len(pd - ps), len(ps - pd))
+    # where both keep a row alike, its probabilities agree
+    same_rows = [i for i in range(dense.frames)
+                 if np.array_equal(dense.graph.row(i)[0], sparse.graph.row(i)[0])]
+    assert len(same_rows) >= 0.98 * dense.frames
+    for i in same_rows:
+        np.testing.assert_allclose(sparse.graph.row(i)[1], dense.graph.row(i)[1], atol=1e-4)
+    fin = np.isfinite(dense.min_cost)
+    np.testing.assert_array_equal(np.isfinite(sparse.min_cost), fin)
+    assert np.all(sparse.min_cost[fin] >= dense.min_cost[fin] * (1 - 1e-9))
+    np.testing.assert_allclose(sparse.min_cost[fin], dense.min_cost[fin], rtol=1e-4)
+    assert sparse.sigma == pytest.approx(dense.sigma, rel=1e-9)
+
+
+def test_sparse_memory_grows_linearly():
+    rng = np.random.default_rng(0)
+    sizes = {}
+    inc = IncrementalAnalyzer(TextureParams(), dense_limit=64, background=False)
+    for n in (400, 800):
+        while inc.frames < n:
+            inc.append(rng.random((50, 64), dtype=np.float32))
+        sizes[n] = inc.nbytes
+    assert inc.sparse
+    assert sizes[800] < 2.2 * sizes[400]
+
+
+def test_not_playable_before_a_loop_exists(fixture_clips):
+    x = features_of(fixture_clips["pendulum"])
+    inc = IncrementalAnalyzer(TextureParams(), background=False)
+    inc.append(x[:10])
+    s = inc.refresh()
+    assert not s.playable and s.frames == 10
+    np.testing.assert_array_equal(s.graph.dst, np.arange(1, 10))  # plain playback
+    assert s.graph.recovery[9] == 0
+    assert inc.time_to_playable is None
+
+
+def test_cli_incremental_prints_the_batch_output(fixture_clips):
+    clip = str(fixture_clips["pendulum"])
+    outs = []
+    for extra in ((), ("--incremental",)):
+        res = run_cli("analyze", clip, "--json", *extra)
+        assert res.returncode == 0, res.stderr
+        outs.append(json.loads(res.stdout))
+    batch, inc = outs
+    for key in ("frames", "feature_size", "kept_transitions", "kept_jumps", "tolerance"):
+        assert inc[key] == batch[key], key
+    assert inc["sigma"] == pytest.approx(batch["sigma"], rel=1e-5)
+    assert [(t["from"], t["to"]) for t in inc["best_backward"]] == \
+        [(t["from"], t["to"]) for t in batch["best_backward"]]
+    assert [lp["length"] for lp in inc["best_loops"]] == [lp["length"] for lp in batch["best_loops"]]
+    for a, b in zip(inc["best_loops"], batch["best_loops"]):
+        assert a["cost"] == pytest.approx(b["cost"], rel=1e-4)
