@@ -33,8 +33,9 @@ def board():
     t = [100.0]
     b = StatusBoard(clock=lambda: t[0])
     t[0] = 112.5
-    b.update(fps=29.97, clip="2024-06-03T10-00-00", regions=(1, 2), mode="attract", open=True)
-    b.count("dropped_frames", 4)
+    b.update(fps=29.97, clip="2024-06-03T10-00-00", regions=(1, 2), state="attract", open=True)
+    b.update(dropped_frames=3, frames_rendered=300)  # absolute, as the output counts them
+    b.count("dropped_frames")
     b.count("clips_recorded")
     b.set_device("camera", "ok", "v4l2:/dev/video0")
     b.set_device("controller", "missing")
@@ -53,6 +54,7 @@ def test_status_json_on_an_ephemeral_port(board):
     status = json.loads(body)
     assert status["uptime_seconds"] == 12.5 and status["fps"] == 29.97
     assert status["dropped_frames"] == 4 and status["counters"]["clips_recorded"] == 1
+    assert status["counters"]["frames_rendered"] == 300 and status["state"] == "attract"
     assert status["clip"] == "2024-06-03T10-00-00" and status["regions"] == [1, 2]
     assert status["devices"]["camera"]["state"] == "ok"
     assert status["devices"]["controller"]["state"] == "missing"
@@ -132,6 +134,8 @@ def test_the_board_is_thread_safe_and_keeps_the_last_errors():
     assert len(status["recent_errors"]) == RECENT_ERRORS
     with pytest.raises(TypeError):
         board.update(fsp=30.0)
+    with pytest.raises(TypeError):
+        board.update(clip=3)
     with pytest.raises(KeyError):
         board.count("clips_recoded")
 

@@ -45,9 +45,11 @@ FIELDS: dict[str, tuple[str | None, tuple[type, ...]]] = {
     "open": ("1 while the gallery is open by its schedule, else 0.", (bool,)),
     "library_clips": ("Clips in the library.", (int,)),
     "library_bytes": ("Bytes the library takes on disk.", (int,)),
-    "mode": (None, (str,)),  # e.g. "starting", "attract", "visitor", "recording", "closed"
+    "time_to_playable": ("Seconds from the start of the last visitor recording until it played.",
+                         (int, float)),
+    "state": (None, (str,)),  # e.g. "starting", "attract", "visitor", "recording", "closed"
     "clip": (None, (str,)),  # the clip on screen
-    "regions": (None, (list, tuple)),  # the regions playing (ids or names)
+    "regions": (None, (int, list, tuple)),  # the regions playing: ids or names, or how many
 }
 
 
@@ -68,9 +70,8 @@ class StatusBoard:
         self._clock, self._wall = clock, wall
         self._lock = threading.Lock()
         self._started, self._started_wall = clock(), wall()
-        self._fields: dict[str, object] = {"mode": "starting", "clip": None, "regions": [],
-                                           "fps": None, "open": None, "library_clips": None,
-                                           "library_bytes": None}
+        self._fields: dict[str, object] = dict.fromkeys(FIELDS)
+        self._fields.update(state="starting", regions=[])
         self._counters = dict.fromkeys(COUNTERS, 0)
         self._devices: dict[str, dict] = {}
         self._parts: dict[str, dict] = {}
@@ -78,14 +79,21 @@ class StatusBoard:
         self._errors_total = 0
 
     def update(self, **fields: object) -> None:
-        """Set any of :data:`FIELDS` (``clip`` may be None); an unknown name is a TypeError."""
+        """Set any of :data:`FIELDS` (None clears one), or a counter of :data:`COUNTERS` to an
+        absolute count (what a part already counts itself, e.g. an output's ``dropped``).
+        An unknown name is a TypeError, so a typo does not vanish silently."""
         for name, value in fields.items():
-            if name not in FIELDS:
-                raise TypeError(f"unknown status field {name!r}; known: {', '.join(FIELDS)}")
-            if value is not None and not isinstance(value, FIELDS[name][1]):
-                raise TypeError(f"status field {name!r} takes {FIELDS[name][1]}, not {value!r}")
+            kinds = (int,) if name in COUNTERS else FIELDS[name][1] if name in FIELDS else None
+            if kinds is None:
+                raise TypeError(f"unknown status field {name!r}; known: "
+                                f"{', '.join([*FIELDS, *COUNTERS])}")
+            allowed = kinds if name in COUNTERS else (type(None), *kinds)
+            if not isinstance(value, allowed) or (isinstance(value, bool) and bool not in kinds):
+                raise TypeError(f"status field {name!r} takes {kinds}, not {value!r}")
         with self._lock:
-            self._fields.update({k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()})
+            for name, value in fields.items():
+                target = self._counters if name in COUNTERS else self._fields
+                target[name] = list(value) if isinstance(value, tuple) else value
 
     def count(self, name: str, n: int = 1) -> None:
         if name not in COUNTERS:
