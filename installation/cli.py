@@ -10,7 +10,7 @@ from installation.errors import UserError
 # One line per module, so that parallel work adds commands without touching each other's lines.
 COMMAND_MODULES = (
     "installation.commands.texture",
-    "installation.commands.demo",
+    "installation.commands.run",
     "installation.commands.controllers",
     "installation.commands.capture",
 )

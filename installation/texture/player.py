@@ -78,12 +78,20 @@ class SteeredPlayer:
                                   min_cost=tables.base.future.min_cost)
         self.settle = settle
         self._left = 0
+        self._steering: tuple[str, tuple[float, float] | None] = ("direction", None)
 
     @property
     def frame(self) -> int:
         return self.inner.frame
 
+    def set_tables(self, tables) -> None:
+        """Newer tables of the same clip (it grew): keep the current steering on them."""
+        self.tables = tables
+        self.key, self.analysis = tables.select(*self._steering)
+        self.inner._fallback = int(np.argmin(tables.base.future.min_cost))
+
     def steer(self, mode: str, vector: tuple[float, float] | None, jump_rate: float = 0.0) -> None:
+        self._steering = (mode, vector)
         key, analysis = self.tables.select(mode, vector)
         if key != self.key:
             self.key, self.analysis = key, analysis
@@ -155,24 +163,40 @@ class Sequence:
         return [s.shown for s in self.steps]
 
 
+class Stepper:
+    """A player and its crossfader, one output frame per call. ``player`` may be replaced
+    between calls (loop mode on and off); the fade continues from where the picture was."""
+
+    def __init__(self, player, crossfade: int, n: int):
+        self.player = player
+        self.fader = Crossfader(crossfade, n)
+        self._started = False
+
+    def next(self) -> tuple[Step, tuple[int, int] | None]:
+        """(step, jump): ``jump`` is (from, to) on the output frame where a jump lands."""
+        if not self._started:
+            self._started = True
+            f = self.player.frame
+            return Step(f, f, 0.0), None
+        prev = self.player.frame
+        frame, jumped = self.player.step()
+        return self.fader.feed(frame, jumped, prev), ((prev, frame) if jumped else None)
+
+
 def iterate_steps(player, crossfade: int, n: int,
                   before_step: Callable[[int], None] | None = None
                   ) -> Iterator[tuple[Step, tuple[int, int] | None]]:
-    """Endless (step, jump) pairs from ``player``, starting with its current frame; ``jump`` is
-    (from, to) on the output frame where a jump lands, else None. ``before_step(t)`` runs before
-    output frame t is chosen (steering reads the controller there).
+    """Endless (step, jump) pairs from ``player``, starting with its current frame.
+    ``before_step(t)`` runs before output frame t is chosen (steering reads the controller).
     """
-    fader = Crossfader(crossfade, n)
-    prev = player.frame
-    yield Step(prev, prev, 0.0), None
+    stepper = Stepper(player, crossfade, n)
+    yield stepper.next()
     t = 1
     while True:
         if before_step is not None:
             before_step(t)
         t += 1
-        frame, jumped = player.step()
-        yield fader.feed(frame, jumped, prev), ((prev, frame) if jumped else None)
-        prev = frame
+        yield stepper.next()
 
 
 def synthesize(player, count: int, crossfade: int, n: int,

@@ -1,0 +1,150 @@
+"""``run`` (the installation), ``demo`` (its embedded default) and ``play`` (one clip, live)."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+BUNDLED_CLIP = ROOT / "fixtures" / "clips" / "pendulum.avi"
+
+DEMO_CONFIG = """
+# The embedded default: the bundled fixture clip replayed as the camera, no controller,
+# headless output into a video file. Motion in front of the "camera" starts a recording, so
+# the whole pipeline runs: record -> analyse while recording -> play the visitor's clip.
+[camera]
+source = "replay:{clip}"
+
+[library]
+store = "{out}/demo-library"
+
+[recording]
+seconds = 4
+trigger = "motion"
+cooldown_seconds = 12
+
+[display]
+output = "{output}"
+fullscreen = false
+size = [640, 480]
+path = "{out}/demo.avi"
+
+[controller]
+device = "none"
+
+[attract]
+clip_seconds = 8
+idle_seconds = 5
+
+[status]
+listen = "127.0.0.1:0"
+
+[logging]
+path = "{out}/demo.log"
+"""
+
+
+def run_gallery(config, seconds: float | None) -> int:
+    from installation.runtime.config import check_devices
+    from installation.runtime.gallery import Gallery
+    from installation.runtime.logs import setup_logging
+    from installation.runtime.status import StatusBoard, StatusServer
+
+    problems = check_devices(config)
+    if problems:
+        raise ValueError("; ".join(problems))
+    handlers = setup_logging(config.logging, console=True)
+    board = StatusBoard()
+    server = StatusServer(board, config.status.listen, config.status.token)
+    try:
+        print(f"status: http://{server.address[0]}:{server.address[1]}/status", file=sys.stderr)
+        return Gallery(config, seconds=seconds, board=board).run()
+    finally:
+        server.close()
+        for h in handlers:
+            h.close()
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from installation.runtime.config import load_config
+    return run_gallery(load_config(args.config), args.seconds)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from installation.runtime.config import parse_config
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    output = "window" if os.environ.get("DISPLAY") and not args.headless else "video"
+    config = parse_config(DEMO_CONFIG.format(clip=BUNDLED_CLIP, out=out, output=output),
+                          "<embedded demo config>")
+    started = time.monotonic()
+    code = run_gallery(config, args.seconds)
+    where = "a window" if output == "window" else str(out / "demo.avi")
+    print(f"demo: ran the installation for {time.monotonic() - started:.0f} s on the bundled "
+          f"clip {BUNDLED_CLIP.name}; output: {where}; clips recorded into "
+          f"{out / 'demo-library'}; log: {out / 'demo.log'}", file=sys.stderr)
+    return code
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    import cv2
+
+    import render
+    from installation.controllers import SteeringMapper, open_controller
+    from installation.runtime.prepare import TextureSettings, prepare_clip
+
+    if not os.environ.get("DISPLAY"):
+        raise ValueError("no display: play needs a screen (DISPLAY is unset); render to a file "
+                         "with 'installation synth CLIP --frames N --out VIDEO' instead")
+    probe = cv2.VideoCapture(args.clip)
+    size = (int(probe.get(cv2.CAP_PROP_FRAME_WIDTH)), int(probe.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    probe.release()
+    if size[0] <= 0:
+        raise ValueError(f"{args.clip}: not a video OpenCV can read")
+    clip = prepare_clip(args.clip, "clip", size, TextureSettings())
+    show = clip.show(TextureSettings(), seed=args.seed)
+    with render.create_context(headless=False, fullscreen=args.fullscreen, monitor=args.monitor,
+                               size=size) as context, \
+            render.Renderer(context, source_size=size, frame_provider=lambda c, i:
+                            clip.store.get(i)) as renderer, \
+            open_controller(args.controller) as controller:
+        mapper = SteeringMapper(mode=args.control)
+        out = render.WindowOutput(context, clip.fps)
+        end = time.monotonic() + args.seconds if args.seconds else None
+        while not out.should_close and (end is None or time.monotonic() < end):
+            show.steer(mapper.update(controller.poll()))
+            renderer.draw(show.layers())
+            out.write(renderer)
+        print(f"played {args.clip}: {out.dropped} frames dropped", file=sys.stderr)
+    clip.store.close()
+    return 0
+
+
+def register(sub) -> None:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    p = sub.add_parser("run", help="run the installation from a gallery config",
+                       formatter_class=fmt)
+    p.add_argument("--config", required=True, metavar="gallery.toml")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.set_defaults(handler=cmd_run)
+
+    p = sub.add_parser("demo", help="the embedded default: the bundled clip as the camera, "
+                                    "headless output, no controller", formatter_class=fmt)
+    p.add_argument("--seconds", type=float, default=20.0, help="how long to run")
+    p.add_argument("--out", default="out", help="folder for the video, library and log")
+    p.add_argument("--headless", action="store_true", help="render to a file even with a display")
+    p.set_defaults(handler=cmd_demo)
+
+    p = sub.add_parser("play", help="play one clip live as a texture in a window",
+                       formatter_class=fmt)
+    p.add_argument("clip", help="video file")
+    p.add_argument("--fullscreen", action="store_true")
+    p.add_argument("--monitor", default=None, help="monitor name (or part of it) or index")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--controller", default="auto", metavar="SPEC",
+                   help="auto, none, hidraw:/dev/hidrawN or replay:FILE.jsonl")
+    p.add_argument("--control", choices=("direction", "range"), default="direction")
+    p.set_defaults(handler=cmd_play)

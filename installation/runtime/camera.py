@@ -1,0 +1,164 @@
+"""The camera part: reads the configured source, watches for motion, records visitor clips.
+
+Frames are read with a deadline; a missing, stalled or lost camera is logged and reopened with
+backoff by the supervisor, while the picture keeps playing what the library has (a lost camera
+means no new clips, never a black screen). A recording runs for the configured seconds; each
+frame goes to the recorder (the library file) and to the live clip (the analyzer and the
+player), so the clip can play before it is finished. On stop (SIGTERM, gallery hours) the clip
+being written is finished, not dropped.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from capture import ClipLibrary, Recorder, open_source, parse_spec
+from installation.runtime.live import LiveClip
+from installation.runtime.parts import Part
+
+log = logging.getLogger(__name__)
+
+# which of the camera settings each kind of source takes (a file has its own size and rate)
+SOURCE_OPTIONS = {
+    "v4l2": ("width", "height", "fps"),
+    "depthai": ("width", "height", "fps"),
+    "replay": ("pace", "loop"),
+    "depthai-replay": ("pace", "loop"),
+}
+
+
+class MotionDetector:
+    """Motion = the fraction of pixels whose grey level changed by more than 25 levels between
+    two frames, on a 64-pixel-wide thumbnail, above ``threshold``."""
+
+    def __init__(self, threshold: float):
+        self.threshold = threshold
+        self._prev: np.ndarray | None = None
+        self.level = 0.0
+
+    def feed(self, image: np.ndarray) -> bool:
+        h, w = image.shape[:2]
+        small = cv2.resize(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), (64, max(1, 64 * h // w)),
+                           interpolation=cv2.INTER_AREA)
+        moved = False
+        if self._prev is not None:
+            self.level = float(np.mean(cv2.absdiff(small, self._prev) > 25))
+            moved = self.level > self.threshold
+        self._prev = small
+        return moved
+
+
+class CameraPart(Part):
+    name = "capture"
+    idle_sleep = 0.005
+
+    def __init__(self, spec: str, library: ClipLibrary, *, width: int, height: int, fps: float,
+                 record_seconds: float, motion_threshold: float,
+                 on_clip: Callable[[LiveClip], None], on_finished: Callable[[LiveClip], None],
+                 make_live: Callable[[float, tuple[int, int]], LiveClip],
+                 source_options: dict | None = None, clock=time.monotonic):
+        super().__init__(clock)
+        self.spec = spec
+        self.library = library
+        self.options = dict(width=width, height=height, fps=fps)
+        self.options.update(source_options or {})
+        self.record_seconds = record_seconds
+        self.motion = MotionDetector(motion_threshold)
+        self.on_clip, self.on_finished, self.make_live = on_clip, on_finished, make_live
+        self.recorder = Recorder(library)
+        self.source = None
+        self.live: LiveClip | None = None
+        self._record_requested = threading.Event()
+        self.motion_seen = False  # read and cleared by the gallery
+        self.frames_read = 0
+        self.clips_recorded = 0
+        self.connected = False
+
+    def request_recording(self) -> None:
+        self._record_requested.set()
+
+    @property
+    def recording(self) -> bool:
+        return self.live is not None
+
+    def setup(self) -> None:
+        self.source = open_source(self.spec, **self._options_for(self.spec))
+        self.connected = True
+        p = self.source.properties
+        log.info("camera %s open: %dx%d at %.1f fps", self.spec, p.width, p.height, p.fps)
+
+    def _options_for(self, spec: str) -> dict:
+        accepted = SOURCE_OPTIONS.get(parse_spec(spec)[0], ())
+        return {k: v for k, v in self.options.items() if k in accepted}
+
+    def step(self) -> bool:
+        try:
+            frame = self.source.read(timeout=1.0)
+        except TimeoutError:
+            log.warning("camera %s stalled: no frame for 1 s", self.spec)
+            return False
+        self.frames_read += 1
+        if self.motion.feed(frame.image):
+            self.motion_seen = True
+        if self._record_requested.is_set() and self.live is None:
+            self._record_requested.clear()
+            self._begin(frame)
+        if self.live is not None:
+            self._record(frame)
+        return True
+
+    def _begin(self, frame) -> None:
+        p = self.source.properties
+        h, w = frame.image.shape[:2]
+        fps = p.fps or 30.0
+        self.recorder.start(fps=fps, size=(w, h), source=self.spec)
+        self.live = self.make_live(fps, (w, h))
+        self._frames_left = max(1, int(round(self.record_seconds * fps)))
+        log.info("recording %d frames from %s", self._frames_left, self.spec)
+        self.on_clip(self.live)
+
+    def _record(self, frame) -> None:
+        try:
+            index = self.recorder.write(frame)
+        except OSError as exc:  # a full disk: keep what was written, say so, go on playing
+            log.error("recording stopped: %s", exc)
+            self._finish()
+            return
+        self.live.add(index, frame.image)
+        self._frames_left -= 1
+        if self._frames_left <= 0:
+            self._finish()
+
+    def _finish(self) -> None:
+        live, self.live = self.live, None
+        try:
+            info = self.recorder.finish()
+        except (OSError, ValueError) as exc:
+            log.error("the recording could not be kept: %s", exc)
+            live.fail(str(exc))
+            return
+        self.clips_recorded += 1
+        log.info("clip %s recorded: %d frames", info.name, info.frames)
+        live.finish(info)
+        self.on_finished(live)
+
+    def teardown(self) -> None:
+        """Finish a clip being written (a clean stop keeps it), then release the camera."""
+        if self.live is not None:
+            try:
+                self._finish()
+            except Exception:
+                log.exception("finishing the recording failed")
+                self.recorder.abort()
+                self.live = None
+        if self.source is not None:
+            try:
+                self.source.close()
+            finally:
+                self.source = None
+                self.connected = False

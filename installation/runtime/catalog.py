@@ -1,0 +1,100 @@
+"""The catalog: library clips prepared as textures in the background, for attract mode.
+
+Preparing a clip takes a second or a few (decode, analysis, steering tables), so it happens in
+a supervised part, newest clips first, and the gallery only ever sees finished
+:class:`PreparedClip` objects. A clip that fails to prepare (corrupt, too short to loop) is
+reported once and skipped; it never stops the others.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+from capture import ClipLibrary
+from installation.runtime.parts import Part
+from installation.runtime.prepare import PreparedClip, TextureSettings, prepare_clip
+
+log = logging.getLogger(__name__)
+
+
+class Catalog(Part):
+    name = "analysis"
+    idle_sleep = 1.0
+
+    def __init__(self, library: ClipLibrary, settings: TextureSettings, size: tuple[int, int],
+                 max_clips: int = 12, rescan_seconds: float = 10.0, clock=time.monotonic):
+        super().__init__(clock)
+        self.library = library
+        self.settings = settings
+        self.size = size
+        self.max_clips = max_clips
+        self.rescan_seconds = rescan_seconds
+        self._ready: dict[str, PreparedClip] = {}
+        self._order: list[str] = []  # newest first
+        self._skipped: dict[str, str] = {}  # clip name -> why it cannot play
+        self._reported: set[str] = set()  # library problems already logged
+        self._lock = threading.Lock()
+        self._next_scan = 0.0
+
+    def ready(self) -> list[PreparedClip]:
+        """Prepared clips, newest first."""
+        with self._lock:
+            return [self._ready[n] for n in self._order if n in self._ready]
+
+    def add(self, prepared: PreparedClip) -> None:
+        """A clip prepared elsewhere (a visitor's, just recorded) joins the rotation."""
+        with self._lock:
+            self._ready[prepared.clip_id] = prepared
+            if prepared.clip_id in self._order:
+                self._order.remove(prepared.clip_id)
+            self._order.insert(0, prepared.clip_id)
+            self._trim()
+
+    def forget(self, names: list[str]) -> None:
+        """Clips removed from the library (retention) leave the rotation."""
+        with self._lock:
+            for n in names:
+                clip = self._ready.pop(n, None)
+                if clip is not None:
+                    clip.store.close()
+                if n in self._order:
+                    self._order.remove(n)
+
+    def _trim(self) -> None:
+        for n in self._order[self.max_clips:]:
+            clip = self._ready.pop(n, None)
+            if clip is not None:
+                clip.store.close()
+        del self._order[self.max_clips:]
+
+    def step(self) -> bool:
+        now = self.clock()
+        if now < self._next_scan:
+            return False
+        clips, problems = self.library.scan()
+        for p in problems:
+            if str(p) not in self._reported:
+                log.warning("library: %s (skipped)", p)
+                self._reported.add(str(p))
+        clips = sorted(clips, key=lambda c: c.created, reverse=True)[: self.max_clips]
+        with self._lock:
+            todo = [c for c in clips if c.name not in self._ready and c.name not in self._skipped]
+        if not todo:
+            self._next_scan = now + self.rescan_seconds
+            return False
+        clip = todo[0]
+        try:
+            prepared = prepare_clip(clip.video, clip.name, self.size, self.settings,
+                                    frames=clip.frames)
+        except (ValueError, OSError) as exc:
+            log.warning("clip %s cannot play as a texture: %s (skipped)", clip.name, exc)
+            self._skipped[clip.name] = str(exc)
+            return True
+        with self._lock:
+            self._ready[clip.name] = prepared
+            names = [c.name for c in clips]
+            self._order = [n for n in names if n in self._ready]
+            self._trim()
+        log.info("clip %s ready for attract mode (%d frames)", clip.name, prepared.analysis.n)
+        return True

@@ -1,0 +1,340 @@
+"""The gallery loop: camera -> recorder -> analyzer -> players -> renderer, steered by a visitor.
+
+The main thread owns the GL context and draws one output frame per tick; everything slow runs in
+supervised parts (camera, catalog analysis, live analysis) that hand it finished objects. The
+loop never waits on a part, so a stalled camera or a slow analysis never stalls the picture.
+
+States, decided per tick:
+* closed (outside gallery hours): black or a still; the camera is released.
+* visitor: somebody used the controller within ``attract.idle_seconds``, or a clip they started
+  is recording or playing: their clip plays, steered.
+* attract: library textures play on their own, moving to the next every ``clip_seconds`` with a
+  crossfade.
+"""
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from contextlib import ExitStack
+from datetime import datetime
+from typing import Callable
+
+import numpy as np
+
+import render
+from capture import ClipLibrary
+from installation.controllers import SteeringMapper, open_controller
+from installation.runtime.camera import CameraPart
+from installation.runtime.catalog import Catalog
+from installation.runtime.config import GalleryConfig
+from installation.runtime.frames import FrameStore
+from installation.runtime.live import LiveAnalysisPart, LiveClip
+from installation.runtime.outputs import make_output, source_size_for
+from installation.runtime.parts import Supervisor
+from installation.runtime.prepare import PreparedClip, TextureSettings
+from installation.runtime.schedule import GallerySchedule
+from installation.runtime.show import Show
+from installation.runtime.status import StatusBoard
+
+log = logging.getLogger(__name__)
+
+
+def texture_settings(cfg: GalleryConfig) -> TextureSettings:
+    t = cfg.texture
+    return TextureSettings(params=cfg.texture_params(), crossfade=t.crossfade,
+                           transition=t.transition, regions=t.regions, background=t.background,
+                           feather=t.feather)
+
+
+class ClipFade:
+    """A crossfade between two shows, drawn as one full-picture layer (see Gallery._layers)."""
+
+    def __init__(self, old: Show, frames: int):
+        self.old = old
+        self.frames = max(1, frames)
+        self.done = 0
+
+
+class Gallery:
+    def __init__(self, config: GalleryConfig, *, seconds: float | None = None,
+                 board: StatusBoard | None = None, clock: Callable[[], float] = time.monotonic,
+                 now: Callable[[], datetime] = datetime.now, pace: bool = True):
+        self.cfg = config
+        self.seconds = seconds
+        self.board = board or StatusBoard()
+        self.clock = clock
+        self.now = now
+        self.pace = pace
+        self.settings = texture_settings(config)
+        self.schedule = GallerySchedule.from_config(config.schedule)
+        self.stop_requested = threading.Event()
+        self.stores: dict[str, FrameStore] = {}
+        self.show: Show | None = None
+        self.show_clip: PreparedClip | LiveClip | None = None
+        self.fade: ClipFade | None = None
+        self.live: LiveClip | None = None
+        self.loop_mode = False
+        self.frames_drawn = 0
+        self._attract_index = -1
+        self._show_since = 0.0
+        self._last_input = -1e9
+        self._last_recording = -1e9
+        self._open = True
+
+    # --- frame pixels for the renderer -----------------------------------------------------
+    def frame_for(self, clip_id: str, index: int) -> np.ndarray:
+        return self.stores[clip_id].get(index)
+
+    # --- what plays ------------------------------------------------------------------------
+    def _play(self, clip: PreparedClip | LiveClip, show: Show, now: float) -> None:
+        """Switch to ``show`` with a crossfade from what is on screen."""
+        self.stores[show.clip_id] = clip.store
+        fade_frames = int(round(self.cfg.attract.crossfade_seconds * self.fps))
+        self.fade = ClipFade(self.show, fade_frames) if self.show is not None else None
+        if self.fade is not None:
+            self.renderer.set_regions([np.ones(self.size[::-1], np.float32)])
+        else:
+            self._set_masks(show)
+        if self.loop_mode:
+            show.set_loop_mode(True)
+        self.show, self.show_clip, self._show_since = show, clip, now
+        self.board.update(clip=show.clip_id, regions=len(show.tracks))
+        log.info("playing %s", show.clip_id)
+
+    def _set_masks(self, show: Show) -> None:
+        self.renderer.set_regions(show.masks or [np.ones(self.size[::-1], np.float32)],
+                                  feather_px=self.settings.feather if show.masks else 0.0)
+
+    def _drop_unused_stores(self) -> None:
+        keep = {self.show.clip_id} if self.show else set()
+        if self.fade is not None:
+            keep.add(self.fade.old.clip_id)
+        for cid in [c for c in self.stores if c not in keep]:
+            del self.stores[cid]
+
+    def _next_attract(self, now: float) -> None:
+        ready = self.catalog.ready()
+        if not ready:
+            return
+        self._attract_index = (self._attract_index + 1) % len(ready)
+        clip = ready[self._attract_index]
+        if self.show is not None and clip.clip_id == self.show.clip_id and len(ready) == 1:
+            return  # the only clip is already playing: keep its texture going
+        self._play(clip, clip.show(self.settings, seed=self.frames_drawn), now)
+
+    # --- one tick --------------------------------------------------------------------------
+    def _visitor_active(self, now: float) -> bool:
+        return (now - self._last_input < self.cfg.attract.idle_seconds
+                or (self.live is not None and not self.live.done))
+
+    def _handle_input(self, now: float) -> None:
+        steering = self.mapper.update(self.controller.poll())
+        if steering.vector is not None or steering.jump_rate > 0 or steering.events:
+            self._last_input = now
+        for event in steering.events:
+            if event == "record":
+                self._request_recording(now, "button")
+            elif event == "next_clip":
+                self._next_attract(now)
+            elif event == "loop_mode":
+                self.loop_mode = not self.loop_mode
+                if self.show is not None:
+                    self.show.set_loop_mode(self.loop_mode)
+        if self.show is not None:
+            self.show.steer(steering)
+        cam = self.camera
+        if cam.motion_seen:
+            cam.motion_seen = False
+            if self.cfg.recording.trigger in ("motion", "both"):
+                self._request_recording(now, "motion")
+
+    def _request_recording(self, now: float, why: str) -> None:
+        if not self._open or self.camera.recording or not self.camera.connected:
+            return
+        if now - self._last_recording < self.cfg.recording.cooldown_seconds:
+            return
+        self._last_recording = now
+        log.info("recording requested (%s)", why)
+        self.camera.request_recording()
+
+    def _follow_live(self, now: float) -> None:
+        live = self.live
+        if live is None:
+            return
+        if live.failed:
+            self.live = None
+            return
+        if live.prepared is not None:
+            if self.show_clip is live:
+                self._play(live.prepared, live.prepared.show(self.settings, self.frames_drawn), now)
+            self.catalog.add(live.prepared)
+            removed = self.library.enforce_retention(self.cfg.library.max_clips,
+                                                     self.cfg.library.max_bytes,
+                                                     keep=(live.prepared.clip_id,))
+            if removed:
+                self.catalog.forget(removed)
+                log.info("retention removed %s", ", ".join(removed))
+            self.live = None
+            return
+        if self.show_clip is not live:
+            show = live.show(self.settings, self.frames_drawn)
+            if show is not None:
+                self._last_input = now  # the visitor's clip holds the screen
+                self._play(live, show, now)
+                self.board.update(time_to_playable=live.time_to_playable)
+                self.board.count("visitor_sessions")
+        elif self.show is not None:
+            live.refresh(self.show)
+
+    def _layers(self) -> list[render.RegionLayer]:
+        show = self.show
+        if show is None:
+            return []
+        if self.fade is None:
+            return show.layers()
+        f = self.fade
+        f.done += 1
+        old_frame, new_frame = f.old.steps()[0], show.steps()[0]
+        w = f.done / (f.frames + 1)
+        if f.done >= f.frames:
+            self.fade = None  # the old clip's store goes after this frame is drawn
+            self._set_masks(show)
+        return [render.RegionLayer(0, (f.old.clip_id, old_frame.shown),
+                                   (show.clip_id, new_frame.shown), w, "crossfade")]
+
+    def _tick(self) -> None:
+        now = self.clock()
+        is_open = self.schedule.is_open(self.now())
+        if is_open != self._open:
+            self._open = is_open
+            log.info("gallery %s", "opens" if is_open else "closes")
+            (self.camera.start if is_open else self.camera.stop)()
+        if not is_open:
+            self.renderer.draw(self.closed_layers)
+            return
+        self._handle_input(now)
+        self._follow_live(now)
+        if not self._visitor_active(now) and self.live is None:
+            due = now - self._show_since >= self.cfg.attract.clip_seconds
+            if self.show is None or (due and self.fade is None):
+                self._next_attract(now)
+        self.renderer.draw(self._layers())
+        if self.fade is None and len(self.stores) > 1:
+            self._drop_unused_stores()
+
+    # --- the run ---------------------------------------------------------------------------
+    def _on_live_clip(self, live: LiveClip) -> None:
+        self.live = live
+        self.live_part.follow(live)
+
+    def run(self) -> int:
+        cfg = self.cfg
+        self._install_signals()
+        with ExitStack() as stack:
+            self.library = ClipLibrary(str(cfg.library.store))
+            for note in self.library.recovery_notes:
+                log.warning("library recovery: %s", note)
+            self.size = source_size_for(cfg, self.library)
+            self.fps = cfg.display.fps or cfg.camera.fps
+            self.catalog = Catalog(self.library, self.settings, self.size)
+            self.live_part = LiveAnalysisPart(self.settings, self.size)
+            self.camera = CameraPart(
+                cfg.camera.source, self.library, width=cfg.camera.width,
+                height=cfg.camera.height, fps=cfg.camera.fps,
+                record_seconds=cfg.recording.seconds,
+                motion_threshold=cfg.recording.motion_threshold,
+                on_clip=self._on_live_clip, on_finished=lambda live: None,
+                make_live=lambda fps, size: LiveClip(fps, size, self.size, self.settings),
+                source_options={"loop": True, "pace": True})
+            context = stack.enter_context(render.create_context(
+                headless=cfg.display.output != "window", fullscreen=cfg.display.fullscreen,
+                monitor=cfg.display.monitor, size=tuple(cfg.display.size)))
+            self.renderer = stack.enter_context(render.Renderer(
+                context, source_size=self.size, output_size=tuple(cfg.display.size),
+                fit=cfg.display.fit, frame_provider=self.frame_for))
+            self.closed_layers = []
+            output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
+            self.controller = stack.enter_context(open_controller(
+                cfg.controller.device, mapping=cfg.controller.mapping,
+                on_event=lambda e: log.info("controller %s", e)))
+            self.mapper = SteeringMapper(cfg.controller.mapping)
+            supervisor = Supervisor([self.camera, self.catalog, self.live_part],
+                                    stall_after=cfg.supervision.heartbeat_seconds,
+                                    backoff_max=cfg.supervision.restart_backoff_max,
+                                    on_restart=self._on_restart)
+            supervisor.start()
+            stack.callback(supervisor.stop)
+            stack.callback(self._close_stores)
+            return self._loop(output, supervisor)
+
+    def _loop(self, output, supervisor: Supervisor) -> int:
+        start = self.clock()
+        next_check = start
+        while not self.stop_requested.is_set():
+            if self.seconds is not None and self.clock() - start >= self.seconds:
+                break
+            if getattr(output, "should_close", False):
+                break
+            try:
+                self._tick()
+                output.write(self.renderer)
+                self.frames_drawn += 1
+            except Exception as exc:  # noqa: BLE001 - the picture must keep going
+                # a broken frame (a clip file gone, a GL hiccup): say so, restart playback
+                log.exception("playback error: %s", exc)
+                self.board.record_error("playback", str(exc))
+                self._recover_playback()
+            now = self.clock()
+            if now >= next_check:
+                next_check = now + 1.0
+                supervisor.check()
+                self._report(output, now - start)
+        log.info("stopping after %d frames", self.frames_drawn)
+        return 0
+
+    def _recover_playback(self) -> None:
+        """Drop what is playing: the next tick picks a clip again."""
+        self.show = self.show_clip = self.fade = None
+        self._drop_unused_stores()
+        time.sleep(0.05)
+
+    def _report(self, output, uptime: float) -> None:
+        b = self.board
+        b.update(frames_rendered=self.frames_drawn,
+                 fps=self.frames_drawn / uptime if uptime > 0 else 0.0,
+                 dropped_frames=getattr(output, "dropped", 0),
+                 clip=self.show.clip_id if self.show else None,
+                 regions=list(self.show.shown) if self.show else [],
+                 open=self._open,
+                 state=("closed" if not self._open else
+                        "visitor" if self._visitor_active(self.clock()) else "attract"),
+                 clips_recorded=self.camera.clips_recorded,
+                 library_clips=len(self.catalog.ready()))
+        b.set_device("camera", "ok" if self.camera.connected else "disconnected",
+                     self.cfg.camera.source)
+        b.set_device("controller", "ok" if self.controller.connected else "disconnected",
+                     self.cfg.controller.device)
+        b.set_device("display", "ok", self.cfg.display.output)
+        for part in (self.camera, self.catalog, self.live_part):
+            b.set_part(part.name, "running" if part.alive else
+                       "stopped" if part.stopping else "failed")
+
+    def _on_restart(self, part, reason: str) -> None:
+        self.board.record_error(part.name, f"restarted: {reason}")
+        self.board.record_restart(part.name)
+
+    def _close_stores(self) -> None:
+        for store in self.stores.values():
+            store.close()
+        self.stores.clear()
+
+    def _install_signals(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        def handler(signum, frame):
+            log.info("signal %d: finishing the clip being written, then exiting", signum)
+            self.stop_requested.set()
+        signal.signal(signal.SIGTERM, handler)
+        signal.signal(signal.SIGINT, handler)

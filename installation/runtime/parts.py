@@ -1,0 +1,144 @@
+"""Supervised parts: each long-running job is a thread with a heartbeat, restarted on failure.
+
+A part's ``step()`` does one bounded piece of work (read a frame, analyse a batch) and returns;
+the thread beats after every step. The supervisor restarts a part whose thread died of an
+exception or whose heartbeat stopped for ``stall_after`` seconds, with exponential backoff, and
+counts restarts for the status page. A stalled thread cannot be killed in Python: it is
+abandoned (it is a daemon) and a fresh one takes over; ``generation`` lets the old one notice
+and stop touching shared state if it ever wakes up.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Callable
+
+log = logging.getLogger(__name__)
+
+
+class Part:
+    """Subclass and implement :meth:`step`; optionally :meth:`setup` and :meth:`teardown`."""
+
+    name = "part"
+    idle_sleep = 0.01  # seconds to wait when step() says there was nothing to do
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.heartbeat = clock()
+        self.generation = 0
+        self.restarts = 0
+        self.last_error: str | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._failed = False
+
+    # hooks
+    def setup(self) -> None:
+        """Acquire resources (open a device). Runs in the part's thread; may raise."""
+
+    def step(self) -> bool:
+        """One bounded piece of work; return False when there was nothing to do."""
+        raise NotImplementedError
+
+    def teardown(self) -> None:
+        """Release resources; also called after a crash. Must not raise."""
+
+    # lifecycle
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def failed(self) -> bool:
+        return self._failed
+
+    def start(self) -> None:
+        self._stop.clear()
+        self._failed = False
+        self.generation += 1
+        self.heartbeat = self.clock()
+        self._thread = threading.Thread(target=self._run, args=(self.generation,),
+                                        name=self.name, daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+        self._thread = None
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def _run(self, generation: int) -> None:
+        try:
+            self.setup()
+            while not self._stop.is_set() and generation == self.generation:
+                busy = self.step()
+                self.heartbeat = self.clock()
+                if not busy:
+                    self._stop.wait(self.idle_sleep)
+        except Exception as exc:  # a part must never take the installation down
+            self._failed = True
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            log.exception("%s crashed", self.name, extra={"part": self.name})
+        finally:
+            try:
+                self.teardown()
+            except Exception:
+                log.exception("%s teardown failed", self.name, extra={"part": self.name})
+
+
+class Supervisor:
+    """Restarts parts that crashed or stalled; call :meth:`check` periodically."""
+
+    def __init__(self, parts: list[Part], stall_after: float = 15.0, backoff_max: float = 30.0,
+                 clock: Callable[[], float] = time.monotonic,
+                 on_restart: Callable[[Part, str], None] | None = None):
+        self.parts = parts
+        self.stall_after = stall_after
+        self.backoff_max = backoff_max
+        self.clock = clock
+        self.on_restart = on_restart
+        self._due: dict[str, float] = {}
+        self._backoff: dict[str, float] = {}
+
+    def start(self) -> None:
+        for p in self.parts:
+            p.start()
+
+    def check(self) -> None:
+        now = self.clock()
+        for p in self.parts:
+            if p.stopping and not p.failed:
+                continue  # stopped on purpose (gallery closed)
+            reason = None
+            if p.failed or (p._thread is not None and not p.alive):
+                reason = p.last_error or "thread ended"
+            elif now - p.heartbeat > self.stall_after:
+                reason = f"no heartbeat for {now - p.heartbeat:.1f} s"
+            if reason is None:
+                if now - p.heartbeat < 1.0:
+                    self._backoff.pop(p.name, None)
+                continue
+            due = self._due.get(p.name)
+            if due is None:
+                delay = min(self._backoff.get(p.name, 0.5) * 2, self.backoff_max)
+                self._backoff[p.name] = delay
+                self._due[p.name] = now + delay
+                log.warning("%s failed (%s); restarting in %.1f s", p.name, reason, delay,
+                            extra={"part": p.name})
+                continue
+            if now >= due:
+                del self._due[p.name]
+                p.restarts += 1
+                p.stop(timeout=0.5)
+                p.start()
+                if self.on_restart:
+                    self.on_restart(p, reason)
+
+    def stop(self) -> None:
+        for p in self.parts:
+            p.stop()

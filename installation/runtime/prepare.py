@@ -1,0 +1,119 @@
+"""Turning a clip file into everything a show needs: graph, steering tables, regions.
+
+Analysis works on small frames (about 320 pixels wide) decoded once: features, velocities and
+regions are all computed at or below that size, so a 10 s 720p clip costs ~50 MB while it is
+prepared instead of ~800 MB, and the full-size pixels are decoded on demand while it plays.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from capture import ClipError
+from installation.region_texture import RegionTexture, analyze_regions, still_frame
+from installation.regions import Region, find_regions, regions_from_config
+from installation.runtime.frames import FileFrames, FrameStore
+from installation.runtime.show import Show, build_show
+from installation.texture.analysis import Analysis, TextureParams, analyze_features
+from installation.texture.features import frame_features
+from installation.texture.steering import SteeringTables
+from installation.texture.velocity import frame_velocities
+
+ANALYSIS_WIDTH = 320
+
+
+@dataclass(frozen=True)
+class TextureSettings:
+    """The [texture] part of the config that shapes a show."""
+
+    params: TextureParams = TextureParams()
+    crossfade: int = 3
+    transition: str = "crossfade"
+    regions: str = "none"  # none | auto | a region file
+    background: str = "still"
+    feather: float = 6.0
+    steer_region: int | None = None
+
+
+@dataclass
+class PreparedClip:
+    clip_id: str
+    store: FrameStore
+    fps: float
+    analysis: Analysis
+    tables: SteeringTables | None
+    regions: list[RegionTexture]
+    region_tables: list[SteeringTables | None]
+    still: int
+
+    def show(self, settings: TextureSettings, seed: int = 0) -> Show:
+        size = self.store.size
+        full = [RegionTexture(Region(rt.region.id, _resize_mask(rt.region.mask, size)),
+                              rt.analysis) for rt in self.regions]
+        show = build_show(self.clip_id, size, self.analysis, seed=seed,
+                          crossfade=settings.crossfade, transition=settings.transition,
+                          tables=self.tables, regions=full, region_tables=self.region_tables,
+                          background=settings.background, steer_region=settings.steer_region)
+        if show.background_still is not None:
+            show.background_still = self.still
+        return show
+
+
+def _resize_mask(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    return cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
+
+
+def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, float, tuple]:
+    """Every decodable frame of ``path`` shrunk by a whole factor to about ``width``; its fps;
+    its native (w, h)."""
+    cap = cv2.VideoCapture(path)
+    if not cap.isOpened():
+        raise ClipError(f"{path}: cannot be opened as video")
+    fps = float(cap.get(cv2.CAP_PROP_FPS) or 30.0)
+    frames = []
+    native = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    try:
+        while True:
+            ok, img = cap.read()
+            if not ok or img is None:
+                break
+            h, w = img.shape[:2]
+            f = max(1, round(w / width))
+            frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
+                                                       interpolation=cv2.INTER_AREA))
+    finally:
+        cap.release()
+    if not frames:
+        raise ClipError(f"{path}: no frame decodes")
+    return np.stack(frames), fps, native
+
+
+def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[int, int],
+                  steerable: bool = True):
+    """(analysis, tables, regions, region tables) of small frames. Region files are drawn at
+    the clip's ``native`` size and scaled down with it."""
+    params = settings.params
+    analysis = analyze_features(frame_features(small, params.feature_width), params)
+    tables = SteeringTables(analysis, velocity=frame_velocities(small)) if steerable else None
+    regions: list[RegionTexture] = []
+    region_tables: list[SteeringTables | None] = []
+    if settings.regions != "none":
+        small_size = (small.shape[2], small.shape[1])
+        found = (find_regions(small) if settings.regions == "auto"
+                 else [Region(r.id, _resize_mask(r.mask, small_size))
+                       for r in regions_from_config(settings.regions, native)])
+        regions = analyze_regions(small, found, params)
+        region_tables = [SteeringTables(rt.analysis,
+                                        velocity=frame_velocities(small, rt.region.mask))
+                         if steerable else None for rt in regions]
+    return analysis, tables, regions, region_tables
+
+
+def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: TextureSettings,
+                 frames: int | None = None) -> PreparedClip:
+    small, fps, native = decode_small(path)
+    analysis, tables, regions, region_tables = analyze_small(small, settings, native)
+    return PreparedClip(clip_id, FileFrames(path, size, frames=frames or len(small)), fps,
+                        analysis, tables, regions, region_tables, still_frame(small))

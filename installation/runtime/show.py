@@ -1,0 +1,126 @@
+"""A show: one clip playing as a texture, region by region, steered by the controller.
+
+The gallery loop asks a show for one output frame at a time (:meth:`Show.layers`); the show
+advances its players (the global one for the background or the whole picture, one per region)
+and says what the renderer draws. Graphs can be replaced while it plays (a live clip's analysis
+grows; loop mode toggles): a player reads its graph once per step, so a swap is atomic.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import render
+from installation.controllers import Steering
+from installation.render_video import layer_for
+from installation.region_texture import RegionTexture, region_masks, still_frame
+from installation.texture.analysis import Analysis
+from installation.texture.loops import best_loop, schedule
+from installation.texture.player import LoopPlayer, RandomPlayer, SteeredPlayer, Step, Stepper
+from installation.texture.steering import SteeringTables
+
+
+@dataclass
+class Track:
+    """One region's player (inside a :class:`Stepper`) with its analysis and steering tables."""
+
+    region: int
+    stepper: Stepper
+    analysis: Analysis
+    tables: SteeringTables | None = None
+    free: object | None = None  # the random/steered player kept while loop mode plays a loop
+
+    @property
+    def player(self):
+        return self.stepper.player
+
+    def step(self) -> Step:
+        return self.stepper.next()[0]
+
+
+def make_track(region: int, analysis: Analysis, seed: int, crossfade: int,
+               tables: SteeringTables | None = None, start: int = 0) -> Track:
+    player = (SteeredPlayer(tables, seed=seed, start=start) if tables is not None
+              else RandomPlayer(analysis.graph, seed=seed, start=start,
+                                min_cost=analysis.future.min_cost))
+    return Track(region, Stepper(player, crossfade, analysis.n), analysis, tables)
+
+
+@dataclass
+class Show:
+    clip_id: str
+    size: tuple[int, int]
+    tracks: list[Track]
+    masks: list[np.ndarray] | None = None  # renderer masks (background first) or None: one region
+    transition: str = "crossfade"
+    steer_region: int | None = None  # None: steering addresses every region
+    background_still: int | None = None  # with regions: the still frame behind them
+    shown: list[int] = field(default_factory=list)
+
+    def steer(self, steering: Steering) -> None:
+        for t in self.tracks:
+            if t.tables is None or not isinstance(t.player, SteeredPlayer):
+                continue
+            if self.steer_region is None or self.steer_region == t.region:
+                t.player.steer(steering.mode, steering.vector, steering.jump_rate)
+            else:
+                t.player.steer(steering.mode, None, 0.0)
+
+    def set_loop_mode(self, on: bool) -> None:
+        """Loop mode plays each region's best loop forever; off returns to random play."""
+        for t in self.tracks:
+            if on and t.free is None and t.analysis.loops:
+                p = t.analysis.params
+                frames = schedule(best_loop(t.analysis.loops, p.min_gap, p.max_loop_length))
+                t.free, t.stepper.player = t.player, LoopPlayer(frames)
+            elif not on and t.free is not None:
+                t.stepper.player, t.free = t.free, None
+
+    def replace_graph(self, region: int, analysis: Analysis,
+                      tables: SteeringTables | None = None) -> None:
+        """A newer analysis of the same clip (more frames): the player keeps its place."""
+        for t in self.tracks:
+            if t.region == region:
+                t.analysis, t.tables = analysis, tables or t.tables
+                if isinstance(t.player, SteeredPlayer) and tables is not None:
+                    t.player.set_tables(tables)
+                elif isinstance(t.player, RandomPlayer):
+                    t.player.graph = analysis.graph
+                t.stepper.fader.n = analysis.n
+
+    def steps(self) -> list[Step]:
+        out = [t.step() for t in self.tracks]
+        if self.background_still is not None:
+            k = self.background_still
+            out.insert(0, Step(k, k, 0.0))
+        self.shown = [s.shown for s in out]
+        return out
+
+    def layers(self) -> list[render.RegionLayer]:
+        return [layer_for(s, self.transition, region, self.clip_id)
+                for region, s in enumerate(self.steps())]
+
+
+def build_show(clip_id: str, size: tuple[int, int], analysis: Analysis, *, seed: int = 0,
+               crossfade: int = 3, transition: str = "crossfade",
+               tables: SteeringTables | None = None,
+               regions: list[RegionTexture] | None = None,
+               region_tables: list[SteeringTables | None] | None = None,
+               frames_for_still: np.ndarray | None = None,
+               background: str = "still", steer_region: int | None = None) -> Show:
+    """A show of one clip: the whole picture, or a background plus one track per region."""
+    if not regions:
+        return Show(clip_id, size, [make_track(0, analysis, seed, crossfade, tables)],
+                    transition=transition, steer_region=steer_region)
+    tracks = []
+    still = None
+    if background == "texture":
+        tracks.append(make_track(0, analysis, seed, crossfade, tables))
+    else:
+        still = still_frame(frames_for_still) if frames_for_still is not None else 0
+    region_tables = region_tables or [None] * len(regions)
+    for rt, tab in zip(regions, region_tables):
+        tracks.append(make_track(rt.region.id, rt.analysis, seed + rt.region.id, crossfade, tab))
+    return Show(clip_id, size, tracks, masks=region_masks([r.region for r in regions], size),
+                transition=transition, steer_region=steer_region, background_still=still)
