@@ -187,10 +187,26 @@ def solve_sparse(table: SparseTable, alpha: float, tolerance: float,
         c = np.where(hit, cp, np.inf).min(axis=1)
         return c
 
+    log_alpha = np.log(alpha)
+
     def sweep(discounted):
         q = cp + discounted[dst]
         best = np.argmin(q, axis=1)
-        return dst[rows, best], q[rows, best], cp[rows, best]
+        value, to, step_cost = q[rows, best], dst[rows, best], cp[rows, best]
+        # Chain step: playing forward to a later frame's best jump, w_i = min_k>=i alpha^(k-i)
+        # a_k (a reverse cumulative minimum in the log domain). Plain improvement moves such a
+        # change back one frame per sweep; this takes it along the whole run at once and stays
+        # monotone (the values w bound the new policy's from above). Exact evaluation follows.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.log(value) + rows * log_alpha
+            w = np.exp(np.minimum.accumulate(c[::-1])[::-1] - rows * log_alpha)
+        nxt = np.full(table.n, np.inf)
+        nxt[:-1] = alpha * w[1:]
+        fwd = nxt < value * (1 - 1e-12)
+        value = np.where(fwd, nxt, value)
+        to = np.where(fwd, np.minimum(rows + 1, table.n - 1), to)
+        step_cost = np.where(fwd, 0.0, step_cost)
+        return to, value, step_cost
 
     step = lookup(policy)
     # A policy entry that is no kept transition (possible only for a warm start) plays on.

@@ -1,0 +1,121 @@
+"""Incremental analyzer: sustained append rate, snapshot delay and memory, against floors.
+
+    python benchmarks/ingest.py [N ...]        (default: 2000 10000 20000)
+
+Synthetic features of the default size (64x48 colour = 9216 values) are appended to one
+analyzer (default parameters: dense up to 2,048 frames, sparse beyond) until it holds the
+largest N. At each N:
+
+- *rate*: frames/s ingested while frames are offered as fast as the analyzer takes them
+  (batches of up to 64), over 256 frames just before N - 60; the floor is the memory-bound cost of
+  reading the feature matrix once per batch (one ``X_new @ X.T`` of a 64-row batch against a
+  contiguous N x d matrix, measured in the same run);
+- *delay*: then the last 60 frames up to N appended one at a time at 30 frames/s, as a camera
+  does; the time
+  from each append to the first published snapshot covering it (median, p95); the floor is
+  the product of one frame against the stored features (a camera frame cannot be in a snapshot
+  before its distance row exists);
+- *memory*: the analyzer's arrays (features included); the floor is the N x d float32 features.
+"""
+from __future__ import annotations
+
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from analyze import DIMS, synthetic_features  # noqa: E402
+
+from installation.texture.analysis import TextureParams  # noqa: E402
+from installation.texture.incremental import MAX_BATCH, IncrementalAnalyzer  # noqa: E402
+
+
+def best_of(fn, repeat=3):
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def wait_ingested(inc: IncrementalAnalyzer, n: int) -> None:
+    while True:
+        with inc._cv:  # noqa: SLF001  (benchmark: read the ingest counter)
+            if inc._ingested >= n:
+                return
+        time.sleep(0.002)
+
+
+def main(argv: list[str]) -> None:
+    sizes = sorted(int(v) for v in argv) or [2000, 10000, 20000]
+    paced = 60
+    total = sizes[-1]
+    t0 = time.perf_counter()
+    x = synthetic_features(total)
+    print(f"generated {total} x {DIMS} features in {time.perf_counter() - t0:.1f} s",
+          file=sys.stderr)
+    rows = [("figure", "measured", "floor", "ratio")]
+    inc = IncrementalAnalyzer(TextureParams())
+    pos = 0
+    try:
+        for n in sizes:
+            end_fast = n - paced  # fast up to here, then paced camera frames up to n
+            window = min(256, end_fast - pos)
+            while pos < end_fast - window:  # fill fast, in ingest-sized batches
+                step = min(MAX_BATCH * 4, end_fast - window - pos)
+                inc.append(x[pos:pos + step])
+                pos += step
+                wait_ingested(inc, pos - MAX_BATCH * 2)
+            wait_ingested(inc, pos)
+            t_start = time.perf_counter()
+            for lo in range(pos, end_fast, 16):
+                inc.append(x[lo:min(lo + 16, end_fast)])
+            wait_ingested(inc, end_fast)
+            rate = (end_fast - pos) / (time.perf_counter() - t_start)
+            pos = end_fast
+            inc.wait()
+            before = inc.delays().size
+            for k in range(paced):  # a camera: one frame every 1/30 s
+                t_next = time.perf_counter() + 1 / 30
+                inc.append(x[pos])
+                pos += 1
+                time.sleep(max(0.0, t_next - time.perf_counter()))
+            snap = inc.wait()
+            delays = inc.delays()[before:]
+            mem = inc.nbytes
+            mode = "sparse" if snap.sparse else "dense"
+            xs = np.ascontiguousarray(x[:n])
+            batch = xs[-MAX_BATCH:].copy()
+            one = xs[-1:].copy()
+            t_batch = best_of(lambda: batch @ xs.T)
+            t_one = best_of(lambda: one @ xs.T)
+            floor_rate = MAX_BATCH / t_batch
+            rows += [
+                (f"N={n} append rate ({mode})", f"{rate:.0f} frames/s",
+                 f"{floor_rate:.0f} frames/s (read X once per {MAX_BATCH}-frame batch)",
+                 f"{rate / floor_rate:.2f}x"),
+                (f"N={n} snapshot delay median", f"{np.median(delays) * 1e3:.0f} ms",
+                 f"{t_one * 1e3:.1f} ms (one frame x X)", f"{np.median(delays) / t_one:.1f}x"),
+                (f"N={n} snapshot delay p95", f"{np.percentile(delays, 95) * 1e3:.0f} ms", "", ""),
+                (f"N={n} analyzer memory", f"{mem / 2**20:.0f} MiB",
+                 f"{xs.nbytes / 2**20:.0f} MiB (features)", f"{mem / xs.nbytes:.2f}x"),
+                (f"N={n} refresh sweeps / playable", f"{snap.sweeps} / {snap.playable}",
+                 f"time to playable {inc.time_to_playable:.2f} s", ""),
+            ]
+            print(f"done N={n}", file=sys.stderr)
+    finally:
+        inc.close()
+    widths = [max(len(r[k]) for r in rows) for k in range(4)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"max resident set size: {rss:.0f} MiB (the synthetic features themselves: "
+          f"{x.nbytes / 2**20:.0f} MiB)")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
