@@ -60,8 +60,14 @@ class ClipFade:
 class Gallery:
     def __init__(self, config: GalleryConfig, *, seconds: float | None = None,
                  board: StatusBoard | None = None, clock: Callable[[], float] = time.monotonic,
-                 now: Callable[[], datetime] = datetime.now, pace: bool = True):
+                 now: Callable[[], datetime] = datetime.now, pace: bool = True,
+                 controller=None, on_frame: Callable[["Gallery"], None] | None = None):
+        """``controller`` replaces the configured device (a ControllerInput, e.g. a replay with
+        unplugged intervals); ``on_frame`` is called after every drawn frame (tests record the
+        played sequence with it)."""
         self.cfg = config
+        self._controller = controller
+        self.on_frame = on_frame
         self.seconds = seconds
         self.board = board or StatusBoard()
         self.clock = clock
@@ -256,7 +262,7 @@ class Gallery:
                 fit=cfg.display.fit, frame_provider=self.frame_for))
             self.closed_layers = []
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
-            self.controller = stack.enter_context(open_controller(
+            self.controller = stack.enter_context(self._controller or open_controller(
                 cfg.controller.device, mapping=cfg.controller.mapping,
                 on_event=lambda e: log.info("controller %s", e)))
             self.mapper = SteeringMapper(cfg.controller.mapping)
@@ -281,6 +287,8 @@ class Gallery:
                 self._tick()
                 output.write(self.renderer)
                 self.frames_drawn += 1
+                if self.on_frame is not None:
+                    self.on_frame(self)
             except Exception as exc:  # noqa: BLE001 - the picture must keep going
                 # a broken frame (a clip file gone, a GL hiccup): say so, restart playback
                 log.exception("playback error: %s", exc)
@@ -291,6 +299,7 @@ class Gallery:
                 next_check = now + 1.0
                 supervisor.check()
                 self._report(output, now - start)
+        self._report(output, self.clock() - start)
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
 

@@ -1,0 +1,58 @@
+"""Helpers for the runtime tests: configs on fixtures, controller recordings, played sequences."""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from conftest import ROOT
+from installation.runtime.config import parse_config
+
+
+def gallery_config(tmp: Path, camera: str, **sections) -> "GalleryConfig":
+    """A headless gallery config on ``camera``, writing everything under ``tmp``; keyword
+    arguments override whole sections as TOML text (e.g. recording='seconds = 3')."""
+    base = {
+        "camera": f'source = "{camera}"',
+        "library": f'store = "{tmp / "library"}"',
+        "recording": "seconds = 4\ntrigger = \"motion\"\ncooldown_seconds = 600",
+        "display": f'output = "video"\nsize = [160, 120]\npath = "{tmp / "out.avi"}"',
+        "controller": 'device = "none"',
+        "attract": "clip_seconds = 5\ncrossfade_seconds = 0.5\nidle_seconds = 60",
+        "status": 'listen = "127.0.0.1:0"',
+        "logging": f'path = "{tmp / "log.jsonl"}"',
+        "supervision": "heartbeat_seconds = 2\nrestart_backoff_max = 1",
+    }
+    base.update(sections)
+    text = "\n".join(f"[{name}]\n{body}\n" for name, body in base.items())
+    return parse_config(text, "<test config>")
+
+
+def controller_recording(path: Path, seconds: float, stick_at) -> Path:
+    """A DS4 recording made with the fixture generator; ``stick_at(t)`` -> {axis: 0..255}."""
+    sys.path.insert(0, str(ROOT / "fixtures"))
+    import make_controller_fixtures as mcf
+
+    mcf._recording(seconds, stick_at, seed=7).save(path)
+    return path
+
+
+@dataclass
+class Played:
+    """What the gallery showed: (seconds since start, clip id, frame of the first region)."""
+
+    rows: list[tuple[float, str | None, int | None]] = field(default_factory=list)
+    start: float = field(default_factory=time.monotonic)
+
+    def __call__(self, gallery) -> None:
+        show = gallery.show
+        self.rows.append((time.monotonic() - self.start, show.clip_id if show else None,
+                          show.shown[-1] if show and show.shown else None))
+
+
+def run_in_thread(gallery) -> threading.Thread:
+    t = threading.Thread(target=gallery.run, daemon=True)
+    t.start()
+    return t

@@ -1,0 +1,97 @@
+"""The real runtime end to end on fixtures: the replay camera, a replayed controller recording,
+headless output. A visitor clip is recorded while the texture plays, plays as soon as it is
+playable, and the stick visibly steers it."""
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from capture import ClipLibrary, load_clip
+from installation.runtime.gallery import Gallery
+from runtime_helpers import Played, controller_recording, gallery_config
+
+SECONDS = 30.0
+RIGHT = (4.0, 14.0)  # the stick is held right, then left, in the recording below
+LEFT = (15.0, 26.0)
+
+
+def stick(t: float) -> dict:
+    if RIGHT[0] <= t < RIGHT[1]:
+        return {"X": 255}
+    if LEFT[0] <= t < LEFT[1]:
+        return {"X": 0}
+    return {}
+
+
+def clip_directions(clip_path, fixture_frames, fixture_direction) -> np.ndarray:
+    """Ground-truth direction of each recorded frame: match frame 0 to the fixture, then the
+    camera replay runs on from there (looping)."""
+    frames = load_clip(str(clip_path)).frames.astype(np.float32)
+    ref = fixture_frames.astype(np.float32)
+    offset = int(np.argmin([np.mean(np.abs(frames[0] - f)) for f in ref]))
+    n = len(fixture_direction)
+    return np.array([fixture_direction[(offset + k) % n] for k in range(len(frames))])
+
+
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory, fixture_clips):
+    tmp = tmp_path_factory.mktemp("e2e")
+    rec = controller_recording(tmp / "stick.jsonl", SECONDS, stick)
+    cfg = gallery_config(tmp, f"replay:{fixture_clips['back_and_forth']}",
+                         recording='seconds = 6\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+                                   'cooldown_seconds = 600',
+                         controller=f'device = "replay:{rec}"')
+    played = Played()
+    gallery = Gallery(cfg, seconds=SECONDS, on_frame=played)
+    assert gallery.run() == 0
+    return tmp, gallery, played
+
+
+def test_frames_are_rendered_at_the_display_rate(e2e):
+    tmp, gallery, played = e2e
+    cap = cv2.VideoCapture(str(tmp / "out.avi"))
+    written = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    assert written == gallery.frames_drawn
+    assert written >= 0.8 * SECONDS * 30  # paced at 30 fps, a few slots may drop under load
+    ok, img = cap.read()
+    assert ok and img.shape == (120, 160, 3)
+
+
+def test_a_visitor_clip_is_recorded_and_plays_while_recording(e2e):
+    tmp, gallery, played = e2e
+    clips = ClipLibrary(str(tmp / "library")).clips()
+    assert len(clips) == 1 and clips[0].frames == 180
+    live = [t for t, cid, _ in played.rows if cid and cid.startswith("live-")]
+    assert live, "the clip never played while it was recorded"
+    assert live[0] < 3.0, f"playable only after {live[0]:.1f} s"
+    final = [t for t, cid, _ in played.rows if cid == clips[0].name]
+    assert final and final[0] < 8.0  # then the finished clip took over
+    assert gallery.board.snapshot()["time_to_playable"] < 3.0
+
+
+def test_the_stick_steers_the_played_sequence(e2e, fixture_clips, truth):
+    tmp, gallery, played = e2e
+    clip = ClipLibrary(str(tmp / "library")).clips()[0]
+    fixture = load_clip(str(fixture_clips["back_and_forth"])).frames
+    direction = clip_directions(clip.video, fixture, truth["back_and_forth"]["direction"])
+    rows = [(t, f) for t, cid, f in played.rows if cid == clip.name and f is not None]
+
+    def share(span, sign):
+        sel = [direction[f] == sign for t, f in rows if span[0] + 1.0 <= t < span[1]]
+        assert len(sel) > 100
+        return np.mean(sel)
+
+    assert share(RIGHT, 1) > 0.85
+    assert share(LEFT, -1) > 0.85
+
+
+def test_status_reports_the_run(e2e):
+    _, gallery, _ = e2e
+    snap = gallery.board.snapshot()
+    assert snap["counters"]["frames_rendered"] == gallery.frames_drawn
+    assert snap["counters"]["clips_recorded"] == 1
+    assert snap["devices"]["controller"]["state"] == "ok"
+    json.dumps(snap)
