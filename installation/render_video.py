@@ -9,11 +9,12 @@ from installation.texture.player import Step
 CLIP_ID = "clip"
 
 
-def layers_for(step: Step, transition: str, region: int = 0) -> render.RegionLayer:
+def layer_for(step: Step, transition: str, region: int = 0,
+              clip_id: str = CLIP_ID) -> render.RegionLayer:
     """What the renderer draws for one player step of one region."""
     if step.weight <= 0.0 or step.a == step.b:
-        return render.RegionLayer(region, (CLIP_ID, step.a), None, 0.0, "cut")
-    return render.RegionLayer(region, (CLIP_ID, step.a), (CLIP_ID, step.b), step.weight,
+        return render.RegionLayer(region, (clip_id, step.a), None, 0.0, "cut")
+    return render.RegionLayer(region, (clip_id, step.a), (clip_id, step.b), step.weight,
                               transition)
 
 
@@ -34,7 +35,7 @@ def render_steps(frames: np.ndarray, region_steps: list[list[Step]], path: str, 
                 renderer.set_regions(masks, feather_px=feather_px)
             with render.VideoFileOutput(path, fps=fps, size=size) as out:
                 for t in range(count):
-                    renderer.draw([layers_for(steps[t], transition, r)
+                    renderer.draw([layer_for(steps[t], transition, r)
                                    for r, steps in enumerate(region_steps)])
                     out.write(renderer)
     return count
