@@ -45,8 +45,9 @@ def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
     resolution relative to the sum, so the result is exact to rounding.
     """
     if horizon_bits is None:
-        # alpha^(2^k) < 1e-17  <=>  2^k > 17 ln 10 / -ln alpha
-        steps = 17 * np.log(10) / max(-np.log(alpha), 1e-300)
+        # alpha^(2^k) < 1e-17  <=>  2^k > 17 ln 10 / -ln alpha; and 2^k > N, so that every path
+        # has reached its final cycle (see below)
+        steps = max(17 * np.log(10) / max(-np.log(alpha), 1e-300), 2.0 * policy.size)
         horizon_bits = int(np.ceil(np.log2(max(steps, 2.0))))
     total = step_cost.astype(np.float64).copy()
     jump = policy.copy()
@@ -55,6 +56,9 @@ def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
         total = total + discount * total[jump]
         jump = jump[jump]
         discount *= discount
+    # A path that reaches the dead end only after the horizon is still doomed: after 2^k > N
+    # steps it sits on its final cycle, whose value is +inf if the cycle is the dead end.
+    total[~np.isfinite(total[jump])] = np.inf
     return total
 
 
