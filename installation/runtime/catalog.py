@@ -86,7 +86,7 @@ class Catalog(Part):
         clip = todo[0]
         try:
             prepared = prepare_clip(clip.video, clip.name, self.size, self.settings,
-                                    frames=clip.frames)
+                                    frames=clip.frames, beat=self.beat)
         except (ValueError, OSError) as exc:
             log.warning("clip %s cannot play as a texture: %s (skipped)", clip.name, exc)
             self._skipped[clip.name] = str(exc)

@@ -61,10 +61,13 @@ class Gallery:
     def __init__(self, config: GalleryConfig, *, seconds: float | None = None,
                  board: StatusBoard | None = None, clock: Callable[[], float] = time.monotonic,
                  now: Callable[[], datetime] = datetime.now, pace: bool = True,
+                 camera_pace: bool | None = None,
                  controller=None, on_frame: Callable[["Gallery"], None] | None = None):
         """``controller`` replaces the configured device (a ControllerInput, e.g. a replay with
         unplugged intervals); ``on_frame`` is called after every drawn frame (tests record the
-        played sequence with it)."""
+        played sequence with it). ``pace`` paces headless output at the display rate and a
+        replayed camera at its own; ``camera_pace`` overrides the latter (an accelerated soak
+        runs the camera flat out and the display at a high rate)."""
         self.cfg = config
         self._controller = controller
         self.on_frame = on_frame
@@ -73,6 +76,7 @@ class Gallery:
         self.clock = clock
         self.now = now
         self.pace = pace
+        self.camera_pace = pace if camera_pace is None else camera_pace
         self.settings = texture_settings(config)
         self.schedule = GallerySchedule.from_config(config.schedule)
         self.stop_requested = threading.Event()
@@ -167,32 +171,35 @@ class Gallery:
 
     def _follow_live(self, now: float) -> None:
         live = self.live
+        if self.show_clip is not None and isinstance(self.show_clip, LiveClip):
+            clip = self.show_clip
+            if clip.prepared is not None:  # the recording is finished: move onto its file
+                self._play(clip.prepared, clip.prepared.show(self.settings, self.frames_drawn),
+                           now)
+            elif self.show is not None:
+                clip.refresh(self.show)
         if live is None:
             return
-        if live.failed:
+        if live.done:
             self.live = None
-            return
-        if live.prepared is not None:
-            if self.show_clip is live:
-                self._play(live.prepared, live.prepared.show(self.settings, self.frames_drawn), now)
-            self.catalog.add(live.prepared)
-            removed = self.library.enforce_retention(self.cfg.library.max_clips,
-                                                     self.cfg.library.max_bytes,
-                                                     keep=(live.prepared.clip_id,))
-            if removed:
-                self.catalog.forget(removed)
-                log.info("retention removed %s", ", ".join(removed))
-            self.live = None
-            return
-        if self.show_clip is not live:
+        elif self.show_clip is not live:
             show = live.show(self.settings, self.frames_drawn)
             if show is not None:
                 self._last_input = now  # the visitor's clip holds the screen
                 self._play(live, show, now)
                 self.board.update(time_to_playable=live.time_to_playable)
                 self.board.count("visitor_sessions")
-        elif self.show is not None:
-            live.refresh(self.show)
+
+    def _on_prepared(self, live: LiveClip) -> None:
+        """A visitor clip is finished and prepared (live-analysis thread): it joins the
+        rotation, and the library's retention rule keeps the disk bounded."""
+        self.catalog.add(live.prepared)
+        removed = self.library.enforce_retention(self.cfg.library.max_clips,
+                                                 self.cfg.library.max_bytes,
+                                                 keep=(live.prepared.clip_id,))
+        if removed:
+            self.catalog.forget(removed)
+            log.info("retention removed %s", ", ".join(removed))
 
     def _layers(self) -> list[render.RegionLayer]:
         show = self.show
@@ -245,7 +252,8 @@ class Gallery:
             self.size = source_size_for(cfg, self.library)
             self.fps = cfg.display.fps or cfg.camera.fps
             self.catalog = Catalog(self.library, self.settings, self.size)
-            self.live_part = LiveAnalysisPart(self.settings, self.size)
+            self.live_part = LiveAnalysisPart(self.settings, self.size,
+                                              on_prepared=self._on_prepared)
             self.camera = CameraPart(
                 cfg.camera.source, self.library, width=cfg.camera.width,
                 height=cfg.camera.height, fps=cfg.camera.fps,
@@ -253,13 +261,14 @@ class Gallery:
                 motion_threshold=cfg.recording.motion_threshold,
                 on_clip=self._on_live_clip, on_finished=lambda live: None,
                 make_live=lambda fps, size: LiveClip(fps, size, self.size, self.settings),
-                source_options={"loop": True, "pace": True})
+                source_options={"loop": True, "pace": self.camera_pace})
             context = stack.enter_context(render.create_context(
                 headless=cfg.display.output != "window", fullscreen=cfg.display.fullscreen,
                 monitor=cfg.display.monitor, size=tuple(cfg.display.size)))
             self.renderer = stack.enter_context(render.Renderer(
                 context, source_size=self.size, output_size=tuple(cfg.display.size),
-                fit=cfg.display.fit, frame_provider=self.frame_for))
+                fit=cfg.display.fit, frame_provider=self.frame_for,
+                cache_bytes=self._cache_bytes()))
             self.closed_layers = []
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
             self.controller = stack.enter_context(self._controller or open_controller(
@@ -329,6 +338,12 @@ class Gallery:
         for part in (self.camera, self.catalog, self.live_part):
             b.set_part(part.name, "running" if part.alive else
                        "stopped" if part.stopping else "failed")
+
+    def _cache_bytes(self) -> int:
+        """GPU frame cache: the frames of two clips (the one playing and the one fading out),
+        at most 512 MiB. A bigger cache only fills up with frames of clips long gone."""
+        frames = max(self.cfg.recording.seconds * self.cfg.camera.fps, 150)
+        return int(min(512 << 20, 2 * frames * self.size[0] * self.size[1] * 4))
 
     def _on_restart(self, part, reason: str) -> None:
         self.board.record_error(part.name, f"restarted: {reason}")

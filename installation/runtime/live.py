@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
 import threading
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -34,6 +36,7 @@ from installation.texture.velocity import frame_velocities
 
 log = logging.getLogger(__name__)
 _serial = itertools.count(1)
+MAX_BACKLOG = 2  # finished clips waiting to be prepared; older ones go to the catalog
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,7 @@ class LiveClip:
         self.clock = clock
         self.started = clock()
         self.small: list[np.ndarray] = []
+        self.velocity = np.zeros((0, 2), np.float32)  # of the first frames, grown by the part
         self.texture: LiveTexture | None = None  # published by the live part
         self.info: ClipInfo | None = None
         self.prepared: PreparedClip | None = None
@@ -110,32 +114,44 @@ class LiveClip:
 
 
 class LiveAnalysisPart(Part):
-    """Publishes steerable analyses of the clip being recorded, then prepares it when done."""
+    """Publishes steerable analyses of the clip being recorded, and prepares every finished
+    clip (closing its analyzer), also one that a newer recording overtook before it was done."""
 
     name = "live-analysis"
     idle_sleep = 0.05
 
-    def __init__(self, settings: TextureSettings, size: tuple[int, int], refresh_seconds=0.5,
-                 clock=time.monotonic):
+    def __init__(self, settings: TextureSettings, size: tuple[int, int],
+                 on_prepared: Callable[[LiveClip], None] = lambda clip: None,
+                 refresh_seconds=0.5, clock=time.monotonic):
         super().__init__(clock)
         self.settings = settings
         self.size = size
+        self.on_prepared = on_prepared
         self.refresh_seconds = refresh_seconds
-        self.clip: LiveClip | None = None
+        self._clips: list[LiveClip] = []
+        self._lock = threading.Lock()
         self._next = 0.0
-        self._velocity = np.zeros((0, 2), np.float32)
 
     def follow(self, clip: LiveClip) -> None:
-        self.clip = clip
-        self._velocity = np.zeros((0, 2), np.float32)
+        with self._lock:
+            self._clips.append(clip)
 
     def step(self) -> bool:
-        clip = self.clip
-        if clip is None or clip.done:
-            return False
-        if clip.info is not None:
-            self._prepare(clip)
+        with self._lock:
+            self._clips = [c for c in self._clips if not c.done]
+            clips = list(self._clips)
+        finished = [c for c in clips if c.info is not None]
+        for clip in finished[:-MAX_BACKLOG]:
+            # recordings outrun preparation (a soak, a slow machine): drop the oldest here;
+            # the catalog prepares them from the library when it next scans
+            clip.failed = "left to the catalog"
+            clip.analyzer.close()
+        if finished:
+            self._prepare(finished[-MAX_BACKLOG:][0])
             return True
+        return bool(clips) and self._refresh(clips[-1])
+
+    def _refresh(self, clip: LiveClip) -> bool:
         now = self.clock()
         snap = clip.analyzer.snapshot
         if now < self._next or snap is None or not snap.playable:
@@ -144,6 +160,7 @@ class LiveAnalysisPart(Part):
             return False
         self._next = now + self.refresh_seconds
         analysis = clip.analyzer.analysis()
+        self.beat()
         tables = SteeringTables(analysis, velocity=self._velocities(clip, analysis.n))
         clip.texture = LiveTexture(analysis.n, analysis, tables)
         if clip.time_to_playable is None:
@@ -152,23 +169,30 @@ class LiveAnalysisPart(Part):
                      analysis.n)
         return True
 
-    def _velocities(self, clip: LiveClip, n: int) -> np.ndarray:
-        """Velocities for the first n frames, computing only the frames not yet done."""
-        done = len(self._velocity)
+    @staticmethod
+    def _velocities(clip: LiveClip, n: int) -> np.ndarray:
+        """Velocities for the first n frames, computing only the frames not yet done (kept on
+        the clip, so a new clip or a restarted part never mixes two clips' velocities)."""
+        done = len(clip.velocity)
         if n > done:
             small = clip.frames_so_far()[max(done - 1, 0):n]
             fresh = frame_velocities(small)
             # the previous last frame only had a copy of its neighbour's velocity: redo it
-            head = self._velocity[:max(done - 1, 0)]
-            self._velocity = np.concatenate([head, fresh])[:n]
-        return self._velocity[:n]
+            clip.velocity = np.concatenate([clip.velocity[:max(done - 1, 0)], fresh])[:n]
+        return clip.velocity[:n]
 
     def _prepare(self, clip: LiveClip) -> None:
         info = clip.info
+        clip.analyzer.close()  # the recording is whole: preparation works on its frames
+        if not os.path.exists(info.video):  # recordings outran the analysis; retention won
+            log.info("clip %s left the library before it was prepared", info.name)
+            clip.failed = "removed from the library"
+            clip.analyzer.close()
+            return
         try:
             small = clip.frames_so_far()[: info.frames]
             analysis, tables, regions, region_tables = analyze_small(
-                small, self.settings, (info.width, info.height))
+                small, self.settings, (info.width, info.height), beat=self.beat)
             clip.prepared = PreparedClip(info.name, FileFrames(info.video, self.size,
                                                                frames=info.frames),
                                          info.fps, analysis, tables, regions, region_tables,
@@ -178,3 +202,5 @@ class LiveAnalysisPart(Part):
             clip.failed = str(exc)
         finally:
             clip.analyzer.close()
+        if clip.prepared is not None:
+            self.on_prepared(clip)

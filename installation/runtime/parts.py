@@ -44,6 +44,10 @@ class Part:
     def teardown(self) -> None:
         """Release resources; also called after a crash. Must not raise."""
 
+    def beat(self) -> None:
+        """Say "still working" from inside a long step (between the stages of an analysis)."""
+        self.heartbeat = self.clock()
+
     # lifecycle
     @property
     def alive(self) -> bool:

@@ -7,6 +7,7 @@ prepared instead of ~800 MB, and the full-size pixels are decoded on demand whil
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -91,12 +92,15 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, fl
 
 
 def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[int, int],
-                  steerable: bool = True):
+                  steerable: bool = True, beat: Callable[[], None] = lambda: None):
     """(analysis, tables, regions, region tables) of small frames. Region files are drawn at
-    the clip's ``native`` size and scaled down with it."""
+    the clip's ``native`` size and scaled down with it. ``beat`` is called between stages (a
+    supervised part's heartbeat)."""
     params = settings.params
     analysis = analyze_features(frame_features(small, params.feature_width), params)
+    beat()
     tables = SteeringTables(analysis, velocity=frame_velocities(small)) if steerable else None
+    beat()
     regions: list[RegionTexture] = []
     region_tables: list[SteeringTables | None] = []
     if settings.regions != "none":
@@ -105,15 +109,19 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
                  else [Region(r.id, _resize_mask(r.mask, small_size))
                        for r in regions_from_config(settings.regions, native)])
         regions = analyze_regions(small, found, params)
-        region_tables = [SteeringTables(rt.analysis,
-                                        velocity=frame_velocities(small, rt.region.mask))
-                         if steerable else None for rt in regions]
+        beat()
+        for rt in regions:
+            region_tables.append(SteeringTables(rt.analysis, velocity=frame_velocities(
+                small, rt.region.mask)) if steerable else None)
+            beat()
     return analysis, tables, regions, region_tables
 
 
 def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: TextureSettings,
-                 frames: int | None = None) -> PreparedClip:
+                 frames: int | None = None,
+                 beat: Callable[[], None] = lambda: None) -> PreparedClip:
     small, fps, native = decode_small(path)
-    analysis, tables, regions, region_tables = analyze_small(small, settings, native)
+    beat()
+    analysis, tables, regions, region_tables = analyze_small(small, settings, native, beat=beat)
     return PreparedClip(clip_id, FileFrames(path, size, frames=frames or len(small)), fps,
                         analysis, tables, regions, region_tables, still_frame(small))
