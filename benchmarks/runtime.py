@@ -1,0 +1,149 @@
+"""The gallery loop in headless mode at 720p: latency, jitter and CPU, against floors.
+
+    python benchmarks/runtime.py [SECONDS]       (default 30)
+
+A 1280x720 MJPG clip (the pendulum fixture scaled up) is replayed as the camera; a visitor
+recording starts at once (motion trigger) and plays while it records. Measured:
+
+* capture-to-display latency: from a camera frame's arrival to the first output frame that
+  draws it (a texture shows a frame when its walk gets there, so this is the delay until a new
+  frame *can* be seen: analysis, snapshot, steering tables, render); floor: one frame interval.
+* frame-interval jitter of the paced headless output (p50, p99 of |interval - 1/fps|); floor:
+  the same pacer with no work between frames, measured in the same run.
+* CPU of the whole process (all threads) per second of wall time; floor: decoding the camera
+  stream alone at its rate (the work no design can avoid).
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+# run as a script, this folder comes first on sys.path, and benchmarks/render.py would shadow
+# the render package
+sys.path[0] = str(ROOT)
+
+import render  # noqa: E402
+from capture import load_clip  # noqa: E402
+from installation.runtime import live as live_module  # noqa: E402
+from installation.runtime.config import parse_config  # noqa: E402
+from installation.runtime.gallery import Gallery  # noqa: E402
+
+W, H, FPS = 1280, 720, 30.0
+
+
+def make_camera_clip(folder: Path) -> Path:
+    src = load_clip(str(ROOT / "fixtures" / "clips" / "pendulum.avi")).frames
+    path = folder / "camera720.avi"
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (W, H))
+    for f in src:
+        out.write(cv2.resize(f, (W, H), interpolation=cv2.INTER_LINEAR))
+    out.release()
+    return path
+
+
+def config(folder: Path, camera: Path):
+    return parse_config(f"""
+[camera]
+source = "replay:{camera}"
+[library]
+store = "{folder / 'library'}"
+[recording]
+seconds = 8
+trigger = "motion"
+cooldown_seconds = 600
+[display]
+output = "headless"
+size = [{W}, {H}]
+[controller]
+device = "none"
+[status]
+listen = "127.0.0.1:0"
+[attract]
+idle_seconds = 600
+""", "<benchmark>")
+
+
+def pacer_floor(seconds: float) -> np.ndarray:
+    pacer = render.FramePacer(FPS)
+    stamps = []
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pacer.wait()
+        stamps.append(time.perf_counter())
+    return np.abs(np.diff(stamps) - 1 / FPS)
+
+
+def decode_floor(camera: Path, seconds: float) -> float:
+    """CPU seconds per wall second to decode the camera stream at its rate."""
+    cap = cv2.VideoCapture(str(camera))
+    pacer = render.FramePacer(FPS)
+    c0, end = time.process_time(), time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        ok, _ = cap.read()
+        if not ok:
+            cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        pacer.wait()
+    return (time.process_time() - c0) / seconds
+
+
+def main(seconds: float) -> None:
+    arrivals: dict[tuple[str, int], float] = {}
+    shown: dict[tuple[str, int], float] = {}
+    original_add = live_module.LiveClip.add
+
+    def timed_add(self, index, image):
+        arrivals[(self.clip_id, index)] = time.perf_counter()
+        original_add(self, index, image)
+
+    live_module.LiveClip.add = timed_add
+    stamps = []
+
+    def on_frame(g):
+        now = time.perf_counter()
+        stamps.append(now)
+        if g.show is not None:
+            for f in g.show.shown:
+                shown.setdefault((g.show.clip_id, f), now)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        camera = make_camera_clip(folder)
+        gallery = Gallery(config(folder, camera), seconds=seconds, on_frame=on_frame)
+        c0, w0 = time.process_time(), time.perf_counter()
+        gallery.run()
+        cpu = (time.process_time() - c0) / (time.perf_counter() - w0)
+        live_module.LiveClip.add = original_add
+        jitter = np.abs(np.diff(stamps) - 1 / FPS)
+        floor_jitter = pacer_floor(5.0)
+        floor_cpu = decode_floor(camera, 5.0)
+    lat = np.array([shown[k] - arrivals[k] for k in arrivals if k in shown])
+    ttp = gallery.board.snapshot().get("time_to_playable")
+    rows = [("figure", "measured", "floor", "ratio")]
+    if lat.size:
+        rows.append(("capture-to-display p50", f"{np.median(lat) * 1e3:.0f} ms",
+                     f"{1e3 / FPS:.0f} ms", f"{np.median(lat) * FPS:.1f}x"))
+        rows.append(("capture-to-display p99", f"{np.percentile(lat, 99) * 1e3:.0f} ms",
+                     f"{1e3 / FPS:.0f} ms", f"{np.percentile(lat, 99) * FPS:.1f}x"))
+    for q in (50, 99):
+        m, f = np.percentile(jitter, q) * 1e3, np.percentile(floor_jitter, q) * 1e3
+        rows.append((f"frame-interval jitter p{q}", f"{m:.2f} ms", f"{f:.2f} ms",
+                     f"{m / max(f, 1e-3):.1f}x"))
+    rows.append(("CPU, whole loop at 720p", f"{cpu:.2f} cores", f"{floor_cpu:.2f} cores "
+                 "(decode only)", f"{cpu / max(floor_cpu, 1e-3):.1f}x"))
+    rows.append(("output fps", f"{gallery.frames_drawn / seconds:.1f}", f"{FPS:.0f}",
+                 f"{gallery.frames_drawn / seconds / FPS:.2f}"))
+    rows.append(("time to playable", f"{ttp:.2f} s" if ttp else "n/a", "", ""))
+    widths = [max(len(r[k]) for r in rows) for k in range(4)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print(f"{lat.size} camera frames were seen on screen")
+
+
+if __name__ == "__main__":
+    main(float(sys.argv[1]) if len(sys.argv) > 1 else 30.0)
