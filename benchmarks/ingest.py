@@ -27,19 +27,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from analyze import DIMS, synthetic_features  # noqa: E402
+from analyze import DIMS, best_of, synthetic_features  # noqa: E402
 
 from installation.texture.analysis import TextureParams  # noqa: E402
 from installation.texture.incremental import MAX_BATCH, IncrementalAnalyzer  # noqa: E402
-
-
-def best_of(fn, repeat=3):
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def wait_ingested(inc: IncrementalAnalyzer, n: int) -> None:
