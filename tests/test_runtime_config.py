@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from installation.controllers.mapping import ControlMapping
-from installation.runtime.config import (ConfigError, check_devices, default_config, load_config,
+from installation.runtime.checks import check_devices
+from installation.runtime.config import (ConfigError, default_config, load_config,
                                          parse_config)
 from installation.texture.analysis import TextureParams
 

@@ -47,7 +47,7 @@ path = "{out}/demo.log"
 
 
 def run_gallery(config, seconds: float | None) -> int:
-    from installation.runtime.config import check_devices
+    from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
     from installation.runtime.logs import setup_logging
     from installation.runtime.status import StatusBoard, StatusServer

@@ -8,8 +8,8 @@ cannot silently leave a default in force.
 
 Relative paths are taken relative to the working directory, as on the command line (the systemd
 unit sets ``WorkingDirectory``); ``~`` is expanded. :func:`check_devices` is separate from
-parsing because it looks at the machine (cameras, files, monitors): a config can be valid and
-still name a camera that is unplugged today.
+parsing (it lives in :mod:`installation.runtime.checks`) because it looks at the machine
+(cameras, files, monitors): a config can be valid and still name a camera unplugged today.
 """
 from __future__ import annotations
 
@@ -18,8 +18,6 @@ import ipaddress
 import json
 import os
 import re
-import subprocess
-import sys
 import tomllib
 import zoneinfo
 from pathlib import Path
@@ -29,10 +27,9 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, Strict, Vali
                       field_validator, model_validator)
 from pydantic_core import PydanticCustomError
 
-from capture.errors import SourceNotFound, UnknownBackend
+from capture.errors import UnknownBackend
 from capture.library import default_store
 from capture.registry import parse_spec
-from capture.v4l2 import resolve_device
 from installation.controllers.mapping import ControlMapping
 from installation.texture.analysis import TextureParams
 
@@ -129,7 +126,7 @@ class DisplaySection(Section):
         from render.outputs import FOURCC_BY_SUFFIX  # render loads GL modules: only when needed
         if self.output == "video" and self.path.suffix.lower() not in FOURCC_BY_SUFFIX:
             raise _keyed("path", f"a video file must end in {', '.join(FOURCC_BY_SUFFIX)}, not "
-                                 f"{_toml(str(self.path))}; rename it")
+                                 f"{toml_value(str(self.path))}; rename it")
         return self
 
 
@@ -141,7 +138,7 @@ class ControllerSection(Section):
     @classmethod
     def _device(cls, value: str) -> str:
         if not re.fullmatch(r"auto|none|hidraw:/dev/\S+|replay:.+", value):
-            raise ValueError(f"unknown controller {_toml(value)}; use \"auto\", \"none\", "
+            raise ValueError(f"unknown controller {toml_value(value)}; use \"auto\", \"none\", "
                              "\"hidraw:/dev/hidrawN\" or \"replay:FILE\"")
         return value
 
@@ -176,7 +173,7 @@ def _mapping_problem(key: str, item: Any) -> str | None:
                 "a name or a list of names" if isinstance(default, tuple) and not names else
                 "a table of action = names" if key == "buttons" and not isinstance(item, dict) else None)
     if expected:
-        return f"must be {expected}, not {_show(item)}; write e.g. {key} = {_toml(default)}"
+        return f"must be {expected}, not {_show(item)}; write e.g. {key} = {toml_value(default)}"
     try:
         ControlMapping.from_dict({key: item})
     except (ValueError, TypeError) as exc:
@@ -208,7 +205,7 @@ def parse_days(text: str) -> tuple[int, ...]:
     for part in text.lower().split(","):
         ends = [e.strip()[:3] for e in part.split("-")]
         if len(ends) > 2 or any(e not in DAYS for e in ends):
-            raise ValueError(f"cannot read {_toml(text)} as days; write e.g. \"mon-fri\", "
+            raise ValueError(f"cannot read {toml_value(text)} as days; write e.g. \"mon-fri\", "
                              "\"sat,sun\" or \"daily\"")
         first, last = DAYS.index(ends[0]), DAYS.index(ends[-1])
         days.update((first + k) % 7 for k in range((last - first) % 7 + 1))
@@ -262,7 +259,7 @@ class ScheduleSection(Section):
             try:
                 zoneinfo.ZoneInfo(value)
             except (zoneinfo.ZoneInfoNotFoundError, ValueError):
-                raise ValueError(f"unknown time zone {_toml(value)}; use an IANA name like "
+                raise ValueError(f"unknown time zone {toml_value(value)}; use an IANA name like "
                                  "\"Europe/Berlin\" (see `timedatectl list-timezones`)")
         return value
 
@@ -279,7 +276,7 @@ def parse_listen(text: str) -> tuple[str, int]:
     """``"127.0.0.1:8321"``, ``"[::1]:8321"``, ``"0.0.0.0:0"`` -> (host, port)."""
     match = re.fullmatch(r"\[([0-9a-fA-F:.]+)\]:(\d+)|([^:\[\]]*):(\d+)", text)
     if not match or int(match[2] or match[4]) > 65535:
-        raise ValueError(f"{_toml(text)} is not HOST:PORT; write e.g. \"127.0.0.1:8321\"")
+        raise ValueError(f"{toml_value(text)} is not HOST:PORT; write e.g. \"127.0.0.1:8321\"")
     return (match[1] or match[3]), int(match[2] or match[4])
 
 
@@ -314,7 +311,7 @@ class StatusSection(Section):
     @model_validator(mode="after")
     def _token_off_loopback(self) -> "StatusSection":
         if self.token is None and not is_loopback(self.host):
-            raise _keyed("token", f"is required because listen = {_toml(self.listen)} is reachable "
+            raise _keyed("token", f"is required because listen = {toml_value(self.listen)} is reachable "
                          "from other machines; set a token (`python -c 'import secrets; "
                          "print(secrets.token_urlsafe())'`) or listen on 127.0.0.1")
         return self
@@ -473,18 +470,18 @@ def _example(loc: tuple) -> str:
     default = field.default
     if not isinstance(default, (bool, int, float, str, tuple, Path)):
         return ""
-    return f"; write e.g. {names[-1]} = {_toml(default)}"
+    return f"; write e.g. {names[-1]} = {toml_value(default)}"
 
 
-def _toml(value: Any) -> str:
+def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (str, Path, dt.time)):
         return json.dumps(value.strftime("%H:%M") if isinstance(value, dt.time) else str(value))
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
     return repr(value)
 
 
@@ -494,110 +491,4 @@ def _show(value: Any) -> str:
             else "a number" if isinstance(value, float) else "a string" if isinstance(value, str)
             else "a list" if isinstance(value, list) else "a table" if isinstance(value, dict)
             else type(value).__name__)
-    return f"{_toml(value)} ({kind})"
-
-
-# --- what the machine has -----------------------------------------------------------------
-
-def check_devices(config: GalleryConfig) -> list[str]:
-    """Problems with the devices and files ``config`` names, as ``dotted.key: what; what to do``.
-
-    Fast (no camera is opened; the monitor query runs in a short-lived subprocess so that
-    glfw's state in this process is untouched and a hung X server cannot hang us). An empty list
-    means everything named is there; devices can still vanish later, which the runtime handles.
-    """
-    problems = _camera_problems(config.camera.source)
-    device = config.controller.device
-    if device.startswith("hidraw:") and not os.path.exists(device[len("hidraw:"):]):
-        problems.append(f"controller.device: {device[len('hidraw:'):]} does not exist; plug the "
-                        "controller in, use \"auto\" to take whichever is connected, or \"none\"")
-    if device.startswith("replay:") and not Path(device[len("replay:"):]).expanduser().is_file():
-        problems.append(f"controller.device: no recording at {device[len('replay:'):]}; record one "
-                        "with `installation controllers --record FILE` or fix the path")
-    region_file = config.texture.region_file
-    if region_file and not region_file.is_file():
-        problems.append(f"texture.regions: no region file at {region_file}; fix the path, or use "
-                        "\"auto\" (regions from motion) or \"none\"")
-    still = config.schedule.closed_image
-    if still and not still.is_file():
-        problems.append(f"schedule.closed: no image at {still}; fix the path or use \"black\"")
-    for key, folder in (("library.store", config.library.store),
-                        ("logging.path", config.logging.path.parent)):
-        problems += _writable(key, folder)
-    if config.display.output in ("video", "png"):
-        folder = config.display.path if config.display.output == "png" else config.display.path.parent
-        problems += _writable("display.path", folder)
-    if config.display.output == "window":
-        problems += _display_problems(config.display.monitor)
-    return problems
-
-
-def _camera_problems(spec: str) -> list[str]:
-    scheme, argument = parse_spec(spec)
-    if scheme == "v4l2":
-        try:
-            path = resolve_device(argument or "0")
-        except SourceNotFound as exc:
-            return [f"camera.source: {exc}; see `installation devices`"]
-        if not os.path.exists(path):
-            return [f"camera.source: {path} does not exist; plug the camera in, or pick one from "
-                    "`installation devices`"]
-    elif scheme in ("replay", "depthai-replay") and not Path(argument).expanduser().is_file():
-        return [f"camera.source: no video file at {argument}; fix the path"]
-    elif scheme == "depthai":
-        import importlib.util
-        if importlib.util.find_spec("depthai") is None:
-            return ["camera.source: depthai is not installed; pip install 'depthai>=3' or use a "
-                    "v4l2 camera"]
-    return []
-
-
-def _writable(key: str, folder: Path) -> list[str]:
-    """A folder that exists and is writable, or can be created by this user."""
-    probe = folder.absolute()
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        return [f"{key}: {folder} cannot be written or created by this user ({probe} is in the "
-                "way); pick another folder or fix the permissions"]
-    return []
-
-
-_MONITOR_QUERY = """
-import json, glfw
-glfw.ERROR_REPORTING = "ignore"
-if not glfw.init():
-    print(json.dumps({"error": str(glfw.get_error()[1])}))
-else:
-    print(json.dumps({"monitors": [glfw.get_monitor_name(m).decode(errors="replace")
-                                   for m in glfw.get_monitors() or []]}))
-    glfw.terminate()
-"""
-
-
-def _display_problems(monitor: int | str | None) -> list[str]:
-    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    if not display:
-        return ["display.output: \"window\" needs a display and none is available (DISPLAY is "
-                "not set); set output = \"headless\" (or \"video\"), or set DISPLAY (e.g. "
-                "Environment=DISPLAY=:0 in the systemd unit)"]
-    try:
-        run = subprocess.run([sys.executable, "-c", _MONITOR_QUERY], capture_output=True,
-                             text=True, timeout=10)
-        answer = json.loads(run.stdout.strip().splitlines()[-1])
-    except (subprocess.TimeoutExpired, IndexError, json.JSONDecodeError):
-        answer = {"error": "the monitor query did not answer"}
-    if "error" in answer:
-        return [f"display.output: the display {display} cannot be used ({answer['error']}); "
-                "check that the X session runs and this user may use it, or set output = \"headless\""]
-    names = answer["monitors"]
-    if not names:
-        return [f"display.output: no monitor is connected to display {display}; connect one or "
-                "set output = \"headless\""]
-    found = (0 <= monitor < len(names) if isinstance(monitor, int)
-             else monitor is None or any(monitor.lower() in n.lower() for n in names))
-    if not found:
-        connected = ", ".join(f"{i} = {_toml(n)}" for i, n in enumerate(names))
-        return [f"display.monitor: no connected monitor matches {_toml(monitor)} (connected: "
-                f"{connected}); set monitor to one of these indices or names"]
-    return []
+    return f"{toml_value(value)} ({kind})"

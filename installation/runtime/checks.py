@@ -1,0 +1,120 @@
+"""What the machine has: the devices, files and monitor a valid config names.
+
+Separate from parsing (:mod:`installation.runtime.config`) because it looks at the machine: a
+config can be valid and still name a camera that is unplugged today.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from capture.errors import SourceNotFound
+from capture.registry import parse_spec
+from capture.v4l2 import resolve_device
+from installation.runtime.config import GalleryConfig, toml_value
+
+def check_devices(config: GalleryConfig) -> list[str]:
+    """Problems with the devices and files ``config`` names, as ``dotted.key: what; what to do``.
+
+    Fast (no camera is opened; the monitor query runs in a short-lived subprocess so that
+    glfw's state in this process is untouched and a hung X server cannot hang us). An empty list
+    means everything named is there; devices can still vanish later, which the runtime handles.
+    """
+    problems = _camera_problems(config.camera.source)
+    device = config.controller.device
+    if device.startswith("hidraw:") and not os.path.exists(device[len("hidraw:"):]):
+        problems.append(f"controller.device: {device[len('hidraw:'):]} does not exist; plug the "
+                        "controller in, use \"auto\" to take whichever is connected, or \"none\"")
+    if device.startswith("replay:") and not Path(device[len("replay:"):]).expanduser().is_file():
+        problems.append(f"controller.device: no recording at {device[len('replay:'):]}; record one "
+                        "with `installation controllers --record FILE` or fix the path")
+    region_file = config.texture.region_file
+    if region_file and not region_file.is_file():
+        problems.append(f"texture.regions: no region file at {region_file}; fix the path, or use "
+                        "\"auto\" (regions from motion) or \"none\"")
+    still = config.schedule.closed_image
+    if still and not still.is_file():
+        problems.append(f"schedule.closed: no image at {still}; fix the path or use \"black\"")
+    for key, folder in (("library.store", config.library.store),
+                        ("logging.path", config.logging.path.parent)):
+        problems += _writable(key, folder)
+    if config.display.output in ("video", "png"):
+        folder = config.display.path if config.display.output == "png" else config.display.path.parent
+        problems += _writable("display.path", folder)
+    if config.display.output == "window":
+        problems += _display_problems(config.display.monitor)
+    return problems
+
+
+def _camera_problems(spec: str) -> list[str]:
+    scheme, argument = parse_spec(spec)
+    if scheme == "v4l2":
+        try:
+            path = resolve_device(argument or "0")
+        except SourceNotFound as exc:
+            return [f"camera.source: {exc}; see `installation devices`"]
+        if not os.path.exists(path):
+            return [f"camera.source: {path} does not exist; plug the camera in, or pick one from "
+                    "`installation devices`"]
+    elif scheme in ("replay", "depthai-replay") and not Path(argument).expanduser().is_file():
+        return [f"camera.source: no video file at {argument}; fix the path"]
+    elif scheme == "depthai":
+        import importlib.util
+        if importlib.util.find_spec("depthai") is None:
+            return ["camera.source: depthai is not installed; pip install 'depthai>=3' or use a "
+                    "v4l2 camera"]
+    return []
+
+
+def _writable(key: str, folder: Path) -> list[str]:
+    """A folder that exists and is writable, or can be created by this user."""
+    probe = folder.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        return [f"{key}: {folder} cannot be written or created by this user ({probe} is in the "
+                "way); pick another folder or fix the permissions"]
+    return []
+
+
+_MONITOR_QUERY = """
+import json, glfw
+glfw.ERROR_REPORTING = "ignore"
+if not glfw.init():
+    print(json.dumps({"error": str(glfw.get_error()[1])}))
+else:
+    print(json.dumps({"monitors": [glfw.get_monitor_name(m).decode(errors="replace")
+                                   for m in glfw.get_monitors() or []]}))
+    glfw.terminate()
+"""
+
+
+def _display_problems(monitor: int | str | None) -> list[str]:
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if not display:
+        return ["display.output: \"window\" needs a display and none is available (DISPLAY is "
+                "not set); set output = \"headless\" (or \"video\"), or set DISPLAY (e.g. "
+                "Environment=DISPLAY=:0 in the systemd unit)"]
+    try:
+        run = subprocess.run([sys.executable, "-c", _MONITOR_QUERY], capture_output=True,
+                             text=True, timeout=10)
+        answer = json.loads(run.stdout.strip().splitlines()[-1])
+    except (subprocess.TimeoutExpired, IndexError, json.JSONDecodeError):
+        answer = {"error": "the monitor query did not answer"}
+    if "error" in answer:
+        return [f"display.output: the display {display} cannot be used ({answer['error']}); "
+                "check that the X session runs and this user may use it, or set output = \"headless\""]
+    names = answer["monitors"]
+    if not names:
+        return [f"display.output: no monitor is connected to display {display}; connect one or "
+                "set output = \"headless\""]
+    found = (0 <= monitor < len(names) if isinstance(monitor, int)
+             else monitor is None or any(monitor.lower() in n.lower() for n in names))
+    if not found:
+        connected = ", ".join(f"{i} = {toml_value(n)}" for i, n in enumerate(names))
+        return [f"display.monitor: no connected monitor matches {toml_value(monitor)} (connected: "
+                f"{connected}); set monitor to one of these indices or names"]
+    return []
