@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -40,3 +42,32 @@ def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     """Run the installed ``installation`` command as a user would."""
     return subprocess.run([sys.executable, "-m", "installation.cli", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
+
+
+XVFB = shutil.which("Xvfb") or ("/usr/bin/Xvfb" if os.path.exists("/usr/bin/Xvfb") else None)
+
+
+@pytest.fixture(scope="module")
+def display():
+    """A private Xvfb server (1280x720x24) on a free display number, or skip without one."""
+    if XVFB is None:
+        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window path needs an X server")
+    read_fd, write_fd = os.pipe()
+    server = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "1280x720x24",
+                               "-nolisten", "tcp", "-noreset"], pass_fds=(write_fd,),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write_fd)
+    with os.fdopen(read_fd) as ready:
+        number = ready.readline().strip()  # Xvfb writes it once it accepts connections
+    if not number:
+        server.kill()
+        pytest.fail("Xvfb did not start")
+    old = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = f":{number}"
+    yield os.environ["DISPLAY"]
+    if old is None:
+        del os.environ["DISPLAY"]
+    else:
+        os.environ["DISPLAY"] = old
+    server.terminate()
+    server.wait(10)

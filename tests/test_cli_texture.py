@@ -89,3 +89,16 @@ def test_clip_without_backward_transition_is_refused(tmp_path):
     w.release()
     err = one_line_error(run_cli("analyze", str(path), "--min-gap", "15"))
     assert "no usable backward transition" in err
+
+
+def test_play_shows_a_texture_in_a_window(display, fixture_clips):
+    res = run_cli("play", str(fixture_clips["pendulum"]), "--seconds", "2", "--controller",
+                  "none")
+    assert res.returncode == 0, res.stderr
+    assert "frames dropped" in res.stderr
+
+
+def test_play_without_a_display_says_what_to_do(fixture_clips, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    res = run_cli("play", str(fixture_clips["pendulum"]), "--seconds", "1")
+    assert "no display" in one_line_error(res)

@@ -1,45 +1,12 @@
 """The glfw window backend under Xvfb: open a window, draw, present, read the screen back."""
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-
 import numpy as np
 import pytest
 
 import render
 from render import RegionLayer, Renderer, WindowOutput
 from render_helpers import assert_images_close, smooth_noise
-
-XVFB = shutil.which("Xvfb") or ("/usr/bin/Xvfb" if os.path.exists("/usr/bin/Xvfb") else None)
-
-
-@pytest.fixture(scope="module")
-def display():
-    """A private Xvfb server (1280x720x24) on a free display number, or skip without one."""
-    if XVFB is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window path needs an X server")
-    read_fd, write_fd = os.pipe()
-    server = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "1280x720x24",
-                               "-nolisten", "tcp", "-noreset"], pass_fds=(write_fd,),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    with os.fdopen(read_fd) as ready:
-        number = ready.readline().strip()  # Xvfb writes it once it accepts connections
-    if not number:
-        server.kill()
-        pytest.fail("Xvfb did not start")
-    old = os.environ.get("DISPLAY")
-    os.environ["DISPLAY"] = f":{number}"
-    yield os.environ["DISPLAY"]
-    if old is None:
-        del os.environ["DISPLAY"]
-    else:
-        os.environ["DISPLAY"] = old
-    server.terminate()
-    server.wait(10)
-
 
 def read_screen(context) -> np.ndarray:
     """The window's back buffer as BGR, top row first."""

@@ -69,7 +69,11 @@ def run_gallery(config, seconds: float | None) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from installation.runtime.config import load_config
-    return run_gallery(load_config(args.config), args.seconds)
+    config = load_config(args.config)
+    if args.controller is not None:  # e.g. replay:FILE to rehearse a visitor without a device
+        config = config.model_copy(update={"controller": config.controller.model_copy(
+            update={"device": args.controller})})
+    return run_gallery(config, args.seconds)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -128,6 +132,9 @@ def register(sub) -> None:
                        formatter_class=fmt)
     p.add_argument("--config", required=True, metavar="gallery.toml")
     p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--controller", default=None, metavar="SPEC",
+                   help="override controller.device: auto, none, hidraw:/dev/hidrawN or "
+                        "replay:FILE.jsonl")
     p.set_defaults(handler=cmd_run)
 
     p = sub.add_parser("demo", help="the embedded default: the bundled clip as the camera, "

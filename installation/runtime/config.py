@@ -97,6 +97,7 @@ class TextureSection(Section):
     regions: str = Field("none", min_length=1)  # "none", "auto" or a region file
     background: Literal["still", "texture"] = "still"
     feather: float = Field(6.0, ge=0)  # pixels of soft edge around each region
+    steer_region: int | None = Field(None, ge=0)  # the region the controller steers; None: all
 
     @property
     def region_file(self) -> Path | None:

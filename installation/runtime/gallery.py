@@ -45,7 +45,7 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
     t = cfg.texture
     return TextureSettings(params=cfg.texture_params(), crossfade=t.crossfade,
                            transition=t.transition, regions=t.regions, background=t.background,
-                           feather=t.feather)
+                           feather=t.feather, steer_region=t.steer_region)
 
 
 class ClipFade:
@@ -176,8 +176,10 @@ class Gallery:
             if clip.prepared is not None:  # the recording is finished: move onto its file
                 self._play(clip.prepared, clip.prepared.show(self.settings, self.frames_drawn),
                            now)
-            elif self.show is not None:
-                clip.refresh(self.show)
+            elif self.show is not None and self.fade is None:
+                grown = clip.refresh(self.show, self.frames_drawn)
+                if grown is not None:  # the live clip now has regions
+                    self._play(clip, grown, now)
         if live is None:
             return
         if live.done:

@@ -22,11 +22,12 @@ import cv2
 import numpy as np
 
 from capture import ClipInfo
-from installation.region_texture import still_frame
+from installation.region_texture import RegionTexture, still_frame
+from installation.regions import Region, find_regions, regions_from_config
 from installation.runtime.frames import FileFrames, LiveFrames
 from installation.runtime.parts import Part
 from installation.runtime.prepare import (ANALYSIS_WIDTH, PreparedClip, TextureSettings,
-                                         analyze_small)
+                                         analyze_small, resize_mask)
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis
 from installation.texture.features import frame_features
@@ -41,14 +42,24 @@ MAX_BACKLOG = 2  # finished clips waiting to be prepared; older ones go to the c
 
 @dataclass(frozen=True)
 class LiveTexture:
-    """What the live part publishes: an analysis of the first ``frames`` frames, steerable."""
+    """What the live part publishes: analyses of the first ``frames`` frames, steerable; with
+    regions, one analysis per region too (masks at analysis size)."""
 
     frames: int
     analysis: Analysis
     tables: SteeringTables
+    regions: tuple[RegionTexture, ...] = ()
+    region_tables: tuple[SteeringTables, ...] = ()
+    still: int = 0
 
 
 class LiveClip:
+    """A recording in progress. Regions (when the config asks for them) are found once the first
+    ``REGION_SECONDS`` are in; from then on each region has its own incremental analyzer, fed
+    the frames so far and every new one, so a live clip plays region by region too."""
+
+    REGION_SECONDS = 2.0
+
     def __init__(self, fps: float, capture_size: tuple[int, int], render_size: tuple[int, int],
                  settings: TextureSettings, clock=time.monotonic):
         self.clip_id = f"live-{next(_serial)}"
@@ -60,7 +71,9 @@ class LiveClip:
         self.clock = clock
         self.started = clock()
         self.small: list[np.ndarray] = []
-        self.velocity = np.zeros((0, 2), np.float32)  # of the first frames, grown by the part
+        self.velocity: dict[int, np.ndarray] = {}  # region id (0: whole) -> first frames' v
+        self.regions: list[Region] | None = None  # at analysis size, once found
+        self.region_analyzers: list[IncrementalAnalyzer] = []
         self.texture: LiveTexture | None = None  # published by the live part
         self.info: ClipInfo | None = None
         self.prepared: PreparedClip | None = None
@@ -77,16 +90,39 @@ class LiveClip:
         small = cv2.resize(image, (w // f, h // f), interpolation=cv2.INTER_AREA) if f > 1 \
             else image.copy()
         self.store.append(image)
-        with self._lock:
+        width = self.settings.params.feature_width
+        with self._lock:  # frames and region analyzers change together (see start_regions)
             self.small.append(small)
-        self.analyzer.append(frame_features(small[None], self.settings.params.feature_width))
+            self.analyzer.append(frame_features(small[None], width))
+            for region, analyzer in zip(self.regions or (), self.region_analyzers):
+                analyzer.append(frame_features(small[None], width, mask=region.mask))
+
+    def wants_regions(self) -> bool:
+        return (self.settings.regions != "none" and self.regions is None
+                and len(self.small) >= self.REGION_SECONDS * self.fps)
+
+    def start_regions(self, regions: list[Region]) -> None:
+        """Give each region its analyzer, fed every frame so far (live-analysis thread)."""
+        width = self.settings.params.feature_width
+        with self._lock:
+            frames = np.stack(self.small)
+            analyzers = []
+            for r in regions:
+                a = IncrementalAnalyzer(self.settings.params)
+                a.append(frame_features(frames, width, mask=r.mask))
+                analyzers.append(a)
+            self.region_analyzers, self.regions = analyzers, regions
 
     def finish(self, info: ClipInfo) -> None:
         self.info = info
 
+    def close_analyzers(self) -> None:
+        for a in [self.analyzer, *self.region_analyzers]:
+            a.close()
+
     def fail(self, reason: str) -> None:
         self.failed = reason
-        self.analyzer.close()
+        self.close_analyzers()
 
     @property
     def done(self) -> bool:
@@ -102,15 +138,34 @@ class LiveClip:
         tex = self.texture
         if tex is None:
             return None
-        return build_show(self.clip_id, self.store.size, tex.analysis, seed=seed,
+        size = self.store.size
+        regions = [RegionTexture(Region(rt.region.id, resize_mask(rt.region.mask, size)),
+                                 rt.analysis) for rt in tex.regions]
+        show = build_show(self.clip_id, size, tex.analysis, seed=seed,
                           crossfade=settings.crossfade, transition=settings.transition,
-                          tables=tex.tables, steer_region=settings.steer_region)
+                          tables=tex.tables, regions=regions,
+                          region_tables=list(tex.region_tables),
+                          background=settings.background, steer_region=settings.steer_region)
+        if show.background_still is not None:
+            show.background_still = tex.still
+        show.source = tex
+        return show
 
-    def refresh(self, show: Show) -> None:
-        """Move a playing show of this clip onto the newest published analysis."""
+    def refresh(self, show: Show, seed: int) -> Show | None:
+        """Move a playing show of this clip onto the newest published analyses; returns a new
+        show when the texture gained regions (the gallery fades over to it)."""
         tex = self.texture
-        if tex is not None and show.tracks[0].analysis is not tex.analysis:
-            show.replace_graph(0, tex.analysis, tex.tables)
+        if tex is None or show.source is tex:
+            return None
+        if [rt.region.id for rt in tex.regions] != show.region_ids:
+            return self.show(self.settings, seed)
+        show.source = tex
+        for track in show.tracks:
+            if track.region == 0:
+                show.replace_graph(0, tex.analysis, tex.tables)
+        for rt, tab in zip(tex.regions, tex.region_tables):
+            show.replace_graph(rt.region.id, rt.analysis, tab)
+        return None
 
 
 class LiveAnalysisPart(Part):
@@ -145,7 +200,7 @@ class LiveAnalysisPart(Part):
             # recordings outrun preparation (a soak, a slow machine): drop the oldest here;
             # the catalog prepares them from the library when it next scans
             clip.failed = "left to the catalog"
-            clip.analyzer.close()
+            clip.close_analyzers()
         if finished:
             self._prepare(finished[-MAX_BACKLOG:][0])
             return True
@@ -153,6 +208,9 @@ class LiveAnalysisPart(Part):
 
     def _refresh(self, clip: LiveClip) -> bool:
         now = self.clock()
+        if clip.wants_regions():
+            self._find_regions(clip)
+            return True
         snap = clip.analyzer.snapshot
         if now < self._next or snap is None or not snap.playable:
             return False
@@ -162,32 +220,62 @@ class LiveAnalysisPart(Part):
         analysis = clip.analyzer.analysis()
         self.beat()
         tables = SteeringTables(analysis, velocity=self._velocities(clip, analysis.n))
-        clip.texture = LiveTexture(analysis.n, analysis, tables)
+        regions, region_tables = [], []
+        for region, analyzer in zip(clip.regions or (), clip.region_analyzers):
+            rsnap = analyzer.snapshot
+            if rsnap is None or not rsnap.playable:
+                regions = []  # regions play once every one of them can
+                break
+            ra = analyzer.analysis()
+            self.beat()
+            regions.append(RegionTexture(region, ra))
+            region_tables.append(SteeringTables(ra, velocity=self._velocities(
+                clip, ra.n, region)))
+        clip.texture = LiveTexture(analysis.n, analysis, tables, tuple(regions),
+                                   tuple(region_tables[:len(regions)]),
+                                   still_frame(clip.frames_so_far()) if regions else 0)
         if clip.time_to_playable is None:
             clip.time_to_playable = now - clip.started
             log.info("visitor clip playable after %.2f s (%d frames)", clip.time_to_playable,
                      analysis.n)
         return True
 
+    def _find_regions(self, clip: LiveClip) -> None:
+        small = clip.frames_so_far()
+        spec = self.settings.regions
+        size = (small.shape[2], small.shape[1])
+        try:
+            regions = (find_regions(small) if spec == "auto" else
+                       [Region(r.id, resize_mask(r.mask, size))
+                        for r in regions_from_config(spec, clip.capture_size)])
+        except ValueError as exc:
+            log.warning("no regions for the live clip: %s", exc)
+            regions = []
+        clip.start_regions(regions)
+        log.info("live clip %s: %d regions", clip.clip_id, len(regions))
+
     @staticmethod
-    def _velocities(clip: LiveClip, n: int) -> np.ndarray:
-        """Velocities for the first n frames, computing only the frames not yet done (kept on
-        the clip, so a new clip or a restarted part never mixes two clips' velocities)."""
-        done = len(clip.velocity)
+    def _velocities(clip: LiveClip, n: int, region: Region | None = None) -> np.ndarray:
+        """Velocities for the first n frames (of the whole picture or one region), computing
+        only the frames not yet done; kept on the clip, so a new clip or a restarted part never
+        mixes two clips' velocities."""
+        key = region.id if region is not None else 0
+        have = clip.velocity.get(key, np.zeros((0, 2), np.float32))
+        done = len(have)
         if n > done:
             small = clip.frames_so_far()[max(done - 1, 0):n]
-            fresh = frame_velocities(small)
+            fresh = frame_velocities(small, None if region is None else region.mask)
             # the previous last frame only had a copy of its neighbour's velocity: redo it
-            clip.velocity = np.concatenate([clip.velocity[:max(done - 1, 0)], fresh])[:n]
-        return clip.velocity[:n]
+            have = np.concatenate([have[:max(done - 1, 0)], fresh])[:n]
+            clip.velocity[key] = have
+        return have[:n]
 
     def _prepare(self, clip: LiveClip) -> None:
         info = clip.info
-        clip.analyzer.close()  # the recording is whole: preparation works on its frames
+        clip.close_analyzers()  # the recording is whole: preparation works on its frames
         if not os.path.exists(info.video):  # recordings outran the analysis; retention won
             log.info("clip %s left the library before it was prepared", info.name)
             clip.failed = "removed from the library"
-            clip.analyzer.close()
             return
         try:
             small = clip.frames_so_far()[: info.frames]
@@ -200,7 +288,5 @@ class LiveAnalysisPart(Part):
         except (ValueError, OSError) as exc:
             log.warning("the visitor clip %s cannot play as a texture: %s", info.name, exc)
             clip.failed = str(exc)
-        finally:
-            clip.analyzer.close()
         if clip.prepared is not None:
             self.on_prepared(clip)

@@ -51,7 +51,7 @@ class PreparedClip:
 
     def show(self, settings: TextureSettings, seed: int = 0) -> Show:
         size = self.store.size
-        full = [RegionTexture(Region(rt.region.id, _resize_mask(rt.region.mask, size)),
+        full = [RegionTexture(Region(rt.region.id, resize_mask(rt.region.mask, size)),
                               rt.analysis) for rt in self.regions]
         show = build_show(self.clip_id, size, self.analysis, seed=seed,
                           crossfade=settings.crossfade, transition=settings.transition,
@@ -62,7 +62,8 @@ class PreparedClip:
         return show
 
 
-def _resize_mask(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def resize_mask(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A bool mask at another size (nearest neighbour: a mask stays a mask)."""
     return cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
 
 
@@ -106,7 +107,7 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
     if settings.regions != "none":
         small_size = (small.shape[2], small.shape[1])
         found = (find_regions(small) if settings.regions == "auto"
-                 else [Region(r.id, _resize_mask(r.mask, small_size))
+                 else [Region(r.id, resize_mask(r.mask, small_size))
                        for r in regions_from_config(settings.regions, native)])
         regions = analyze_regions(small, found, params)
         beat()

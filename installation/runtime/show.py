@@ -57,6 +57,12 @@ class Show:
     steer_region: int | None = None  # None: steering addresses every region
     background_still: int | None = None  # with regions: the still frame behind them
     shown: list[int] = field(default_factory=list)
+    source: object | None = None  # what the show was built from (a live clip's texture)
+
+    @property
+    def region_ids(self) -> list[int]:
+        """The regions with their own track (0, the whole picture or background, excluded)."""
+        return [t.region for t in self.tracks if t.region != 0]
 
     def steer(self, steering: Steering) -> None:
         for t in self.tracks:

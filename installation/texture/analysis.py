@@ -130,19 +130,23 @@ def analyze_features(features: np.ndarray, params: TextureParams = TextureParams
 
 
 def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
-    """The same clip with a control term: reuses the distances and costs of ``base``."""
-    return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None)
+    """The same clip with a control term: reuses the distances, costs and loops of ``base``
+    (loops are a property of the clip, not of the steering)."""
+    return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None,
+                        primitives=base.primitives, loops=base.loops)
 
 
 def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
                  penalty: np.ndarray | None, report: Progress, auto_sigma: float | None = None,
                  policy: np.ndarray | None = None,
-                 primitives: list[PrimitiveLoop] | None = None) -> Analysis:
+                 primitives: list[PrimitiveLoop] | None = None,
+                 loops: dict[int, CompoundLoop] | None = None) -> Analysis:
     """The stages after the transition cost (shared by the batch, control and incremental paths).
 
     The incremental analyzer passes what it already knows: ``auto_sigma`` (from running sums of
     the costs), ``policy`` (a warm start for the future cost) and ``primitives`` (its running list
-    of the cheapest backward transitions); None computes them here from ``cost``.
+    of the cheapest backward transitions); None computes them here from ``cost``. ``loops``
+    given (a steered variant of an analysed clip) skips the compound-loop search.
     """
     cost_p = np.power(cost, params.p, dtype=np.float64)
     sigma = params.sigma
@@ -158,7 +162,8 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
     p, graph = transition_graph(d, cost_p, fut, sigma, params)
     prims = primitives if primitives is not None else primitive_loops(
         cost, params.loop_candidates, min_length=params.min_gap)
-    loops = clip_loops(prims, d.shape[0], params)
+    if loops is None:
+        loops = clip_loops(prims, d.shape[0], params)
     report("done", 4, 4)
     return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma, future=fut,
                     prob=p.astype(np.float32), graph=graph, primitives=prims, loops=loops)

@@ -46,10 +46,6 @@ def primitive_loops(cost: np.ndarray, limit: int, min_length: int = 1) -> list[P
     return [PrimitiveLoop(int(k // n), int(k % n), float(back[k])) for k in top]
 
 
-def _overlaps(lo: int, hi: int, p: PrimitiveLoop) -> bool:
-    return p.dst <= hi and lo <= p.src
-
-
 def compound_loops(prims: list[PrimitiveLoop], max_length: int) -> dict[int, CompoundLoop]:
     """The cheapest compound loop of every length 1..max_length that can be built.
 
@@ -64,18 +60,24 @@ def compound_loops(prims: list[PrimitiveLoop], max_length: int) -> dict[int, Com
             cur = table[p.length].get(k)
             if cur is None or p.cost < cur[0]:
                 table[p.length][k] = (p.cost, (k,), p.dst, p.src)
+    # plain lists: this loop runs length x entries x primitives times, in Python
+    spec = [(k2, p.length, p.dst, p.src, p.cost) for k2, p in enumerate(prims)]
     for length in range(1, max_length + 1):
         for k, (cost, members, lo, hi) in list(table[length].items()):
-            for k2, p in enumerate(prims):
-                new_len = length + p.length
-                if new_len > max_length or not _overlaps(lo, hi, p):
+            for k2, plen, pdst, psrc, pcost in spec:
+                new_len = length + plen
+                if new_len > max_length or pdst > hi or psrc < lo:
+                    continue  # too long, or the ranges do not overlap
+                total = cost + pcost
+                row = table[new_len]
+                a, b = row.get(k), row.get(k2)
+                if (a is not None and a[0] <= total) and (b is not None and b[0] <= total):
                     continue
-                cand = (cost + p.cost, tuple(sorted(members + (k2,))), min(lo, p.dst),
-                        max(hi, p.src))
-                for key in (k, k2):
-                    cur = table[new_len].get(key)
-                    if cur is None or cand[0] < cur[0]:
-                        table[new_len][key] = cand
+                cand = (total, tuple(sorted(members + (k2,))), min(lo, pdst), max(hi, psrc))
+                if a is None or total < a[0]:
+                    row[k] = cand
+                if b is None or total < b[0]:
+                    row[k2] = cand
     best: dict[int, CompoundLoop] = {}
     for length in range(1, max_length + 1):
         if table[length]:
