@@ -112,3 +112,17 @@ class FileFrames(FrameStore):
             if self._cap is not None:
                 self._cap.release()
                 self._cap = None
+
+
+class StillFrames(FrameStore):
+    """One picture (what the screen shows while the gallery is closed)."""
+
+    def __init__(self, image: np.ndarray, size: tuple[int, int]):
+        super().__init__(size)
+        self._image = self._fit(image)
+
+    def __len__(self) -> int:
+        return 1
+
+    def get(self, index: int) -> np.ndarray:
+        return self._image

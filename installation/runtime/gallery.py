@@ -21,6 +21,7 @@ from contextlib import ExitStack
 from datetime import datetime
 from typing import Callable
 
+import cv2
 import numpy as np
 
 import render
@@ -29,7 +30,7 @@ from installation.controllers import SteeringMapper, open_controller
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
-from installation.runtime.frames import FrameStore
+from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live import LiveAnalysisPart, LiveClip
 from installation.runtime.outputs import make_output, source_size_for
 from installation.runtime.parts import Supervisor
@@ -39,6 +40,7 @@ from installation.runtime.show import Show
 from installation.runtime.status import StatusBoard
 
 log = logging.getLogger(__name__)
+CLOSED = "closed"  # the store of the still shown outside gallery hours
 
 
 def texture_settings(cfg: GalleryConfig) -> TextureSettings:
@@ -117,8 +119,20 @@ class Gallery:
         self.renderer.set_regions(show.masks or [np.ones(self.size[::-1], np.float32)],
                                   feather_px=self.settings.feather if show.masks else 0.0)
 
+    def _closed_layers(self) -> list[render.RegionLayer]:
+        """Black, or the configured still, for the hours the gallery is closed."""
+        path = self.cfg.schedule.closed_image
+        if path is None:
+            return []
+        image = cv2.imread(str(path))
+        if image is None:
+            raise ValueError(f"schedule.closed: {path} is not an image OpenCV can read; give a "
+                             "PNG or JPEG, or \"black\"")
+        self.stores[CLOSED] = StillFrames(image, self.size)
+        return [render.RegionLayer(0, (CLOSED, 0), None, 0.0, "cut")]
+
     def _drop_unused_stores(self) -> None:
-        keep = {self.show.clip_id} if self.show else set()
+        keep = {CLOSED, self.show.clip_id} if self.show else {CLOSED}
         if self.fade is not None:
             keep.add(self.fade.old.clip_id)
         for cid in [c for c in self.stores if c not in keep]:
@@ -226,6 +240,10 @@ class Gallery:
             self._open = is_open
             log.info("gallery %s", "opens" if is_open else "closes")
             (self.camera.start if is_open else self.camera.stop)()
+            if not is_open or self.show is None or self.fade is not None:
+                self.renderer.set_regions([np.ones(self.size[::-1], np.float32)])
+            else:
+                self._set_masks(self.show)
         if not is_open:
             self.renderer.draw(self.closed_layers)
             return
@@ -271,7 +289,7 @@ class Gallery:
                 context, source_size=self.size, output_size=tuple(cfg.display.size),
                 fit=cfg.display.fit, frame_provider=self.frame_for,
                 cache_bytes=self._cache_bytes()))
-            self.closed_layers = []
+            self.closed_layers = self._closed_layers()
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
             self.controller = stack.enter_context(self._controller or open_controller(
                 cfg.controller.device, mapping=cfg.controller.mapping,

@@ -1,0 +1,57 @@
+"""Gallery hours: outside the schedule the screen shows black (or the configured still) and the
+camera is released; inside, the installation plays."""
+from __future__ import annotations
+
+from datetime import datetime
+
+import cv2
+import numpy as np
+import pytest
+
+from installation.runtime.gallery import Gallery
+from runtime_helpers import gallery_config
+
+HOURS = '[[schedule.hours]]\ndays = "daily"\nopen = "10:00"\nclose = "18:00"\n'
+
+
+def frames_of(path) -> list[np.ndarray]:
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            return out
+        out.append(img)
+
+
+def run_at(tmp_path, fixture_clips, when: datetime, closed: str = "black"):
+    cfg = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
+                         schedule=f'closed = "{closed}"\n' + HOURS)
+    gallery = Gallery(cfg, seconds=3.0, now=lambda: when)
+    assert gallery.run() == 0
+    return gallery, frames_of(tmp_path / "out.avi")
+
+
+def test_closed_means_black_and_no_camera(tmp_path, fixture_clips):
+    gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 3, 0))
+    assert len(frames) > 60
+    assert max(float(f.mean()) for f in frames[5:]) < 1.0
+    assert not gallery.camera.alive and gallery.camera.frames_read < 10
+    assert gallery.board.snapshot()["state"] == "closed"
+
+
+def test_closed_can_show_a_still(tmp_path, fixture_clips):
+    still = np.zeros((120, 160, 3), np.uint8)
+    still[:, :80] = (0, 0, 255)
+    cv2.imwrite(str(tmp_path / "closed.png"), still)
+    _, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 22, 0),
+                       closed=str(tmp_path / "closed.png"))
+    last = frames[-1].astype(int)
+    assert last[:, :70, 2].mean() > 200 and last[:, 90:].mean() < 10
+
+
+def test_open_plays_and_records(tmp_path, fixture_clips):
+    gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 12, 0))
+    assert gallery.board.snapshot()["state"] != "closed"
+    assert gallery.camera.frames_read > 30
+    assert max(float(f.mean()) for f in frames) > 30
