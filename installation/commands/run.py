@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+UNPLUGGABLE = ("camera.source", "controller.device")  # devices that may come and go
 BUNDLED_CLIP = ROOT / "fixtures" / "clips" / "pendulum.avi"
 
 DEMO_CONFIG = """
@@ -53,9 +55,15 @@ def run_gallery(config, seconds: float | None) -> int:
     from installation.runtime.status import StatusBoard, StatusServer
 
     problems = check_devices(config)
-    if problems:
-        raise ValueError("; ".join(problems))
+    # A camera or controller that is missing at start is no reason to leave the screen dark:
+    # say so, play the library, and let the camera part keep trying. Anything else is fatal.
+    absent = [p for p in problems if p.startswith(UNPLUGGABLE)]
+    fatal = [p for p in problems if not p.startswith(UNPLUGGABLE)]
+    if fatal:
+        raise ValueError("\n".join(fatal))
     handlers = setup_logging(config.logging, console=True)
+    for problem in absent:
+        logging.getLogger("installation").warning("%s (starting without it)", problem)
     board = StatusBoard()
     server = StatusServer(board, config.status.listen, config.status.token)
     try:

@@ -84,7 +84,11 @@ class Part:
                 self.heartbeat = self.clock()
                 if not busy:
                     self._stop.wait(self.idle_sleep)
-        except Exception as exc:  # a part must never take the installation down
+        except OSError as exc:  # a device missing, lost or stalled: expected, no traceback
+            self._failed = True
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            log.warning("%s stopped: %s", self.name, exc, extra={"part": self.name})
+        except Exception as exc:  # a bug: a part must never take the installation down
             self._failed = True
             self.last_error = f"{type(exc).__name__}: {exc}"
             log.exception("%s crashed", self.name, extra={"part": self.name})
