@@ -112,7 +112,7 @@ class Gallery:
         if self.loop_mode:
             show.set_loop_mode(True)
         self.show, self.show_clip, self._show_since = show, clip, now
-        self.board.update(clip=show.clip_id, regions=len(show.tracks))
+        self.board.update(clip=show.clip_id, regions=show.region_ids or [0])
         log.info("playing %s", show.clip_id)
 
     def _set_masks(self, show: Show) -> None:
@@ -344,7 +344,7 @@ class Gallery:
                  fps=self.frames_drawn / uptime if uptime > 0 else 0.0,
                  dropped_frames=getattr(output, "dropped", 0),
                  clip=self.show.clip_id if self.show else None,
-                 regions=list(self.show.shown) if self.show else [],
+                 regions=(self.show.region_ids or [0]) if self.show else [],
                  open=self._open,
                  state=("closed" if not self._open else
                         "visitor" if self._visitor_active(self.clock()) else "attract"),
