@@ -6,22 +6,12 @@ from datetime import datetime
 
 import cv2
 import numpy as np
-import pytest
 
+from capture import load_clip
 from installation.runtime.gallery import Gallery
 from runtime_helpers import gallery_config
 
 HOURS = '[[schedule.hours]]\ndays = "daily"\nopen = "10:00"\nclose = "18:00"\n'
-
-
-def frames_of(path) -> list[np.ndarray]:
-    cap = cv2.VideoCapture(str(path))
-    out = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            return out
-        out.append(img)
 
 
 def run_at(tmp_path, fixture_clips, when: datetime, closed: str = "black"):
@@ -29,7 +19,7 @@ def run_at(tmp_path, fixture_clips, when: datetime, closed: str = "black"):
                          schedule=f'closed = "{closed}"\n' + HOURS)
     gallery = Gallery(cfg, seconds=3.0, now=lambda: when)
     assert gallery.run() == 0
-    return gallery, frames_of(tmp_path / "out.avi")
+    return gallery, load_clip(str(tmp_path / "out.avi")).frames
 
 
 def test_closed_means_black_and_no_camera(tmp_path, fixture_clips):

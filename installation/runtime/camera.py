@@ -59,7 +59,7 @@ class CameraPart(Part):
 
     def __init__(self, spec: str, library: ClipLibrary, *, width: int, height: int, fps: float,
                  record_seconds: float, motion_threshold: float,
-                 on_clip: Callable[[LiveClip], None], on_finished: Callable[[LiveClip], None],
+                 on_clip: Callable[[LiveClip], None],
                  make_live: Callable[[float, tuple[int, int]], LiveClip],
                  source_options: dict | None = None, clock=time.monotonic):
         super().__init__(clock)
@@ -69,7 +69,7 @@ class CameraPart(Part):
         self.options.update(source_options or {})
         self.record_seconds = record_seconds
         self.motion = MotionDetector(motion_threshold)
-        self.on_clip, self.on_finished, self.make_live = on_clip, on_finished, make_live
+        self.on_clip, self.make_live = on_clip, make_live
         self.recorder = Recorder(library)
         self.source = None
         self.live: LiveClip | None = None
@@ -145,7 +145,6 @@ class CameraPart(Part):
         self.clips_recorded += 1
         log.info("clip %s recorded: %d frames", info.name, info.frames)
         live.finish(info)
-        self.on_finished(live)
 
     def teardown(self) -> None:
         """Finish a clip being written (a clean stop keeps it), then release the camera."""

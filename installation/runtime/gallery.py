@@ -279,7 +279,7 @@ class Gallery:
                 height=cfg.camera.height, fps=cfg.camera.fps,
                 record_seconds=cfg.recording.seconds,
                 motion_threshold=cfg.recording.motion_threshold,
-                on_clip=self._on_live_clip, on_finished=lambda live: None,
+                on_clip=self._on_live_clip,
                 make_live=lambda fps, size: LiveClip(fps, size, self.size, self.settings),
                 source_options={"loop": True, "pace": self.camera_pace})
             context = stack.enter_context(render.create_context(
