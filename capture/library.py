@@ -115,6 +115,8 @@ class ClipLibrary:
             try:
                 clips.append(read_clip(folder))
             except ClipError as exc:
+                if not os.path.isdir(folder):  # removed (retention) while being read: not damage
+                    continue
                 log.info("skipping damaged clip: %s", exc)
                 problems.append(exc)
         clips.sort(key=lambda c: (c.created, c.name))

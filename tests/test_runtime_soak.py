@@ -4,6 +4,7 @@ analysis), with memory growth under 50 MB."""
 from __future__ import annotations
 
 import os
+import statistics
 
 from capture import ClipLibrary
 from installation.runtime.gallery import Gallery
@@ -11,6 +12,7 @@ from runtime_helpers import gallery_config
 
 FRAMES = int(os.environ.get("SOAK_FRAMES", "200000"))
 WARMUP = FRAMES // 8
+SAMPLE_EVERY = FRAMES // 200
 
 
 def rss_mb() -> float:
@@ -29,23 +31,32 @@ def test_memory_stays_flat_over_200k_frames(tmp_path, fixture_clips):
         library=f'store = "{tmp_path / "library"}"\nmax_clips = 3',
         attract="clip_seconds = 0.5\ncrossfade_seconds = 0.1\nidle_seconds = 0.2",
         supervision="heartbeat_seconds = 30\nrestart_backoff_max = 1")
+    library = ClipLibrary(str(tmp_path / "library"))
+    rss, library_sizes = [], []
     marks = {}
 
     def on_frame(g):
         if g.frames_drawn == WARMUP:
-            marks["warm"] = rss_mb()
             marks["clips_at_warmup"] = g.camera.clips_recorded
+        if g.frames_drawn > WARMUP and g.frames_drawn % SAMPLE_EVERY == 0:
+            rss.append(rss_mb())
+            library_sizes.append(len(library.names()))
         if g.frames_drawn >= FRAMES:
-            marks["end"] = rss_mb()
             g.stop_requested.set()
 
     gallery = Gallery(cfg, pace=True, camera_pace=False, on_frame=on_frame)
     assert gallery.run() == 0
     assert gallery.frames_drawn == FRAMES
-    growth = marks["end"] - marks["warm"]
-    print(f"RSS after {WARMUP} frames {marks['warm']:.0f} MB, after {FRAMES} "
-          f"{marks['end']:.0f} MB: growth {growth:.1f} MB; "
-          f"{gallery.camera.clips_recorded} clips recorded, {gallery.frames_drawn} drawn")
-    assert growth < 50, f"memory grew by {growth:.0f} MB"
-    assert gallery.camera.clips_recorded > marks["clips_at_warmup"]  # the pipeline kept working
-    assert len(ClipLibrary(str(tmp_path / "library")).clips()) <= 3  # retention held
+    # RSS swings by tens of MB with what the live analysis holds at the moment it is read, so
+    # the growth is the median of the last quarter of the samples against the first quarter
+    quarter = len(rss) // 4
+    early, late = statistics.median(rss[:quarter]), statistics.median(rss[-quarter:])
+    print(f"RSS median {early:.0f} MB early, {late:.0f} MB late (min {min(rss):.0f}, max "
+          f"{max(rss):.0f}) over {len(rss)} samples; {gallery.camera.clips_recorded} clips "
+          f"recorded, at most {max(library_sizes)} in the library, {gallery.frames_drawn} drawn")
+    assert late - early < 50, f"memory grew by {late - early:.0f} MB"
+    assert gallery.camera.clips_recorded > marks["clips_at_warmup"] + 10  # the pipeline kept on
+    # retention holds all along: 3 clips, and for a moment a 4th (a recording just finished,
+    # before retention runs on it)
+    assert max(library_sizes) <= 4
+    assert len(library.clips()) <= 3

@@ -4,7 +4,9 @@ Frames are read with a deadline; a missing, stalled or lost camera is logged and
 backoff by the supervisor, while the picture keeps playing what the library has (a lost camera
 means no new clips, never a black screen). A recording runs for the configured seconds; each
 frame goes to the recorder (the library file) and to the live clip (the analyzer and the
-player), so the clip can play before it is finished. On stop (SIGTERM, gallery hours) the clip
+player), so the clip can play before it is finished; ``on_recorded`` hears of each finished
+file at once (the gallery applies the library's retention there, so the disk stays bounded
+however far the analysis lags). On stop (SIGTERM, gallery hours) the clip
 being written is finished, not dropped.
 """
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from capture import ClipLibrary, Recorder, open_source, parse_spec
+from capture import ClipInfo, ClipLibrary, Recorder, open_source, parse_spec
 from installation.runtime.live import LiveClip
 from installation.runtime.parts import Part
 
@@ -60,6 +62,7 @@ class CameraPart(Part):
     def __init__(self, spec: str, library: ClipLibrary, *, width: int, height: int, fps: float,
                  record_seconds: float, motion_threshold: float,
                  on_clip: Callable[[LiveClip], None],
+                 on_recorded: Callable[[ClipInfo], None],
                  make_live: Callable[[float, tuple[int, int]], LiveClip],
                  source_options: dict | None = None, clock=time.monotonic):
         super().__init__(clock)
@@ -69,7 +72,7 @@ class CameraPart(Part):
         self.options.update(source_options or {})
         self.record_seconds = record_seconds
         self.motion = MotionDetector(motion_threshold)
-        self.on_clip, self.make_live = on_clip, make_live
+        self.on_clip, self.on_recorded, self.make_live = on_clip, on_recorded, make_live
         self.recorder = Recorder(library)
         self.source = None
         self.live: LiveClip | None = None
@@ -145,6 +148,7 @@ class CameraPart(Part):
         self.clips_recorded += 1
         log.info("clip %s recorded: %d frames", info.name, info.frames)
         live.finish(info)
+        self.on_recorded(info)
 
     def teardown(self) -> None:
         """Finish a clip being written (a clean stop keeps it), then release the camera."""

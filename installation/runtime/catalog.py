@@ -8,6 +8,7 @@ reported once and skipped; it never stops the others.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 
@@ -41,6 +42,10 @@ class Catalog(Part):
         """Prepared clips, newest first."""
         with self._lock:
             return [self._ready[n] for n in self._order if n in self._ready]
+
+    def ready_names(self) -> list[str]:
+        with self._lock:
+            return list(self._ready)
 
     def add(self, prepared: PreparedClip) -> None:
         """A clip prepared elsewhere (a visitor's, just recorded) joins the rotation."""
@@ -78,6 +83,9 @@ class Catalog(Part):
                 log.warning("library: %s (skipped)", p)
                 self._reported.add(str(p))
         clips = sorted(clips, key=lambda c: c.created, reverse=True)[: self.max_clips]
+        present = self.library.names()  # clips removed by hand or by retention leave
+        self.forget([n for n in self.ready_names() if n not in present])
+        self._skipped = {n: why for n, why in self._skipped.items() if n in present}
         with self._lock:
             todo = [c for c in clips if c.name not in self._ready and c.name not in self._skipped]
         if not todo:
@@ -88,6 +96,9 @@ class Catalog(Part):
             prepared = prepare_clip(clip.video, clip.name, self.size, self.settings,
                                     frames=clip.frames, beat=self.beat)
         except (ValueError, OSError) as exc:
+            if not os.path.isdir(clip.folder):
+                log.info("clip %s left the library while it was prepared", clip.name)
+                return True
             log.warning("clip %s cannot play as a texture: %s (skipped)", clip.name, exc)
             self._skipped[clip.name] = str(exc)
             return True

@@ -67,13 +67,14 @@ class LiveFrames(FrameStore):
 
 
 class FileFrames(FrameStore):
-    """Frames decoded from an intra-only clip file by seeking, with an LRU of decoded frames."""
+    """Frames decoded from an intra-only clip file by seeking, with an LRU of decoded frames.
+
+    :meth:`close` releases the file handle; a read after it opens the file again, because the
+    catalog may close a clip that leaves the rotation while the screen still fades it out."""
 
     def __init__(self, path: str, size: tuple[int, int] | None = None, frames: int | None = None,
                  cache: int = 16):
-        cap = cv2.VideoCapture(path)
-        if not cap.isOpened():
-            raise ClipError(f"{path}: cannot be opened as video")
+        cap = _open_video(path)
         native = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
         super().__init__(size or native)
         self.path = path
@@ -95,6 +96,8 @@ class FileFrames(FrameStore):
             if hit is not None:
                 self._cache.move_to_end(index)
                 return hit
+            if self._cap is None:
+                self._cap, self._next = _open_video(self.path), 0
             if index != self._next:
                 self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
             ok, img = self._cap.read()
@@ -112,6 +115,13 @@ class FileFrames(FrameStore):
             if self._cap is not None:
                 self._cap.release()
                 self._cap = None
+
+
+def _open_video(path: str) -> cv2.VideoCapture:
+    cap = cv2.VideoCapture(path)
+    if not cap.isOpened():
+        raise ClipError(f"{path}: cannot be opened as video (removed from the library?)")
+    return cap
 
 
 class StillFrames(FrameStore):

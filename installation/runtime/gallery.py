@@ -14,6 +14,7 @@ States, decided per tick:
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import threading
 import time
@@ -25,7 +26,7 @@ import cv2
 import numpy as np
 
 import render
-from capture import ClipLibrary
+from capture import ClipInfo, ClipLibrary
 from installation.controllers import SteeringMapper, open_controller
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
@@ -83,6 +84,7 @@ class Gallery:
         self.schedule = GallerySchedule.from_config(config.schedule)
         self.stop_requested = threading.Event()
         self.stores: dict[str, FrameStore] = {}
+        self._library_lock = threading.Lock()  # retention vs. a prepared clip joining
         self.show: Show | None = None
         self.show_clip: PreparedClip | LiveClip | None = None
         self.fade: ClipFade | None = None
@@ -206,16 +208,33 @@ class Gallery:
                 self.board.update(time_to_playable=live.time_to_playable)
                 self.board.count("visitor_sessions")
 
-    def _on_prepared(self, live: LiveClip) -> None:
-        """A visitor clip is finished and prepared (live-analysis thread): it joins the
-        rotation, and the library's retention rule keeps the disk bounded."""
-        self.catalog.add(live.prepared)
-        removed = self.library.enforce_retention(self.cfg.library.max_clips,
-                                                 self.cfg.library.max_bytes,
-                                                 keep=(live.prepared.clip_id,))
+    def _on_recorded(self, info: ClipInfo) -> None:
+        """A recording is finished (camera thread): the library's retention rule runs now, not
+        when the analysis gets to the clip, so the disk stays bounded even when recordings
+        outrun the analysis. The new clip and whatever is on screen are never removed."""
+        keep = {info.name}
+        show, fade = self.show, self.fade
+        if show is not None:
+            keep.add(show.clip_id)
+        if fade is not None:
+            keep.add(fade.old.clip_id)
+        with self._library_lock:
+            removed = self.library.enforce_retention(self.cfg.library.max_clips,
+                                                     self.cfg.library.max_bytes,
+                                                     keep=tuple(keep))
         if removed:
             self.catalog.forget(removed)
             log.info("retention removed %s", ", ".join(removed))
+
+    def _on_prepared(self, live: LiveClip) -> None:
+        """A visitor clip is finished and prepared (live-analysis thread): it joins the
+        rotation, unless retention removed it from the library meanwhile."""
+        with self._library_lock:
+            if os.path.exists(live.info.video):
+                self.catalog.add(live.prepared)
+                return
+        log.info("clip %s left the library while it was prepared", live.prepared.clip_id)
+        live.prepared.store.close()
 
     def _layers(self) -> list[render.RegionLayer]:
         show = self.show
@@ -279,7 +298,7 @@ class Gallery:
                 height=cfg.camera.height, fps=cfg.camera.fps,
                 record_seconds=cfg.recording.seconds,
                 motion_threshold=cfg.recording.motion_threshold,
-                on_clip=self._on_live_clip,
+                on_clip=self._on_live_clip, on_recorded=self._on_recorded,
                 make_live=lambda fps, size: LiveClip(fps, size, self.size, self.settings),
                 source_options={"loop": True, "pace": self.camera_pace})
             context = stack.enter_context(render.create_context(

@@ -286,7 +286,10 @@ class LiveAnalysisPart(Part):
                                          info.fps, analysis, tables, regions, region_tables,
                                          still_frame(small))
         except (ValueError, OSError) as exc:
-            log.warning("the visitor clip %s cannot play as a texture: %s", info.name, exc)
+            if os.path.exists(info.video):
+                log.warning("the visitor clip %s cannot play as a texture: %s", info.name, exc)
+            else:
+                log.info("clip %s left the library while it was prepared", info.name)
             clip.failed = str(exc)
         if clip.prepared is not None:
             self.on_prepared(clip)
