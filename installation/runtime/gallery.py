@@ -258,7 +258,7 @@ class Gallery:
         if is_open != self._open:
             self._open = is_open
             log.info("gallery %s", "opens" if is_open else "closes")
-            (self.camera.start if is_open else self.camera.stop)()
+            (self.camera.resume if is_open else self.camera.pause)()
             if not is_open or self.show is None or self.fade is not None:
                 self.renderer.set_regions([np.ones(self.size[::-1], np.float32)])
             else:
@@ -376,7 +376,7 @@ class Gallery:
         b.set_device("display", "ok", self.cfg.display.output)
         for part in (self.camera, self.catalog, self.live_part):
             b.set_part(part.name, "running" if part.alive else
-                       "stopped" if part.stopping else "failed")
+                       "paused" if part.paused else "failed")
 
     def _cache_bytes(self) -> int:
         """GPU frame cache: the frames of two clips (the one playing and the one fading out),

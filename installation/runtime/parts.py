@@ -32,6 +32,7 @@ class Part:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._failed = False
+        self.paused = False  # stopped on purpose (gallery closed): the supervisor leaves it
 
     # hooks
     def setup(self) -> None:
@@ -72,6 +73,15 @@ class Part:
             self._thread.join(timeout)
         self._thread = None
 
+    def pause(self) -> None:
+        """Stop, and stay stopped until :meth:`resume`, failed or not (the gallery's hours)."""
+        self.paused = True
+        self.stop()
+
+    def resume(self) -> None:
+        self.paused = False
+        self.start()
+
     @property
     def stopping(self) -> bool:
         return self._stop.is_set()
@@ -93,10 +103,11 @@ class Part:
             self.last_error = f"{type(exc).__name__}: {exc}"
             log.exception("%s crashed", self.name, extra={"part": self.name})
         finally:
-            try:
-                self.teardown()
-            except Exception:
-                log.exception("%s teardown failed", self.name, extra={"part": self.name})
+            if generation == self.generation:  # a stalled thread that wakes up after its
+                try:                           # replacement started must not release the
+                    self.teardown()            # replacement's resources (abandoned instead)
+                except Exception:
+                    log.exception("%s teardown failed", self.name, extra={"part": self.name})
 
 
 class Supervisor:
@@ -120,8 +131,10 @@ class Supervisor:
     def check(self) -> None:
         now = self.clock()
         for p in self.parts:
-            if p.stopping and not p.failed:
-                continue  # stopped on purpose (gallery closed)
+            if p.paused:  # stopped on purpose (gallery closed): no restart, none pending
+                self._due.pop(p.name, None)
+                self._backoff.pop(p.name, None)
+                continue
             reason = None
             if p.failed or (p._thread is not None and not p.alive):
                 reason = p.last_error or "thread ended"

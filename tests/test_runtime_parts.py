@@ -1,0 +1,119 @@
+"""The supervisor: crashed and stalled parts come back with backoff; a paused part stays down."""
+from __future__ import annotations
+
+import threading
+import time
+
+from installation.runtime.parts import Part, Supervisor
+
+
+class Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def wait_for(condition, seconds=3.0):
+    end = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
+class Camera(Part):
+    """Opens a numbered 'device' in setup; ``fail`` makes setup raise as a missing camera."""
+    name = "camera"
+
+    def __init__(self, clock):
+        super().__init__(clock)
+        self.fail = False
+        self.opened, self.closed = [], []
+        self.device = None
+
+    def setup(self):
+        if self.fail:
+            raise FileNotFoundError("no camera at /dev/video0")
+        self.device = len(self.opened)
+        self.opened.append(self.device)
+
+    def step(self):
+        return False
+
+    def teardown(self):
+        if self.device is not None:
+            self.closed.append(self.device)
+            self.device = None
+
+
+def test_a_crashed_part_restarts_after_a_growing_delay():
+    clock = Clock()
+    cam = Camera(clock)
+    cam.fail = True
+    sup = Supervisor([cam], stall_after=5, backoff_max=4, clock=clock)
+    sup.start()
+    wait_for(lambda: cam.failed and not cam.alive)
+    delays = []
+    for _ in range(4):
+        sup.check()  # schedules the restart
+        due = sup._due["camera"]
+        delays.append(due - clock.t)
+        clock.t = due
+        sup.check()  # restarts it (and it fails again)
+        wait_for(lambda: cam.failed and not cam.alive)
+    assert delays == [1.0, 2.0, 4.0, 4.0] and cam.restarts == 4
+    cam.fail = False
+    sup.check()
+    clock.t = sup._due["camera"]
+    sup.check()
+    wait_for(lambda: cam.opened == [0])
+    assert cam.alive and not cam.failed
+    sup.stop()
+    assert cam.closed == [0]
+
+
+def test_a_failed_part_stays_down_while_paused():
+    clock = Clock()
+    cam = Camera(clock)
+    cam.fail = True
+    sup = Supervisor([cam], stall_after=5, backoff_max=1, clock=clock)
+    sup.start()
+    wait_for(lambda: cam.failed)
+    sup.check()  # a restart is pending when the gallery closes
+    cam.pause()
+    cam.fail = False  # the camera is plugged back in during the night
+    for _ in range(20):
+        clock.t += 1.0
+        sup.check()
+    assert not cam.alive and cam.opened == [] and cam.restarts == 0
+    cam.resume()  # morning
+    wait_for(lambda: cam.opened == [0])
+    sup.stop()
+
+
+def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alone():
+    clock = Clock()
+    release = threading.Event()
+
+    class Hanging(Camera):
+        def step(self):
+            if self.device == 0:
+                release.wait()  # a read that hangs, as V4L2 does on unplug
+            return False
+
+    cam = Hanging(clock)
+    sup = Supervisor([cam], stall_after=5, backoff_max=1, clock=clock)
+    sup.start()
+    wait_for(lambda: cam.opened == [0])
+    clock.t = 6.0
+    sup.check()  # no heartbeat for 6 s: restart scheduled
+    clock.t = sup._due["camera"]
+    sup.check()
+    wait_for(lambda: cam.opened == [0, 1])
+    release.set()  # the old thread wakes up after its replacement started
+    time.sleep(0.1)
+    assert cam.device == 1 and cam.closed == []  # the new device is still open
+    assert cam.restarts == 1
+    sup.stop()
+    assert cam.closed == [1]
