@@ -74,8 +74,7 @@ class PartialClip:
 
     def _close_files(self) -> None:
         self._video_file.close()
-        self._times.close()
-        os.remove(os.path.join(self.folder, _TIMES))
+        self._times.close()  # kept until meta.json is written: recover() needs one of the two
         self._lock.close()
 
 
@@ -108,6 +107,19 @@ def _publish(folder: str, store: str, name: str) -> str:
     return candidate
 
 
+def _finished_meta(folder: str) -> dict | None:
+    """meta.json of a recording that was finished but not yet renamed, if it is whole."""
+    try:
+        with open(os.path.join(folder, META)) as f:
+            meta = json.load(f)
+        whole = (isinstance(meta["name"], str) and int(meta["frames"]) > 0
+                 and len(meta["timestamps"]) == int(meta["frames"])
+                 and os.path.isfile(os.path.join(folder, VIDEO)))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return meta if whole else None
+
+
 def is_locked(folder: str) -> bool:
     """True while the recording process that owns ``folder`` is alive."""
     try:
@@ -126,6 +138,10 @@ def recover(folder: str, store: str) -> tuple[str | None, str]:
 
     Returns (clip name or None, what happened, for the log).
     """
+    finished = _finished_meta(folder)
+    if finished is not None:  # died between writing meta.json and the rename: only publish
+        name = _publish(folder, store, finished["name"])
+        return name, f"published finished recording as clip {name!r} ({finished['frames']} frames)"
     try:
         with open(os.path.join(folder, _PLAN)) as f:
             plan = json.load(f)

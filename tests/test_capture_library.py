@@ -131,6 +131,31 @@ def test_killed_recording_is_recovered_as_a_shorter_whole_clip(tmp_path):
     assert [e for e in os.listdir(store) if e.startswith(".")] == []
 
 
+@pytest.mark.parametrize("dies_in", ["_finalize", "_publish"])
+def test_a_death_while_finishing_keeps_the_whole_clip(tmp_path, monkeypatch, dies_in):
+    """Killed after the video is closed: before meta.json is written, or before the rename."""
+    import capture.partial as partial
+
+    real = getattr(partial, dies_in)
+
+    def power_cut(folder, *args, **kwargs):
+        if dies_in == "_publish":
+            raise SystemExit("power cut")
+        real(folder, *args, **kwargs)  # meta.json written, then the lights go out
+        raise SystemExit("power cut")
+
+    monkeypatch.setattr(partial, dies_in, power_cut)
+    with pytest.raises(SystemExit):
+        record(ClipLibrary(tmp_path), 6, name="late")
+    monkeypatch.undo()
+    library = ClipLibrary(tmp_path)
+    clips = library.clips()
+    assert [c.name for c in clips] == ["late"] and clips[0].frames == 6
+    assert "published finished recording" in library.recovery_notes[0]
+    assert all(close_to(img, frame_image(i)) for i, img in enumerate(decoded(clips[0].video)))
+    assert [e for e in os.listdir(tmp_path) if e.startswith(".")] == []
+
+
 def test_partial_without_any_complete_frame_is_removed(tmp_path):
     library = ClipLibrary(tmp_path)
     recorder = Recorder(library).start("empty", fps=30.0, size=(W, H), source="t")
