@@ -6,6 +6,7 @@ more frames than exist). We decode what decodes and report the difference rather
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -32,8 +33,10 @@ class LoadedClip:
                 f"{len(self.frames)} decode; using those")
 
 
-def load_clip(path: str, max_frames: int | None = None) -> LoadedClip:
-    """Decode every readable frame of ``path``.
+def load_clip(path: str, max_frames: int | None = None,
+              progress: Callable[[int, int], None] | None = None) -> LoadedClip:
+    """Decode every readable frame of ``path``; ``progress(done, declared)`` hears of each frame
+    when the container declares a frame count (a long clip takes seconds to decode).
 
     Raises :class:`ClipError` for a missing file, a file OpenCV cannot open as video, or a file
     with no decodable frame.
@@ -54,6 +57,8 @@ def load_clip(path: str, max_frames: int | None = None) -> LoadedClip:
             if not ok or img is None:
                 break
             frames.append(img)
+            if progress is not None and declared > 0:
+                progress(len(frames), declared)
     finally:
         cap.release()
     if not frames:

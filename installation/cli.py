@@ -5,6 +5,7 @@ import argparse
 import importlib
 import sys
 
+from installation.commands import HelpFormatter
 from installation.errors import UserError
 
 # One line per module, so that parallel work adds commands without touching each other's lines.
@@ -20,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="installation",
         description="A live-camera video-texture installation (Schödl et al., SIGGRAPH 2000).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:

@@ -1,6 +1,7 @@
 """Glue between a clip file and the core: decode, features, analysis, with progress."""
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass
 
@@ -30,7 +31,11 @@ class ClipTexture:
 def load_and_analyze(path: str, params: TextureParams, target: str | None = None,
                      target_weight: float = 4.0, progress: bool = True,
                      incremental: bool = False) -> ClipTexture:
-    clip = load_clip(path)
+    decoding = StageProgress(f"decoding {os.path.basename(path)}", enabled=progress)
+    try:
+        clip = load_clip(path, progress=lambda done, total: decoding("decoding", done, total))
+    finally:
+        decoding.close()
     if clip.truncated:
         print(f"warning: {clip.describe_truncation()}", file=sys.stderr)
     bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)

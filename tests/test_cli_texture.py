@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import run_cli, shared_clip
+from conftest import ROOT, run_cli, shared_clip
 
 
 @pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])
@@ -79,6 +79,12 @@ def test_bad_input_gets_one_clear_line(tmp_path, fixture_clips):
                                              "--alpha", "1.5"))
     assert "target range" in one_line_error(run_cli("synth", str(fixture_clips["pendulum"]),
                                                     "--frames", "5", "--target", "5:9999"))
+    assert "--target-weight must be positive" in one_line_error(run_cli(
+        "analyze", str(fixture_clips["pendulum"]), "--target", "5:20", "--target-weight", "-5"))
+    steering = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+    assert "has regions [1, 2]" in one_line_error(run_cli(
+        "synth", str(fixture_clips["two_pendulums"]), "--frames", "5", "--regions", "auto",
+        "--controller", f"replay:{steering}", "--steer-region", "7"))
 
 
 def test_clip_without_backward_transition_is_refused(tmp_path):

@@ -10,6 +10,7 @@ import argparse
 import sys
 import time
 
+from installation.commands import HelpFormatter
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.devices import list_devices
 
@@ -78,7 +79,7 @@ def run_devices(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = HelpFormatter
     store_help = "clip library folder (default: $VT_STORE or ~/.local/share/video-texture/clips)"
 
     p = sub.add_parser("record", help="record one clip from a camera or file into the library",

@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 
+from installation.commands import HelpFormatter
 from installation.errors import UserError
 
 
@@ -20,7 +21,7 @@ def register(subparsers) -> None:
         description="List the HID game controllers (usage page 1, usage 4 joystick or 5 game pad) "
                     "that hidapi sees, or record the reports of one to a JSON Lines file for "
                     "--controller replay:FILE.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--record", metavar="FILE", help="record the controller's reports to FILE")
     p.add_argument("--seconds", type=float, default=10.0, help="how long to record")
     p.add_argument("--device", metavar="PATH",

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from installation.commands import HelpFormatter
+
 ROOT = Path(__file__).resolve().parents[2]
 UNPLUGGABLE = ("camera.source", "controller.device")  # devices that may come and go
 BUNDLED_CLIP = ROOT / "fixtures" / "clips" / "pendulum.avi"
@@ -134,8 +136,13 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+def monitor_choice(text: str) -> int | str:
+    """``--monitor 1`` is the second monitor; any other text is part of a monitor's name."""
+    return int(text) if text.isdigit() else text
+
+
 def register(sub) -> None:
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = HelpFormatter
     p = sub.add_parser("run", help="run the installation from a gallery config",
                        formatter_class=fmt)
     p.add_argument("--config", required=True, metavar="gallery.toml")
@@ -156,7 +163,8 @@ def register(sub) -> None:
                        formatter_class=fmt)
     p.add_argument("clip", help="video file")
     p.add_argument("--fullscreen", action="store_true")
-    p.add_argument("--monitor", default=None, help="monitor name (or part of it) or index")
+    p.add_argument("--monitor", default=None, type=monitor_choice,
+                   help="monitor index (0, 1, ...) or name (or part of it)")
     p.add_argument("--seconds", type=float, default=None, help="stop after this long")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--controller", default="auto", metavar="SPEC",

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from installation.commands import HelpFormatter
 from installation.clip_analysis import load_and_analyze
 from installation.texture.analysis import Analysis, TextureParams
 
@@ -45,6 +46,8 @@ def params_from(args: argparse.Namespace) -> TextureParams:
                            sigma_multiple=args.sigma_multiple, prune_threshold=args.prune,
                            min_gap=args.min_gap)
     params.validate()
+    if not args.target_weight > 0:  # checked before the analysis, not after it
+        raise ValueError(f"--target-weight must be positive (got {args.target_weight})")
     return params
 
 
@@ -55,6 +58,8 @@ def summary(a: Analysis, feature_len: int, clip_frames: int) -> dict:
         "sigma": a.sigma,
         "sweeps": a.future.sweeps,
         "tolerance": a.future.tolerance,
+        "residual": a.future.residual,
+        "converged": a.future.converged,
         "kept_transitions": int(a.graph.src.size),
         "kept_jumps": a.graph.jump_count,
         "best_backward": [{"from": t.src, "to": t.dst, "cost": t.cost}
@@ -67,7 +72,8 @@ def print_summary(s: dict) -> None:
     print(f"frames:            {s['frames']}")
     print(f"feature size:      {s['feature_size']}")
     print(f"sigma:             {s['sigma']:.6g}")
-    print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative)")
+    print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative, "
+          f"residual {s['residual']:.2g}{'' if s['converged'] else ', NOT converged'})")
     print(f"kept transitions:  {s['kept_transitions']} ({s['kept_jumps']} jumps)")
     print("best backward transitions (from -> to, cost):")
     for t in s["best_backward"]:
@@ -90,6 +96,9 @@ def run_analyze(args: argparse.Namespace) -> int:
                            target_weight=args.target_weight, incremental=args.incremental)
     a = tex.playing
     s = summary(a, tex.features.shape[1], len(tex.clip.frames))
+    if not s["converged"]:
+        print(f"warning: the future cost did not converge in {s['sweeps']} sweeps (residual "
+              f"{s['residual']:.2g}); the probabilities are approximate", file=sys.stderr)
     if args.out:
         save_graph(args.out, a)
     if args.plot:
@@ -113,6 +122,13 @@ def parse_span(text: str, what: str) -> tuple[int, int]:
     return a, b
 
 
+def check_steer_region(steer, region_ids: list[int]) -> None:
+    """--steer-region must name a region the clip has (0 is the whole picture)."""
+    if steer is not None and steer.region is not None and steer.region not in [0, *region_ids]:
+        raise ValueError(f"--steer-region {steer.region}: the clip has regions "
+                         f"{region_ids or 'none'}; give one of them, 0 or all")
+
+
 def run_synth(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -128,6 +144,8 @@ def run_synth(args: argparse.Namespace) -> int:
             raise ValueError("--target and --controller both steer; give one of them")
         steer = Steer(args.controller, args.control,
                       None if args.steer_region == "all" else int(args.steer_region))
+        if not args.regions:
+            check_steer_region(steer, [])
     params = params_from(args)
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight)
@@ -140,6 +158,7 @@ def run_synth(args: argparse.Namespace) -> int:
         from installation.region_texture import (analyze_regions, background_steps,
                                                  region_masks)
         regions = pick_regions(args.regions, frames)
+        check_steer_region(steer, [r.id for r in regions])
         textures = analyze_regions(frames, regions, params)
         seqs = [synthesize_any(frames, t.analysis, replace(options, seed=args.seed + t.region.id),
                                fps, steer, mask=t.region.mask, region_id=t.region.id)
@@ -188,7 +207,7 @@ def run_regions(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = HelpFormatter
     p = sub.add_parser("analyze", help="analyse a clip: transitions, probabilities, loops",
                        formatter_class=fmt)
     p.add_argument("clip", help="video file")

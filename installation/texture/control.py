@@ -27,9 +27,16 @@ def parse_range(text: str, n: int) -> tuple[int, int]:
 
 
 def range_penalty(n: int, start: int, end: int, weight: float, unit: float) -> np.ndarray:
-    """w * distance(j, S) for S = start..end: zero inside, ``unit`` per step outside plus a
-    slope towards S, so every frame outside has a gradient to follow back in.
+    """The cost of landing on frame j for a target range S = start..end: zero inside, and
+    ``weight * unit * (1 + distance(j, S) / |S|)`` outside.
+
+    A deliberate variant of the plain ``w * distance(j, S)``: with that, one frame outside costs
+    next to nothing and the chain drifts along S's edges; the constant step makes every landing
+    outside cost at least ``w`` mean jumps, and the slope still gives every frame outside a
+    gradient back in. ``unit`` (the mean cost) makes ``weight`` independent of the clip.
     """
+    if not weight > 0:
+        raise ValueError(f"the target weight must be positive (got {weight}); 4 is the default")
     j = np.arange(n)
     dist = np.maximum(start - j, 0) + np.maximum(j - end, 0)
     span = max(end - start + 1, 1)

@@ -31,6 +31,11 @@ class FutureCost:
     tolerance: float
     policy: np.ndarray | None = None  # the final policy pi(i) (a warm start for a later solve)
 
+    @property
+    def converged(self) -> bool:
+        """False when the sweep limit ran out first (the costs are then only approximate)."""
+        return self.residual <= self.tolerance
+
     def matrix(self, cost_p: np.ndarray, alpha: float) -> np.ndarray:
         """F[i -> j] = C^p[i, j] + alpha * m_j as float64 (inf stays inf)."""
         with np.errstate(invalid="ignore"):
