@@ -113,3 +113,56 @@ def repair(path: str, width: int, height: int, fps: float, limit: int) -> int:
             file.seek(0, os.SEEK_END)
             AviWriter(file, width, height, fps, index).close()
     return len(index)
+
+
+def check(path: str, frames: int) -> str | None:
+    """What is structurally wrong with the AVI at ``path`` that should hold ``frames`` frames.
+
+    ``None`` when it has the layout :class:`AviWriter` (and so :func:`repair`) leaves: a RIFF size
+    that matches the file's length, ``hdrl`` then ``movi`` then an ``idx1`` listing ``frames``
+    key frames that tile ``movi`` exactly, and the first, middle and last frame chunks where the
+    index puts them, each starting a JPEG. Cheap (a few small reads plus the index, 16 bytes a
+    frame); it decodes nothing, so a JPEG garbled inside its own chunk passes.
+    """
+    with open(path, "rb") as file:
+        length = os.fstat(file.fileno()).st_size
+        head = file.read(12)
+        if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"AVI ":
+            return "is not an AVI file"
+        expected = struct.unpack("<I", head[4:8])[0] + 8
+        if length < expected:
+            return f"is truncated ({length} of {expected} bytes)"
+        if length > expected:
+            return f"has {length - expected} bytes of junk after its end ({expected} bytes)"
+        chunks, position = {}, 12
+        while position + 8 <= length:  # top-level chunks: LIST hdrl, LIST movi, idx1
+            file.seek(position)
+            fourcc, size = struct.unpack("<4sI", file.read(8))
+            if fourcc == b"LIST":
+                fourcc = file.read(4)
+            if fourcc in chunks or position + 8 + size > length:
+                return f"has a garbled chunk table at byte {position}"
+            chunks[fourcc] = (position, size)
+            position += 8 + size + size % 2
+        if list(chunks) != [b"hdrl", b"movi", b"idx1"]:
+            return f"has a garbled chunk table (found {b', '.join(chunks).decode('latin-1')!r})"
+        movi_at, movi_size = chunks[b"movi"]
+        idx_at, idx_size = chunks[b"idx1"]
+        if idx_size != 16 * frames:
+            return f"has an index of {idx_size / 16:g} frames, not the {frames} of its clip"
+        file.seek(idx_at + 8)
+        entries = list(struct.iter_unpack("<4sIII", file.read(idx_size)))
+        offset = 4  # offsets count from the 'movi' fourcc
+        for n, (fourcc, flags, at, size) in enumerate(entries):
+            if fourcc != _FRAME_ID or not flags & _AVIIF_KEYFRAME or at != offset:
+                return f"has a garbled index (entry {n} of {frames})"
+            offset += 8 + size + size % 2
+        if offset != movi_size:
+            return f"has an index that does not match its frames ({offset} of {movi_size} bytes)"
+        for n in sorted({0, frames // 2, frames - 1}):
+            _, _, at, size = entries[n]
+            file.seek(movi_at + 8 + at)
+            chunk = file.read(10)
+            if chunk[:8] != _FRAME_ID + struct.pack("<I", size) or chunk[8:] != b"\xff\xd8":
+                return f"has garbage where frame {n} should be"
+    return None

@@ -2,7 +2,9 @@
 
 ``STORE/NAME/video.avi`` (MJPEG, every frame a key frame) and ``STORE/NAME/meta.json`` (source,
 width, height, fps, frames, per-frame timestamps in seconds from the first frame, created). Only
-folders with a valid meta.json are clips; a folder that looks damaged is reported in
+folders with a valid meta.json and a video whose structure matches it (RIFF size, index of as many
+frames as meta.json says; see :func:`capture.avi.check`, cheap enough for a scan every few
+seconds, no decoding) are clips; a folder that looks damaged is reported in
 ``problems`` (and logged) and skipped, never fatal. Opening a library first recovers recordings that a crash
 left behind (see :mod:`capture.partial`).
 
@@ -16,6 +18,7 @@ import os
 import shutil
 from dataclasses import dataclass
 
+from capture.avi import check as check_avi
 from capture.clip_file import ClipError
 from capture.durable import fsync_dir, tree_bytes
 from capture.partial import META, PREFIX, VIDEO, is_locked, recover
@@ -72,12 +75,12 @@ def read_clip(folder: str) -> ClipInfo:
         raise ClipError(f"{folder}: {META} is inconsistent ({info.frames} frames, "
                         f"{len(info.timestamps)} timestamps, fps {info.fps})")
     try:
-        with open(info.video, "rb") as f:
-            head = f.read(12)
+        problem = check_avi(info.video, info.frames)
     except OSError as exc:
         raise ClipError(f"{folder}: video missing ({exc})")
-    if head[:4] != b"RIFF" or head[8:12] != b"AVI ":
-        raise ClipError(f"{folder}: {VIDEO} is not an AVI file (corrupt)")
+    if problem is not None:
+        raise ClipError(f"{folder}: {VIDEO} {problem}; remove the clip or restore it from a "
+                        f"backup")
     return info
 
 

@@ -238,6 +238,57 @@ def test_damaged_clips_are_reported_and_skipped(tmp_path):
         library.get("no-meta")
 
 
+def test_truncated_or_garbled_videos_are_reported_and_skipped(tmp_path):
+    """A cheap structural check (sizes and the index) finds damage without decoding anything."""
+    library = ClipLibrary(tmp_path)
+    record(library, 10, name="good")
+    halved = Path(record(library, 10, name="halved").folder) / "video.avi"
+    whole = halved.read_bytes()
+    halved.write_bytes(whole[:len(whole) // 2])
+    garbled = Path(record(library, 10, name="garbled-index").folder) / "video.avi"
+    data = bytearray(garbled.read_bytes())
+    index_middle = len(data) - 16 * 10 // 2  # idx1 is the last chunk: 16 bytes per frame
+    data[index_middle:index_middle + 8] = b"\x5a" * 8
+    garbled.write_bytes(bytes(data))
+    short = Path(record(library, 10, name="fewer-frames").folder)
+    meta = json.loads((short / "meta.json").read_text())
+    meta["frames"], meta["timestamps"] = 9, meta["timestamps"][:9]
+    (short / "meta.json").write_text(json.dumps(meta))
+    clips, problems = library.scan()
+    assert [c.name for c in clips] == ["good"]
+    messages = sorted(str(p) for p in problems)
+    assert len(messages) == 3
+    assert "fewer-frames: video.avi has an index of 10 frames, not the 9" in messages[0]
+    assert "garbled-index: video.avi has a garbled index (entry 5 of 10)" in messages[1]
+    assert f"halved: video.avi is truncated ({len(whole) // 2} of {len(whole)} bytes)" \
+        in messages[2]
+    assert all("remove the clip or restore it" in m for m in messages)
+    with pytest.raises(ClipError, match="truncated"):
+        library.get("halved")
+
+
+def test_recovered_and_recorded_clips_pass_the_structure_check(tmp_path):
+    library = ClipLibrary(tmp_path)
+    for count in (1, 2, 31):
+        record(library, count, name=f"n{count}")
+    recorder = Recorder(library, sync_interval=0.0).start("cut", fps=30.0, size=(W, H),
+                                                          source="t")
+    for i in range(12):
+        recorder.write(frame_image(i))
+        time.sleep(0.002)
+    recorder._stop_writer()
+    recorder._partial.sync()
+    with open(Path(recorder._partial.folder) / "video.avi", "ab") as f:
+        f.write(b"00dc\x00\x10\x00\x00\xff\xd8 half a frame")  # the tail a crash cuts off
+    recorder._partial.release()
+    library = ClipLibrary(tmp_path)
+    clips, problems = library.scan()
+    assert problems == []
+    assert sorted(c.name for c in clips) == ["cut", "n1", "n2", "n31"]
+    cut = library.get("cut")
+    assert cut.recovered and 1 <= cut.frames <= 12 and len(decoded(cut.video)) == cut.frames
+
+
 def test_retention_removes_oldest_first(tmp_path):
     library = ClipLibrary(tmp_path)
     for name in ("a", "b", "c", "d"):
