@@ -13,7 +13,7 @@ from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
 from installation.texture.features import frame_features
 from installation.texture.growing import GrowingCosts
-from installation.texture.incremental import IncrementalAnalyzer, analyze_incrementally
+from installation.texture.incremental import IncrementalAnalyzer, analyze_incrementally, feed
 
 _FEATURES: dict[str, np.ndarray] = {}
 
@@ -41,16 +41,62 @@ def assert_same_analysis(a, b):
     assert [(p.src, p.dst) for p in b.primitives] == [(p.src, p.dst) for p in a.primitives]
 
 
+def assert_snapshot_equals_batch(a, s):
+    """The final published snapshot ``s`` against the batch analysis ``a``: the same pruned
+    transition set (and recovery), probabilities within 1e-6 (a few float32 ulps: the snapshot
+    normalises its own rows), future costs equal to 1e-9 relative (measured: identical), the same
+    sigma, the same backward transitions and loops. The issue allows 1e-4 for both."""
+    assert s.frames == a.n and s.playable and not s.sparse and s.converged
+    g, h = a.graph, s.graph
+    np.testing.assert_array_equal(h.src, g.src)
+    np.testing.assert_array_equal(h.dst, g.dst)
+    np.testing.assert_array_equal(h.ptr, g.ptr)
+    np.testing.assert_array_equal(h.recovery, g.recovery)
+    np.testing.assert_allclose(h.prob, g.prob, rtol=0, atol=1e-6)
+    fin = np.isfinite(a.future.min_cost)
+    np.testing.assert_array_equal(np.isfinite(s.min_cost), fin)
+    np.testing.assert_allclose(s.min_cost[fin], a.future.min_cost[fin], rtol=1e-9)
+    assert s.future is not None and s.future.min_cost is s.min_cost
+    assert s.sigma == pytest.approx(a.sigma, rel=1e-5)
+    assert [(p.src, p.dst) for p in s.primitives] == [(p.src, p.dst) for p in a.primitives]
+    loops = {lp.length: lp for lp in s.loops}
+    assert sorted(loops) == sorted(a.loops)
+    for length, lp in a.loops.items():
+        assert [(t.src, t.dst) for t in loops[length].transitions] == \
+            [(t.src, t.dst) for t in lp.transitions]
+        assert loops[length].cost == pytest.approx(lp.cost, rel=1e-4)
+
+
+def check_incremental_path(x):
+    batch = analyze_features(x)
+    inc, snap = feed(x)  # background threads, 16 frames a batch, as analyze --incremental
+    assert_snapshot_equals_batch(batch, snap)
+    # what analyze_incrementally returns is that snapshot's result, not a batch rerun
+    res = inc.snapshot_analysis(snap)
+    assert res.graph is snap.graph and res.future is snap.future
+    assert res.sigma == snap.sigma and res.primitives == list(snap.primitives)
+    assert_same_analysis(batch, res)
+    assert_same_analysis(batch, analyze_incrementally(x))
+
+
 @pytest.mark.parametrize("name", ["pendulum", "back_and_forth", "dead_end", "two_pendulums"])
 def test_incremental_equals_batch_on_fixtures(fixture_clips, name):
-    x = features_of(fixture_clips[name])
-    assert_same_analysis(analyze_features(x), analyze_incrementally(x))
+    check_incremental_path(features_of(fixture_clips[name]))
 
 
 @pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])
 def test_incremental_equals_batch_on_real_clips(name):
-    x = features_of(shared_clip(name))
-    assert_same_analysis(analyze_features(x), analyze_incrementally(x))
+    check_incremental_path(features_of(shared_clip(name)))
+
+
+def test_snapshot_analysis_raises_the_batch_errors(fixture_clips):
+    x = features_of(fixture_clips["pendulum"])
+    inc, snap = feed(x[:15])  # too short for a loop: the snapshot is plain playback
+    assert not snap.playable and snap.future is None
+    with pytest.raises(ValueError, match="at least"):
+        inc.snapshot_analysis(snap)
+    with pytest.raises(ValueError, match="sparse mode"):
+        feed(x, dense_limit=64)[0].snapshot_analysis()
 
 
 @pytest.mark.parametrize("taps,gap", [(2, 15), (0, 1), (1, 3), (3, 20)])

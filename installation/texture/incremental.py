@@ -13,8 +13,10 @@ the rest:
   :class:`GraphSnapshot` by one reference assignment under a lock. A player swaps to a new
   snapshot between two frames and never sees a half-updated graph (its arrays are read-only).
 
-When all frames are in and the refresh has caught up, the dense result equals the batch analysis
-of the same frames (:func:`analyze_incrementally` returns the same :class:`Analysis`).
+When all frames are in and the refresh has caught up, the final snapshot equals the batch analysis
+of the same frames (the same pruned transitions, probabilities and future costs);
+:func:`analyze_incrementally` returns an :class:`Analysis` built from that snapshot
+(:meth:`IncrementalAnalyzer.snapshot_analysis`), not from a batch rerun.
 
 Dense and sparse mode
 ---------------------
@@ -46,18 +48,18 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
-from installation.texture.analysis import (Analysis, Progress, TextureParams, analyze_cost,
-                                           backward_is_usable, check_clip_length, clip_loops,
-                                           transition_graph)
+from installation.texture.analysis import (NO_BACKWARD, Analysis, Progress, TextureParams,
+                                           analyze_cost, backward_is_usable, check_clip_length,
+                                           clip_loops, transition_graph)
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.growing import GrowingCosts
 from installation.texture.loops import CompoundLoop, PrimitiveLoop
-from installation.texture.probabilities import TransitionGraph, sigma_from_mean
+from installation.texture.probabilities import TransitionGraph, probabilities, sigma_from_mean
 from installation.texture.sparse import (SparseTable, solve_sparse, sparse_graph,
                                          sparse_initial_policy)
 
@@ -82,6 +84,9 @@ class GraphSnapshot:
     converged: bool
     primitives: tuple[PrimitiveLoop, ...] = ()
     loops: tuple[CompoundLoop, ...] = ()  # cheapest first
+    # the solution this snapshot was built from (min_cost is the snapshot's, policy read-only);
+    # None before playable
+    future: FutureCost | None = None
 
 
 def _freeze(*arrays: np.ndarray) -> None:
@@ -105,9 +110,27 @@ def forward_graph(n: int) -> TransitionGraph:
 class IncrementalAnalyzer:
     """Grows a clip's transition graph as frames arrive; publishes immutable snapshots.
 
-    ``background=False`` runs nothing in threads: :meth:`append` ingests at once and
-    :meth:`refresh` publishes (deterministic, for tests and for :func:`analyze_incrementally`'s
-    callers that want no threads). ``clock`` is injectable (seconds, monotonic).
+    Keyword arguments:
+
+    ``dense_limit``
+        Frames up to which the analyzer keeps the N x N distance and cost matrices (float32, dense
+        mode: every refresh equals the batch analysis). The first batch that takes the clip past
+        it switches to sparse mode for good (memory linear in N; see the module docstring for
+        how sparse differs from dense). 0 means sparse from the first frame. Default
+        ``DENSE_LIMIT`` (2048 frames, about 68 s at 30 fps; 2 x 2048^2 x 4 B = 32 MiB).
+    ``k``
+        Sparse mode: the candidate transitions kept per frame (its ``k`` cheapest by C, besides
+        the natural successor) and the nearest frames by D kept for recovery. Memory grows as
+        about N x k x 24 bytes; a larger ``k`` brings sparse closer to dense. Default
+        ``CANDIDATES`` (32). Must be at least 1. Entries are collected from the first frame in
+        both modes, so the switch to sparse is exact whatever the clip's length.
+    ``max_batch``
+        Frames the ingest thread takes per matrix product at most (default ``MAX_BATCH``).
+    ``background``
+        False runs nothing in threads: :meth:`append` ingests at once and :meth:`refresh`
+        publishes (deterministic, for tests and for callers that want no threads).
+    ``clock``
+        Injectable (seconds, monotonic).
     """
 
     def __init__(self, params: TextureParams = TextureParams(), *, dense_limit: int = DENSE_LIMIT,
@@ -376,17 +399,63 @@ class IncrementalAnalyzer:
             loops = tuple(sorted(found.values(), key=lambda lp: (lp.cost, lp.length)))
         m = np.array(m, dtype=np.float64)
         _freeze(graph.src, graph.dst, graph.prob, graph.ptr, graph.recovery, m)
+        published = None
+        if fut is not None:
+            policy = None if fut.policy is None else np.array(fut.policy, copy=True)
+            if policy is not None:
+                _freeze(policy)
+            published = replace(fut, min_cost=m, policy=policy)
         now = self._clock()
         snap = GraphSnapshot(frames=n, graph=graph, min_cost=m, sigma=sigma, playable=playable,
                              created=now, since_first=now - (self._first or now),
                              sparse=not view["dense"], sweeps=sweeps, converged=converged,
-                             primitives=tuple(view["primitives"]), loops=loops)
+                             primitives=tuple(view["primitives"]), loops=loops,
+                             future=published)
         return snap, fut
 
     # --- the whole analysis -----------------------------------------------------------------
+    def snapshot_analysis(self, snap: GraphSnapshot | None = None) -> Analysis:
+        """An :class:`Analysis` of the published snapshot ``snap`` (default: the latest), dense
+        mode only, once nothing is pending beyond it.
+
+        The graph (pruned transitions, probabilities, recovery), the future cost (m, policy,
+        sweeps, residual), sigma, the primitive and compound loops are the snapshot's own, as the
+        refresh published them. Only what a snapshot does not hold comes from the analyzer: D and
+        C (its grown N x N matrices), C^p, and the dense unpruned P (for plots), which is
+        derived from the snapshot's m and sigma. Raises the batch's errors when the snapshot is
+        not playable (too short, no usable transition, no usable backward transition)."""
+        snap = self.snapshot if snap is None else snap
+        if snap is None:
+            raise ValueError("nothing has been analysed yet: no snapshot is published")
+        with self._state:
+            g = self._costs
+            if not g.dense:
+                raise ValueError(f"the analyzer is in sparse mode ({g.n} frames > dense limit "
+                                 f"{g.dense_limit}): there is no dense analysis to return")
+            if g.n != snap.frames:
+                raise ValueError(f"the snapshot covers {snap.frames} frames, the analyzer holds "
+                                 f"{g.n}: wait() for the snapshot of every frame first")
+            n = g.n
+            d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
+        params = self.params
+        check_clip_length(n, params)
+        if not snap.playable:
+            if not np.isfinite(snap.sigma):
+                sigma_from_mean(None, params.sigma_multiple, params.p)  # raises the batch's error
+            raise ValueError(NO_BACKWARD)
+        assert snap.future is not None  # a playable snapshot is solved
+        cost_p = np.power(cost, params.p, dtype=np.float64)
+        prob = probabilities(snap.future.matrix(cost_p, params.alpha), snap.sigma)
+        return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=snap.sigma,
+                        future=snap.future, prob=prob.astype(np.float32), graph=snap.graph,
+                        primitives=list(snap.primitives),
+                        loops={lp.length: lp for lp in snap.loops})
+
     def analysis(self, report: Progress | None = None) -> Analysis:
         """The batch :class:`Analysis` of all ingested frames (dense mode only), from the
-        analyzer's own D, C, running sigma, running primitive list and warm-started policy.
+        analyzer's own D, C, running sigma, running primitive list and warm-started policy: the
+        batch stages after the cost are *rerun* (at any time, whatever the snapshot).
+        :meth:`snapshot_analysis` returns the published snapshot's result instead.
         Raises the batch's errors (too short, no usable backward transition)."""
         with self._state:
             g = self._costs
@@ -405,12 +474,33 @@ class IncrementalAnalyzer:
                             auto_sigma=auto, policy=policy, primitives=prims)
 
 
+def feed(features: np.ndarray, params: TextureParams = TextureParams(), batch: int = 16,
+         dense_limit: int | None = None, k: int = CANDIDATES,
+         report: Callable[[int], None] | None = None) -> tuple[IncrementalAnalyzer, GraphSnapshot]:
+    """Append ``features`` ``batch`` frames at a time to a background :class:`IncrementalAnalyzer`
+    (as the live path does) and wait for the snapshot of every frame; returns the (closed)
+    analyzer and that final snapshot. ``dense_limit`` None: the clip's length (all dense).
+    ``report(frames_appended)`` is called after each append."""
+    features = np.asarray(features, dtype=np.float32)
+    n = features.shape[0]
+    limit = max(n, 1) if dense_limit is None else dense_limit
+    with IncrementalAnalyzer(params, dense_limit=limit, k=k, max_batch=batch) as inc:
+        for lo in range(0, n, batch):
+            inc.append(features[lo:lo + batch])
+            if report is not None:
+                report(min(lo + batch, n))
+        snap = inc.wait()
+    return inc, snap
+
+
 def analyze_incrementally(features: np.ndarray, params: TextureParams = TextureParams(),
                           progress: Progress | None = None, batch: int = 16,
                           dense_limit: int | None = None) -> Analysis:
-    """The batch analysis of ``features``, computed by feeding them ``batch`` frames at a time
-    through an :class:`IncrementalAnalyzer` (as the live path does), waiting for the refresh to
-    catch up and returning the same :class:`Analysis` as ``analyze_features``.
+    """The analysis of ``features`` computed by feeding them ``batch`` frames at a time through
+    an :class:`IncrementalAnalyzer` (see :func:`feed`), waiting for the refresh to catch up and
+    returning its final published snapshot as an :class:`Analysis`
+    (:meth:`IncrementalAnalyzer.snapshot_analysis`): nothing after the costs is recomputed by
+    the batch code, so comparing it with ``analyze_features`` compares the two paths.
 
     ``dense_limit`` defaults to the clip's length, so the whole clip stays dense (an
     :class:`Analysis` holds N x N matrices anyway).
@@ -421,13 +511,9 @@ def analyze_incrementally(features: np.ndarray, params: TextureParams = TextureP
     check_clip_length(n, params)
     report = progress or (lambda stage, done, total: None)
     total = n + 2
-    with IncrementalAnalyzer(params, dense_limit=max(n, 1) if dense_limit is None else dense_limit,
-                             max_batch=batch) as inc:
-        for lo in range(0, n, batch):
-            inc.append(features[lo:lo + batch])
-            report("appending", min(lo + batch, n) // 2, total)
-        inc.wait()
-        report("refreshed", n, total)
-        result = inc.analysis()
+    inc, snap = feed(features, params, batch, dense_limit,
+                     report=lambda done: report("appending", done // 2, total))
+    report("refreshed", n, total)
+    result = inc.snapshot_analysis(snap)
     report("done", total, total)
     return result
