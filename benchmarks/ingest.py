@@ -7,14 +7,16 @@ analyzer (default parameters: dense up to 2,048 frames, sparse beyond) until it 
 largest N. At each N:
 
 - *rate*: frames/s ingested while frames are offered as fast as the analyzer takes them
-  (batches of up to 64), over 256 frames just before N - 60; the floor is the memory-bound cost of
-  reading the feature matrix once per batch (one ``X_new @ X.T`` of a 64-row batch against a
-  contiguous N x d matrix, measured in the same run);
+  (batches of up to 64), over 256 frames just before N - 60. The floor is the memory-bound cost of
+  reading the N x d feature matrix once per 64-frame batch: a plain streaming read of a
+  contiguous float32 X, timed in the same run as the faster of ``X @ v`` (BLAS gemv: each value
+  read once, 2 flops per 4 bytes) and a chunked ``X.sum`` (64-row chunks, cache-sized). A second
+  row gives the compute-bound floor, the ``X_new @ X.T`` product of one 64-row batch (what a
+  batch must compute at least, 2 x 64 x N x d flops), which is larger than the read at these sizes;
 - *delay*: then the last 60 frames up to N appended one at a time at 30 frames/s, as a camera
-  does; the time
-  from each append to the first published snapshot covering it (median, p95); the floor is
-  the product of one frame against the stored features (a camera frame cannot be in a snapshot
-  before its distance row exists);
+  does; the time from each append to the first published snapshot covering it (median, p95);
+  the floor is the same streaming read of X (a camera frame cannot be in a snapshot before its
+  distance row exists, and that needs one pass over the stored features);
 - *memory*: the analyzer's arrays (features included); the floor is the N x d float32 features.
 """
 from __future__ import annotations
@@ -41,7 +43,24 @@ def wait_ingested(inc: IncrementalAnalyzer, n: int) -> None:
         time.sleep(0.002)
 
 
+def read_once(x: np.ndarray) -> float:
+    """Seconds for the faster honest streaming read of ``x`` (best of 3 each): gemv with a
+    vector, or a chunked sum (both touch every value once; neither writes more than a row)."""
+    v = np.ones(x.shape[1], np.float32)
+    t_dot = best_of(lambda: x @ v)
+
+    def chunked_sum():
+        acc = np.zeros(x.shape[1], np.float32)
+        for lo in range(0, x.shape[0], 64):
+            acc += x[lo:lo + 64].sum(axis=0)
+        return acc
+    return min(t_dot, best_of(chunked_sum))
+
+
 def main(argv: list[str]) -> None:
+    if any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        return
     sizes = sorted(int(v) for v in argv) or [2000, 10000, 20000]
     paced = 60
     total = sizes[-1]
@@ -81,16 +100,20 @@ def main(argv: list[str]) -> None:
             mode = "sparse" if snap.sparse else "dense"
             xs = np.ascontiguousarray(x[:n])
             batch = xs[-MAX_BATCH:].copy()
-            one = xs[-1:].copy()
+            t_read = read_once(xs)
             t_batch = best_of(lambda: batch @ xs.T)
-            t_one = best_of(lambda: one @ xs.T)
-            floor_rate = MAX_BATCH / t_batch
+            read_rate = MAX_BATCH / t_read
+            product_rate = MAX_BATCH / t_batch
+            gbs = xs.nbytes / t_read / 1e9
             rows += [
                 (f"N={n} append rate ({mode})", f"{rate:.0f} frames/s",
-                 f"{floor_rate:.0f} frames/s (read X once per {MAX_BATCH}-frame batch)",
-                 f"{rate / floor_rate:.2f}x"),
+                 f"{read_rate:.0f} frames/s (read X once per {MAX_BATCH}-frame batch, "
+                 f"{gbs:.1f} GB/s)", f"{rate / read_rate:.2f}x"),
+                (f"N={n} append rate vs compute", f"{rate:.0f} frames/s",
+                 f"{product_rate:.0f} frames/s ({MAX_BATCH}-row batch @ X.T)",
+                 f"{rate / product_rate:.2f}x"),
                 (f"N={n} snapshot delay median", f"{np.median(delays) * 1e3:.0f} ms",
-                 f"{t_one * 1e3:.1f} ms (one frame x X)", f"{np.median(delays) / t_one:.1f}x"),
+                 f"{t_read * 1e3:.1f} ms (read X once)", f"{np.median(delays) / t_read:.1f}x"),
                 (f"N={n} snapshot delay p95", f"{np.percentile(delays, 95) * 1e3:.0f} ms", "", ""),
                 (f"N={n} analyzer memory", f"{mem / 2**20:.0f} MiB",
                  f"{xs.nbytes / 2**20:.0f} MiB (features)", f"{mem / xs.nbytes:.2f}x"),

@@ -11,7 +11,7 @@ from installation.texture.analysis import Analysis
 from installation.texture.loops import best_loop, schedule
 from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, SteeredPlayer,
                                          synthesize)
-from installation.texture.steering import SteeringTables
+from installation.texture.steering import SteeringTables, even_ranges
 from installation.texture.velocity import frame_velocities
 
 
@@ -95,6 +95,9 @@ class Steer:
     controller: str
     control: str = "direction"
     region: int | None = None  # None: every region
+    ranges: tuple[tuple[int, int], ...] | None = None  # range control's targets; None: even
+    range_count: int = 4  # how many even parts without ``ranges``
+    mapping: ControlMapping | None = None  # which control does what; None: the DS4 defaults
 
 
 def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions, fps: float,
@@ -102,8 +105,10 @@ def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions
                    region_id: int | None = None) -> Sequence:
     """A plain or a steered synthesis, as ``steer`` says for this region."""
     if steer is not None and (steer.region is None or steer.region == region_id):
+        ranges = list(steer.ranges) if steer.ranges else even_ranges(analysis.n,
+                                                                      steer.range_count)
         return synthesize_steered(frames, analysis, options, steer.controller, steer.control,
-                                  fps, mask=mask)
+                                  fps, mapping=steer.mapping, ranges=ranges, mask=mask)
     return synthesize_clip(analysis, options)
 
 

@@ -97,11 +97,20 @@ def test_clip_without_backward_transition_is_refused(tmp_path):
     assert "no usable backward transition" in err
 
 
-def test_play_shows_a_texture_in_a_window(display, fixture_clips):
+def test_play_shows_a_texture_in_a_window(display, fixture_clips, tmp_path):
     res = run_cli("play", str(fixture_clips["pendulum"]), "--seconds", "2", "--controller",
                   "none")
     assert res.returncode == 0, res.stderr
     assert "frames dropped" in res.stderr
+    config = tmp_path / "gallery.toml"  # a gallery's texture settings and mapping
+    config.write_text('[texture]\nregions = "auto"\n[controller.mapping]\nmode = "range"\n')
+    steering = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+    res = run_cli("play", str(fixture_clips["two_pendulums"]), "--seconds", "2",
+                  "--controller", f"replay:{steering}", "--config", str(config))
+    assert res.returncode == 0, res.stderr
+    config.write_text('[texture]\nregions = "nowhere.json"\n')
+    assert "nowhere.json" in one_line_error(run_cli(
+        "play", str(fixture_clips["pendulum"]), "--seconds", "1", "--config", str(config)))
 
 
 def test_play_without_a_display_says_what_to_do(fixture_clips, monkeypatch):

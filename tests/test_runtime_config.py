@@ -41,11 +41,14 @@ def test_the_example_loads_and_holds_the_defaults(monkeypatch):
 
 def test_the_commented_examples_in_the_example_load_too():
     text = (ROOT / "gallery.toml").read_text()
-    text = re.sub(r"(?m)^# (hours = \[|    \{ days|\]|monitor|fps|timezone)", r"\1", text)
+    text = re.sub(r"(?m)^# (hours = \[|    \{ days|ranges = \[|  \{ name|\]|monitor|fps|"
+                  r"timezone)", r"\1", text)
     text = text.replace('# token = "..."', 'token = "0123456789abcdefXYZ"')
     config = parse_config(text, "gallery.toml")
     assert [h.days for h in config.schedule.hours] == [(1, 2, 3, 4), (5, 6), (4,)]
     assert config.display.monitor == 0 and config.schedule.timezone == "Europe/Berlin"
+    assert [(r.name, r.start, r.end) for r in config.controller.ranges] == [
+        ("slow", 0.0, 4.0), ("fast", 4.0, 10.0)]
 
 
 def test_an_empty_file_is_the_default_config():
@@ -126,6 +129,22 @@ def test_controller_mapping_errors_name_the_mapping_key():
     mapping = config.controller.mapping
     assert isinstance(mapping, ControlMapping) and mapping.mode == "range"
     assert mapping.trigger == ("Z",) and mapping.buttons["record"] == ("Button 5", "Button 6")
+
+
+def test_range_targets_are_checked():
+    assert "ends (1.0 s) before it starts (2.0 s)" in only_problem(
+        "[controller]\nranges = [{name = 'slow', start = 2.0, end = 1.0}]")
+    assert "controller.range_count" in only_problem("[controller]\nrange_count = 0")
+    config = parse_config("[controller]\nranges = [{name = 'a', start = 0, end = 1.5}]", "g")
+    from installation.runtime.gallery import texture_settings
+    from installation.texture.analysis import analyze_features
+    import numpy as np
+    settings = texture_settings(config)
+    assert settings.range_spans == ((0.0, 1.5),)
+    rng = np.random.default_rng(0)
+    analysis = analyze_features(rng.random((120, 8)).cumsum(0) % 1.0, TextureParams())
+    tables = settings.steering_tables(analysis, np.zeros((120, 2)), fps=30.0)
+    assert tables.ranges == [(0, 44)]
 
 
 def test_schedule_values_are_checked():

@@ -13,7 +13,8 @@ from capture import load_clip
 from installation.synth import SynthOptions, synthesize_steered
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
-from installation.texture.steering import SteeringTables, even_ranges, nearest_compass
+from installation.texture.steering import (SteeringTables, even_ranges, nearest_compass,
+                                          target_ranges)
 from installation.texture.velocity import frame_velocities
 from conftest import ROOT, run_cli
 
@@ -82,3 +83,41 @@ def test_synth_cli_takes_a_controller_recording(fixture_clips, tmp_path, truth):
     frames = np.array(json.loads(out.read_text())["frames"])
     direction = np.array(truth["back_and_forth"]["direction"])
     assert (direction[frames[RIGHT]] == 1).mean() > 0.95
+
+
+def test_configured_ranges_are_entered_and_held(fixture_clips, tmp_path):
+    """Ranges given by hand (not even parts): the stick's right half picks the second."""
+    out = tmp_path / "seq.json"
+    res = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "240",
+                  "--controller", f"replay:{RIGHT_LEFT}", "--control", "range",
+                  "--ranges", "30:70,150:200", "--crossfade", "0", "--sequence-out", str(out))
+    assert res.returncode == 0, res.stderr
+    frames = np.array(json.loads(out.read_text())["frames"])
+    assert ((frames[RIGHT] >= 150) & (frames[RIGHT] <= 200)).mean() > 0.95
+    assert ((frames[LEFT] >= 30) & (frames[LEFT] <= 70)).mean() > 0.95
+    bad = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "5",
+                  "--controller", f"replay:{RIGHT_LEFT}", "--control", "range",
+                  "--ranges", "30:70,150:9000")
+    assert bad.returncode == 2 and "outside frames" in bad.stderr
+
+
+def test_target_ranges_from_seconds():
+    assert target_ranges(300, 30.0, 3, ((0.0, 2.0), (5.0, 20.0), (12.0, 14.0))) == [
+        (0, 59), (150, 299)]  # clipped to the clip; a span after its end is dropped
+    assert target_ranges(300, 30.0, 3, ((12.0, 14.0),)) == even_ranges(300, 3)
+    assert target_ranges(300, 30.0, 2) == [(0, 149), (150, 299)]
+
+
+def test_synth_takes_the_mapping_and_ranges_from_a_gallery_config(fixture_clips, tmp_path):
+    config = tmp_path / "gallery.toml"
+    config.write_text('[controller]\nranges = [{name = "calm", start = 1.0, end = 2.34}, '
+                      '{name = "busy", start = 5.0, end = 6.7}]\n'
+                      '[controller.mapping]\nmode = "range"\n')
+    out = tmp_path / "seq.json"
+    res = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "240",
+                  "--controller", f"replay:{RIGHT_LEFT}", "--config", str(config),
+                  "--crossfade", "0", "--sequence-out", str(out))
+    assert res.returncode == 0, res.stderr
+    frames = np.array(json.loads(out.read_text())["frames"])  # 30 fps: 30..69 and 150..200
+    assert ((frames[RIGHT] >= 150) & (frames[RIGHT] <= 200)).mean() > 0.95
+    assert ((frames[LEFT] >= 30) & (frames[LEFT] <= 69)).mean() > 0.95

@@ -117,14 +117,22 @@ def cmd_play(args: argparse.Namespace) -> int:
     probe.release()
     if size[0] <= 0:
         raise ValueError(f"{args.clip}: not a video OpenCV can read")
-    clip = prepare_clip(args.clip, "clip", size, TextureSettings())
-    show = clip.show(TextureSettings(), seed=args.seed)
+    settings, mapping = TextureSettings(), None
+    if args.config:  # the gallery's texture settings, controller mapping and range targets
+        from installation.runtime.config import load_config
+        from installation.runtime.gallery import texture_settings
+        gallery = load_config(args.config)
+        settings, mapping = texture_settings(gallery), gallery.controller.mapping
+    clip = prepare_clip(args.clip, "clip", size, settings)
+    show = clip.show(settings, seed=args.seed)
     with render.create_context(headless=False, fullscreen=args.fullscreen, monitor=args.monitor,
                                size=size) as context, \
             render.Renderer(context, source_size=size, frame_provider=lambda c, i:
                             clip.store.get(i)) as renderer, \
-            open_controller(args.controller) as controller:
-        mapper = SteeringMapper(mode=args.control)
+            open_controller(args.controller, mapping=mapping) as controller:
+        mapper = SteeringMapper(mapping, mode=args.control)
+        if show.masks:
+            renderer.set_regions(show.masks, feather_px=settings.feather)
         out = render.WindowOutput(context, clip.fps)
         end = time.monotonic() + args.seconds if args.seconds else None
         while not out.should_close and (end is None or time.monotonic() < end):
@@ -169,5 +177,10 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--controller", default="auto", metavar="SPEC",
                    help="auto, none, hidraw:/dev/hidrawN or replay:FILE.jsonl")
-    p.add_argument("--control", choices=("direction", "range"), default="direction")
+    p.add_argument("--control", choices=("direction", "range"), default=None,
+                   help="what the stick steers (default: the --config mapping's mode, else "
+                        "direction)")
+    p.add_argument("--config", metavar="GALLERY.toml", default=None,
+                   help="play with a gallery config's [texture] settings and [controller] "
+                        "mapping and ranges")
     p.set_defaults(handler=cmd_play)

@@ -7,9 +7,10 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter
 from installation.clip_analysis import load_and_analyze
+from installation.commands import HelpFormatter
 from installation.texture.analysis import Analysis, TextureParams
+from installation.texture.steering import target_ranges
 
 DEFAULTS = TextureParams()
 
@@ -122,6 +123,21 @@ def parse_span(text: str, what: str) -> tuple[int, int]:
     return a, b
 
 
+def parse_ranges(text: str) -> tuple[tuple[int, int], ...]:
+    """'A:B,C:D' -> ((A, B), (C, D)); checked against the clip once it is loaded."""
+    ranges = []
+    for part in text.split(","):
+        try:
+            a, b = (int(v) for v in part.split(":"))
+        except ValueError:
+            raise ValueError(f"--ranges {text!r}: each range must look like A:B (two frame "
+                             "numbers), comma-separated") from None
+        if not 0 <= a <= b:
+            raise ValueError(f"--ranges: {a}:{b} must have 0 <= A <= B")
+        ranges.append((a, b))
+    return tuple(ranges)
+
+
 def check_steer_region(steer, region_ids: list[int]) -> None:
     """--steer-region must name a region the clip has (0 is the whole picture)."""
     if steer is not None and steer.region is not None and steer.region not in [0, *region_ids]:
@@ -142,14 +158,27 @@ def run_synth(args: argparse.Namespace) -> int:
     if args.controller and args.controller != "none":
         if args.target:
             raise ValueError("--target and --controller both steer; give one of them")
-        steer = Steer(args.controller, args.control,
-                      None if args.steer_region == "all" else int(args.steer_region))
+        gallery = None
+        if args.config:
+            from installation.runtime.config import load_config
+            gallery = load_config(args.config).controller
+        mapping = gallery.mapping if gallery else None
+        range_count = args.range_count or (gallery.range_count if gallery else 4)
+        if range_count < 1:
+            raise ValueError(f"--range-count must be 1 or more (got {range_count})")
+        steer = Steer(args.controller, args.control or (mapping.mode if mapping else "direction"),
+                      None if args.steer_region == "all" else int(args.steer_region),
+                      ranges=parse_ranges(args.ranges) if args.ranges else None,
+                      range_count=range_count, mapping=mapping)
         if not args.regions:
             check_steer_region(steer, [])
     params = params_from(args)
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight)
     frames, fps = tex.clip.frames, tex.clip.fps
+    if steer is not None and steer.ranges is None and gallery and gallery.ranges:
+        steer = replace(steer, ranges=tuple(target_ranges(
+            len(frames), fps, range_count, tuple((r.start, r.end) for r in gallery.ranges))))
     analysis = tex.analysis if steer else tex.playing
     seq = synthesize_any(frames, analysis, options, fps, steer, region_id=0)
     doc = sequence_document(seq, fps, mode=args.mode, seed=args.seed)
@@ -236,9 +265,19 @@ def register(sub) -> None:
     p.add_argument("--controller", default=None, metavar="SPEC",
                    help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
                         "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
-    p.add_argument("--control", choices=("direction", "range"), default="direction",
+    p.add_argument("--control", choices=("direction", "range"), default=None,
                    help="what the first stick steers: the direction of motion or the "
-                        "target range of frames")
+                        "target range of frames (default: the --config mapping's mode, else "
+                        "direction)")
+    p.add_argument("--ranges", metavar="A:B,C:D,...", default=None,
+                   help="with --control range: the target frame ranges, picked left to right "
+                        "by the stick (default: the --config ranges, else even parts)")
+    p.add_argument("--range-count", type=int, default=None,
+                   help="with --control range: how many even parts of the clip (default: "
+                        "the --config range_count, else 4)")
+    p.add_argument("--config", metavar="GALLERY.toml", default=None,
+                   help="take the controller mapping and range targets from a gallery config's "
+                        "[controller] section")
     p.add_argument("--out", metavar="VIDEO", help="render the texture to a video file")
     p.add_argument("--steer-region", default="all", metavar="ID|all",
                    help="with --regions: which region the controller steers")

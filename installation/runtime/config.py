@@ -131,9 +131,25 @@ class DisplaySection(Section):
         return self
 
 
+class TargetRange(Section):
+    """One target of range control: a named span of each clip, in seconds from its start."""
+    name: str = Field(min_length=1)
+    start: float = Field(ge=0)
+    end: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "TargetRange":
+        if self.end <= self.start:
+            raise ValueError(f"range {self.name!r} ends ({self.end} s) before it starts "
+                             f"({self.start} s); give start < end")
+        return self
+
+
 class ControllerSection(Section):
     device: str = "auto"  # auto | none | hidraw:/dev/hidrawN | replay:FILE
     mapping: ControlMapping = Field(default_factory=ControlMapping)
+    range_count: int = Field(4, ge=1, le=16)  # range control: even parts of each clip...
+    ranges: list[TargetRange] = []  # ...or these spans, left to right on the stick
 
     @field_validator("device")
     @classmethod

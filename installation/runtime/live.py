@@ -219,7 +219,8 @@ class LiveAnalysisPart(Part):
         self._next = now + self.refresh_seconds
         analysis = clip.analyzer.analysis()
         self.beat()
-        tables = SteeringTables(analysis, velocity=self._velocities(clip, analysis.n))
+        tables = self.settings.steering_tables(analysis, self._velocities(clip, analysis.n),
+                                               clip.fps)
         regions, region_tables = [], []
         for region, analyzer in zip(clip.regions or (), clip.region_analyzers):
             rsnap = analyzer.snapshot
@@ -229,8 +230,8 @@ class LiveAnalysisPart(Part):
             ra = analyzer.analysis()
             self.beat()
             regions.append(RegionTexture(region, ra))
-            region_tables.append(SteeringTables(ra, velocity=self._velocities(
-                clip, ra.n, region)))
+            region_tables.append(self.settings.steering_tables(
+                ra, self._velocities(clip, ra.n, region), clip.fps))
         clip.texture = LiveTexture(analysis.n, analysis, tables, tuple(regions),
                                    tuple(region_tables[:len(regions)]),
                                    still_frame(clip.frames_so_far()) if regions else 0)
@@ -280,7 +281,7 @@ class LiveAnalysisPart(Part):
         try:
             small = clip.frames_so_far()[: info.frames]
             analysis, tables, regions, region_tables = analyze_small(
-                small, self.settings, (info.width, info.height), beat=self.beat)
+                small, self.settings, (info.width, info.height), info.fps, beat=self.beat)
             clip.prepared = PreparedClip(info.name, FileFrames(info.video, self.size,
                                                                frames=info.frames),
                                          info.fps, analysis, tables, regions, region_tables,

@@ -19,7 +19,7 @@ from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis, TextureParams, analyze_features
 from installation.texture.features import frame_features
-from installation.texture.steering import SteeringTables
+from installation.texture.steering import SteeringTables, target_ranges
 from installation.texture.velocity import frame_velocities
 
 ANALYSIS_WIDTH = 320
@@ -36,6 +36,13 @@ class TextureSettings:
     background: str = "still"
     feather: float = 6.0
     steer_region: int | None = None
+    range_count: int = 4  # range control's targets: even parts of a clip, or...
+    range_spans: tuple[tuple[float, float], ...] = ()  # ...these (start, end) seconds
+
+    def steering_tables(self, analysis, velocity: np.ndarray, fps: float) -> SteeringTables:
+        """The steering tables of one clip (or region) analysis."""
+        return SteeringTables(analysis, velocity=velocity, ranges=target_ranges(
+            analysis.n, fps, self.range_count, self.range_spans))
 
 
 @dataclass
@@ -93,14 +100,14 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, fl
 
 
 def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[int, int],
-                  steerable: bool = True, beat: Callable[[], None] = lambda: None):
+                  fps: float, steerable: bool = True, beat: Callable[[], None] = lambda: None):
     """(analysis, tables, regions, region tables) of small frames. Region files are drawn at
     the clip's ``native`` size and scaled down with it. ``beat`` is called between stages (a
     supervised part's heartbeat)."""
     params = settings.params
     analysis = analyze_features(frame_features(small, params.feature_width), params)
     beat()
-    tables = SteeringTables(analysis, velocity=frame_velocities(small)) if steerable else None
+    tables = settings.steering_tables(analysis, frame_velocities(small), fps) if steerable else None
     beat()
     regions: list[RegionTexture] = []
     region_tables: list[SteeringTables | None] = []
@@ -112,8 +119,8 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
         regions = analyze_regions(small, found, params)
         beat()
         for rt in regions:
-            region_tables.append(SteeringTables(rt.analysis, velocity=frame_velocities(
-                small, rt.region.mask)) if steerable else None)
+            region_tables.append(settings.steering_tables(
+                rt.analysis, frame_velocities(small, rt.region.mask), fps) if steerable else None)
             beat()
     return analysis, tables, regions, region_tables
 
@@ -123,6 +130,7 @@ def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: Textu
                  beat: Callable[[], None] = lambda: None) -> PreparedClip:
     small, fps, native = decode_small(path)
     beat()
-    analysis, tables, regions, region_tables = analyze_small(small, settings, native, beat=beat)
+    analysis, tables, regions, region_tables = analyze_small(small, settings, native, fps,
+                                                             beat=beat)
     return PreparedClip(clip_id, FileFrames(path, size, frames=frames or len(small)), fps,
                         analysis, tables, regions, region_tables, still_frame(small))

@@ -1,7 +1,8 @@
 """Steering tables: one future-cost solution per control setting, switched as the stick moves.
 
-Range control: the clip's frames fall in K target ranges (even bins, or ranges from the config,
-e.g. slow / variable / fast parts); the stick's x picks a range. Direction control: the cost of
+Range control: K target ranges of the clip's frames (even bins, or spans from the config, e.g.
+its slow / variable / fast parts); the stick's x, in K equal zones from left to right, picks
+one. Direction control: the cost of
 landing on frame j grows with the angle between its velocity v_j and the wanted direction u
 (a * C + b * angle(v_j, u)); tables exist for the 8 compass directions, and the stick picks the
 nearest. No control (stick at rest) uses the unconstrained table. Every table is solved once,
@@ -42,6 +43,19 @@ def even_ranges(n: int, count: int) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
+def target_ranges(n: int, fps: float, count: int = 4,
+                  spans: tuple[tuple[float, float], ...] = ()) -> list[tuple[int, int]]:
+    """Range control's targets for a clip of n frames: ``spans`` (start, end) in seconds from
+    the clip's start (e.g. the slow, variable and fast parts), clipped to the clip; spans that
+    start after its end are dropped. Without spans, or with none left, ``count`` even parts."""
+    frames = []
+    for start, end in spans:
+        a, b = int(round(start * fps)), min(int(round(end * fps)) - 1, n - 1)
+        if a < n and b >= a:
+            frames.append((a, b))
+    return frames or even_ranges(n, count)
+
+
 def nearest_compass(u: tuple[float, float]) -> int:
     return int(round(math.atan2(u[1], u[0]) / (math.pi / 4))) % 8
 
@@ -72,11 +86,10 @@ class SteeringTables:
         """(key, analysis) for a steering setting; the key changes exactly when the table does."""
         if vector is None:
             return "free", self.base
-        if mode == "range":
-            pos = (vector[0] + 1.0) / 2.0 * self.base.n
-            k = next((i for i, (a, b) in enumerate(self.ranges) if pos <= b + 1),
-                     len(self.ranges) - 1)
-            return f"range{k}", self.by_range[k]
+        if mode == "range":  # the stick's x in K equal zones, left to right: range k
+            zones = len(self.ranges)
+            k = min(int((vector[0] + 1.0) / 2.0 * zones), zones - 1)
+            return f"range{k}", self.by_range[max(k, 0)]
         if mode == "direction":
             if not self.by_direction:
                 raise ValueError("direction control needs frame velocities")
