@@ -48,7 +48,9 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
     t = cfg.texture
     return TextureSettings(params=cfg.texture_params(), crossfade=t.crossfade,
                            transition=t.transition, regions=t.regions, background=t.background,
-                           feather=t.feather, steer_region=t.steer_region)
+                           feather=t.feather, steer_region=t.steer_region,
+                           range_count=cfg.controller.range_count,
+                           range_spans=tuple((r.start, r.end) for r in cfg.controller.ranges))
 
 
 class ClipFade:
