@@ -95,6 +95,106 @@ def test_depthai_replay_paced_reads_with_a_deadline(clip):
     assert all(b.timestamp > a.timestamp for a, b in zip(frames, frames[1:]))
 
 
+def test_depthai_replay_properties_are_the_delivered_frames_not_the_file(clip):
+    """Asked for another size than the file's, ReplayVideo scales; properties say what came."""
+    pytest.importorskip("depthai")
+    import cv2
+    path, images = clip
+    with open_source(f"depthai-replay:{path}", pace=False, width=320, height=200) as source:
+        props = source.properties
+        frames = list(source.frames(timeout=5.0))
+    assert (props.width, props.height, props.fps) == (320, 200, 30.0)
+    assert len(frames) >= 58 and all(f.image.shape == (200, 320, 3) for f in frames)
+    scaled = [cv2.resize(image, (320, 200)) for image in images]
+    assert [best_match(f.image, scaled) for f in frames] == list(range(len(frames)))  # frame 0 kept
+    with pytest.raises(UnknownBackend, match="both width and height"):
+        open_source(f"depthai-replay:{path}", width=320)
+
+
+class FakeOak:
+    """An OAK's output queue on the host: ``size`` BGR888i frames, device timestamps at ``fps``."""
+
+    def __init__(self, size, fps, *, every=0.005):
+        import threading
+
+        import depthai as dai
+        self.queue = dai.MessageQueue("fake-oak", 2, False)
+        self.size, self.fps, self.every = size, fps, every
+        self.stopped = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        import datetime
+
+        import depthai as dai
+        width, height = self.size
+        n = 0
+        while not self.stopped.is_set():
+            frame = dai.ImgFrame()
+            frame.setCvFrame(np.full((height, width, 3), n % 256, np.uint8),
+                             dai.ImgFrame.Type.BGR888i)
+            frame.setSequenceNum(n)
+            frame.setTimestampDevice(datetime.timedelta(seconds=5 + n / self.fps))
+            try:
+                self.queue.send(frame)
+            except dai.MessageQueue.QueueException:
+                return  # closed
+            n += 1
+            time.sleep(self.every)
+
+    def stop(self):
+        self.stopped.set()
+        self.thread.join(2)
+        self.queue.close()
+
+
+@pytest.mark.parametrize("delivered, expected_fps", [((640, 400), 25.0), ((1280, 720), 30.0)])
+def test_oak_properties_come_from_the_first_frames(monkeypatch, delivered, expected_fps):
+    """An OAK asked for 1280x720 at 30 fps: properties say what its frames show."""
+    pytest.importorskip("depthai")
+    from capture import oak
+
+    fake = FakeOak(delivered, 25.0 if delivered == (640, 400) else 29.97)
+
+    class Pipeline:
+        def stop(self):
+            fake.stop()
+
+    monkeypatch.setattr(oak.DepthaiSource, "_connect",
+                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue), "FAKE"))
+    try:
+        with open_source("depthai", width=1280, height=720, fps=30.0) as source:
+            props = source.properties
+            frames = [source.read(timeout=2.0) for _ in range(3)]
+    finally:
+        fake.stop()
+    assert (props.width, props.height, props.fps) == (*delivered, expected_fps)
+    assert props.device == "OAK FAKE"
+    assert all(f.image.shape == (delivered[1], delivered[0], 3) for f in frames)
+
+
+def test_measured_fps_keeps_the_requested_rate_unless_it_is_clearly_off():
+    import datetime
+
+    from capture.oak import measured_fps
+
+    class Message:
+        def __init__(self, seq, t):
+            self.seq, self.t = seq, t
+
+        def getSequenceNum(self):
+            return self.seq
+
+        def getTimestampDevice(self):
+            return datetime.timedelta(seconds=self.t)
+
+    assert measured_fps([Message(0, 1.0)], 30.0) == 30.0  # one frame: nothing to measure
+    assert measured_fps([Message(3, 1.0), Message(8, 1 + 5 / 29.5)], 30.0) == 30.0
+    assert measured_fps([Message(3, 1.0), Message(9, 1.4)], 30.0) == 15.0  # 2 dropped, counted
+    assert measured_fps([Message(3, 1.0), Message(3, 1.0)], 60.0) == 60.0
+
+
 @pytest.mark.parametrize("spec, expected", [
     ("v4l2:/dev/video0", ("v4l2", "/dev/video0")), ("v4l2:0", ("v4l2", "0")),
     ("v4l2:HD Webcam", ("v4l2", "HD Webcam")), ("depthai", ("depthai", "")),
