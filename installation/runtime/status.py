@@ -53,6 +53,41 @@ FIELDS: dict[str, tuple[str | None, tuple[type, ...]]] = {
 }
 
 
+class BoardLogHandler(logging.Handler):
+    """Copies every warning and error logged anywhere in the runtime into the board's recent
+    errors (a stalled camera, a skipped clip, an unplugged controller), so the status page shows
+    what the log says without anyone reading the log. The part is the record's ``part`` extra,
+    else the last word of the logger's name."""
+
+    def __init__(self, board: "StatusBoard"):
+        super().__init__(logging.WARNING)
+        self.board = board
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            part = getattr(record, "part", None) or record.name.rsplit(".", 1)[-1]
+            self.board.record_error(part, record.getMessage())
+        except Exception:  # noqa: BLE001 - logging must never raise into the caller
+            self.handleError(record)
+
+
+class RecentRate:
+    """Frames per second over the last ``window`` seconds (the status's fps: what the screen
+    does now, not the average since start, which hides a slowdown after a week)."""
+
+    def __init__(self, window: float = 5.0):
+        self.window = window
+        self._marks: collections.deque[tuple[float, int]] = collections.deque()
+
+    def update(self, now: float, count: int) -> float:
+        marks = self._marks
+        marks.append((now, count))
+        while len(marks) > 2 and now - marks[1][0] >= self.window:
+            marks.popleft()
+        (t0, c0), (t1, c1) = marks[0], marks[-1]
+        return (c1 - c0) / (t1 - t0) if t1 > t0 else 0.0
+
+
 def _now_iso(wall: float) -> str:
     return dt.datetime.fromtimestamp(wall).astimezone().isoformat(timespec="seconds")
 
