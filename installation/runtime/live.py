@@ -67,7 +67,7 @@ class LiveClip:
         self.capture_size = capture_size
         self.settings = settings
         self.store = LiveFrames(render_size)
-        self.analyzer = IncrementalAnalyzer(settings.params)
+        self.analyzer = IncrementalAnalyzer(settings.params, dense_limit=settings.dense_limit)
         self.clock = clock
         self.started = clock()
         self.small: list[np.ndarray] = []
@@ -108,7 +108,8 @@ class LiveClip:
             frames = np.stack(self.small)
             analyzers = []
             for r in regions:
-                a = IncrementalAnalyzer(self.settings.params)
+                a = IncrementalAnalyzer(self.settings.params,
+                                        dense_limit=self.settings.dense_limit)
                 a.append(frame_features(frames, width, mask=r.mask))
                 analyzers.append(a)
             self.region_analyzers, self.regions = analyzers, regions

@@ -19,6 +19,7 @@ from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis, TextureParams, analyze_features
 from installation.texture.features import frame_features
+from installation.texture.incremental import DENSE_LIMIT
 from installation.texture.steering import SteeringTables, target_ranges
 from installation.texture.velocity import frame_velocities
 
@@ -38,6 +39,9 @@ class TextureSettings:
     steer_region: int | None = None
     range_count: int = 4  # range control's targets: even parts of a clip, or...
     range_spans: tuple[tuple[float, float], ...] = ()  # ...these (start, end) seconds
+    # a live clip's analyzer stays dense (the player needs the dense analysis) up to this many
+    # frames: the gallery sets it to the longest recording the config allows
+    dense_limit: int = DENSE_LIMIT
 
     def steering_tables(self, analysis, velocity: np.ndarray, fps: float) -> SteeringTables:
         """The steering tables of one clip (or region) analysis."""

@@ -1,0 +1,126 @@
+"""How a visit starts and how attract mode moves on: the controller's record button, the
+crossfade between library clips, SIGTERM in the middle of a recording, and the demo."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from capture import ClipLibrary, Recorder, load_clip
+from conftest import ROOT
+from installation.runtime.gallery import Gallery
+from runtime_helpers import Played, gallery_config
+
+BUTTONS = ROOT / "fixtures" / "controllers" / "ds4_buttons_trigger.jsonl"  # Triangle at 3.0 s
+
+
+def seed(store, clips) -> list[str]:
+    lib = ClipLibrary(str(store))
+    names = []
+    for name, path in clips:
+        frames = load_clip(str(path)).frames
+        rec = Recorder(lib).start(name, fps=30.0, size=(frames.shape[2], frames.shape[1]),
+                                  source="test")
+        for f in frames:
+            rec.write(f)
+        names.append(rec.finish().name)
+        time.sleep(0.01)
+    return names
+
+
+def test_the_record_button_starts_a_visitor_session(tmp_path, fixture_clips):
+    cfg = gallery_config(tmp_path, f"replay:{fixture_clips['back_and_forth']}",
+                         recording='seconds = 2\ntrigger = "button"\ncooldown_seconds = 600',
+                         controller=f'device = "replay:{BUTTONS}"')
+    gallery = Gallery(cfg, seconds=7.0)
+    assert gallery.run() == 0
+    assert gallery.camera.clips_recorded == 1  # the press at 3.0 s, and nothing else
+    status = gallery.board.snapshot()
+    assert status["counters"]["visitor_sessions"] == 1
+    assert len(ClipLibrary(str(tmp_path / "library")).clips()) == 1
+
+
+def test_attract_mode_crossfades_from_clip_to_clip(tmp_path, fixture_clips):
+    names = seed(tmp_path / "library", [("swing", fixture_clips["pendulum"]),
+                                        ("slide", fixture_clips["back_and_forth"])])
+    cfg = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
+                         recording='seconds = 2\ntrigger = "button"',
+                         display='output = "headless"\nsize = [160, 120]',
+                         attract="clip_seconds = 1.5\ncrossfade_seconds = 0.5\nidle_seconds = 1")
+    played, fading = Played(), []
+
+    def on_frame(g):
+        played(g)
+        fading.append(g.fade is not None)
+
+    gallery = Gallery(cfg, seconds=8.0, on_frame=on_frame)
+    assert gallery.run() == 0
+    shown = [clip for _, clip, _ in played.rows if clip is not None]
+    assert set(shown) == set(names)  # both library clips came on
+    changes = [i for i in range(1, len(shown)) if shown[i] != shown[i - 1]]
+    assert len(changes) >= 2  # and the rotation went on
+    fps = 30.0
+    for i in changes:  # every change is a crossfade of about 0.5 s, not a cut
+        run = fading[i:i + int(fps)]
+        assert 0.3 * fps <= sum(run) <= 0.7 * fps, run
+
+
+def test_sigterm_keeps_the_clip_being_recorded_and_exits_cleanly(tmp_path, fixture_clips):
+    store = tmp_path / "library"
+    config = tmp_path / "gallery.toml"
+    config.write_text(f"""
+[camera]
+source = "replay:{fixture_clips['back_and_forth']}"
+[library]
+store = "{store}"
+[recording]
+seconds = 30
+trigger = "motion"
+motion_threshold = 0.005
+[display]
+output = "headless"
+size = [160, 120]
+[controller]
+device = "none"
+[status]
+listen = "127.0.0.1:0"
+[logging]
+path = "{tmp_path / 'log.jsonl'}"
+""")
+    proc = subprocess.Popen([sys.executable, "-m", "installation.cli", "run", "--config",
+                             str(config)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "log.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until a recording has been going for 2 s
+        lines = log.read_text().splitlines() if log.exists() else []
+        started = [json.loads(x) for x in lines if "recording" in x and "frames from" in x]
+        if started:
+            break
+        time.sleep(0.2)
+    assert started, "no recording started"
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    clips = ClipLibrary(str(store), recover=False).clips()
+    assert len(clips) == 1 and not clips[0].recovered  # finished, not rescued
+    assert 30 <= clips[0].frames < 30 * 30  # what was recorded until the signal, whole
+    frames = load_clip(clips[0].video).frames
+    assert len(frames) == clips[0].frames and np.ptp(frames) > 0
+    assert [e for e in os.listdir(store) if e.startswith(".")] == []
+
+
+def test_the_demo_runs_from_the_readme(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "installation.cli", "demo", "--seconds", "6",
+                          "--out", str(tmp_path / "out"), "--headless"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    video = next((tmp_path / "out").glob("*.avi"))
+    frames = load_clip(str(video)).frames
+    assert len(frames) >= 100 and np.ptp(frames) > 0  # about 6 s of a moving picture
