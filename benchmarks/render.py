@@ -46,10 +46,14 @@ def quadrant_masks(w: int, h: int) -> list[np.ndarray]:
     return masks
 
 
+MORPH_PAIR = (("c", 0), ("c", 3))  # the jump every morph frame warps along (one DIS flow)
+
+
 def layers(frame: int, regions: int, transition: str = "crossfade") -> list[render.RegionLayer]:
     return [render.RegionLayer(r, ("c", (frame + r) % CLIP_FRAMES),
                                ("c", (frame + r + 3) % CLIP_FRAMES),
-                               0.25 + 0.5 * ((frame + r) % 5) / 4, transition)
+                               0.25 + 0.5 * ((frame + r) % 5) / 4, transition,
+                               MORPH_PAIR if transition == "morph" else None)
             for r in range(regions)]
 
 
@@ -114,7 +118,7 @@ def run_case(context, source, output, frames: int, repeat: int, rows: list, note
                 r.set_regions(masks, feather_px=16)
             if transition == "morph":
                 t0 = time.perf_counter()
-                pair[0].flows.texture(("c", 0), lambda: (clip["c", 0], clip["c", 3]))
+                pair[0].flows.texture(MORPH_PAIR, lambda: (clip["c", 0], clip["c", 3]))
                 notes.append(f"{label} DIS flow per morph pair (medium, at 1/2 size): "
                              f"{1e3 * (time.perf_counter() - t0):.1f} ms")
             real, floor = best_of(pair, repeat, regions=regions, transition=transition,

@@ -3,7 +3,8 @@
 A leaf package: it imports nothing else of ours and takes plain data. Per output frame the
 caller passes one :class:`RegionLayer` per region: frames ``a`` and ``b`` as (clip_id, index),
 a blend ``weight`` (0 -> a, 1 -> b) and a ``transition`` (cut, crossfade or morph along DIS
-optical flow). Regions are float masks at source resolution set once with
+optical flow; ``flow_pair`` names the jump whose flow a fade's frames share, so it is computed
+once per jump), and an ``opacity`` that scales the region's mask. Regions are float masks at source resolution set once with
 :meth:`Renderer.set_regions`. Frames come from ``frame_provider(clip_id, index)`` (BGR uint8)
 and are cached on the GPU (LRU within ``cache_bytes``).
 

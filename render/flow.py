@@ -3,7 +3,9 @@
 A morph blends frames a and b while warping each toward the other along the dense flow a -> b.
 The flow costs milliseconds to compute, so each (a, b) pair's flow is computed once, stored as
 an RG32F texture in uv units (so its resolution need not match the frames') and kept in a
-small LRU of textures, released on eviction.
+small LRU of textures, released on eviction. Every frame of one jump's fade names the same
+pair (:attr:`RegionLayer.flow_pair <render.renderer.RegionLayer>`: where the fade began), so a
+jump costs one DIS run however many frames its fade lasts.
 """
 from __future__ import annotations
 

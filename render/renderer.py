@@ -37,6 +37,16 @@ class RegionLayer:
     ``b``). ``transition`` says how a and b meet: ``cut`` shows whichever of them the weight is
     nearer, ``crossfade`` blends them, ``morph`` blends them while warping both along the
     optical flow a -> b. With ``b`` None the region shows ``a``.
+
+    ``flow_pair`` (morph only) names the two frames whose flow the morph warps along; None means
+    (a, b) itself. A jump's fade moves both a and b on by one frame each output frame (the old
+    sequence continues while the new one fades in), so the correspondence between them stays
+    that of the jump's first pair (exactly so for steady motion): callers pass that first pair
+    for every frame of the fade, and the flow is computed once per jump, not once per frame
+    (issue 4). The current a and b are warped along it.
+
+    ``opacity`` scales the region's mask: the layer is laid over what is below it with
+    ``mask * opacity`` (a clip change fades a whole second set of layers in with it).
     """
 
     region: int
@@ -44,12 +54,16 @@ class RegionLayer:
     b: FrameKey | None = None
     weight: float = 0.0
     transition: str = "crossfade"
+    flow_pair: tuple[FrameKey, FrameKey] | None = None
+    opacity: float = 1.0
 
     def __post_init__(self):
         if self.transition not in TRANSITIONS:
             raise ValueError(f"transition must be one of {TRANSITIONS}, not {self.transition!r}")
         if not 0.0 <= self.weight <= 1.0:
             raise ValueError(f"weight must lie in [0, 1], not {self.weight}")
+        if not 0.0 <= self.opacity <= 1.0:
+            raise ValueError(f"opacity must lie in [0, 1], not {self.opacity}")
 
     def plan(self) -> tuple[int, FrameKey, FrameKey | None]:
         """(shader mode, first frame, second frame or None) with the trivial cases folded."""
@@ -148,10 +162,14 @@ class Renderer:
         self._tiles = tiles
 
     def draw(self, layers: Sequence[RegionLayer]) -> None:
-        """Render one output frame; pixels that no layer's region covers stay black."""
+        """Render one output frame; pixels that no layer's region covers stay black.
+
+        A morph layer's flow is looked up by its ``flow_pair`` (or (a, b)) in :attr:`flows`
+        and computed from the provider's frames on a miss; layers of opacity 0 are skipped."""
         for layer in layers:
             if not 0 <= layer.region < self.regions:
                 raise ValueError(f"region {layer.region} does not exist ({self.regions} regions)")
+        layers = [layer for layer in layers if layer.opacity > 0.0]
         plans = [layer.plan() for layer in layers]
         keys = [key for _, a, b in plans for key in (a, b) if key is not None]
         slots = iter(self.frames.layers(keys, self.provider))
@@ -168,14 +186,19 @@ class Renderer:
             layer_a = next(slots)
             layer_b = next(slots) if b is not None else layer_a
             if mode == _MORPH:
-                self.flows.texture((a, b), lambda: (self.provider(*a), self.provider(*b))).use(2)
+                fa, fb = layer.flow_pair or (a, b)
+                self.flows.texture((fa, fb), lambda: (self.provider(*fa),
+                                                      self.provider(*fb))).use(2)
+            solid = layer.opacity >= 1.0
             for (first, count), opaque in ((self._tiles.opaque[layer.region], True),
                                            (self._tiles.partial[layer.region], False)):
                 if not count:
                     continue
                 set_uniforms(self._programs[mode, opaque], u_mask=layer.region,
-                             u_layer_a=layer_a, u_layer_b=layer_b, u_weight=float(layer.weight))
-                (self.ctx.enable if covered and not opaque else self.ctx.disable)(moderngl.BLEND)
+                             u_layer_a=layer_a, u_layer_b=layer_b, u_weight=float(layer.weight),
+                             u_opacity=float(layer.opacity))
+                blend = covered and not (opaque and solid)
+                (self.ctx.enable if blend else self.ctx.disable)(moderngl.BLEND)
                 self._vaos[mode, opaque].render(moderngl.TRIANGLES, vertices=count, first=first)
             covered = True
         self.ctx.disable(moderngl.BLEND)

@@ -62,6 +62,19 @@ def test_regions_composite_through_masks(renderer, frames):
     assert_images_close(renderer.read(), np.rint(out).astype(np.uint8), 2, what="regions")
 
 
+def test_opacity_scales_a_layers_mask(renderer, frames):
+    background, right = feathered_halves()  # right: opaque tiles and feathered ones
+    renderer.set_regions([background, right, background])
+    renderer.draw([RegionLayer(0, ("c", 0), opacity=0.6),
+                   RegionLayer(1, ("c", 1), ("c", 2), 0.5, opacity=0.3),
+                   RegionLayer(2, ("c", 3), opacity=0.0)])  # opacity 0: not drawn at all
+    q = (np.rint(right * 255) / 255)[..., None]
+    out = frames["c", 0].astype(np.float32) * 0.6  # over black
+    mid = blend(frames["c", 1].astype(np.float32), frames["c", 2], 0.5)
+    out = out * (1 - 0.3 * q) + mid * (0.3 * q)
+    assert_images_close(renderer.read(), np.rint(out).astype(np.uint8), 2, what="opacity")
+
+
 def test_uncovered_pixels_stay_black_and_feather_blurs(renderer, frames):
     left = np.zeros((H, W), np.float32)
     left[:, : W // 2] = 1

@@ -104,6 +104,8 @@ class Show:
         return out
 
     def layers(self) -> list[render.RegionLayer]:
+        """This output frame's layers, region 0 first. A morph's layers carry the pair where
+        their jump's fade began (:func:`layer_for`): one optical flow per jump, per region."""
         return [layer_for(s, self.transition, region, self.clip_id)
                 for region, s in enumerate(self.steps())]
 

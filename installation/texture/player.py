@@ -7,7 +7,7 @@ swap is a single reference assignment read once per step.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 import numpy as np
@@ -17,11 +17,18 @@ from installation.texture.probabilities import TransitionGraph
 
 @dataclass(frozen=True, slots=True)
 class Step:
-    """One output frame: show ``a`` blended towards ``b`` by ``weight`` (0 = all a)."""
+    """One output frame: show ``a`` blended towards ``b`` by ``weight`` (0 = all a).
+
+    ``fade`` identifies the jump a blended step belongs to: the (a, b) of the first step of its
+    fade (None outside fades). Every step of one fade carries the same pair, so a morph computes
+    the optical flow of that pair once per jump and warps each later (a, b) along it. It is not
+    part of the step's equality.
+    """
 
     a: int
     b: int
     weight: float
+    fade: tuple[int, int] | None = field(default=None, compare=False)
 
     @property
     def shown(self) -> int:
@@ -137,13 +144,15 @@ class Crossfader:
         self.n = n
         self.old = -1  # next frame of the old sequence, -1 when no fade runs
         self.left = 0
+        self.start: tuple[int, int] | None = None  # (a, b) of the running fade's first step
 
     def feed(self, frame: int, jumped: bool, previous: int) -> Step:
         if jumped and self.k > 0 and previous + 1 < self.n:
             self.old, self.left = previous + 1, self.k
+            self.start = (self.old, frame)
         if self.left > 0 and self.old < self.n:
             weight = (self.k - self.left + 1) / (self.k + 1)
-            step = Step(a=self.old, b=frame, weight=weight)
+            step = Step(a=self.old, b=frame, weight=weight, fade=self.start)
             self.old += 1
             self.left -= 1
             return step

@@ -6,8 +6,9 @@
 //
 // MODE and OPAQUE are defined by the renderer that compiles this file: MODE 0 cut (a only),
 // 1 crossfade, 2 morph; OPAQUE 1 for tiles where the mask is 1 throughout, which skips the mask
-// read. One program per variant, because llvmpipe runs both sides of a branch, even a uniform
-// one, and each texture read costs about 4 ms a 1080p frame there.
+// read (the layer's u_opacity still applies; below 1 the renderer blends those tiles too).
+// One program per variant, because llvmpipe runs both sides of a branch, even a uniform one,
+// and each texture read costs about 4 ms a 1080p frame there.
 //
 // Texture row 0 is the image's top row (frames are uploaded straight from numpy), and so is
 // framebuffer row 0 here: pixel (x, y) of the image is gl_FragCoord (x + 0.5, y + 0.5).
@@ -19,15 +20,16 @@ uniform int u_mask;
 uniform int u_layer_a;
 uniform int u_layer_b;
 uniform float u_weight;            // 0 shows a, 1 shows b
+uniform float u_opacity;           // scales the mask (1: the region as its mask says)
 
 out vec4 f_color;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
 #if OPAQUE
-    float mask = 1.0;
+    float mask = u_opacity;
 #else
-    float mask = texelFetch(u_masks, ivec3(px, u_mask), 0).r;
+    float mask = texelFetch(u_masks, ivec3(px, u_mask), 0).r * u_opacity;
 #endif
     vec3 color;
 #if MODE == 2
