@@ -1,8 +1,17 @@
 """Live clips get regions: with ``texture.regions = "auto"`` a visitor's clip plays region by
-region before its recording is finished (each region has its own incremental analyzer)."""
+region before its recording is finished (each region has its own incremental analyzer). And a
+clip change crossfades region shows whole: both keep playing region by region through the fade."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import numpy as np
+
+import render
 from installation.runtime.gallery import Gallery
+from installation.runtime.show import Show, Track
+from installation.texture.player import LoopPlayer, Stepper
+from render_helpers import assert_images_close, gl, smooth_noise  # noqa: F401
 from runtime_helpers import gallery_config
 
 
@@ -25,3 +34,113 @@ def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_cl
     recording, ids, masked = seen[0]
     assert recording, "regions only came after the recording ended"
     assert ids == [1, 2] and masked
+
+
+# --- a clip change fades region shows in and out whole ------------------------------------
+W, H, CLIP_FRAMES = 64, 48, 40
+
+
+class ArrayStore:
+    def __init__(self, frames):
+        self.frames = frames
+
+    def get(self, index):
+        return self.frames[index]
+
+    def close(self):
+        pass
+
+
+def clip_frames(seed: int) -> list[np.ndarray]:
+    return [smooth_noise(H, W, seed=seed + i, blur=1.5) for i in range(CLIP_FRAMES)]
+
+
+def box(x0, y0, x1, y1) -> np.ndarray:
+    mask = np.zeros((H, W), np.float32)
+    mask[y0:y1, x0:x1] = 1.0
+    return mask
+
+
+def track(region: int, start: int) -> Track:
+    player = LoopPlayer(list(range(start, CLIP_FRAMES)))
+    return Track(region, Stepper(player, 0, CLIP_FRAMES), analysis=None)
+
+
+def make_show(clip_id: str, mask: np.ndarray | None) -> Show:
+    """A region show (a still background, frame 0, and one region playing on) or, without a
+    mask, one full-picture track."""
+    if mask is None:
+        return Show(clip_id, (W, H), [track(0, 1)])
+    return Show(clip_id, (W, H), [track(1, 1)], masks=[np.ones((H, W), np.float32), mask],
+                background_still=0)
+
+
+def composite(frames, show: Show) -> np.ndarray:
+    """The show's picture for the frames it just chose, in numpy (masks are hard)."""
+    out = frames[show.shown[0]].astype(np.float32)
+    for mask, index in zip((show.masks or [])[1:], show.shown[1:]):
+        out = out * (1 - mask[..., None]) + frames[index] * mask[..., None]
+    return out
+
+
+def fading_gallery(tmp_path, gl, old_mask, new_mask, fade_frames: int = 5):
+    cfg = gallery_config(tmp_path, "replay:unused.mp4", texture="feather = 0")
+    gallery = Gallery(cfg)
+    gallery.size, gallery.fps = (W, H), fade_frames / cfg.attract.crossfade_seconds
+    frames = {"old": clip_frames(0), "new": clip_frames(100)}
+    gallery.renderer = render.Renderer(gl, (W, H), (W, H), frame_provider=gallery.frame_for)
+    old, new = make_show("old", old_mask), make_show("new", new_mask)
+    gallery._play(SimpleNamespace(store=ArrayStore(frames["old"])), old, 0.0)
+    for _ in range(3):
+        gallery.renderer.draw(gallery._layers())
+    gallery._play(SimpleNamespace(store=ArrayStore(frames["new"])), new, 1.0)
+    return gallery, frames, old, new
+
+
+def test_a_clip_change_between_region_shows_keeps_both_playing(tmp_path, gl):
+    old_mask, new_mask = box(4, 4, 36, 40), box(24, 8, 60, 44)
+    gallery, frames, old, new = fading_gallery(tmp_path, gl, old_mask, new_mask)
+    renderer = gallery.renderer
+    shots = []
+    try:
+        for t in range(8):
+            if t == 2:  # the gallery closed and reopened: _tick resets the regions
+                renderer.set_regions([np.ones((H, W), np.float32)])
+            layers = gallery._layers()
+            renderer.draw(layers)
+            image = renderer.read()
+            shots.append(image)
+            if t < 5:  # the fade: old show, then the new one laid over it at opacity w
+                w = (t + 1) / 6
+                assert [layer.opacity for layer in layers] == [1.0, 1.0, w, w]
+                expected = composite(frames["old"], old) * (1 - w) + frames["new"][0] * w
+                m = new_mask[..., None] * w
+                expected = expected * (1 - m) + frames["new"][new.shown[1]] * m
+            else:  # the new show alone, on its own regions
+                assert renderer.regions == 2 and len(layers) == 2
+                expected = composite(frames["new"], new)
+            assert_images_close(image, np.rint(expected).astype(np.uint8), 2, what=f"frame{t}")
+        assert gallery.fade is None
+    finally:
+        renderer.release()
+    # inside both regions the picture moves on every frame of the fade: nothing freezes
+    area = (old_mask > 0) | (new_mask > 0)
+    for before, after in zip(shots, shots[1:6]):
+        moved = np.abs(after.astype(int) - before.astype(int))[area].mean()
+        assert moved > 5, moved
+
+
+def test_a_clip_change_without_regions_is_a_plain_crossfade(tmp_path, gl):
+    gallery, frames, old, new = fading_gallery(tmp_path, gl, None, None, fade_frames=3)
+    try:
+        for t in range(5):
+            layers = gallery._layers()
+            gallery.renderer.draw(layers)
+            w = (t + 1) / 4 if t < 3 else 1.0
+            expected = frames["old"][old.shown[0]] * (1 - w) + frames["new"][new.shown[0]] * w
+            if t >= 3:
+                assert len(layers) == 1 and gallery.renderer.regions == 1
+            assert_images_close(gallery.renderer.read(), np.rint(expected).astype(np.uint8), 2,
+                                what=f"frame{t}")
+    finally:
+        gallery.renderer.release()

@@ -19,6 +19,7 @@ import signal
 import threading
 import time
 from contextlib import ExitStack
+from dataclasses import replace
 from datetime import datetime
 from typing import Callable
 
@@ -54,12 +55,39 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
 
 
 class ClipFade:
-    """A crossfade between two shows, drawn as one full-picture layer (see Gallery._layers)."""
+    """A crossfade between two shows, each drawn with all its layers (see Gallery._layers).
 
-    def __init__(self, old: Show, frames: int):
+    During the fade the renderer's regions are the old show's masks followed by the new
+    show's (:meth:`masks`; a show without regions has one all-ones mask), so both keep playing
+    region by region: the old show's layers are drawn as they are, then the new show's, their
+    regions offset by ``offset`` and at opacity w rising from 1/(frames+1) to
+    frames/(frames+1); the next frame shows the new show alone. Where the new show is one
+    full-picture layer this is the plain crossfade (1 - w) old + w new; inside a region of the
+    new show its background and region mix in over the old picture, one after the other.
+    """
+
+    def __init__(self, old: Show, frames: int, size: tuple[int, int]):
         self.old = old
         self.frames = max(1, frames)
         self.done = 0
+        self.offset = len(self.masks_of(old, size))  # the new show's region 0 in the renderer
+
+    @staticmethod
+    def masks_of(show: Show, size: tuple[int, int]) -> list[np.ndarray]:
+        """A show's renderer masks (background first), or one all-ones mask without regions."""
+        return list(show.masks) if show.masks else [np.ones(size[::-1], np.float32)]
+
+    def masks(self, new: Show, size: tuple[int, int]) -> list[np.ndarray]:
+        """The renderer's regions while the fade runs: old show's masks, then the new one's."""
+        return self.masks_of(self.old, size) + self.masks_of(new, size)
+
+    def layers(self, new: Show) -> list[render.RegionLayer]:
+        """One output frame of the fade: both shows advance one frame."""
+        self.done += 1
+        w = self.done / (self.frames + 1)
+        return self.old.layers() + [
+            replace(layer, region=layer.region + self.offset, opacity=w)
+            for layer in new.layers()]
 
 
 class Gallery:
@@ -108,11 +136,9 @@ class Gallery:
         """Switch to ``show`` with a crossfade from what is on screen."""
         self.stores[show.clip_id] = clip.store
         fade_frames = int(round(self.cfg.attract.crossfade_seconds * self.fps))
-        self.fade = ClipFade(self.show, fade_frames) if self.show is not None else None
-        if self.fade is not None:
-            self.renderer.set_regions([np.ones(self.size[::-1], np.float32)])
-        else:
-            self._set_masks(show)
+        self.fade = (ClipFade(self.show, fade_frames, self.size) if self.show is not None
+                     else None)
+        self._set_masks(show)
         if self.loop_mode:
             show.set_loop_mode(True)
         self.show, self.show_clip, self._show_since = show, clip, now
@@ -120,8 +146,13 @@ class Gallery:
         log.info("playing %s", show.clip_id)
 
     def _set_masks(self, show: Show) -> None:
-        self.renderer.set_regions(show.masks or [np.ones(self.size[::-1], np.float32)],
-                                  feather_px=self.settings.feather if show.masks else 0.0)
+        """The renderer's regions for ``show``, or for the running fade into it."""
+        fade = self.fade
+        if fade is None:
+            masks, feathered = ClipFade.masks_of(show, self.size), bool(show.masks)
+        else:  # feathering leaves an all-ones mask all ones
+            masks, feathered = fade.masks(show, self.size), bool(show.masks or fade.old.masks)
+        self.renderer.set_regions(masks, feather_px=self.settings.feather if feathered else 0.0)
 
     def _closed_layers(self) -> list[render.RegionLayer]:
         """Black, or the configured still, for the hours the gallery is closed."""
@@ -245,14 +276,13 @@ class Gallery:
         if self.fade is None:
             return show.layers()
         f = self.fade
-        f.done += 1
-        old_frame, new_frame = f.old.steps()[0], show.steps()[0]
-        w = f.done / (f.frames + 1)
-        if f.done >= f.frames:
+        if f.done >= f.frames:  # its last frame is drawn: the new show alone from now on
             self.fade = None  # the old clip's store goes after this frame is drawn
             self._set_masks(show)
-        return [render.RegionLayer(0, (f.old.clip_id, old_frame.shown),
-                                   (show.clip_id, new_frame.shown), w, "crossfade")]
+            return show.layers()
+        if self.renderer.regions != f.offset + len(ClipFade.masks_of(show, self.size)):
+            self._set_masks(show)  # the regions were reset meanwhile (the gallery reopened)
+        return f.layers(show)
 
     def _tick(self) -> None:
         now = self.clock()
