@@ -95,3 +95,25 @@ def test_the_frame_rate_is_recent_not_since_start():
         t, frames = t + 1.0, frames + 10
         fps = rate.update(t, frames)
     assert fps == pytest.approx(10.0)  # the average since start would say about 28
+
+
+def test_the_gallery_feeds_the_watchdog_and_reports_warnings(tmp_path, fixture_clips, systemd,
+                                                            monkeypatch):
+    from installation.runtime.gallery import Gallery
+    from runtime_helpers import gallery_config
+
+    path, sock = systemd
+    monkeypatch.setenv("NOTIFY_SOCKET", path)
+    monkeypatch.setenv("WATCHDOG_USEC", "10000000")
+    missing = tmp_path / "gone.avi"  # a camera that is not there: a warning, on the status page
+    cfg = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}")
+    cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(
+        update={"source": f"replay:{missing}"})})
+    gallery = Gallery(cfg, seconds=3.5)
+    assert gallery.run() == 0
+    messages = received(sock)
+    assert messages[0] == "READY=1" and messages[-1] == "STOPPING=1"
+    assert messages.count("WATCHDOG=1") >= 3  # once a second from the drawing loop
+    assert any(m.startswith("STATUS=attract") for m in messages)
+    errors = gallery.board.snapshot()["recent_errors"]
+    assert any(e["part"] == "capture" and "gone.avi" in e["message"] for e in errors), errors

@@ -61,8 +61,9 @@ def run_gallery(config, seconds: float | None) -> int:
     # say so, play the library, and let the camera part keep trying. Anything else is fatal.
     absent = [p for p in problems if p.startswith(UNPLUGGABLE)]
     fatal = [p for p in problems if not p.startswith(UNPLUGGABLE)]
-    if fatal:
-        raise ValueError("\n".join(fatal))
+    if fatal:  # every problem at once, the ones it could have started without included
+        raise ValueError("\n".join(fatal + [f"{p} (alone, only a warning: it would start "
+                                             "without it)" for p in absent]))
     handlers = setup_logging(config.logging, console=True)
     for problem in absent:
         logging.getLogger("installation").warning("%s (starting without it)", problem)

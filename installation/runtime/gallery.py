@@ -14,6 +14,7 @@ States, decided per tick:
 from __future__ import annotations
 
 import logging
+import math
 import os
 import signal
 import threading
@@ -39,7 +40,9 @@ from installation.runtime.parts import Supervisor
 from installation.runtime.prepare import PreparedClip, TextureSettings
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
-from installation.runtime.status import StatusBoard
+from installation.runtime.status import BoardLogHandler, RecentRate, StatusBoard
+from installation.runtime.watchdog import SystemdNotifier
+from installation.texture.incremental import DENSE_LIMIT
 
 log = logging.getLogger(__name__)
 CLOSED = "closed"  # the store of the still shown outside gallery hours
@@ -51,7 +54,9 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
                            transition=t.transition, regions=t.regions, background=t.background,
                            feather=t.feather, steer_region=t.steer_region,
                            range_count=cfg.controller.range_count,
-                           range_spans=tuple((r.start, r.end) for r in cfg.controller.ranges))
+                           range_spans=tuple((r.start, r.end) for r in cfg.controller.ranges),
+                           dense_limit=max(DENSE_LIMIT, math.ceil(
+                               cfg.recording.seconds * cfg.camera.fps * 1.1)))
 
 
 class ClipFade:
@@ -106,6 +111,8 @@ class Gallery:
         self.on_frame = on_frame
         self.seconds = seconds
         self.board = board or StatusBoard()
+        self.notifier = SystemdNotifier()
+        self._rate = RecentRate()
         self.clock = clock
         self.now = now
         self.pace = pace
@@ -317,6 +324,10 @@ class Gallery:
         cfg = self.cfg
         self._install_signals()
         with ExitStack() as stack:
+            board_log = BoardLogHandler(self.board)
+            logging.getLogger().addHandler(board_log)
+            stack.callback(logging.getLogger().removeHandler, board_log)
+            stack.callback(self.notifier.close)
             self.library = ClipLibrary(str(cfg.library.store))
             for note in self.library.recovery_notes:
                 log.warning("library recovery: %s", note)
@@ -353,6 +364,8 @@ class Gallery:
             supervisor.start()
             stack.callback(supervisor.stop)
             stack.callback(self._close_stores)
+            self.notifier.ready()
+            stack.callback(self.notifier.stopping)
             return self._loop(output, supervisor)
 
     def _loop(self, output, supervisor: Supervisor) -> int:
@@ -371,14 +384,14 @@ class Gallery:
                     self.on_frame(self)
             except Exception as exc:  # noqa: BLE001 - the picture must keep going
                 # a broken frame (a clip file gone, a GL hiccup): say so, restart playback
-                log.exception("playback error: %s", exc)
-                self.board.record_error("playback", str(exc))
+                log.exception("playback error: %s", exc, extra={"part": "playback"})
                 self._recover_playback()
             now = self.clock()
             if now >= next_check:
                 next_check = now + 1.0
                 supervisor.check()
                 self._report(output, now - start)
+                self.notifier.alive()  # the loop turns: systemd's watchdog is fed
         self._report(output, self.clock() - start)
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
@@ -391,16 +404,19 @@ class Gallery:
 
     def _report(self, output, uptime: float) -> None:
         b = self.board
+        state = ("closed" if not self._open else
+                 "visitor" if self._visitor_active(self.clock()) else "attract")
         b.update(frames_rendered=self.frames_drawn,
-                 fps=self.frames_drawn / uptime if uptime > 0 else 0.0,
+                 fps=self._rate.update(self.clock(), self.frames_drawn),
                  dropped_frames=getattr(output, "dropped", 0),
                  clip=self.show.clip_id if self.show else None,
                  regions=(self.show.region_ids or [0]) if self.show else [],
                  open=self._open,
-                 state=("closed" if not self._open else
-                        "visitor" if self._visitor_active(self.clock()) else "attract"),
+                 state=state,
                  clips_recorded=self.camera.clips_recorded,
                  library_clips=len(self.catalog.ready()))
+        self.notifier.status(f"{state}: {self.show.clip_id if self.show else '-'}, "
+                             f"{self.frames_drawn} frames")
         b.set_device("camera", "ok" if self.camera.connected else "disconnected",
                      self.cfg.camera.source)
         b.set_device("controller", "ok" if self.controller.connected else "disconnected",
@@ -417,7 +433,8 @@ class Gallery:
         return int(min(512 << 20, 2 * frames * self.size[0] * self.size[1] * 4))
 
     def _on_restart(self, part, reason: str) -> None:
-        self.board.record_error(part.name, f"restarted: {reason}")
+        """Counted on the status page; the reason is already there (the supervisor's warning
+        reaches the recent errors through the board's log handler)."""
         self.board.record_restart(part.name)
 
     def _close_stores(self) -> None:
