@@ -18,6 +18,7 @@ from installation.controllers import (ControlState, ControllerInput, ControllerS
                                       ReplaySource, ReportPlayer, SteeringMapper, find_controllers,
                                       open_controller)
 from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.devices import FallbackSource
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "controllers"
@@ -224,3 +225,29 @@ def test_recording_roundtrip(tmp_path):
     assert again.reports == rec.reports and again.descriptor == rec.descriptor
     desc = ReportDescriptor.parse(rec.descriptor)
     assert desc.decode(rec.reports[0][1])["Hat switch"] == 8
+
+
+def test_auto_falls_back_to_libusb_when_hidraw_sees_no_controller():
+    """hidraw lists only a keyboard (its controller node unreadable): the libusb backend's
+    listing is used, and the device opens through the backend that listed it."""
+    opened = []
+
+    def backend(name, devices):
+        class Dev:
+            def open_path(self, path):
+                opened.append((name, path))
+
+        return HidapiSource(types.SimpleNamespace(__name__=name, device=Dev,
+                                                  enumerate=lambda vid=0, pid=0: devices))
+
+    keyboard = {"path": b"/dev/hidraw1", "usage_page": 1, "usage": 6, "product_string": "Kbd"}
+    pad = {"path": b"1-2:1.0", "vendor_id": 0x054C, "product_id": 0x05C4, "usage_page": 1,
+           "usage": 5, "product_string": "Wireless Controller"}
+    source = FallbackSource([backend("hidraw", [keyboard]), backend("hid", [pad])])
+    found = find_controllers(source)
+    assert [i.path for i in found] == [b"1-2:1.0"]
+    source.open(found[0])
+    assert opened == [("hid", b"1-2:1.0")]
+    both = FallbackSource([backend("hidraw", [keyboard, dict(pad, path=b"/dev/hidraw7")]),
+                           backend("hid", [pad])])
+    assert [i.path for i in find_controllers(both)] == [b"/dev/hidraw7"]  # hidraw preferred

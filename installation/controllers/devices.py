@@ -109,6 +109,50 @@ class HidapiSource:
         return dev
 
 
+class FallbackSource:
+    """hidraw first, then hid (libusb): the libusb backend is asked only when hidraw sees no
+    game controller (e.g. /dev/hidraw* not readable by this user, or a kernel without hidraw).
+    A device is opened through the backend that listed it."""
+
+    def __init__(self, sources: list[HidapiSource]) -> None:
+        self.sources = sources
+        self._owner: dict[bytes, HidapiSource] = {}
+
+    @property
+    def name(self) -> str:
+        return "+".join(s.name for s in self.sources)
+
+    def enumerate(self) -> list[DeviceInfo]:
+        listed: list[DeviceInfo] = []
+        for source in self.sources:
+            try:
+                listed = source.enumerate()
+            except OSError as exc:
+                log.info("controller backend %s cannot list devices: %s", source.name, exc)
+                continue
+            self._owner.update({info.path: source for info in listed})
+            if any(info.is_game_controller or info.usage_page == 0 for info in listed):
+                break  # this backend sees something that is (or may be) a controller
+        return listed
+
+    def open(self, info: DeviceInfo) -> Device:
+        return self._owner.get(info.path, self.sources[0]).open(info)
+
+
+def auto_source() -> HidapiSource | FallbackSource:
+    """The controller source for ``auto``: hidraw with hid (libusb) as fallback where both
+    import, else whichever does; :class:`BackendUnavailable` when neither does."""
+    sources = []
+    for name in ("hidraw", "hid"):
+        try:
+            sources.append(HidapiSource(load_backend(name)))
+        except BackendUnavailable:
+            continue
+    if not sources:
+        load_backend("auto")  # raises, naming both failures
+    return sources[0] if len(sources) == 1 else FallbackSource(sources)
+
+
 def probe_usage(source, info: DeviceInfo) -> DeviceInfo:
     """Fill in the usage from the report descriptor (for backends that report usage page 0)."""
     try:

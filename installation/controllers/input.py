@@ -27,7 +27,7 @@ from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
 from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                              find_controllers, load_backend)
+                                              auto_source, find_controllers, load_backend)
 from installation.controllers.mapping import ControlMapping
 from installation.controllers.recording import RealTimeClock, Recording, ReplaySource
 from installation.controllers.state import ControlState, Normaliser
@@ -280,7 +280,7 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
     if text.lower() == "auto" or text.startswith("hidraw:"):
         path = text[len("hidraw:"):] if text.startswith("hidraw:") else None
         try:
-            source = HidapiSource(load_backend("hidraw" if path else "auto"))
+            source = HidapiSource(load_backend("hidraw")) if path else auto_source()
         except BackendUnavailable as exc:
             if path:
                 try:
