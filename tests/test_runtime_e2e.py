@@ -94,4 +94,8 @@ def test_status_reports_the_run(e2e):
     assert snap["counters"]["frames_rendered"] == gallery.frames_drawn
     assert snap["counters"]["clips_recorded"] == 1
     assert snap["devices"]["controller"]["state"] == "ok"
+    assert {name: part["state"] for name, part in snap["parts"].items()} == {
+        "capture": "running", "analysis": "running", "live-analysis": "running",
+        "playback": "running", "input": "running"}
+    assert 25 <= snap["fps"] <= 35  # the last 5 s, at the 30 fps display rate
     json.dumps(snap)

@@ -104,6 +104,11 @@ class ControllerInput:
         return self._info if self._dev is not None else None
 
     @property
+    def reading(self) -> bool:
+        """True while reports are being read: polled inline, or the reader thread is alive."""
+        return self._thread is None or self._thread.is_alive()
+
+    @property
     def descriptor(self) -> ReportDescriptor | None:
         return self._normaliser.descriptor if self._normaliser else None
 

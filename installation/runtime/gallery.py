@@ -425,6 +425,8 @@ class Gallery:
         for part in (self.camera, self.catalog, self.live_part):
             b.set_part(part.name, "running" if part.alive else
                        "paused" if part.paused else "failed")
+        b.set_part("playback", "running")  # this loop; a hung one is systemd's watchdog's job
+        b.set_part("input", "running" if getattr(self.controller, "reading", True) else "failed")
 
     def _cache_bytes(self) -> int:
         """GPU frame cache: the frames of two clips (the one playing and the one fading out),
