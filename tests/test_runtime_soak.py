@@ -1,6 +1,11 @@
 """An accelerated soak: 200,000 frames drawn at 4,000 frames/s while the replayed camera runs
 flat out through the whole pipeline (motion detection, recordings, retention, live and library
-analysis), with memory growth under 50 MB."""
+analysis), with memory growth under 50 MB and the library bounded all along.
+
+Growth is measured after a warm-up of 25,000 frames (GL caches, the first clips prepared, the
+allocator's arenas), as the median RSS of the last quarter of the samples against the first:
+RSS swings by tens of MB with what the live analysis holds at the instant it is read, and a
+leak shows as a trend, not as one sample."""
 from __future__ import annotations
 
 import os
