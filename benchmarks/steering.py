@@ -1,13 +1,16 @@
-"""How fast the stick takes effect, and what a controller report costs to decode.
+"""How fast the stick takes effect, from the controller report on, and what a report costs.
 
     python benchmarks/steering.py [TRIALS]        (default 200)
 
-Delay: on the back-and-forth fixture (direction control) and the pendulum (range control) a
-free-running player is steered at a random moment; the delay is the time until the played
-frames follow the command (5 frames in a row moving the wanted way, or inside the wanted
-range), at the clip's 30 fps. Floor: one output frame, the soonest any player can react.
-Decode: microseconds per DS4 report (benchmarks/controller_decode.py) against the floor of
-touching its 64 bytes once (one int.from_bytes of the whole report).
+Delay: a player wanders freely for a random while, then the controller recording
+fixtures/controllers/ds4_right_left.jsonl is replayed through the real input path (report ->
+HID decode -> normalise -> mapping -> steering tables) on the output clock: the stick goes right
+at 0.5 s and left at 3.5 s. Each command's delay runs from the first output frame whose report
+shows the new direction to the first of 5 frames in a row that follow it (moving the wanted way
+on the back-and-forth fixture for direction control; inside the leftmost or rightmost range of
+the pendulum for range control), at 30 fps. Floor: one output frame, the soonest any player can
+react. Decode: microseconds per DS4 report (benchmarks/controller_decode.py) against the floor
+of touching its 64 bytes once (one int.from_bytes of the whole report).
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ sys.path[0] = str(ROOT)  # this folder holds render.py, which would shadow the p
 
 from benchmarks.controller_decode import decode_time_per_report  # noqa: E402
 from capture import load_clip  # noqa: E402
-from installation.controllers import Recording  # noqa: E402
+from installation.controllers import Recording, SteeringMapper, open_controller  # noqa: E402
 from installation.texture.analysis import analyze_features  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
 from installation.texture.player import SteeredPlayer  # noqa: E402
@@ -31,25 +34,37 @@ from installation.texture.steering import SteeringTables  # noqa: E402
 from installation.texture.velocity import frame_velocities  # noqa: E402
 
 CLIPS = ROOT / "fixtures" / "clips"
+STICK = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 FPS = 30.0
 HOLD = 5
 
 
-def delays(tables, trials, command, reached, rng) -> np.ndarray:
+def delays(tables, trials, mode, reached, rng) -> np.ndarray:
+    """Seconds from each stick command (a change of the stick's side in the replayed reports)
+    until the played frames follow it; ``reached(side, prev, frame)``, side +1 right, -1 left."""
     out = []
     for k in range(trials):
         player = SteeredPlayer(tables, seed=k)
         for _ in range(int(rng.integers(10, 200))):  # wander freely first
             player.step()
-        mode, vector = command(k)
-        run, frames = 0, 0
-        while run < HOLD and frames < 1000:
-            player.steer(mode, vector)
-            prev = player.frame
-            frame, _ = player.step()
-            frames += 1
-            run = run + 1 if reached(k, prev, frame) else 0
-        out.append((frames - HOLD + 1) / FPS)
+        now = [0.0]
+        mapper = SteeringMapper(mode=mode)
+        with open_controller(f"replay:{STICK}", clock=lambda: now[0], threaded=False) as ctl:
+            side, since, run = 0, None, 0
+            for t in range(int(6.5 * FPS)):
+                now[0] = t / FPS
+                s = mapper.update(ctl.poll())
+                player.steer(s.mode, s.vector, s.jump_rate)
+                new_side = 0 if s.vector is None else (1 if s.vector[0] > 0 else -1)
+                if new_side != side:
+                    side, since, run = new_side, t, 0
+                prev = player.frame
+                frame, _ = player.step()
+                if since is not None and side != 0:
+                    run = run + 1 if reached(side, prev, frame) else 0
+                    if run == HOLD:
+                        out.append((t - HOLD + 1 - since) / FPS)
+                        since = None
     return np.array(out)
 
 
@@ -59,20 +74,17 @@ def main(trials: int) -> None:
     truth = np.array(json.loads((CLIPS / "back_and_forth.json").read_text())["direction"])
     a = analyze_features(frame_features(clip))
     tables = SteeringTables(a, velocity=frame_velocities(clip))
-    want = lambda k: 1 if k % 2 == 0 else -1  # noqa: E731
-    direction = delays(tables, trials, lambda k: ("direction", (float(want(k)), 0.0)),
-                       lambda k, prev, f: truth[f] == want(k), rng)
+    direction = delays(tables, trials, "direction", lambda side, prev, f: truth[f] == side,
+                       rng)
     pend = load_clip(str(CLIPS / "pendulum.avi")).frames
     pa = analyze_features(frame_features(pend))
     ptables = SteeringTables(pa)
-    x = lambda k: -1.0 if k % 2 else 1.0  # noqa: E731
     ranges = ptables.ranges
-    target = lambda k: ranges[0] if x(k) < 0 else ranges[-1]  # noqa: E731
-    in_range = delays(ptables, trials, lambda k: ("range", (x(k), 0.0)),
-                      lambda k, prev, f: target(k)[0] <= f <= target(k)[1], rng)
+    target = {-1: ranges[0], 1: ranges[-1]}
+    in_range = delays(ptables, trials, "range",
+                      lambda side, prev, f: target[side][0] <= f <= target[side][1], rng)
 
-    data = [r for _, r in Recording.load(ROOT / "fixtures" / "controllers" /
-                                         "ds4_right_left.jsonl").reports]
+    data = [r for _, r in Recording.load(STICK).reports]
     t0 = time.perf_counter()
     for _ in range(20):
         for r in data:
