@@ -105,6 +105,22 @@ def test_masks_from_a_config_are_honoured_exactly(tmp_path, fixture_clips):
     assert bboxes == [[5, 10, 65, 50], [90, 10, 61, 91]]
 
 
+def test_toml_and_png_list_region_files_give_the_same_masks(tmp_path):
+    w, h = 160, 120
+    left, right = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+    left[10:60, 5:70], right[20:90, 100:150] = 255, 255
+    cv2.imwrite(str(tmp_path / "left.png"), left)
+    cv2.imwrite(str(tmp_path / "right.png"), right)
+    toml = tmp_path / "regions.toml"
+    toml.write_text('[[regions]]\nmask = "left.png"\n[[regions]]\n'
+                    'polygon = [[100, 20], [149, 20], [149, 89], [100, 89]]\n')
+    from_toml = regions_from_config(str(toml), (w, h))
+    from_pngs = regions_from_config(f"{tmp_path / 'left.png'},{tmp_path / 'right.png'}", (w, h))
+    np.testing.assert_array_equal(from_toml[0].mask, from_pngs[0].mask)
+    np.testing.assert_array_equal(from_toml[1].mask, from_pngs[1].mask)  # polygon = the PNG
+    assert [r.id for r in from_toml] == [r.id for r in from_pngs] == [1, 2]
+
+
 def test_bad_region_config_is_one_clear_error(tmp_path, fixture_clips):
     cfg = tmp_path / "regions.json"
     cfg.write_text(json.dumps({"regions": [{"polygon": [[1, 2]]}]}))
