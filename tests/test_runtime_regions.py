@@ -36,6 +36,35 @@ def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_cl
     assert ids == [1, 2] and masked
 
 
+def test_a_region_file_in_the_config_shapes_the_live_clip(tmp_path, fixture_clips):
+    """texture.regions = FILE: the masks, drawn at the camera's size, are the ones played
+    (scaled to the render size), on the clip recorded by the gallery."""
+    import json
+    regions = tmp_path / "regions.json"
+    regions.write_text(json.dumps({"regions": [
+        {"polygon": [[0, 0], [79, 0], [79, 119], [0, 119]]},
+        {"polygon": [[80, 0], [159, 0], [159, 119], [80, 119]]}]}))
+    cfg = gallery_config(
+        tmp_path, f"replay:{fixture_clips['two_pendulums']}",
+        recording='seconds = 8\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+                  'cooldown_seconds = 600',
+        texture=f'regions = "{regions}"')
+    masks = []
+
+    def on_frame(g):
+        show = g.show
+        if show is not None and show.region_ids == [1, 2] and not masks:
+            masks.extend(show.masks)
+
+    gallery = Gallery(cfg, seconds=9.0, on_frame=on_frame)
+    assert gallery.run() == 0
+    assert len(masks) == 3, "the regions of the file never played"  # background + 2
+    h, w = masks[1].shape
+    left, right = masks[1] > 0.5, masks[2] > 0.5
+    assert left[:, : w // 2 - 1].all() and not left[:, w // 2 + 1:].any()
+    assert right[:, w // 2 + 1:].all() and not right[:, : w // 2 - 1].any()
+
+
 # --- a clip change fades region shows in and out whole ------------------------------------
 W, H, CLIP_FRAMES = 64, 48, 40
 
