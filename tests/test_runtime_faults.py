@@ -119,7 +119,8 @@ def faulty_run(tmp_path_factory, fixture_clips):
 
     def on_frame(g):
         played(g)
-        states.append((time.monotonic() - start, g.controller.connected))
+        states.append((time.monotonic() - start, g.controller.connected,
+                       g.board.snapshot()["devices"].get("camera", {}).get("state")))
 
     gallery = Gallery(cfg, seconds=SECONDS, controller=controller, on_frame=on_frame)
     try:
@@ -144,6 +145,11 @@ def test_the_camera_is_restarted_and_reported(faulty_run):
     assert snap["parts"]["capture"]["restarts"] >= 1
     assert snap["devices"]["camera"]["state"] != "ok"
     assert any("capture" in e["part"] for e in snap["recent_errors"])
+    camera = [state for t, _, state in faulty_run[3]]
+    before = [state for t, _, state in faulty_run[3] if 1.5 < t < STALL_AT]
+    assert before and all(s == "ok" for s in before)
+    stall = camera.index("stalled")  # the hung reads are reported as such, not as "ok"
+    assert "disconnected" in camera[stall:]  # and the vanished node as gone
 
 
 def test_nothing_recorded_is_lost(faulty_run):
@@ -164,8 +170,8 @@ def test_nothing_recorded_is_lost(faulty_run):
 
 def test_an_unplugged_controller_only_means_neutral(faulty_run):
     _, _, _, states, _ = faulty_run
-    during = [c for t, c in states if UNPLUG[0] + 0.6 < t < UNPLUG[1] - 0.1]
-    after = [c for t, c in states if UNPLUG[1] + 2.5 < t]
+    during = [c for t, c, _ in states if UNPLUG[0] + 0.6 < t < UNPLUG[1] - 0.1]
+    after = [c for t, c, _ in states if UNPLUG[1] + 2.5 < t]
     assert during and not any(during)
     assert after and all(after)
 

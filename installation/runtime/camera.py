@@ -81,6 +81,7 @@ class CameraPart(Part):
         self.frames_read = 0
         self.clips_recorded = 0
         self.connected = False
+        self.stalled = False  # open, but no frame within the deadline
 
     def request_recording(self) -> None:
         self._record_requested.set()
@@ -103,8 +104,13 @@ class CameraPart(Part):
         try:
             frame = self.source.read(timeout=1.0)
         except TimeoutError:
-            log.warning("camera %s stalled: no frame for 1 s", self.spec)
+            if not self.stalled:
+                log.warning("camera %s stalled: no frame for 1 s", self.spec)
+            self.stalled = True
             return False
+        if self.stalled:
+            log.info("camera %s delivers frames again", self.spec)
+        self.stalled = False
         self.frames_read += 1
         if self.motion.feed(frame.image):
             self.motion_seen = True

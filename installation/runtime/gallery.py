@@ -417,7 +417,8 @@ class Gallery:
                  library_clips=len(self.catalog.ready()))
         self.notifier.status(f"{state}: {self.show.clip_id if self.show else '-'}, "
                              f"{self.frames_drawn} frames")
-        b.set_device("camera", "ok" if self.camera.connected else "disconnected",
+        b.set_device("camera", "disconnected" if not self.camera.connected else
+                     "stalled" if self.camera.stalled else "ok",
                      self.cfg.camera.source)
         b.set_device("controller", "ok" if self.controller.connected else "disconnected",
                      self.cfg.controller.device)
