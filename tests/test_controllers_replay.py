@@ -251,3 +251,49 @@ def test_auto_falls_back_to_libusb_when_hidraw_sees_no_controller():
     both = FallbackSource([backend("hidraw", [keyboard, dict(pad, path=b"/dev/hidraw7")]),
                            backend("hid", [pad])])
     assert [i.path for i in find_controllers(both)] == [b"/dev/hidraw7"]  # hidraw preferred
+
+
+def test_a_hung_reader_thread_is_noticed_and_replaced():
+    """The first device's read hangs (a driver stuck in a call): the input reports a stall,
+    and after restart() a new thread reads the controller again, without closing the hung
+    device under its read."""
+    import threading
+
+    from installation.controllers.recording import RealTimeClock
+
+    rec = Recording.load(RIGHT_LEFT)
+    release, opened = threading.Event(), []
+    clock = RealTimeClock()
+
+    class Device(ReportPlayer):
+        def __init__(self):
+            pass
+
+        def open_path(self, path):
+            opened.append(path)
+            ReportPlayer.__init__(self, rec, clock, loop=True)
+
+        def read(self, max_length=64, timeout_ms=0):
+            if len(opened) == 1:
+                release.wait()  # hangs until the test ends
+            return ReportPlayer.read(self, max_length, timeout_ms)
+
+    pad = {"path": b"/dev/hidraw7", "vendor_id": 0x054C, "product_id": 0x05C4,
+           "usage_page": 1, "usage": 5, "product_string": "Wireless Controller"}
+    source = HidapiSource(types.SimpleNamespace(__name__="hidraw", device=Device,
+                                                enumerate=lambda vid=0, pid=0: [pad]))
+    ctl = ControllerInput(source).start()
+    try:
+        deadline = time.monotonic() + 3.0
+        while not ctl.stalled(0.3):
+            assert time.monotonic() < deadline, "the hung read was never noticed"
+            time.sleep(0.05)
+        ctl.restart()
+        deadline = time.monotonic() + 3.0
+        while not (len(opened) == 2 and ctl.reports_read > 10):
+            assert time.monotonic() < deadline, "the new reader never read"
+            time.sleep(0.05)
+        assert not ctl.stalled(0.3) and ctl.connected is not None
+    finally:
+        release.set()
+        ctl.close()

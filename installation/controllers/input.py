@@ -92,6 +92,7 @@ class ControllerInput:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self.reports_read = 0
+        self.heartbeat = time.monotonic()  # the reader thread's last turn (wall-clock seconds)
 
     # -- public -----------------------------------------------------------------------------
     @property
@@ -103,10 +104,26 @@ class ControllerInput:
         """The connected device, or None."""
         return self._info if self._dev is not None else None
 
-    @property
-    def reading(self) -> bool:
-        """True while reports are being read: polled inline, or the reader thread is alive."""
-        return self._thread is None or self._thread.is_alive()
+    def stalled(self, after: float) -> bool:
+        """True when the reader thread died or has not turned for ``after`` seconds (a read
+        that hangs in a driver); False when polled inline."""
+        if self._thread is None:
+            return False
+        return not self._thread.is_alive() or time.monotonic() - self.heartbeat > after
+
+    def restart(self) -> None:
+        """A fresh reader thread (a hung one is abandoned: it is a daemon) on a fresh device."""
+        thread, self._thread = self._thread, None
+        self._stop.set()
+        if thread is not None:
+            thread.join(0.2)
+        # the hung thread may still be inside a read on the old device: abandon it unclosed
+        # (closing under a read is undefined in hidapi) and let the new thread open it again
+        self._dev, self._normaliser, self._state = None, None, ControlState.neutral()
+        self._last_scan = None
+        self.heartbeat = time.monotonic()
+        self._stop = threading.Event()
+        self.start()
 
     @property
     def descriptor(self) -> ReportDescriptor | None:
@@ -148,17 +165,19 @@ class ControllerInput:
 
     # -- work -------------------------------------------------------------------------------
     def _run(self) -> None:
-        while not self._stop.is_set():
+        stop = self._stop  # restart() gives the next thread its own event
+        while not stop.is_set():
+            self.heartbeat = time.monotonic()
             try:
                 if self._dev is None:
                     self._step(0)
-                    self._stop.wait(0.05)
+                    stop.wait(0.05)
                 else:
                     self._step(self.read_timeout_ms)
             except Exception:   # noqa: BLE001 - the reader thread must outlive any bug in a report
                 log.exception("controller input: unexpected error; disconnecting")
                 self._disconnect("internal error")
-                self._stop.wait(0.5)
+                stop.wait(0.5)
 
     def _emit(self, kind: str, info: DeviceInfo, reason: str = "") -> None:
         event = ControllerEvent(kind, info, self.clock(), reason)

@@ -390,11 +390,22 @@ class Gallery:
             if now >= next_check:
                 next_check = now + 1.0
                 supervisor.check()
+                self._check_input()
                 self._report(output, now - start)
                 self.notifier.alive()  # the loop turns: systemd's watchdog is fed
         self._report(output, self.clock() - start)
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
+
+    def _check_input(self) -> None:
+        """The controller's reader thread has a heartbeat too: a dead or hung one is replaced
+        (the visitor sees a neutral stick for a moment, never a frozen one)."""
+        after = self.cfg.supervision.heartbeat_seconds
+        if self.controller.stalled(after):
+            log.warning("controller input stalled (no turn for %.0f s); restarting it", after,
+                        extra={"part": "input"})
+            self.board.record_restart("input")
+            self.controller.restart()
 
     def _recover_playback(self) -> None:
         """Drop what is playing: the next tick picks a clip again."""
@@ -427,7 +438,7 @@ class Gallery:
             b.set_part(part.name, "running" if part.alive else
                        "paused" if part.paused else "failed")
         b.set_part("playback", "running")  # this loop; a hung one is systemd's watchdog's job
-        b.set_part("input", "running" if getattr(self.controller, "reading", True) else "failed")
+        b.set_part("input", "running")
 
     def _cache_bytes(self) -> int:
         """GPU frame cache: the frames of two clips (the one playing and the one fading out),
