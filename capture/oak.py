@@ -1,11 +1,13 @@
 """OAK cameras through depthai v3, and the same consumer on a host-only replay pipeline.
 
-Both sources read BGR888i ``ImgFrame`` messages from a small output queue with
-:func:`take_image`; a closed queue (``MessageQueue.QueueException``) means the pipeline is gone.
-On a device that is an unplug or X_LINK error and :class:`capture.live.LiveFeed` reconnects; on
-``depthai-replay:PATH`` (``dai.Pipeline(False)`` + ``ReplayVideo``, no device) it is the end of the
-file. depthai searches for 11 s by default when no device is there; we set
-``DEPTHAI_SEARCH_TIMEOUT`` (milliseconds) short unless the user set it.
+Both sources are read by one consumer (:class:`_PipelineSource`): a :class:`capture.live.LiveFeed`
+over a :class:`_PipelineConnection`, which takes BGR888i ``ImgFrame`` messages from a small output
+queue with :func:`take_image`. A closed queue (``MessageQueue.QueueException``) means the pipeline
+is gone: on a device that is an unplug or X_LINK error, and the feed rebuilds the pipeline with
+backoff. ``depthai-replay:PATH`` (``dai.Pipeline(False)`` + ``ReplayVideo``, no device) goes through
+the same code, which is how the tests exercise the OAK's reconnect; there a closed queue whose
+pipeline stopped by itself is the end of the file. depthai searches for 11 s by default when no
+device is there; we set ``DEPTHAI_SEARCH_TIMEOUT`` (milliseconds) short unless the user set it.
 
 ``properties`` describe what arrives, not what was asked for: ``open()`` waits for the first
 ``ImgFrame`` and takes width and height from its image (a camera may not offer the requested
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import threading
 import time
 from collections.abc import Callable
 
@@ -26,7 +29,7 @@ import cv2
 import depthai as dai
 import numpy as np
 
-from capture.errors import EndOfStream, SourceNotFound, SourceStalled
+from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalled
 from capture.live import LiveFeed
 from capture.source import Source, SourceProperties
 
@@ -98,11 +101,52 @@ def list_oak_devices(search_seconds: float = 0.5) -> list[tuple[str, str, str]]:
 
 
 class _PipelineConnection:
-    def __init__(self, device, pipeline, queue):
+    """One started pipeline and its output queue, read by :class:`LiveFeed`'s reader thread.
+
+    ``first`` is an image the probe already took from the queue; the first read hands it out.
+    ``credits`` (a semaphore), when given, makes every read wait until the consumer has taken the
+    previous frame, so a blocking replay queue loses nothing to the newest-frame-only feed;
+    ``closing`` ends that wait. ``ended`` is set when a closed queue is the pipeline ending by
+    itself (a ReplayVideo that reached the end of its file), not a lost device.
+    """
+
+    def __init__(self, device, pipeline, queue, *, first: np.ndarray | None = None,
+                 credits: threading.Semaphore | None = None,
+                 closing: threading.Event | None = None, ended: threading.Event | None = None):
         self.device, self.pipeline, self.queue = device, pipeline, queue
+        self.first, self.credits, self.closing, self.ended = first, credits, closing, ended
 
     def read(self):
-        return take_image(self.queue, 0.5)
+        if self.credits is not None:
+            while not self.credits.acquire(timeout=0.05):
+                if self.closing is not None and self.closing.is_set():
+                    return None
+        try:
+            if self.first is not None:
+                image, self.first = self.first, None
+            else:
+                image = take_image(self.queue, 0.5)
+        except ConnectionResetError:
+            self._give_back()
+            if self.ended is not None and self._stopped_by_itself():
+                self.ended.set()
+            raise
+        if image is None:
+            self._give_back()
+        return image
+
+    def _give_back(self) -> None:
+        if self.credits is not None:
+            self.credits.release()
+
+    def _stopped_by_itself(self, wait: float = 0.5) -> bool:
+        """ReplayVideo at the end of its file stops the pipeline; a lost queue leaves it running."""
+        end = time.monotonic() + wait
+        while self.pipeline.isRunning():
+            if time.monotonic() >= end:
+                return False
+            time.sleep(0.01)
+        return True
 
     def close(self) -> None:
         self.pipeline.stop()
@@ -110,7 +154,54 @@ class _PipelineConnection:
             self.device.close()
 
 
-class DepthaiSource(Source):
+class _PipelineSource(Source):
+    """What both depthai sources share: a :class:`LiveFeed` over :class:`_PipelineConnection`
+    objects, reconnected with backoff after an X_LINK error or a closed queue."""
+
+    _feed: LiveFeed | None = None
+    _ended: threading.Event | None = None  # set when a finite pipeline has played to its end
+    _credits: threading.Semaphore | None = None  # one per frame the consumer may be handed
+    _closing: threading.Event | None = None
+
+    @property
+    def feed(self) -> LiveFeed | None:
+        """Counters (reconnects, dropped) for monitoring."""
+        return self._feed
+
+    def _start_feed(self, connection: _PipelineConnection, shape: tuple[int, int, int],
+                    reconnect: Callable[[], _PipelineConnection], name: str,
+                    options: dict) -> None:
+        self._feed = LiveFeed(reconnect, shape, name=name, **options)
+        self._feed.start(connection)
+
+    def _next(self, deadline: float):
+        if self._ended is None:
+            return self._give(self._feed.take(deadline))
+        while True:  # wait in short slices so that the end of a file is seen at once
+            try:
+                return self._give(self._feed.take(min(deadline, self._clock() + 0.05)))
+            except (SourceStalled, DeviceLost):
+                if self._ended.is_set():
+                    try:  # the last frame may have arrived just before the queue closed
+                        return self._give(self._feed.take(self._clock()))
+                    except (SourceStalled, DeviceLost):
+                        raise EndOfStream(f"{self.spec}: end of replay") from None
+                if self._clock() >= deadline:
+                    raise
+
+    def _give(self, taken):
+        if self._credits is not None:
+            self._credits.release()  # the reader may fetch the next frame
+        return taken
+
+    def _close(self) -> None:
+        if self._closing is not None:
+            self._closing.set()
+        self._feed.stop()
+        self._feed = None
+
+
+class DepthaiSource(_PipelineSource):
     """A colour camera of an OAK device; ``device_id`` is a device id, a name or IP, or None."""
 
     def __init__(self, device_id: str | None = None, *, width: int = 1280, height: int = 720,
@@ -125,7 +216,6 @@ class DepthaiSource(Source):
         self._search_timeout = search_timeout
         self._feed_options = dict(stall_timeout=stall_timeout, backoff_initial=backoff_initial,
                                   backoff_max=backoff_max, clock=clock)
-        self._feed: LiveFeed | None = None
 
     @classmethod
     def from_spec(cls, argument: str, **options) -> "DepthaiSource":
@@ -159,9 +249,8 @@ class DepthaiSource(Source):
         except BaseException:
             connection.close()
             raise
-        self._feed = LiveFeed(lambda: self._connect()[0], (height, width, 3),
-                              name=f"OAK {device_id}", **self._feed_options)
-        self._feed.start(connection)
+        self._start_feed(connection, (height, width, 3), lambda: self._connect()[0],
+                         f"OAK {device_id}", self._feed_options)
         return SourceProperties(width, height, fps, "BGR888i", f"OAK {device_id}")
 
     def _probe(self, connection: "_PipelineConnection", device_id: str,
@@ -189,27 +278,32 @@ class DepthaiSource(Source):
                 messages.append(message)
         return width, height, measured_fps(messages, wanted_fps)
 
-    def _next(self, deadline: float):
-        return self._feed.take(deadline)
 
-    def _close(self) -> None:
-        self._feed.stop()
-        self._feed = None
-
-
-class DepthaiReplaySource(Source):
+class DepthaiReplaySource(_PipelineSource):
     """A video file played by depthai's own ``ReplayVideo`` node on the host, no device needed.
+
+    It is read by the same consumer as an OAK (:class:`_PipelineSource`: a :class:`LiveFeed` over
+    a :class:`_PipelineConnection`), so the tests exercise the OAK's reconnect path: when the
+    output queue closes while the pipeline still runs (what depthai does when a device is lost),
+    the pipeline is rebuilt with backoff and the file plays again from its start, with indices
+    and timestamps still monotonic; while it cannot be rebuilt (the file is gone) a read past its
+    deadline raises ``DeviceLost`` and it keeps trying. A closed queue with the pipeline stopped
+    by itself is the end of a non-looping file: ``EndOfStream``.
 
     ``width`` and ``height`` (both or neither) ask ``ReplayVideo`` to scale the frames; the
     ``properties`` report the size of the frames it delivers either way.
 
-    ``pace=True`` plays at the file's rate into a non-blocking queue, as a camera would;
-    ``pace=False`` plays as fast as the consumer reads, through a blocking queue (no drops).
+    ``pace=True`` plays at the file's rate into a non-blocking queue, as a camera would (a slow
+    consumer gets the newest frame; ``stall_timeout`` s without one rebuilds the pipeline);
+    ``pace=False`` plays as fast as the consumer reads, through a blocking queue (no drops: each
+    frame is fetched only once the previous one was taken, so there is no stall watchdog).
     """
 
     def __init__(self, path: str, *, pace: bool = True, loop: bool = False,
                  width: int | None = None, height: int | None = None,
-                 first_frame_timeout: float = 5.0, clock: Callable[[], float] = time.monotonic):
+                 first_frame_timeout: float = 5.0, stall_timeout: float = 3.0,
+                 backoff_initial: float = 0.1, backoff_max: float = 2.0,
+                 clock: Callable[[], float] = time.monotonic):
         super().__init__(clock=clock)
         self.spec = f"depthai-replay:{path}"
         self._path, self._pace, self._loop = path, pace, loop
@@ -217,13 +311,34 @@ class DepthaiReplaySource(Source):
             raise TypeError("depthai-replay: give both width and height, or neither")
         self._size = None if width is None else (int(width), int(height))
         self._first_frame_timeout = first_frame_timeout
-        self._pipeline = None
-        self._queue = None
-        self._pending = None  # the first frame, read by open() to learn its size
+        self._feed_options = dict(stall_timeout=stall_timeout if pace else _NO_WATCHDOG,
+                                  backoff_initial=backoff_initial, backoff_max=backoff_max,
+                                  clock=clock)
+        self._fps = 30.0
 
     @classmethod
     def from_spec(cls, argument: str, **options) -> "DepthaiReplaySource":
         return cls(argument, **options)
+
+    def _connect(self) -> _PipelineConnection:
+        """A started host-only pipeline playing the file from its start."""
+        if self._ended is not None and self._ended.is_set():
+            raise EndOfStream(f"{self.spec}: played to its end")
+        if not os.path.isfile(self._path):
+            raise SourceNotFound(f"depthai-replay: {self._path}: no such file")
+        pipeline = dai.Pipeline(False)
+        replay = pipeline.create(dai.node.ReplayVideo)
+        replay.setReplayVideoFile(self._path)
+        replay.setOutFrameType(dai.ImgFrame.Type.BGR888i)
+        replay.setLoop(self._loop)
+        if self._size is not None:
+            replay.setSize(*self._size)
+        # ReplayVideo's own default rate is not the file's
+        replay.setFps(self._fps if self._pace else 10_000.0)
+        queue = replay.out.createOutputQueue(maxSize=2, blocking=not self._pace)
+        pipeline.start()
+        return _PipelineConnection(None, pipeline, queue, credits=self._credits,
+                                   closing=self._closing, ended=self._ended)
 
     def _open(self) -> SourceProperties:
         if not os.path.isfile(self._path):
@@ -234,45 +349,25 @@ class DepthaiReplaySource(Source):
         cap.release()
         if width <= 0 or height <= 0:
             raise SourceNotFound(f"depthai-replay: {self._path}: not a readable video")
-        pipeline = dai.Pipeline(False)
-        replay = pipeline.create(dai.node.ReplayVideo)
-        replay.setReplayVideoFile(self._path)
-        replay.setOutFrameType(dai.ImgFrame.Type.BGR888i)
-        replay.setLoop(self._loop)
-        if self._size is not None:
-            replay.setSize(*self._size)
-        fps = fps if fps > 0 else 30.0
-        replay.setFps(fps if self._pace else 10_000.0)  # ReplayVideo's own default is not the file's
-        self._queue = replay.out.createOutputQueue(maxSize=2, blocking=not self._pace)
-        pipeline.start()
-        self._pipeline = pipeline
+        self._fps = fps if fps > 0 else 30.0
+        self._ended = None if self._loop else threading.Event()
+        self._credits = None if self._pace else threading.Semaphore(1)
+        self._closing = threading.Event()
+        connection = self._connect()
         try:
-            first = first_frame(self._queue, self._first_frame_timeout, self._clock)
+            first = first_frame(connection.queue, self._first_frame_timeout, self._clock)
         except ConnectionResetError:
             first = None
         if first is None:
-            self._close()
+            connection.close()
             raise SourceNotFound(f"depthai-replay: {self._path}: ReplayVideo delivered no frame")
-        message, image, arrival = first
-        self._pending = (image, arrival)  # handed out by the first read
+        message, image, _ = first
+        connection.first = image  # handed out by the first read
         width, height = frame_size(message, image)
-        return SourceProperties(width, height, fps, "BGR888i",
-                                f"depthai ReplayVideo {self._path}")
+        name = f"depthai ReplayVideo {self._path}"
+        self._start_feed(connection, (height, width, 3), self._connect, name, self._feed_options)
+        return SourceProperties(width, height, self._fps, "BGR888i", name)
 
-    def _next(self, deadline: float):
-        if self._pending is not None:
-            pending, self._pending = self._pending, None
-            return pending
-        while True:
-            try:
-                image = take_image(self._queue, min(deadline - self._clock(), 0.1))
-            except ConnectionResetError:
-                raise EndOfStream(f"{self._path}: end of replay") from None
-            if image is not None:
-                return image, self._clock()
-            if self._clock() >= deadline:
-                raise SourceStalled(f"depthai-replay {self._path}: no frame before the deadline")
 
-    def _close(self) -> None:
-        self._pipeline.stop()
-        self._pipeline = self._queue = self._pending = None
+# pace=False waits for the consumer, which may pause for as long as it likes
+_NO_WATCHDOG = 1e6

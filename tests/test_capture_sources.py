@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from capture import (BackendNotInstalled, ClipError, EndOfStream, SourceNotFound,
-                     SourceStalled, UnknownBackend, open_source, parse_spec, register_backend)
+from capture import (BackendNotInstalled, ClipError, DeviceLost, EndOfStream, SourceNotFound,
+                     SourceStalled, UnknownBackend, open_source, parse_spec,
+                     register_backend)
 from test_capture_support import best_match, close_to, write_clip
 
 TREE = Path(__file__).resolve().parents[2] / "shared" / "clips" / "tree.avi"
@@ -109,6 +110,86 @@ def test_depthai_replay_properties_are_the_delivered_frames_not_the_file(clip):
     assert [best_match(f.image, scaled) for f in frames] == list(range(len(frames)))  # frame 0 kept
     with pytest.raises(UnknownBackend, match="both width and height"):
         open_source(f"depthai-replay:{path}", width=320)
+
+
+def replay_recording_connections(path, **options):
+    """A depthai-replay source recording every (re)connection: (source, times, connections)."""
+    from capture.oak import DepthaiReplaySource
+    source = DepthaiReplaySource(str(path), **options)
+    attempts, connections = [], []
+    connect = source._connect
+
+    def recording():
+        attempts.append(time.monotonic())
+        connection = connect()
+        connections.append(connection)
+        return connection
+
+    source._connect = recording
+    return source, attempts, connections
+
+
+def lose_device(connection):
+    """What depthai does when an OAK goes: the output queue closes under a running pipeline."""
+    connection.queue.close()
+
+
+def read_frames(source, count, timeout=5.0):
+    return [source.read(timeout=timeout) for _ in range(count)]
+
+
+def test_depthai_replay_reconnects_after_a_lost_queue(clip):
+    """The OAK consumer path: a closed queue mid-stream rebuilds the pipeline, nothing skipped."""
+    pytest.importorskip("depthai")
+    path, images = clip
+    source, attempts, connections = replay_recording_connections(path, pace=False)
+    with source:
+        before = read_frames(source, 10)
+        lose_device(connections[-1])
+        after = read_frames(source, 20)
+        reconnects = source.feed.reconnects
+    assert reconnects == 1 and len(connections) == 2
+    frames = before + after
+    assert [f.index for f in frames] == list(range(30))
+    assert all(b.timestamp > a.timestamp for a, b in zip(frames, frames[1:]))
+    assert [best_match(f.image, images) for f in before] == list(range(10))
+    # the rebuilt pipeline plays the file from its start; at most one frame of the old one is
+    # still in the feed (pace=False fetches a frame only after the previous one was taken)
+    matches = [best_match(f.image, images) for f in after]
+    restart = matches.index(0)
+    assert matches[:restart] in ([], [10])
+    assert matches[restart:] == list(range(len(matches) - restart))
+
+
+def test_depthai_replay_that_never_comes_back_is_a_lost_device_with_backoff(clip, tmp_path):
+    """While the pipeline cannot be rebuilt, reads raise DeviceLost saying why (as V4L2 does),
+    attempts are spaced by a growing backoff, and frames resume when it can be rebuilt."""
+    pytest.importorskip("depthai")
+    path, _ = clip
+    source, attempts, connections = replay_recording_connections(
+        path, loop=True, backoff_initial=0.05, backoff_max=0.4)
+    gone = tmp_path / "gone.avi"
+    with source:
+        before = read_frames(source, 5)
+        path.rename(gone)  # the device will not come back
+        lose_device(connections[-1])
+        time.sleep(1.3)
+        with pytest.raises(DeviceLost, match=r"cannot reconnect .*no such file.*reconnecting"):
+            source.read(timeout=0.2)
+        with pytest.raises(ConnectionResetError):  # the builtin callers catch
+            source.read(timeout=0.1)
+        failed = list(attempts[1:])
+        gone.rename(path)
+        after = read_frames(source, 10, timeout=2.0)
+        reconnects = source.feed.reconnects
+    assert len(connections) == 2 and reconnects == 1
+    gaps = [b - a for a, b in zip(failed, failed[1:])]
+    assert 4 <= len(failed) <= 9, failed  # backing off, not spinning
+    assert all(b >= 0.8 * a for a, b in zip(gaps, gaps[1:])), gaps  # growing...
+    assert gaps[0] < 0.2 and max(gaps) < 0.4 + 0.3, gaps  # ...from initial up to the maximum
+    frames = before + after
+    assert [f.index for f in frames] == list(range(15))
+    assert all(b.timestamp > a.timestamp for a, b in zip(frames, frames[1:]))
 
 
 class FakeOak:
