@@ -1,8 +1,14 @@
 """How fast the recorder records 1280x720, what CPU it takes, and how soon frames reach analysis.
 
 A synthetic camera (a moving gradient with noise, so JPEG has real work) is fed to the Recorder
-as fast as it accepts frames, with a consumer thread reading ``Recorder.feed()``. Latency is from
-the frame's arrival timestamp to the consumer receiving it. The floor, measured in the same run,
+as fast as it accepts frames, with a consumer thread reading ``Recorder.feed()``: that gives the
+sustained rate and CPU. Latency is measured in a second run the way a camera delivers: the same
+images come from a 30 fps camera behind the real ``V4L2Source`` (``cv2.VideoCapture`` replaced at
+the lowest level, as the tests do), whose ``LiveFeed`` stamps each frame's arrival the moment the
+capture's ``read()`` returns it; the loop reads the source and writes to the recorder, and a
+consumer of ``Recorder.feed()`` notes when it gets each frame. So the figure covers source ->
+LiveFeed -> ``Source.read`` -> recorder -> analysis, not only the recorder. The floor, measured in
+the same run,
 is the raw rate of ``cv2.imencode`` JPEG at the same size and quality on this machine: the
 recorder cannot beat it on one encoder thread, and the ratio says what the rest costs.
 
@@ -22,6 +28,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from capture import ClipLibrary, Frame, Recorder  # noqa: E402
+from capture.v4l2 import V4L2Source  # noqa: E402
 
 W, H = 1280, 720
 
@@ -45,9 +52,7 @@ def encode_floor(images, quality: int) -> float:
 def record(images, quality: int, store: str) -> dict:
     recorder = Recorder(ClipLibrary(store), quality=quality)
     recorder.start("bench", fps=30.0, size=(W, H), source="benchmark")
-    latencies = []
-    consumer = threading.Thread(
-        target=lambda: latencies.extend(time.monotonic() - f.timestamp for f in recorder.feed()))
+    consumer = threading.Thread(target=lambda: sum(1 for _ in recorder.feed()))
     consumer.start()
     cpu, wall = time.process_time(), time.perf_counter()
     for i, image in enumerate(images):
@@ -56,9 +61,64 @@ def record(images, quality: int, store: str) -> dict:
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     consumer.join()
     assert clip.frames == len(images)
+    return dict(fps=len(images) / wall, cpu=cpu / wall, bytes=clip.size_bytes / len(images))
+
+
+class PacedCapture:
+    """The ``cv2.VideoCapture`` surface V4L2Source uses, delivering ``images`` at ``fps``."""
+
+    def __init__(self, images, fps: float):
+        self.images, self.period = images, 1.0 / fps
+        self.produced = 0
+        self._next = time.monotonic()
+
+    def isOpened(self):
+        return True
+
+    def set(self, prop, value):
+        return True
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FRAME_WIDTH: W, cv2.CAP_PROP_FRAME_HEIGHT: H,
+                cv2.CAP_PROP_FPS: 1.0 / self.period,
+                cv2.CAP_PROP_FOURCC: cv2.VideoWriter_fourcc(*"MJPG")}.get(prop, 0.0)
+
+    def read(self):
+        delay = self._next - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        self._next = max(self._next + self.period, time.monotonic() - self.period)
+        image = self.images[self.produced % len(self.images)]
+        self.produced += 1
+        return True, image  # LiveFeed stamps the arrival right after this returns
+
+    def release(self):
+        pass
+
+
+def live_latency(images, quality: int, store: str, fps: float = 30.0) -> dict:
+    """Frames from a paced camera through V4L2Source/LiveFeed into the recorder."""
+    capture = PacedCapture(images, fps)
+    device = os.path.join(store, "video-bench")
+    open(device, "w").close()  # V4L2Source checks that the device node exists
+    source = V4L2Source(device, width=W, height=H, fps=fps, sysfs=store,
+                        capture_factory=lambda path, api: capture)
+    recorder = Recorder(ClipLibrary(os.path.join(store, "live")), quality=quality)
+    recorder.start("bench-live", fps=fps, size=(W, H), source="benchmark camera")
+    latencies = []
+    consumer = threading.Thread(
+        target=lambda: latencies.extend(time.monotonic() - f.timestamp for f in recorder.feed()))
+    consumer.start()
+    with source:
+        for _ in range(len(images)):
+            recorder.write(source.read(timeout=2.0))
+        produced, dropped = capture.produced, source.feed.dropped
+    clip = recorder.finish()
+    consumer.join()
+    assert clip.frames == len(images)
     lat = np.array(latencies) * 1000
-    return dict(fps=len(images) / wall, cpu=cpu / wall, bytes=clip.size_bytes / len(images),
-                p50=np.percentile(lat, 50), p99=np.percentile(lat, 99), max=lat.max())
+    return dict(p50=np.percentile(lat, 50), p99=np.percentile(lat, 99), max=lat.max(),
+                produced=produced, dropped=dropped)
 
 
 def main() -> None:
@@ -71,6 +131,7 @@ def main() -> None:
     floor = encode_floor(images[:100], args.quality)
     with tempfile.TemporaryDirectory() as store:
         r = record(images, args.quality, store)
+        live = live_latency(images, args.quality, store)
     print(f"capture benchmark: {args.frames} frames {W}x{H}, JPEG quality {args.quality}, "
           f"{os.cpu_count()} CPUs, cv2 {cv2.__version__} ({cv2.getNumThreads()} threads)")
     print(f"{'measure':<44} {'value':>10}")
@@ -79,9 +140,10 @@ def main() -> None:
     print(f"{'ratio recorder / floor':<44} {r['fps'] / floor:>10.2f}")
     print(f"{'recorder CPU, cores busy (process/wall)':<44} {r['cpu']:>10.2f}")
     print(f"{'bytes per frame on disk':<44} {r['bytes']:>10.0f}")
-    print(f"{'arrival -> analysis latency p50, ms':<44} {r['p50']:>10.2f}")
-    print(f"{'arrival -> analysis latency p99, ms':<44} {r['p99']:>10.2f}")
-    print(f"{'arrival -> analysis latency max, ms':<44} {r['max']:>10.2f}")
+    print(f"{'source arrival -> analysis latency p50, ms':<44} {live['p50']:>10.2f}")
+    print(f"{'source arrival -> analysis latency p99, ms':<44} {live['p99']:>10.2f}")
+    print(f"{'source arrival -> analysis latency max, ms':<44} {live['max']:>10.2f}")
+    print(f"{'  (30 fps camera; frames dropped by source)':<44} {live['dropped']:>10d}")
     print(f"{'headroom over a 30 fps camera':<44} {r['fps'] / 30:>10.1f}x")
 
 
