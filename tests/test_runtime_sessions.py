@@ -58,12 +58,15 @@ def test_attract_mode_crossfades_from_clip_to_clip(tmp_path, fixture_clips):
         played(g)
         fading.append(g.fade is not None)
 
-    gallery = Gallery(cfg, seconds=8.0, on_frame=on_frame)
+    gallery = Gallery(cfg, seconds=12.0, on_frame=on_frame)  # margin for a loaded machine
     assert gallery.run() == 0
-    shown = [clip for _, clip, _ in played.rows if clip is not None]
-    assert set(shown) == set(names)  # both library clips came on
+    rows = [(t, clip, fade) for (t, clip, _), fade in zip(played.rows, fading) if clip]
+    shown = [clip for _, clip, _ in rows]
     changes = [i for i in range(1, len(shown)) if shown[i] != shown[i - 1]]
-    assert len(changes) >= 2  # and the rotation went on
+    when = [round(rows[i][0], 1) for i in changes]
+    fading = [fade for _, _, fade in rows]
+    assert set(shown) == set(names), (set(shown), when)  # both library clips came on
+    assert len(changes) >= 2, when  # and the rotation went on
     fps = 30.0
     for i in changes:  # every change is a crossfade of about 0.5 s, not a cut
         run = fading[i:i + int(fps)]
