@@ -67,10 +67,10 @@ def test_attract_mode_crossfades_from_clip_to_clip(tmp_path, fixture_clips):
     fading = [fade for _, _, fade in rows]
     assert set(shown) == set(names), (set(shown), when)  # both library clips came on
     assert len(changes) >= 2, when  # and the rotation went on
-    fps = 30.0
-    for i in changes:  # every change is a crossfade of about 0.5 s, not a cut
-        run = fading[i:i + int(fps)]
-        assert 0.3 * fps <= sum(run) <= 0.7 * fps, run
+    fade_frames = 15  # crossfade_seconds at the 30 fps display rate, counted in frames drawn
+    for i in changes:  # every change is a crossfade of 0.5 s, not a cut
+        run = next((k for k, f in enumerate(fading[i:]) if not f), len(fading) - i)
+        assert fade_frames - 2 <= run <= fade_frames + 1 or i + run == len(fading), (i, run)
 
 
 def test_sigterm_keeps_the_clip_being_recorded_and_exits_cleanly(tmp_path, fixture_clips):
