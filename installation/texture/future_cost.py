@@ -96,8 +96,7 @@ def initial_policy(cost_p: np.ndarray) -> np.ndarray:
     n = cost_p.shape[0]
     rows = np.arange(n)
     policy = np.minimum(rows + 1, n - 1)
-    back = np.tril(np.where(np.isfinite(cost_p), cost_p, np.inf))
-    back[np.triu_indices(n, 1)] = np.inf
+    back = np.where(np.tri(n, dtype=bool), cost_p, np.inf)  # j <= i: the backward jumps
     flat = int(np.argmin(back))
     s, d = divmod(flat, n)
     if not np.isfinite(back[s, d]):

@@ -38,10 +38,12 @@ def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
     if sigma <= 0:
         raise ValueError(f"sigma must be positive, got {sigma}")
     row_min = np.min(future, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", over="ignore"):
-        z = np.where(np.isfinite(future), (future - np.where(np.isfinite(row_min), row_min, 0.0))
-                     / sigma, np.inf)
-    p = np.exp(-z)
+    row_min[~np.isfinite(row_min)] = 0.0  # a row of +inf stays +inf, so all zero after exp
+    # in place, one N x N temporary: F has no NaN and no -inf, so +inf - min = +inf -> exp 0
+    p = np.subtract(future, row_min, dtype=np.float64)
+    with np.errstate(over="ignore"):  # a huge F / sigma is -inf, exp gives 0: as it should
+        p *= -1.0 / sigma
+    np.exp(p, out=p)
     total = p.sum(axis=1, keepdims=True)
     np.divide(p, total, out=p, where=total > 0)
     return p
