@@ -10,6 +10,7 @@ import numpy as np
 from installation.clip_analysis import load_and_analyze
 from installation.commands import HelpFormatter
 from installation.texture.analysis import Analysis, TextureParams
+from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
 
 DEFAULTS = TextureParams()
@@ -113,31 +114,6 @@ def run_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def parse_span(text: str, what: str) -> tuple[int, int]:
-    try:
-        a, b = (int(v) for v in text.split(":"))
-    except ValueError:
-        raise ValueError(f"{what} {text!r} must look like A:B (two whole numbers)") from None
-    if not 1 <= a <= b:
-        raise ValueError(f"{what} {text!r} needs 1 <= A <= B")
-    return a, b
-
-
-def parse_ranges(text: str) -> tuple[tuple[int, int], ...]:
-    """'A:B,C:D' -> ((A, B), (C, D)); checked against the clip once it is loaded."""
-    ranges = []
-    for part in text.split(","):
-        try:
-            a, b = (int(v) for v in part.split(":"))
-        except ValueError:
-            raise ValueError(f"--ranges {text!r}: each range must look like A:B (two frame "
-                             "numbers), comma-separated") from None
-        if not 0 <= a <= b:
-            raise ValueError(f"--ranges: {a}:{b} must have 0 <= A <= B")
-        ranges.append((a, b))
-    return tuple(ranges)
-
-
 def check_steer_region(steer, region_ids: list[int]) -> None:
     """--steer-region must name a region the clip has (0 is the whole picture)."""
     if steer is not None and steer.region is not None and steer.region not in [0, *region_ids]:
@@ -152,7 +128,7 @@ def run_synth(args: argparse.Namespace) -> int:
                                     synthesize_any, write_json)
     options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
                            crossfade=args.crossfade,
-                           loop_range=parse_span(args.loop_range, "--loop-range")
+                           loop_range=parse_span(args.loop_range, "--loop-range", low=1)
                            if args.loop_range else None)
     steer = None
     if args.controller and args.controller != "none":
@@ -168,7 +144,8 @@ def run_synth(args: argparse.Namespace) -> int:
             raise ValueError(f"--range-count must be 1 or more (got {range_count})")
         steer = Steer(args.controller, args.control or (mapping.mode if mapping else "direction"),
                       None if args.steer_region == "all" else int(args.steer_region),
-                      ranges=parse_ranges(args.ranges) if args.ranges else None,
+                      ranges=tuple(parse_span(r, "--ranges") for r in args.ranges.split(","))
+                      if args.ranges else None,
                       range_count=range_count, mapping=mapping)
         if not args.regions:
             check_steer_region(steer, [])

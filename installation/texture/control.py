@@ -14,14 +14,21 @@ def mean_cost(cost_p: np.ndarray) -> float:
     return float(vals.mean()) if vals.size else 1.0
 
 
+def parse_span(text: str, what: str, low: int = 0) -> tuple[int, int]:
+    """'A:B' -> (A, B) with ``low`` <= A <= B; ``what`` names the option in the error."""
+    try:
+        a, b = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise ValueError(f"{what} {text!r} must look like A:B (two whole numbers)") from None
+    if not low <= a <= b:
+        raise ValueError(f"{what} {text!r} needs {low} <= A <= B")
+    return a, b
+
+
 def parse_range(text: str, n: int) -> tuple[int, int]:
     """'A:B' -> (A, B), inclusive 0-based frames, checked against a clip of n frames."""
-    try:
-        a_text, b_text = text.split(":")
-        a, b = int(a_text), int(b_text)
-    except ValueError:
-        raise ValueError(f"target range {text!r} must look like A:B (two frame numbers)") from None
-    if not (0 <= a <= b < n):
+    a, b = parse_span(text, "target range")
+    if b >= n:
         raise ValueError(f"target range {a}:{b} must lie within frames 0:{n - 1} with A <= B")
     return a, b
 
