@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,9 +49,3 @@ class Played:
         show = gallery.show
         self.rows.append((time.monotonic() - self.start, show.clip_id if show else None,
                           show.shown[-1] if show and show.shown else None))
-
-
-def run_in_thread(gallery) -> threading.Thread:
-    t = threading.Thread(target=gallery.run, daemon=True)
-    t.start()
-    return t

@@ -63,7 +63,7 @@ def _list(source) -> int:
 
 def _record(source, args) -> int:
     from installation.controllers.descriptor import ReportDescriptor
-    from installation.controllers.devices import find_controllers
+    from installation.controllers.devices import close_quietly, find_controllers
     from installation.controllers.recording import RecordingWriter
     if args.seconds <= 0:
         raise UserError("--seconds must be positive")
@@ -82,7 +82,7 @@ def _record(source, args) -> int:
     try:
         dev.set_nonblocking(True)
         descriptor = bytes(dev.get_report_descriptor())
-        size = max(64, ReportDescriptor.parse(descriptor).max_input_size + 1)
+        size = ReportDescriptor.parse(descriptor).read_size
         print(f"recording {info.product or info.path_str} ({info.path_str}) for {args.seconds:g} s "
               f"to {args.record}", file=sys.stderr)
         with RecordingWriter(args.record, descriptor, vendor_id=info.vendor_id,
@@ -101,8 +101,5 @@ def _record(source, args) -> int:
                       f"kept {writer.count} reports", file=sys.stderr)
             print(f"{writer.count} reports written to {args.record}", file=sys.stderr)
     finally:
-        try:
-            dev.close()
-        except Exception:  # noqa: BLE001
-            pass
+        close_quietly(dev)
     return 0

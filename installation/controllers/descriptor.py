@@ -25,6 +25,7 @@ Choices where parsers differ (written down so that nobody has to rediscover them
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
@@ -190,13 +191,17 @@ class ReportDescriptor:
         from installation.controllers.parser import parse_descriptor
         return parse_descriptor(bytes(data))
 
-    @classmethod
-    def from_hex(cls, text: str) -> "ReportDescriptor":
-        return cls.parse(bytes.fromhex(text.replace(",", " ").replace("0x", "")))
+    @functools.cached_property
+    def numbered(self) -> bool:
+        """Reports carry a report id byte (asked for every report read: computed once)."""
+        return any(rid is not None for _, rid in self.reports)
 
     @property
-    def numbered(self) -> bool:
-        return any(rid is not None for _, rid in self.reports)
+    def controller_application(self) -> int:
+        """The first game-controller application (page << 16 | usage), else the first one,
+        else 0."""
+        games = [a for a in self.applications if (a >> 16, a & 0xFFFF) in U.GAME_CONTROLLER_USAGES]
+        return (games or self.applications or [0])[0]
 
     @property
     def input_reports(self) -> dict[int | None, Report]:
@@ -218,3 +223,8 @@ class ReportDescriptor:
     @property
     def max_input_size(self) -> int:
         return max((r.size for r in self.input_reports.values()), default=0)
+
+    @property
+    def read_size(self) -> int:
+        """Bytes to ask a device read for: the largest input report plus its id byte."""
+        return max(64, self.max_input_size + 1)

@@ -164,15 +164,17 @@ def probe_usage(source, info: DeviceInfo) -> DeviceInfo:
     except (OSError, ValueError) as exc:
         return replace(info, note=f"cannot read report descriptor: {exc}")
     finally:
-        try:
-            dev.close()
-        except Exception:  # noqa: BLE001 - closing a vanished device must not matter
-            pass
-    for app in desc.applications:
-        if (app >> 16, app & 0xFFFF) in U.GAME_CONTROLLER_USAGES:
-            return replace(info, usage_page=app >> 16, usage=app & 0xFFFF)
-    app = desc.applications[0] if desc.applications else 0
+        close_quietly(dev)
+    app = desc.controller_application
     return replace(info, usage_page=app >> 16, usage=app & 0xFFFF)
+
+
+def close_quietly(dev) -> None:
+    """Close a device that may have vanished: failing to close it must not matter."""
+    try:
+        dev.close()
+    except Exception:  # noqa: BLE001
+        pass
 
 
 def find_controllers(source=None, *, include_unknown: bool = False,

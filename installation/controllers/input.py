@@ -27,7 +27,8 @@ from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
 from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                              auto_source, find_controllers, load_backend)
+                                              auto_source, close_quietly, find_controllers,
+                                              load_backend)
 from installation.controllers.mapping import ControlMapping
 from installation.controllers.recording import RealTimeClock, Recording, ReplaySource
 from installation.controllers.state import ControlState, Normaliser
@@ -218,16 +219,16 @@ class ControllerInput:
                 return
         try:
             n, timeout = 0, block_ms
-            feed = self._normaliser.feed
+            apply = self._normaliser.apply
             while n < self.max_reports_per_poll:
                 data = self._dev.read(self._read_size, timeout)
                 if not data:
                     break
-                feed(bytes(data))
+                apply(bytes(data))
                 n, timeout = n + 1, 0
-            if n:
+            if n:  # one state for the whole drain, not one per report
                 self.reports_read += n
-                self._state = self._normaliser.state
+                self._state = self._normaliser.snapshot()
         except OSError as exc:
             self._disconnect(str(exc) or "read error")
 
@@ -246,10 +247,10 @@ class ControllerInput:
                     raise ValueError("its reports have no axes, hat or buttons")
             except (OSError, ValueError) as exc:
                 self._note_failure(info, str(exc))
-                _close_quietly(dev)
+                close_quietly(dev)
                 continue
             self._dev, self._info, self._normaliser = dev, info, normaliser
-            self._read_size = max(64, descriptor.max_input_size + 1)
+            self._read_size = descriptor.read_size
             self._failed.pop(info.path, None)
             self._state = normaliser.state
             self._emit("connect", info)
@@ -266,16 +267,9 @@ class ControllerInput:
         self._state = ControlState.neutral()
         self._last_scan = self.clock()
         if dev is not None:
-            _close_quietly(dev)
+            close_quietly(dev)
             if emit and info is not None:
                 self._emit("disconnect", info, reason)
-
-
-def _close_quietly(dev) -> None:
-    try:
-        dev.close()
-    except Exception:  # noqa: BLE001 - a vanished device may fail to close; nothing to do
-        pass
 
 
 def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | None = None,
@@ -303,19 +297,11 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
         return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
     if text.lower() == "auto" or text.startswith("hidraw:"):
         path = text[len("hidraw:"):] if text.startswith("hidraw:") else None
-        try:
-            source = HidapiSource(load_backend("hidraw")) if path else auto_source()
+        try:  # a named device: whichever backend imports; auto: hidraw, then libusb
+            source = HidapiSource(load_backend()) if path else auto_source()
         except BackendUnavailable as exc:
-            if path:
-                try:
-                    source = HidapiSource(load_backend("hid"))
-                except BackendUnavailable:
-                    source = None
-            else:
-                source = None
-            if source is None:
-                log.warning("controller: %s; running without one", exc)
-                return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
+            log.warning("controller: %s; running without one", exc)
+            return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
         ctl = ControllerInput(source, path=path, clock=clock or time.monotonic, **kw)
         return ctl.start() if threaded in (None, True) else ctl
     if text.startswith("replay:"):

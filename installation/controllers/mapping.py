@@ -21,6 +21,7 @@ HID gamepads closely enough; the config may name other fields, and a list of nam
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -98,8 +99,7 @@ class ControlMapping:
     def with_mode(self, mode: str | None) -> "ControlMapping":
         if mode is None or mode == self.mode:
             return self
-        return ControlMapping(mode, self.stick, self.trigger, self.buttons, self.axis_dead_zone,
-                              self.stick_dead_zone, self.trigger_dead_zone, self.hat_steers)
+        return dataclasses.replace(self, mode=mode)
 
     @property
     def unipolar_axes(self) -> tuple[str, ...]:

@@ -25,7 +25,6 @@ from typing import Callable, Iterable, Sequence
 
 from installation.controllers.descriptor import ReportDescriptor
 from installation.controllers.devices import DeviceInfo
-from installation.controllers.usages import GAME_CONTROLLER_USAGES
 
 Clock = Callable[[], float]
 
@@ -45,10 +44,6 @@ class Recording:
     @property
     def duration(self) -> float:
         return self.reports[-1][0] if self.reports else 0.0
-
-    def header(self) -> dict:
-        return {"descriptor": self.descriptor.hex(), "vendor_id": self.vendor_id,
-                "product_id": self.product_id, "product": self.product}
 
     def save(self, path: str | Path) -> None:
         with RecordingWriter(path, self.descriptor, vendor_id=self.vendor_id,
@@ -245,9 +240,7 @@ class ReplaySource:
         self.intervals = [(float(a), float(b)) for a, b in unplug]
         self.sleep = sleep
         self.loop = loop
-        apps = ReportDescriptor.parse(self.recording.descriptor).applications
-        games = [a for a in apps if (a >> 16, a & 0xFFFF) in GAME_CONTROLLER_USAGES]
-        app = (games or apps or [0])[0]
+        app = ReportDescriptor.parse(self.recording.descriptor).controller_application
         self.info = DeviceInfo(path=path.encode(), vendor_id=self.recording.vendor_id,
                                product_id=self.recording.product_id, product=self.recording.product,
                                usage_page=app >> 16, usage=app & 0xFFFF)

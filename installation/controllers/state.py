@@ -24,7 +24,7 @@ from types import MappingProxyType
 from typing import Iterable, Mapping
 
 from installation.controllers import usages as U
-from installation.controllers.descriptor import Field, Report, ReportDescriptor
+from installation.controllers.descriptor import Field, ReportDescriptor
 
 _EMPTY: Mapping = MappingProxyType({})
 
@@ -113,7 +113,6 @@ def _is_button(f: Field) -> bool:
 
 @dataclass
 class _Plan:
-    report: Report
     axes: list[tuple[str, Field, float]] = field(default_factory=list)
     hat: tuple[str, Field] | None = None
     buttons: list[str] = field(default_factory=list)
@@ -137,7 +136,7 @@ class Normaliser:
         axes: dict[str, float] = {}
         buttons: dict[str, bool] = {}
         for rid, report in descriptor.input_reports.items():
-            plan = _Plan(report)
+            plan = _Plan()
             for f in report.fields:
                 if _is_hat(f):
                     plan.hat = plan.hat or (f.name, f)
@@ -170,10 +169,21 @@ class Normaliser:
 
     def feed(self, data: bytes | bytearray) -> ControlState:
         """Take one report as read from the device; returns (and keeps) the new state."""
+        return self.snapshot() if self.apply(data) else self.state
+
+    def snapshot(self) -> ControlState:
+        """The state after the reports applied so far (kept as ``state``)."""
+        self.state = ControlState(MappingProxyType(dict(self._axes)), self._hat,
+                                  MappingProxyType(dict(self._buttons)), True)
+        return self.state
+
+    def apply(self, data: bytes | bytearray) -> bool:
+        """Take one report into the controls without building a state (a drain of many
+        reports builds one at the end); False for a report we do not steer with."""
         rid = data[0] if self.descriptor.numbered and data else None
         plan = self._plans.get(rid)
         if plan is None:
-            return self.state                # a report we do not steer with (vendor, battery)
+            return False                     # a report we do not steer with (vendor, battery)
         raw = plan.decode(data)  # type: ignore[operator]
         for name, f, dz in plan.axes:
             if name in raw:
@@ -188,6 +198,4 @@ class Normaliser:
                 active = raw[name]
                 for n in names:
                     self._buttons[n] = n in active   # type: ignore[operator]
-        self.state = ControlState(MappingProxyType(dict(self._axes)), self._hat,
-                                  MappingProxyType(dict(self._buttons)), True)
-        return self.state
+        return True

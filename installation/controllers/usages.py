@@ -9,9 +9,7 @@ from __future__ import annotations
 
 GENERIC_DESKTOP = 0x01
 SIMULATION = 0x02
-KEYBOARD = 0x07
 BUTTON = 0x09
-CONSUMER = 0x0C
 
 JOYSTICK = 0x04
 GAME_PAD = 0x05
