@@ -53,7 +53,7 @@ path = "{out}/demo.log"
 def run_gallery(config, seconds: float | None) -> int:
     from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
-    from installation.runtime.logs import setup_logging
+    from installation.runtime.logs import setup_logging, shutdown_logging
     from installation.runtime.status import StatusBoard, StatusServer
 
     problems = check_devices(config)
@@ -70,12 +70,11 @@ def run_gallery(config, seconds: float | None) -> int:
     board = StatusBoard()
     server = StatusServer(board, config.status.listen, config.status.token)
     try:
-        print(f"status: http://{server.address[0]}:{server.address[1]}/status", file=sys.stderr)
+        print(f"status: {server.url}/status", file=sys.stderr)
         return Gallery(config, seconds=seconds, board=board).run()
     finally:
         server.close()
-        for h in handlers:
-            h.close()
+        shutdown_logging(handlers)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -41,7 +41,6 @@ class MotionDetector:
     def __init__(self, threshold: float):
         self.threshold = threshold
         self._prev: np.ndarray | None = None
-        self.level = 0.0
 
     def feed(self, image: np.ndarray) -> bool:
         h, w = image.shape[:2]
@@ -49,8 +48,7 @@ class MotionDetector:
                            interpolation=cv2.INTER_AREA)
         moved = False
         if self._prev is not None:
-            self.level = float(np.mean(cv2.absdiff(small, self._prev) > 25))
-            moved = self.level > self.threshold
+            moved = float(np.mean(cv2.absdiff(small, self._prev) > 25)) > self.threshold
         self._prev = small
         return moved
 

@@ -67,11 +67,11 @@ class Catalog(Part):
                     self._order.remove(n)
 
     def _trim(self) -> None:
-        for n in self._order[self.max_clips:]:
-            clip = self._ready.pop(n, None)
-            if clip is not None:
-                clip.store.close()
+        """Keep the newest ``max_clips`` in the order, and release every prepared clip that
+        is not among them (a rebuilt order can drop an old clip that is still in _ready)."""
         del self._order[self.max_clips:]
+        for n in [n for n in self._ready if n not in self._order]:
+            self._ready.pop(n).store.close()
 
     def step(self) -> bool:
         now = self.clock()

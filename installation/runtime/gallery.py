@@ -75,7 +75,12 @@ class ClipFade:
         self.old = old
         self.frames = max(1, frames)
         self.done = 0
-        self.offset = len(self.masks_of(old, size))  # the new show's region 0 in the renderer
+        self.offset = self.mask_count(old)  # the new show's region 0 in the renderer
+
+    @staticmethod
+    def mask_count(show: Show) -> int:
+        """How many renderer regions a show uses (what :meth:`masks_of` would return)."""
+        return len(show.masks) if show.masks else 1
 
     @staticmethod
     def masks_of(show: Show, size: tuple[int, int]) -> list[np.ndarray]:
@@ -287,7 +292,7 @@ class Gallery:
             self.fade = None  # the old clip's store goes after this frame is drawn
             self._set_masks(show)
             return show.layers()
-        if self.renderer.regions != f.offset + len(ClipFade.masks_of(show, self.size)):
+        if self.renderer.regions != f.offset + ClipFade.mask_count(show):
             self._set_masks(show)  # the regions were reset meanwhile (the gallery reopened)
         return f.layers(show)
 
@@ -391,9 +396,9 @@ class Gallery:
                 next_check = now + 1.0
                 supervisor.check()
                 self._check_input()
-                self._report(output, now - start)
+                self._report(output, now)
                 self.notifier.alive()  # the loop turns: systemd's watchdog is fed
-        self._report(output, self.clock() - start)
+        self._report(output, self.clock())
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
 
@@ -413,12 +418,12 @@ class Gallery:
         self._drop_unused_stores()
         time.sleep(0.05)
 
-    def _report(self, output, uptime: float) -> None:
+    def _report(self, output, now: float) -> None:
         b = self.board
         state = ("closed" if not self._open else
-                 "visitor" if self._visitor_active(self.clock()) else "attract")
+                 "visitor" if self._visitor_active(now) else "attract")
         b.update(frames_rendered=self.frames_drawn,
-                 fps=self._rate.update(self.clock(), self.frames_drawn),
+                 fps=self._rate.update(now, self.frames_drawn),
                  dropped_frames=getattr(output, "dropped", 0),
                  clip=self.show.clip_id if self.show else None,
                  regions=(self.show.region_ids or [0]) if self.show else [],

@@ -130,9 +130,11 @@ class LiveClip:
         """Nothing more will change: prepared (or failed)."""
         return self.prepared is not None or self.failed is not None
 
-    def frames_so_far(self) -> np.ndarray:
+    def frames_so_far(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """The small frames recorded so far (``start:stop`` of them: a refresh that needs the
+        newest few does not copy the whole clip)."""
         with self._lock:
-            return np.stack(self.small)
+            return np.stack(self.small[start:stop])
 
     # gallery thread
     def show(self, settings: TextureSettings, seed: int) -> Show | None:
@@ -265,7 +267,7 @@ class LiveAnalysisPart(Part):
         have = clip.velocity.get(key, np.zeros((0, 2), np.float32))
         done = len(have)
         if n > done:
-            small = clip.frames_so_far()[max(done - 1, 0):n]
+            small = clip.frames_so_far(max(done - 1, 0), n)
             fresh = frame_velocities(small, None if region is None else region.mask)
             # the previous last frame only had a copy of its neighbour's velocity: redo it
             have = np.concatenate([have[:max(done - 1, 0)], fresh])[:n]
@@ -280,7 +282,7 @@ class LiveAnalysisPart(Part):
             clip.failed = "removed from the library"
             return
         try:
-            small = clip.frames_so_far()[: info.frames]
+            small = clip.frames_so_far(0, info.frames)
             analysis, tables, regions, region_tables = analyze_small(
                 small, self.settings, (info.width, info.height), info.fps, beat=self.beat)
             clip.prepared = PreparedClip(info.name, FileFrames(info.video, self.size,

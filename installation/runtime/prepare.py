@@ -104,14 +104,14 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, fl
 
 
 def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[int, int],
-                  fps: float, steerable: bool = True, beat: Callable[[], None] = lambda: None):
+                  fps: float, beat: Callable[[], None] = lambda: None):
     """(analysis, tables, regions, region tables) of small frames. Region files are drawn at
     the clip's ``native`` size and scaled down with it. ``beat`` is called between stages (a
     supervised part's heartbeat)."""
     params = settings.params
     analysis = analyze_features(frame_features(small, params.feature_width), params)
     beat()
-    tables = settings.steering_tables(analysis, frame_velocities(small), fps) if steerable else None
+    tables = settings.steering_tables(analysis, frame_velocities(small), fps)
     beat()
     regions: list[RegionTexture] = []
     region_tables: list[SteeringTables | None] = []
@@ -124,7 +124,7 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
         beat()
         for rt in regions:
             region_tables.append(settings.steering_tables(
-                rt.analysis, frame_velocities(small, rt.region.mask), fps) if steerable else None)
+                rt.analysis, frame_velocities(small, rt.region.mask), fps))
             beat()
     return analysis, tables, regions, region_tables
 
