@@ -33,6 +33,19 @@ class LoadedClip:
                 f"{len(self.frames)} decode; using those")
 
 
+def sane_fps(fps: float) -> float:
+    """A container's frame rate, or 30 where it has none or a nonsense one (0, 90000): 30 is
+    what cameras here deliver."""
+    return fps if 0.5 <= fps <= 1000 else 30.0
+
+
+def fourcc_text(value: float) -> str:
+    """An OpenCV FOURCC property as text ("MJPG"), "?" when it is not one."""
+    code = int(value)
+    text = "".join(chr((code >> (8 * i)) & 0xFF) for i in range(4))
+    return text if text.isprintable() and text.strip() else "?"
+
+
 def load_clip(path: str, max_frames: int | None = None,
               progress: Callable[[int, int], None] | None = None) -> LoadedClip:
     """Decode every readable frame of ``path``; ``progress(done, declared)`` hears of each frame
@@ -63,6 +76,5 @@ def load_clip(path: str, max_frames: int | None = None,
         cap.release()
     if not frames:
         raise ClipError(f"{path}: no frame could be decoded; the file is empty or corrupt")
-    if not (0.5 <= fps <= 1000):
-        fps = 30.0  # containers without a rate; 30 is what cameras here deliver
-    return LoadedClip(path=path, frames=np.stack(frames), fps=fps, declared_frames=declared)
+    return LoadedClip(path=path, frames=np.stack(frames), fps=sane_fps(fps),
+                      declared_frames=declared)

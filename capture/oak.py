@@ -29,6 +29,7 @@ import cv2
 import depthai as dai
 import numpy as np
 
+from capture.clip_file import sane_fps
 from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalled
 from capture.live import LiveFeed
 from capture.source import Source, SourceProperties
@@ -349,7 +350,7 @@ class DepthaiReplaySource(_PipelineSource):
         cap.release()
         if width <= 0 or height <= 0:
             raise SourceNotFound(f"depthai-replay: {self._path}: not a readable video")
-        self._fps = fps if fps > 0 else 30.0
+        self._fps = sane_fps(fps)
         self._ended = None if self._loop else threading.Event()
         self._credits = None if self._pace else threading.Semaphore(1)
         self._closing = threading.Event()

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import cv2
 
-from capture.clip_file import ClipError
+from capture.clip_file import ClipError, fourcc_text, sane_fps
 from capture.errors import EndOfStream, SourceNotFound, SourceStalled
 from capture.source import Source, SourceProperties
 
@@ -42,9 +42,8 @@ class ReplaySource(Source):
             self._cap.release()
             raise ClipError(f"replay: {self._path}: not a video OpenCV can read")
         fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
-        self._fps = fps if 0.5 <= fps <= 1000 else 30.0  # as load_clip does
-        fourcc = int(self._cap.get(cv2.CAP_PROP_FOURCC))
-        codec = "".join(chr((fourcc >> (8 * i)) & 0xFF) for i in range(4)).strip("\0") or "?"
+        self._fps = sane_fps(fps)
+        codec = fourcc_text(self._cap.get(cv2.CAP_PROP_FOURCC))
         self._due = self._clock()
         self._played = 0
         return SourceProperties(int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)),

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import cv2
 
+from capture.clip_file import fourcc_text
 from capture.errors import DeviceUnavailable, SourceNotFound
 from capture.live import LiveFeed
 from capture.source import Source, SourceProperties
@@ -62,12 +63,6 @@ def _read_text(path: str) -> str:
             return f.read().strip()
     except OSError:
         return ""
-
-
-def _fourcc_text(value: float) -> str:
-    code = int(value)
-    text = "".join(chr((code >> (8 * i)) & 0xFF) for i in range(4))
-    return text if text.isprintable() and text.strip() else "?"
 
 
 class _CaptureConnection:
@@ -126,7 +121,7 @@ class V4L2Source(Source):
             width=int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
             height=int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
             fps=float(cap.get(cv2.CAP_PROP_FPS)) or fps,
-            pixel_format=_fourcc_text(cap.get(cv2.CAP_PROP_FOURCC)),
+            pixel_format=fourcc_text(cap.get(cv2.CAP_PROP_FOURCC)),
             device=f"{self._path} ({self._device_name()})")
         return _CaptureConnection(cap), props
 

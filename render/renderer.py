@@ -95,13 +95,13 @@ class Renderer:
                  frame_provider: FrameProvider | None = None, cache_bytes: int = 512 << 20,
                  flow_downscale: int = 2, flow_preset: str = "medium", flow_capacity: int = 8,
                  shader: str = "composite.frag.glsl"):
-        self.context = context
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.source_size = (int(source_size[0]), int(source_size[1]))
         if output_size is None and not hasattr(context, "size"):
             raise ValueError("output_size is needed with a bare moderngl context")
         self.output_size = tuple(int(v) for v in (output_size or context.size))
         self.placement = place(self.source_size, self.output_size, fit)
+        self._readback = np.empty((self.output_size[1], self.output_size[0], 4), np.uint8)
         self.provider = frame_provider or _no_provider
         self._resources: list = []
         self._tile_objects: list = []
@@ -207,9 +207,8 @@ class Renderer:
 
     def read(self) -> np.ndarray:
         """The last drawn output as BGR uint8 (H, W, 3), top row first."""
-        w, h = self.output_size
-        rgba = np.frombuffer(self._output_fbo.read(components=4), np.uint8).reshape(h, w, 4)
-        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR)
+        self._output_fbo.read_into(self._readback, components=4)  # no new buffer per frame
+        return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
 
     def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
         """Draw the last output into ``framebuffer`` (a window's screen), letterboxed to its
