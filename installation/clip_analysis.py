@@ -19,7 +19,6 @@ class ClipTexture:
     clip: LoadedClip
     features: np.ndarray
     analysis: Analysis  # unconstrained
-    target: tuple[int, int] | None = None
     controlled: Analysis | None = None  # with the target-range term, when one is given
 
     @property
@@ -51,7 +50,6 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
             a, b = parse_range(target, analysis.n)
             unit = mean_cost(analysis.cost_p)
             penalty = range_penalty(analysis.n, a, b, target_weight, unit)
-            result.target = (a, b)
             result.controlled = with_penalty(analysis, penalty)
     finally:
         bar.close()

@@ -105,8 +105,11 @@ def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions
                    region_id: int | None = None) -> Sequence:
     """A plain or a steered synthesis, as ``steer`` says for this region."""
     if steer is not None and (steer.region is None or steer.region == region_id):
-        ranges = list(steer.ranges) if steer.ranges else even_ranges(analysis.n,
-                                                                      steer.range_count)
+        if steer.control != "range":
+            ranges = []  # the mode never changes offline: no range table would be used
+        else:
+            ranges = list(steer.ranges) if steer.ranges else even_ranges(analysis.n,
+                                                                          steer.range_count)
         return synthesize_steered(frames, analysis, options, steer.controller, steer.control,
                                   fps, mapping=steer.mapping, ranges=ranges, mask=mask)
     return synthesize_clip(analysis, options)

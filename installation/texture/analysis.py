@@ -131,9 +131,9 @@ def analyze_features(features: np.ndarray, params: TextureParams = TextureParams
 
 def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
     """The same clip with a control term: reuses the distances, costs and loops of ``base``
-    (loops are a property of the clip, not of the steering)."""
+    (loops are a property of the clip, not of the steering), and its sigma (the same costs)."""
     return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None,
-                        primitives=base.primitives, loops=base.loops)
+                        auto_sigma=base.sigma, primitives=base.primitives, loops=base.loops)
 
 
 def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,

@@ -16,12 +16,6 @@ def downsample_factor(width: int, height: int, feature_width: int) -> int:
     return max(1, min(round(width / feature_width), width, height))
 
 
-def feature_shape(width: int, height: int, feature_width: int) -> tuple[int, int]:
-    """(w, h) of the feature image for frames of ``width`` x ``height``."""
-    f = downsample_factor(width, height, feature_width)
-    return width // f, height // f
-
-
 def frame_features(frames: np.ndarray, feature_width: int = 64,
                    mask: np.ndarray | None = None) -> np.ndarray:
     """N x d float32 features (values in 0..1) of N BGR frames.

@@ -82,10 +82,6 @@ class GrowingCosts:
             parts.append(x @ block[:rows].T)
         return np.concatenate(parts, axis=1)
 
-    def features(self) -> np.ndarray:
-        """The stored features, centred on the first frame."""
-        return np.concatenate(self._chunks)[:self.n] if self._chunks else np.empty((0, 0))
-
     # --- one batch ----------------------------------------------------------------------------
     def append(self, x: np.ndarray) -> None:
         x = np.ascontiguousarray(x, dtype=np.float32)
