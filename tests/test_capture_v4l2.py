@@ -114,14 +114,24 @@ def test_negotiates_mjpg_one_buffer_and_reports_properties(camera, tmp_path):
     assert frame.index == 0 and frame.image.shape == (H, W, 3)
 
 
+def wait_for(condition, seconds=10.0):
+    """Poll ``condition`` (a generous bound: it only catches a hang)."""
+    end = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
 def test_keeps_only_the_newest_frame(camera, tmp_path):
     with make_source(camera, tmp_path) as source:
-        source.read(timeout=1.0)
-        time.sleep(0.2)  # the camera delivers ~30 frames meanwhile
+        first = int(source.read(timeout=1.0).image[0, 0, 0])
+        target = first + 30
+        wait_for(lambda: camera.counter >= target)  # 30 frames delivered, none taken
         frame = source.read(timeout=1.0)
-        newest = camera.counter
-        assert newest - int(frame.image[0, 0, 0]) <= 2  # no backlog of old frames
-        assert source.feed.dropped > 10
+        # no backlog of old frames: what comes is at least the newest one that had arrived
+        # (the camera counts a frame just before the feed stores it)
+        assert int(frame.image[0, 0, 0]) >= target - 1
+        assert source.feed.dropped >= 28
 
 
 def test_stall_is_a_timeout_then_reconnects(camera, tmp_path):

@@ -1,6 +1,7 @@
 """``installation controllers``: listing (also with none) and --record to JSON Lines."""
 from __future__ import annotations
 
+import time
 import types
 from pathlib import Path
 
@@ -8,22 +9,25 @@ import pytest
 
 from installation import cli
 from installation.commands import controllers as command
-from installation.controllers import (HidapiSource, RealTimeClock, Recording, ReportDescriptor,
-                                      ReportPlayer)
+from installation.controllers import (HidapiSource, ManualClock, RealTimeClock, Recording,
+                                      ReportDescriptor, ReportPlayer)
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 
 
-def _fake_source(present=True):
+def _fake_source(present=True, clock=None):
+    """One DS4 at /dev/hidraw4 playing the fixture recording on ``clock`` (the wall clock by
+    default; a ManualClock it advances itself when the command waits on a read)."""
     rec = Recording.load(FIXTURE)
-    clock = RealTimeClock()
+    clock = clock or RealTimeClock()
+    sleep = clock.advance if isinstance(clock, ManualClock) else time.sleep
 
     class Dev(ReportPlayer):
         def __init__(self):
             pass
 
         def open_path(self, path):
-            ReportPlayer.__init__(self, rec, clock)
+            ReportPlayer.__init__(self, rec, clock, sleep=sleep)
 
     def enumerate_(vid=0, pid=0):
         if not present:
@@ -56,14 +60,22 @@ def test_list_one(monkeypatch, capsys):
 
 
 def test_record(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(command, "_source", lambda backend: _fake_source())
+    clock = ManualClock()  # the device's time and the command's: it moves when a read waits
+    monkeypatch.setattr(command, "_source", lambda backend: _fake_source(clock=clock))
+    monkeypatch.setattr(command, "clock", clock)
     out = tmp_path / "rec.jsonl"
     assert cli.main(["controllers", "--record", str(out), "--seconds", "0.7"]) == 0
     rec = Recording.load(out)
     assert rec.vendor_id == 0x054C and rec.product == "Wireless Controller"
-    assert 25 <= len(rec.reports) <= 40                       # 50 Hz for 0.7 s
-    assert all(0 <= t < 0.8 for t, _ in rec.reports)
+    source = Recording.load(FIXTURE)
+    assert rec.descriptor == source.descriptor
+    # every report of the 0.7 s, one due at the very end included (the last read waits for it)
+    expected = [(t, r) for t, r in source.reports if t <= 0.7 + 1e-9]
+    assert len(rec.reports) == len(expected) > 25
+    assert [t for t, _ in rec.reports] == pytest.approx([t for t, _ in expected], abs=1e-6)
+    assert [r for _, r in rec.reports] == [r for _, r in expected]
     assert ReportDescriptor.parse(rec.descriptor).decode(rec.reports[-1][1])["X"] > 200
+    assert f"{len(expected)} reports written to {out}" in capsys.readouterr().err
 
 
 def test_record_without_controller_is_a_clear_error(monkeypatch, tmp_path, capsys):

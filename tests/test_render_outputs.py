@@ -5,23 +5,9 @@ import cv2
 import numpy as np
 import pytest
 
+from fake_clock import FakeClock
 from render import FramePacer, PngOutput, RegionLayer, VideoFileOutput
 from render_helpers import gl, make_renderer, smooth_noise  # noqa: F401
-
-
-class FakeClock:
-    """A clock that only moves when slept on or told to (work takes ``work`` s a frame)."""
-
-    def __init__(self, start=100.0):
-        self.now = start
-        self.sleeps = []
-
-    def __call__(self):
-        return self.now
-
-    def sleep(self, seconds):
-        self.sleeps.append(seconds)
-        self.now += seconds
 
 
 def test_pacer_schedules_from_t0_without_drift():

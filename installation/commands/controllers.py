@@ -14,6 +14,10 @@ import time
 from installation.commands import HelpFormatter
 from installation.errors import UserError
 
+# The recording's time base; a test replaces it with the clock its fake device plays on, so
+# the recorded timestamps can be checked exactly instead of against the wall clock.
+clock = time.monotonic
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -87,17 +91,17 @@ def _record(source, args) -> int:
               f"to {args.record}", file=sys.stderr)
         with RecordingWriter(args.record, descriptor, vendor_id=info.vendor_id,
                              product_id=info.product_id, product=info.product) as writer:
-            t0 = time.monotonic()
+            t0 = clock()
             try:
-                while (now := time.monotonic() - t0) < args.seconds:
+                while (now := clock() - t0) < args.seconds:
                     wait_ms = max(1, min(50, int((args.seconds - now) * 1000)))
                     data = dev.read(size, wait_ms)
                     if data:
-                        writer.write(time.monotonic() - t0, data)
+                        writer.write(clock() - t0, data)
             except KeyboardInterrupt:
                 pass
             except OSError as exc:
-                print(f"controller lost after {time.monotonic() - t0:.1f} s ({exc}); "
+                print(f"controller lost after {clock() - t0:.1f} s ({exc}); "
                       f"kept {writer.count} reports", file=sys.stderr)
             print(f"{writer.count} reports written to {args.record}", file=sys.stderr)
     finally:
