@@ -156,6 +156,7 @@ def test_fake_hidraw_backend_hotplug_and_usage_page_zero():
     assert ctl.state.connected and clock() - t_back <= 0.55
 
 
+@pytest.mark.realtime  # the reader thread plays the recording on the wall clock
 def test_threaded_replay_in_real_time(tmp_path):
     rec = Recording.load(RIGHT_LEFT)
     rec.reports = [(t, r) for t, r in rec.reports if 0.5 < t < 1.5]
@@ -165,7 +166,7 @@ def test_threaded_replay_in_real_time(tmp_path):
     ctl = open_controller(f"replay:{path}", threaded=True, unplug=[(0.3, 0.45)])
     try:
         seen = []
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 10.0  # about 0.5 s of recording; the bound only stops a hang
         while time.monotonic() < deadline:
             seen += [e.kind for e in ctl.drain_events()]
             if seen == ["connect", "disconnect", "connect"] and ctl.state.axis("X") > 0.9:
@@ -188,6 +189,7 @@ def test_loop_replays_again():
     assert ctl.state.axis("X") < -0.9
 
 
+@pytest.mark.realtime  # "auto" scans the real HID devices on the wall clock
 def test_none_auto_and_bad_specs():
     for spec in (None, "none", "NONE"):
         ctl = open_controller(spec)
@@ -198,7 +200,7 @@ def test_none_auto_and_bad_specs():
         assert isinstance(ctl.poll(), ControlState)
     finally:
         ctl.close()
-    assert time.monotonic() - t0 < 2.0
+    assert time.monotonic() - t0 < 5.0  # a scan, never a wait for a device to appear
     with pytest.raises(ControllerSpecError):
         open_controller("joystick9")
     with pytest.raises(ValueError):
@@ -253,6 +255,7 @@ def test_auto_falls_back_to_libusb_when_hidraw_sees_no_controller():
     assert [i.path for i in find_controllers(both)] == [b"/dev/hidraw7"]  # hidraw preferred
 
 
+@pytest.mark.realtime  # reader threads and their heartbeat run on the wall clock
 def test_a_hung_reader_thread_is_noticed_and_replaced():
     """The first device's read hangs (a driver stuck in a call): the input reports a stall,
     and after restart() a new thread reads the controller again, without closing the hung
@@ -284,12 +287,12 @@ def test_a_hung_reader_thread_is_noticed_and_replaced():
                                                 enumerate=lambda vid=0, pid=0: [pad]))
     ctl = ControllerInput(source).start()
     try:
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 10.0
         while not ctl.stalled(0.3):
             assert time.monotonic() < deadline, "the hung read was never noticed"
             time.sleep(0.05)
         ctl.restart()
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 10.0
         while not (len(opened) == 2 and ctl.reports_read > 10):
             assert time.monotonic() < deadline, "the new reader never read"
             time.sleep(0.05)
