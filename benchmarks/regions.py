@@ -3,10 +3,10 @@ render frames per second with 1, 4 and 8 regions at 1080p.
 
     python benchmarks/regions.py
 
-Analysis runs on the two-pendulum fixture (2 regions) and on tree.avi from ../shared when it is
-there. Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source, each crossfading, as
-the runtime does, without readback; the floor is one full-picture region (the cost of drawing
-the picture once at all).
+Analysis runs on the two-pendulum fixture (2 regions) and on the real tree clip
+(fixtures/real/tree.avi). Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source,
+each crossfading, as the runtime does, without readback; the floor is one full-picture region
+(the cost of drawing the picture once at all).
 """
 from __future__ import annotations
 
@@ -80,9 +80,7 @@ def render_fps(count: int, seconds: float = 3.0) -> float:
 def main() -> None:
     rows = [("figure", "measured", "floor", "ratio")]
     rows += analysis_rows(ROOT / "fixtures" / "clips" / "two_pendulums.avi")
-    tree = ROOT.parent / "shared" / "clips" / "tree.avi"
-    if tree.exists():
-        rows += analysis_rows(tree)
+    rows += analysis_rows(ROOT / "fixtures" / "real" / "tree.avi")
     floor = render_fps(0)
     for count in (1, 4, 8):
         fps = render_fps(count)

@@ -1,4 +1,5 @@
-"""Shared test fixtures: the synthetic clips (generated once per run) and ../shared."""
+"""Shared test fixtures: the synthetic clips (generated once per run) and the real clips
+(OpenCV's samples, vendored in fixtures/real)."""
 from __future__ import annotations
 
 import json
@@ -11,8 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-CLIPS = SHARED / "clips"
+REAL_CLIPS = ROOT / "fixtures" / "real"
 
 
 @pytest.fixture(scope="session")
@@ -31,10 +31,10 @@ def truth(fixture_clips):
             for name, path in fixture_clips.items()}
 
 
-def shared_clip(name: str) -> Path:
-    path = CLIPS / name
-    if not path.exists():
-        pytest.skip(f"{path} is absent: the real clips live in ../shared/clips beside the repo")
+def real_clip(name: str) -> Path:
+    """One of the vendored real clips; a missing one is a broken checkout, so it fails."""
+    path = REAL_CLIPS / name
+    assert path.is_file(), f"{path} is missing: the real clips are part of the repository"
     return path
 
 

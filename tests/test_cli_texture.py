@@ -7,12 +7,12 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli, shared_clip
+from conftest import ROOT, run_cli, real_clip
 
 
 @pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])
 def test_real_clips_analyze_and_synthesize(name, tmp_path):
-    clip = shared_clip(name)
+    clip = real_clip(name)
     res = run_cli("analyze", str(clip), "--json", "--out", str(tmp_path / "g.npz"),
                   "--plot", str(tmp_path / "p.png"))
     assert res.returncode == 0, res.stderr
@@ -38,7 +38,7 @@ def test_real_clips_analyze_and_synthesize(name, tmp_path):
 
 
 def test_truncated_clip_uses_what_decodes(tmp_path):
-    clip = shared_clip("tree_truncated.avi")
+    clip = real_clip("tree_truncated.avi")
     res = run_cli("analyze", str(clip), "--json")
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["frames"] == 68

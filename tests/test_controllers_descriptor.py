@@ -21,8 +21,7 @@ except ImportError:                           # the builders below still serve o
 needs_hidtools = pytest.mark.skipif(hidtools_hid is None,
                                     reason="hid-tools (a test dependency) is not installed")
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-DS4_FILE = SHARED / "controllers" / "ds4_usb.rdesc"
+DS4_FILE = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_usb.rdesc"
 
 
 # --- a tiny descriptor builder ------------------------------------------------------------------
@@ -137,10 +136,7 @@ BUILT = {"pad_16bit": PAD_16BIT, "multi_report": MULTI_REPORT, "odd_widths": ODD
 
 
 def _descriptors():
-    out = dict(BUILT)
-    if DS4_FILE.exists():
-        out["ds4_usb"] = bytes.fromhex(DS4_FILE.read_text())
-    return out
+    return dict(BUILT, ds4_usb=bytes.fromhex(DS4_FILE.read_text()))
 
 
 # --- comparing with hid-tools -------------------------------------------------------------------
@@ -220,8 +216,6 @@ def test_random_reports_decode_like_hidtools(name):
 
 
 def test_field_names_and_attributes_ds4():
-    if not DS4_FILE.exists():
-        pytest.skip(f"shared DS4 descriptor not found at {DS4_FILE} (../shared is absent)")
     desc = ReportDescriptor.parse(bytes.fromhex(DS4_FILE.read_text()))
     assert desc.applications == [0x00010005]
     rep = desc.input_reports[1]

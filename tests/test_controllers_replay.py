@@ -24,7 +24,6 @@ ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "controllers"
 RIGHT_LEFT = FIXTURES / "ds4_right_left.jsonl"
 BUTTONS = FIXTURES / "ds4_buttons_trigger.jsonl"
-SHARED = ROOT.parent / "shared"
 
 
 def _samples(spec_file, fps=60.0, seconds=8.0, unplug=()):
@@ -49,9 +48,8 @@ def test_fixture_format_and_generator_is_deterministic(tmp_path):
     gen.main(["x", str(tmp_path)])
     for name in gen.FIXTURES:
         assert (tmp_path / name).read_bytes() == (FIXTURES / name).read_bytes(), name
-    if (SHARED / "controllers" / "ds4_usb.rdesc").exists():
-        shared = bytes.fromhex((SHARED / "controllers" / "ds4_usb.rdesc").read_text())
-        assert gen.ds4_descriptor() == shared
+    real = bytes.fromhex((FIXTURES / "ds4_usb.rdesc").read_text())  # a real DS4's descriptor
+    assert gen.ds4_descriptor() == real
 
 
 def test_replay_right_then_left_then_centre():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from conftest import run_cli, shared_clip
+from conftest import run_cli, real_clip
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
 from installation.texture.features import frame_features
@@ -86,7 +86,7 @@ def test_incremental_equals_batch_on_fixtures(fixture_clips, name):
 
 @pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])
 def test_incremental_equals_batch_on_real_clips(name):
-    check_incremental_path(features_of(shared_clip(name)))
+    check_incremental_path(features_of(real_clip(name)))
 
 
 def test_snapshot_analysis_raises_the_batch_errors(fixture_clips):
