@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from skipgate import pytest_sessionfinish, pytest_terminal_summary  # noqa: F401 (hooks)
+
 ROOT = Path(__file__).resolve().parents[1]
 REAL_CLIPS = ROOT / "fixtures" / "real"
 
