@@ -84,6 +84,24 @@ class AviWriter:
         self.sync()
 
 
+def read_header(path: str) -> tuple[int, int, float] | None:
+    """(width, height, fps) from the header an :class:`AviWriter` wrote at ``path``, or None.
+
+    What a recording is can be read back from its video alone, so a lost or garbled plan file
+    beside it does not lose the frames.
+    """
+    with open(path, "rb") as file:
+        head = file.read(136)
+    if (len(head) < 136 or head[:4] != b"RIFF" or head[8:12] != b"AVI "
+            or head[24:28] != b"avih" or head[100:104] != b"strh" or head[108:116] != b"vidsMJPG"):
+        return None
+    width, height = struct.unpack("<2I", head[64:72])
+    scale, rate = struct.unpack("<2I", head[128:136])
+    if not (width and height and scale and rate):
+        return None
+    return width, height, rate / scale
+
+
 def complete_frames(file: BinaryIO, header_size: int, limit: int) -> list[tuple[int, int]]:
     """(offset, size) of up to ``limit`` whole JPEG chunks after a header of ``header_size``."""
     file.seek(0, os.SEEK_END)

@@ -20,12 +20,19 @@ def fsync_dir(path: str) -> None:
 def write_json(path: str, data: dict) -> None:
     """Write ``data`` to ``path`` via a temporary file, fsync and an atomic rename."""
     temporary = f"{path}.tmp"
-    with open(temporary, "w") as f:
-        json.dump(data, f, indent=1)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(temporary, path)
+    try:
+        with open(temporary, "w") as f:
+            json.dump(data, f, indent=1)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        try:  # a full disk: leave no half file taking the space
+            os.remove(temporary)
+        except OSError:
+            pass
+        raise
     fsync_dir(os.path.dirname(path) or ".")
 
 

@@ -167,6 +167,13 @@ class ClipLibrary:
         return removed
 
     def _folder(self, name: str) -> str:
-        if not name or name.startswith(".") or os.sep in name:
-            raise ClipError(f"{name!r} is not a clip name (no slashes, no leading dot)")
+        check_name(name)
         return os.path.join(self.root, name)
+
+
+def check_name(name: str) -> None:
+    """Refuse a name the library would never list: a leading dot hides a folder from every
+    listing (and from retention), a slash leaves the store."""
+    if not name or name.startswith(".") or os.sep in name or "\0" in name:
+        raise ClipError(f"{name!r} is not a clip name (no slashes, no leading dot); "
+                        "choose another name")

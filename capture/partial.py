@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
 import shutil
 from collections.abc import Callable
 from datetime import datetime, timezone
 
-from capture.avi import AviWriter, repair
+import numpy as np
+
+from capture.avi import AviWriter, read_header, repair
 from capture.durable import fsync_dir, write_json
 
 PREFIX = ".recording-"
@@ -133,30 +136,86 @@ def is_locked(folder: str) -> bool:
     return False
 
 
-def recover(folder: str, store: str) -> tuple[str | None, str]:
-    """Turn the dead recording in ``folder`` into a whole clip or remove it.
-
-    Returns (clip name or None, what happened, for the log).
-    """
-    finished = _finished_meta(folder)
-    if finished is not None:  # died between writing meta.json and the rename: only publish
-        name = _publish(folder, store, finished["name"])
-        return name, f"published finished recording as clip {name!r} ({finished['frames']} frames)"
+def _plan(folder: str) -> dict:
+    """What the recording is: its partial.json, or, when that is lost or garbled, the video's
+    own header (size and rate) with the name from the folder."""
     try:
         with open(os.path.join(folder, _PLAN)) as f:
             plan = json.load(f)
-        with open(os.path.join(folder, _TIMES)) as f:
-            lines = f.read().split("\n")[:-1]  # a last line without newline is cut off
-        timestamps = [float(line) for line in lines]
+        if all(isinstance(plan.get(k), (int, float)) for k in ("width", "height", "fps")) \
+                and isinstance(plan.get("name"), str):
+            return plan
+    except (ValueError, AttributeError, FileNotFoundError):
+        pass  # read the header instead
+    header = read_header(os.path.join(folder, VIDEO))
+    if header is None:
+        raise ValueError(f"neither {_PLAN} nor the video header says what was recorded")
+    try:
+        started = os.path.getmtime(os.path.join(folder, _LOCK))  # made as the recording began
+    except FileNotFoundError:
+        started = os.path.getmtime(folder)
+    width, height, fps = header
+    return dict(name=os.path.basename(folder)[len(PREFIX):], source="unknown", width=width,
+                height=height, fps=fps, created=datetime.fromtimestamp(
+                    started, timezone.utc).isoformat(timespec="milliseconds"))
+
+
+def _timestamps(folder: str, fps: float) -> list[float]:
+    """One timestamp per frame synced, from timestamps.txt, keeping the good part of a damaged
+    file: a torn last line and a garbled tail (power loss leaves both) are dropped; a garbled
+    line between good ones is interpolated from its neighbours (its frame is in the video)."""
+    with open(os.path.join(folder, _TIMES), "rb") as f:
+        lines = f.read().split(b"\n")[:-1]  # a last line without newline is cut off
+    times: list[float | None] = []
+    for line in lines:
+        try:
+            value = float(line)
+        except ValueError:
+            value = None
+        times.append(value if value is not None and math.isfinite(value) else None)
+    while times and times[-1] is None:
+        times.pop()
+    known = [i for i, t in enumerate(times) if t is not None]
+    if len(known) == len(times):
+        return times
+    first = known[0]  # a lead of garbled lines counts back from the first good one at fps
+    lead = [times[first] - (first - i) / fps for i in range(first)]
+    return lead + [float(t) for t in np.interp(range(first, len(times)), known,
+                                                [times[i] for i in known])]
+
+
+def recover(folder: str, store: str) -> tuple[str | None, str]:
+    """Turn the dead recording in ``folder`` into a whole clip, or remove it when it holds no
+    complete frame. A write that fails while finishing it (a full disk) leaves the folder as
+    it is, to be finished by a later recovery; nothing synced is ever deleted.
+
+    Returns (clip name or None, what happened, for the log).
+    """
+    try:
+        finished = _finished_meta(folder)
+        if finished is not None:  # died between writing meta.json and the rename: only publish
+            name = _publish(folder, store, finished["name"])
+            return name, (f"published finished recording as clip {name!r} "
+                          f"({finished['frames']} frames)")
+        if not os.path.isfile(os.path.join(folder, VIDEO)):
+            shutil.rmtree(folder, ignore_errors=True)
+            return None, f"removed partial recording {folder}: no video was written"
+        plan = _plan(folder)
+        try:
+            timestamps = _timestamps(folder, plan["fps"])
+        except FileNotFoundError:
+            timestamps = []
         kept = repair(os.path.join(folder, VIDEO), plan["width"], plan["height"],
                       plan["fps"], len(timestamps))
-        if kept:
-            _finalize(folder, plan, timestamps[:kept], recovered=True)
-            name = _publish(folder, store, plan["name"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        if not kept:
+            shutil.rmtree(folder, ignore_errors=True)
+            return None, f"removed partial recording {folder}: no complete frame"
+        _finalize(folder, plan, timestamps[:kept], recovered=True)
+        name = _publish(folder, store, plan["name"])
+    except ValueError as exc:
         shutil.rmtree(folder, ignore_errors=True)
         return None, f"removed unrecoverable partial recording {folder} ({exc})"
-    if not kept:
-        shutil.rmtree(folder, ignore_errors=True)
-        return None, f"removed partial recording {folder}: no complete frame"
+    except OSError as exc:
+        return None, (f"kept partial recording {folder} to finish later, when it can be "
+                      f"written ({exc})")
     return name, f"recovered interrupted recording as clip {name!r} ({kept} frames)"

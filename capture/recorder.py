@@ -7,8 +7,9 @@ cores encoding runs beside capture) and appends it to the partial clip, syncing 
 blocks rather than losing frames or memory.
 
 When the disk fills (ENOSPC from a write, or free space under ``disk_reserve`` at a sync) the
-recording stops: what is on disk is recovered exactly as after a crash, so the library stays
-valid, and the next ``write()`` or ``finish()`` raises :class:`DiskFull` saying what was kept.
+recording stops: what is on disk is recovered exactly as after a crash (or, when not even the
+index fits, left for a later recovery to finish), so the library stays valid, and the next
+``write()`` or ``finish()`` raises :class:`DiskFull` saying what was kept.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from capture.errors import DiskFull
 from capture.frame import Frame
-from capture.library import ClipInfo, ClipLibrary
+from capture.library import ClipInfo, ClipLibrary, check_name
 from capture.partial import PartialClip, recover
 
 Subscriber = Callable[[Frame], None]
@@ -95,6 +96,7 @@ class Recorder:
         if self._partial is not None:
             raise RuntimeError("a recording is already running; finish() or abort() it first")
         name = name or datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+        check_name(name)  # before anything is written: a clip the library cannot list is lost
         self._final_name = name
         self._partial = PartialClip(self.library.root, name, width=size[0], height=size[1],
                                     fps=fps, source=source, open_file=self._open_file)
@@ -181,6 +183,10 @@ class Recorder:
                 partial.sync()
             except OSError as exc:
                 self._error = exc
+
+    def disk_has_room(self) -> bool:
+        """True while the store has more free space than the reserve a recording keeps."""
+        return self._free_bytes(self.library.root) >= self._disk_reserve
 
     def _check_space(self) -> None:
         free = self._free_bytes(self.library.root)
