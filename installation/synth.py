@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,9 +84,15 @@ def sequence_document(seq: Sequence, fps: float, **extra) -> dict:
 
 
 def write_json(path: str, doc: dict) -> None:
-    with open(path, "w") as fh:
-        json.dump(doc, fh)
-        fh.write("\n")
+    """Write ``doc`` to ``path``; a write that fails (a full disk) leaves no torn file."""
+    try:
+        with open(path, "w") as fh:
+            json.dump(doc, fh)
+            fh.write("\n")
+    except OSError:
+        if os.path.isfile(path):
+            os.remove(path)
+        raise
 
 
 @dataclass(frozen=True)

@@ -37,12 +37,13 @@ from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, creat
 from .flow import FlowCache, dense_flow
 from .frame_cache import FrameCache
 from .geometry import Placement, place
-from .outputs import Output, PngOutput, VideoFileOutput, WindowOutput
+from .outputs import Output, OutputError, PngOutput, VideoFileOutput, WindowOutput
 from .pacing import FramePacer
 from .renderer import TRANSITIONS, RegionLayer, Renderer
 
 __all__ = [
     "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",
-    "FlowCache", "dense_flow", "FrameCache", "Placement", "place", "Output", "PngOutput",
-    "VideoFileOutput", "WindowOutput", "FramePacer", "TRANSITIONS", "RegionLayer", "Renderer",
+    "FlowCache", "dense_flow", "FrameCache", "Placement", "place", "Output", "OutputError",
+    "PngOutput", "VideoFileOutput", "WindowOutput", "FramePacer", "TRANSITIONS", "RegionLayer",
+    "Renderer",
 ]

@@ -20,6 +20,11 @@ from .renderer import Renderer
 FOURCC_BY_SUFFIX = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "FFV1"}
 
 
+class OutputError(OSError):
+    """An output could not be written (a full disk, a path that takes no data); what it had
+    written is removed, never left looking like a whole file."""
+
+
 class Output:
     """The common interface. ``dropped`` counts frames that never reached the viewer."""
 
@@ -53,7 +58,11 @@ class VideoFileOutput(Output):
 
     ``.avi`` -> MJPG, ``.mp4`` -> mp4v, ``.mkv`` -> FFV1 (lossless) unless ``fourcc`` is given.
     The OpenCV build here has no H.264 encoder. A frame of the wrong size raises (VideoWriter
-    would drop it silently).
+    would drop it silently). VideoWriter reports a failed write only by its return value and a
+    failed trailer (the index, the moov atom) not at all, so each write is checked and
+    ``close()`` reads the finished file's frame count back (its header; nothing is decoded):
+    a shortfall raises :class:`OutputError` and removes the file, as does leaving the ``with``
+    block on an exception.
     """
 
     def __init__(self, path: str | Path, fps: float, size: tuple[int, int],
@@ -72,11 +81,40 @@ class VideoFileOutput(Output):
         self.frames = 0
 
     def write(self, frame: Renderer | np.ndarray) -> None:
-        self._writer.write(_image(frame, self.size))
+        if self._writer.write(_image(frame, self.size)) is False:
+            self._fail(f"writing frame {self.frames + 1} failed")
         self.frames += 1
 
     def close(self) -> None:
+        if self._writer is None:
+            return
         self._writer.release()
+        self._writer = None
+        cap = cv2.VideoCapture(str(self.path))
+        try:
+            found = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+        finally:
+            cap.release()
+        if found != self.frames:
+            self._fail(f"it holds {max(found, 0)} of the {self.frames} frames written")
+
+    def abort(self) -> None:
+        """Stop and remove the file: what a failed or interrupted run leaves is not a video."""
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        self.path.unlink(missing_ok=True)
+
+    def _fail(self, what: str) -> None:
+        self.abort()
+        raise OutputError(f"{self.path}: {what} (disk full, or a path that takes no data?); "
+                          "removed the partial file; free some space or write elsewhere")
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
 
 
 class PngOutput(Output):
@@ -91,7 +129,8 @@ class PngOutput(Output):
     def write(self, frame: Renderer | np.ndarray) -> None:
         path = self.folder / self.pattern.format(self.frames)
         if not cv2.imwrite(str(path), _image(frame)):
-            raise OSError(f"cannot write {path}")
+            raise OutputError(f"cannot write {path} (disk full, or a folder that takes no "
+                              "files?)")
         self.frames += 1
 
 

@@ -8,6 +8,11 @@ player), so the clip can play before it is finished; ``on_recorded`` hears of ea
 file at once (the gallery applies the library's retention there, so the disk stays bounded
 however far the analysis lags). On stop (SIGTERM, gallery hours) the clip
 being written is finished, not dropped.
+
+A full disk stops the recording (the recorder keeps what reached the disk) and puts the part in
+``disk_full``: no recording starts, however often motion asks, until the free space is back
+above the recorder's reserve (looked at every few seconds); then the recordings the full disk
+left unfinished are recovered into the library and recording resumes.
 """
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from capture import ClipInfo, ClipLibrary, Recorder, open_source, parse_spec
+from capture import ClipInfo, ClipLibrary, DiskFull, Recorder, open_source, parse_spec
 from installation.runtime.live import LiveClip
 from installation.runtime.parts import Part
 
@@ -32,6 +37,7 @@ SOURCE_OPTIONS = {
     "replay": ("pace", "loop"),
     "depthai-replay": ("pace", "loop"),
 }
+SPACE_CHECK_SECONDS = 5.0  # how often a full disk is looked at again
 
 
 class MotionDetector:
@@ -62,7 +68,8 @@ class CameraPart(Part):
                  on_clip: Callable[[LiveClip], None],
                  on_recorded: Callable[[ClipInfo], None],
                  make_live: Callable[[float, tuple[int, int]], LiveClip],
-                 source_options: dict | None = None, clock=time.monotonic):
+                 source_options: dict | None = None, recorder: Recorder | None = None,
+                 clock=time.monotonic):
         super().__init__(clock)
         self.spec = spec
         self.library = library
@@ -71,7 +78,7 @@ class CameraPart(Part):
         self.record_seconds = record_seconds
         self.motion = MotionDetector(motion_threshold)
         self.on_clip, self.on_recorded, self.make_live = on_clip, on_recorded, make_live
-        self.recorder = Recorder(library)
+        self.recorder = recorder or Recorder(library)
         self.source = None
         self.live: LiveClip | None = None
         self._record_requested = threading.Event()
@@ -80,6 +87,8 @@ class CameraPart(Part):
         self.clips_recorded = 0
         self.connected = False
         self.stalled = False  # open, but no frame within the deadline
+        self.disk_full = False  # no recording until the store has room again
+        self._space_checked = 0.0
 
     def request_recording(self) -> None:
         self._record_requested.set()
@@ -99,6 +108,8 @@ class CameraPart(Part):
         return {k: v for k, v in self.options.items() if k in accepted}
 
     def step(self) -> bool:
+        if self.disk_full:
+            self._look_for_room()
         try:
             frame = self.source.read(timeout=1.0)
         except TimeoutError:
@@ -114,12 +125,17 @@ class CameraPart(Part):
             self.motion_seen = True
         if self._record_requested.is_set() and self.live is None:
             self._record_requested.clear()
-            self._begin(frame)
+            if not self.disk_full:
+                self._begin(frame)
         if self.live is not None:
             self._record(frame)
         return True
 
     def _begin(self, frame) -> None:
+        if not self.recorder.disk_has_room():
+            self._full(f"disk full in {self.library.root}: less free than a recording keeps "
+                       "in reserve")
+            return
         p = self.source.properties
         h, w = frame.image.shape[:2]
         fps = p.fps or 30.0
@@ -132,9 +148,9 @@ class CameraPart(Part):
     def _record(self, frame) -> None:
         try:
             index = self.recorder.write(frame)
-        except OSError as exc:  # a full disk: keep what was written, say so, go on playing
-            log.error("recording stopped: %s", exc)
-            self._finish()
+        except OSError as exc:  # the recorder has stopped, keeping what reached the disk
+            live, self.live = self.live, None
+            self._lost(live, exc)
             return
         self.live.add(index, frame.image)
         self._frames_left -= 1
@@ -146,13 +162,37 @@ class CameraPart(Part):
         try:
             info = self.recorder.finish()
         except (OSError, ValueError) as exc:
-            log.error("the recording could not be kept: %s", exc)
-            live.fail(str(exc))
+            self._lost(live, exc)
             return
         self.clips_recorded += 1
         log.info("clip %s recorded: %d frames", info.name, info.frames)
         live.finish(info)
         self.on_recorded(info)
+
+    def _lost(self, live: LiveClip, exc: Exception) -> None:
+        """The recording ended in an error: its live clip stops; a full disk stops recording."""
+        live.fail(str(exc))
+        if isinstance(exc, DiskFull):
+            self._full(str(exc))
+        else:
+            log.error("recording stopped: %s", exc)
+
+    def _full(self, why: str) -> None:
+        if not self.disk_full:
+            log.error("%s; no recording until space is freed", why)
+        self.disk_full = True
+        self._space_checked = self.clock()
+
+    def _look_for_room(self) -> None:
+        now = self.clock()
+        if now - self._space_checked < SPACE_CHECK_SECONDS:
+            return
+        self._space_checked = now
+        if self.recorder.disk_has_room():
+            self.disk_full = False
+            notes = self.library.recover()  # what the full disk left unfinished
+            log.info("space is back in %s: recording resumes%s", self.library.root,
+                     "".join(f"; {note}" for note in notes))
 
     def teardown(self) -> None:
         """Finish a clip being written (a clean stop keeps it), then release the camera."""

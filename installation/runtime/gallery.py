@@ -222,7 +222,8 @@ class Gallery:
                 self._request_recording(now, "motion")
 
     def _request_recording(self, now: float, why: str) -> None:
-        if not self._open or self.camera.recording or not self.camera.connected:
+        if (not self._open or self.camera.recording or not self.camera.connected
+                or self.camera.disk_full):
             return
         if now - self._last_recording < self.cfg.recording.cooldown_seconds:
             return
@@ -359,7 +360,7 @@ class Gallery:
             self.closed_layers = self._closed_layers()
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
             self.controller = stack.enter_context(self._controller or open_controller(
-                cfg.controller.device, mapping=cfg.controller.mapping,
+                cfg.controller.device, mapping=cfg.controller.mapping, wait_for_file=True,
                 on_event=lambda e: log.info("controller %s", e)))
             self.mapper = SteeringMapper(cfg.controller.mapping)
             supervisor = Supervisor([self.camera, self.catalog, self.live_part],
@@ -387,6 +388,8 @@ class Gallery:
                 self.frames_drawn += 1
                 if self.on_frame is not None:
                     self.on_frame(self)
+            except render.OutputError:
+                raise  # the output cannot be written (a full disk): an error, not a glitch
             except Exception as exc:  # noqa: BLE001 - the picture must keep going
                 # a broken frame (a clip file gone, a GL hiccup): say so, restart playback
                 log.exception("playback error: %s", exc, extra={"part": "playback"})
@@ -436,6 +439,8 @@ class Gallery:
         b.set_device("camera", "disconnected" if not self.camera.connected else
                      "stalled" if self.camera.stalled else "ok",
                      self.cfg.camera.source)
+        b.set_device("store", "disk full" if self.camera.disk_full else "ok",
+                     self.library.root)
         b.set_device("controller", "ok" if self.controller.connected else "disconnected",
                      self.cfg.controller.device)
         b.set_device("display", "ok", self.cfg.display.output)

@@ -1,8 +1,6 @@
 """The gallery's output and picture size, from the [display] and [camera] config."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 
 import render
@@ -40,8 +38,11 @@ def make_output(cfg: GalleryConfig, context, fps: float, pace: bool = True) -> r
         return render.WindowOutput(context, fps)
     inner = None
     if d.output == "video":
-        Path(d.path).parent.mkdir(parents=True, exist_ok=True)
-        inner = render.VideoFileOutput(str(d.path), fps=fps, size=tuple(d.size))
+        try:
+            inner = render.VideoFileOutput(str(d.path), fps=fps, size=tuple(d.size))
+        except OSError as exc:
+            raise render.OutputError(f"display.path: {exc}; give a file in a writable "
+                                     "folder") from exc
     elif d.output == "png":
         inner = render.PngOutput(str(d.path))
     return PacedOutput(inner, fps, context, pace)
