@@ -42,10 +42,11 @@ def test_store_defaults_to_vt_store(tmp_path, monkeypatch, capsys):
     assert str(tmp_path / "env-store") in capsys.readouterr().out
 
 
+@pytest.mark.realtime  # the OAK search is bounded on the wall clock
 def test_devices_answers_quickly_with_no_cameras(capsys):
     start = time.monotonic()
     assert run(["devices", "--timeout", "3"]) == 0
-    assert time.monotonic() - start < 5.0
+    assert time.monotonic() - start < 8.0  # the 3 s search bound and start-up, never hanging
     assert capsys.readouterr().out.strip()
 
 

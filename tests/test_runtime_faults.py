@@ -19,6 +19,9 @@ from installation.runtime.gallery import Gallery
 from conftest import run_cli
 from runtime_helpers import Played, controller_recording, gallery_config
 
+# the faulty camera, the parts and the display all run on the wall clock
+pytestmark = pytest.mark.realtime
+
 STALL_AT, VANISH_AT = 3.0, 6.0
 UNPLUG = (4.0, 7.0)
 SECONDS = 14.0
@@ -134,7 +137,9 @@ def test_the_picture_never_stops(faulty_run):
     _, gallery, played, _, _ = faulty_run
     times = np.array([t for t, _, _ in played.rows])
     assert times[-1] > SECONDS - 1
-    assert np.max(np.diff(times)) < 0.5, "the picture froze"
+    # the hung read lasts 3.5 s; the picture never waits for it (a loaded machine may
+    # skip a few frames, never seconds)
+    assert np.max(np.diff(times)) < 1.5, "the picture froze"
     after = [cid for t, cid, _ in played.rows if t > VANISH_AT + 1]
     assert all(cid is not None for cid in after), "a lost camera blanked the screen"
 

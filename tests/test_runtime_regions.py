@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 import render
 from installation.runtime.gallery import Gallery
@@ -15,6 +16,7 @@ from render_helpers import assert_images_close, gl, smooth_noise  # noqa: F401
 from runtime_helpers import gallery_config
 
 
+@pytest.mark.realtime  # the live analysis must keep up with a camera on the wall clock
 def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_clips):
     cfg = gallery_config(
         tmp_path, f"replay:{fixture_clips['two_pendulums']}",
@@ -36,6 +38,7 @@ def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_cl
     assert ids == [1, 2] and masked
 
 
+@pytest.mark.realtime  # a recording by the running gallery, on the wall clock
 def test_a_region_file_in_the_config_shapes_the_live_clip(tmp_path, fixture_clips):
     """texture.regions = FILE: the masks, drawn at the camera's size, are the ones played
     (scaled to the render size), on the clip recorded by the gallery."""

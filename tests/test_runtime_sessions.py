@@ -10,6 +10,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from capture import ClipLibrary, Recorder, load_clip
 from conftest import ROOT
@@ -33,6 +34,7 @@ def seed(store, clips) -> list[str]:
     return names
 
 
+@pytest.mark.realtime  # the press is at 3.0 s of the replay, on the wall clock
 def test_the_record_button_starts_a_visitor_session(tmp_path, fixture_clips):
     cfg = gallery_config(tmp_path, f"replay:{fixture_clips['back_and_forth']}",
                          recording='seconds = 2\ntrigger = "button"\ncooldown_seconds = 600',
@@ -45,6 +47,7 @@ def test_the_record_button_starts_a_visitor_session(tmp_path, fixture_clips):
     assert len(ClipLibrary(str(tmp_path / "library")).clips()) == 1
 
 
+@pytest.mark.realtime  # the library clips are prepared in a thread while the display runs
 def test_attract_mode_crossfades_from_clip_to_clip(tmp_path, fixture_clips):
     names = seed(tmp_path / "library", [("swing", fixture_clips["pendulum"]),
                                         ("slide", fixture_clips["back_and_forth"])])
@@ -73,6 +76,7 @@ def test_attract_mode_crossfades_from_clip_to_clip(tmp_path, fixture_clips):
         assert fade_frames - 2 <= run <= fade_frames + 1 or i + run == len(fading), (i, run)
 
 
+@pytest.mark.realtime  # a real process, signalled while it records
 def test_sigterm_keeps_the_clip_being_recorded_and_exits_cleanly(tmp_path, fixture_clips):
     store = tmp_path / "library"
     config = tmp_path / "gallery.toml"

@@ -97,6 +97,7 @@ def test_the_frame_rate_is_recent_not_since_start():
     assert fps == pytest.approx(10.0)  # the average since start would say about 28
 
 
+@pytest.mark.realtime  # the loop feeds the watchdog once a second of the wall clock
 def test_the_gallery_feeds_the_watchdog_and_reports_warnings(tmp_path, fixture_clips, systemd,
                                                             monkeypatch):
     from installation.runtime.gallery import Gallery
