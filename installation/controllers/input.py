@@ -30,7 +30,8 @@ from installation.controllers.devices import (BackendUnavailable, DeviceInfo, Hi
                                               auto_source, close_quietly, find_controllers,
                                               load_backend)
 from installation.controllers.mapping import ControlMapping
-from installation.controllers.recording import RealTimeClock, Recording, ReplaySource
+from installation.controllers.recording import (RealTimeClock, Recording, RecordingError,
+                                                ReplaySource)
 from installation.controllers.state import ControlState, Normaliser
 
 log = logging.getLogger(__name__)
@@ -272,10 +273,39 @@ class ControllerInput:
                 self._emit("disconnect", info, reason)
 
 
+class PendingReplaySource:
+    """A replay whose recording is not readable (yet): no device until it is, like a controller
+    not plugged in. The installation starts without it and picks it up once the file is there;
+    the problem is logged once per distinct message."""
+
+    name = "replay"
+
+    def __init__(self, file: Path, make: Callable[[Recording], ReplaySource]) -> None:
+        self.file, self.make = file, make
+        self.source: ReplaySource | None = None
+        self._said = ""
+
+    def enumerate(self) -> list[DeviceInfo]:
+        if self.source is None:
+            try:
+                self.source = self.make(Recording.load(self.file))
+            except RecordingError as exc:
+                if str(exc) != self._said:
+                    log.warning("controller: %s; waiting for it", exc)
+                    self._said = str(exc)
+                return []
+        return self.source.enumerate()
+
+    def open(self, info: DeviceInfo):
+        if self.source is None:
+            raise OSError(f"no controller recording at {self.file}")
+        return self.source.open(info)
+
+
 def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | None = None,
                     mapping: ControlMapping | None = None, threaded: bool | None = None,
                     unplug: Iterable[tuple[float, float]] = (), loop: bool = False,
-                    sleep: Callable[[float], None] = time.sleep,
+                    sleep: Callable[[float], None] = time.sleep, wait_for_file: bool = False,
                     on_event: Callable[[ControllerEvent], None] | None = None) -> ControllerInput:
     """The controller named by a ``--controller`` value.
 
@@ -285,7 +315,9 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
     * ``'hidraw:/dev/hidrawN'``: that device node only, with hot-plug.
     * ``'replay:FILE'``: a recording played by the same decoding path. ``clock`` gives the
       recording time (default: real time from now; ``synth`` passes ``lambda: frame / fps``);
-      ``unplug`` simulates unplugged intervals, ``loop`` repeats the recording.
+      ``unplug`` simulates unplugged intervals, ``loop`` repeats the recording. A missing or
+      bad file is a :class:`RecordingError`, or with ``wait_for_file`` (the installation, which
+      starts without a missing device) no controller until the file can be read.
 
     Live controllers are read in a background thread (``threaded`` defaults to True for them,
     False for a replay, so that a replay driven by an injected clock is deterministic).
@@ -307,8 +339,13 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
     if text.startswith("replay:"):
         file = Path(text[len("replay:"):]).expanduser()
         clock = clock or RealTimeClock()
-        source = ReplaySource(Recording.load(file), clock, unplug=unplug, sleep=sleep, loop=loop,
-                              path=f"replay:{file}")
+
+        def replay(recording: Recording) -> ReplaySource:
+            return ReplaySource(recording, clock, unplug=unplug, sleep=sleep, loop=loop,
+                                path=f"replay:{file}")
+
+        source = (PendingReplaySource(file, replay) if wait_for_file
+                  else replay(Recording.load(file)))
         ctl = ControllerInput(source, clock=clock, **kw)
         return ctl.start() if threaded else ctl
     raise ControllerSpecError(

@@ -13,9 +13,20 @@ from installation.controllers.descriptor import (_MAIN_KIND, DescriptorError, Fi
                                                  ReportDescriptor)
 
 
-def parse_descriptor(data: bytes) -> ReportDescriptor:
-    return _Parser(data).run()
+# What a descriptor may declare, as the Linux kernel bounds it (hid-core.c): a device can send
+# any bytes, and a Report Count or usage range in the billions must be refused, not expanded.
+MAX_DESCRIPTOR_BYTES = 4096     # HID_MAX_DESCRIPTOR_SIZE
+MAX_REPORT_BYTES = 16384        # HID_MAX_BUFFER_SIZE: the largest report, id byte included
+MAX_USAGES = 12288              # HID_MAX_USAGES: Report Count and usages of one main item
+MAX_REPORT_SIZE = 256           # bits of one element (the kernel refuses more)
+MAX_ELEMENTS = 65536            # fields and array usages of the whole descriptor
 
+
+def parse_descriptor(data: bytes) -> ReportDescriptor:
+    if len(data) > MAX_DESCRIPTOR_BYTES:
+        raise DescriptorError(f"report descriptor of {len(data)} bytes; a HID descriptor has at "
+                              f"most {MAX_DESCRIPTOR_BYTES}")
+    return _Parser(data).run()
 
 
 def _signed(value: int, nbytes: int) -> int:
@@ -57,6 +68,7 @@ class _Parser:
         self.applications: list[int] = []
         self.depth = 0
         self.application_stack: list[int] = []
+        self.elements = 0                             # fields and array usages so far
 
     def _reset_locals(self) -> None:
         self.usages: list[tuple[int, bool]] = []      # (32-bit usage, extended)
@@ -120,6 +132,7 @@ class _Parser:
         size, count = g.report_size, g.report_count
         usages, umin, umax = self._pending_usages()
         total = size * count
+        self._check_bounds(report, size, count, umin, umax)
         if flags & 0x01 or size == 0 or count == 0:       # constant: padding
             if total:
                 report.padding.append((report.bit_size, total))
@@ -157,6 +170,21 @@ class _Parser:
                 usage_page=page, usage=0, bit_offset=report.bit_size,
                 is_array=True, count=count, usages=tuple(usages), **common))
         report.bit_size += total
+
+    def _check_bounds(self, report: Report, size: int, count: int, umin: int, umax: int) -> None:
+        """Refuse what no real device declares, before any of it is expanded."""
+        if size > MAX_REPORT_SIZE:
+            raise DescriptorError(f"Report Size {size} bits; at most {MAX_REPORT_SIZE}")
+        if count > MAX_USAGES:
+            raise DescriptorError(f"Report Count {count}; at most {MAX_USAGES}")
+        span = umax - umin + 1 if umin and umax else 0
+        if span > MAX_USAGES:
+            raise DescriptorError(f"usage range of {span} usages; at most {MAX_USAGES}")
+        if (report.bit_size + size * count + 7) // 8 > MAX_REPORT_BYTES:
+            raise DescriptorError(f"a report longer than {MAX_REPORT_BYTES} bytes")
+        self.elements += count + max(span, len(self.usages))
+        if self.elements > MAX_ELEMENTS:
+            raise DescriptorError(f"more than {MAX_ELEMENTS} fields and usages in all")
 
     def run(self) -> ReportDescriptor:
         for kind, tag, value, size in self.items():

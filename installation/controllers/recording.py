@@ -18,12 +18,13 @@ offline renderer can map output frame t to recording time t / fps.
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.descriptor import DescriptorError, ReportDescriptor
 from installation.controllers.devices import DeviceInfo
 
 Clock = Callable[[], float]
@@ -58,26 +59,39 @@ class Recording:
             lines = path.read_text(encoding="utf-8").splitlines()
         except OSError as exc:
             raise RecordingError(f"{path}: cannot read controller recording: {exc}") from exc
+        n = 1
         try:
             head = json.loads(lines[0]) if lines else None
             if not isinstance(head, dict) or "descriptor" not in head:
-                raise RecordingError(f"{path}: first line must hold the report descriptor")
+                raise RecordingError(f"{path}:1: the first line must hold the report descriptor "
+                                     "({\"descriptor\": HEX, ...})")
             rec = cls(bytes.fromhex(head["descriptor"]), int(head.get("vendor_id", 0)),
                       int(head.get("product_id", 0)), str(head.get("product", "")))
+            try:  # refused here, naming the file, rather than later by the controller input
+                ReportDescriptor.parse(rec.descriptor)
+            except DescriptorError as exc:
+                raise RecordingError(f"{path}:1: the report descriptor is refused: {exc}; "
+                                     "record the controller again") from None
             last = float("-inf")
             for n, line in enumerate(lines[1:], start=2):
                 if not line.strip():
                     continue
                 obj = json.loads(line)
                 t = float(obj["t"])
-                if t < last:
-                    raise RecordingError(f"{path}:{n}: time goes backwards ({t} < {last})")
+                if not math.isfinite(t) or t < last:
+                    why = "goes backwards" if t < last else "is not a finite number"
+                    raise RecordingError(f"{path}:{n}: time {t} {why}; t is the seconds since "
+                                         "the recording began, never decreasing")
                 last = t
                 rec.reports.append((t, bytes.fromhex(obj["report"])))
         except RecordingError:
             raise
-        except (ValueError, KeyError, TypeError) as exc:
-            raise RecordingError(f"{path}: not a controller recording: {exc}") from exc
+        except (ValueError, KeyError, TypeError, RecursionError) as exc:
+            what = (f"no {exc} key" if isinstance(exc, KeyError) else
+                    f"{exc.msg} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError)
+                    else str(exc))
+            raise RecordingError(f"{path}:{n}: not a controller recording line ({what}); see "
+                                 "the format in the README (Controller specs)") from exc
         return rec
 
 

@@ -1,0 +1,163 @@
+"""A controller (or a recording of one) can send any bytes: what its descriptor may declare is
+bounded, the rest is refused with one line, and a missing or bad recording never stops the
+installation."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run_cli
+from installation.controllers import (ControllerInput, DeviceInfo, ManualClock, Recording,
+                                      RecordingError, open_controller)
+from installation.controllers.descriptor import DescriptorError, ReportDescriptor
+from installation.controllers.parser import MAX_DESCRIPTOR_BYTES
+
+FIXTURES = ROOT / "fixtures" / "controllers"
+DS4 = bytes.fromhex((FIXTURES / "ds4_usb.rdesc").read_text())
+GAMEPAD = "05010905a101"  # Usage Page (Generic Desktop), Usage (Game Pad), Collection (App)
+
+# Each is a descriptor of a few bytes that, expanded as declared, means billions of fields
+BOMBS = {
+    "Report Count": GAMEPAD + "7501" "97ffffff7f" "0509190129ff" "8102" "c0",
+    "usage range": GAMEPAD + "750895ff" "1901" "2bffffff7f" "8100" "c0",
+    "Report Size": GAMEPAD + "77ffffff7f" "9501" "0930" "8102" "c0",
+}
+
+
+def test_real_descriptor_parses_within_the_bounds():
+    d = ReportDescriptor.parse(DS4)
+    assert d.input_reports[1].size == 64 and len(d.input_reports[1].fields) > 20
+
+
+@pytest.mark.parametrize("name", ["Report Count", "usage range", "Report Size"])
+def test_declared_billions_are_refused(name):
+    with pytest.raises(DescriptorError, match=name):
+        ReportDescriptor.parse(bytes.fromhex(BOMBS[name]))
+
+
+def test_a_report_longer_than_a_hid_report_is_refused():
+    # 8 items of 12288 x 2 bits: each item is allowed, together they pass 16 KiB
+    item = "7502" "960030" "0930" "8102"
+    with pytest.raises(DescriptorError, match="longer than 16384 bytes"):
+        ReportDescriptor.parse(bytes.fromhex(GAMEPAD + item * 8 + "c0"))
+
+
+def test_too_many_fields_in_all_are_refused():
+    # 255 report ids of 12288 one-bit buttons each: every report is small, the sum is not
+    items = "".join(f"85{rid:02x}7501960030" "0509190129ff" "8102" for rid in range(1, 256))
+    with pytest.raises(DescriptorError, match="fields and usages in all"):
+        ReportDescriptor.parse(bytes.fromhex(GAMEPAD + items + "c0"))
+
+
+def test_an_oversized_descriptor_is_refused():
+    with pytest.raises(DescriptorError, match=f"at most {MAX_DESCRIPTOR_BYTES}"):
+        ReportDescriptor.parse(DS4 + b"\x00" * MAX_DESCRIPTOR_BYTES)
+
+
+class BombDevice:
+    """A hidapi device whose descriptor declares 2**31 fields."""
+
+    def set_nonblocking(self, v):
+        return 0
+
+    def get_report_descriptor(self, max_length=4096):
+        return list(bytes.fromhex(BOMBS["Report Count"]))
+
+    def read(self, max_length, timeout_ms=0):
+        return [1, 128, 128, 128, 128]
+
+    def close(self):
+        self.closed = True
+
+
+class BombSource:
+    name = "fake"
+
+    def enumerate(self):
+        return [DeviceInfo(b"/dev/hidraw9", 1, 2, "Bomb pad", usage_page=1, usage=5)]
+
+    def open(self, info):
+        return BombDevice()
+
+
+def test_a_device_with_such_a_descriptor_is_skipped_and_input_stays_neutral(caplog):
+    clock = ManualClock()
+    ctl = ControllerInput(BombSource(), clock=clock)
+    for k in range(4):
+        clock.set(k * 0.6)  # each poll rescans and tries the device again
+        state = ctl.poll()
+        assert not state.connected and state.axes == {}
+    assert ctl.connected is None
+    refusals = [r.getMessage() for r in caplog.records if "Report Count" in r.getMessage()]
+    assert len(refusals) == 1 and "/dev/hidraw9" in refusals[0]  # said once, not per rescan
+
+
+def write_recording(path: Path, descriptor_hex: str, *lines: str) -> Path:
+    path.write_text("\n".join([f'{{"descriptor": "{descriptor_hex}"}}', *lines]) + "\n")
+    return path
+
+
+def test_a_recording_with_such_a_descriptor_names_file_and_line(tmp_path):
+    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["usage range"], '{"t": 0, "report": "00"}')
+    with pytest.raises(RecordingError, match=rf"^{path}:1: the report descriptor is refused: usage range"):
+        Recording.load(path)
+
+
+@pytest.mark.parametrize("line, number", [
+    ('{"t": 0.1, "report": zz}', 3),
+    ('{"t": 0.1}', 3),
+    ('{"t": NaN, "report": "01"}', 3),
+    ('{"t": 0.01, "report": "01"}', 3),  # goes backwards after 0.05
+])
+def test_a_bad_line_is_reported_at_its_own_line(tmp_path, line, number):
+    path = write_recording(tmp_path / "r.jsonl", DS4.hex(), '{"t": 0.05, "report": "01"}', line)
+    with pytest.raises(RecordingError) as exc:
+        Recording.load(path)
+    message = str(exc.value)
+    assert message.startswith(f"{path}:{number}: ") and "line 1" not in message, message
+
+
+def test_a_bad_first_line_is_line_one(tmp_path):
+    path = tmp_path / "r.jsonl"
+    path.write_text("not json\n")
+    with pytest.raises(RecordingError, match=rf"^{path}:1: .*column 1"):
+        Recording.load(path)
+
+
+def test_synth_refuses_such_a_recording_in_one_line(tmp_path):
+    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["Report Count"], '{"t": 0, "report": "00"}')
+    res = run_cli("synth", str(ROOT / "fixtures" / "clips" / "pendulum.avi"), "--frames", "5",
+                  "--controller", f"replay:{path}", timeout=120)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert f"{path}:1: the report descriptor is refused: Report Count" in lines[0]
+
+
+def test_a_missing_recording_is_waited_for(tmp_path):
+    path = tmp_path / "later.jsonl"
+    clock = ManualClock()
+    ctl = open_controller(f"replay:{path}", clock=clock, wait_for_file=True)
+    assert not ctl.poll().connected
+    shutil.copy(FIXTURES / "ds4_right_left.jsonl", path)
+    clock.set(1.0)  # the next rescan finds the file
+    assert ctl.poll().connected
+    with pytest.raises(RecordingError, match="cannot read"):  # offline use still refuses it
+        open_controller(f"replay:{tmp_path / 'missing.jsonl'}")
+
+
+def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
+    from runtime_helpers import gallery_config
+    from installation.runtime.gallery import Gallery
+
+    config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
+                            controller=f'device = "replay:{tmp_path / "missing.jsonl"}"')
+
+    def stop_after_frames(gallery):
+        if gallery.frames_drawn >= 20:
+            gallery.stop_requested.set()
+
+    gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
+    assert gallery.run() == 0 and gallery.frames_drawn >= 20
+    assert not gallery.controller.connected
