@@ -1,24 +1,30 @@
 """The ``installation`` command line: one sub-command per job, each in installation/commands/."""
 from __future__ import annotations
 
-import argparse
 import importlib
+import os
 import sys
 
-from installation.commands import HelpFormatter
+# OpenCV's and FFmpeg's own warnings ("[mjpeg @ 0x...] overread 8") say nothing a person can act
+# on beside our one line about the clip; they are shown only when asked for by setting these.
+os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+
+from installation.commands import HelpFormatter, OneLineParser  # noqa: E402 (after the env)
 from installation.errors import UserError
 
 # One line per module, so that parallel work adds commands without touching each other's lines.
 COMMAND_MODULES = (
     "installation.commands.texture",
     "installation.commands.run",
+    "installation.commands.demo",
     "installation.commands.controllers",
     "installation.commands.capture",
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
         prog="installation",
         description="A live-camera video-texture installation (Schödl et al., SIGGRAPH 2000).",
         formatter_class=HelpFormatter,

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 NOISE_STD = 4.0  # grey-level standard deviation that sensor and JPEG noise stay under
+MAX_FEATHER_PX = 256.0  # soft edge of a region mask; a wider Gaussian only costs time
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,7 @@ def test_bad_input_gets_one_clear_line(tmp_path, fixture_clips):
                                              "--alpha", "1.5"))
     assert "target range" in one_line_error(run_cli("synth", str(fixture_clips["pendulum"]),
                                                     "--frames", "5", "--target", "5:9999"))
-    assert "--target-weight must be positive" in one_line_error(run_cli(
+    assert "--target-weight: -5 is out of range" in one_line_error(run_cli(
         "analyze", str(fixture_clips["pendulum"]), "--target", "5:20", "--target-weight", "-5"))
     steering = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
     assert "has regions [1, 2]" in one_line_error(run_cli(

@@ -6,6 +6,7 @@ on stderr and exit code 2, never a traceback.
 """
 
 import argparse
+import math
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -17,3 +18,49 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default is None or "default" in text:
             return text
         return super()._get_help_string(action)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line naming the command and where help is, not the
+    whole usage block: what a person (or a log) reads is the problem."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def number(kind: type = float, low: float | None = None, high: float | None = None, *,
+           above: bool = False, below: bool = False):
+    """An argparse ``type`` for a finite number in [low, high] (``above``/``below``: excluding
+    that end). The one check behind every numeric option: NaN and infinity never pass (a NaN
+    compares false with every bound, so ``--seconds nan`` would run forever), and each option's
+    range keeps the work one value can ask for bounded."""
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {'a whole number' if kind is int else 'a number'}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if (low is not None and (value <= low if above else value < low)) or \
+                (high is not None and (value >= high if below else value > high)):
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range; it must be {_range(low, high, above, below)}")
+        return value
+
+    parse.__name__ = kind.__name__  # argparse names the type in its own messages
+    return parse
+
+
+def _range(low, high, above: bool, below: bool) -> str:
+    """``greater than 0 and at most 1,000,000``: the bounds as a person reads them."""
+    def show(v: float) -> str:
+        return f"{int(v):,}" if float(v).is_integer() else f"{v:g}"
+    parts = ([f"{'greater than' if above else 'at least'} {show(low)}"] if low is not None else [])
+    parts += [f"{'less than' if below else 'at most'} {show(high)}"] if high is not None else []
+    return " and ".join(parts)
+
+
+positive_seconds = number(float, 0, 366 * 24 * 3600, above=True)  # every --seconds: up to a year
+rng_seed = number(int, 0, 2**32 - 1)  # what numpy's generators take

@@ -10,7 +10,7 @@ import argparse
 import sys
 import time
 
-from installation.commands import HelpFormatter
+from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.devices import list_devices
 
@@ -88,14 +88,19 @@ def register(sub) -> None:
                    help="v4l2:/dev/video0, v4l2:0, v4l2:NAME, depthai, depthai:ID, "
                         "depthai-replay:PATH or replay:PATH")
     limit = p.add_mutually_exclusive_group()
-    limit.add_argument("--seconds", type=float, help="stop after this long (default: until the "
-                                                     "source ends or Ctrl-C)")
-    limit.add_argument("--frames", type=int, help="stop after this many frames")
+    limit.add_argument("--seconds", type=positive_seconds,
+                       help="stop after this long (default: until the source ends or "
+                            "Ctrl-C)")
+    limit.add_argument("--frames", type=number(int, 1, 100_000_000),
+                       help="stop after this many frames")
     p.add_argument("--store", default=None, help=store_help)
     p.add_argument("--name", default=None, help="clip name (default: the local date and time)")
-    p.add_argument("--width", type=int, help="camera width to request (cameras only)")
-    p.add_argument("--height", type=int, help="camera height to request (cameras only)")
-    p.add_argument("--fps", type=float, help="camera frame rate to request (cameras only)")
+    p.add_argument("--width", type=number(int, 1, 8192),
+                   help="camera width to request (cameras only)")
+    p.add_argument("--height", type=number(int, 1, 8192),
+                   help="camera height to request (cameras only)")
+    p.add_argument("--fps", type=number(float, 0, 1000, above=True),
+                   help="camera frame rate to request (cameras only)")
     p.set_defaults(handler=run_record)
 
     p = sub.add_parser("clips", help="list the clips in the library", formatter_class=fmt)
@@ -103,7 +108,7 @@ def register(sub) -> None:
     p.set_defaults(handler=run_clips)
 
     p = sub.add_parser("devices", help="list V4L2 and OAK cameras", formatter_class=fmt)
-    p.add_argument("--timeout", type=float, default=3.0,
+    p.add_argument("--timeout", type=number(float, 0, 600, above=True), default=3.0,
                    help="longest wait for the OAK search, seconds")
     p.set_defaults(handler=run_devices)
 

@@ -11,7 +11,7 @@ import argparse
 import sys
 import time
 
-from installation.commands import HelpFormatter
+from installation.commands import HelpFormatter, positive_seconds
 from installation.errors import UserError
 
 # The recording's time base; a test replaces it with the clock its fake device plays on, so
@@ -27,7 +27,7 @@ def register(subparsers) -> None:
                     "--controller replay:FILE.",
         formatter_class=HelpFormatter)
     p.add_argument("--record", metavar="FILE", help="record the controller's reports to FILE")
-    p.add_argument("--seconds", type=float, default=10.0, help="how long to record")
+    p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
     p.add_argument("--device", metavar="PATH",
                    help="record this device path (e.g. /dev/hidraw3) instead of the first controller")
     p.add_argument("--backend", choices=("auto", "hidraw", "hid"), default="auto",
@@ -69,8 +69,6 @@ def _record(source, args) -> int:
     from installation.controllers.descriptor import ReportDescriptor
     from installation.controllers.devices import close_quietly, find_controllers
     from installation.controllers.recording import RecordingWriter
-    if args.seconds <= 0:
-        raise UserError("--seconds must be positive")
     found = find_controllers(source)
     if args.device:
         want = args.device.encode()

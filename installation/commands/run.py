@@ -1,4 +1,4 @@
-"""``run`` (the installation), ``demo`` (its embedded default) and ``play`` (one clip, live)."""
+"""``run`` (the installation) and ``play`` (one clip, live); ``demo`` runs the former too."""
 from __future__ import annotations
 
 import argparse
@@ -6,51 +6,14 @@ import logging
 import os
 import sys
 import time
-from pathlib import Path
 
-from installation.commands import HelpFormatter
+from installation.commands import HelpFormatter, positive_seconds, rng_seed
 
-ROOT = Path(__file__).resolve().parents[2]
 UNPLUGGABLE = ("camera.source", "controller.device")  # devices that may come and go
-BUNDLED_CLIP = ROOT / "fixtures" / "clips" / "pendulum.avi"
-
-DEMO_CONFIG = """
-# The embedded default: the bundled fixture clip replayed as the camera, no controller,
-# headless output into a video file. Motion in front of the "camera" starts a recording, so
-# the whole pipeline runs: record -> analyse while recording -> play the visitor's clip.
-[camera]
-source = "replay:{clip}"
-
-[library]
-store = "{out}/demo-library"
-
-[recording]
-seconds = 4
-trigger = "motion"
-cooldown_seconds = 12
-
-[display]
-output = "{output}"
-fullscreen = false
-size = [640, 480]
-path = "{out}/demo.avi"
-
-[controller]
-device = "none"
-
-[attract]
-clip_seconds = 8
-idle_seconds = 5
-
-[status]
-listen = "127.0.0.1:0"
-
-[logging]
-path = "{out}/demo.log"
-"""
 
 
-def run_gallery(config, seconds: float | None) -> int:
+def run_gallery(config, seconds: float | None, on_frame=None) -> int:
+    """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed)."""
     from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
     from installation.runtime.logs import setup_logging, shutdown_logging
@@ -71,7 +34,7 @@ def run_gallery(config, seconds: float | None) -> int:
     server = StatusServer(board, config.status.listen, config.status.token)
     try:
         print(f"status: {server.url}/status", file=sys.stderr)
-        return Gallery(config, seconds=seconds, board=board).run()
+        return Gallery(config, seconds=seconds, board=board, on_frame=on_frame).run()
     finally:
         server.close()
         shutdown_logging(handlers)
@@ -84,22 +47,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         config = config.model_copy(update={"controller": config.controller.model_copy(
             update={"device": args.controller})})
     return run_gallery(config, args.seconds)
-
-
-def cmd_demo(args: argparse.Namespace) -> int:
-    from installation.runtime.config import parse_config
-    out = Path(args.out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    output = "window" if os.environ.get("DISPLAY") and not args.headless else "video"
-    config = parse_config(DEMO_CONFIG.format(clip=BUNDLED_CLIP, out=out, output=output),
-                          "<embedded demo config>")
-    started = time.monotonic()
-    code = run_gallery(config, args.seconds)
-    where = "a window" if output == "window" else str(out / "demo.avi")
-    print(f"demo: ran the installation for {time.monotonic() - started:.0f} s on the bundled "
-          f"clip {BUNDLED_CLIP.name}; output: {where}; clips recorded into "
-          f"{out / 'demo-library'}; log: {out / 'demo.log'}", file=sys.stderr)
-    return code
 
 
 def cmd_play(args: argparse.Namespace) -> int:
@@ -154,18 +101,11 @@ def register(sub) -> None:
     p = sub.add_parser("run", help="run the installation from a gallery config",
                        formatter_class=fmt)
     p.add_argument("--config", required=True, metavar="gallery.toml")
-    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
     p.add_argument("--controller", default=None, metavar="SPEC",
                    help="override controller.device: auto, none, hidraw:/dev/hidrawN or "
                         "replay:FILE.jsonl")
     p.set_defaults(handler=cmd_run)
-
-    p = sub.add_parser("demo", help="the embedded default: the bundled clip as the camera, "
-                                    "headless output, no controller", formatter_class=fmt)
-    p.add_argument("--seconds", type=float, default=20.0, help="how long to run")
-    p.add_argument("--out", default="out", help="folder for the video, library and log")
-    p.add_argument("--headless", action="store_true", help="render to a file even with a display")
-    p.set_defaults(handler=cmd_demo)
 
     p = sub.add_parser("play", help="play one clip live as a texture in a window",
                        formatter_class=fmt)
@@ -173,8 +113,8 @@ def register(sub) -> None:
     p.add_argument("--fullscreen", action="store_true")
     p.add_argument("--monitor", default=None, type=monitor_choice,
                    help="monitor index (0, 1, ...) or name (or part of it)")
-    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
+    p.add_argument("--seed", type=rng_seed, default=0)
     p.add_argument("--controller", default="auto", metavar="SPEC",
                    help="auto, none, hidraw:/dev/hidrawN or replay:FILE.jsonl")
     p.add_argument("--control", choices=("direction", "range"), default=None,

@@ -8,37 +8,44 @@ import sys
 import numpy as np
 
 from installation.clip_analysis import load_and_analyze
-from installation.commands import HelpFormatter
+from installation.commands import HelpFormatter, number, rng_seed
+from installation.regions import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
 
 DEFAULTS = TextureParams()
+MAX_FRAMES = 1_000_000  # 9 hours at 30 fps: the whole sequence is held before it is written
 
 
 def add_texture_options(p: argparse.ArgumentParser) -> None:
     """The method's parameters, shared by every command that analyses a clip."""
     g = p.add_argument_group("video-texture parameters")
-    g.add_argument("--feature-width", type=int, default=DEFAULTS.feature_width,
+    g.add_argument("--feature-width", type=number(int, 4, 4096),
+                   default=DEFAULTS.feature_width,
                    help="frames are shrunk by a whole factor to about this width for matching")
-    g.add_argument("--taps", type=int, default=DEFAULTS.taps,
+    g.add_argument("--taps", type=number(int, 0, 64), default=DEFAULTS.taps,
                    help="half-width m of the dynamics-preserving filter (0 turns it off)")
-    g.add_argument("--p", type=float, default=DEFAULTS.p, help="exponent on transition costs")
-    g.add_argument("--alpha", type=float, default=DEFAULTS.alpha,
+    g.add_argument("--p", type=number(float, 0, 8, above=True), default=DEFAULTS.p,
+                   help="exponent on transition costs")
+    g.add_argument("--alpha", type=number(float, 0, 1, above=True, below=True),
+                   default=DEFAULTS.alpha,
                    help="discount of the future cost, in (0, 1)")
-    g.add_argument("--sigma", type=float, default=None,
+    g.add_argument("--sigma", type=number(float, 0, above=True), default=None,
                    help="temperature of the jump probabilities (default: --sigma-multiple x "
                         "mean transition cost)")
-    g.add_argument("--sigma-multiple", type=float, default=DEFAULTS.sigma_multiple,
+    g.add_argument("--sigma-multiple", type=number(float, 0, 1e6, above=True),
+                   default=DEFAULTS.sigma_multiple,
                    help="sigma as a multiple of the mean finite non-zero cost")
-    g.add_argument("--prune", type=float, default=DEFAULTS.prune_threshold,
+    g.add_argument("--prune", type=number(float, 0, 1, below=True),
+                   default=DEFAULTS.prune_threshold,
                    help="drop transitions less likely than this")
-    g.add_argument("--min-gap", type=int, default=DEFAULTS.min_gap,
+    g.add_argument("--min-gap", type=number(int, 1, 100_000), default=DEFAULTS.min_gap,
                    help="forbid jumps landing within this many frames of the next frame "
                         "(no frozen frames, no tiny loops)")
     g.add_argument("--target", metavar="A:B", default=None,
                    help="steer playback into frames A..B and keep it there")
-    g.add_argument("--target-weight", type=float, default=4.0,
+    g.add_argument("--target-weight", type=number(float, 0, 1e6, above=True), default=4.0,
                    help="strength of the --target term, in mean transition costs")
 
 
@@ -48,8 +55,6 @@ def params_from(args: argparse.Namespace) -> TextureParams:
                            sigma_multiple=args.sigma_multiple, prune_threshold=args.prune,
                            min_gap=args.min_gap)
     params.validate()
-    if not args.target_weight > 0:  # checked before the analysis, not after it
-        raise ValueError(f"--target-weight must be positive (got {args.target_weight})")
     return params
 
 
@@ -140,8 +145,6 @@ def run_synth(args: argparse.Namespace) -> int:
             gallery = load_config(args.config).controller
         mapping = gallery.mapping if gallery else None
         range_count = args.range_count or (gallery.range_count if gallery else 4)
-        if range_count < 1:
-            raise ValueError(f"--range-count must be 1 or more (got {range_count})")
         steer = Steer(args.controller, args.control or (mapping.mode if mapping else "direction"),
                       None if args.steer_region == "all" else int(args.steer_region),
                       ranges=tuple(parse_span(r, "--ranges") for r in args.ranges.split(","))
@@ -228,13 +231,14 @@ def register(sub) -> None:
 
     p = sub.add_parser("synth", help="synthesize an endless texture offline", formatter_class=fmt)
     p.add_argument("clip", help="video file")
-    p.add_argument("--frames", type=int, required=True, help="output frames to synthesize")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random walk")
+    p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), required=True,
+                   help=f"output frames to synthesize (at most {MAX_FRAMES:,})")
+    p.add_argument("--seed", type=rng_seed, default=0, help="seed of the random walk")
     p.add_argument("--mode", choices=("random", "loop"), default="random",
                    help="random play, or the best video loop played forever")
     p.add_argument("--loop-range", metavar="A:B", default=None,
                    help="length range in frames for --mode loop (default: min gap .. 400)")
-    p.add_argument("--crossfade", type=int, default=3, metavar="K",
+    p.add_argument("--crossfade", type=number(int, 0, 1000), default=3, metavar="K",
                    help="frames of crossfade after each jump (0: cuts)")
     p.add_argument("--transition", choices=("crossfade", "morph"), default="crossfade",
                    help="how the renderer blends a jump (morph warps along optical flow)")
@@ -249,7 +253,7 @@ def register(sub) -> None:
     p.add_argument("--ranges", metavar="A:B,C:D,...", default=None,
                    help="with --control range: the target frame ranges, picked left to right "
                         "by the stick (default: the --config ranges, else even parts)")
-    p.add_argument("--range-count", type=int, default=None,
+    p.add_argument("--range-count", type=number(int, 1, 16), default=None,
                    help="with --control range: how many even parts of the clip (default: "
                         "the --config range_count, else 4)")
     p.add_argument("--config", metavar="GALLERY.toml", default=None,
@@ -263,7 +267,7 @@ def register(sub) -> None:
                         "masks (comma-separated) or a .json/.toml region file")
     p.add_argument("--background", choices=("still", "texture"), default="still",
                    help="with --regions: what the static background shows")
-    p.add_argument("--feather", type=float, default=6.0, metavar="PX",
+    p.add_argument("--feather", type=number(float, 0, MAX_FEATHER_PX), default=6.0, metavar="PX",
                    help="with --regions: soft edge of region masks, in pixels")
     add_texture_options(p)
     p.set_defaults(handler=run_synth)

@@ -1,0 +1,71 @@
+"""Numeric options: NaN, infinity and values that ask for unbounded work are refused by argparse
+with one line, before anything runs; argparse's own errors are one line too."""
+from __future__ import annotations
+
+import pytest
+
+from conftest import ROOT, run_cli
+from installation.cli import build_parser
+
+CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
+
+
+def refused(capsys, *argv: str) -> str:
+    """The one stderr line with which the command line refuses ``argv`` (exit code 2)."""
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(list(argv))
+    assert exc.value.code == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, option", [
+    (("analyze", CLIP, "--sigma", "inf"), "--sigma"),
+    (("analyze", CLIP, "--sigma-multiple", "inf"), "--sigma-multiple"),
+    (("analyze", CLIP, "--target", "0:20", "--target-weight", "inf"), "--target-weight"),
+    (("analyze", CLIP, "--p", "nan"), "--p"),
+    (("analyze", CLIP, "--alpha", "nan"), "--alpha"),
+    (("synth", CLIP, "--frames", "10", "--feather", "nan"), "--feather"),
+    (("run", "--config", "gallery.toml", "--seconds", "nan"), "--seconds"),
+    (("play", CLIP, "--seconds", "inf"), "--seconds"),
+    (("demo", "--seconds", "nan"), "--seconds"),
+    (("record", "--source", "replay:x.avi", "--seconds", "nan"), "--seconds"),
+    (("controllers", "--record", "x.jsonl", "--seconds", "inf"), "--seconds"),
+])
+def test_nan_and_infinity_are_refused(capsys, argv, option):
+    line = refused(capsys, *argv)
+    assert f"argument {option}:" in line and "not a finite number" in line
+
+
+@pytest.mark.parametrize("argv, option", [
+    (("synth", CLIP, "--frames", "99999999999999"), "--frames"),
+    (("synth", CLIP, "--frames", "10", "--feather", "1e9"), "--feather"),
+    (("synth", CLIP, "--frames", "10", "--crossfade", "100000000"), "--crossfade"),
+    (("analyze", CLIP, "--feature-width", "100000000"), "--feature-width"),
+    (("analyze", CLIP, "--target", "5:20", "--target-weight", "-5"), "--target-weight"),
+    (("synth", CLIP, "--frames", "10", "--seed", "-1"), "--seed"),
+    (("record", "--source", "replay:x.avi", "--frames", "0"), "--frames"),
+])
+def test_unbounded_work_is_refused(capsys, argv, option):
+    line = refused(capsys, *argv)
+    assert f"argument {option}:" in line and "out of range; it must be" in line
+
+
+def test_values_in_range_still_parse():
+    args = build_parser().parse_args(["synth", CLIP, "--frames", "1000000", "--feather", "256",
+                                      "--alpha", "0.99", "--sigma", "1e-3"])
+    assert (args.frames, args.feather, args.alpha, args.sigma) == (1_000_000, 256.0, 0.99, 1e-3)
+
+
+def test_argparse_errors_are_one_line(capsys):
+    assert "the following arguments are required: clip" in refused(capsys, "analyze")
+    assert "invalid choice: 'nope'" in refused(capsys, "nope")
+    assert "installation synth --help" in refused(capsys, "synth", CLIP)
+
+
+def test_refused_before_any_work_through_the_entry_point():
+    res = run_cli("synth", CLIP, "--frames", "99999999999999", timeout=60)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1 and "--frames" in lines[0], res.stderr
+
