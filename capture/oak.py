@@ -26,8 +26,12 @@ import time
 from collections.abc import Callable
 
 import cv2
-import depthai as dai
 import numpy as np
+
+# depthai logs to stdout: its warnings (no USB in a container, ...) would mix into what a
+# command prints, so it reports errors only unless the user chose a level.
+os.environ.setdefault("DEPTHAI_LEVEL", "error")
+import depthai as dai  # noqa: E402
 
 from capture.clip_file import sane_fps
 from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalled

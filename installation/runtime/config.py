@@ -31,6 +31,7 @@ from capture.errors import UnknownBackend
 from capture.library import default_store
 from capture.registry import parse_spec
 from installation.controllers.mapping import ControlMapping
+from installation.regions import MAX_FEATHER_PX
 from installation.texture.analysis import TextureParams
 
 
@@ -42,19 +43,23 @@ class ConfigError(ValueError):
         self.problems = problems
 
 
+MAX_SIDE = 8192  # pixels of a picture side: 8K fits; more is a typo (and gigabytes of frame)
+
 FilePath = Annotated[Path, Strict(False), AfterValidator(lambda p: p.expanduser())]
 
 
 class Section(BaseModel):
+    # allow_inf_nan=False: a NaN passes every bound (all comparisons are false) and an infinity
+    # passes every lower bound; neither is a setting anyone means
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True,
-                              arbitrary_types_allowed=True)
+                              arbitrary_types_allowed=True, allow_inf_nan=False)
 
 
 class CameraSection(Section):
     source: str = "v4l2:0"  # a capture spec: v4l2:0, v4l2:/dev/video2, depthai, replay:PATH
-    width: int = Field(1280, gt=0)
-    height: int = Field(720, gt=0)
-    fps: float = Field(30.0, gt=0)
+    width: int = Field(1280, gt=0, le=MAX_SIDE)
+    height: int = Field(720, gt=0, le=MAX_SIDE)
+    fps: float = Field(30.0, gt=0, le=1000)
 
     @field_validator("source")
     @classmethod
@@ -88,7 +93,7 @@ class RecordingSection(Section):
 class TextureSection(Section):
     taps: int = Field(2, ge=0)
     alpha: float = Field(0.995, gt=0, lt=1)
-    p: float = Field(2.0, gt=0)
+    p: float = Field(2.0, gt=0, le=8)
     sigma_multiple: float = Field(0.1, gt=0)
     min_gap: int = Field(15, ge=1)
     feature_width: int = Field(64, ge=4)
@@ -96,7 +101,7 @@ class TextureSection(Section):
     transition: Literal["crossfade", "morph"] = "crossfade"
     regions: str = Field("none", min_length=1)  # "none", "auto" or a region file
     background: Literal["still", "texture"] = "still"
-    feather: float = Field(6.0, ge=0)  # pixels of soft edge around each region
+    feather: float = Field(6.0, ge=0, le=MAX_FEATHER_PX)  # pixels of soft edge around each region
     steer_region: int | None = Field(None, ge=0)  # the region the controller steers; None: all
 
     @property
@@ -108,8 +113,8 @@ class DisplaySection(Section):
     output: Literal["window", "headless", "video", "png"] = "window"
     fullscreen: bool = True
     monitor: int | str | None = None  # glfw index (0 is the primary) or part of its name
-    size: Annotated[tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]],
-                    Strict(False)] = (1920, 1080)
+    size: Annotated[tuple[Annotated[int, Field(gt=0, le=MAX_SIDE)],
+                          Annotated[int, Field(gt=0, le=MAX_SIDE)]], Strict(False)] = (1920, 1080)
     fit: Literal["letterbox", "crop"] = "letterbox"
     path: FilePath = Path("out/installation.avi")  # for output = "video" (a file) or "png" (a folder)
     fps: float | None = Field(None, gt=0)  # None: the clip's own rate
@@ -385,6 +390,9 @@ def parse_config(text: str, source: str) -> GalleryConfig:
         at = f"{source}:{where[1]}:{where[2]}: " if where else f"{source}: at the end of the file: "
         raise ConfigError([f"{at}TOML syntax error: {what}; fix the syntax (strings "
                            "need quotes, e.g. source = \"v4l2:0\")"]) from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise ConfigError([f"{source}: arrays or tables nested too deeply to read; no key of a "
+                           "gallery config nests more than two levels"]) from None
     try:
         return GalleryConfig.model_validate(data)
     except ValidationError as exc:
@@ -414,7 +422,7 @@ def _keyed(key: str, message: str) -> PydanticCustomError:
     return PydanticCustomError("keyed", "{message}", {"key": key, "message": message})
 
 
-_EXPECTED = {"int_type": "an integer", "int_from_float": "a whole number", "int_parsing": "an integer",
+_EXPECTED = {"finite_number": "a finite number", "int_type": "an integer", "int_from_float": "a whole number", "int_parsing": "an integer",
              "float_type": "a number", "float_parsing": "a number", "string_type": "a string",
              "bool_type": "true or false", "bool_parsing": "true or false", "list_type": "a list",
              "tuple_type": "a list", "model_type": "a table", "model_attributes_type": "a table",
