@@ -18,6 +18,7 @@ import collections
 import datetime as dt
 import hmac
 import http.server
+import io
 import json
 import logging
 import socket
@@ -26,7 +27,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from installation.runtime.config import is_loopback, parse_listen
+from installation.runtime.config import is_loopback, parse_listen, toml_value
 
 log = logging.getLogger(__name__)
 
@@ -222,8 +223,32 @@ def _number(value: object) -> str:
     return repr(value)
 
 
+MAX_CONNECTIONS = 16  # served at once; more are closed at once (a browser and a scraper need 2)
+REQUEST_SECONDS = 5.0  # for a whole request to arrive; a client dripping headers is cut off
+
+
 class _HTTPServer(http.server.ThreadingHTTPServer):
+    """One thread per connection, but at most :data:`MAX_CONNECTIONS` of them: slow clients
+    cannot pile up threads, and the picture's process keeps its memory."""
+
     daemon_threads = True
+
+    def __init__(self, *args, **kwargs):
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        super().__init__(*args, **kwargs)
+
+    def process_request(self, request, client_address) -> None:
+        if not self._slots.acquire(blocking=False):
+            log.debug("status: %d connections open; refusing %s", MAX_CONNECTIONS, client_address)
+            self.shutdown_request(request)
+            return
+        super().process_request(request, client_address)
+
+    def process_request_thread(self, request, client_address) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
 
     def server_bind(self) -> None:
         # HTTPServer.server_bind asks DNS for our name (getfqdn), which can hang for seconds
@@ -243,7 +268,12 @@ class StatusServer:
         handler = type("StatusHandler", (_Handler,), {"board": board, "token": token})
         server_class = type("Server", (_HTTPServer,), {
             "address_family": socket.AF_INET6 if ":" in host else socket.AF_INET})
-        self._httpd = server_class((host, port), handler)
+        try:
+            self._httpd = server_class((host, port), handler)
+        except OSError as exc:  # in use, not an address of this machine, a name DNS cannot find
+            why = exc.strerror or str(exc)
+            raise ValueError(f"status.listen = {toml_value(listen)}: cannot listen there ({why}); "
+                             "pick a free port (or 0 for any) on an address of this machine") from None
         self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.2},
                                         name="status-server", daemon=True)
         self._thread.start()
@@ -276,8 +306,13 @@ class StatusServer:
 class _Handler(http.server.BaseHTTPRequestHandler):
     board: StatusBoard
     token: str | None
-    timeout = 5  # a client that stops sending does not keep a thread forever
+    timeout = REQUEST_SECONDS  # each send of the answer; the request itself has a deadline
     server_version = "video-texture-installation"
+
+    def setup(self) -> None:
+        super().setup()
+        # the socket timeout alone restarts with every byte: read through a deadline instead
+        self.rfile = io.BufferedReader(_DeadlineReader(self.connection, REQUEST_SECONDS))
 
     def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
         if self.token is not None and not self._authorised():
@@ -299,6 +334,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         return hmac.compare_digest(given.encode(), f"Bearer {self.token}".encode())
 
     def _send(self, code: int, kind: str, body: bytes, headers: dict[str, str] | None = None) -> None:
+        self.connection.settimeout(self.timeout)  # not what the request's deadline left
         self.send_response(code)
         self.send_header("Content-Type", kind)
         self.send_header("Content-Length", str(len(body)))
@@ -310,3 +346,20 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
     def log_message(self, format: str, *args: object) -> None:  # noqa: A002 (the base's name)
         log.debug("status request: " + format, *args)
+
+
+class _DeadlineReader(io.RawIOBase):
+    """Reads a socket until a deadline: every read waits only for what is left of it."""
+
+    def __init__(self, sock: socket.socket, seconds: float):
+        self._sock, self._deadline = sock, time.monotonic() + seconds
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        left = self._deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("the request took too long to arrive")
+        self._sock.settimeout(left)
+        return self._sock.recv_into(buffer)
