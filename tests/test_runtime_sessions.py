@@ -1,5 +1,5 @@
 """How a visit starts and how attract mode moves on: the controller's record button, the
-crossfade between library clips, SIGTERM in the middle of a recording, and the demo."""
+crossfade between library clips, SIGTERM in the middle of a recording (the demo: test_demo.py)."""
 from __future__ import annotations
 
 import json
@@ -121,13 +121,3 @@ path = "{tmp_path / 'log.jsonl'}"
     frames = load_clip(clips[0].video).frames
     assert len(frames) == clips[0].frames and np.ptp(frames) > 0
     assert [e for e in os.listdir(store) if e.startswith(".")] == []
-
-
-def test_the_demo_runs_from_the_readme(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "installation.cli", "demo", "--seconds", "6",
-                          "--out", str(tmp_path / "out"), "--headless"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    video = next((tmp_path / "out").glob("*.avi"))
-    frames = load_clip(str(video)).frames
-    assert len(frames) >= 100 and np.ptp(frames) > 0  # about 6 s of a moving picture
