@@ -59,10 +59,11 @@ class VideoFileOutput(Output):
     ``.avi`` -> MJPG, ``.mp4`` -> mp4v, ``.mkv`` -> FFV1 (lossless) unless ``fourcc`` is given.
     The OpenCV build here has no H.264 encoder. A frame of the wrong size raises (VideoWriter
     would drop it silently). VideoWriter reports a failed write only by its return value and a
-    failed trailer (the index, the moov atom) not at all, so each write is checked and
-    ``close()`` reads the finished file's frame count back (its header; nothing is decoded):
-    a shortfall raises :class:`OutputError` and removes the file, as does leaving the ``with``
-    block on an exception.
+    failed trailer or last buffer not at all, so each write is checked and ``close()`` reads
+    the finished file back: its frame count, and its last frame (one seek and one decode; a
+    header patched after the data was cut off still promises every frame). A shortfall raises
+    :class:`OutputError` and removes the file, as does leaving the ``with`` block on an
+    exception.
     """
 
     def __init__(self, path: str | Path, fps: float, size: tuple[int, int],
@@ -93,10 +94,14 @@ class VideoFileOutput(Output):
         cap = cv2.VideoCapture(str(self.path))
         try:
             found = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+            last = found == self.frames > 0 and cap.set(cv2.CAP_PROP_POS_FRAMES,
+                                                        self.frames - 1) and cap.grab()
         finally:
             cap.release()
         if found != self.frames:
             self._fail(f"it holds {max(found, 0)} of the {self.frames} frames written")
+        if self.frames and not last:
+            self._fail(f"its last frame ({self.frames}) does not decode")
 
     def abort(self) -> None:
         """Stop and remove the file: what a failed or interrupted run leaves is not a video."""
