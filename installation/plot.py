@@ -1,6 +1,8 @@
 """``--plot``: the distance, probability and future-cost matrices side by side in one PNG."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 
@@ -45,6 +47,26 @@ def write_analysis_plot(analysis: Analysis, path: str) -> None:
         _panel(analysis.prob, "P: transition probability (log10)", log=True),
         _panel(analysis.future_matrix(), "F: future cost of i -> j"),
     ]
-    img = np.concatenate(panels, axis=1)
-    if not cv2.imwrite(path, img):
-        raise OSError(f"{path}: cannot write the plot (check the folder exists and is writable)")
+    write_image(path, np.concatenate(panels, axis=1))
+
+
+def check_image_path(path: str) -> None:
+    """Refuse a ``--plot`` path before any work: OpenCV raises its own error for a name it has
+    no writer for, and would block on a FIFO."""
+    target = Path(path)
+    if target.exists() and not target.is_file():
+        raise ValueError(f"{path}: not a regular file (a folder, a device or a pipe); give a "
+                         "file name ending in .png")
+    if not cv2.haveImageWriter(path):
+        raise ValueError(f"{path}: unknown image type; give a file name ending in .png or .jpg")
+
+
+def write_image(path: str, img: np.ndarray) -> None:
+    """Every ``--plot``: an image file at ``path``, or one line saying why not."""
+    check_image_path(path)
+    try:
+        written = cv2.imwrite(path, img)
+    except cv2.error as exc:
+        raise OSError(f"{path}: cannot write the image ({exc.err})") from None
+    if not written:
+        raise OSError(f"{path}: cannot write the image (check the folder exists and is writable)")

@@ -31,12 +31,16 @@ def add_texture_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--alpha", type=number(float, 0, 1, above=True, below=True),
                    default=DEFAULTS.alpha,
                    help="discount of the future cost, in (0, 1)")
+    g.add_argument("--jump-rate", type=number(float, 0, 1000), default=DEFAULTS.jump_rate,
+                   metavar="R",
+                   help="mean jumps per second of random play: sigma is fitted to it per clip, "
+                        "region and control table (0: sigma from --sigma-multiple)")
     g.add_argument("--sigma", type=number(float, 0, above=True), default=None,
-                   help="temperature of the jump probabilities (default: --sigma-multiple x "
-                        "mean transition cost)")
+                   help="temperature of the jump probabilities (default: fitted to --jump-rate)")
     g.add_argument("--sigma-multiple", type=number(float, 0, 1e6, above=True),
                    default=DEFAULTS.sigma_multiple,
-                   help="sigma as a multiple of the mean finite non-zero cost")
+                   help="with --jump-rate 0: sigma as a multiple of the mean finite non-zero "
+                        "cost")
     g.add_argument("--prune", type=number(float, 0, 1, below=True),
                    default=DEFAULTS.prune_threshold,
                    help="drop transitions less likely than this")
@@ -52,17 +56,23 @@ def add_texture_options(p: argparse.ArgumentParser) -> None:
 def params_from(args: argparse.Namespace) -> TextureParams:
     params = TextureParams(feature_width=args.feature_width, taps=args.taps, p=args.p,
                            alpha=args.alpha, sigma=args.sigma,
-                           sigma_multiple=args.sigma_multiple, prune_threshold=args.prune,
+                           sigma_multiple=args.sigma_multiple, jump_rate=args.jump_rate,
+                           prune_threshold=args.prune,
                            min_gap=args.min_gap)
     params.validate()
     return params
 
 
-def summary(a: Analysis, feature_len: int, clip_frames: int) -> dict:
+def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
+    from installation.texture.visibility import Visibility
+    fallback = int(np.argmin(a.future.min_cost))
     return {
-        "frames": int(clip_frames),
+        "frames": int(len(frames)),
         "feature_size": int(feature_len),
         "sigma": a.sigma,
+        "jump_rate": a.params.jump_rate,
+        "expected_jump_rate": a.jump_rate,
+        "expected_visibility": Visibility(frames).expected(a.graph, fallback),
         "sweeps": a.future.sweeps,
         "tolerance": a.future.tolerance,
         "residual": a.future.residual,
@@ -79,6 +89,8 @@ def print_summary(s: dict) -> None:
     print(f"frames:            {s['frames']}")
     print(f"feature size:      {s['feature_size']}")
     print(f"sigma:             {s['sigma']:.6g}")
+    print(f"jump rate:         {s['expected_jump_rate']:.3g} jumps/s expected (asked "
+          f"{s['jump_rate']:g}), mean visibility {s['expected_visibility']:.3g}")
     print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative, "
           f"residual {s['residual']:.2g}{'' if s['converged'] else ', NOT converged'})")
     print(f"kept transitions:  {s['kept_transitions']} ({s['kept_jumps']} jumps)")
@@ -90,19 +102,34 @@ def print_summary(s: dict) -> None:
         print(f"  {lp['length']:6d}  {lp['cost']:.4f}")
 
 
+def warn_rate(s: dict) -> None:
+    """Say so where the clip cannot jump as often as asked without visible cuts."""
+    asked, got = s["jump_rate"], s["expected_jump_rate"]
+    if asked > 0 and not got >= 0.75 * asked:
+        print(f"warning: this clip has good jumps for about {got:.2g} jumps/s, not the "
+              f"{asked:g} asked; it jumps less (lower --jump-rate, or record a longer clip of "
+              f"a repeating motion)", file=sys.stderr)
+
+
 def save_graph(path: str, a: Analysis) -> None:
     g = a.graph
     params = {f"param_{k}": (np.nan if v is None else v) for k, v in a.params.to_dict().items()}
-    np.savez(path, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
-             prob=g.prob.astype(np.float32), future_cost=a.future.min_cost.astype(np.float32),
-             sigma=np.float64(a.sigma), sweeps=np.int32(a.future.sweeps), **params)
+    with open(path, "wb") as fh:  # to the name given: np.savez(path) would append .npz
+        np.savez(fh, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
+                 prob=g.prob.astype(np.float32),
+                 future_cost=a.future.min_cost.astype(np.float32),
+                 sigma=np.float64(a.sigma), sweeps=np.int32(a.future.sweeps), **params)
 
 
 def run_analyze(args: argparse.Namespace) -> int:
+    if args.plot:  # a bad path is refused before the analysis, not after it
+        from installation.plot import check_image_path
+        check_image_path(args.plot)
     tex = load_and_analyze(args.clip, params_from(args), target=args.target,
                            target_weight=args.target_weight, incremental=args.incremental)
     a = tex.playing
-    s = summary(a, tex.features.shape[1], len(tex.clip.frames))
+    s = summary(a, tex.features.shape[1], tex.clip.frames)
+    warn_rate(s)
     if not s["converged"]:
         print(f"warning: the future cost did not converge in {s['sweeps']} sweeps (residual "
               f"{s['residual']:.2g}); the probabilities are approximate", file=sys.stderr)
@@ -201,17 +228,18 @@ def pick_regions(spec: str, frames: np.ndarray):
 def run_regions(args: argparse.Namespace) -> int:
     from capture import load_clip
     from installation.regions import regions_overlay
+    if args.plot:
+        from installation.plot import check_image_path
+        check_image_path(args.plot)
     clip = load_clip(args.clip)
     regions = pick_regions(args.masks or "auto", clip.frames)
     for r in regions:
         x, y, w, h = r.bbox
         print(f"region {r.id}: bbox x={x} y={y} w={w} h={h}, {int(r.mask.sum())} pixels")
     if args.plot:
+        from installation.plot import write_image
         from installation.region_texture import still_frame
-        import cv2
-        img = regions_overlay(clip.frames[still_frame(clip.frames)], regions)
-        if not cv2.imwrite(args.plot, img):
-            raise OSError(f"{args.plot}: cannot write the plot")
+        write_image(args.plot, regions_overlay(clip.frames[still_frame(clip.frames)], regions))
     return 0
 
 
