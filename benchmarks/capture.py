@@ -2,13 +2,14 @@
 
 A synthetic camera (a moving gradient with noise, so JPEG has real work) is fed to the Recorder
 as fast as it accepts frames, with a consumer thread reading ``Recorder.feed()``: that gives the
-sustained rate and CPU. Latency is measured in a second run the way a camera delivers: the same
-images come from a 30 fps camera behind the real ``V4L2Source`` (``cv2.VideoCapture`` replaced at
-the lowest level, as the tests do), whose ``LiveFeed`` stamps each frame's arrival the moment the
-capture's ``read()`` returns it; the loop reads the source and writes to the recorder, and a
-consumer of ``Recorder.feed()`` notes when it gets each frame. So the figure covers source ->
-LiveFeed -> ``Source.read`` -> recorder -> analysis, not only the recorder. The floor, measured in
-the same run,
+sustained rate and CPU. Latency is measured in a second run the way an MJPEG camera delivers:
+the same images, JPEG-compressed once up front, come from a 30 fps camera behind the real
+``V4L2Source`` (``cv2.VideoCapture`` replaced at the lowest level, as the tests do), whose
+``read()`` decodes the JPEG as OpenCV's V4L2 backend does. Each frame is stamped the moment its
+compressed bytes are ready, before the decode (``LiveFeed`` stamps after ``read()`` returns, so
+its own stamp would leave the decode out); the loop reads the source and writes to the recorder,
+and a consumer of ``Recorder.feed()`` notes when it gets each frame. So the figure covers MJPEG
+decode -> LiveFeed -> ``Source.read`` -> recorder -> analysis. The floor, measured in the same run,
 is the raw rate of ``cv2.imencode`` JPEG at the same size and quality on this machine: the
 recorder cannot beat it on one encoder thread, and the ratio says what the rest costs.
 
@@ -65,11 +66,15 @@ def record(images, quality: int, store: str) -> dict:
 
 
 class PacedCapture:
-    """The ``cv2.VideoCapture`` surface V4L2Source uses, delivering ``images`` at ``fps``."""
+    """The ``cv2.VideoCapture`` surface V4L2Source uses: an MJPEG camera delivering ``jpegs``
+    at ``fps``, decoded in ``read()``; ``ready[id(image)]`` is when each decoded image's
+    compressed frame was ready (the newest few only)."""
 
-    def __init__(self, images, fps: float):
-        self.images, self.period = images, 1.0 / fps
+    def __init__(self, jpegs, fps: float):
+        self.jpegs, self.period = jpegs, 1.0 / fps
         self.produced = 0
+        self.ready: dict[int, float] = {}
+        self.decode: list[float] = []
         self._next = time.monotonic()
 
     def isOpened(self):
@@ -88,17 +93,24 @@ class PacedCapture:
         if delay > 0:
             time.sleep(delay)
         self._next = max(self._next + self.period, time.monotonic() - self.period)
-        image = self.images[self.produced % len(self.images)]
+        ready = time.monotonic()  # the compressed frame is here; decoding is part of the latency
+        image = cv2.imdecode(self.jpegs[self.produced % len(self.jpegs)], cv2.IMREAD_COLOR)
+        self.decode.append(time.monotonic() - ready)
+        self.ready[id(image)] = ready
+        while len(self.ready) > 16:  # dropped frames' entries
+            del self.ready[next(iter(self.ready))]
         self.produced += 1
-        return True, image  # LiveFeed stamps the arrival right after this returns
+        return True, image
 
     def release(self):
         pass
 
 
 def live_latency(images, quality: int, store: str, fps: float = 30.0) -> dict:
-    """Frames from a paced camera through V4L2Source/LiveFeed into the recorder."""
-    capture = PacedCapture(images, fps)
+    """Frames from a paced MJPEG camera through V4L2Source/LiveFeed into the recorder."""
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality]
+    jpegs = [cv2.imencode(".jpg", image, params)[1] for image in images[:60]]
+    capture = PacedCapture(jpegs, fps)
     device = os.path.join(store, "video-bench")
     open(device, "w").close()  # V4L2Source checks that the device node exists
     source = V4L2Source(device, width=W, height=H, fps=fps, sysfs=store,
@@ -111,14 +123,16 @@ def live_latency(images, quality: int, store: str, fps: float = 30.0) -> dict:
     consumer.start()
     with source:
         for _ in range(len(images)):
-            recorder.write(source.read(timeout=2.0))
+            frame = source.read(timeout=2.0)
+            ready = capture.ready.pop(id(frame.image))  # restamped before the decode
+            recorder.write(Frame(frame.index, ready, frame.image))
         produced, dropped = capture.produced, source.feed.dropped
     clip = recorder.finish()
     consumer.join()
     assert clip.frames == len(images)
     lat = np.array(latencies) * 1000
     return dict(p50=np.percentile(lat, 50), p99=np.percentile(lat, 99), max=lat.max(),
-                produced=produced, dropped=dropped)
+                decode=np.median(capture.decode) * 1000, produced=produced, dropped=dropped)
 
 
 def main() -> None:
@@ -140,9 +154,10 @@ def main() -> None:
     print(f"{'ratio recorder / floor':<44} {r['fps'] / floor:>10.2f}")
     print(f"{'recorder CPU, cores busy (process/wall)':<44} {r['cpu']:>10.2f}")
     print(f"{'bytes per frame on disk':<44} {r['bytes']:>10.0f}")
-    print(f"{'source arrival -> analysis latency p50, ms':<44} {live['p50']:>10.2f}")
-    print(f"{'source arrival -> analysis latency p99, ms':<44} {live['p99']:>10.2f}")
-    print(f"{'source arrival -> analysis latency max, ms':<44} {live['max']:>10.2f}")
+    print(f"{'MJPEG frame -> analysis latency p50, ms':<44} {live['p50']:>10.2f}")
+    print(f"{'MJPEG frame -> analysis latency p99, ms':<44} {live['p99']:>10.2f}")
+    print(f"{'MJPEG frame -> analysis latency max, ms':<44} {live['max']:>10.2f}")
+    print(f"{'  of which MJPEG decode median, ms':<44} {live['decode']:>10.2f}")
     print(f"{'  (30 fps camera; frames dropped by source)':<44} {live['dropped']:>10d}")
     print(f"{'headroom over a 30 fps camera':<44} {r['fps'] / 30:>10.1f}x")
 

@@ -17,7 +17,10 @@ largest N. At each N:
   does; the time from each append to the first published snapshot covering it (median, p95);
   the floor is the same streaming read of X (a camera frame cannot be in a snapshot before its
   distance row exists, and that needs one pass over the stored features);
-- *memory*: the analyzer's arrays (features included); the floor is the N x d float32 features.
+- *memory*: the analyzer's resident set size: the process's RSS (VmRSS) when the snapshot is
+  published, less its RSS just before the analyzer was made (the synthetic features already
+  resident), so it counts what the analyzer really holds (its arrays, threads' stacks, what the
+  allocator keeps); the floor is the N x d float32 features it must store.
 """
 from __future__ import annotations
 
@@ -57,6 +60,15 @@ def read_once(x: np.ndarray) -> float:
     return min(t_dot, best_of(chunked_sum))
 
 
+def rss_bytes() -> int:
+    """The process's resident set size now (VmRSS), in bytes."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
 def main(argv: list[str]) -> None:
     if any(a in ("-h", "--help") for a in argv):
         print(__doc__)
@@ -69,6 +81,7 @@ def main(argv: list[str]) -> None:
     print(f"generated {total} x {DIMS} features in {time.perf_counter() - t0:.1f} s",
           file=sys.stderr)
     rows = [("figure", "measured", "floor", "ratio")]
+    baseline = rss_bytes()
     inc = IncrementalAnalyzer(TextureParams())
     pos = 0
     try:
@@ -96,7 +109,7 @@ def main(argv: list[str]) -> None:
                 time.sleep(max(0.0, t_next - time.perf_counter()))
             snap = inc.wait()
             delays = inc.delays()[before:]
-            mem = inc.nbytes
+            mem = rss_bytes() - baseline
             mode = "sparse" if snap.sparse else "dense"
             xs = np.ascontiguousarray(x[:n])
             batch = xs[-MAX_BATCH:].copy()
@@ -115,11 +128,12 @@ def main(argv: list[str]) -> None:
                 (f"N={n} snapshot delay median", f"{np.median(delays) * 1e3:.0f} ms",
                  f"{t_read * 1e3:.1f} ms (read X once)", f"{np.median(delays) / t_read:.1f}x"),
                 (f"N={n} snapshot delay p95", f"{np.percentile(delays, 95) * 1e3:.0f} ms", "", ""),
-                (f"N={n} analyzer memory", f"{mem / 2**20:.0f} MiB",
+                (f"N={n} analyzer memory (resident)", f"{mem / 2**20:.0f} MiB",
                  f"{xs.nbytes / 2**20:.0f} MiB (features)", f"{mem / xs.nbytes:.2f}x"),
                 (f"N={n} refresh sweeps / playable", f"{snap.sweeps} / {snap.playable}",
                  f"time to playable {inc.time_to_playable:.2f} s", ""),
             ]
+            del xs, batch  # not resident at the next N's memory figure
             print(f"done N={n}", file=sys.stderr)
     finally:
         inc.close()

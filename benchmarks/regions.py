@@ -4,7 +4,8 @@ render frames per second with 1, 4 and 8 regions at 1080p.
     python benchmarks/regions.py
 
 Analysis runs on the two-pendulum fixture (2 regions) and on the real tree clip
-(fixtures/real/tree.avi). Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source,
+(fixtures/real/tree.avi); the global analysis of the same clip is printed beside it for
+comparison (it has no floor: nothing bounds what analysing regions must cost from below). Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source,
 each crossfading, as the runtime does, without readback; the floor is one full-picture region
 (the cost of drawing the picture once at all).
 """
@@ -39,9 +40,12 @@ def analysis_rows(path: Path) -> list[tuple[str, str, str, str]]:
     _, whole = timed(lambda: analyze_features(frame_features(frames), params))
     regions, find = timed(lambda: find_regions(frames))
     _, per = timed(lambda: analyze_regions(frames, regions, params))
+    # the global analysis is another product (one texture for the whole picture), not a
+    # bound on the per-region one: it is shown beside it, not as its floor
     return [(f"{path.name}: {len(regions)} regions found", f"{find * 1e3:.0f} ms", "", ""),
-            (f"{path.name}: per-region analysis", f"{per * 1e3:.0f} ms",
-             f"global {whole * 1e3:.0f} ms", f"{per / whole:.2f}x")]
+            (f"{path.name}: per-region analysis", f"{per * 1e3:.0f} ms", "",
+             f"{per / whole:.2f}x global"),
+            (f"{path.name}: global analysis (comparison)", f"{whole * 1e3:.0f} ms", "", "")]
 
 
 def region_masks(count: int, w: int, h: int) -> list[np.ndarray]:

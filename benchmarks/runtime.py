@@ -5,9 +5,12 @@
 A 1280x720 MJPG clip (the pendulum fixture scaled up) is replayed as the camera; a visitor
 recording starts at once (motion trigger) and plays while it records. Measured:
 
-* capture-to-display latency: from a camera frame's arrival to the first output frame that
-  draws it (a texture shows a frame when its walk gets there, so this is the delay until a new
-  frame *can* be seen: analysis, snapshot, steering tables, render); floor: one frame interval.
+* capture-to-display latency: from a recorded camera frame's arrival (its ``Frame.timestamp``,
+  stamped by the source when the frame came in) to the first output frame that draws it, under
+  the live clip or the finished clip that replaces it (a texture shows a frame when its walk gets
+  there, so this is the delay until a new frame *can* be seen: recorder, analysis, snapshot,
+  steering tables, render); floor: one frame interval. Frames a texture never reaches have no
+  latency: their share of all recorded frames is given beside it.
 * frame-interval jitter of the paced headless output (p50, p99 of |interval - 1/fps|); floor:
   the same pacer with no work between frames, measured in the same run.
 * CPU of the whole process (all threads) per second of wall time; floor: decoding the camera
@@ -31,6 +34,7 @@ sys.path[0] = str(ROOT)
 import render  # noqa: E402
 from capture import load_clip  # noqa: E402
 from installation.runtime import live as live_module  # noqa: E402
+from installation.runtime.camera import CameraPart  # noqa: E402
 from installation.runtime.config import parse_config  # noqa: E402
 from installation.runtime.gallery import Gallery  # noqa: E402
 
@@ -93,19 +97,27 @@ def decode_floor(camera: Path, seconds: float) -> float:
 
 
 def main(seconds: float) -> None:
-    arrivals: dict[tuple[str, int], float] = {}
+    arrivals: dict[tuple[str, int], float] = {}  # (live clip id, frame) -> source arrival
     shown: dict[tuple[str, int], float] = {}
-    original_add = live_module.LiveClip.add
+    lives: list = []
+    recording = {}  # the frame the camera thread is recording now
+    original_add, original_record = live_module.LiveClip.add, CameraPart._record
+
+    def stamped_record(self, frame):
+        recording["arrival"] = frame.timestamp  # time.monotonic() when the source got it
+        original_record(self, frame)
 
     def timed_add(self, index, image):
-        arrivals[(self.clip_id, index)] = time.perf_counter()
+        if not lives or lives[-1] is not self:
+            lives.append(self)
+        arrivals[(self.clip_id, index)] = recording["arrival"]
         original_add(self, index, image)
 
-    live_module.LiveClip.add = timed_add
+    live_module.LiveClip.add, CameraPart._record = timed_add, stamped_record
     stamps = []
 
     def on_frame(g):
-        now = time.perf_counter()
+        now = time.monotonic()
         stamps.append(now)
         if g.show is not None:
             for f in g.show.shown:
@@ -118,11 +130,18 @@ def main(seconds: float) -> None:
         c0, w0 = time.process_time(), time.perf_counter()
         gallery.run()
         cpu = (time.process_time() - c0) / (time.perf_counter() - w0)
-        live_module.LiveClip.add = original_add
+        live_module.LiveClip.add, CameraPart._record = original_add, original_record
         jitter = np.abs(np.diff(stamps) - 1 / FPS)
         floor_jitter = pacer_floor(5.0)
         floor_cpu = decode_floor(camera, 5.0)
-    lat = np.array([shown[k] - arrivals[k] for k in arrivals if k in shown])
+    # a finished recording plays on as its library clip: the same frames, another clip id
+    aliases = {live.prepared.clip_id: live.clip_id for live in lives if live.prepared}
+    first: dict[tuple[str, int], float] = {}
+    for (cid, f), t in shown.items():
+        key = (aliases.get(cid, cid), f)
+        first[key] = min(t, first.get(key, t))
+    lat = np.array([first[k] - arrivals[k] for k in arrivals if k in first])
+    never = 1 - lat.size / max(1, len(arrivals))
     ttp = gallery.board.snapshot().get("time_to_playable")
     rows = [("figure", "measured", "floor", "ratio")]
     if lat.size:
@@ -138,11 +157,12 @@ def main(seconds: float) -> None:
                  "(decode only)", f"{cpu / max(floor_cpu, 1e-3):.1f}x"))
     rows.append(("output fps", f"{gallery.frames_drawn / seconds:.1f}", f"{FPS:.0f}",
                  f"{gallery.frames_drawn / seconds / FPS:.2f}"))
+    rows.append(("recorded frames never shown", f"{never:.0%} of {len(arrivals)}", "0%", ""))
     rows.append(("time to playable", f"{ttp:.2f} s" if ttp else "n/a", "", ""))
     widths = [max(len(r[k]) for r in rows) for k in range(4)]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
-    print(f"{lat.size} camera frames were seen on screen")
+    print(f"{lat.size} of {len(arrivals)} recorded camera frames were seen on screen")
 
 
 if __name__ == "__main__":

@@ -8,8 +8,9 @@ HID decode -> normalise -> mapping -> steering tables) on the output clock: the 
 at 0.5 s and left at 3.5 s. Each command's delay runs from the first output frame whose report
 shows the new direction to the first of 5 frames in a row that follow it (moving the wanted way
 on the back-and-forth fixture for direction control; inside the leftmost or rightmost range of
-the pendulum for range control), at 30 fps. Floor: one output frame, the soonest any player can
-react. Decode: microseconds per DS4 report (benchmarks/controller_decode.py) against the floor
+the pendulum for range control). The delay is counted in output frames (the player runs on
+the output clock, not the wall clock); floor 0: the frame right after the command already follows
+it. Decode: microseconds per DS4 report (benchmarks/controller_decode.py) against the floor
 of touching its 64 bytes once (one int.from_bytes of the whole report).
 """
 from __future__ import annotations
@@ -40,8 +41,8 @@ HOLD = 5
 
 
 def delays(tables, trials, mode, reached, rng) -> np.ndarray:
-    """Seconds from each stick command (a change of the stick's side in the replayed reports)
-    until the played frames follow it; ``reached(side, prev, frame)``, side +1 right, -1 left."""
+    """Output frames from each stick command (a change of the stick's side in the replayed
+    reports) until the played frames follow it; ``reached(side, prev, frame)``, side +1 right, -1 left."""
     out = []
     for k in range(trials):
         player = SteeredPlayer(tables, seed=k)
@@ -63,7 +64,7 @@ def delays(tables, trials, mode, reached, rng) -> np.ndarray:
                 if since is not None and side != 0:
                     run = run + 1 if reached(side, prev, frame) else 0
                     if run == HOLD:
-                        out.append((t - HOLD + 1 - since) / FPS)
+                        out.append(t - HOLD + 1 - since)
                         since = None
     return np.array(out)
 
@@ -92,13 +93,13 @@ def main(trials: int) -> None:
     floor_us = (time.perf_counter() - t0) / (20 * len(data)) * 1e6
     decode = decode_time_per_report()
 
-    frame_ms = 1e3 / FPS
     rows = [("figure", "measured", "floor", "ratio")]
     for name, d in (("direction", direction), ("range", in_range)):
         for q in (50, 95):
-            v = np.percentile(d, q) * 1e3
-            rows.append((f"{name} control delay p{q}", f"{v:.0f} ms", f"{frame_ms:.0f} ms",
-                         f"{v / frame_ms:.1f}x"))
+            v = np.percentile(d, q)
+            rows.append((f"{name} control delay p{q}",
+                         f"{v:.1f} frames ({v * 1e3 / FPS:.0f} ms at {FPS:g} fps)", "0 frames",
+                         "-"))
     for stage in ("decode", "normalise", "replay_poll"):
         us = decode[stage]
         rows.append((f"report {stage}", f"{us:.1f} us", f"{floor_us:.1f} us (unpack)",
