@@ -143,7 +143,7 @@ def _plan(folder: str) -> dict:
         with open(os.path.join(folder, _PLAN)) as f:
             plan = json.load(f)
         if all(isinstance(plan.get(k), (int, float)) for k in ("width", "height", "fps")) \
-                and isinstance(plan.get("name"), str):
+                and all(isinstance(plan.get(k), str) for k in ("name", "source", "created")):
             return plan
     except (ValueError, AttributeError, FileNotFoundError):
         pass  # read the header instead
