@@ -5,7 +5,8 @@ It lives in ``STORE/.recording-NAME/``: ``partial.json`` (what the recording is)
 ``lock`` file held with ``flock`` for as long as its process lives. ``sync()`` runs at least once
 a second: the video first, then the timestamps, so every timestamp line names a frame that is on
 disk, and a crash loses at most the last second. The leading dot keeps it out of every listing;
-:func:`recover` turns an unlocked one into a shorter whole clip, or removes it.
+:func:`recover` turns an unlocked one into a shorter whole clip (or leaves it for a later try
+when even that cannot be written), or removes it when it holds no complete frame.
 """
 from __future__ import annotations
 
