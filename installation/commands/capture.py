@@ -7,12 +7,14 @@ when interrupted with Ctrl-C; a clip is only listed once it is complete.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
 from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.devices import list_devices
+from capture.library import default_store
 
 
 def run_record(args: argparse.Namespace) -> int:
@@ -50,7 +52,11 @@ def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float 
 
 
 def run_clips(args: argparse.Namespace) -> int:
-    library = ClipLibrary(args.store)
+    root = os.path.abspath(args.store or default_store())
+    if not os.path.isdir(root):  # listing must not create it (a typo would leave a folder)
+        print(f"no clips in {root} (no such folder; record one with 'installation record')")
+        return 0
+    library = ClipLibrary(root)
     for note in library.recovery_notes:
         print(note, file=sys.stderr)
     clips, problems = library.scan()

@@ -56,6 +56,9 @@ def cmd_play(args: argparse.Namespace) -> int:
     from installation.controllers import SteeringMapper, open_controller
     from installation.runtime.prepare import TextureSettings, prepare_clip
 
+    if args.monitor is not None and not args.fullscreen:  # a window goes where the desktop puts it
+        raise ValueError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
+                         "--fullscreen, or leave --monitor out for a window")
     if not os.environ.get("DISPLAY"):
         raise ValueError("no display: play needs a screen (DISPLAY is unset); render to a file "
                          "with 'installation synth CLIP --frames N --out VIDEO' instead")

@@ -27,6 +27,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from installation.controllers.state import ControlState
+from installation.controllers.usages import is_usage_name
 
 MODES = ("direction", "range")
 ACTIONS = ("next_clip", "loop_mode", "record")
@@ -75,6 +76,12 @@ class ControlMapping:
         unknown = set(self.buttons) - set(ACTIONS)
         if unknown:
             raise ValueError(f"unknown controller action(s) {sorted(unknown)}; known: {', '.join(ACTIONS)}")
+        named = [*self.stick, *self.trigger, *(n for ns in self.buttons.values() for n in ns)]
+        unknown_names = [n for n in named if not is_usage_name(n)]
+        if unknown_names:
+            raise ValueError(f"no controller has a control named "
+                             f"{', '.join(map(repr, unknown_names))}; use HID names such as "
+                             "\"Button 2\", \"X\", \"Ry\" or \"Hat switch\"")
         for name in ("axis_dead_zone", "stick_dead_zone", "trigger_dead_zone"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1)")

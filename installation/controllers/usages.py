@@ -7,6 +7,8 @@ mapping config can refer to it.
 """
 from __future__ import annotations
 
+import re
+
 GENERIC_DESKTOP = 0x01
 SIMULATION = 0x02
 BUTTON = 0x09
@@ -73,3 +75,16 @@ def usage_name(page: int, usage_id: int) -> str:
 def full_usage_name(usage: int) -> str:
     """Name of a 32-bit usage (page in the high 16 bits)."""
     return usage_name(usage >> 16, usage & 0xFFFF)
+
+
+_NAMED = frozenset(_GENERIC_DESKTOP.values()) | frozenset(_SIMULATION.values())
+_NUMBERED = re.compile(r"(Button [1-9]\d{0,4}|Vendor 0x[0-9a-f]{4}:0x[0-9a-f]{4}|"
+                       r"(%s|Page 0x[0-9a-f]{4}) 0x[0-9a-f]{4})(#[2-9]\d*)?"
+                       % "|".join(re.escape(n) for n in PAGE_NAMES.values()))
+
+
+def is_usage_name(name: str) -> bool:
+    """Whether some field of some controller can have this name (what :func:`usage_name` makes,
+    with the ``#2`` of a repeated one): a mapping that names anything else never fires."""
+    base = re.sub(r"#[2-9]\d*$", "", name)
+    return base in _NAMED or _NUMBERED.fullmatch(name) is not None

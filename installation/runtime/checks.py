@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from capture.errors import SourceNotFound
@@ -70,13 +71,15 @@ def _camera_problems(spec: str) -> list[str]:
 
 
 def _writable(key: str, folder: Path) -> list[str]:
-    """A folder that exists and is writable, or can be created by this user."""
-    probe = folder.absolute()
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        return [f"{key}: {folder} cannot be written or created by this user ({probe} is in the "
-                "way); pick another folder or fix the permissions"]
+    """A folder that exists and is writable, or can be created by this user. Permissions alone
+    do not tell (root may write anywhere by them, yet not under /proc or a read-only mount):
+    the folder is made and a file written in it, as the runtime will."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as exc:
+        return [f"{key}: {folder} cannot be written or created by this user "
+                f"({exc.strerror or exc}); pick another folder or fix the permissions"]
     return []
 
 
