@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -37,6 +37,7 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
         decoding.close()
     if clip.truncated:
         print(f"warning: {clip.describe_truncation()}", file=sys.stderr)
+    params = replace(params, fps=clip.fps)  # the jump rate is per second of this clip
     bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)
     try:
         feats = frame_features(clip.frames, params.feature_width)

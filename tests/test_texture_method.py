@@ -51,11 +51,13 @@ def direction_flips(a, direction, seed=0):
 
 def test_dynamics_filter_keeps_the_direction_of_motion(fixture_clips, truth):
     direction = np.array(truth["back_and_forth"]["direction"])
-    flips, jumps = direction_flips(analyse(fixture_clips["back_and_forth"]), direction)
+    flips, jumps = direction_flips(analyse(fixture_clips["back_and_forth"], jump_rate=1.0),
+                                   direction)
     assert jumps > 50
     assert flips <= 0.01 * jumps, f"{flips} of {jumps} jumps reverse the motion"
     # Without the filter the same clip reverses all the time: the filter is what matters.
-    flips0, jumps0 = direction_flips(analyse(fixture_clips["back_and_forth"], taps=0), direction)
+    flips0, jumps0 = direction_flips(analyse(fixture_clips["back_and_forth"], taps=0,
+                                             jump_rate=1.0), direction)
     assert flips0 >= 0.2 * jumps0, f"only {flips0} of {jumps0} reversals with --taps 0"
 
 

@@ -95,6 +95,7 @@ class TextureSection(Section):
     alpha: float = Field(0.995, gt=0, lt=1)
     p: float = Field(2.0, gt=0, le=8)
     sigma_multiple: float = Field(0.1, gt=0)
+    jump_rate: float = Field(0.5, ge=0)  # mean jumps per second; 0: sigma from sigma_multiple
     min_gap: int = Field(15, ge=1)
     feature_width: int = Field(64, ge=4)
     crossfade: int = Field(3, ge=0)  # frames blended around each jump
@@ -375,7 +376,8 @@ class GalleryConfig(Section):
     def texture_params(self) -> TextureParams:
         t = self.texture
         return TextureParams(feature_width=t.feature_width, taps=t.taps, p=t.p, alpha=t.alpha,
-                             sigma_multiple=t.sigma_multiple, min_gap=t.min_gap)
+                             sigma_multiple=t.sigma_multiple, jump_rate=t.jump_rate,
+                             min_gap=t.min_gap)
 
 
 # --- loading and the messages -------------------------------------------------------------

@@ -15,7 +15,7 @@ import logging
 import os
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import cv2
@@ -67,7 +67,8 @@ class LiveClip:
         self.capture_size = capture_size
         self.settings = settings
         self.store = LiveFrames(render_size)
-        self.analyzer = IncrementalAnalyzer(settings.params, dense_limit=settings.dense_limit)
+        self.params = replace(settings.params, fps=fps)  # the jump rate is per second
+        self.analyzer = IncrementalAnalyzer(self.params, dense_limit=settings.dense_limit)
         self.clock = clock
         self.started = clock()
         self.small: list[np.ndarray] = []
@@ -108,8 +109,7 @@ class LiveClip:
             frames = np.stack(self.small)
             analyzers = []
             for r in regions:
-                a = IncrementalAnalyzer(self.settings.params,
-                                        dense_limit=self.settings.dense_limit)
+                a = IncrementalAnalyzer(self.params, dense_limit=self.settings.dense_limit)
                 a.append(frame_features(frames, width, mask=r.mask))
                 analyzers.append(a)
             self.region_analyzers, self.regions = analyzers, regions

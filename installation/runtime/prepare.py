@@ -6,7 +6,7 @@ prepared instead of ~800 MB, and the full-size pixels are decoded on demand whil
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import cv2
@@ -108,7 +108,7 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
     """(analysis, tables, regions, region tables) of small frames. Region files are drawn at
     the clip's ``native`` size and scaled down with it. ``beat`` is called between stages (a
     supervised part's heartbeat)."""
-    params = settings.params
+    params = replace(settings.params, fps=fps)  # the jump rate is per second of this clip
     analysis = analyze_features(frame_features(small, params.feature_width), params)
     beat()
     tables = settings.steering_tables(analysis, frame_velocities(small), fps)

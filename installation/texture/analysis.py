@@ -9,7 +9,9 @@ import numpy as np
 from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
 from installation.texture.future_cost import DEFAULT_TOLERANCE, FutureCost, solve_future_cost
 from installation.texture.loops import CompoundLoop, PrimitiveLoop, compound_loops, primitive_loops
-from installation.texture.probabilities import TransitionGraph, choose_sigma, probabilities, prune
+from installation.texture.probabilities import (JumpOptions, TransitionGraph, choose_sigma,
+                                                dense_options, probabilities)
+from installation.texture.rate import fit_sigma, jump_rate_per_frame
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 
@@ -22,7 +24,9 @@ class TextureParams:
     taps: int = 2  # m, half-width of the dynamics filter; 0 turns it off
     p: float = 2.0  # exponent on the transition cost: favours many small errors over one big
     alpha: float = 0.995  # discount of the future cost
-    sigma: float | None = None  # explicit sigma; None: sigma_multiple x mean cost
+    sigma: float | None = None  # explicit sigma; None: fitted to jump_rate
+    jump_rate: float = 0.5  # mean jumps per second of random play; 0: sigma from sigma_multiple
+    fps: float = 30.0  # the clip's frame rate (turns jump_rate into jumps per frame)
     sigma_multiple: float = 0.1
     prune_threshold: float = 0.01  # probability under which a local maximum is dropped
     min_gap: int = 15  # jumps landing closer than this to the successor are forbidden:
@@ -40,6 +44,9 @@ class TextureParams:
             (0 < self.alpha < 1, "alpha must lie strictly between 0 and 1"),
             (self.sigma is None or self.sigma > 0, "sigma must be positive"),
             (self.sigma_multiple > 0, "the sigma multiple must be positive"),
+            (self.jump_rate >= 0, "the jump rate must be 0 (off) or a positive number of jumps "
+                                  "per second"),
+            (self.fps > 0, "the frame rate must be positive"),
             (0 <= self.prune_threshold < 1, "the prune threshold must lie in [0, 1)"),
             (self.min_gap >= 1, "the minimum jump gap must be at least 1 frame"),
             (self.loop_candidates >= 1, "at least one loop candidate is needed"),
@@ -59,6 +66,7 @@ class Analysis:
     cost: np.ndarray  # C[i -> j] (filtered, with forbidden jumps at +inf)
     cost_p: np.ndarray  # C^p plus any control penalty: what the future cost sums
     sigma: float
+    jump_rate: float  # expected jumps per second of random play on ``graph``
     future: FutureCost
     prob: np.ndarray  # dense P before pruning (for plots)
     graph: TransitionGraph
@@ -131,9 +139,10 @@ def analyze_features(features: np.ndarray, params: TextureParams = TextureParams
 
 def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
     """The same clip with a control term: reuses the distances, costs and loops of ``base``
-    (loops are a property of the clip, not of the steering), and its sigma (the same costs)."""
+    (loops are a property of the clip, not of the steering); its sigma is fitted to the rate
+    again, since the control term changes where and how often the chain jumps."""
     return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None,
-                        auto_sigma=base.sigma, primitives=base.primitives, loops=base.loops)
+                        primitives=base.primitives, loops=base.loops)
 
 
 def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
@@ -143,39 +152,59 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
                  loops: dict[int, CompoundLoop] | None = None) -> Analysis:
     """The stages after the transition cost (shared by the batch, control and incremental paths).
 
-    The incremental analyzer passes what it already knows: ``auto_sigma`` (from running sums of
-    the costs), ``policy`` (a warm start for the future cost) and ``primitives`` (its running list
+    The incremental analyzer passes what it already knows: ``auto_sigma`` (the unit of sigma,
+    (mean C)^p, from running sums of the costs), ``policy`` (a warm start for the future cost) and ``primitives`` (its running list
     of the cheapest backward transitions); None computes them here from ``cost``. ``loops``
     given (a steered variant of an analysed clip) skips the compound-loop search.
     """
     cost_p = np.power(cost, params.p, dtype=np.float64)
-    sigma = params.sigma
-    if sigma is None:
-        sigma = auto_sigma if auto_sigma is not None else choose_sigma(
-            cost, params.sigma_multiple, params.p)
+    unit = auto_sigma if auto_sigma is not None else choose_sigma(cost, 1.0, params.p)
     check_backward_transition(d, cost, params)
     if penalty is not None:
         cost_p = cost_p + penalty[None, :]
     report("future cost", 2, 4)
     fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
     report("probabilities", 3, 4)
-    p, graph = transition_graph(d, cost_p, fut, sigma, params)
+    p, graph, sigma, rate = transition_graph(d, cost_p, fut, unit, params,
+                                             steered=penalty is not None)
     prims = primitives if primitives is not None else primitive_loops(
         cost, params.loop_candidates, min_length=params.min_gap)
     if loops is None:
         loops = clip_loops(prims, d.shape[0], params)
     report("done", 4, 4)
-    return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma, future=fut,
+    return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma,
+                    jump_rate=rate, future=fut,
                     prob=p.astype(np.float32), graph=graph, primitives=prims, loops=loops)
 
 
-def transition_graph(d: np.ndarray, cost_p: np.ndarray, fut: FutureCost, sigma: float,
-                     params: TextureParams) -> tuple[np.ndarray, TransitionGraph]:
-    """Dense probabilities and the pruned graph from a solved future cost."""
+def transition_graph(d: np.ndarray, cost_p: np.ndarray, fut: FutureCost, unit: float,
+                     params: TextureParams, steered: bool = False
+                     ) -> tuple[np.ndarray, TransitionGraph, float, float]:
+    """Dense probabilities (for plots), the pruned graph, its sigma and its expected jumps per
+    second, from a solved future cost; ``unit`` is (mean C)^p; ``steered``: a control table."""
     future = fut.matrix(cost_p, params.alpha)
-    p = probabilities(future, sigma)
     recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
-    return p, prune(p, params.prune_threshold, recovery)
+    graph, sigma, rate = choose_graph(dense_options(future, recovery), unit, fut.min_cost, params,
+                                      steered)
+    return probabilities(future, sigma), graph, sigma, rate
+
+
+def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
+                 params: TextureParams, steered: bool = False
+                 ) -> tuple[TransitionGraph, float, float]:
+    """(graph, sigma, expected jumps per second): sigma fitted to ``params.jump_rate``, or the
+    explicit ``params.sigma``, or (rate 0) ``sigma_multiple`` in units of C. The one rule every
+    path uses: batch, incremental (dense and sparse), steering tables and regions. A control
+    table (``steered``) fits sigma only: its penalty must stay free to make the chain jump."""
+    fallback = int(np.argmin(min_cost)) if min_cost.size else 0
+    if params.sigma is None and params.jump_rate > 0:
+        sigma, _, graph, per_frame = fit_sigma(options, params.prune_threshold,
+                                               params.jump_rate / params.fps, unit,
+                                               fallback=fallback, may_price=not steered)
+        return graph, sigma, per_frame * params.fps
+    sigma = params.sigma if params.sigma is not None else unit * params.sigma_multiple ** params.p
+    graph = options.graph(sigma, params.prune_threshold)
+    return graph, sigma, jump_rate_per_frame(graph, fallback=fallback) * params.fps
 
 
 def clip_loops(prims: list[PrimitiveLoop], n: int, params: TextureParams) -> dict[int, CompoundLoop]:

@@ -1,7 +1,9 @@
-"""Frame features: each frame shrunk by a whole-number factor with INTER_AREA.
+"""Frame features: each frame shrunk by a whole-number factor with INTER_AREA, in float.
 
 A whole-number factor matters: INTER_AREA at a fractional scale is an order of magnitude slower
-here, and a whole factor averages exact pixel blocks, so features are a plain box filter.
+here, and a whole factor averages exact pixel blocks, so features are a plain box filter. The
+box means are taken of float pixels: averaging uint8 rounds each mean to 8 bits, an error of up
+to a few percent of D at the noise floor, where the best jumps are told apart.
 """
 from __future__ import annotations
 
@@ -35,8 +37,9 @@ def frame_features(frames: np.ndarray, feature_width: int = 64,
         weights = weights.reshape(fh, fw, 1)
     out = None
     for k in range(n):
-        small = cv2.resize(frames[k, : fh * f, : fw * f], (fw, fh), interpolation=cv2.INTER_AREA)
-        vec = small.astype(np.float32) * (1.0 / 255.0)
+        block = frames[k, : fh * f, : fw * f].astype(np.float32) * np.float32(1.0 / 255.0)
+        small = cv2.resize(block, (fw, fh), interpolation=cv2.INTER_AREA)
+        vec = small
         if weights is not None:
             vec = (vec * weights).reshape(-1, small.shape[-1] if small.ndim == 3 else 1)[keep]
         vec = vec.reshape(-1)

@@ -55,13 +55,13 @@ import numpy as np
 
 from installation.texture.analysis import (NO_BACKWARD, Analysis, Progress, TextureParams,
                                            analyze_cost, backward_is_usable, check_clip_length,
-                                           clip_loops, transition_graph)
+                                           choose_graph, clip_loops, transition_graph)
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.growing import GrowingCosts
 from installation.texture.loops import CompoundLoop, PrimitiveLoop
 from installation.texture.probabilities import TransitionGraph, probabilities, sigma_from_mean
-from installation.texture.sparse import (SparseTable, solve_sparse, sparse_graph,
-                                         sparse_initial_policy)
+from installation.texture.sparse import (SparseTable, solve_sparse, sparse_initial_policy,
+                                         sparse_options)
 
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode
@@ -76,6 +76,7 @@ class GraphSnapshot:
     graph: TransitionGraph
     min_cost: np.ndarray  # m_i (float64), +inf for doomed frames and before playable
     sigma: float  # nan while no transition besides plain playback exists
+    jump_rate: float  # expected jumps per second of random play (0 before playable)
     playable: bool  # a usable loop exists: the graph can play a texture
     created: float  # clock() when published
     since_first: float  # seconds from the first appended frame to publication
@@ -346,12 +347,11 @@ class IncrementalAnalyzer:
             view["near"] = g.near.copy(n)
         return view
 
-    def _sigma(self, mean_cost: float | None) -> float:
-        if self.params.sigma is not None:
-            return self.params.sigma
+    def _unit(self, mean_cost: float | None) -> float:
+        """sigma's unit, (mean C)^p; nan while no transition besides plain playback exists."""
         if mean_cost is None:
             return float("nan")
-        return sigma_from_mean(mean_cost, self.params.sigma_multiple, self.params.p)
+        return sigma_from_mean(mean_cost, 1.0, self.params.p)
 
     def _playable(self, view: dict, sigma: float) -> bool:
         prims = view["primitives"]
@@ -374,9 +374,9 @@ class IncrementalAnalyzer:
 
     def _build(self, view: dict) -> tuple[GraphSnapshot, FutureCost | None]:
         params, n = self.params, view["n"]
-        sigma = self._sigma(view["mean_cost"])
-        playable = self._playable(view, sigma)
-        fut = None
+        unit = self._unit(view["mean_cost"])
+        playable = self._playable(view, unit)
+        fut, sigma, rate = None, unit, 0.0
         if not playable:
             graph, m, sweeps, converged = forward_graph(n), np.full(n, np.inf), 0, True
             loops: tuple[CompoundLoop, ...] = ()
@@ -385,14 +385,15 @@ class IncrementalAnalyzer:
                 cost_p = np.power(view["cost"], params.p, dtype=np.float64)
                 policy = self._warm_policy(n, lambda: initial_policy(cost_p))
                 fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
-                _, graph = transition_graph(view["distance"], cost_p, fut, sigma, params)
+                _, graph, sigma, rate = transition_graph(view["distance"], cost_p, fut, unit,
+                                                         params)
             else:
                 table = SparseTable.from_candidates(view["cand"], n, params.p)
                 dst, cp = table.with_successor()
                 policy = self._warm_policy(n, lambda: sparse_initial_policy(dst, cp))
                 fut = solve_sparse(table, params.alpha, params.tolerance, policy=policy)
-                graph = sparse_graph(table, fut, sigma, params.alpha, params.prune_threshold,
-                                     view["near"], params.p)
+                options = sparse_options(table, fut, params.alpha, view["near"], params.p)
+                graph, sigma, rate = choose_graph(options, unit, fut.min_cost, params)
             m, sweeps = fut.min_cost, fut.sweeps
             converged = fut.residual <= fut.tolerance
             found = clip_loops(view["primitives"], n, params)
@@ -406,7 +407,8 @@ class IncrementalAnalyzer:
                 _freeze(policy)
             published = replace(fut, min_cost=m, policy=policy)
         now = self._clock()
-        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m, sigma=sigma, playable=playable,
+        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m, sigma=sigma, jump_rate=rate,
+                             playable=playable,
                              created=now, since_first=now - (self._first or now),
                              sparse=not view["dense"], sweeps=sweeps, converged=converged,
                              primitives=tuple(view["primitives"]), loops=loops,
@@ -447,6 +449,7 @@ class IncrementalAnalyzer:
         cost_p = np.power(cost, params.p, dtype=np.float64)
         prob = probabilities(snap.future.matrix(cost_p, params.alpha), snap.sigma)
         return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=snap.sigma,
+                        jump_rate=snap.jump_rate,
                         future=snap.future, prob=prob.astype(np.float32), graph=snap.graph,
                         primitives=list(snap.primitives),
                         loops={lp.length: lp for lp in snap.loops})
@@ -466,8 +469,7 @@ class IncrementalAnalyzer:
             d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
             mean_cost, prims = g.mean_cost(), g.primitives()
         check_clip_length(n, self.params)
-        auto = None if mean_cost is None else sigma_from_mean(
-            mean_cost, self.params.sigma_multiple, self.params.p)
+        auto = None if mean_cost is None else sigma_from_mean(mean_cost, 1.0, self.params.p)
         cost_p = np.power(cost, self.params.p, dtype=np.float64)
         policy = self._warm_policy(n, lambda: initial_policy(cost_p))
         return analyze_cost(d, cost, self.params, None, report or (lambda *a: None),

@@ -74,6 +74,72 @@ class TransitionGraph:
         return int(np.count_nonzero(self.dst != self.src + 1))
 
 
+@dataclass(frozen=True)
+class JumpOptions:
+    """What a row of the graph may do, independent of sigma: every local minimum of F[i, :]
+    (a local maximum of P, whatever sigma) and the natural successor, each with its excess
+    future cost F[i -> j] - min_k F[i -> k]; plus the recovery frame of rows with no option.
+
+    Sigma only scales the excess, so the rate fit (:mod:`installation.texture.rate`) builds a
+    graph for many sigmas from one table. Probabilities are normalised over these options: the
+    same rule for the dense analysis and for the incremental analyzer's kept candidates.
+    """
+
+    n: int
+    src: np.ndarray  # int64, sorted by (src, dst)
+    dst: np.ndarray  # int64
+    excess: np.ndarray  # float64, finite, >= 0
+    recovery: np.ndarray  # int32 destination for frames with no option, -1 elsewhere
+
+    def graph(self, sigma: float, threshold: float, price: float = 0.0) -> TransitionGraph:
+        """P ~ exp(-excess / sigma) per row; options under ``threshold`` dropped (the successor
+        is kept while it has any probability), then renormalised. ``price`` is added to the
+        excess of every jump: playing on is favoured by that much (where F alone would keep
+        jumping round a cheap short loop, this is what lets the chain jump less)."""
+        if sigma <= 0:
+            raise ValueError(f"sigma must be positive, got {sigma}")
+        excess = self.excess if price == 0 else np.where(
+            self.dst == self.src + 1, self.excess, self.excess + price)
+        with np.errstate(over="ignore"):
+            w = np.exp(excess * (-1.0 / sigma))
+        total = np.bincount(self.src, weights=w, minlength=self.n)
+        p = w / np.where(total > 0, total, 1.0)[self.src]
+        keep = (p > threshold) | ((self.dst == self.src + 1) & (p > 0))
+        src, dst, kept = self.src[keep], self.dst[keep], p[keep]
+        total = np.bincount(src, weights=kept, minlength=self.n)
+        ptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(src, minlength=self.n), out=ptr[1:])
+        recovery = self.recovery.copy()
+        recovery[ptr[1:] > ptr[:-1]] = -1
+        return TransitionGraph(n=self.n, src=src.astype(np.int32), dst=dst.astype(np.int32),
+                               prob=(kept / total[src]).astype(np.float32), ptr=ptr,
+                               recovery=recovery)
+
+
+def dense_options(future: np.ndarray, recovery_cost: np.ndarray) -> JumpOptions:
+    """The :class:`JumpOptions` of a dense F (N x N, +inf where forbidden).
+    ``recovery_cost`` (N x N, e.g. D^p + alpha m) picks where a row with no option goes."""
+    n = future.shape[0]
+    keep = np.isfinite(future)
+    keep[:, 1:] &= future[:, 1:] <= future[:, :-1]
+    keep[:, :-1] &= future[:, :-1] <= future[:, 1:]
+    succ = np.arange(n - 1)
+    keep[succ, succ + 1] = np.isfinite(future[succ, succ + 1])
+    src, dst = np.nonzero(keep)
+    row_min = np.min(future, axis=1)
+    excess = future[src, dst] - row_min[src]
+    recovery = np.full(n, -1, dtype=np.int32)
+    empty = np.flatnonzero(np.bincount(src, minlength=n) == 0)
+    if empty.size:
+        rc = recovery_cost[empty].copy()
+        rc[np.arange(empty.size), empty] = np.inf
+        best = np.argmin(rc, axis=1)
+        ok = np.isfinite(rc[np.arange(empty.size), best])
+        recovery[empty[ok]] = best[ok]
+    return JumpOptions(n=n, src=src.astype(np.int64), dst=dst.astype(np.int64),
+                       excess=excess.astype(np.float64), recovery=recovery)
+
+
 def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> TransitionGraph:
     """Keep each row's local maxima above ``threshold`` (after normalising) and the natural
     successor where it has any probability, then renormalise.

@@ -7,8 +7,8 @@ valid or outside the clip). Entries of C only ever go from +inf to their final v
 arrive, so the kept values are exact and a row's list only changes by merging new entries.
 
 On these tables the future cost is the exact Bellman solution *restricted to the kept
-transitions*, and pruning applies the dense rule (local maxima of the row above the threshold,
-plus the successor) with the neighbours' probabilities computed from the stored neighbour costs.
+transitions*, and the options of a row follow the dense rule (local minima of F, plus the
+successor) with the neighbours' future costs computed from the stored neighbour costs.
 What differs from dense analysis is written down in ``incremental.py``'s docstring.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.texture.future_cost import FutureCost, policy_iteration
-from installation.texture.probabilities import TransitionGraph
+from installation.texture.probabilities import JumpOptions
 
 
 @dataclass
@@ -216,13 +216,12 @@ def solve_sparse(table: SparseTable, alpha: float, tolerance: float,
     return policy_iteration(sweep, policy, step, alpha, tolerance, max_sweeps)
 
 
-def sparse_graph(table: SparseTable, fut: FutureCost, sigma: float, alpha: float,
-                 threshold: float, near: Candidates, p: float) -> TransitionGraph:
-    """The pruning rule of :func:`probabilities.prune` on the kept candidates.
-
-    Probabilities are normalised over the kept candidates and the successor (the dense rule
-    normalises over the whole row); local maxima compare with the true neighbours j-1, j+1.
-    A frame with nothing kept recovers to its cheapest D^p + alpha m_j among its ``near`` list.
+def sparse_options(table: SparseTable, fut: FutureCost, alpha: float, near: Candidates,
+                   p: float) -> JumpOptions:
+    """The dense rule's :class:`JumpOptions` on the kept candidates: a kept jump is an option
+    where it is a local minimum of F against its true neighbours j-1, j+1 (their costs are
+    stored with it); the successor always is. A frame with no option recovers to its cheapest
+    D^p + alpha m_j among its ``near`` list.
     """
     n = table.n
     m = fut.min_cost
@@ -238,37 +237,19 @@ def sparse_graph(table: SparseTable, fut: FutureCost, sigma: float, alpha: float
         f_r = table.right_p + alpha * rm
         f_s = np.where(rows < n - 1, alpha * m[np.minimum(rows + 1, n - 1)], np.inf)
     row_min = np.minimum(f_c.min(axis=1), f_s)
-    base = np.where(np.isfinite(row_min), row_min, 0.0)
-
-    def unnorm(f):
-        with np.errstate(invalid="ignore", over="ignore"):
-            z = np.where(np.isfinite(f), (f - base.reshape(-1, *([1] * (f.ndim - 1)))) / sigma,
-                         np.inf)
-        return np.exp(-z)
-
-    e_c, e_l, e_r, e_s = unnorm(f_c), unnorm(f_l), unnorm(f_r), unnorm(f_s)
-    total = e_c.sum(axis=1) + e_s
-    safe_total = np.where(total > 0, total, 1.0)
-    p_c, p_l, p_r = (e / safe_total[:, None] for e in (e_c, e_l, e_r))
-    p_s = e_s / safe_total
-    keep = (p_c > threshold) & (p_c >= p_l) & (p_c >= p_r)
-    keep_s = p_s > 0
-    kept_c = np.where(keep, p_c, 0.0)
-    kept_total = kept_c.sum(axis=1) + np.where(keep_s, p_s, 0.0)
-    # CSR, destinations sorted within each row (the successor merged in its place).
+    keep = np.isfinite(f_c) & (f_c <= f_l) & (f_c <= f_r)
+    keep_s = np.isfinite(f_s)
+    # sorted (src, dst) pairs, the successor merged in its place
     all_dst = np.concatenate([np.where(keep, dst, n), np.where(keep_s, rows + 1, n)[:, None]], 1)
-    all_p = np.concatenate([kept_c, np.where(keep_s, p_s, 0.0)[:, None]], 1)
+    all_f = np.concatenate([f_c, f_s[:, None]], 1)
     order = np.argsort(all_dst, axis=1, kind="stable")
     all_dst = np.take_along_axis(all_dst, order, 1)
-    all_p = np.take_along_axis(all_p, order, 1)
+    all_f = np.take_along_axis(all_f, order, 1)
     sel = all_dst < n
     src = np.broadcast_to(rows[:, None], sel.shape)[sel]
-    out_dst = all_dst[sel]
-    prob = (all_p[sel] / kept_total[src]).astype(np.float32)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src, minlength=n), out=ptr[1:])
+    excess = all_f[sel] - row_min[src]
     recovery = np.full(n, -1, dtype=np.int32)
-    empty = np.flatnonzero(kept_total == 0)
+    empty = np.flatnonzero(np.bincount(src, minlength=n) == 0)
     if empty.size:
         nd = near.dst[empty].astype(np.int64)
         ok = nd >= 0
@@ -278,5 +259,5 @@ def sparse_graph(table: SparseTable, fut: FutureCost, sigma: float, alpha: float
         best = np.argmin(rc, axis=1)
         fine = np.isfinite(rc[np.arange(empty.size), best])
         recovery[empty[fine]] = nd[np.arange(empty.size), best][fine]
-    return TransitionGraph(n=n, src=src.astype(np.int32), dst=out_dst.astype(np.int32),
-                           prob=prob, ptr=ptr, recovery=recovery)
+    return JumpOptions(n=n, src=src.astype(np.int64), dst=all_dst[sel].astype(np.int64),
+                       excess=excess.astype(np.float64), recovery=recovery)

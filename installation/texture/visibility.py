@@ -1,0 +1,47 @@
+"""How visible a jump is: what the viewer expected against what the jump shows.
+
+A jump a -> b shows frame b where the viewer expected a+1. Its visibility is the distance
+between the two on small colour thumbnails (64 x 48, resized in float), over the median distance
+between consecutive frames: 0 is a perfect jump, 1 looks like one ordinary frame step. The
+expected mean visibility of random play weighs each jump by how often the chain takes it.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from installation.texture.distance import pairwise_distances
+from installation.texture.probabilities import TransitionGraph
+from installation.texture.rate import stationary_jumps
+
+THUMB = (64, 48)
+
+
+def thumbnails(frames: np.ndarray, size: tuple[int, int] = THUMB) -> np.ndarray:
+    """N x (w h c) float32 thumbnails (values 0..1), INTER_AREA on float pixels."""
+    return np.stack([cv2.resize(np.asarray(f, np.float32) * np.float32(1.0 / 255.0), size,
+                                interpolation=cv2.INTER_AREA).reshape(-1) for f in frames])
+
+
+class Visibility:
+    """Jump visibility on one clip's thumbnails."""
+
+    def __init__(self, frames: np.ndarray):
+        self.distance = pairwise_distances(thumbnails(frames))
+        n = self.distance.shape[0]
+        steps = np.diagonal(self.distance, 1)
+        self.step = float(np.median(steps)) if n > 1 else 1.0
+        self.n = n
+
+    def of(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        """Visibility of each jump src -> dst."""
+        src, dst = np.asarray(src, np.int64), np.asarray(dst, np.int64)
+        after = np.minimum(src + 1, self.n - 1)
+        return self.distance[after, dst] / max(self.step, 1e-12)
+
+    def expected(self, graph: TransitionGraph, fallback: int = 0) -> float:
+        """The mean visibility of the jumps random play on ``graph`` takes (nan: none)."""
+        _, src, dst, flow = stationary_jumps(graph, fallback=fallback)
+        if flow.size == 0 or flow.sum() <= 0:
+            return float("nan")
+        return float(np.sum(flow * self.of(src, dst)))
