@@ -116,12 +116,15 @@ def policy_iteration(sweep: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     discounted[j]) and the C^p of that best transition. The dense solver passes a sweep over the
     N x N matrix, the incremental analyzer's sparse mode one over each frame's kept candidates.
     """
-    m = None
     residual = np.inf
     policy = np.asarray(policy, dtype=np.int64).copy()
     step = np.asarray(step, dtype=np.float64).copy()
+    m = evaluate_policy(step, policy, alpha)
+    if not np.all(np.isfinite(m)):
+        policy, step = seed_closed_groups(sweep, policy, step, m, alpha)
     for count in range(1, max_sweeps + 1):
-        m = evaluate_policy(step, policy, alpha)
+        if count > 1:
+            m = evaluate_policy(step, policy, alpha)
         best, m_new, best_step = sweep(alpha * m)
         finite = np.isfinite(m_new) & np.isfinite(m)
         scale = np.maximum(np.abs(m_new[finite]), 1e-300)
@@ -134,6 +137,27 @@ def policy_iteration(sweep: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
         step = np.where(changed, best_step, step)
     return FutureCost(min_cost=m, sweeps=max_sweeps, residual=residual, tolerance=tolerance,
                       policy=policy)
+
+
+SEED_SWEEPS = 3  # value-iteration sweeps from zero that seed rows stuck at +inf
+
+
+def seed_closed_groups(sweep, policy: np.ndarray, step: np.ndarray, m: np.ndarray,
+                       alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """A finite policy for rows whose start policy has infinite cost, where one exists.
+
+    Improvement only moves a row to a destination with a finite value, so a closed group of
+    frames that all start at +inf (in sparse mode, a scene whose kept jumps all stay inside it
+    while the start policy plays it into the dead end) would never leave +inf. A few
+    value-iteration sweeps from m = 0 give every row that can avoid the dead end for that many
+    steps a finite value; their greedy choices only point at finite-cost transitions into
+    finite-valued rows, so a group with a finite cycle ends on one.
+    """
+    v = np.zeros_like(m)
+    for _ in range(SEED_SWEEPS):
+        best, v, best_step = sweep(alpha * v)
+    stuck = ~np.isfinite(m) & np.isfinite(v)
+    return np.where(stuck, best, policy), np.where(stuck, best_step, step)
 
 
 def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAULT_TOLERANCE,
