@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "installation.commands.demo",
     "installation.commands.controllers",
     "installation.commands.capture",
+    "installation.commands.text",
 )
 
 

@@ -1,0 +1,46 @@
+"""``text``: Shannon's N-gram text from a corpus, on the textures' Markov sampling."""
+from __future__ import annotations
+
+import argparse
+
+from installation.commands import HelpFormatter, number, rng_seed
+from installation.errors import UserError
+from installation.text import NgramModel, generate_text, tokenize
+
+MAX_WORDS = 1_000_000
+
+
+def read_corpus(path: str) -> str:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except UnicodeDecodeError:
+        raise UserError(f"{path} is not UTF-8 text; give a plain text corpus") from None
+    except IsADirectoryError:
+        raise UserError(f"{path} is a folder; give a text file") from None
+    except FileNotFoundError:
+        raise UserError(f"{path} does not exist; give a text file") from None
+
+
+def run_text(args: argparse.Namespace) -> int:
+    tokens = tokenize(read_corpus(args.corpus), args.letters)
+    try:
+        model = NgramModel.build(tokens, args.order)
+    except ValueError as exc:
+        raise UserError(f"{args.corpus}: {exc}") from None
+    print(generate_text(model, args.words, args.letters, args.seed))
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("text", help="N-gram text (Shannon): letters or words sampled from a corpus",
+                       formatter_class=HelpFormatter)
+    p.add_argument("corpus", metavar="CORPUS", help="a UTF-8 text file")
+    p.add_argument("--order", type=number(int, 1, 1000), required=True, metavar="N",
+                   help="n-gram order: each symbol is drawn after the N-1 before it")
+    p.add_argument("--words", type=number(int, 1, MAX_WORDS), required=True, metavar="K",
+                   help="how many words to print")
+    p.add_argument("--letters", action="store_true",
+                   help="letter n-grams (drawn until K words are out) instead of word n-grams")
+    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    p.set_defaults(handler=run_text)
