@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from capture.avi import check as check_avi
 from capture.clip_file import ClipError
 from capture.durable import fsync_dir, tree_bytes
-from capture.partial import META, PREFIX, VIDEO, is_locked, recover
+from capture.partial import META, PREFIX, VIDEO, drop_leftovers, is_locked, recover
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +95,8 @@ class ClipLibrary:
             self.recover()
 
     def recover(self) -> list[str]:
-        """Finish or remove recordings whose process died; return what was done."""
+        """Finish or remove recordings whose process died, and clear a recording's side files
+        (a stray lock) out of published clips; return what was done."""
         notes = []
         for entry in sorted(os.listdir(self.root)):
             folder = os.path.join(self.root, entry)
@@ -105,6 +106,13 @@ class ClipLibrary:
                 _, note = recover(folder, self.root)
                 log.info(note)
                 notes.append(note)
+            elif not entry.startswith(".") and os.path.isfile(os.path.join(folder, META)):
+                stray = drop_leftovers(folder)  # published by an older run with its side files
+                if stray:
+                    note = (f"removed the recording's leftover {', '.join(stray)} from "
+                            f"clip {entry!r}")
+                    log.info(note)
+                    notes.append(note)
         self.recovery_notes += notes
         return notes
 

@@ -87,12 +87,23 @@ def _finalize(folder: str, plan: dict, timestamps: list[float], *, recovered: bo
     meta = dict(plan, frames=len(timestamps), video=VIDEO, codec="MJPG", recovered=recovered,
                 timestamps=[round(t - t0, 6) for t in timestamps])
     write_json(os.path.join(folder, META), meta)
+    drop_leftovers(folder)
+    return folder
+
+
+def drop_leftovers(folder: str) -> list[str]:
+    """Remove the recording's side files (its lock, partial.json, timestamps) from a folder
+    whose meta.json is written: they say nothing meta.json does not, and a crash between
+    writing meta.json and removing them would otherwise publish them with the clip. Returns
+    the names removed."""
+    removed = []
     for leftover in (_PLAN, _LOCK, _TIMES):
         try:
             os.remove(os.path.join(folder, leftover))
+            removed.append(leftover)
         except FileNotFoundError:
             pass
-    return folder
+    return removed
 
 
 def _publish(folder: str, store: str, name: str) -> str:
@@ -195,6 +206,7 @@ def recover(folder: str, store: str) -> tuple[str | None, str]:
     try:
         finished = _finished_meta(folder)
         if finished is not None:  # died between writing meta.json and the rename: only publish
+            drop_leftovers(folder)
             name = _publish(folder, store, finished["name"])
             return name, (f"published finished recording as clip {name!r} "
                           f"({finished['frames']} frames)")

@@ -14,10 +14,12 @@ import time
 from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.devices import list_devices
-from capture.library import default_store
+from capture.library import check_name, default_store
 
 
 def run_record(args: argparse.Namespace) -> int:
+    if args.name is not None:  # before the camera is opened or the store made: one line only
+        check_name(args.name)
     library = ClipLibrary(args.store)
     for note in library.recovery_notes:
         print(note, file=sys.stderr)

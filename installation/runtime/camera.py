@@ -13,6 +13,10 @@ A full disk stops the recording (the recorder keeps what reached the disk) and p
 ``disk_full``: no recording starts, however often motion asks, until the free space is back
 above the recorder's reserve (looked at every few seconds); then the recordings the full disk
 left unfinished are recovered into the library and recording resumes.
+
+The live analysis of a recording is not the camera's business: when it raises (a degenerate
+clip, a bug), the failure is logged once as a warning, that clip's live playback ends, and the
+recording goes on to a whole file that the catalog can try again later.
 """
 from __future__ import annotations
 
@@ -95,7 +99,7 @@ class CameraPart(Part):
 
     @property
     def recording(self) -> bool:
-        return self.live is not None
+        return self.recorder.recording
 
     def setup(self) -> None:
         self.source = open_source(self.spec, **self._options_for(self.spec))
@@ -123,11 +127,11 @@ class CameraPart(Part):
         self.frames_read += 1
         if self.motion.feed(frame.image):
             self.motion_seen = True
-        if self._record_requested.is_set() and self.live is None:
+        if self._record_requested.is_set() and not self.recording:
             self._record_requested.clear()
             if not self.disk_full:
                 self._begin(frame)
-        if self.live is not None:
+        if self.recording:
             self._record(frame)
         return True
 
@@ -140,10 +144,15 @@ class CameraPart(Part):
         h, w = frame.image.shape[:2]
         fps = p.fps or 30.0
         self.recorder.start(fps=fps, size=(w, h), source=self.spec)
-        self.live = self.make_live(fps, (w, h))
+        try:
+            self.live = self.make_live(fps, (w, h))
+        except Exception as exc:  # noqa: BLE001 - the analysis must not stop the recording
+            self._analysis_failed(None, exc)
+            self.live = None
         self._frames_left = max(1, int(round(self.record_seconds * fps)))
         log.info("recording %d frames from %s", self._frames_left, self.spec)
-        self.on_clip(self.live)
+        if self.live is not None:
+            self.on_clip(self.live)
 
     def _record(self, frame) -> None:
         try:
@@ -152,7 +161,12 @@ class CameraPart(Part):
             live, self.live = self.live, None
             self._lost(live, exc)
             return
-        self.live.add(index, frame.image)
+        live = self.live
+        if live is not None and live.failed is None:
+            try:
+                live.add(index, frame.image)
+            except Exception as exc:  # noqa: BLE001 - the analysis must not stop the recording
+                self._analysis_failed(live, exc)
         self._frames_left -= 1
         if self._frames_left <= 0:
             self._finish()
@@ -166,12 +180,23 @@ class CameraPart(Part):
             return
         self.clips_recorded += 1
         log.info("clip %s recorded: %d frames", info.name, info.frames)
-        live.finish(info)
+        if live is not None:
+            live.finish(info)
         self.on_recorded(info)
 
-    def _lost(self, live: LiveClip, exc: Exception) -> None:
+    def _analysis_failed(self, live: LiveClip | None, exc: Exception) -> None:
+        """The live analysis raised: say so once, and let only that clip's live playback go."""
+        if live is not None and live.failed is not None:
+            return  # already given up on (by the live-analysis part)
+        log.warning("live analysis of the recording failed (%s: %s); recording goes on "
+                    "without it", type(exc).__name__, exc, extra={"part": "live-analysis"})
+        if live is not None:
+            live.fail(f"live analysis failed: {exc}")
+
+    def _lost(self, live: LiveClip | None, exc: Exception) -> None:
         """The recording ended in an error: its live clip stops; a full disk stops recording."""
-        live.fail(str(exc))
+        if live is not None:
+            live.fail(str(exc))
         if isinstance(exc, DiskFull):
             self._full(str(exc))
         else:
@@ -196,7 +221,7 @@ class CameraPart(Part):
 
     def teardown(self) -> None:
         """Finish a clip being written (a clean stop keeps it), then release the camera."""
-        if self.live is not None:
+        if self.recording:
             try:
                 self._finish()
             except Exception:

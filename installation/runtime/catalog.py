@@ -37,6 +37,9 @@ class Catalog(Part):
         self._reported: set[str] = set()  # library problems already logged
         self._lock = threading.Lock()
         self._next_scan = 0.0
+        # (clips, bytes on disk) at the last scan, for the status page: the scan has read every
+        # clip's size already, so a status request never walks the store
+        self.library_totals: tuple[int, int] | None = None
 
     def ready(self) -> list[PreparedClip]:
         """Prepared clips, newest first."""
@@ -78,6 +81,7 @@ class Catalog(Part):
         if now < self._next_scan:
             return False
         clips, problems = self.library.scan()
+        self.library_totals = (len(clips), sum(c.size_bytes for c in clips))
         for p in problems:
             if str(p) not in self._reported:
                 log.warning("library: %s (skipped)", p)
@@ -95,7 +99,7 @@ class Catalog(Part):
         try:
             prepared = prepare_clip(clip.video, clip.name, self.size, self.settings,
                                     frames=clip.frames, beat=self.beat)
-        except (ValueError, OSError) as exc:
+        except Exception as exc:  # noqa: BLE001 - a crash would retry this clip forever
             if not os.path.isdir(clip.folder):
                 log.info("clip %s left the library while it was prepared", clip.name)
                 return True

@@ -432,8 +432,10 @@ class Gallery:
                  regions=(self.show.region_ids or [0]) if self.show else [],
                  open=self._open,
                  state=state,
-                 clips_recorded=self.camera.clips_recorded,
-                 library_clips=len(self.catalog.ready()))
+                 clips_recorded=self.camera.clips_recorded)
+        totals = self.catalog.library_totals
+        if totals is not None:  # the catalog's last scan (every few seconds), not a walk now
+            b.update(library_clips=totals[0], library_bytes=totals[1])
         self.notifier.status(f"{state}: {self.show.clip_id if self.show else '-'}, "
                              f"{self.frames_drawn} frames")
         b.set_device("camera", "disconnected" if not self.camera.connected else

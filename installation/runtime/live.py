@@ -207,7 +207,22 @@ class LiveAnalysisPart(Part):
         if finished:
             self._prepare(finished[-MAX_BACKLOG:][0])
             return True
-        return bool(clips) and self._refresh(clips[-1])
+        if not clips:
+            return False
+        try:
+            return self._refresh(clips[-1])
+        except Exception as exc:  # noqa: BLE001 - a crash would retry this clip forever
+            self._give_up(clips[-1], exc)
+            return True
+
+    @staticmethod
+    def _give_up(clip: LiveClip, exc: Exception) -> None:
+        """The analysis of ``clip`` raised: warn once and stop analysing it live (its file, once
+        recorded, is the catalog's to try); the part goes on with the next clip."""
+        if clip.failed is None:
+            log.warning("live analysis of %s failed (%s: %s); it plays no further live",
+                        clip.clip_id, type(exc).__name__, exc, extra={"part": "live-analysis"})
+            clip.fail(f"live analysis failed: {exc}")
 
     def _refresh(self, clip: LiveClip) -> bool:
         now = self.clock()
@@ -289,7 +304,7 @@ class LiveAnalysisPart(Part):
                                                                frames=info.frames),
                                          info.fps, analysis, tables, regions, region_tables,
                                          still_frame(small))
-        except (ValueError, OSError) as exc:
+        except Exception as exc:  # noqa: BLE001 - any analysis failure skips this clip only
             if os.path.exists(info.video):
                 log.warning("the visitor clip %s cannot play as a texture: %s", info.name, exc)
             else:

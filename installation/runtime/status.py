@@ -44,8 +44,8 @@ COUNTERS = {
 FIELDS: dict[str, tuple[str | None, tuple[type, ...]]] = {
     "fps": ("Frames per second shown, as last measured.", (int, float)),
     "open": ("1 while the gallery is open by its schedule, else 0.", (bool,)),
-    "library_clips": ("Clips in the library.", (int,)),
-    "library_bytes": ("Bytes the library takes on disk.", (int,)),
+    "library_clips": ("Clips in the library, as of its last scan.", (int,)),
+    "library_bytes": ("Bytes the library's clips take on disk, as of its last scan.", (int,)),
     "time_to_playable": ("Seconds from the start of the last visitor recording until it played.",
                          (int, float)),
     "state": (None, (str,)),  # e.g. "starting", "attract", "visitor", "recording", "closed"
