@@ -18,8 +18,9 @@ DEFAULTS = TextureParams()
 MAX_FRAMES = 1_000_000  # 9 hours at 30 fps: the whole sequence is held before it is written
 
 
-def add_texture_options(p: argparse.ArgumentParser) -> None:
-    """The method's parameters, shared by every command that analyses a clip."""
+def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> None:
+    """The method's parameters, shared by every command that analyses a clip; ``target=False``
+    leaves out --target, for a command whose controller steers instead (play)."""
     g = p.add_argument_group("video-texture parameters")
     g.add_argument("--feature-width", type=number(int, 4, 4096),
                    default=DEFAULTS.feature_width,
@@ -47,6 +48,8 @@ def add_texture_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--min-gap", type=number(int, 1, 100_000), default=DEFAULTS.min_gap,
                    help="forbid jumps landing within this many frames of the next frame "
                         "(no frozen frames, no tiny loops)")
+    if not target:
+        return
     g.add_argument("--target", metavar="A:B", default=None,
                    help="steer playback into frames A..B and keep it there")
     g.add_argument("--target-weight", type=number(float, 0, 1e6, above=True), default=4.0,
