@@ -12,7 +12,6 @@ import sys
 import time
 from datetime import datetime
 
-import numpy as np
 import pytest
 
 import capture.partial
@@ -325,3 +324,46 @@ def test_record_refuses_a_hidden_name_before_opening_the_source(tmp_path, capsys
         "installation record: error: '.hidden' is not a clip name (no slashes, no leading dot); "
         "choose another name"]
     assert not store.exists()
+
+
+# --- play takes the method's options ------------------------------------------------------------
+class Prepared(Exception):
+    """Stops play once it has said how it would analyse the clip."""
+
+
+def play_params(monkeypatch, *args: str):
+    import installation.runtime.prepare as prepare
+    seen = []
+
+    def prepare_clip(path, clip_id, size, settings, **kwargs):
+        seen.append(settings.params)
+        raise Prepared
+    monkeypatch.setattr(prepare, "prepare_clip", prepare_clip)
+    monkeypatch.setenv("DISPLAY", ":0")  # only looked for: prepare_clip stops it before a window
+    with pytest.raises(Prepared):
+        main(["play", str(ROOT / "fixtures" / "clips" / "pendulum.avi"), *args])
+    return seen[0]
+
+
+def test_play_passes_the_method_options_to_its_analysis(tmp_path, monkeypatch):
+    params = play_params(monkeypatch, "--alpha", "0.99", "--taps", "1", "--p", "1.5",
+                         "--min-gap", "20", "--prune", "0.05", "--sigma-multiple", "0.2",
+                         "--feature-width", "32", "--jump-rate", "1.0")
+    assert (params.alpha, params.taps, params.p, params.min_gap, params.prune_threshold,
+            params.sigma_multiple, params.feature_width, params.jump_rate) == \
+        (0.99, 1, 1.5, 20, 0.05, 0.2, 32, 1.0)
+    assert play_params(monkeypatch, "--sigma", "0.3").sigma == 0.3
+    config = tmp_path / "gallery.toml"  # the config's, unless the command line says otherwise
+    config.write_text("[texture]\nalpha = 0.98\ntaps = 3\n")
+    params = play_params(monkeypatch, "--config", str(config), "--taps", "1")
+    assert (params.alpha, params.taps) == (0.98, 1)
+
+
+def test_play_accepts_alpha_and_refuses_a_bad_value(display):
+    clip = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
+    res = run_cli("play", clip, "--alpha", "0.99", "--seconds", "1", "--controller", "none")
+    assert res.returncode == 0, res.stderr
+    for option, value in (("--alpha", "1.5"), ("--min-gap", "0"), ("--target", "0:10")):
+        res = run_cli("play", clip, option, value, "--seconds", "1", "--controller", "none")
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1 and option in lines[0], res.stderr

@@ -6,8 +6,11 @@ import logging
 import os
 import sys
 import time
+from dataclasses import fields, replace
 
 from installation.commands import HelpFormatter, positive_seconds, rng_seed
+from installation.commands.texture import DEFAULTS, add_texture_options, params_from
+from installation.texture.analysis import TextureParams
 
 UNPLUGGABLE = ("camera.source", "controller.device")  # devices that may come and go
 
@@ -73,6 +76,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         from installation.runtime.gallery import texture_settings
         gallery = load_config(args.config)
         settings, mapping = texture_settings(gallery), gallery.controller.mapping
+    settings = replace(settings, params=method_params(args, settings.params))
     clip = prepare_clip(args.clip, "clip", size, settings)
     show = clip.show(settings, seed=args.seed)
     with render.create_context(headless=False, fullscreen=args.fullscreen, monitor=args.monitor,
@@ -92,6 +96,17 @@ def cmd_play(args: argparse.Namespace) -> int:
         print(f"played {args.clip}: {out.dropped} frames dropped", file=sys.stderr)
     clip.store.close()
     return 0
+
+
+def method_params(args: argparse.Namespace, base: TextureParams) -> TextureParams:
+    """The method's parameters for play: ``base`` (the config's, or the defaults) with every
+    option given a value other than its default on the command line in its place."""
+    given = params_from(args)
+    changed = {f.name: getattr(given, f.name) for f in fields(TextureParams)
+               if getattr(given, f.name) != getattr(DEFAULTS, f.name)}
+    params = replace(base, **changed)
+    params.validate()
+    return params
 
 
 def monitor_choice(text: str) -> int | str:
@@ -125,5 +140,7 @@ def register(sub) -> None:
                         "direction)")
     p.add_argument("--config", metavar="GALLERY.toml", default=None,
                    help="play with a gallery config's [texture] settings and [controller] "
-                        "mapping and ranges")
+                        "mapping and ranges (a method option set here to other than its default "
+                        "overrides the config's)")
+    add_texture_options(p, target=False)
     p.set_defaults(handler=cmd_play)
