@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "installation.commands.controllers",
     "installation.commands.capture",
     "installation.commands.text",
+    "installation.commands.motion",
 )
 
 

@@ -1,0 +1,60 @@
+"""Motion Graphs: the distance matrix against N (running sums beside the direct windowed
+implementation, same run), the path error of path fitting and its search time per commit.
+
+    .venv/bin/python benchmarks/motion.py [--max-n 10000]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "fixtures" / "mocap"))
+from walker import walker  # noqa: E402
+
+from installation.commands.motion import path_rms  # noqa: E402
+from installation.motion.blend import Takes  # noqa: E402
+from installation.motion.bvh import joint_positions, parse_bvh, read_bvh  # noqa: E402
+from installation.motion.distance import distance_matrix, distance_matrix_direct  # noqa: E402
+from installation.motion.graph import build_graph  # noqa: E402
+from installation.motion.synthesis import Path as GroundPath, Walker, fit_path  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--max-n", type=int, default=10000)
+    args = ap.parse_args()
+    base = joint_positions(read_bvh(ROOT / "fixtures" / "mocap" / "mocapbank.bvh"))
+    rng = np.random.default_rng(0)
+    print("| N | running sums | direct windowed (same run) |")
+    print("| --- | --- | --- |")
+    for n in [n for n in (200, 1000, 4000, 10000) if n <= args.max_n]:
+        p = np.tile(base, (n // len(base) + 1, 1, 1))[:n] + rng.normal(0, 0.5, (n,) + base.shape[1:])
+        t0 = time.perf_counter()
+        distance_matrix(p, p, 10)
+        fast = time.perf_counter() - t0
+        m = 60  # the direct one pair by pair on a slice, scaled to N x N
+        t0 = time.perf_counter()
+        distance_matrix_direct(p[:m + 9], p[:m + 9], 10)
+        direct = (time.perf_counter() - t0) * (n / m) ** 2
+        print(f"| {n:,} | {fast:.2f} s | {direct:.0f} s (from {m} x {m}) |")
+    text, truth = walker()
+    takes = Takes.load([parse_bvh(text)])
+    graph = build_graph(takes, 10)
+    path = GroundPath(truth[::10] + [[40.0, 0.0]] * 1)  # the walk's own route, moved aside
+    w = Walker(graph, 0)
+    timings: list[float] = []
+    fit_path(w, path, 3000, 60, 15, timings)
+    root = np.array([t[0][[0, 2]] for t in w.out.trans])
+    print(f"\npath fitting (walker, {path.length:.0f} cm path, {len(root)} frames): "
+          f"RMS error {path_rms(path, root):.1f} cm; search per committed step "
+          f"median {np.median(timings) * 1000:.0f} ms, max {max(timings) * 1000:.0f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""``motion``: Motion Graphs on BVH takes: random walks, path fitting, steering, BVH out."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from installation.commands import HelpFormatter, number, rng_seed
+from installation.errors import UserError
+from installation.motion.blend import Takes
+from installation.motion.bvh import read_bvh, write_bvh
+from installation.motion.graph import build_graph
+from installation.motion.synthesis import (Path, Walker, fit_path, output_motion, random_walk,
+                                           steer_walk)
+from installation.synth import write_json
+
+MAX_FRAMES = 1_000_000
+HORIZON_SECONDS = 2.0  # path search: walks this far ahead ...
+COMMIT_SECONDS = 0.5  # ... of which this much is kept before searching again
+
+
+def load_takes(paths: list[str]) -> Takes:
+    motions = [read_bvh(p) for p in paths]
+    for m in motions:
+        if m.frames < 2:
+            raise UserError(f"{m.name} has {m.frames} frame(s); a motion graph needs a take "
+                            f"of at least a window's length")
+        root = m.skeleton.joints[0]
+        if sorted(c for c in root.channels if c.endswith("position")) != \
+                ["Xposition", "Yposition", "Zposition"]:
+            raise UserError(f"{m.name}: the root {root.name!r} has no X, Y and Z position "
+                            f"channels; the graph places the root on the ground")
+        for j in m.skeleton.joints:
+            if len(j.rotation_order) not in (0, 3):
+                raise UserError(f"{m.name}: joint {j.name!r} has {len(j.rotation_order)} "
+                                f"rotation channels; synthesis needs 0 or 3 per joint")
+    return Takes.load(motions)
+
+
+def read_path(path: str) -> Path:
+    try:
+        with open(path) as fh:
+            doc = json.load(fh)
+        points = np.asarray(doc["points"], np.float64)
+    except FileNotFoundError:
+        raise UserError(f"{path} does not exist; give a PATH.json") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError):
+        raise UserError(f"{path} is not {{\"points\": [[x, z], ...]}}; fix the path file") \
+            from None
+    if points.ndim != 2 or points.shape[1] != 2 or not np.isfinite(points).all():
+        raise UserError(f"{path}: points must be finite [x, z] pairs")
+    if len(points) < 2:
+        raise UserError(f"{path} has {len(points)} point(s); a path needs at least 2")
+    return Path(points)
+
+
+def heading_reader(spec: str, fps: float):
+    """Output frame t reads the controller at t / fps (offline, as synth does); the stick
+    (x right, y down) is a ground direction: right is +x, up is +z."""
+    from installation.controllers import SteeringMapper, open_controller
+    now = [0.0]
+    ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
+    mapper = SteeringMapper()
+
+    def heading(t: int):
+        now[0] = t / fps
+        v = mapper.update(ctl.poll()).vector
+        if v is None:
+            return None
+        n = math.hypot(*v)
+        return (v[0] / n, -v[1] / n)
+    return ctl, heading
+
+
+def run_motion(args: argparse.Namespace) -> int:
+    takes = load_takes(args.bvh)
+    fps = takes.motions[0].fps
+    k = max(2, int(round(args.window * fps)))
+    if min(takes.frames(t) for t in range(len(takes.motions))) < 2 * k + 2:
+        raise UserError(f"a take is shorter than two windows of {k} frames; give longer takes "
+                        f"or a shorter --window")
+    graph = build_graph(takes, k)
+    if not graph.transitions:
+        raise UserError("no transition passed the distance and smoothness checks, so the graph "
+                        "has no loop to walk; give longer or more varied takes")
+    walker = Walker(graph, int(np.flatnonzero(graph.keep)[0]))
+    horizon, commit = int(HORIZON_SECONDS * fps), int(COMMIT_SECONDS * fps)
+    rng = np.random.default_rng(args.seed)
+    path = read_path(args.path) if args.path else None
+    if path is not None:
+        fit_path(walker, path, args.frames, horizon, commit)
+    elif args.controller and args.controller != "none":
+        ctl, heading = heading_reader(args.controller, fps)
+        with ctl:
+            steer_walk(walker, args.frames, heading, horizon, commit, rng)
+    else:
+        random_walk(walker, args.frames, rng)
+    out = walker.out
+    root = [[float(t[0][0]), float(t[0][2])] for t in out.trans]
+    if args.bvh_out:
+        write_bvh(args.bvh_out, output_motion(walker))
+    if args.sequence_out:
+        names = [str(m.name) for m in takes.motions]
+        write_json(args.sequence_out, {
+            "fps": fps, "frames": [[names[a], f] for a, f in out.frames], "root": root,
+            "transitions": [[t, [names[a], i], [names[b], j]] for t, (a, i), (b, j)
+                            in out.transitions]})
+    summary = {"takes": len(takes.motions), "source_frames": takes.nodes, "window": k,
+               "candidates": graph.candidates, "transitions": len(graph.transitions),
+               "kept_fraction": round(graph.kept_fraction, 4), "frames": len(out.frames),
+               "jumps": len(out.transitions)}
+    if path is not None:
+        summary["path_rms"] = path_rms(path, np.array(root))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+def path_rms(path: Path, root: np.ndarray) -> float:
+    """RMS ground distance of the root to the path point at its arc length."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(root, axis=0), axis=1))])
+    return float(np.sqrt(((root - path.at(arc)) ** 2).sum(1).mean()))
+
+
+def register(sub) -> None:
+    p = sub.add_parser("motion", help="Motion Graphs: synthesize motion capture from BVH takes",
+                       formatter_class=HelpFormatter)
+    p.add_argument("bvh", nargs="+", metavar="BVH", help="BVH takes of one skeleton")
+    p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), required=True, metavar="N",
+                   help="output frames (at most; a path may end sooner)")
+    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    p.add_argument("--path", metavar="PATH.json",
+                   help='follow {"points": [[x, z], ...]} on the ground plane')
+    p.add_argument("--controller", metavar="SPEC",
+                   help="steer the heading with a game controller: auto, hidraw:/dev/hidrawN or "
+                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    p.add_argument("--window", type=number(float, 0, 10, above=True), default=1 / 3,
+                   metavar="SECONDS", help="transition window (and blend) length")
+    p.add_argument("--bvh-out", metavar="OUT.bvh", help="write the motion as BVH")
+    p.add_argument("--sequence-out", metavar="SEQ.json",
+                   help="write fps, frames [[file, frame]], root [[x, z]], transitions "
+                        "[[t, [file, frame], [file, frame]]]")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(handler=run_motion)
