@@ -6,7 +6,9 @@ For each real clip (fixtures/real) and each synthetic fixture (made afresh by
 fixtures/generate.py), at each asked rate: the texture as analysed by default with that
 --jump-rate, and the paper's probabilities (P ~ exp(-F/sigma), pruned to local maxima above
 0.01 of the whole row, the same minimum loop length and features) with sigma searched to the
-same rate. Each is played for --frames output frames (seeded, --crossfade 0); the table gives
+rate the texture expects (the asked one where the clip's good jumps allow it); where the
+paper cannot reach that rate, the texture is fitted again to the rate the paper reaches, so
+both always compare at one rate. Each is played for --frames output frames (seeded, --crossfade 0); the table gives
 the realised rate, mean and p90 visibility of the jumps played (64x48 colour thumbnails; 1 is
 one ordinary frame step) and the ratio texture / paper of the mean visibility.
 """
@@ -27,33 +29,9 @@ from capture import load_clip  # noqa: E402
 from installation.texture.analysis import TextureParams, analyze_features  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
 from installation.texture.player import RandomPlayer, synthesize  # noqa: E402
-from installation.texture.probabilities import choose_sigma, probabilities, prune  # noqa: E402
-from installation.texture.rate import GRID, bisect, jump_rate_per_frame  # noqa: E402
+from installation.texture.paper import paper_graph  # noqa: E402
+from installation.texture.rate import jump_rate_per_frame  # noqa: E402
 from installation.texture.visibility import Visibility  # noqa: E402
-
-
-def paper_graph(a, target: float):
-    """The paper's probabilities on the analysis ``a`` (no control term), sigma searched so
-    that random play jumps ``target`` times per frame: the closest rate it reaches."""
-    future = a.future_matrix()
-    recovery = (np.power(a.distance, a.params.p, dtype=np.float64)
-                + a.params.alpha * a.future.min_cost[None, :])
-    fallback = int(np.argmin(a.future.min_cost))
-    unit = choose_sigma(a.cost, 1.0, a.params.p)
-
-    def evaluate(sigma: float):
-        g = prune(probabilities(future, sigma), a.params.prune_threshold, recovery)
-        return sigma, 0.0, g, jump_rate_per_frame(g, fallback=fallback)
-
-    def close(e) -> bool:
-        return abs(e[3] - target) <= 0.02 * target
-
-    scan = [evaluate(float(m * unit)) for m in GRID]
-    best = min(scan, key=lambda e: abs(e[3] - target))
-    for lo, hi in zip(scan, scan[1:]):
-        if not close(best) and min(lo[3], hi[3]) < target < max(lo[3], hi[3]):
-            best = bisect(evaluate, lo[0], hi[0], target, best, close)
-    return best[2]
 
 
 def played(graph, min_cost, n: int, frames: int, fps: float, vis: Visibility, seed: int = 0):
@@ -76,19 +54,31 @@ def main() -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=20000, help="output frames played per row")
     ap.add_argument("--rates", default="0.25,0.5,1", help="asked jump rates, jumps per second")
+    ap.add_argument("--clips", default="", help="comma-separated clip names (default: all)")
     args = ap.parse_args()
+    only = set(filter(None, args.clips.split(",")))
     rates = [float(r) for r in args.rates.split(",")]
     print(f"{'clip':15} {'asked':>5} | {'texture rate':>12} {'mean':>6} {'p90':>6} | "
           f"{'paper rate':>10} {'mean':>6} {'p90':>6} | {'ratio':>5}")
     for name, path in clips().items():
+        if only and name not in only:
+            continue
         clip = load_clip(str(path))
         vis = Visibility(clip.frames)
         feats = frame_features(clip.frames)
         for rate in rates:
             a = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps))
             tex = played(a.graph, a.future.min_cost, a.n, args.frames, clip.fps, vis)
-            pap = played(paper_graph(a, rate / clip.fps), a.future.min_cost, a.n, args.frames,
-                         clip.fps, vis)
+            # the paper at the texture's own rate: methods compare at equal rates (where the
+            # clip's good jumps cannot give the asked rate, the texture's differs from it)
+            paper = paper_graph(a, a.jump_rate / clip.fps)
+            reached = jump_rate_per_frame(paper, fallback=int(np.argmin(a.future.min_cost)))
+            if abs(reached * clip.fps / a.jump_rate - 1) > 0.1:  # the paper cannot go there:
+                # compare at the paper's rate instead, the texture fitted to it
+                a = analyze_features(feats, TextureParams(jump_rate=reached * clip.fps,
+                                                          fps=clip.fps))
+                tex = played(a.graph, a.future.min_cost, a.n, args.frames, clip.fps, vis)
+            pap = played(paper, a.future.min_cost, a.n, args.frames, clip.fps, vis)
             print(f"{name:15} {rate:5.2f} | {tex[0]:12.3f} {tex[1]:6.2f} {tex[2]:6.2f} | "
                   f"{pap[0]:10.3f} {pap[1]:6.2f} {pap[2]:6.2f} | {tex[1] / pap[1]:5.2f}",
                   flush=True)

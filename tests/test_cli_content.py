@@ -122,9 +122,9 @@ def test_analyze_out_and_plot_hold_the_graph(tmp_path):
     jumps = (dst != src + 1)
     # no jump lands within --min-gap (15) frames of the natural successor
     assert jumps.any() and np.all(np.abs(dst[jumps] - (src[jumps] + 1)) >= 15)
-    # the likely jumps land a whole period away from the natural successor
-    likely = jumps & (prob > 0.2)
-    assert likely.any() and np.all((dst[likely] - src[likely] - 1) % PERIOD == 0)
+    # every kept jump lands a whole period away from the natural successor (only good jumps
+    # are kept)
+    assert np.all((dst[jumps] - src[jumps] - 1) % PERIOD == 0)
 
     image = cv2.imread(str(plot))
     panel, margin = 420, 48

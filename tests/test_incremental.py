@@ -18,6 +18,17 @@ from installation.texture.incremental import IncrementalAnalyzer, analyze_increm
 _FEATURES: dict[str, np.ndarray] = {}
 
 
+
+def assert_same_rule(x, y, rel=1e-5):
+    """The same jump rule with the same parameters: sigma (the paper's rule) or the selection
+    rule's score limit and jump probability."""
+    assert (x.sigma is None) == (y.sigma is None)
+    if x.sigma is not None:
+        assert x.sigma == pytest.approx(y.sigma, rel=rel)
+    assert (x.selection is None) == (y.selection is None)
+    if x.selection is not None:
+        assert x.selection == pytest.approx(y.selection, rel=rel)
+
 def features_of(path) -> np.ndarray:
     key = str(path)
     if key not in _FEATURES:
@@ -37,7 +48,7 @@ def assert_same_analysis(a, b):
     fin = np.isfinite(fa)
     np.testing.assert_allclose(fb[fin], fa[fin], rtol=1e-4)
     np.testing.assert_allclose(b.prob, a.prob, atol=1e-4)
-    assert b.sigma == pytest.approx(a.sigma, rel=1e-5)
+    assert_same_rule(b, a)
     assert [(p.src, p.dst) for p in b.primitives] == [(p.src, p.dst) for p in a.primitives]
 
 
@@ -57,7 +68,7 @@ def assert_snapshot_equals_batch(a, s):
     np.testing.assert_array_equal(np.isfinite(s.min_cost), fin)
     np.testing.assert_allclose(s.min_cost[fin], a.future.min_cost[fin], rtol=1e-9)
     assert s.future is not None and s.future.min_cost is s.min_cost
-    assert s.sigma == pytest.approx(a.sigma, rel=1e-5)
+    assert_same_rule(s, a)
     assert [(p.src, p.dst) for p in s.primitives] == [(p.src, p.dst) for p in a.primitives]
     loops = {lp.length: lp for lp in s.loops}
     assert sorted(loops) == sorted(a.loops)
@@ -160,7 +171,7 @@ def test_every_snapshot_equals_the_batch_of_its_frames(fixture_clips):
         fin = np.isfinite(a.future.min_cost)
         np.testing.assert_array_equal(np.isfinite(s.min_cost), fin)
         np.testing.assert_allclose(s.min_cost[fin], a.future.min_cost[fin], rtol=1e-4)
-        assert s.sigma == pytest.approx(a.sigma, rel=1e-5)
+        assert_same_rule(s, a)
     assert inc.refresh().graph.row(120)[0].size > 0  # once the last frame, no more a dead end
 
 
@@ -246,7 +257,7 @@ def test_sparse_agrees_with_dense_on_the_pruned_set(fixture_clips, name):
     np.testing.assert_array_equal(np.isfinite(sparse.min_cost), fin)
     assert np.all(sparse.min_cost[fin] >= dense.min_cost[fin] * (1 - 1e-9))
     np.testing.assert_allclose(sparse.min_cost[fin], dense.min_cost[fin], rtol=1e-4)
-    assert sparse.sigma == pytest.approx(dense.sigma, rel=1e-9)
+    assert_same_rule(sparse, dense, rel=1e-6)  # sparse keeps C^p: its C is (C^p)^(1/p)
 
 
 def test_sparse_memory_grows_linearly():
@@ -282,7 +293,8 @@ def test_cli_incremental_prints_the_batch_output(fixture_clips):
     batch, inc = outs
     for key in ("frames", "feature_size", "kept_transitions", "kept_jumps", "tolerance"):
         assert inc[key] == batch[key], key
-    assert inc["sigma"] == pytest.approx(batch["sigma"], rel=1e-5)
+    assert inc["sigma"] == batch["sigma"] is None  # the selection rule chose both graphs
+    assert inc["selection"] == pytest.approx(batch["selection"], rel=1e-5)
     assert [(t["from"], t["to"]) for t in inc["best_backward"]] == \
         [(t["from"], t["to"]) for t in batch["best_backward"]]
     assert [lp["length"] for lp in inc["best_loops"]] == [lp["length"] for lp in batch["best_loops"]]

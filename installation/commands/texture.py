@@ -73,6 +73,8 @@ def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
         "frames": int(len(frames)),
         "feature_size": int(feature_len),
         "sigma": a.sigma,
+        "selection": None if a.selection is None else {
+            "score_limit": a.selection[0], "jump_probability": a.selection[1]},
         "jump_rate": a.params.jump_rate,
         "expected_jump_rate": a.jump_rate,
         "expected_visibility": Visibility(frames).expected(a.graph, fallback),
@@ -91,7 +93,12 @@ def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
 def print_summary(s: dict) -> None:
     print(f"frames:            {s['frames']}")
     print(f"feature size:      {s['feature_size']}")
-    print(f"sigma:             {s['sigma']:.6g}")
+    if s["selection"] is None:
+        print(f"sigma:             {s['sigma']:.6g}")
+    else:
+        sel = s["selection"]
+        print(f"jump selection:    jumps scoring <= {sel['score_limit']:.4g}, taken with "
+              f"probability {sel['jump_probability']:.3g}")
     print(f"jump rate:         {s['expected_jump_rate']:.3g} jumps/s expected (asked "
           f"{s['jump_rate']:g}), mean visibility {s['expected_visibility']:.3g}")
     print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative, "
@@ -106,12 +113,20 @@ def print_summary(s: dict) -> None:
 
 
 def warn_rate(s: dict) -> None:
-    """Say so where the clip cannot jump as often as asked without visible cuts."""
+    """Say so where the clip's good jumps cannot give the asked rate (within 25%): it then
+    jumps less often (too few good jumps) or more often (its good jumps form short loops)
+    rather than cut."""
     asked, got = s["jump_rate"], s["expected_jump_rate"]
-    if asked > 0 and not got >= 0.75 * asked:
-        print(f"warning: this clip has good jumps for about {got:.2g} jumps/s, not the "
-              f"{asked:g} asked; it jumps less (lower --jump-rate, or record a longer clip of "
-              f"a repeating motion)", file=sys.stderr)
+    if asked <= 0 or 0.75 * asked <= got <= 1.25 * asked:
+        return
+    if got < asked:
+        why = ("it jumps less (lower --jump-rate, or record a longer clip of a repeating "
+               "motion)")
+    else:
+        why = ("its good jumps form short loops, so it jumps more often rather than cut "
+               "(record a longer clip of a repeating motion for a calmer texture)")
+    print(f"warning: this clip has good jumps for about {got:.2g} jumps/s, not the {asked:g} "
+          f"asked; {why}", file=sys.stderr)
 
 
 def save_graph(path: str, a: Analysis) -> None:
@@ -121,7 +136,7 @@ def save_graph(path: str, a: Analysis) -> None:
         np.savez(fh, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
                  prob=g.prob.astype(np.float32),
                  future_cost=a.future.min_cost.astype(np.float32),
-                 sigma=np.float64(a.sigma), sweeps=np.int32(a.future.sweeps), **params)
+                 sigma=np.float64(np.nan if a.sigma is None else a.sigma), sweeps=np.int32(a.future.sweeps), **params)
 
 
 def run_analyze(args: argparse.Namespace) -> int:

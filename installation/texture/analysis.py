@@ -1,7 +1,7 @@
 """The batch analysis: features in, a transition graph and its loops out."""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -10,8 +10,9 @@ from installation.texture.distance import filter_dynamics, pairwise_distances, t
 from installation.texture.future_cost import DEFAULT_TOLERANCE, FutureCost, solve_future_cost
 from installation.texture.loops import CompoundLoop, PrimitiveLoop, compound_loops, primitive_loops
 from installation.texture.probabilities import (JumpOptions, TransitionGraph, choose_sigma,
-                                                dense_options, probabilities)
+                                                dense_options, dense_probabilities)
 from installation.texture.rate import fit_sigma, jump_rate_per_frame
+from installation.texture.selection import fit_selection
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 
@@ -65,13 +66,14 @@ class Analysis:
     distance: np.ndarray  # D, N x N
     cost: np.ndarray  # C[i -> j] (filtered, with forbidden jumps at +inf)
     cost_p: np.ndarray  # C^p plus any control penalty: what the future cost sums
-    sigma: float
+    sigma: float | None  # P ~ exp(-excess F / sigma); None: the selection rule chose the graph
     jump_rate: float  # expected jumps per second of random play on ``graph``
     future: FutureCost
-    prob: np.ndarray  # dense P before pruning (for plots)
+    prob: np.ndarray  # dense P of ``graph`` (for plots)
     graph: TransitionGraph
     primitives: list[PrimitiveLoop] = field(default_factory=list)
     loops: dict[int, CompoundLoop] = field(default_factory=dict)
+    selection: tuple[float, float] | None = None  # (jump score limit, q) of the selection rule
 
     @property
     def n(self) -> int:
@@ -137,12 +139,33 @@ def analyze_features(features: np.ndarray, params: TextureParams = TextureParams
     return analyze_cost(d, cost, params, penalty, report)
 
 
-def with_penalty(base: Analysis, penalty: np.ndarray) -> Analysis:
+def with_penalty(base: Analysis, penalty: np.ndarray, sigma: float | None = None) -> Analysis:
     """The same clip with a control term: reuses the distances, costs and loops of ``base``
-    (loops are a property of the clip, not of the steering); its sigma is fitted to the rate
-    again, since the control term changes where and how often the chain jumps."""
-    return analyze_cost(base.distance, base.cost, base.params, penalty, lambda *a: None,
-                        primitives=base.primitives, loops=base.loops)
+    (loops are a property of the clip, not of the steering). The chain must be free to jump
+    wherever the target calls, so a control table plays the paper's P ~ exp(-F / sigma), with
+    ``sigma`` (default :func:`control_sigma` of ``base``) shared by all tables of a clip."""
+    sigma = control_sigma(base) if sigma is None else sigma
+    return analyze_cost(base.distance, base.cost, replace(base.params, sigma=sigma), penalty,
+                        lambda *a: None, primitives=base.primitives, loops=base.loops)
+
+
+def control_sigma(base: Analysis) -> float:
+    """The sigma of a clip's control tables: the paper's rule fitted once, on the unsteered
+    future cost, to the clip's jump rate; or ``base``'s own sigma where one chose its graph.
+    One fit per clip, not per table: a live clip's refresh builds a dozen tables per region,
+    and each fit evaluates a dozen graphs."""
+    if base.sigma is not None:
+        return base.sigma
+    params = base.params
+    future = base.future_matrix()
+    recovery = (np.power(base.distance, params.p, dtype=np.float64)
+                + params.alpha * base.future.min_cost[None, :])
+    fallback = int(np.argmin(base.future.min_cost))
+    options = dense_options(future, recovery, base.cost)
+    sigma, _, _ = fit_sigma(lambda s: options.graph(s, params.prune_threshold),
+                            params.jump_rate / params.fps,
+                            choose_sigma(base.cost, 1.0, params.p), fallback=fallback)
+    return sigma
 
 
 def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
@@ -165,46 +188,63 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
     report("future cost", 2, 4)
     fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
     report("probabilities", 3, 4)
-    p, graph, sigma, rate = transition_graph(d, cost_p, fut, unit, params,
-                                             steered=penalty is not None)
+    choice = transition_graph(d, cost, cost_p, fut, unit, params)
     prims = primitives if primitives is not None else primitive_loops(
         cost, params.loop_candidates, min_length=params.min_gap)
     if loops is None:
         loops = clip_loops(prims, d.shape[0], params)
     report("done", 4, 4)
-    return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=sigma,
-                    jump_rate=rate, future=fut,
-                    prob=p.astype(np.float32), graph=graph, primitives=prims, loops=loops)
+    return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=choice.sigma,
+                    jump_rate=choice.per_second, future=fut,
+                    prob=dense_probabilities(choice.graph), graph=choice.graph,
+                    primitives=prims, loops=loops, selection=choice.selection)
 
 
-def transition_graph(d: np.ndarray, cost_p: np.ndarray, fut: FutureCost, unit: float,
-                     params: TextureParams, steered: bool = False
-                     ) -> tuple[np.ndarray, TransitionGraph, float, float]:
-    """Dense probabilities (for plots), the pruned graph, its sigma and its expected jumps per
-    second, from a solved future cost; ``unit`` is (mean C)^p; ``steered``: a control table."""
+def transition_graph(d: np.ndarray, cost: np.ndarray, cost_p: np.ndarray, fut: FutureCost,
+                     unit: float, params: TextureParams) -> "GraphChoice":
+    """The pruned graph of a solved future cost (dense): ``unit`` is (mean C)^p. A jump's score is its filtered cost C[i -> j]: adding the plain distance
+    of the frame shown to the one expected, D[i+1, j], measured no better on the quality
+    benchmark, and C alone is what the sparse mode keeps too."""
+    n = d.shape[0]
     future = fut.matrix(cost_p, params.alpha)
     recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
-    graph, sigma, rate = choose_graph(dense_options(future, recovery), unit, fut.min_cost, params,
-                                      steered)
-    return probabilities(future, sigma), graph, sigma, rate
+    step = float(np.mean(np.diagonal(d, 1))) if n > 1 else 0.0
+    return choose_graph(dense_options(future, recovery, cost), unit, fut.min_cost, params, step)
+
+
+@dataclass(frozen=True)
+class GraphChoice:
+    """The graph random play walks, and the rule that chose it."""
+
+    graph: TransitionGraph
+    per_second: float  # expected jumps per second
+    sigma: float | None = None  # the paper's rule: P ~ exp(-excess / sigma), pruned
+    selection: tuple[float, float] | None = None  # the selection rule: (score limit, q)
 
 
 def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
-                 params: TextureParams, steered: bool = False
-                 ) -> tuple[TransitionGraph, float, float]:
-    """(graph, sigma, expected jumps per second): sigma fitted to ``params.jump_rate``, or the
-    explicit ``params.sigma``, or (rate 0) ``sigma_multiple`` in units of C. The one rule every
-    path uses: batch, incremental (dense and sparse), steering tables and regions. A control
-    table (``steered``) fits sigma only: its penalty must stay free to make the chain jump."""
+                 params: TextureParams, step: float) -> GraphChoice:
+    """The one rule every path uses (batch, incremental dense and sparse, regions). Free play
+    at a ``params.jump_rate`` uses the selection rule (:mod:`installation.texture.selection`:
+    only good jumps, as often as asked; ``step`` is the clip's mean distance between
+    consecutive frames, a running sum in the incremental analyzer). An explicit
+    ``params.sigma`` (a control table: :func:`control_sigma`), or rate 0 (sigma from
+    ``sigma_multiple`` in units of C), is the paper's rule: P ~ exp(-F / sigma), pruned."""
     fallback = int(np.argmin(min_cost)) if min_cost.size else 0
     if params.sigma is None and params.jump_rate > 0:
-        sigma, _, graph, per_frame = fit_sigma(options, params.prune_threshold,
-                                               params.jump_rate / params.fps, unit,
-                                               fallback=fallback, may_price=not steered)
-        return graph, sigma, per_frame * params.fps
+        target = params.jump_rate / params.fps
+        sel = fit_selection(options, target, step, fallback=fallback)
+        if sel is not None:
+            return GraphChoice(sel.graph, sel.per_frame * params.fps,
+                               selection=(sel.limit, sel.probability))
+        # no jump is safe to select: the paper's rule, whose future cost knows the way out
+        sigma, graph, per_frame = fit_sigma(lambda s: options.graph(s, params.prune_threshold),
+                                            target, unit, fallback=fallback)
+        return GraphChoice(graph, per_frame * params.fps, sigma=sigma)
     sigma = params.sigma if params.sigma is not None else unit * params.sigma_multiple ** params.p
     graph = options.graph(sigma, params.prune_threshold)
-    return graph, sigma, jump_rate_per_frame(graph, fallback=fallback) * params.fps
+    return GraphChoice(graph, jump_rate_per_frame(graph, fallback=fallback) * params.fps,
+                       sigma=sigma)
 
 
 def clip_loops(prims: list[PrimitiveLoop], n: int, params: TextureParams) -> dict[int, CompoundLoop]:

@@ -59,7 +59,8 @@ from installation.texture.analysis import (NO_BACKWARD, Analysis, Progress, Text
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.growing import GrowingCosts
 from installation.texture.loops import CompoundLoop, PrimitiveLoop
-from installation.texture.probabilities import TransitionGraph, probabilities, sigma_from_mean
+from installation.texture.probabilities import (TransitionGraph, dense_probabilities,
+                                                sigma_from_mean)
 from installation.texture.sparse import (SparseTable, solve_sparse, sparse_initial_policy,
                                          sparse_options)
 
@@ -75,7 +76,8 @@ class GraphSnapshot:
     frames: int
     graph: TransitionGraph
     min_cost: np.ndarray  # m_i (float64), +inf for doomed frames and before playable
-    sigma: float  # nan while no transition besides plain playback exists
+    sigma: float | None  # the paper's rule's sigma (None: the selection rule chose the graph);
+    # before playable sigma's unit, nan while no transition besides plain playback exists
     jump_rate: float  # expected jumps per second of random play (0 before playable)
     playable: bool  # a usable loop exists: the graph can play a texture
     created: float  # clock() when published
@@ -88,6 +90,7 @@ class GraphSnapshot:
     # the solution this snapshot was built from (min_cost is the snapshot's, policy read-only);
     # None before playable
     future: FutureCost | None = None
+    selection: tuple[float, float] | None = None  # (jump score limit, q) of the selection rule
 
 
 def _freeze(*arrays: np.ndarray) -> None:
@@ -376,7 +379,7 @@ class IncrementalAnalyzer:
         params, n = self.params, view["n"]
         unit = self._unit(view["mean_cost"])
         playable = self._playable(view, unit)
-        fut, sigma, rate = None, unit, 0.0
+        fut, choice = None, None
         if not playable:
             graph, m, sweeps, converged = forward_graph(n), np.full(n, np.inf), 0, True
             loops: tuple[CompoundLoop, ...] = ()
@@ -385,15 +388,16 @@ class IncrementalAnalyzer:
                 cost_p = np.power(view["cost"], params.p, dtype=np.float64)
                 policy = self._warm_policy(n, lambda: initial_policy(cost_p))
                 fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
-                _, graph, sigma, rate = transition_graph(view["distance"], cost_p, fut, unit,
-                                                         params)
+                choice = transition_graph(view["distance"], view["cost"], cost_p, fut, unit,
+                                          params)
             else:
                 table = SparseTable.from_candidates(view["cand"], n, params.p)
                 dst, cp = table.with_successor()
                 policy = self._warm_policy(n, lambda: sparse_initial_policy(dst, cp))
                 fut = solve_sparse(table, params.alpha, params.tolerance, policy=policy)
                 options = sparse_options(table, fut, params.alpha, view["near"], params.p)
-                graph, sigma, rate = choose_graph(options, unit, fut.min_cost, params)
+                choice = choose_graph(options, unit, fut.min_cost, params, view["mean_step"])
+            graph = choice.graph
             m, sweeps = fut.min_cost, fut.sweeps
             converged = fut.residual <= fut.tolerance
             found = clip_loops(view["primitives"], n, params)
@@ -407,7 +411,10 @@ class IncrementalAnalyzer:
                 _freeze(policy)
             published = replace(fut, min_cost=m, policy=policy)
         now = self._clock()
-        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m, sigma=sigma, jump_rate=rate,
+        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m,
+                             sigma=unit if choice is None else choice.sigma,
+                             jump_rate=0.0 if choice is None else choice.per_second,
+                             selection=None if choice is None else choice.selection,
                              playable=playable,
                              created=now, since_first=now - (self._first or now),
                              sparse=not view["dense"], sweeps=sweeps, converged=converged,
@@ -447,12 +454,11 @@ class IncrementalAnalyzer:
             raise ValueError(NO_BACKWARD)
         assert snap.future is not None  # a playable snapshot is solved
         cost_p = np.power(cost, params.p, dtype=np.float64)
-        prob = probabilities(snap.future.matrix(cost_p, params.alpha), snap.sigma)
         return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=snap.sigma,
-                        jump_rate=snap.jump_rate,
-                        future=snap.future, prob=prob.astype(np.float32), graph=snap.graph,
+                        jump_rate=snap.jump_rate, future=snap.future,
+                        prob=dense_probabilities(snap.graph), graph=snap.graph,
                         primitives=list(snap.primitives),
-                        loops={lp.length: lp for lp in snap.loops})
+                        loops={lp.length: lp for lp in snap.loops}, selection=snap.selection)
 
     def analysis(self, report: Progress | None = None) -> Analysis:
         """The batch :class:`Analysis` of all ingested frames (dense mode only), from the

@@ -49,6 +49,13 @@ def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
     return p
 
 
+def dense_probabilities(graph: "TransitionGraph") -> np.ndarray:
+    """The graph's probabilities as an N x N float32 matrix (what a plot of P shows)."""
+    p = np.zeros((graph.n, graph.n), dtype=np.float32)
+    p[graph.src, graph.dst] = graph.prob
+    return p
+
+
 @dataclass(frozen=True)
 class TransitionGraph:
     """The pruned graph: for frame i, destinations dst[ptr[i]:ptr[i+1]] with probabilities.
@@ -90,18 +97,16 @@ class JumpOptions:
     dst: np.ndarray  # int64
     excess: np.ndarray  # float64, finite, >= 0
     recovery: np.ndarray  # int32 destination for frames with no option, -1 elsewhere
+    score: np.ndarray  # float64: how visible each option's jump is (0 for the successor); see
+    # :mod:`installation.texture.selection`
 
-    def graph(self, sigma: float, threshold: float, price: float = 0.0) -> TransitionGraph:
+    def graph(self, sigma: float, threshold: float) -> TransitionGraph:
         """P ~ exp(-excess / sigma) per row; options under ``threshold`` dropped (the successor
-        is kept while it has any probability), then renormalised. ``price`` is added to the
-        excess of every jump: playing on is favoured by that much (where F alone would keep
-        jumping round a cheap short loop, this is what lets the chain jump less)."""
+        is kept while it has any probability), then renormalised."""
         if sigma <= 0:
             raise ValueError(f"sigma must be positive, got {sigma}")
-        excess = self.excess if price == 0 else np.where(
-            self.dst == self.src + 1, self.excess, self.excess + price)
         with np.errstate(over="ignore"):
-            w = np.exp(excess * (-1.0 / sigma))
+            w = np.exp(self.excess * (-1.0 / sigma))
         total = np.bincount(self.src, weights=w, minlength=self.n)
         p = w / np.where(total > 0, total, 1.0)[self.src]
         keep = (p > threshold) | ((self.dst == self.src + 1) & (p > 0))
@@ -116,9 +121,11 @@ class JumpOptions:
                                recovery=recovery)
 
 
-def dense_options(future: np.ndarray, recovery_cost: np.ndarray) -> JumpOptions:
+def dense_options(future: np.ndarray, recovery_cost: np.ndarray,
+                  score: np.ndarray) -> JumpOptions:
     """The :class:`JumpOptions` of a dense F (N x N, +inf where forbidden).
-    ``recovery_cost`` (N x N, e.g. D^p + alpha m) picks where a row with no option goes."""
+    ``recovery_cost`` (N x N, e.g. D^p + alpha m) picks where a row with no option goes;
+    ``score`` (N x N) is each jump's visibility score."""
     n = future.shape[0]
     keep = np.isfinite(future)
     keep[:, 1:] &= future[:, 1:] <= future[:, :-1]
@@ -137,7 +144,8 @@ def dense_options(future: np.ndarray, recovery_cost: np.ndarray) -> JumpOptions:
         ok = np.isfinite(rc[np.arange(empty.size), best])
         recovery[empty[ok]] = best[ok]
     return JumpOptions(n=n, src=src.astype(np.int64), dst=dst.astype(np.int64),
-                       excess=excess.astype(np.float64), recovery=recovery)
+                       excess=excess.astype(np.float64), recovery=recovery,
+                       score=np.where(dst == src + 1, 0.0, score[src, dst]).astype(np.float64))
 
 
 def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> TransitionGraph:

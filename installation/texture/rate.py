@@ -13,9 +13,11 @@ O(E log N) vector work, so a bisection over the selection temperature is cheap a
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
-from installation.texture.probabilities import JumpOptions, TransitionGraph
+from installation.texture.probabilities import TransitionGraph
 
 RATE_TOLERANCE = 1e-6  # relative change of the rate between two iterations at convergence
 
@@ -59,20 +61,82 @@ def chain_parts(graph: TransitionGraph, fallback: int = 0):
     return r, js, jd, jp
 
 
+EXACT_STATES = 600  # landing frames up to which the embedded chain is solved by squaring
+SQUARINGS = 40  # at most: (I + M) / 2 raised to 2^40, far beyond any mixing time here
+
+
 def stationary_jumps(graph: TransitionGraph, start: int = 0, fallback: int = 0,
                      max_iterations: int = 2000):
-    """The long-run jumps per output frame of random play from ``start`` (exact to
-    ``RATE_TOLERANCE``). The embedded chain is iterated lazily (half old, half new), so a
-    periodic jump pattern converges too; from ``start``, a chain with several closed groups
-    gives the mix that play from there would see.
+    """The long-run jumps per output frame of random play from ``start``, and each jump
+    edge's share of them: (rate, src, dst, flow).
 
-    Returns (rate, src, dst, flow): the jumps per frame and each jump edge's share of them.
-    """
+    With at most ``EXACT_STATES`` landing frames the embedded chain is solved directly
+    (:func:`embedded_landing`); beyond, it is iterated (:func:`iterated_landing`)."""
     n = graph.n
     r, js, jd, jp = chain_parts(graph, fallback)
+    states = np.unique(np.concatenate([jd, [min(start, n - 1)]]))
+    if states.size <= EXACT_STATES:
+        y = embedded_landing(r, js, jd, jp, states, min(start, n - 1))
+    else:
+        y = iterated_landing(r, js, jd, jp, min(start, n - 1), max_iterations)
+    x = forward_runs(y, r)
+    rate = float(y.sum() / x.sum())
+    flow = x[js] * jp
+    return rate, js, jd, flow / max(flow.sum(), 1e-300)
+
+
+def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarray,
+                     states: np.ndarray, start: int) -> np.ndarray:
+    """The landing distribution (length n) that random play from ``start`` settles to.
+
+    From a landing frame j, play reaches frame s >= j with probability S(j, s), the product
+    of the successor probabilities r over [j, s), and jumps there along each of s's jump edges:
+    the embedded chain M over the t landing frames follows from one t x E table of S. Its lazy
+    form (I + M) / 2 (aperiodic: a periodic jump pattern settles too) is squared until it stops
+    changing, and the row of ``start`` is the answer: with several closed groups of frames, the
+    mix that play from ``start`` sees. Iterating the chain step by step instead needs thousands
+    of steps where jumps are rare or periodic; squaring needs a few tens of t x t products."""
+    n = r.size
+    if js.size == 0:  # plays to the end and stays: nothing to settle
+        y = np.zeros(n)
+        y[start] = 1.0
+        return y
+    zero = r <= 0
+    logs = np.concatenate([[0.0], np.cumsum(np.log(np.where(zero, 1.0, r)))])
+    zeros = np.concatenate([[0], np.cumsum(zero)])
+    with np.errstate(under="ignore"):
+        reach = np.where((zeros[js][None, :] == zeros[states][:, None])
+                         & (js[None, :] >= states[:, None]),
+                         np.exp(np.minimum(logs[js][None, :] - logs[states][:, None], 0.0)),
+                         0.0) * jp[None, :]
+    t = states.size
+    order = np.argsort(jd, kind="stable")
+    cols, first = np.unique(jd[order], return_index=True)
+    m = np.zeros((t, t))
+    m[:, np.searchsorted(states, cols)] = np.add.reduceat(reach[:, order], first, axis=1)
+    m /= np.maximum(m.sum(axis=1, keepdims=True), 1e-300)
+    lazy = 0.5 * (np.eye(t) + m)
+    for _ in range(SQUARINGS):
+        nxt = lazy @ lazy
+        done = np.max(np.abs(nxt - lazy)) <= 1e-12
+        lazy = nxt
+        if done:
+            break
     y = np.zeros(n)
-    y[min(start, n - 1)] = 1.0
-    rate = prev = np.nan
+    y[states] = lazy[np.searchsorted(states, start)]
+    return y
+
+
+def iterated_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarray,
+                     start: int, max_iterations: int) -> np.ndarray:
+    """The landing distribution by iterating the embedded chain from ``start`` (to
+    ``RATE_TOLERANCE`` in the rate). It is iterated lazily (half old, half new), so a periodic
+    jump pattern converges too; a chain with several closed groups gives the mix that play
+    from ``start`` would see."""
+    n = r.size
+    y = np.zeros(n)
+    y[start] = 1.0
+    prev = np.nan
     for _ in range(max_iterations):
         x = forward_runs(y, r)
         rate = float(y.sum() / x.sum())
@@ -81,8 +145,7 @@ def stationary_jumps(graph: TransitionGraph, start: int = 0, fallback: int = 0,
         prev = rate
         landed = np.bincount(jd, weights=x[js] * jp, minlength=n)
         y = 0.5 * y + 0.5 * landed / max(landed.sum(), 1e-300)
-    flow = x[js] * jp
-    return rate, js, jd, flow / max(flow.sum(), 1e-300)
+    return y
 
 
 def jump_rate_per_frame(graph: TransitionGraph, start: int = 0, fallback: int = 0) -> float:
@@ -91,66 +154,48 @@ def jump_rate_per_frame(graph: TransitionGraph, start: int = 0, fallback: int = 
 
 
 GRID = np.geomspace(1e-4, 10.0, 11)  # sigma in units of (mean C)^p, scanned before bisecting
-PRICES = (1e-3, 1e2)  # the range of the jump price, in units of (mean C)^p
-PRICE_SIGMA = 0.1  # with a price, sigma is this fraction of it: the rate then falls smoothly
 STEPS = 16  # bisection steps at most (each one graph and one rate)
 
 
-def fit_sigma(options: JumpOptions, threshold: float, target: float, unit: float,
-              start: int = 0, fallback: int = 0, may_price: bool = True
-              ) -> tuple[float, float, TransitionGraph, float]:
-    """(sigma, price, graph, rate): the graph that jumps ``target`` times per frame.
+def fit_sigma(build: Callable[[float], TransitionGraph], target: float, unit: float,
+              start: int = 0, fallback: int = 0) -> tuple[float, TransitionGraph, float]:
+    """(sigma, graph, rate): the graph ``build(sigma)`` of the paper's rule whose random play
+    jumps ``target`` times per frame, or the closest one.
 
     The rate is not monotone in sigma: a tiny sigma follows the cheapest policy (which jumps
     wherever a loop pays), a huge one spreads every row evenly. So a coarse log grid (``GRID``
-    x ``unit``) brackets the target, and a log-bisection refines it to 2%. Where every sigma
-    jumps more often than asked (the future cost keeps taking a cheap short loop), the sigma
-    a price on jumping (:meth:`JumpOptions.graph`) is bisected instead, with sigma a tenth of
-    it: jumps are then taken where playing on is worse than jumping by about the price (a
-    threshold on the excess future cost), and the rate falls smoothly as the price rises (a
-    sharper sigma switches the cheap loop off at once, a softer one keeps every option). Where no sigma jumps as often as asked, the grid's
-    best is the answer: the clip cannot do better without worse jumps. ``may_price`` False
-    (a control table, whose penalty must be free to make the chain jump) never prices jumps.
-    """
-    def evaluate(sigma: float, price: float = 0.0):
-        g = options.graph(sigma, threshold, price)
-        return sigma, price, g, jump_rate_per_frame(g, start, fallback)
+    x ``unit``) brackets the target, and a log-bisection refines it to 2%. Where no sigma
+    reaches the target, the grid's closest is the answer."""
+    def evaluate(sigma: float):
+        g = build(sigma)
+        return sigma, g, jump_rate_per_frame(g, start, fallback)
 
     def close(e) -> bool:
-        return abs(e[3] - target) <= 0.02 * target
+        return abs(e[2] - target) <= 0.02 * target
 
     scan = [evaluate(float(m * unit)) for m in GRID]
-    best = min(scan, key=lambda e: abs(e[3] - target))
+    best = min(scan, key=lambda e: abs(e[2] - target))
     if close(best):
         return best
-    if may_price and all(e[3] > target for e in scan):
-        return bisect(lambda x: evaluate(PRICE_SIGMA * x, x), PRICES[0] * unit,
-                      PRICES[1] * unit, target, best, close)
     for a, b in zip(scan, scan[1:]):
-        if min(a[3], b[3]) < target < max(a[3], b[3]):
-            return bisect(lambda x: evaluate(x), a[0], b[0], target, best, close)
+        if min(a[2], b[2]) < target < max(a[2], b[2]):
+            return bisect(evaluate, a, b, target, best, close)
     return best
 
 
-def bisect(evaluate, x0: float, x1: float, target: float, best, close):
-    """Log-bisection of ``evaluate(x)`` (its rate is entry 3) between x0 and x1 towards
-    ``target``; the closest result seen (``best`` to begin with)."""
-    lo_e, hi_e = evaluate(x0), evaluate(x1)
-    for e in (lo_e, hi_e):
-        if abs(e[3] - target) < abs(best[3] - target):
-            best = e
-    if not min(lo_e[3], hi_e[3]) <= target <= max(lo_e[3], hi_e[3]):
-        return best
-    lo, hi = np.log(x0), np.log(x1)
-    rising = hi_e[3] > lo_e[3]
+def bisect(evaluate, lo_e, hi_e, target: float, best, close):
+    """Log-bisection of ``evaluate(sigma)`` (entries: sigma, graph, rate) between the two
+    evaluated ends towards ``target``; the closest result seen (``best`` to begin with)."""
+    lo, hi = np.log(lo_e[0]), np.log(hi_e[0])
+    rising = hi_e[2] > lo_e[2]
     for _ in range(STEPS):
         mid = 0.5 * (lo + hi)
         e = evaluate(float(np.exp(mid)))
-        if abs(e[3] - target) < abs(best[3] - target):
+        if abs(e[2] - target) < abs(best[2] - target):
             best = e
         if close(e):
             break
-        if (e[3] > target) == rising:
+        if (e[2] > target) == rising:
             hi = mid
         else:
             lo = mid

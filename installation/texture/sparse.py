@@ -220,7 +220,7 @@ def sparse_options(table: SparseTable, fut: FutureCost, alpha: float, near: Cand
                    p: float) -> JumpOptions:
     """The dense rule's :class:`JumpOptions` on the kept candidates: a kept jump is an option
     where it is a local minimum of F against its true neighbours j-1, j+1 (their costs are
-    stored with it); the successor always is. A frame with no option recovers to its cheapest
+    stored with it); the successor always is (score 0). A frame with no option recovers to its cheapest
     D^p + alpha m_j among its ``near`` list.
     """
     n = table.n
@@ -245,6 +245,7 @@ def sparse_options(table: SparseTable, fut: FutureCost, alpha: float, near: Cand
     order = np.argsort(all_dst, axis=1, kind="stable")
     all_dst = np.take_along_axis(all_dst, order, 1)
     all_f = np.take_along_axis(all_f, order, 1)
+    all_c = np.take_along_axis(np.concatenate([table.cost_p, np.zeros((n, 1))], 1), order, 1)
     sel = all_dst < n
     src = np.broadcast_to(rows[:, None], sel.shape)[sel]
     excess = all_f[sel] - row_min[src]
@@ -259,5 +260,8 @@ def sparse_options(table: SparseTable, fut: FutureCost, alpha: float, near: Cand
         best = np.argmin(rc, axis=1)
         fine = np.isfinite(rc[np.arange(empty.size), best])
         recovery[empty[fine]] = nd[np.arange(empty.size), best][fine]
+    # the score of a kept jump is its filtered cost C (the plain distance to the successor is
+    # not kept per candidate here)
     return JumpOptions(n=n, src=src.astype(np.int64), dst=all_dst[sel].astype(np.int64),
-                       excess=excess.astype(np.float64), recovery=recovery)
+                       excess=excess.astype(np.float64), recovery=recovery,
+                       score=np.power(all_c[sel], 1.0 / p, dtype=np.float64))

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from installation.texture.analysis import Analysis, with_penalty
+from installation.texture.analysis import Analysis, control_sigma, with_penalty
 from installation.texture.control import mean_cost, range_penalty
 
 COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
@@ -72,15 +72,16 @@ class SteeringTables:
         for a, b in self.ranges:
             if not 0 <= a <= b < base.n:
                 raise ValueError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
-        self.by_range = [with_penalty(base, range_penalty(base.n, a, b, range_weight, unit))
-                         for a, b in self.ranges]
+        sigma = control_sigma(base)
+        self.by_range = [with_penalty(base, range_penalty(base.n, a, b, range_weight, unit),
+                                      sigma) for a, b in self.ranges]
         self.by_direction = []
         if velocity is not None:
             if len(velocity) != base.n:
                 raise ValueError("one velocity per frame is needed")
             self.by_direction = [with_penalty(base, direction_penalty(velocity, u,
-                                                                      direction_weight, unit))
-                                 for u in COMPASS]
+                                                                      direction_weight, unit),
+                                              sigma) for u in COMPASS]
 
     def select(self, mode: str, vector: tuple[float, float] | None) -> tuple[str, Analysis]:
         """(key, analysis) for a steering setting; the key changes exactly when the table does."""
