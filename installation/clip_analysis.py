@@ -20,6 +20,7 @@ class ClipTexture:
     features: np.ndarray
     analysis: Analysis  # unconstrained
     controlled: Analysis | None = None  # with the target-range term, when one is given
+    target: tuple[int, int] | None = None  # that range, first and last frame
 
     @property
     def playing(self) -> Analysis:
@@ -52,6 +53,7 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
             unit = mean_cost(analysis.cost_p)
             penalty = range_penalty(analysis.n, a, b, target_weight, unit)
             result.controlled = with_penalty(analysis, penalty)
+            result.target = (a, b)
     finally:
         bar.close()
     return result

@@ -23,6 +23,7 @@ class SynthOptions:
     mode: str = "random"  # random | loop
     crossfade: int = 3
     loop_range: tuple[int, int] | None = None  # None: from the minimum gap to the longest loop
+    within: tuple[int, int] | None = None  # the --target range: fades out of it stay inside
 
 
 def make_player(analysis: Analysis, options: SynthOptions):
@@ -46,7 +47,7 @@ def check_options(options: SynthOptions) -> None:
 def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:
     check_options(options)
     return synthesize(make_player(analysis, options), options.frames, options.crossfade,
-                      analysis.n)
+                      analysis.n, within=options.within)
 
 
 def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOptions,

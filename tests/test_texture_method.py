@@ -83,6 +83,23 @@ def test_target_range_is_reached_and_kept(fixture_clips):
     assert ((free >= lo) & (free <= hi))[200:].mean() < 0.5  # the term is what does it
 
 
+def test_a_fade_out_of_the_target_range_stays_inside_it(fixture_clips):
+    """With crossfades, the old sequence runs on past each jump: from the range's end that
+    would show frames after it. ``within`` holds the fade at the range's last frame."""
+    base = analyse(fixture_clips["pendulum"])
+    lo, hi = 150, 185
+    ctrl = with_penalty(base, range_penalty(base.n, lo, hi, 4.0, mean_cost(base.cost_p)))
+
+    def drawn(within):
+        steps = synthesize(RandomPlayer(ctrl.graph, seed=2, min_cost=ctrl.future.min_cost),
+                           3000, 4, ctrl.n, within=within).steps[400:]
+        return np.array([(s.a, s.b) for s in steps])
+
+    assert drawn(None).max() > hi  # the defect: fades leave the range
+    held = drawn((lo, hi))
+    assert held.max() <= hi and held.min() >= lo
+
+
 def test_no_frozen_frames_or_tiny_loops_by_default(fixture_clips):
     a = analyse(fixture_clips["back_and_forth"])
     jumps = a.graph.dst != a.graph.src + 1

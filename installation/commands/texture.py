@@ -201,6 +201,7 @@ def run_synth(args: argparse.Namespace) -> int:
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight)
     frames, fps = tex.clip.frames, tex.clip.fps
+    options = replace(options, within=tex.target)
     if steer is not None and steer.ranges is None and gallery and gallery.ranges:
         steer = replace(steer, ranges=tuple(target_ranges(
             len(frames), fps, range_count, tuple((r.start, r.end) for r in gallery.ranges))))

@@ -137,23 +137,30 @@ class Crossfader:
     """Blends K frames after each jump: the old sequence continues (i+1, i+2, ...) while the new
     one (j, j+1, ...) fades in, so the jump shows as a short dissolve instead of a cut.
     K = 0 gives plain cuts. A second jump during a fade starts a new fade from what was shown.
+
+    ``within`` (a target range A..B of the clip): a jump from inside it fades out on frames up
+    to B only (the old sequence holds B), so a fade never shows what lies past the range.
     """
 
-    def __init__(self, frames: int, n: int):
+    def __init__(self, frames: int, n: int, within: tuple[int, int] | None = None):
         self.k = frames
         self.n = n
+        self.within = within
         self.old = -1  # next frame of the old sequence, -1 when no fade runs
+        self.last = n - 1  # the last frame the old sequence may show
         self.left = 0
         self.start: tuple[int, int] | None = None  # (a, b) of the running fade's first step
 
     def feed(self, frame: int, jumped: bool, previous: int) -> Step:
         if jumped and self.k > 0 and previous + 1 < self.n:
-            self.old, self.left = previous + 1, self.k
+            lo, hi = self.within or (0, self.n - 1)
+            self.last = hi if lo <= previous <= hi else self.n - 1
+            self.old, self.left = min(previous + 1, self.last), self.k
             self.start = (self.old, frame)
         if self.left > 0 and self.old < self.n:
             weight = (self.k - self.left + 1) / (self.k + 1)
             step = Step(a=self.old, b=frame, weight=weight, fade=self.start)
-            self.old += 1
+            self.old = min(self.old + 1, self.last)
             self.left -= 1
             return step
         self.left = 0
@@ -176,9 +183,9 @@ class Stepper:
     """A player and its crossfader, one output frame per call. ``player`` may be replaced
     between calls (loop mode on and off); the fade continues from where the picture was."""
 
-    def __init__(self, player, crossfade: int, n: int):
+    def __init__(self, player, crossfade: int, n: int, within: tuple[int, int] | None = None):
         self.player = player
-        self.fader = Crossfader(crossfade, n)
+        self.fader = Crossfader(crossfade, n, within)
         self._started = False
 
     def next(self) -> tuple[Step, tuple[int, int] | None]:
@@ -193,12 +200,14 @@ class Stepper:
 
 
 def iterate_steps(player, crossfade: int, n: int,
-                  before_step: Callable[[int], None] | None = None
+                  before_step: Callable[[int], None] | None = None,
+                  within: tuple[int, int] | None = None
                   ) -> Iterator[tuple[Step, tuple[int, int] | None]]:
     """Endless (step, jump) pairs from ``player``, starting with its current frame.
-    ``before_step(t)`` runs before output frame t is chosen (steering reads the controller).
+    ``before_step(t)`` runs before output frame t is chosen (steering reads the controller);
+    ``within``: the target range fades stay in (:class:`Crossfader`).
     """
-    stepper = Stepper(player, crossfade, n)
+    stepper = Stepper(player, crossfade, n, within)
     yield stepper.next()
     t = 1
     while True:
@@ -209,10 +218,12 @@ def iterate_steps(player, crossfade: int, n: int,
 
 
 def synthesize(player, count: int, crossfade: int, n: int,
-               before_step: Callable[[int], None] | None = None) -> Sequence:
+               before_step: Callable[[int], None] | None = None,
+               within: tuple[int, int] | None = None) -> Sequence:
     """The first ``count`` output frames of ``player``."""
     steps, jumps = [], []
-    for t, (step, jump) in zip(range(count), iterate_steps(player, crossfade, n, before_step)):
+    for t, (step, jump) in zip(range(count), iterate_steps(player, crossfade, n, before_step,
+                                                           within)):
         steps.append(step)
         if jump:
             jumps.append((t, *jump))
