@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli
-from installation.plot import write_image
+from installation.commands.plot import write_image
 from installation.regions import MAX_REGIONS, regions_from_config
 
 SIZE = (160, 120)

@@ -1,4 +1,6 @@
-"""One module per CLI command group; each defines ``register(subparsers)``.
+"""One module per CLI command group; each defines ``register(subparsers)``. Beside them, what
+only the commands use: ``clip_analysis`` (a clip file through the core, with ``progress`` bars)
+and ``plot`` (the ``--plot`` images).
 
 A handler returns the process exit code. Bad input raises :class:`installation.errors.UserError`
 (or a subclass of ValueError/OSError that says what is wrong); ``cli.main`` turns it into one line

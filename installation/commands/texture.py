@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from installation.clip_analysis import load_and_analyze
+from installation.commands.clip_analysis import load_and_analyze
 from installation.commands import HelpFormatter, number, rng_seed
 from installation.regions import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
@@ -141,7 +141,7 @@ def save_graph(path: str, a: Analysis) -> None:
 
 def run_analyze(args: argparse.Namespace) -> int:
     if args.plot:  # a bad path is refused before the analysis, not after it
-        from installation.plot import check_image_path
+        from installation.commands.plot import check_image_path
         check_image_path(args.plot)
     tex = load_and_analyze(args.clip, params_from(args), target=args.target,
                            target_weight=args.target_weight, incremental=args.incremental)
@@ -154,7 +154,7 @@ def run_analyze(args: argparse.Namespace) -> int:
     if args.out:
         save_graph(args.out, a)
     if args.plot:
-        from installation.plot import write_analysis_plot
+        from installation.commands.plot import write_analysis_plot
         write_analysis_plot(a, args.plot)
     if args.json:
         json.dump(s, sys.stdout)
@@ -248,7 +248,7 @@ def run_regions(args: argparse.Namespace) -> int:
     from capture import load_clip
     from installation.regions import regions_overlay
     if args.plot:
-        from installation.plot import check_image_path
+        from installation.commands.plot import check_image_path
         check_image_path(args.plot)
     clip = load_clip(args.clip)
     regions = pick_regions(args.masks or "auto", clip.frames)
@@ -256,7 +256,7 @@ def run_regions(args: argparse.Namespace) -> int:
         x, y, w, h = r.bbox
         print(f"region {r.id}: bbox x={x} y={y} w={w} h={h}, {int(r.mask.sum())} pixels")
     if args.plot:
-        from installation.plot import write_image
+        from installation.commands.plot import write_image
         from installation.region_texture import still_frame
         write_image(args.plot, regions_overlay(clip.frames[still_frame(clip.frames)], regions))
     return 0

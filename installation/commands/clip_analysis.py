@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from capture import LoadedClip, load_clip
-from installation.progress import StageProgress
+from installation.commands.progress import StageProgress
 from installation.texture.analysis import Analysis, TextureParams, analyze_features, with_penalty
 from installation.texture.control import mean_cost, parse_range, range_penalty
 from installation.texture.features import frame_features
