@@ -22,8 +22,8 @@ sys.path[0] = str(ROOT)  # this folder holds render.py, which would shadow the p
 
 import render  # noqa: E402
 from capture import load_clip  # noqa: E402
-from installation.region_texture import analyze_regions  # noqa: E402
-from installation.regions import find_regions  # noqa: E402
+from installation.regions.detect import find_regions  # noqa: E402
+from installation.regions.textures import analyze_regions  # noqa: E402
 from installation.texture.analysis import TextureParams, analyze_features  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
 

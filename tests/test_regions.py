@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from installation.region_texture import analyze_regions
-from installation.regions import find_regions, regions_from_config
+from installation.regions.detect import find_regions
+from installation.regions.mask_files import regions_from_config
+from installation.regions.textures import analyze_regions
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
 from conftest import run_cli

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import ROOT, run_cli
 from installation.commands.plot import write_image
-from installation.regions import MAX_REGIONS, regions_from_config
+from installation.regions.mask_files import MAX_REGIONS, regions_from_config
 
 SIZE = (160, 120)
 CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")

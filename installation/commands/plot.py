@@ -1,4 +1,5 @@
-"""``--plot``: the distance, probability and future-cost matrices side by side in one PNG."""
+"""``--plot``: the distance, probability and future-cost matrices side by side in one PNG, and
+the regions drawn over a frame (``regions --plot``)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from installation.regions.region import Region
 from installation.texture.analysis import Analysis
 
 PANEL = 420  # pixels per matrix panel
@@ -70,3 +72,20 @@ def write_image(path: str, img: np.ndarray) -> None:
         raise OSError(f"{path}: cannot write the image ({exc.err})") from None
     if not written:
         raise OSError(f"{path}: cannot write the image (check the folder exists and is writable)")
+
+
+def regions_overlay(frame: np.ndarray, regions: list[Region]) -> np.ndarray:
+    """A frame with each region tinted and outlined, labelled with its id (``regions --plot``)."""
+    out = frame.copy()
+    colors = [(60, 200, 255), (255, 120, 60), (120, 255, 120), (220, 80, 220), (80, 80, 255),
+              (255, 255, 80), (160, 160, 255), (80, 200, 160)]
+    for r in regions:
+        c = np.array(colors[(r.id - 1) % len(colors)], np.float32)
+        out[r.mask] = (0.55 * out[r.mask] + 0.45 * c).astype(np.uint8)
+        contours, _ = cv2.findContours(r.mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(out, contours, -1, tuple(int(v) for v in c), 1)
+        x, y, _, _ = r.bbox
+        cv2.putText(out, f"region {r.id}", (x + 2, y + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+    return out

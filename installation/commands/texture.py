@@ -9,7 +9,7 @@ import numpy as np
 
 from installation.commands.clip_analysis import load_and_analyze
 from installation.commands import HelpFormatter, number, rng_seed
-from installation.regions import MAX_FEATHER_PX
+from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
@@ -34,10 +34,14 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
                    help="discount of the future cost, in (0, 1)")
     g.add_argument("--jump-rate", type=number(float, 0, 1000), default=DEFAULTS.jump_rate,
                    metavar="R",
-                   help="mean jumps per second of random play: sigma is fitted to it per clip, "
-                        "region and control table (0: sigma from --sigma-multiple)")
+                   help="mean jumps per second of random play, where the clip's good jumps "
+                        "allow it: the jump selection is fitted to it per clip and region, "
+                        "the control tables' sigma too (0: the paper's rule, sigma from "
+                        "--sigma-multiple)")
     g.add_argument("--sigma", type=number(float, 0, above=True), default=None,
-                   help="temperature of the jump probabilities (default: fitted to --jump-rate)")
+                   help="temperature of the paper's jump probabilities P ~ exp(-F/sigma), for "
+                        "free play too (default: the jump selection; control tables fit sigma "
+                        "to --jump-rate)")
     g.add_argument("--sigma-multiple", type=number(float, 0, 1e6, above=True),
                    default=DEFAULTS.sigma_multiple,
                    help="with --jump-rate 0: sigma as a multiple of the mean finite non-zero "
@@ -210,8 +214,8 @@ def run_synth(args: argparse.Namespace) -> int:
     doc = sequence_document(seq, fps, mode=args.mode, seed=args.seed)
     region_steps, masks = [seq.steps], None
     if args.regions:
-        from installation.region_texture import (analyze_regions, background_steps,
-                                                 region_masks)
+        from installation.regions.textures import (analyze_regions, background_steps,
+                                                   region_masks)
         regions = pick_regions(args.regions, frames)
         check_steer_region(steer, [r.id for r in regions])
         textures = analyze_regions(frames, regions, params)
@@ -235,7 +239,8 @@ def run_synth(args: argparse.Namespace) -> int:
 
 
 def pick_regions(spec: str, frames: np.ndarray):
-    from installation.regions import find_regions, regions_from_config
+    from installation.regions.detect import find_regions
+    from installation.regions.mask_files import regions_from_config
     if spec == "auto":
         regions = find_regions(frames)
         if not regions:
@@ -246,7 +251,7 @@ def pick_regions(spec: str, frames: np.ndarray):
 
 def run_regions(args: argparse.Namespace) -> int:
     from capture import load_clip
-    from installation.regions import regions_overlay
+    from installation.commands.plot import regions_overlay
     if args.plot:
         from installation.commands.plot import check_image_path
         check_image_path(args.plot)
@@ -257,7 +262,7 @@ def run_regions(args: argparse.Namespace) -> int:
         print(f"region {r.id}: bbox x={x} y={y} w={w} h={h}, {int(r.mask.sum())} pixels")
     if args.plot:
         from installation.commands.plot import write_image
-        from installation.region_texture import still_frame
+        from installation.regions.textures import still_frame
         write_image(args.plot, regions_overlay(clip.frames[still_frame(clip.frames)], regions))
     return 0
 

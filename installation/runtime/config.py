@@ -31,7 +31,7 @@ from capture.errors import UnknownBackend
 from capture.library import default_store
 from capture.registry import parse_spec
 from installation.controllers.mapping import ControlMapping
-from installation.regions import MAX_FEATHER_PX
+from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import TextureParams
 
 
@@ -95,7 +95,7 @@ class TextureSection(Section):
     alpha: float = Field(0.995, gt=0, lt=1)
     p: float = Field(2.0, gt=0, le=8)
     sigma_multiple: float = Field(0.1, gt=0)
-    jump_rate: float = Field(0.5, ge=0)  # mean jumps per second; 0: sigma from sigma_multiple
+    jump_rate: float = Field(1.0, ge=0)  # mean jumps per second; 0: sigma from sigma_multiple
     min_gap: int = Field(15, ge=1)
     feature_width: int = Field(64, ge=4)
     crossfade: int = Field(3, ge=0)  # frames blended around each jump

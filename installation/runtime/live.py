@@ -22,8 +22,10 @@ import cv2
 import numpy as np
 
 from capture import ClipInfo
-from installation.region_texture import RegionTexture, still_frame
-from installation.regions import Region, find_regions, regions_from_config
+from installation.regions.detect import find_regions
+from installation.regions.mask_files import regions_from_config
+from installation.regions.region import Region
+from installation.regions.textures import RegionTexture, still_frame
 from installation.runtime.frames import FileFrames, LiveFrames
 from installation.runtime.parts import Part
 from installation.runtime.prepare import (ANALYSIS_WIDTH, PreparedClip, TextureSettings,

@@ -13,8 +13,10 @@ import cv2
 import numpy as np
 
 from capture import ClipError
-from installation.region_texture import RegionTexture, analyze_regions, still_frame
-from installation.regions import Region, find_regions, regions_from_config
+from installation.regions.detect import find_regions
+from installation.regions.mask_files import regions_from_config
+from installation.regions.region import Region
+from installation.regions.textures import RegionTexture, analyze_regions, still_frame
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis, TextureParams, analyze_features

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from installation.regions import Region
+from installation.regions.region import Region
 from installation.texture.analysis import Analysis, TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.player import Sequence, Step

@@ -1,0 +1,98 @@
+"""Regions given as masks in files (the config's ``texture.regions = FILE`` and ``--masks``):
+PNG masks or polygons in a JSON or TOML region file, honoured exactly."""
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from installation.regions.region import Region
+
+MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
+MAX_POINTS = 10_000  # of one polygon
+
+
+def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
+    """Regions given as masks: a comma-separated list of PNG files (white = inside), or a
+    .json/.toml file ``{"regions": [{"mask": "a.png"} | {"polygon": [[x, y], ...]}, ...]}``
+    (paths relative to that file). Honoured exactly: no threshold, no morphology."""
+    path = Path(spec)
+    if path.suffix.lower() in (".json", ".toml"):
+        entries = _region_entries(path)
+        masks = [_entry_mask(e, path.parent, size, f"{spec}: regions[{k}]")
+                 for k, e in enumerate(entries)]
+    else:
+        masks = [_png_mask(Path(p), size) for p in spec.split(",") if p]
+    if len(masks) > MAX_REGIONS:
+        raise ValueError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
+    return [Region(i + 1, m) for i, m in enumerate(masks)]
+
+
+def _region_entries(path: Path) -> list:
+    """The ``regions`` list of a region file, or a ValueError naming the file and the problem."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such region file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read the region file ({exc})") from None
+    kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+    try:
+        data = json.loads(text) if kind == "JSON" else tomllib.loads(text)
+    except RecursionError:
+        raise ValueError(f"{path}: nested too deeply to read; a region file is "
+                         "{\"regions\": [...]} with a list of points per polygon") from None
+    except ValueError as exc:  # JSONDecodeError, TOMLDecodeError
+        raise ValueError(f"{path}: not valid {kind} ({exc})") from None
+    entries = data.get("regions") if isinstance(data, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"{path}: needs a non-empty 'regions' list at the top level, e.g. "
+                         "{\"regions\": [{\"polygon\": [[0, 0], [50, 0], [50, 40]]}]}")
+    if len(entries) > MAX_REGIONS:
+        raise ValueError(f"{path}: {len(entries)} regions; at most {MAX_REGIONS} can play at once")
+    return entries
+
+
+def _entry_mask(entry, base: Path, size: tuple[int, int], where: str) -> np.ndarray:
+    if isinstance(entry, dict) and isinstance(entry.get("mask"), str):
+        return _png_mask(base / entry["mask"], size)
+    if isinstance(entry, dict) and "polygon" in entry:
+        mask = np.zeros(size[::-1], np.uint8)
+        cv2.fillPoly(mask, [_polygon(entry["polygon"], size, where)], 1)
+        return mask.astype(bool)
+    raise ValueError(f"{where}: each region needs 'mask' (a PNG file name) or 'polygon' "
+                     "([[x, y], ...])")
+
+
+def _polygon(points, size: tuple[int, int], where: str) -> np.ndarray:
+    """Pixel points of a polygon: 3 to MAX_POINTS [x, y] numbers, within one picture size of
+    the picture (a polygon may reach past the edges, not to coordinates that overflow)."""
+    w, h = size
+    ok = (isinstance(points, list) and 3 <= len(points) <= MAX_POINTS
+          and all(isinstance(p, list) and len(p) == 2 and
+                  all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in p)
+                  for p in points))
+    if not ok:
+        raise ValueError(f"{where}: a polygon needs at least three [x, y] points (numbers) and "
+                         f"at most {MAX_POINTS:,}")
+    pts = np.asarray(points, np.float64)
+    inside = (np.isfinite(pts).all() and (pts[:, 0] >= -w).all() and (pts[:, 0] <= 2 * w).all()
+              and (pts[:, 1] >= -h).all() and (pts[:, 1] <= 2 * h).all())
+    if not inside:
+        raise ValueError(f"{where}: polygon points must lie within the {w}x{h} picture or at "
+                         f"most one picture size beyond its edges (x from {-w} to {2 * w}, "
+                         f"y from {-h} to {2 * h})")
+    return np.round(pts).astype(np.int32)
+
+
+def _png_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise ValueError(f"{path}: not a readable PNG mask")
+    if img.shape[::-1] != tuple(size):
+        raise ValueError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, the clip is "
+                         f"{size[0]}x{size[1]}; draw the mask at the clip's size")
+    return img > 127

@@ -1,0 +1,21 @@
+"""A region of the picture that loops on its own: an id and a hard mask at the clip's size."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+MAX_FEATHER_PX = 256.0  # soft edge of a region mask; a wider Gaussian only costs time
+
+
+@dataclass(frozen=True)
+class Region:
+    id: int
+    mask: np.ndarray  # bool H x W
+
+    @property
+    def bbox(self) -> tuple[int, int, int, int]:
+        """[x, y, w, h] of the mask."""
+        x, y, w, h = cv2.boundingRect(self.mask.astype(np.uint8))
+        return int(x), int(y), int(w), int(h)
