@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from installation.render_video import layer_for
+from installation.runtime.layers import layer_for
 from installation.texture.player import LoopPlayer, synthesize
 from render_helpers import gl, make_renderer, smooth_noise  # noqa: F401
 

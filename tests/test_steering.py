@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from installation.synth import SynthOptions, synthesize_steered
+from installation.offline.synth import SynthOptions, synthesize_steered
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.steering import (SteeringTables, even_ranges, nearest_compass,

@@ -14,7 +14,7 @@ from installation.motion.bvh import read_bvh, write_bvh
 from installation.motion.graph import build_graph
 from installation.motion.synthesis import (Path, Walker, fit_path, output_motion, random_walk,
                                            steer_walk)
-from installation.synth import write_json
+from installation.offline.synth import write_json
 
 MAX_FRAMES = 1_000_000
 HORIZON_SECONDS = 2.0  # path search: walks this far ahead ...

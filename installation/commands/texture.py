@@ -178,8 +178,8 @@ def check_steer_region(steer, region_ids: list[int]) -> None:
 def run_synth(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from installation.synth import (Steer, SynthOptions, region_document, sequence_document,
-                                    synthesize_any, write_json)
+    from installation.offline.synth import (Steer, SynthOptions, region_document,
+                                            sequence_document, synthesize_any, write_json)
     options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
                            crossfade=args.crossfade,
                            loop_range=parse_span(args.loop_range, "--loop-range", low=1)
@@ -230,7 +230,7 @@ def run_synth(args: argparse.Namespace) -> int:
     if args.sequence_out:
         write_json(args.sequence_out, doc)
     if args.out:
-        from installation.render_video import render_steps
+        from installation.offline.render_video import render_steps
         written = render_steps(frames, region_steps, args.out, fps, masks=masks,
                                transition=args.transition, feather_px=args.feather)
         print(f"wrote {written} frames to {args.out}", file=sys.stderr)

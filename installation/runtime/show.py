@@ -13,8 +13,8 @@ import numpy as np
 
 import render
 from installation.controllers import Steering
-from installation.render_video import layer_for
 from installation.regions.textures import RegionTexture, region_masks, still_frame
+from installation.runtime.layers import layer_for
 from installation.texture.analysis import Analysis
 from installation.texture.loops import best_loop, schedule
 from installation.texture.player import LoopPlayer, RandomPlayer, SteeredPlayer, Step, Stepper
