@@ -1,6 +1,6 @@
 """OAK cameras through depthai v3, and the same consumer on a host-only replay pipeline.
 
-Both sources are read by one consumer (:class:`_PipelineSource`): a :class:`capture.live.LiveFeed`
+Both sources are read by one consumer (:class:`_PipelineSource`): a :class:`capture.feed.LiveFeed`
 over a :class:`_PipelineConnection`, which takes BGR888i ``ImgFrame`` messages from a small output
 queue with :func:`take_image`. A closed queue (``MessageQueue.QueueException``) means the pipeline
 is gone: on a device that is an unplug or X_LINK error, and the feed rebuilds the pipeline with
@@ -35,7 +35,7 @@ import depthai as dai  # noqa: E402
 
 from capture.clip_file import sane_fps
 from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalled
-from capture.live import LiveFeed
+from capture.feed import LiveFeed
 from capture.source import Source, SourceProperties
 
 

@@ -35,7 +35,7 @@ register_backend("depthai", "capture.oak:DepthaiSource", requires=("depthai",),
                  install="depthai>=3", usage="depthai, depthai:DEVICE_ID")
 register_backend("depthai-replay", "capture.oak:DepthaiReplaySource", requires=("depthai",),
                  install="depthai>=3", usage="depthai-replay:PATH")
-register_backend("replay", "capture.replay:ReplaySource", requires=("cv2",),
+register_backend("replay", "capture.replay:ClipReplaySource", requires=("cv2",),
                  install="opencv-contrib-python-headless", usage="replay:PATH")
 
 

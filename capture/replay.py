@@ -17,7 +17,7 @@ from capture.errors import EndOfStream, SourceNotFound, SourceStalled
 from capture.source import Source, SourceProperties
 
 
-class ReplaySource(Source):
+class ClipReplaySource(Source):
     def __init__(self, path: str, *, pace: bool = True, loop: bool = False,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep):
@@ -31,7 +31,7 @@ class ReplaySource(Source):
         self._played = 0  # frames decoded in the current pass
 
     @classmethod
-    def from_spec(cls, argument: str, **options) -> "ReplaySource":
+    def from_spec(cls, argument: str, **options) -> "ClipReplaySource":
         return cls(argument, **options)
 
     def _open(self) -> SourceProperties:

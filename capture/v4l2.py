@@ -1,7 +1,7 @@
 """USB cameras through OpenCV's V4L2 backend.
 
 We ask for MJPG at the requested size and rate (uncompressed YUYV cannot carry 720p30 over USB 2)
-and a one-frame driver buffer, and keep only the newest frame (:mod:`capture.live`), so latency
+and a one-frame driver buffer, and keep only the newest frame (:mod:`capture.feed`), so latency
 never grows. ``capture_factory`` is the lowest level: tests replace ``cv2.VideoCapture`` with an
 object that stalls, fails, vanishes and comes back.
 """
@@ -16,7 +16,7 @@ import cv2
 
 from capture.clip_file import fourcc_text
 from capture.errors import DeviceUnavailable, SourceNotFound
-from capture.live import LiveFeed
+from capture.feed import LiveFeed
 from capture.source import Source, SourceProperties
 
 SYSFS = "/sys/class/video4linux"
@@ -78,7 +78,7 @@ class _CaptureConnection:
 
 
 class V4L2Source(Source):
-    """A V4L2 camera that reconnects by itself; see :class:`capture.live.LiveFeed`."""
+    """A V4L2 camera that reconnects by itself; see :class:`capture.feed.LiveFeed`."""
 
     def __init__(self, device: str = "0", *, width: int = 1280, height: int = 720,
                  fps: float = 30.0, fourcc: str = "MJPG", stall_timeout: float = 2.0,

@@ -2,7 +2,7 @@
 
 Pass 1 draws each region's frame (a, a and b crossfaded, or a and b morphed along optical flow)
 into a source-sized framebuffer, through the region's mask, over the regions drawn before it,
-tile by tile (:mod:`render.regions`: empty tiles skipped, blending only on feathered edges).
+tile by tile (:mod:`render.mask_tiles`: empty tiles skipped, blending only on feathered edges).
 Pass 2 scales that picture to the output size with letterbox or crop; when the output is the
 source size it is skipped and pass 1 draws straight into the output. The output stays in an
 offscreen framebuffer whose first row is the image's top row: :meth:`Renderer.read` needs no
@@ -23,7 +23,7 @@ from .flow import FlowCache
 from .frame_cache import FrameCache, FrameKey, FrameProvider
 from .geometry import place
 from .programs import build_program, set_uniforms
-from .regions import prepare_masks
+from .mask_tiles import prepare_masks
 
 TRANSITIONS = ("cut", "crossfade", "morph")
 _CUT, _CROSSFADE, _MORPH = 0, 1, 2  # the MODE each pass-1 program is compiled with

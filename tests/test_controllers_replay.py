@@ -13,12 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from installation.controllers import (ControlState, ControllerInput, ControllerSpecError,
-                                      HidapiSource, ManualClock, Recording, RecordingError,
-                                      ReplaySource, ReportPlayer, SteeringMapper, find_controllers,
-                                      open_controller)
+from installation.controllers import (ControllerInput, ControllerReplaySource,
+                                      ControllerSpecError, ControlState, HidapiSource, ManualClock,
+                                      Recording, RecordingError, ReportPlayer, SteeringMapper,
+                                      find_controllers, open_controller)
 from installation.controllers.descriptor import ReportDescriptor
-from installation.controllers.devices import FallbackSource
+from installation.controllers.hidapi import FallbackSource
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "controllers"
@@ -86,7 +86,7 @@ def test_unplug_and_replug_change_nothing_but_the_neutral_interval():
 def test_device_object_that_raises_mid_read(tmp_path):
     """hidapi raises OSError on unplug at the lowest level; that must become a disconnect."""
     clock = ManualClock()
-    source = ReplaySource(RIGHT_LEFT, clock)
+    source = ControllerReplaySource(RIGHT_LEFT, clock)
 
     class Flaky(ReportPlayer):
         reads = 0

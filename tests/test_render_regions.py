@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from render.regions import TILE, prepare_masks
+from render.mask_tiles import TILE, prepare_masks
 
 
 def coverage(vertices: np.ndarray, span, w, h) -> np.ndarray:

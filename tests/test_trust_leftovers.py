@@ -15,14 +15,14 @@ from datetime import datetime
 import pytest
 
 import capture.partial
-import installation.runtime.live as live_module
+import installation.runtime.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
 from conftest import ROOT, run_cli
 from installation.cli import main
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.gallery import Gallery, texture_settings
-from installation.runtime.live import LiveAnalysisPart, LiveClip
+from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.status import BoardLogHandler, StatusBoard
 from runtime_helpers import gallery_config
 from test_capture_support import H, W, frame_image

@@ -13,7 +13,7 @@ import pytest
 from capture import ClipLibrary, Recorder
 from installation.runtime.camera import SPACE_CHECK_SECONDS, CameraPart
 from installation.runtime.gallery import Gallery, texture_settings
-from installation.runtime.live import LiveClip
+from installation.runtime.live_clip import LiveClip
 from runtime_helpers import gallery_config
 from test_trust_lost_recovery import disk  # noqa: F401 (the fixture)
 

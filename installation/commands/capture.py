@@ -13,7 +13,7 @@ import time
 
 from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
-from capture.devices import list_devices
+from capture.discovery import list_devices
 from capture.library import check_name, default_store
 
 

@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
 def _source(backend: str):
     """The device source (a seam for tests, which put a fake hidapi backend here)."""
-    from installation.controllers.devices import BackendUnavailable, HidapiSource, load_backend
+    from installation.controllers.hidapi import BackendUnavailable, HidapiSource, load_backend
     try:
         return HidapiSource(load_backend(backend))
     except BackendUnavailable as exc:
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _list(source) -> int:
-    from installation.controllers.devices import find_controllers
+    from installation.controllers.hidapi import find_controllers
     found = find_controllers(source, include_unknown=True)
     if not found:
         print(f"no game controllers found (backend {source.name})")
@@ -67,7 +67,7 @@ def _list(source) -> int:
 
 def _record(source, args) -> int:
     from installation.controllers.descriptor import ReportDescriptor
-    from installation.controllers.devices import close_quietly, find_controllers
+    from installation.controllers.hidapi import close_quietly, find_controllers
     from installation.controllers.recording import RecordingWriter
     found = find_controllers(source)
     if args.device:

@@ -6,7 +6,7 @@ Layers, lowest first (each module's docstring says why it is built the way it is
 * :mod:`.descriptor`, :mod:`.parser` - report descriptor model, parser, report decoder
   (our own: hid-tools is GPL and appears only in tests).
 * :mod:`.state` - raw values to a :class:`ControlState` (axes in [-1, 1], hat, buttons).
-* :mod:`.devices` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
+* :mod:`.hidapi` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
 * :mod:`.recording` - JSON Lines recordings and a report player that replaces the hidapi device.
 * :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines) and :func:`open_controller`.
 * :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` -> :class:`Steering`.
@@ -19,20 +19,20 @@ Typical use (the render loop)::
 """
 from installation.controllers.descriptor import (DescriptorError, Field, Report,
                                                  ReportDescriptor)
-from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                              find_controllers, load_backend)
+from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
+                                             find_controllers, load_backend)
 from installation.controllers.input import (ControllerEvent, ControllerInput,
                                             ControllerSpecError, NullSource, open_controller)
 from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
-from installation.controllers.recording import (ManualClock, RealTimeClock, Recording,
-                                                RecordingError, RecordingWriter, ReplaySource,
-                                                ReportPlayer)
+from installation.controllers.recording import (ControllerReplaySource, ManualClock,
+                                                RealTimeClock, Recording, RecordingError,
+                                                RecordingWriter, ReportPlayer)
 from installation.controllers.state import ControlState, Normaliser
 
 __all__ = [
     "BackendUnavailable", "ControlMapping", "ControlState", "ControllerEvent", "ControllerInput",
-    "ControllerSpecError", "DescriptorError", "DeviceInfo", "Field", "HidapiSource",
-    "ManualClock", "Normaliser", "NullSource", "RealTimeClock", "Recording", "RecordingError",
-    "RecordingWriter", "ReplaySource", "Report", "ReportDescriptor", "ReportPlayer", "Steering",
+    "ControllerReplaySource", "ControllerSpecError", "DescriptorError", "DeviceInfo", "Field",
+    "HidapiSource", "ManualClock", "Normaliser", "NullSource", "RealTimeClock", "Recording",
+    "RecordingError", "RecordingWriter", "Report", "ReportDescriptor", "ReportPlayer", "Steering",
     "SteeringMapper", "find_controllers", "load_backend", "open_controller",
 ]

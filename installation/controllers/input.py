@@ -13,7 +13,8 @@ Why it is built this way (see DESIGN.md, "Devices: what goes wrong in the field"
   the same scan checks that the device is still listed, for backends (libusb) whose ``read()``
   may not raise after an unplug.
 * The source's device object is the only thing that touches hardware, so a
-  :class:`~installation.controllers.recording.ReplaySource` runs all of this on a recording.
+  :class:`~installation.controllers.recording.ControllerReplaySource` runs all of this on a
+  recording.
 """
 from __future__ import annotations
 
@@ -26,12 +27,12 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
-from installation.controllers.devices import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                              auto_source, close_quietly, find_controllers,
-                                              load_backend)
+from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
+                                             auto_source, close_quietly, find_controllers,
+                                             load_backend)
 from installation.controllers.mapping import ControlMapping
-from installation.controllers.recording import (RealTimeClock, Recording, RecordingError,
-                                                ReplaySource)
+from installation.controllers.recording import (ControllerReplaySource, RealTimeClock,
+                                                Recording, RecordingError)
 from installation.controllers.state import ControlState, Normaliser
 
 log = logging.getLogger(__name__)
@@ -280,9 +281,9 @@ class PendingReplaySource:
 
     name = "replay"
 
-    def __init__(self, file: Path, make: Callable[[Recording], ReplaySource]) -> None:
+    def __init__(self, file: Path, make: Callable[[Recording], ControllerReplaySource]) -> None:
         self.file, self.make = file, make
-        self.source: ReplaySource | None = None
+        self.source: ControllerReplaySource | None = None
         self._said = ""
 
     def enumerate(self) -> list[DeviceInfo]:
@@ -340,9 +341,9 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
         file = Path(text[len("replay:"):]).expanduser()
         clock = clock or RealTimeClock()
 
-        def replay(recording: Recording) -> ReplaySource:
-            return ReplaySource(recording, clock, unplug=unplug, sleep=sleep, loop=loop,
-                                path=f"replay:{file}")
+        def replay(recording: Recording) -> ControllerReplaySource:
+            return ControllerReplaySource(recording, clock, unplug=unplug, sleep=sleep,
+                                          loop=loop, path=f"replay:{file}")
 
         source = (PendingReplaySource(file, replay) if wait_for_file
                   else replay(Recording.load(file)))

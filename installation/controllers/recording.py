@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from installation.controllers.descriptor import DescriptorError, ReportDescriptor
-from installation.controllers.devices import DeviceInfo
+from installation.controllers.hidapi import DeviceInfo
 
 Clock = Callable[[], float]
 
@@ -241,7 +241,7 @@ class ReportPlayer:
         self.closed = True
 
 
-class ReplaySource:
+class ControllerReplaySource:
     """A device source with one device, the recording; ``unplug`` intervals ``[(t0, t1), ...]``
     in clock time make it vanish from ``enumerate()`` and make its player raise, so the whole
     hot-plug path (disconnect, neutral state, re-scan, reopen) runs on a replay."""

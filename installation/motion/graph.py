@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.motion.blend import Takes, blend_window
-from installation.motion.distance import align, distance_matrix
+from installation.motion.window_distance import align, distance_matrix
 
 STEP_PERCENTILE = 99.9
 STEP_LIMIT = 1.5

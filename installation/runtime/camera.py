@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from capture import ClipInfo, ClipLibrary, DiskFull, Recorder, open_source, parse_spec
-from installation.runtime.live import LiveClip
+from installation.runtime.live_clip import LiveClip
 from installation.runtime.parts import Part
 
 log = logging.getLogger(__name__)

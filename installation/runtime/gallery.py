@@ -33,9 +33,9 @@ from installation.controllers import SteeringMapper, open_controller
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
+from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStore, StillFrames
-from installation.runtime.live import LiveAnalysisPart, LiveClip
-from installation.runtime.outputs import make_output, source_size_for
+from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.parts import Supervisor
 from installation.runtime.prepare import PreparedClip, TextureSettings
 from installation.runtime.schedule import GallerySchedule
