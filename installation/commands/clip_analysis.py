@@ -39,6 +39,8 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
     if clip.truncated:
         print(f"warning: {clip.describe_truncation()}", file=sys.stderr)
     params = replace(params, fps=clip.fps)  # the jump rate is per second of this clip
+    span = parse_range(target, len(clip.frames)) if target is not None else None  # before the
+    # analysis: a wrong range is refused at once, not after a progress bar
     bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)
     try:
         feats = frame_features(clip.frames, params.feature_width)
@@ -48,8 +50,8 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
         else:
             analysis = analyze_features(feats, params, progress=bar)
         result = ClipTexture(clip=clip, features=feats, analysis=analysis)
-        if target is not None:
-            a, b = parse_range(target, analysis.n)
+        if span is not None:
+            a, b = span
             unit = mean_cost(analysis.cost_p)
             penalty = range_penalty(analysis.n, a, b, target_weight, unit)
             result.controlled = with_penalty(analysis, penalty)

@@ -26,7 +26,7 @@ class TextureParams:
     p: float = 2.0  # exponent on the transition cost: favours many small errors over one big
     alpha: float = 0.995  # discount of the future cost
     sigma: float | None = None  # explicit sigma; None: fitted to jump_rate
-    jump_rate: float = 0.5  # mean jumps per second of random play; 0: sigma from sigma_multiple
+    jump_rate: float = 1.0  # mean jumps per second of random play; 0: sigma from sigma_multiple
     fps: float = 30.0  # the clip's frame rate (turns jump_rate into jumps per frame)
     sigma_multiple: float = 0.1
     prune_threshold: float = 0.01  # probability under which a local maximum is dropped

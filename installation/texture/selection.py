@@ -29,6 +29,7 @@ GOOD_JUMP = 2.0  # a jump scoring above this many mean frame steps is a visible 
 LIMITS = 32  # limits tried, from the best jump's score to GOOD_JUMP steps
 STEPS = 14  # bisection steps on q (2% of the rate, or the q interval exhausted)
 CLOSE = 0.02  # relative rate error that ends the bisection
+NEAR = np.log(1.15)  # out of reach: rates within 15% of the closest count as equally close
 CANDIDATES = 6  # feasible limits, lowest first, whose fitted q is compared by mean score
 
 
@@ -99,9 +100,9 @@ def fit_selection(options: JumpOptions, target: float, step: float, start: int =
     ``step`` is the clip's typical distance between consecutive frames: jumps scoring above
     ``GOOD_JUMP`` steps are left out while better ones exist. Where no limit and q reach the
     target (the good jumps form only short loops, or too few frames have one), the closest
-    rate wins: the clip then jumps more or less often than asked rather than badly. None
-    where no jump can be taken without running into the dead end (every jump lands past the
-    last frame that has one, as early in a recording).
+    rate wins (the least visible of those about as close): the clip then jumps more or less
+    often than asked rather than badly. None where no jump can be taken without running into
+    the dead end (every jump lands past the last frame that has one, as early in a recording).
     """
     jump = options.dst != options.src + 1
     if not jump.any():
@@ -120,20 +121,22 @@ def fit_selection(options: JumpOptions, target: float, step: float, start: int =
         per_frame, score = mean_score(options, g, start, fallback)
         return Selection(g, float(limit), q, per_frame, score)
 
-    feasible, closest = [], None
+    feasible, ends = [], []
     for limit in limits:
-        ends = [e for e in (evaluate(limit, 0.0), evaluate(limit, 1.0)) if e is not None]
-        for e in ends:
-            miss = abs(np.log(max(e.per_frame, 1e-12) / target))
-            if closest is None or miss < closest[0] - 1e-9:
-                closest = (miss, e)
-        if len(ends) == 2 and ends[0].per_frame <= target <= ends[1].per_frame:
-            feasible.append(bisect_q(evaluate, limit, ends[0], ends[1], target))
+        pair = [e for e in (evaluate(limit, 0.0), evaluate(limit, 1.0)) if e is not None]
+        ends += pair
+        if len(pair) == 2 and pair[0].per_frame <= target <= pair[1].per_frame:
+            feasible.append(bisect_q(evaluate, limit, pair[0], pair[1], target))
             if len(feasible) == CANDIDATES:
                 break
     if feasible:
         return min(feasible, key=lambda s: s.mean_score)
-    return None if closest is None else closest[1]
+    if not ends:
+        return None
+    # out of reach: the least visible of the selections within NEAR of the closest rate
+    miss = [abs(np.log(max(e.per_frame, 1e-12) / target)) for e in ends]
+    near = [e for e, m in zip(ends, miss) if m <= min(miss) + NEAR]
+    return min(near, key=lambda s: s.mean_score)
 
 
 def bisect_q(evaluate, limit: float, lo: Selection, hi: Selection, target: float) -> Selection:
