@@ -102,7 +102,7 @@ def read_header(path: str) -> tuple[int, int, float] | None:
     return width, height, rate / scale
 
 
-def complete_frames(file: BinaryIO, header_size: int, limit: int) -> list[tuple[int, int]]:
+def complete_frames(file: BinaryIO, header_size: int, limit: float) -> list[tuple[int, int]]:
     """(offset, size) of up to ``limit`` whole JPEG chunks after a header of ``header_size``."""
     file.seek(0, os.SEEK_END)
     length = file.tell()
@@ -120,7 +120,7 @@ def complete_frames(file: BinaryIO, header_size: int, limit: int) -> list[tuple[
     return index
 
 
-def repair(path: str, width: int, height: int, fps: float, limit: int) -> int:
+def repair(path: str, width: int, height: int, fps: float, limit: float) -> int:
     """Finish the AVI at ``path`` written by a dead :class:`AviWriter`; return frames kept."""
     header_size = len(_header(width, height, fps, 0, 0, 0, 0))
     with open(path, "r+b") as file:

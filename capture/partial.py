@@ -196,6 +196,14 @@ def _timestamps(folder: str, fps: float) -> list[float]:
                                                 [times[i] for i in known])]
 
 
+def at_fps(timestamps: list[float], frames: int, fps: float) -> list[float]:
+    """``frames`` timestamps: the known ones, then on at ``fps`` for frames written after the
+    last timestamp line (or from 0 when none was readable)."""
+    known = timestamps[:frames]
+    last = known[-1] if known else -1.0 / fps
+    return known + [last + (k + 1) / fps for k in range(frames - len(known))]
+
+
 def recover(folder: str, store: str) -> tuple[str | None, str]:
     """Turn the dead recording in ``folder`` into a whole clip, or remove it when it holds no
     complete frame. A write that fails while finishing it (a full disk) leaves the folder as
@@ -218,12 +226,14 @@ def recover(folder: str, store: str) -> tuple[str | None, str]:
             timestamps = _timestamps(folder, plan["fps"])
         except FileNotFoundError:
             timestamps = []
+        # every whole frame is kept: the video is synced before its timestamps, and a lost or
+        # garbled timestamps file must not cost the frames themselves
         kept = repair(os.path.join(folder, VIDEO), plan["width"], plan["height"],
-                      plan["fps"], len(timestamps))
+                      plan["fps"], math.inf)
         if not kept:
             shutil.rmtree(folder, ignore_errors=True)
             return None, f"removed partial recording {folder}: no complete frame"
-        _finalize(folder, plan, timestamps[:kept], recovered=True)
+        _finalize(folder, plan, at_fps(timestamps, kept, plan["fps"]), recovered=True)
         name = _publish(folder, store, plan["name"])
     except ValueError as exc:
         shutil.rmtree(folder, ignore_errors=True)

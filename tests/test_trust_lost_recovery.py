@@ -174,6 +174,22 @@ def test_a_garbled_line_between_good_ones_is_interpolated(tmp_path):
         [round(t, 6) for i, t in enumerate(expected) if i != 7]
 
 
+@pytest.mark.parametrize("damage", ["garbled", "missing"])
+def test_a_lost_timestamps_file_keeps_every_frame_at_the_clip_rate(tmp_path, damage):
+    """The video is synced before its timestamps: a timestamps file that is all garbage (or
+    gone) still leaves whole frames, which are kept and stamped on at the clip's fps."""
+    folder = dead_recording(tmp_path, 12)
+    path = folder / "timestamps.txt"
+    if damage == "garbled":
+        path.write_bytes(b"\x00" * 64 + b"\n\xff\xfe\n")
+    else:
+        path.unlink()
+    [clip] = ClipLibrary(tmp_path).clips()
+    assert clip.recovered
+    assert_whole_clip(clip, 12)
+    assert clip.timestamps == pytest.approx([k / 30.0 for k in range(12)], abs=1e-6)
+
+
 def test_a_garbled_plan_file_is_rebuilt_from_the_video_header(tmp_path):
     folder = dead_recording(tmp_path, 15)
     (folder / "partial.json").write_bytes(b'{"name": "cut", "wid\x00\x00\x00')
