@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from installation.texture.markov import sample_next
 from installation.texture.probabilities import TransitionGraph
 
 
@@ -61,8 +62,7 @@ class RandomPlayer:
         if dst.size:
             if self.jump_rate > 0 and dst.size > 1:
                 prob = np.where(dst == i + 1, prob / (1 + self.JUMP_BOOST * self.jump_rate), prob)
-            nxt = int(dst[np.searchsorted(np.cumsum(prob), self.rng.random() * prob.sum())
-                          .clip(0, dst.size - 1)])
+            nxt = sample_next(dst, prob, self.rng)
         elif g.recovery[i] >= 0:
             nxt = int(g.recovery[i])
         else:
