@@ -135,17 +135,25 @@ def dense_options(future: np.ndarray, recovery_cost: np.ndarray,
     src, dst = np.nonzero(keep)
     row_min = np.min(future, axis=1)
     excess = future[src, dst] - row_min[src]
-    recovery = np.full(n, -1, dtype=np.int32)
-    empty = np.flatnonzero(np.bincount(src, minlength=n) == 0)
+    recovery = recovery_frames(np.flatnonzero(np.bincount(src, minlength=n) == 0),
+                               recovery_cost)
+    return JumpOptions(n=n, src=src.astype(np.int64), dst=dst.astype(np.int64),
+                       excess=excess.astype(np.float64), recovery=recovery,
+                       score=np.where(dst == src + 1, 0.0, score[src, dst]).astype(np.float64))
+
+
+def recovery_frames(empty: np.ndarray, recovery_cost: np.ndarray) -> np.ndarray:
+    """Where each frame in ``empty`` (a row with no transition) recovers to: its cheapest
+    ``recovery_cost`` entry other than itself (-1 where none is finite, and for every other
+    frame)."""
+    recovery = np.full(recovery_cost.shape[0], -1, dtype=np.int32)
     if empty.size:
         rc = recovery_cost[empty].copy()
         rc[np.arange(empty.size), empty] = np.inf
         best = np.argmin(rc, axis=1)
         ok = np.isfinite(rc[np.arange(empty.size), best])
         recovery[empty[ok]] = best[ok]
-    return JumpOptions(n=n, src=src.astype(np.int64), dst=dst.astype(np.int64),
-                       excess=excess.astype(np.float64), recovery=recovery,
-                       score=np.where(dst == src + 1, 0.0, score[src, dst]).astype(np.float64))
+    return recovery
 
 
 def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> TransitionGraph:
@@ -168,13 +176,6 @@ def prune(p: np.ndarray, threshold: float, recovery_cost: np.ndarray) -> Transit
     prob = (kept[src, dst] / total[src]).astype(np.float32)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(src, minlength=n), out=ptr[1:])
-    recovery = np.full(n, -1, dtype=np.int32)
-    empty = np.flatnonzero(total == 0)
-    if empty.size:
-        rc = recovery_cost[empty].copy()
-        rc[np.arange(empty.size), empty] = np.inf
-        best = np.argmin(rc, axis=1)
-        ok = np.isfinite(rc[np.arange(empty.size), best])
-        recovery[empty[ok]] = best[ok]
+    recovery = recovery_frames(np.flatnonzero(total == 0), recovery_cost)
     return TransitionGraph(n=n, src=src.astype(np.int32), dst=dst.astype(np.int32), prob=prob,
                            ptr=ptr, recovery=recovery)
