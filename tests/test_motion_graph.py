@@ -80,8 +80,6 @@ def test_random_walk_has_no_pops_and_writes_loadable_bvh(bank, tmp_path):
                                atol=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="path fitting runs but does not yet follow a reachable "
-                   "path closely (RMS about 80 cm on 560 cm): the search needs work")
 def test_path_fitting_follows_a_reachable_path():
     text, truth = walker()
     takes = Takes.load([parse_bvh(text)])
@@ -100,7 +98,10 @@ def test_cli_random_and_path(tmp_path):
     text, truth = walker()
     bvh = tmp_path / "w.bvh"
     bvh.write_text(text)
-    (tmp_path / "p.json").write_text(json.dumps({"points": truth[:120:20].tolist()}))
+    # the take's own route, turned and moved: the walk is placed on its start, facing along it
+    route = apply_ground(np.column_stack([truth[:120:20, 0], np.zeros(6), truth[:120:20, 1]]),
+                         1.2, 300.0, -50.0)[:, [0, 2]]
+    (tmp_path / "p.json").write_text(json.dumps({"points": route.tolist()}))
     res = run_cli("motion", str(bvh), str(MOCAP / "mocapbank.bvh"), "--frames", "60")
     assert res.returncode == 2 and "another skeleton" in res.stderr
     res = run_cli("motion", str(bvh), "--frames", "400", "--path", str(tmp_path / "p.json"),
@@ -111,7 +112,8 @@ def test_cli_random_and_path(tmp_path):
     seq = json.loads((tmp_path / "s.json").read_text())
     assert len(seq["frames"]) == s["frames"] == len(seq["root"]) < 400  # the path ended it
     assert read_bvh(tmp_path / "o.bvh").frames == s["frames"]
-    assert s["path_rms"] >= 0.0 and s["jumps"] == len(seq["transitions"])
+    assert s["path_rms"] < 0.1 * Path(route).length / 10 and s["jumps"] == len(seq["transitions"])
+    assert np.linalg.norm(np.array(seq["root"][0]) - route[0]) < 1e-6
 
 
 @pytest.mark.parametrize("mutate, needle", [

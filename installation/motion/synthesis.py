@@ -8,9 +8,10 @@ frame). Every way of choosing moves (a random draw, a path search, a stick) goes
 root agree frame for frame.
 
 Path fitting minimises the sum over output frames of the squared ground distance between the
-root and the path point at the root's arc length. Branch and bound searches the walks of the
-next ``horizon`` frames (a partial walk is dropped as soon as its error reaches the best
-complete one), commits the first ``commit`` frames of the best, and searches again.
+root and the path point at the root's arc length (the walk is first placed on the path's start,
+facing along it). Branch and bound searches the walks of the next ``horizon`` frames, commits
+the first ``commit`` frames of the best, and searches again; the rest of that best walk is the
+next search's first bound.
 """
 from __future__ import annotations
 
@@ -58,6 +59,23 @@ class Walker:
         self._emit_plain()
         self.s = 0.0  # the root's arc length on the ground
         self.last = self.root_world(self.node)
+
+    def face(self, point, direction) -> None:
+        """Before anything but the first frame is out: place the take so the root stands on
+        ``point`` and travels (over the next second of its take) along ``direction``."""
+        assert len(self.out.frames) == 1, "face() places the walk before it starts"
+        take, frame = self.takes.locate(self.node)
+        xz = self.root_xz[take]
+        ahead = xz[min(frame + max(1, int(round(self.takes.motions[take].fps))), len(xz) - 1)]
+        travel = ahead - xz[frame]
+        theta = 0.0
+        if np.hypot(*travel) > 1e-6 * (1.0 + np.abs(xz).max()) and np.hypot(*direction) > 0:
+            theta = float(np.arctan2(direction[0], direction[1]) - np.arctan2(*travel))
+        here = apply_ground(np.array([xz[frame][0], 0.0, xz[frame][1]]), theta, 0.0, 0.0)
+        self.place = (theta, float(point[0] - here[0]), float(point[1] - here[2]))
+        self.out = Output()
+        self._emit_plain()
+        self.s, self.last = 0.0, self.root_world(self.node)
 
     def options(self, node: int) -> list[int]:
         return ([-1] if self.g.natural(node) else []) + self.out_edges[node]
@@ -130,57 +148,114 @@ class Path:
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(self.cum[-1])
 
+    def direction(self) -> np.ndarray:
+        """The unit direction of the first segment of non-zero length."""
+        seg = np.diff(self.points, axis=0)
+        norm = np.linalg.norm(seg, axis=1)
+        first = int(np.argmax(norm > 0)) if (norm > 0).any() else 0
+        return seg[first] / norm[first] if norm[first] > 0 else np.array([0.0, 1.0])
+
     def at(self, s: np.ndarray) -> np.ndarray:
-        s = np.clip(s, 0.0, self.length)
-        return np.column_stack([np.interp(s, self.cum, self.points[:, 0]),
-                                np.interp(s, self.cum, self.points[:, 1])])
+        """The point at arc length ``s``; past the end, the last segment goes on straight (a
+        search that looks beyond the end scores walking on, not turning back to the end)."""
+        s = np.asarray(s, np.float64)
+        inside = np.clip(s, 0.0, self.length)
+        out = np.column_stack([np.interp(inside, self.cum, self.points[:, 0]),
+                               np.interp(inside, self.cum, self.points[:, 1])])
+        return out + np.maximum(s - self.length, 0.0)[:, None] * self.end_direction()
+
+    def end_direction(self) -> np.ndarray:
+        """The unit direction of the last segment of non-zero length."""
+        seg = np.diff(self.points, axis=0)
+        norm = np.linalg.norm(seg, axis=1)
+        last = len(norm) - 1 - int(np.argmax(norm[::-1] > 0))
+        return seg[last] / norm[last] if norm[last] > 0 else np.zeros(2)
 
 
-def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 4000
-           ) -> list[int]:
-    """The moves of the walk of about ``horizon`` frames whose root follows ``path`` (from arc
-    length ``s0``) best, by depth-first branch and bound; at most ``budget`` partial walks are
-    expanded (the best found by then is used)."""
-    best = [np.inf, []]
+def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60_000,
+           seed: list[int] | tuple = ()) -> list[int]:
+    """The moves of the walk of ``horizon`` frames whose root follows ``path`` (from arc length
+    ``s0``) best, by depth-first branch and bound.
+
+    The first bound is a complete walk: ``seed`` (moves legal from the walker's node, such as
+    the uncommitted rest of the previous search's best walk) extended greedily to the horizon.
+    A partial walk is dropped as soon as its error reaches the best complete one, and also when
+    another partial walk has already reached the same node after the same number of frames with
+    the same placement (to a tenth of a frame's travel and a degree) for no more error: the two
+    have the same futures. Children are tried cheapest error per frame first. At most
+    ``budget`` partial walks are expanded; the best found by then is used."""
+    start = (walker.node, walker.place, walker.last, s0)
+    quantum = 0.1 * max(walker.takes.mean_speed(), 1e-9)
+
+    def step(state, used, move):
+        node, place, last, s = state
+        roots, nxt, after = walker.roots_of(node, place, move)
+        steps = np.linalg.norm(np.diff(np.vstack([last, roots]), axis=0), axis=1)
+        arc = s + np.cumsum(steps)
+        count = min(len(roots), horizon - used)  # frames past the horizon are not scored
+        err = float(((roots[:count] - path.at(arc[:count])) ** 2).sum())
+        return err, len(roots), (nxt, after, roots[-1], float(arc[-1]))
+
+    # the incumbent: the seed, then the cheapest next move until the horizon
+    state, used, cost, moves = start, 0, 0.0, []
+    for move in seed:
+        if used >= horizon or move not in walker.options(state[0]):
+            break
+        err, n, state = step(state, used, move)
+        cost, used = cost + err, used + n
+        moves.append(move)
+    while used < horizon and walker.options(state[0]):
+        err, n, state, move = min((step(state, used, m) + (m,) for m in walker.options(state[0])),
+                                  key=lambda c: c[0] / c[1])
+        cost, used = cost + err, used + n
+        moves.append(move)
+    best = [cost, moves]
+    seen: dict[tuple, float] = {}
     expanded = [0]
 
-    def visit(node, place, last, s, used, cost, moves):
-        if used >= horizon or not walker.options(node):
+    def visit(state, used, cost, moves):
+        if used >= horizon or not walker.options(state[0]):
             if cost < best[0]:
                 best[0], best[1] = cost, list(moves)
             return
-        children = []
-        for move in walker.options(node):
-            roots, nxt, after = walker.roots_of(node, place, move)
-            steps = np.linalg.norm(np.diff(np.vstack([last, roots]), axis=0), axis=1)
-            arc = s + np.cumsum(steps)
-            err = float(((roots - path.at(arc)) ** 2).sum())
-            children.append((err, move, nxt, after, roots[-1], arc[-1], len(roots)))
-        for err, move, nxt, after, end, arc, n in sorted(children, key=lambda c: c[0]):
+        node, place = state[0], state[1]
+        key = (node, used, round(place[1] / quantum), round(place[2] / quantum),
+               round(np.degrees(place[0])))
+        if seen.get(key, np.inf) <= cost:
+            return
+        seen[key] = cost
+        children = [step(state, used, m) + (m,) for m in walker.options(node)]
+        for err, n, nxt, move in sorted(children, key=lambda c: c[0] / c[1]):
             if cost + err >= best[0] or expanded[0] >= budget:
                 continue
             expanded[0] += 1
             moves.append(move)
-            visit(nxt, after, end, arc, used + n, cost + err, moves)
+            visit(nxt, used + n, cost + err, moves)
             moves.pop()
 
-    visit(walker.node, walker.place, walker.last, s0, 0, 0.0, [])
+    visit(start, 0, 0.0, [])
     return best[1]
 
 
 def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
              timings: list | None = None) -> None:
-    """Follow ``path`` until its end is reached (by arc length) or ``frames`` are out."""
+    """Follow ``path`` until its end is reached (by arc length) or ``frames`` are out. The
+    character is first placed on the path's start, facing along it."""
+    walker.face(path.points[0], path.direction())
+    rest: list[int] = []
     while len(walker.out.frames) < frames and walker.s < path.length:
         t0 = time.perf_counter()
-        moves = search(walker, path, walker.s, horizon) or walker.options(walker.node)[:1]
+        moves = search(walker, path, walker.s, horizon, seed=rest)
         if timings is not None:
             timings.append(time.perf_counter() - t0)
+        if not moves:  # a dead end: nothing more can be played
+            break
         done = 0
-        for move in moves:
+        for n, move in enumerate(moves):
             done += walker.play(move)
             if done >= commit or len(walker.out.frames) >= frames:
                 break
+        rest = moves[n + 1:]
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
 
@@ -197,8 +272,11 @@ def steer_walk(walker: Walker, frames: int, heading: Callable[[int], tuple | Non
             walker.play(sample_next(np.array(options), np.ones(len(options)), rng))
             continue
         path = Path([walker.last, walker.last + reach * np.asarray(d, np.float64)])
+        moves = search(walker, path, 0.0, horizon)
+        if not moves:
+            break
         done = 0
-        for move in search(walker, path, 0.0, horizon) or walker.options(walker.node)[:1]:
+        for move in moves:
             done += walker.play(move)
             if done >= commit:
                 break
