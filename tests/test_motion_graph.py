@@ -3,8 +3,11 @@ random walks and path fitting with known answers, the command and its bad input.
 from __future__ import annotations
 
 import json
+import resource
+import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -136,3 +139,41 @@ def test_short_path_is_one_line(tmp_path, points):
     res = run_cli("motion", str(MOCAP / "mocapbank.bvh"), "--frames", "10", "--path",
                   str(tmp_path / "p.json"))
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+
+
+def _motion_video(bvh, out, frames, file_limit=None):
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_limit, file_limit))
+    return subprocess.run([sys.executable, "-m", "installation.cli", "motion", str(bvh),
+                           "--frames", str(frames), "--out", str(out)], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT,
+                          preexec_fn=limit if file_limit else None)
+
+
+def test_cli_out_renders_the_figure_and_a_failed_write_leaves_no_file(tmp_path):
+    bvh = tmp_path / "w.bvh"
+    bvh.write_text(walker()[0])
+    res = _motion_video(bvh, tmp_path / "o.avi", 90)
+    assert res.returncode == 0, res.stderr
+    cap = cv2.VideoCapture(str(tmp_path / "o.avi"))
+    images = []
+    while (got := cap.read())[0]:
+        images.append(got[1].astype(np.int16))
+    cap.release()
+    assert len(images) == 90 and images[0].shape == (360, 640, 3)
+    for image in images[::30]:
+        b, g, r = image[..., 0], image[..., 1], image[..., 2]
+        figure = np.argwhere((r > 180) & (r - b > 90))  # orange bones and joints
+        assert len(figure) > 200
+        assert np.linalg.norm(figure.mean(0) - [180, 320]) < 60  # the camera follows the root
+        assert b[:10].mean() > r[:10].mean() + 20  # sky on top
+        low = image[-60:]
+        assert np.abs(low - low.mean((0, 1))).max() > 30 and low.mean() < 130  # a ground grid
+    assert np.abs(images[0][-60:] - images[60][-60:]).mean() > 3  # the grid moved under it
+    size = (tmp_path / "o.avi").stat().st_size
+    full = tmp_path / "full.avi"
+    res = _motion_video(bvh, full, 90, file_limit=size // 3)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "removed the partial file" in res.stderr and not full.exists()
+    res = run_cli("motion", str(bvh), "--frames", "10", "--out", str(tmp_path / "o.gif"))
+    assert res.returncode == 2 and "suffix" in res.stderr

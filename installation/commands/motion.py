@@ -4,13 +4,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
 import numpy as np
 
 from installation.commands import HelpFormatter, number, rng_seed
 from installation.errors import UserError
 from installation.motion.blend import Takes
-from installation.motion.bvh import read_bvh, write_bvh
+from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
 from installation.motion.synthesis import (Path, Walker, fit_path, output_motion, random_walk,
                                            steer_walk)
@@ -75,6 +76,11 @@ def heading_reader(spec: str, fps: float):
 
 
 def run_motion(args: argparse.Namespace) -> int:
+    if args.out:
+        from render.outputs import FOURCC_BY_SUFFIX
+        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
+            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
+                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
     takes = load_takes(args.bvh)
     fps = takes.motions[0].fps
     k = max(2, int(round(args.window * fps)))
@@ -107,6 +113,17 @@ def run_motion(args: argparse.Namespace) -> int:
             "fps": fps, "frames": [[names[a], f] for a, f in out.frames], "root": root,
             "transitions": [[t, [names[a], i], [names[b], j]] for t, (a, i), (b, j)
                             in out.transitions]})
+    if args.out:
+        from installation.offline.render_video import render_skeleton
+        from render import OutputError
+        positions = forward_kinematics(takes.skeleton, np.array(out.trans), np.array(out.rot))[0]
+        try:
+            render_skeleton(positions, takes.skeleton.parents, args.out, fps)
+        except OutputError:
+            raise
+        except OSError as exc:
+            raise UserError(f"--out {args.out}: cannot write there ({exc.strerror or exc}); "
+                            f"give a path in a writable folder") from None
     summary = {"takes": len(takes.motions), "source_frames": takes.nodes, "window": k,
                "candidates": graph.candidates, "transitions": len(graph.transitions),
                "kept_fraction": round(graph.kept_fraction, 4), "frames": len(out.frames),
@@ -145,5 +162,8 @@ def register(sub) -> None:
     p.add_argument("--sequence-out", metavar="SEQ.json",
                    help="write fps, frames [[file, frame]], root [[x, z]], transitions "
                         "[[t, [file, frame], [file, frame]]]")
+    p.add_argument("--out", metavar="VIDEO",
+                   help="render the motion as a stick figure on a ground grid, the camera "
+                        "following the root (.avi, .mp4 or .mkv)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run_motion)

@@ -1,4 +1,5 @@
-"""Renders a synthesized sequence to a video file through the project's one renderer."""
+"""Renders a synthesized sequence to a video file through the project's one renderer, and a
+synthesized motion (``installation motion --out``) as a stick figure."""
 from __future__ import annotations
 
 import numpy as np
@@ -29,3 +30,21 @@ def render_steps(frames: np.ndarray, region_steps: list[list[Step]], path: str, 
                                    for r, steps in enumerate(region_steps)])
                     out.write(renderer)
     return count
+
+
+def render_skeleton(positions: np.ndarray, parents, path: str, fps: float,
+                    size: tuple[int, int] = (640, 360)) -> int:
+    """Draw joint positions (frames, joints, 3), +y up, as a stick figure on a ground grid
+    with a camera that follows the root, into the video ``path``. The ground is the lowest
+    joint over the motion. Returns the number of frames written; a failed write raises
+    :class:`render.OutputError` and leaves no file."""
+    from render.skeleton import SkeletonRenderer
+    ground = float(positions[..., 1].min())
+    height = float(np.ptp(positions[..., 1], axis=1).max()) or 1.0
+    with render.create_context(headless=True, size=size) as context:
+        with SkeletonRenderer(context, parents, size, height=height, ground_y=ground) as figure:
+            with render.VideoFileOutput(path, fps=fps, size=size) as out:
+                for pose in positions:
+                    figure.draw(pose)
+                    out.write(figure.read())
+    return len(positions)
