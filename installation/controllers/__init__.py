@@ -8,6 +8,8 @@ Layers, lowest first (each module's docstring says why it is built the way it is
 * :mod:`.state` - raw values to a :class:`ControlState` (axes in [-1, 1], hat, buttons).
 * :mod:`.hidapi` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
 * :mod:`.recording` - JSON Lines recordings and a report player that replaces the hidapi device.
+* :mod:`.device_spec` - the controller spec (``auto | none | hidraw:PATH | replay:FILE``),
+  parsed in this one place for the options, the config, the device checks and opening.
 * :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines) and :func:`open_controller`.
 * :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` -> :class:`Steering`.
 
@@ -19,10 +21,12 @@ Typical use (the render loop)::
 """
 from installation.controllers.descriptor import (DescriptorError, Field, Report,
                                                  ReportDescriptor)
+from installation.controllers.device_spec import (ControllerSpec, ControllerSpecError,
+                                                  parse_controller_spec)
 from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
                                              find_controllers, load_backend)
-from installation.controllers.input import (ControllerEvent, ControllerInput,
-                                            ControllerSpecError, NullSource, open_controller)
+from installation.controllers.input import (ControllerEvent, ControllerInput, NullSource,
+                                            open_controller)
 from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
 from installation.controllers.recording import (ControllerReplaySource, ManualClock,
                                                 RealTimeClock, Recording, RecordingError,
@@ -31,8 +35,9 @@ from installation.controllers.state import ControlState, Normaliser
 
 __all__ = [
     "BackendUnavailable", "ControlMapping", "ControlState", "ControllerEvent", "ControllerInput",
-    "ControllerReplaySource", "ControllerSpecError", "DescriptorError", "DeviceInfo", "Field",
-    "HidapiSource", "ManualClock", "Normaliser", "NullSource", "RealTimeClock", "Recording",
-    "RecordingError", "RecordingWriter", "Report", "ReportDescriptor", "ReportPlayer", "Steering",
-    "SteeringMapper", "find_controllers", "load_backend", "open_controller",
+    "ControllerReplaySource", "ControllerSpec", "ControllerSpecError", "DescriptorError",
+    "DeviceInfo", "Field", "HidapiSource", "ManualClock", "Normaliser", "NullSource",
+    "RealTimeClock", "Recording", "RecordingError", "RecordingWriter", "Report",
+    "ReportDescriptor", "ReportPlayer", "Steering", "SteeringMapper", "find_controllers",
+    "load_backend", "open_controller", "parse_controller_spec",
 ]

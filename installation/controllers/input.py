@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
 from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
                                              auto_source, close_quietly, find_controllers,
                                              load_backend)
@@ -36,10 +37,6 @@ from installation.controllers.recording import (ControllerReplaySource, RealTime
 from installation.controllers.state import ControlState, Normaliser
 
 log = logging.getLogger(__name__)
-
-
-class ControllerSpecError(ValueError):
-    """A ``--controller`` value that names no known kind of controller."""
 
 
 @dataclass(frozen=True)
@@ -325,11 +322,11 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
     """
     mapping = mapping or ControlMapping()
     kw = dict(dead_zone=mapping.axis_dead_zone, unipolar=mapping.unipolar_axes, on_event=on_event)
-    text = (spec or "none").strip()
-    if text.lower() == "none":
+    parsed = parse_controller_spec(spec)
+    if parsed.kind == "none":
         return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
-    if text.lower() == "auto" or text.startswith("hidraw:"):
-        path = text[len("hidraw:"):] if text.startswith("hidraw:") else None
+    if parsed.kind in ("auto", "hidraw"):
+        path = parsed.argument if parsed.kind == "hidraw" else None
         try:  # a named device: whichever backend imports; auto: hidraw, then libusb
             source = HidapiSource(load_backend()) if path else auto_source()
         except BackendUnavailable as exc:
@@ -337,8 +334,8 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
             return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
         ctl = ControllerInput(source, path=path, clock=clock or time.monotonic, **kw)
         return ctl.start() if threaded in (None, True) else ctl
-    if text.startswith("replay:"):
-        file = Path(text[len("replay:"):]).expanduser()
+    if parsed.kind == "replay":
+        file = parsed.file
         clock = clock or RealTimeClock()
 
         def replay(recording: Recording) -> ControllerReplaySource:
@@ -349,5 +346,4 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
                   else replay(Recording.load(file)))
         ctl = ControllerInput(source, clock=clock, **kw)
         return ctl.start() if threaded else ctl
-    raise ControllerSpecError(
-        f"unknown controller {spec!r}: use none, auto, hidraw:/dev/hidrawN or replay:FILE")
+    raise ControllerSpecError(f"no way to open a {parsed.kind!r} controller")

@@ -15,6 +15,8 @@ from pathlib import Path
 from capture.errors import SourceNotFound
 from capture.registry import parse_spec
 from capture.v4l2 import resolve_device
+from installation.controllers.device_spec import (ControllerSpecError, controller_problem,
+                                                  parse_controller_spec)
 from installation.runtime.config import GalleryConfig, toml_value
 
 def check_devices(config: GalleryConfig) -> list[str]:
@@ -25,13 +27,12 @@ def check_devices(config: GalleryConfig) -> list[str]:
     means everything named is there; devices can still vanish later, which the runtime handles.
     """
     problems = _camera_problems(config.camera.source)
-    device = config.controller.device
-    if device.startswith("hidraw:") and not os.path.exists(device[len("hidraw:"):]):
-        problems.append(f"controller.device: {device[len('hidraw:'):]} does not exist; plug the "
-                        "controller in, use \"auto\" to take whichever is connected, or \"none\"")
-    if device.startswith("replay:") and not Path(device[len("replay:"):]).expanduser().is_file():
-        problems.append(f"controller.device: no recording at {device[len('replay:'):]}; record one "
-                        "with `installation controllers --record FILE` or fix the path")
+    try:
+        controller = controller_problem(parse_controller_spec(config.controller.device))
+    except ControllerSpecError:  # a --controller override: opening it says what is wrong
+        controller = None
+    if controller:
+        problems.append(f"controller.device: {controller}")
     region_file = config.texture.region_file
     if region_file and not region_file.is_file():
         problems.append(f"texture.regions: no region file at {region_file}; fix the path, or use "

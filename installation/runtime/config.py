@@ -30,6 +30,7 @@ from pydantic_core import PydanticCustomError
 from capture.errors import UnknownBackend
 from capture.library import default_store
 from capture.registry import parse_spec
+from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
 from installation.controllers.mapping import ControlMapping
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import TextureParams
@@ -160,9 +161,11 @@ class ControllerSection(Section):
     @field_validator("device")
     @classmethod
     def _device(cls, value: str) -> str:
-        if not re.fullmatch(r"auto|none|hidraw:/dev/\S+|replay:.+", value):
+        try:
+            parse_controller_spec(value, strict=True)
+        except ControllerSpecError:
             raise ValueError(f"unknown controller {toml_value(value)}; use \"auto\", \"none\", "
-                             "\"hidraw:/dev/hidrawN\" or \"replay:FILE\"")
+                             "\"hidraw:/dev/hidrawN\" or \"replay:FILE\"") from None
         return value
 
     @field_validator("mapping", mode="before")
