@@ -1,5 +1,5 @@
-"""Shared test fixtures: the synthetic clips (generated once per run) and the real clips
-(OpenCV's samples, vendored in fixtures/real)."""
+"""Shared test fixtures: the synthetic clips (generated once per run), their ground truth and a
+private X server. What tests import (paths, the real clips, the command line) is in helpers.py."""
 from __future__ import annotations
 
 import json
@@ -11,10 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import ROOT
 from skipgate import pytest_sessionfinish, pytest_terminal_summary  # noqa: F401 (hooks)
-
-ROOT = Path(__file__).resolve().parents[1]
-REAL_CLIPS = ROOT / "fixtures" / "real"
 
 
 @pytest.fixture(scope="session")
@@ -31,19 +29,6 @@ def fixture_clips(tmp_path_factory) -> dict[str, Path]:
 def truth(fixture_clips):
     return {name: json.loads(path.with_suffix(".json").read_text())
             for name, path in fixture_clips.items()}
-
-
-def real_clip(name: str) -> Path:
-    """One of the vendored real clips; a missing one is a broken checkout, so it fails."""
-    path = REAL_CLIPS / name
-    assert path.is_file(), f"{path} is missing: the real clips are part of the repository"
-    return path
-
-
-def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    """Run the installed ``installation`` command as a user would."""
-    return subprocess.run([sys.executable, "-m", "installation.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT)
 
 
 XVFB = shutil.which("Xvfb") or ("/usr/bin/Xvfb" if os.path.exists("/usr/bin/Xvfb") else None)

@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from conftest import ROOT
+from helpers import ROOT
 from installation.runtime.config import parse_config
 
 

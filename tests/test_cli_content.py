@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from conftest import ROOT, real_clip
+from helpers import ROOT, real_clip
 
 INSTALLATION = Path(sys.executable).parent / "installation"
 PENDULUM = ROOT / "fixtures" / "clips" / "pendulum.avi"  # period 30 frames (pendulum.json)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from capture import ClipLibrary, load_clip
-from conftest import ROOT, real_clip
+from helpers import ROOT, real_clip
 from installation.commands import demo
 
 ENTRY_POINT = Path(sys.executable).parent / "installation"  # the console script pip made

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from installation.motion.bvh import BvhError, format_bvh, joint_positions, parse_bvh, read_bvh
 from installation.motion.rotations import (euler_to_matrix, matrix_to_euler, matrix_to_quat,
                                            quat_to_matrix, slerp_matrices)

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.motion.blend import Takes
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh
 from installation.motion.graph import build_graph

@@ -13,7 +13,7 @@ from installation.regions.mask_files import regions_from_config
 from installation.regions.textures import analyze_regions
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
-from conftest import run_cli
+from helpers import run_cli
 
 
 @pytest.fixture(scope="module")

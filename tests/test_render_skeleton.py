@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from installation.motion.bvh import joint_positions, parse_bvh
 from render.skeleton import BONE, GRID, GROUND, JOINT, SKY, SkeletonRenderer, bgr
 from render_helpers import gl  # noqa: F401

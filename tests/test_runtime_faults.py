@@ -16,7 +16,7 @@ from capture import ClipLibrary, Recorder, load_clip
 from capture.v4l2 import V4L2Source
 from installation.controllers import open_controller
 from installation.runtime.gallery import Gallery
-from conftest import run_cli
+from helpers import run_cli
 from runtime_helpers import Played, controller_recording, gallery_config
 
 # the faulty camera, the parts and the display all run on the wall clock

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from capture import ClipLibrary, Recorder, load_clip
-from conftest import ROOT
+from helpers import ROOT
 from installation.runtime.gallery import Gallery
 from runtime_helpers import Played, gallery_config
 

@@ -16,7 +16,7 @@ from installation.texture.features import frame_features
 from installation.texture.steering import (SteeringTables, even_ranges, nearest_compass,
                                           target_ranges)
 from installation.texture.velocity import frame_velocities
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 
 RIGHT_LEFT = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 FPS = 30.0

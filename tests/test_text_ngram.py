@@ -6,7 +6,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from helpers import run_cli
 from installation.text import NgramModel, generate_text, tokenize
 from installation.texture.markov import sample_next
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.controllers import (ControllerInput, DeviceInfo, ManualClock, Recording,
                                       RecordingError, open_controller)
 from installation.controllers.descriptor import DescriptorError, ReportDescriptor

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.commands.plot import write_image
 from installation.regions.mask_files import MAX_REGIONS, regions_from_config
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.cli import build_parser
 
 CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")

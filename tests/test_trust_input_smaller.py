@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.controllers import ControlMapping
 from installation.controllers.usages import is_usage_name
 from installation.runtime.checks import check_devices

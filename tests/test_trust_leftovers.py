@@ -17,7 +17,7 @@ import pytest
 import capture.partial
 import installation.runtime.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
-from conftest import ROOT, run_cli
+from helpers import ROOT, run_cli
 from installation.cli import main
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import render
-from conftest import ROOT
+from helpers import ROOT
 from installation.runtime.gallery import Gallery
 from runtime_helpers import gallery_config
 

@@ -15,7 +15,7 @@ import capture.avi
 import capture.durable
 import capture.partial
 from capture import ClipError, ClipLibrary, DiskFull, Recorder
-from conftest import ROOT
+from helpers import ROOT
 from installation.cli import main
 from test_capture_support import H, W, close_to, frame_image
 
