@@ -177,3 +177,42 @@ def test_cli_out_renders_the_figure_and_a_failed_write_leaves_no_file(tmp_path):
     assert "removed the partial file" in res.stderr and not full.exists()
     res = run_cli("motion", str(bvh), "--frames", "10", "--out", str(tmp_path / "o.gif"))
     assert res.returncode == 2 and "suffix" in res.stderr
+
+
+def test_cli_stick_right_turns_the_walker_right_then_left_turns_it_left(tmp_path):
+    """The recorded DS4 stream: centred to 0.5 s, right to 3.5 s, left to 6.5 s. A right turn
+    is clockwise seen from above (+y up): the ground heading atan2(x, z) falls."""
+    bvh = tmp_path / "w.bvh"
+    bvh.write_text(walker()[0])
+    stream = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+    res = run_cli("motion", str(bvh), "--frames", "240", "--controller", f"replay:{stream}",
+                  "--sequence-out", str(tmp_path / "s.json"))
+    assert res.returncode == 0, res.stderr
+    root = np.array(json.loads((tmp_path / "s.json").read_text())["root"])
+    assert len(root) == 240
+    ahead = root[10:] - root[:-10]  # heading of frames t .. t + 10
+    yaw = np.degrees(np.unwrap(np.arctan2(ahead[:, 0], ahead[:, 1])))
+    right, left = yaw[20:100], yaw[125:200]
+    assert right[-1] - right[0] < -90 and left[-1] - left[0] > 90
+    assert (np.diff(right) < 0).mean() > 0.8 and (np.diff(left) > 0).mean() > 0.8
+
+
+def test_the_predicted_root_of_every_move_is_where_playing_it_puts_the_root():
+    """The search scores walks before they are played: the root it predicts through the
+    transitions' alignment transforms must be the root the output shows."""
+    takes = Takes.load([parse_bvh(walker()[0])])
+    graph = build_graph(takes, 10)
+    w = Walker(graph, 0)
+    w.face([100.0, -50.0], [0.6, -0.8])
+    rng = np.random.default_rng(2)
+    jumps = 0
+    for _ in range(120):
+        options = w.options(w.node)
+        move = int(rng.choice(options))
+        jumps += move >= 0
+        roots, node, place = w.roots_of(w.node, w.place, move)
+        n = w.play(move)
+        played = np.array([t[0][[0, 2]] for t in w.out.trans[-n:]])
+        assert np.allclose(played, np.array(roots), atol=1e-6) and node == w.node
+        assert np.allclose(place, w.place, atol=1e-9)
+    assert jumps >= 10

@@ -57,22 +57,22 @@ def read_path(path: str) -> Path:
     return Path(points)
 
 
-def heading_reader(spec: str, fps: float):
+def stick_reader(spec: str, fps: float):
     """Output frame t reads the controller at t / fps (offline, as synth does); the stick
-    (x right, y down) is a ground direction: right is +x, up is +z."""
+    (x right, y down) comes out as a unit (right, forward), or None at rest."""
     from installation.controllers import SteeringMapper, open_controller
     now = [0.0]
     ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
     mapper = SteeringMapper()
 
-    def heading(t: int):
+    def stick(t: int):
         now[0] = t / fps
         v = mapper.update(ctl.poll()).vector
         if v is None:
             return None
         n = math.hypot(*v)
         return (v[0] / n, -v[1] / n)
-    return ctl, heading
+    return ctl, stick
 
 
 def run_motion(args: argparse.Namespace) -> int:
@@ -98,9 +98,9 @@ def run_motion(args: argparse.Namespace) -> int:
     if path is not None:
         fit_path(walker, path, args.frames, horizon, commit)
     elif args.controller and args.controller != "none":
-        ctl, heading = heading_reader(args.controller, fps)
+        ctl, stick = stick_reader(args.controller, fps)
         with ctl:
-            steer_walk(walker, args.frames, heading, horizon, commit, rng)
+            steer_walk(walker, args.frames, stick, horizon, commit, rng)
     else:
         random_walk(walker, args.frames, rng)
     out = walker.out

@@ -15,6 +15,8 @@ next search's first bound.
 """
 from __future__ import annotations
 
+import bisect
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -56,9 +58,35 @@ class Walker:
         self.root_xz = [t[:, 0][:, [0, 2]] for t in self.takes.trans]
         self.blend_roots = [blend_window(self.takes, t, graph.window)[0][:, 0][:, [0, 2]]
                             for t in graph.transitions]
+        self._options = [([-1] if graph.natural(v) else []) + self.out_edges[v]
+                         for v in range(self.takes.nodes)]
+        self.node_xz = np.concatenate(self.root_xz).tolist()  # per global node, for the search
+        # per transition, the ground points of the root it shows in the left take's
+        # coordinates (the blend, then its target frame) and its transform, in plain floats
+        self.move_xz = []
+        for t, b in zip(graph.transitions, self.blend_roots):
+            end = apply_ground(np.array([*self.node_xz[t.dst][:1], 0.0, self.node_xz[t.dst][1]]),
+                               t.theta, t.x0, t.z0)[[0, 2]]
+            self.move_xz.append((np.vstack([b, end]).tolist(), (t.theta, t.x0, t.z0)))
         self._emit_plain()
         self.s = 0.0  # the root's arc length on the ground
         self.last = self.root_world(self.node)
+
+    def _take_travel(self, node: int) -> np.ndarray | None:
+        """The root's ground travel over the next second of its own take from ``node``, in the
+        take's coordinates; None where it barely moves."""
+        take, frame = self.takes.locate(node)
+        xz = self.root_xz[take]
+        ahead = xz[min(frame + max(1, int(round(self.takes.motions[take].fps))), len(xz) - 1)]
+        travel = ahead - xz[frame]
+        return travel if np.hypot(*travel) > 1e-6 * (1.0 + np.abs(xz).max()) else None
+
+    def heading(self) -> float:
+        """Where the character is headed now, as a ground angle: 0 along +z, positive towards
+        +x (anticlockwise seen from above, +y up); the take's travel over the next second."""
+        travel = self._take_travel(self.node)
+        local = float(np.arctan2(*travel)) if travel is not None else 0.0
+        return local + self.place[0]
 
     def face(self, point, direction) -> None:
         """Before anything but the first frame is out: place the take so the root stands on
@@ -66,10 +94,9 @@ class Walker:
         assert len(self.out.frames) == 1, "face() places the walk before it starts"
         take, frame = self.takes.locate(self.node)
         xz = self.root_xz[take]
-        ahead = xz[min(frame + max(1, int(round(self.takes.motions[take].fps))), len(xz) - 1)]
-        travel = ahead - xz[frame]
+        travel = self._take_travel(self.node)
         theta = 0.0
-        if np.hypot(*travel) > 1e-6 * (1.0 + np.abs(xz).max()) and np.hypot(*direction) > 0:
+        if travel is not None and np.hypot(*direction) > 0:
             theta = float(np.arctan2(direction[0], direction[1]) - np.arctan2(*travel))
         here = apply_ground(np.array([xz[frame][0], 0.0, xz[frame][1]]), theta, 0.0, 0.0)
         self.place = (theta, float(point[0] - here[0]), float(point[1] - here[2]))
@@ -78,7 +105,8 @@ class Walker:
         self.s, self.last = 0.0, self.root_world(self.node)
 
     def options(self, node: int) -> list[int]:
-        return ([-1] if self.g.natural(node) else []) + self.out_edges[node]
+        """The moves from ``node`` (a shared list: do not change it)."""
+        return self._options[node]
 
     def root_world(self, node: int, place=None) -> np.ndarray:
         take, frame = self.takes.locate(node)
@@ -87,15 +115,18 @@ class Walker:
         return p[[0, 2]]
 
     def roots_of(self, node: int, place, move: int):
-        """What ``move`` from ``node`` under ``place`` shows of the root: the ground points of
-        its frames, the node and placement after it."""
+        """What ``move`` from ``node`` under ``place`` shows of the root, as the search sees it
+        (plain floats): the ground points of its frames, the node and placement after it."""
+        c, si = math.cos(place[0]), math.sin(place[0])
         if move < 0:
-            return self.root_world(node + 1, place)[None], node + 1, place
-        t = self.g.transitions[move]
-        b = self.blend_roots[move]
-        blend = apply_ground(np.column_stack([b[:, 0], np.zeros(len(b)), b[:, 1]]), *place)
-        after = compose(place, (t.theta, t.x0, t.z0))
-        return np.vstack([blend[:, [0, 2]], self.root_world(t.dst, after)[None]]), t.dst, after
+            points, nxt, after = (self.node_xz[node + 1],), node + 1, place
+        else:
+            points, (theta, tx, tz) = self.move_xz[move]
+            nxt = self.g.transitions[move].dst
+            after = (place[0] + theta, c * tx + si * tz + place[1],
+                     -si * tx + c * tz + place[2])
+        return [(c * x + si * z + place[1], -si * x + c * z + place[2]) for x, z in points], \
+            nxt, after
 
     def play(self, move: int) -> int:
         """Emit the frames of one move; returns how many."""
@@ -147,6 +178,21 @@ class Path:
         seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(self.cum[-1])
+        self._end = self.end_direction()
+        self._cum, self._xz = self.cum.tolist(), self.points.tolist()
+
+    def point(self, s: float) -> tuple[float, float]:
+        """:meth:`at` for one arc length, in plain floats (the search's inner loop)."""
+        if s >= self.length:
+            x, z = self._xz[-1]
+            return x + (s - self.length) * self._end[0], z + (s - self.length) * self._end[1]
+        if s <= 0.0:
+            return tuple(self._xz[0])
+        k = bisect.bisect_right(self._cum, s) - 1
+        span = self._cum[k + 1] - self._cum[k]
+        f = (s - self._cum[k]) / span if span > 0 else 0.0
+        (x0, z0), (x1, z1) = self._xz[k], self._xz[k + 1]
+        return x0 + f * (x1 - x0), z0 + f * (z1 - z0)
 
     def direction(self) -> np.ndarray:
         """The unit direction of the first segment of non-zero length."""
@@ -162,7 +208,7 @@ class Path:
         inside = np.clip(s, 0.0, self.length)
         out = np.column_stack([np.interp(inside, self.cum, self.points[:, 0]),
                                np.interp(inside, self.cum, self.points[:, 1])])
-        return out + np.maximum(s - self.length, 0.0)[:, None] * self.end_direction()
+        return out + np.maximum(s - self.length, 0.0)[:, None] * self._end
 
     def end_direction(self) -> np.ndarray:
         """The unit direction of the last segment of non-zero length."""
@@ -187,14 +233,19 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
     start = (walker.node, walker.place, walker.last, s0)
     quantum = 0.1 * max(walker.takes.mean_speed(), 1e-9)
 
+    roots_of, options = walker.roots_of, walker.options
+
     def step(state, used, move):
-        node, place, last, s = state
-        roots, nxt, after = walker.roots_of(node, place, move)
-        steps = np.linalg.norm(np.diff(np.vstack([last, roots]), axis=0), axis=1)
-        arc = s + np.cumsum(steps)
-        count = min(len(roots), horizon - used)  # frames past the horizon are not scored
-        err = float(((roots[:count] - path.at(arc[:count])) ** 2).sum())
-        return err, len(roots), (nxt, after, roots[-1], float(arc[-1]))
+        node, place, (lx, lz), s = state
+        points, nxt, after = roots_of(node, place, move)
+        err, arc = 0.0, s
+        for f, (wx, wz) in enumerate(points):
+            arc += math.hypot(wx - lx, wz - lz)
+            lx, lz = wx, wz
+            if used + f < horizon:  # frames past the horizon are not scored
+                px, pz = path.point(arc)
+                err += (wx - px) ** 2 + (wz - pz) ** 2
+        return err, len(points), (nxt, after, (lx, lz), arc)
 
     # the incumbent: the seed, then the cheapest next move until the horizon
     state, used, cost, moves = start, 0, 0.0, []
@@ -214,17 +265,17 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
     expanded = [0]
 
     def visit(state, used, cost, moves):
-        if used >= horizon or not walker.options(state[0]):
+        if used >= horizon or not options(state[0]):
             if cost < best[0]:
                 best[0], best[1] = cost, list(moves)
             return
         node, place = state[0], state[1]
         key = (node, used, round(place[1] / quantum), round(place[2] / quantum),
-               round(np.degrees(place[0])))
-        if seen.get(key, np.inf) <= cost:
+               round(math.degrees(place[0])))
+        if seen.get(key, math.inf) <= cost:
             return
         seen[key] = cost
-        children = [step(state, used, m) + (m,) for m in walker.options(node)]
+        children = [step(state, used, m) + (m,) for m in options(node)]
         for err, n, nxt, move in sorted(children, key=lambda c: c[0] / c[1]):
             if cost + err >= best[0] or expanded[0] >= budget:
                 continue
@@ -259,27 +310,33 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
 
-def steer_walk(walker: Walker, frames: int, heading: Callable[[int], tuple | None],
+def steer_walk(walker: Walker, frames: int, stick: Callable[[int], tuple | None],
                horizon: int, commit: int, rng: np.random.Generator) -> None:
-    """Live steering: before each commit the stick (``heading(output frame)``, a ground
-    direction or None) becomes a straight path ahead of the root, fitted as above; with the
-    stick at rest the walk is random."""
+    """Live steering: before each commit the stick (``stick(output frame)``: (right, forward),
+    or None at rest) turns the character: its angle off forward, taken clockwise seen from
+    above (to the character's right, +y up), turns the current heading, and a straight path
+    that way from the root is fitted as above. Held right, the character keeps turning right.
+    With the stick at rest the walk is random."""
     reach = 2.0 * horizon * walker.takes.mean_speed()
+    rest: list[int] = []
     while len(walker.out.frames) < frames:
-        d = heading(len(walker.out.frames))
+        d = stick(len(walker.out.frames))
         if d is None:
             options = walker.options(walker.node)
             walker.play(sample_next(np.array(options), np.ones(len(options)), rng))
+            rest = []
             continue
-        path = Path([walker.last, walker.last + reach * np.asarray(d, np.float64)])
-        moves = search(walker, path, 0.0, horizon)
+        yaw = walker.heading() - float(np.arctan2(d[0], d[1]))
+        path = Path([walker.last, walker.last + reach * np.array([np.sin(yaw), np.cos(yaw)])])
+        moves = search(walker, path, 0.0, horizon, seed=rest)
         if not moves:
             break
         done = 0
-        for move in moves:
+        for n, move in enumerate(moves):
             done += walker.play(move)
             if done >= commit:
                 break
+        rest = moves[n + 1:]
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
 
