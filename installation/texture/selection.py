@@ -47,18 +47,17 @@ class Selection:
 def selection_graph(options: JumpOptions, limit: float, q: float) -> TransitionGraph | None:
     """The graph that jumps along options scoring <= ``limit`` with probability ``q`` (the last
     frame that can jump: always), split evenly over a row's allowed jumps; None if no option
-    is allowed. Rows left empty recover to their lowest-scoring option."""
+    is allowed. Rows left empty go to ``options.recovery`` (see :func:`candidates`)."""
     n, src, dst = options.n, options.src, options.dst
     jump = dst != src + 1
     allowed = jump & (options.score <= limit)
-    while True:  # nothing may land beyond the last frame that can jump
-        if not allowed.any():
-            return None
-        last = int(src[allowed].max())
-        late = allowed & (dst > last)
-        if not late.any():
-            break
-        allowed &= ~late
+    # the last frame that can jump is the last with an allowed jump back: past it, frames that
+    # only jump forward would land past every way back, so nothing may land beyond it
+    back = allowed & (dst <= src)
+    if not back.any():
+        return None
+    last = int(src[back].max())
+    allowed &= dst <= last
     count = np.bincount(src[allowed], minlength=n)
     take = np.where(count > 0, q, 0.0)
     take[last] = 1.0
@@ -70,13 +69,24 @@ def selection_graph(options: JumpOptions, limit: float, q: float) -> TransitionG
     np.cumsum(np.bincount(ks, minlength=n), out=ptr[1:])
     recovery = options.recovery.copy()
     recovery[ptr[1:] > ptr[:-1]] = -1
-    empty = np.flatnonzero((ptr[1:] == ptr[:-1]) & (np.bincount(src, minlength=n) > 0))
-    if empty.size:  # e.g. the last frame, whose only options are jumps above the limit
-        order = np.lexsort((options.score, src))
-        first = np.searchsorted(src[order], empty)
-        recovery[empty] = dst[order][first]
     return TransitionGraph(n=n, src=ks.astype(np.int32), dst=kd.astype(np.int32),
                            prob=prob.astype(np.float32), ptr=ptr, recovery=recovery)
+
+
+def candidates(options: JumpOptions, cap: float) -> JumpOptions:
+    """The options a selection up to ``cap`` can use: the successors and the jumps scoring at
+    most ``cap`` (on a long clip a small share of all, so each fitted graph is cheap). A row
+    left with no option recovers to its lowest-scoring one of all (the last frame, say, whose
+    only options are jumps); the original recovery stays for rows that had none."""
+    n, src = options.n, options.src
+    order = np.lexsort((options.score, src))
+    has = np.bincount(src, minlength=n) > 0
+    first = np.searchsorted(src[order], np.flatnonzero(has))
+    recovery = options.recovery.copy()
+    recovery[has] = options.dst[order][first]
+    keep = (options.dst == src + 1) | (options.score <= cap)
+    return JumpOptions(n=n, src=src[keep], dst=options.dst[keep], excess=options.excess[keep],
+                       recovery=recovery, score=options.score[keep])
 
 
 def mean_score(options: JumpOptions, graph: TransitionGraph, start: int, fallback: int
@@ -109,6 +119,7 @@ def fit_selection(options: JumpOptions, target: float, step: float, start: int =
         return None
     best = float(options.score[jump].min())
     cap = max(GOOD_JUMP * step, best)
+    options = candidates(options, cap)
     # a geometric grid from the best jump to the cap: the limits do not move when one option
     # more or less is kept (the incremental analyzer must choose as the batch does)
     limits = best * np.geomspace(1.0, cap / best, LIMITS) if best > 0 else np.geomspace(
