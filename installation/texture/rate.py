@@ -62,7 +62,9 @@ def chain_parts(graph: TransitionGraph, fallback: int = 0):
 
 
 EXACT_STATES = 600  # landing frames up to which the embedded chain is solved by squaring
-SQUARINGS = 40  # at most: (I + M) / 2 raised to 2^40, far beyond any mixing time here
+STEPS = 64  # steps of the lazy embedded chain before its powers of two are used
+SQUARINGS = 40  # at most: then (I + M) / 2 raised up to 2^40, far beyond any mixing time
+SETTLED = 1e-9  # largest change of a landing probability at which the squaring stops
 
 
 def stationary_jumps(graph: TransitionGraph, start: int = 0, fallback: int = 0,
@@ -91,11 +93,13 @@ def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
 
     From a landing frame j, play reaches frame s >= j with probability S(j, s), the product
     of the successor probabilities r over [j, s), and jumps there along each of s's jump edges:
-    the embedded chain M over the t landing frames follows from one t x E table of S. Its lazy
-    form (I + M) / 2 (aperiodic: a periodic jump pattern settles too) is squared until it stops
-    changing, and the row of ``start`` is the answer: with several closed groups of frames, the
-    mix that play from ``start`` sees. Iterating the chain step by step instead needs thousands
-    of steps where jumps are rare or periodic; squaring needs a few tens of t x t products."""
+    the embedded chain M over the t landing frames is S (t x sources) times the sources' jump
+    probabilities (sources x t). Its lazy
+    form (I + M) / 2 (aperiodic: a periodic jump pattern settles too) is stepped from
+    ``start`` until it stops changing: with several closed groups of frames, the mix that play
+    from ``start`` sees. Where it has not settled after ``STEPS`` steps (jumps rare or
+    periodic: step by step would need thousands), each further step applies the chain raised
+    to the next power of two, by squaring."""
     n = r.size
     if js.size == 0:  # plays to the end and stays: nothing to settle
         y = np.zeros(n)
@@ -104,26 +108,31 @@ def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
     zero = r <= 0
     logs = np.concatenate([[0.0], np.cumsum(np.log(np.where(zero, 1.0, r)))])
     zeros = np.concatenate([[0], np.cumsum(zero)])
-    with np.errstate(under="ignore"):
-        reach = np.where((zeros[js][None, :] == zeros[states][:, None])
-                         & (js[None, :] >= states[:, None]),
-                         np.exp(np.minimum(logs[js][None, :] - logs[states][:, None], 0.0)),
-                         0.0) * jp[None, :]
+    sources, row = np.unique(js, return_inverse=True)
     t = states.size
-    order = np.argsort(jd, kind="stable")
-    cols, first = np.unique(jd[order], return_index=True)
-    m = np.zeros((t, t))
-    m[:, np.searchsorted(states, cols)] = np.add.reduceat(reach[:, order], first, axis=1)
+    with np.errstate(under="ignore"):  # S(j, s) for every landing frame j and source s
+        reach = np.where((zeros[sources][None, :] == zeros[states][:, None])
+                         & (sources[None, :] >= states[:, None]),
+                         np.exp(np.minimum(logs[sources][None, :] - logs[states][:, None],
+                                           0.0)), 0.0)
+    jumps = np.zeros((sources.size, t))  # each source's jump probabilities by landing frame
+    np.add.at(jumps, (row, np.searchsorted(states, jd)), jp)
+    m = reach @ jumps
     m /= np.maximum(m.sum(axis=1, keepdims=True), 1e-300)
     lazy = 0.5 * (np.eye(t) + m)
-    for _ in range(SQUARINGS):
-        nxt = lazy @ lazy
-        done = np.max(np.abs(nxt - lazy)) <= 1e-12
-        lazy = nxt
-        if done:
+    pi = np.zeros(t)
+    pi[np.searchsorted(states, start)] = 1.0
+    for step in range(STEPS + SQUARINGS):  # most chains settle in a few tens of steps; a
+        # slow one is then raised to powers of two (t^3 a squaring, t^2 a step)
+        nxt = pi @ lazy
+        if step >= STEPS:
+            lazy = lazy @ lazy
+        if np.max(np.abs(nxt - pi)) <= SETTLED:
+            pi = nxt
             break
+        pi = nxt
     y = np.zeros(n)
-    y[states] = lazy[np.searchsorted(states, start)]
+    y[states] = pi
     return y
 
 
