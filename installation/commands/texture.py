@@ -143,6 +143,16 @@ def save_graph(path: str, a: Analysis) -> None:
                  sigma=np.float64(np.nan if a.sigma is None else a.sigma), sweeps=np.int32(a.future.sweeps), **params)
 
 
+def check_recording(controller: str) -> None:
+    """A ``replay:FILE`` controller is read before the clip is analysed: a bad recording is
+    refused at once, not after the analysis and its progress bar."""
+    from installation.controllers.device_spec import parse_controller_spec
+    from installation.controllers.recording import Recording
+    spec = parse_controller_spec(controller)
+    if spec.kind == "replay":
+        Recording.load(spec.file)
+
+
 def run_analyze(args: argparse.Namespace) -> int:
     if args.plot:  # a bad path is refused before the analysis, not after it
         from installation.commands.plot import check_image_path
@@ -201,6 +211,7 @@ def run_synth(args: argparse.Namespace) -> int:
                       range_count=range_count, mapping=mapping)
         if not args.regions:
             check_steer_region(steer, [])
+        check_recording(args.controller)
     params = params_from(args)
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight)
