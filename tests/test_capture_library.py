@@ -126,7 +126,9 @@ def test_killed_recording_is_recovered_as_a_shorter_whole_clip(tmp_path):
     assert [c.name for c in clips] == ["killed"] and clips[0].recovered
     assert library.recovery_notes and "recovered" in library.recovery_notes[0]
     images = decoded(clips[0].video)
-    assert len(images) == clips[0].frames == written >= 45  # lost only the unsynced tail
+    # every whole frame is kept: those with a timestamp line, and any the video holds beyond
+    # them (it is synced first), stamped on at the clip's rate
+    assert len(images) == clips[0].frames >= written >= 45
     assert all(close_to(img, frame_image(i)) for i, img in enumerate(images))
     assert [e for e in os.listdir(store) if e.startswith(".")] == []
 

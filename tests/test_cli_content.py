@@ -160,7 +160,11 @@ def test_play_shows_the_clip_in_the_window(display, monkeypatch):
     frames = load_clip(str(clip)).frames.astype(np.int16)
     assert len(shown) >= 10
     assert shown[0].shape == frames.shape[1:]
+    errors = []
     for image in shown[:: max(1, len(shown) // 10)]:
-        error = np.abs(frames - image.astype(np.int16)).mean(axis=(1, 2, 3))
-        assert error.min() < 3.0, error.min()  # one of the clip's frames (a crossfade aside)
-        assert image.mean() > 20  # and not black
+        errors.append(np.abs(frames - image.astype(np.int16)).mean(axis=(1, 2, 3)).min())
+        assert image.mean() > 20  # not black
+    # one of the clip's frames, but for the few steps of a crossfade (a blend of two frames:
+    # about one step in five at one jump a second with 3-frame fades)
+    assert np.mean(np.array(errors) < 3.0) >= 0.6, errors
+    assert max(errors) < 12.0, errors
