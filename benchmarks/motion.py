@@ -32,18 +32,21 @@ def main() -> None:
     args = ap.parse_args()
     base = joint_positions(read_bvh(ROOT / "fixtures" / "mocap" / "mocapbank.bvh"))
     rng = np.random.default_rng(0)
-    print("| N | running sums | direct windowed (same run) |")
-    print("| --- | --- | --- |")
+    print("| N | running sums, 2 threads | 1 thread | direct windowed (same run) |")
+    print("| --- | --- | --- | --- |")
     for n in [n for n in (200, 1000, 4000, 10000) if n <= args.max_n]:
         p = np.tile(base, (n // len(base) + 1, 1, 1))[:n] + rng.normal(0, 0.5, (n,) + base.shape[1:])
         t0 = time.perf_counter()
         distance_matrix(p, p, 10)
         fast = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        distance_matrix(p, p, 10, workers=1)
+        one = time.perf_counter() - t0
         m = 60  # the direct one pair by pair on a slice, scaled to N x N
         t0 = time.perf_counter()
         distance_matrix_direct(p[:m + 9], p[:m + 9], 10)
         direct = (time.perf_counter() - t0) * (n / m) ** 2
-        print(f"| {n:,} | {fast:.2f} s | {direct:.0f} s (from {m} x {m}) |")
+        print(f"| {n:,} | {fast:.2f} s | {one:.2f} s | {direct:.0f} s (from {m} x {m}) |")
     text, truth = walker()
     takes = Takes.load([parse_bvh(text)])
     graph = build_graph(takes, 10)

@@ -32,10 +32,14 @@ def bank():
 def test_running_sums_equal_the_direct_windows(bank):
     p = joint_positions(bank)
     q = p[200:290]
-    d = distance_matrix(p[:70], q, 10, block=16)  # several blocks
+    d = distance_matrix(p[:70], q, 10, block=16, block_cols=32)  # several blocks and tiles
     ref = distance_matrix_direct(p[:70], q, 10)
     assert d.shape == (61, 81)
     assert np.abs(d - ref).max() <= 1e-6 * ref.max()
+    assert np.array_equal(d, distance_matrix(p[:70], q, 10, block=16, block_cols=32, workers=1))
+    # a take that travels far from the origin: the same matrix as near it
+    far = apply_ground(p[:70], 0.3, 4000.0, -2500.0)
+    assert np.abs(distance_matrix(far, q, 10, block=16) - ref).max() <= 1e-6 * ref.max()
 
 
 def test_closed_form_finds_a_known_transform_and_is_the_minimum(bank):
