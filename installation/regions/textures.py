@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.regions.region import Region
-from installation.texture.analysis import Analysis, TextureParams, analyze_features
+from installation.texture.analysis import Analysis, Progress, TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.player import Sequence, Step
 
@@ -24,15 +24,16 @@ class RegionTexture:
     analysis: Analysis
 
 
-def analyze_regions(frames: np.ndarray, regions: list[Region],
-                    params: TextureParams) -> list[RegionTexture]:
-    """Each region's own analysis: distances only see the pixels inside its mask."""
+def analyze_regions(frames: np.ndarray, regions: list[Region], params: TextureParams,
+                    progress: Progress | None = None) -> list[RegionTexture]:
+    """Each region's own analysis: distances only see the pixels inside its mask
+    (``progress``: each region's stages, as :func:`analyze_features` reports them)."""
     out = []
     for r in regions:
         feats = frame_features(frames, params.feature_width, mask=r.mask)
         if feats.shape[1] == 0:
             raise ValueError(f"region {r.id} is smaller than one feature pixel; enlarge it")
-        out.append(RegionTexture(r, analyze_features(feats, params)))
+        out.append(RegionTexture(r, analyze_features(feats, params, progress=progress)))
     return out
 
 

@@ -237,21 +237,21 @@ class LiveAnalysisPart(Part):
         if clip.texture is not None and clip.texture.frames >= snap.frames:
             return False
         self._next = now + self.refresh_seconds
-        analysis = clip.analyzer.analysis()
+        analysis = clip.analyzer.analysis(lambda *_: self.beat())
         self.beat()
         tables = self.settings.steering_tables(analysis, self._velocities(clip, analysis.n),
-                                               clip.fps)
+                                               clip.fps, self.beat)
         regions, region_tables = [], []
         for region, analyzer in zip(clip.regions or (), clip.region_analyzers):
             rsnap = analyzer.snapshot
             if rsnap is None or not rsnap.playable:
                 regions = []  # regions play once every one of them can
                 break
-            ra = analyzer.analysis()
+            ra = analyzer.analysis(lambda *_: self.beat())
             self.beat()
             regions.append(RegionTexture(region, ra))
             region_tables.append(self.settings.steering_tables(
-                ra, self._velocities(clip, ra.n, region), clip.fps))
+                ra, self._velocities(clip, ra.n, region), clip.fps, self.beat))
         clip.texture = LiveTexture(analysis.n, analysis, tables, tuple(regions),
                                    tuple(region_tables[:len(regions)]),
                                    still_frame(clip.frames_so_far()) if regions else 0)

@@ -45,10 +45,11 @@ class TextureSettings:
     # frames: the gallery sets it to the longest recording the config allows
     dense_limit: int = DENSE_LIMIT
 
-    def steering_tables(self, analysis, velocity: np.ndarray, fps: float) -> SteeringTables:
-        """The steering tables of one clip (or region) analysis."""
+    def steering_tables(self, analysis, velocity: np.ndarray, fps: float,
+                        beat: Callable[[], None] = lambda: None) -> SteeringTables:
+        """The steering tables of one clip (or region) analysis (``beat`` after each)."""
         return SteeringTables(analysis, velocity=velocity, ranges=target_ranges(
-            analysis.n, fps, self.range_count, self.range_spans))
+            analysis.n, fps, self.range_count, self.range_spans), beat=beat)
 
 
 @dataclass
@@ -111,10 +112,9 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
     the clip's ``native`` size and scaled down with it. ``beat`` is called between stages (a
     supervised part's heartbeat)."""
     params = replace(settings.params, fps=fps)  # the jump rate is per second of this clip
-    analysis = analyze_features(frame_features(small, params.feature_width), params)
-    beat()
-    tables = settings.steering_tables(analysis, frame_velocities(small), fps)
-    beat()
+    analysis = analyze_features(frame_features(small, params.feature_width), params,
+                                progress=lambda *_: beat())
+    tables = settings.steering_tables(analysis, frame_velocities(small), fps, beat)
     regions: list[RegionTexture] = []
     region_tables: list[SteeringTables | None] = []
     if settings.regions != "none":
@@ -122,12 +122,10 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
         found = (find_regions(small) if settings.regions == "auto"
                  else [Region(r.id, resize_mask(r.mask, small_size))
                        for r in regions_from_config(settings.regions, native)])
-        regions = analyze_regions(small, found, params)
-        beat()
+        regions = analyze_regions(small, found, params, progress=lambda *_: beat())
         for rt in regions:
             region_tables.append(settings.steering_tables(
-                rt.analysis, frame_velocities(small, rt.region.mask), fps))
-            beat()
+                rt.analysis, frame_velocities(small, rt.region.mask), fps, beat))
     return analysis, tables, regions, region_tables
 
 

@@ -149,7 +149,7 @@ def with_penalty(base: Analysis, penalty: np.ndarray, sigma: float | None = None
                         lambda *a: None, primitives=base.primitives, loops=base.loops)
 
 
-def control_sigma(base: Analysis) -> float:
+def control_sigma(base: Analysis, tick: Callable[[], None] = lambda: None) -> float:
     """The sigma of a clip's control tables: the paper's rule fitted once, on the unsteered
     future cost, to the clip's jump rate; or ``base``'s own sigma where one chose its graph.
     One fit per clip, not per table: a live clip's refresh builds a dozen tables per region,
@@ -164,7 +164,8 @@ def control_sigma(base: Analysis) -> float:
     options = dense_options(future, recovery, base.cost)
     sigma, _, _ = fit_sigma(lambda s: options.graph(s, params.prune_threshold),
                             params.jump_rate / params.fps,
-                            choose_sigma(base.cost, 1.0, params.p), fallback=fallback)
+                            choose_sigma(base.cost, 1.0, params.p), fallback=fallback,
+                            tick=tick)
     return sigma
 
 
@@ -188,7 +189,8 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
     report("future cost", 2, 4)
     fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
     report("probabilities", 3, 4)
-    choice = transition_graph(d, cost, cost_p, fut, unit, params)
+    choice = transition_graph(d, cost, cost_p, fut, unit, params,
+                              tick=lambda: report("probabilities", 3, 4))
     prims = primitives if primitives is not None else primitive_loops(
         cost, params.loop_candidates, min_length=params.min_gap)
     if loops is None:
@@ -201,7 +203,8 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
 
 
 def transition_graph(d: np.ndarray, cost: np.ndarray, cost_p: np.ndarray, fut: FutureCost,
-                     unit: float, params: TextureParams) -> "GraphChoice":
+                     unit: float, params: TextureParams,
+                     tick: Callable[[], None] = lambda: None) -> "GraphChoice":
     """The pruned graph of a solved future cost (dense): ``unit`` is (mean C)^p. A jump's score is its filtered cost C[i -> j]: adding the plain distance
     of the frame shown to the one expected, D[i+1, j], measured no better on the quality
     benchmark, and C alone is what the sparse mode keeps too."""
@@ -209,7 +212,8 @@ def transition_graph(d: np.ndarray, cost: np.ndarray, cost_p: np.ndarray, fut: F
     future = fut.matrix(cost_p, params.alpha)
     recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
     step = float(np.mean(np.diagonal(d, 1))) if n > 1 else 0.0
-    return choose_graph(dense_options(future, recovery, cost), unit, fut.min_cost, params, step)
+    return choose_graph(dense_options(future, recovery, cost), unit, fut.min_cost, params, step,
+                        tick)
 
 
 @dataclass(frozen=True)
@@ -223,23 +227,25 @@ class GraphChoice:
 
 
 def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
-                 params: TextureParams, step: float) -> GraphChoice:
+                 params: TextureParams, step: float,
+                 tick: Callable[[], None] = lambda: None) -> GraphChoice:
     """The one rule every path uses (batch, incremental dense and sparse, regions). Free play
     at a ``params.jump_rate`` uses the selection rule (:mod:`installation.texture.selection`:
     only good jumps, as often as asked; ``step`` is the clip's mean distance between
     consecutive frames, a running sum in the incremental analyzer). An explicit
     ``params.sigma`` (a control table: :func:`control_sigma`), or rate 0 (sigma from
-    ``sigma_multiple`` in units of C), is the paper's rule: P ~ exp(-F / sigma), pruned."""
+    ``sigma_multiple`` in units of C), is the paper's rule: P ~ exp(-F / sigma), pruned.
+    ``tick`` is called after each graph a fit tries (a supervised part's heartbeat)."""
     fallback = int(np.argmin(min_cost)) if min_cost.size else 0
     if params.sigma is None and params.jump_rate > 0:
         target = params.jump_rate / params.fps
-        sel = fit_selection(options, target, step, fallback=fallback)
+        sel = fit_selection(options, target, step, fallback=fallback, tick=tick)
         if sel is not None:
             return GraphChoice(sel.graph, sel.per_frame * params.fps,
                                selection=(sel.limit, sel.probability))
         # no jump is safe to select: the paper's rule, whose future cost knows the way out
         sigma, graph, per_frame = fit_sigma(lambda s: options.graph(s, params.prune_threshold),
-                                            target, unit, fallback=fallback)
+                                            target, unit, fallback=fallback, tick=tick)
         return GraphChoice(graph, per_frame * params.fps, sigma=sigma)
     sigma = params.sigma if params.sigma is not None else unit * params.sigma_multiple ** params.p
     graph = options.graph(sigma, params.prune_threshold)

@@ -167,15 +167,17 @@ STEPS = 16  # bisection steps at most (each one graph and one rate)
 
 
 def fit_sigma(build: Callable[[float], TransitionGraph], target: float, unit: float,
-              start: int = 0, fallback: int = 0) -> tuple[float, TransitionGraph, float]:
+              start: int = 0, fallback: int = 0, tick: Callable[[], None] = lambda: None
+              ) -> tuple[float, TransitionGraph, float]:
     """(sigma, graph, rate): the graph ``build(sigma)`` of the paper's rule whose random play
     jumps ``target`` times per frame, or the closest one.
 
     The rate is not monotone in sigma: a tiny sigma follows the cheapest policy (which jumps
     wherever a loop pays), a huge one spreads every row evenly. So a coarse log grid (``GRID``
     x ``unit``) brackets the target, and a log-bisection refines it to 2%. Where no sigma
-    reaches the target, the grid's closest is the answer."""
+    reaches the target, the grid's closest is the answer. ``tick`` after each graph."""
     def evaluate(sigma: float):
+        tick()
         g = build(sigma)
         return sigma, g, jump_rate_per_frame(g, start, fallback)
 

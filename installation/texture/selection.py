@@ -19,6 +19,7 @@ jumps, but a lower one can force the last frame's jump, which may be worse still
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -104,7 +105,8 @@ def mean_score(options: JumpOptions, graph: TransitionGraph, start: int, fallbac
 
 
 def fit_selection(options: JumpOptions, target: float, step: float, start: int = 0,
-                  fallback: int = 0) -> Selection | None:
+                  fallback: int = 0, tick: Callable[[], None] = lambda: None
+                  ) -> Selection | None:
     """The selection that jumps ``target`` times per frame with the least visible jumps.
 
     ``step`` is the clip's typical distance between consecutive frames: jumps scoring above
@@ -126,6 +128,7 @@ def fit_selection(options: JumpOptions, target: float, step: float, start: int =
         max(cap, 1e-12) * 1e-3, max(cap, 1e-12), LIMITS)
 
     def evaluate(limit: float, q: float) -> Selection | None:
+        tick()  # each graph: a heartbeat for a supervised caller
         g = selection_graph(options, limit, q)
         if g is None:
             return None

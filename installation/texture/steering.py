@@ -10,6 +10,8 @@ up front, so a change of control switches tables at once.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import math
 
 import numpy as np
@@ -65,23 +67,30 @@ class SteeringTables:
 
     def __init__(self, base: Analysis, velocity: np.ndarray | None = None,
                  ranges: list[tuple[int, int]] | None = None, range_weight: float = 4.0,
-                 direction_weight: float = 4.0):
+                 direction_weight: float = 4.0, beat: Callable[[], None] = lambda: None):
+        """``beat`` is called after each table (a supervised part's heartbeat: a clip's
+        tables take a while on a slow machine)."""
         self.base = base
         unit = mean_cost(base.cost_p)
         self.ranges = ranges if ranges is not None else even_ranges(base.n, 4)
         for a, b in self.ranges:
             if not 0 <= a <= b < base.n:
                 raise ValueError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
-        sigma = control_sigma(base)
-        self.by_range = [with_penalty(base, range_penalty(base.n, a, b, range_weight, unit),
-                                      sigma) for a, b in self.ranges]
+        sigma = control_sigma(base, beat)
+
+        def table(penalty: np.ndarray) -> Analysis:
+            analysis = with_penalty(base, penalty, sigma)
+            beat()
+            return analysis
+
+        self.by_range = [table(range_penalty(base.n, a, b, range_weight, unit))
+                         for a, b in self.ranges]
         self.by_direction = []
         if velocity is not None:
             if len(velocity) != base.n:
                 raise ValueError("one velocity per frame is needed")
-            self.by_direction = [with_penalty(base, direction_penalty(velocity, u,
-                                                                      direction_weight, unit),
-                                              sigma) for u in COMPASS]
+            self.by_direction = [table(direction_penalty(velocity, u, direction_weight, unit))
+                                 for u in COMPASS]
 
     def select(self, mode: str, vector: tuple[float, float] | None) -> tuple[str, Analysis]:
         """(key, analysis) for a steering setting; the key changes exactly when the table does."""
