@@ -3,7 +3,7 @@
 Each frame is uploaded once and then drawn from its layer for as long as it stays in the cache,
 so a video texture that keeps revisiting the same frames costs no upload at all. Frames arrive
 as BGR uint8 (OpenCV's order) and are stored as RGBA8, the layout GPUs keep textures in: an
-RGB8 upload makes the driver repack every texel (DESIGN.md measured 13x slower; here
+RGB8 upload makes the driver repack every texel (on llvmpipe about 13x slower; here
 benchmarks/render.py measures a plain RGB8 write at about 1.8x our cvtColor plus RGBA8 write).
 """
 from __future__ import annotations

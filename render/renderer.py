@@ -42,8 +42,8 @@ class RegionLayer:
     (a, b) itself. A jump's fade moves both a and b on by one frame each output frame (the old
     sequence continues while the new one fades in), so the correspondence between them stays
     that of the jump's first pair (exactly so for steady motion): callers pass that first pair
-    for every frame of the fade, and the flow is computed once per jump, not once per frame
-    (issue 4). The current a and b are warped along it.
+    for every frame of the fade, and the flow is computed once per jump, not once per frame.
+    The current a and b are warped along it.
 
     ``opacity`` scales the region's mask: the layer is laid over what is below it with
     ``mask * opacity`` (a clip change fades a whole second set of layers in with it).

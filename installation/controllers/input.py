@@ -1,7 +1,7 @@
 """The controller the installation listens to: hot-plug, reading with deadlines, a neutral
 state whenever there is no controller.
 
-Why it is built this way (see DESIGN.md, "Devices: what goes wrong in the field"):
+Why it is built this way (what real game controllers do in the field):
 
 * hidapi's ``read()`` blocks forever unless the device is non-blocking, so every device is
   opened non-blocking and read with ``timeout_ms`` (a deadline), in a background thread for a

@@ -1,7 +1,7 @@
 """User-control terms: extra per-destination costs added to C^p before the future-cost step.
 
 Range control (a target range S of frames) makes the chain head for S and stay there; the
-direction term (issue 6) compares each frame's velocity with a wanted direction. One future-cost
+direction term compares each frame's velocity with a wanted direction. One future-cost
 table is solved per control setting, so a change of control switches tables at once.
 """
 from __future__ import annotations
