@@ -1,4 +1,4 @@
-"""Decode time per controller report (issue 6 benchmark, the decode part).
+"""Decode time per controller report (the controller benchmark's decode part).
 
 ``decode_time_per_report()`` returns microseconds per report for three stages on the committed
 DS4 fixture (64-byte report 1, 76 fields of which 21 are controls): the raw decode

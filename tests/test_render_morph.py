@@ -1,4 +1,4 @@
-"""A morph computes one optical flow per jump, not one per frame of the jump's fade (issue 4).
+"""A morph computes one optical flow per jump, not one per frame of the jump's fade.
 
 The clip is a steady pan, so after a jump the old and the new sequence stay the same distance
 apart for the whole fade: the flow of the jump's first pair holds for every later pair, and the
