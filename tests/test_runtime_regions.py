@@ -59,7 +59,9 @@ def test_a_region_file_in_the_config_shapes_the_live_clip(tmp_path, fixture_clip
         if show is not None and show.region_ids == [1, 2] and not masks:
             masks.extend(show.masks)
 
-    gallery = Gallery(cfg, seconds=9.0, on_frame=on_frame)
+    # long enough for the finished clip too: the masks are the point here, not how soon the
+    # live clip's regions play (the test above bounds that)
+    gallery = Gallery(cfg, seconds=16.0, on_frame=on_frame)
     assert gallery.run() == 0
     assert len(masks) == 3, "the regions of the file never played"  # background + 2
     h, w = masks[1].shape
