@@ -235,7 +235,7 @@ def test_the_live_part_gives_up_on_a_clip_whose_analysis_raises(tmp_path, fixtur
     class Snapshot:
         playable, frames = True, 3
 
-    def analysis():
+    def analysis(report=None):  # IncrementalAnalyzer.analysis(report)
         raise FloatingPointError("every frame is the same")
     clip.analyzer.snapshot, clip.analyzer.analysis = Snapshot(), analysis
     part = LiveAnalysisPart(settings, (W, H), clock=Clock())
