@@ -20,7 +20,7 @@ from runtime_helpers import gallery_config
 def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_clips):
     cfg = gallery_config(
         tmp_path, f"replay:{fixture_clips['two_pendulums']}",
-        recording='seconds = 8\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+        recording='seconds = 12\ntrigger = "motion"\nmotion_threshold = 0.005\n'
                   'cooldown_seconds = 600',
         texture='regions = "auto"')
     seen = []
@@ -30,7 +30,9 @@ def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_cl
         if show is not None and show.clip_id.startswith("live-") and show.region_ids:
             seen.append((g.camera.recording, show.region_ids, show.masks is not None))
 
-    gallery = Gallery(cfg, seconds=9.0, on_frame=on_frame)
+    # 12 s of recording: regions are found after 2 s, then three analyzers (the clip, two
+    # regions) and their steering tables share two cores with the camera and the display
+    gallery = Gallery(cfg, seconds=13.0, on_frame=on_frame)
     assert gallery.run() == 0
     assert seen, "the live clip never played with regions"
     recording, ids, masked = seen[0]
