@@ -20,6 +20,7 @@ import numpy as np
 from .blit import Blit
 from .context import GLContext, check_gl
 from .flow import FlowCache
+from .gl_owner import GLOwner
 from .frame_cache import FrameCache, FrameKey, FrameProvider
 from .geometry import place
 from .programs import build_program, set_uniforms
@@ -79,7 +80,7 @@ def _no_provider(clip_id: str, index: int) -> np.ndarray:
                    "has no frame_provider")
 
 
-class Renderer:
+class Renderer(GLOwner):
     """Draws lists of :class:`RegionLayer` on a GL context and reads the result back.
 
     ``frame_provider(clip_id, index)`` returns a BGR uint8 frame of ``source_size`` (w, h); it
@@ -103,7 +104,7 @@ class Renderer:
         self.placement = place(self.source_size, self.output_size, fit)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 4), np.uint8)
         self.provider = frame_provider or _no_provider
-        self._resources: list = []
+        GLOwner.__init__(self)
         self._tile_objects: list = []
         try:
             self.frames = self._own(FrameCache(self.ctx, self.source_size, cache_bytes))
@@ -123,10 +124,6 @@ class Renderer:
         except BaseException:
             self.release()
             raise
-
-    def _own(self, resource):
-        self._resources.append(resource)
-        return resource
 
     def _target(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
         texture = self._own(self.ctx.texture(size, 4))
@@ -221,17 +218,5 @@ class Renderer:
             resource.release()
         self._tile_objects.clear()
 
-    def release(self) -> None:
-        """Release every GL object the renderer made (not the context); safe to call twice."""
-        if self._resources:  # moderngl rebinds the bound framebuffer later: not a deleted one
-            self.ctx.detect_framebuffer(0).use()
+    def _release_more(self) -> None:
         self._release_tiles()
-        for resource in reversed(self._resources):
-            resource.release()
-        self._resources.clear()
-
-    def __enter__(self) -> "Renderer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()

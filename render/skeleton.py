@@ -15,6 +15,7 @@ import numpy as np
 import moderngl
 
 from .context import GLContext, check_gl
+from .gl_owner import GLOwner
 
 SKY = (0.62, 0.74, 0.86)
 GROUND = (0.30, 0.33, 0.30)
@@ -69,7 +70,7 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
     return m
 
 
-class SkeletonRenderer:
+class SkeletonRenderer(GLOwner):
     """Draws one pose per :meth:`draw` into an offscreen target of ``size`` (w, h).
 
     ``parents``: per joint, its parent's index or -1. ``height``: the figure's size in its
@@ -93,7 +94,7 @@ class SkeletonRenderer:
                                       40.0 * self.height)
         self.view_proj = np.eye(4)
         self._readback = np.empty((self.size[1], self.size[0], 3), np.uint8)
-        self._resources: list = []
+        GLOwner.__init__(self)
         try:
             self._color = self._own(self.ctx.renderbuffer(self.size, 4))
             self._depth = self._own(self.ctx.depth_renderbuffer(self.size))
@@ -108,10 +109,6 @@ class SkeletonRenderer:
         except BaseException:
             self.release()
             raise
-
-    def _own(self, resource):
-        self._resources.append(resource)
-        return resource
 
     def camera(self, target) -> np.ndarray:
         """Aim at ``target`` (3,); returns and keeps the view-projection matrix."""
@@ -210,16 +207,3 @@ class SkeletonRenderer:
                                    axis=1))
         return np.concatenate(tris)
 
-    def release(self) -> None:
-        """Release the GL objects (not the context); safe to call twice."""
-        if self._resources:
-            self.ctx.detect_framebuffer(0).use()
-        for resource in reversed(self._resources):
-            resource.release()
-        self._resources.clear()
-
-    def __enter__(self) -> "SkeletonRenderer":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
