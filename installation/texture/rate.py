@@ -8,8 +8,10 @@ landing frames instead: from a landing distribution y, the frames played before 
 are x = y (I - S)^-1 (S the successor part: x_i = y_i + r_{i-1} x_{i-1}, one linear recurrence,
 solved by a doubling scan in log2 N vector steps), and the next landing distribution is x J
 (J the jump part). The rate is then sum(y) / sum(x) at the fixed point: one over the mean run.
-A few tens of iterations suffice, since the embedded chain mixes in a few jumps; each costs
-O(E log N) vector work, so a bisection over the selection temperature is cheap and exact.
+The fixed point is found on the embedded chain itself, built once as a small matrix over the
+landing frames and stepped (then squared where it settles slowly): exact also where jumps are
+rare or periodic. Beyond ``EXACT_STATES`` landing frames the landing distribution is iterated
+through the doubling scan instead, each step O(E log N) vector work.
 """
 from __future__ import annotations
 
