@@ -5,7 +5,9 @@ width, height, fps, frames, per-frame timestamps in seconds from the first frame
 folders with a valid meta.json and a video whose structure matches it (RIFF size, index of as many
 frames as meta.json says; see :func:`capture.avi.check`, cheap enough for a scan every few
 seconds, no decoding) are clips; a folder that looks damaged is reported in
-``problems`` (and logged) and skipped, never fatal. Opening a library first recovers recordings that a crash
+``problems`` (and logged) and skipped, never fatal. A clip recorded with depth has
+``STORE/NAME/depth/NNNNNN.png`` and ``"depth": {"units": "mm", "frames": N}`` in meta.json
+(see :mod:`capture.depth_frames`); it is only a clip while exactly N depth frames are there. Opening a library first recovers recordings that a crash
 left behind (see :mod:`capture.partial`).
 
 The default store is ``$VT_STORE`` or else ``~/.local/share/video-texture/clips``.
@@ -16,10 +18,11 @@ import json
 import logging
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from capture.avi import check as check_avi
 from capture.clip_file import ClipError
+from capture.depth_frames import UNITS as DEPTH_UNITS, depth_count
 from capture.durable import fsync_dir, tree_bytes
 from capture.partial import META, PREFIX, VIDEO, drop_leftovers, is_locked, recover
 
@@ -43,6 +46,11 @@ class ClipInfo:
     created: str  # ISO 8601, UTC
     recovered: bool  # True when rebuilt from an interrupted recording
     size_bytes: int
+    depth_frames: int = 0  # one per video frame when the clip has depth, else 0
+
+    @property
+    def has_depth(self) -> bool:
+        return self.depth_frames > 0
 
     @property
     def video(self) -> str:
@@ -81,7 +89,26 @@ def read_clip(folder: str) -> ClipInfo:
     if problem is not None:
         raise ClipError(f"{folder}: {VIDEO} {problem}; remove the clip or restore it from a "
                         f"backup")
+    if "depth" in meta:
+        return replace(info, depth_frames=_depth_frames(folder, meta["depth"], info.frames))
     return info
+
+
+def _depth_frames(folder: str, declared, frames: int) -> int:
+    """The depth frame count of a clip whose meta.json declares depth, after checking that
+    the declaration is sane and the depth folder holds exactly one frame per video frame."""
+    try:
+        units, count = declared["units"], int(declared["frames"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ClipError(f"{folder}: {META} garbles its depth entry ({exc!r})")
+    if units != DEPTH_UNITS or count != frames:
+        raise ClipError(f"{folder}: {META} declares depth in {units!r} for {count} frames; "
+                        f"a clip's depth is in {DEPTH_UNITS!r}, one per video frame ({frames})")
+    found = depth_count(folder)
+    if found != count:
+        raise ClipError(f"{folder}: {count} depth frames declared, {found} found; remove the "
+                        f"clip or restore it from a backup")
+    return count
 
 
 class ClipLibrary:

@@ -2,9 +2,11 @@
 
 It lives in ``STORE/.recording-NAME/``: ``partial.json`` (what the recording is), ``video.avi``
 (appended frame by frame, see :mod:`capture.avi`), ``timestamps.txt`` (one line per frame) and a
-``lock`` file held with ``flock`` for as long as its process lives. ``sync()`` runs at least once
-a second: the video first, then the timestamps, so every timestamp line names a frame that is on
-disk, and a crash loses at most the last second. The leading dot keeps it out of every listing;
+``lock`` file held with ``flock`` for as long as its process lives; a recording with depth adds
+``depth/NNNNNN.png`` (see :mod:`capture.depth_frames`). ``sync()`` runs at least once a second:
+the video first, then the depth, then the timestamps, so every timestamp line names a frame that
+is on disk, and a crash loses at most the last second. A crash can leave the video and the depth
+at different lengths; recovery keeps the frames both have. The leading dot keeps it out of every listing;
 :func:`recover` turns an unlocked one into a shorter whole clip (or leaves it for a later try
 when even that cannot be written), or removes it when it holds no complete frame.
 """
@@ -20,7 +22,9 @@ from datetime import datetime, timezone
 
 import numpy as np
 
+from capture import depth_frames
 from capture.avi import AviWriter, read_header, repair
+from capture.depth_frames import DepthWriter
 from capture.durable import fsync_dir, write_json
 
 PREFIX = ".recording-"
@@ -29,10 +33,11 @@ _PLAN, _TIMES, _LOCK = "partial.json", "timestamps.txt", "lock"
 
 
 class PartialClip:
-    """An open recording folder. ``open_file`` opens the video; tests pass one that fills up."""
+    """An open recording folder. ``open_file`` opens the video and the depth files; tests pass
+    one that fills up. ``depth=True`` records a depth frame with every video frame."""
 
     def __init__(self, store: str, name: str, *, width: int, height: int, fps: float,
-                 source: str, open_file: Callable = open):
+                 source: str, depth: bool = False, open_file: Callable = open):
         self.store, self.name = store, name
         self.folder = os.path.join(store, PREFIX + name)
         os.mkdir(self.folder)  # fails if another recording of that name is running
@@ -40,19 +45,30 @@ class PartialClip:
         fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         self.plan = dict(name=name, source=source, width=width, height=height, fps=fps,
                          created=datetime.now(timezone.utc).isoformat(timespec="milliseconds"))
+        if depth:  # only then: a colour-only plan stays exactly what it was
+            self.plan["depth"] = True
         write_json(os.path.join(self.folder, _PLAN), self.plan)
         self._video_file = open_file(os.path.join(self.folder, VIDEO), "wb")
         self._times = open(os.path.join(self.folder, _TIMES), "w")
         self.video = AviWriter(self._video_file, width, height, fps)
+        self.depth = DepthWriter(self.folder, open_file=open_file) if depth else None
         self.timestamps: list[float] = []
 
-    def append(self, jpeg: bytes, timestamp: float) -> None:
+    def append(self, jpeg: bytes, timestamp: float, depth_png: bytes | None = None) -> None:
+        """One frame: its JPEG, and its depth PNG when the recording has depth."""
+        if (depth_png is None) != (self.depth is None):
+            raise ValueError("a recording with depth needs a depth frame with every frame, "
+                             "and one without takes none")
         self.video.add(jpeg)
+        if self.depth is not None:
+            self.depth.add_encoded(depth_png)
         self.timestamps.append(timestamp)
         self._times.write(f"{timestamp!r}\n")
 
     def sync(self) -> None:
         self.video.sync()
+        if self.depth is not None:
+            self.depth.sync()
         self._times.flush()
         os.fsync(self._times.fileno())
 
@@ -86,6 +102,8 @@ def _finalize(folder: str, plan: dict, timestamps: list[float], *, recovered: bo
     t0 = timestamps[0] if timestamps else 0.0
     meta = dict(plan, frames=len(timestamps), video=VIDEO, codec="MJPG", recovered=recovered,
                 timestamps=[round(t - t0, 6) for t in timestamps])
+    if meta.pop("depth", False):
+        meta["depth"] = dict(units=depth_frames.UNITS, frames=len(timestamps))
     write_json(os.path.join(folder, META), meta)
     drop_leftovers(folder)
     return folder
@@ -227,9 +245,15 @@ def recover(folder: str, store: str) -> tuple[str | None, str]:
         except FileNotFoundError:
             timestamps = []
         # every whole frame is kept: the video is synced before its timestamps, and a lost or
-        # garbled timestamps file must not cost the frames themselves
+        # garbled timestamps file must not cost the frames themselves; with depth, a frame is
+        # whole when both its picture and its depth are, so the longer of the two is cut
+        has_depth = plan.get("depth") or os.path.isdir(depth_frames.depth_folder(folder))
+        limit = depth_frames.whole_count(folder) if has_depth else math.inf
         kept = repair(os.path.join(folder, VIDEO), plan["width"], plan["height"],
-                      plan["fps"], math.inf)
+                      plan["fps"], limit)
+        if has_depth:
+            depth_frames.trim(folder, kept)
+            plan = dict(plan, depth=True)
         if not kept:
             shutil.rmtree(folder, ignore_errors=True)
             return None, f"removed partial recording {folder}: no complete frame"

@@ -2,7 +2,8 @@
 
 ``write()`` hands the frame to the subscribers straight away (the analyzer must not wait for the
 disk), then queues it for a writer thread that encodes JPEG (OpenCV releases the GIL, so on two
-cores encoding runs beside capture) and appends it to the partial clip, syncing every
+cores encoding runs beside capture), and a PNG of its depth when the clip records depth, and
+appends them to the partial clip, syncing every
 ``sync_interval`` seconds. The queue is short: if the disk or encoder falls behind, ``write()``
 blocks rather than losing frames or memory.
 
@@ -24,6 +25,7 @@ from datetime import datetime
 import cv2
 import numpy as np
 
+from capture.depth_frames import encode_depth
 from capture.errors import DiskFull
 from capture.frame import Frame
 from capture.library import ClipInfo, ClipLibrary, check_name
@@ -58,6 +60,7 @@ class Recorder:
         self._end_callbacks: list[Callable[[], None]] = []
         self._partial: PartialClip | None = None
         self._size = (0, 0)
+        self._depth = False
         self._count = 0
 
     # -- consumers ----------------------------------------------------------------------------
@@ -90,17 +93,24 @@ class Recorder:
     def frames_written(self) -> int:
         return self._count
 
+    @property
+    def records_depth(self) -> bool:
+        return self._depth
+
     def start(self, name: str | None = None, *, fps: float, size: tuple[int, int],
-              source: str) -> "Recorder":
-        """Begin a clip; ``size`` is (width, height). The name defaults to the local time."""
+              source: str, depth: bool = False) -> "Recorder":
+        """Begin a clip; ``size`` is (width, height). The name defaults to the local time.
+        ``depth=True`` records every frame's depth too: each written frame must carry one."""
         if self._partial is not None:
             raise RuntimeError("a recording is already running; finish() or abort() it first")
         name = name or datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
         check_name(name)  # before anything is written: a clip the library cannot list is lost
         self._final_name = name
         self._partial = PartialClip(self.library.root, name, width=size[0], height=size[1],
-                                    fps=fps, source=source, open_file=self._open_file)
+                                    fps=fps, source=source, depth=depth,
+                                    open_file=self._open_file)
         self._size = size
+        self._depth = depth
         self._count = 0
         self._error: Exception | None = None
         self._pending: queue.Queue = queue.Queue(self._queue_frames)
@@ -109,7 +119,8 @@ class Recorder:
         return self
 
     def write(self, frame: Frame | np.ndarray) -> int:
-        """Record one frame (BGR uint8 of the clip's size); returns its index in the clip."""
+        """Record one frame (BGR uint8 of the clip's size; a :class:`Frame` with its depth,
+        uint16 of the same size, when the clip records depth); returns its index in the clip."""
         if self._partial is None:
             raise RuntimeError("not recording; call start() first")
         self._raise_if_failed()
@@ -118,7 +129,13 @@ class Recorder:
         if image.shape != (self._size[1], self._size[0], 3) or image.dtype != np.uint8:
             raise ValueError(f"frame of shape {image.shape} {image.dtype} does not fit a "
                              f"{self._size[0]}x{self._size[1]} BGR uint8 clip")
-        clip_frame = Frame(self._count, timestamp, image)
+        depth = frame.depth if isinstance(frame, Frame) else None
+        if self._depth and (depth is None or depth.shape != image.shape[:2]
+                            or depth.dtype != np.uint16):
+            got = "no depth" if depth is None else f"depth {depth.shape} {depth.dtype}"
+            raise ValueError(f"this clip records depth: every frame needs an HxW uint16 depth "
+                             f"of its picture's size, this one has {got}")
+        clip_frame = Frame(self._count, timestamp, image, depth if self._depth else None)
         self._count += 1
         for callback in list(self._subscribers):
             callback(clip_frame)
@@ -171,7 +188,8 @@ class Recorder:
                 ok, jpeg = cv2.imencode(".jpg", frame.image, self._jpeg)
                 if not ok:
                     raise RuntimeError(f"JPEG encoding failed for frame {frame.index}")
-                partial.append(jpeg.tobytes(), frame.timestamp)
+                png = encode_depth(frame.depth) if frame.depth is not None else None
+                partial.append(jpeg.tobytes(), frame.timestamp, png)
                 if self._clock() - last_sync >= self._sync_interval:
                     partial.sync()
                     last_sync = self._clock()
