@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import moderngl
 
-from .geometry import Placement
+from .geometry import Placement, place
 from .programs import fullscreen_program
 
 
@@ -33,6 +33,12 @@ class Blit:
         texture.use(0)
         self._ctx.disable(moderngl.BLEND)
         self._vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def present(self, texture: moderngl.Texture, screen: moderngl.Framebuffer,
+                flip: bool) -> None:
+        """Show a whole picture on a window's ``screen``, letterboxed to its size. ``flip``:
+        the texture holds the picture top row first (an upload), not as GL drew it."""
+        self.draw(texture, screen, place(texture.size, screen.size, "letterbox"), flip=flip)
 
     def release(self) -> None:
         self._vao.release()

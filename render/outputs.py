@@ -167,8 +167,10 @@ class WindowOutput(Output):
         return self.context.should_close
 
     def write(self, frame: Renderer) -> None:
-        if not isinstance(frame, Renderer):
-            raise TypeError("WindowOutput shows a Renderer's output; pass the renderer")
+        """``frame``: whatever can ``present(screen)`` its last picture (a
+        :class:`~render.renderer.Renderer`, a :class:`~render.skeleton.SkeletonRenderer`)."""
+        if not callable(getattr(frame, "present", None)):
+            raise TypeError("WindowOutput shows a renderer's output; pass the renderer")
         self.pacer.wait()
         frame.present(self.context.screen())
         self.context.swap()

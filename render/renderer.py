@@ -210,8 +210,7 @@ class Renderer(GLOwner):
     def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
         """Draw the last output into ``framebuffer`` (a window's screen), letterboxed to its
         size; ``flip`` because a window's first row is the bottom of the screen."""
-        placement = place(self.output_size, framebuffer.size, "letterbox")
-        self._blit.draw(self.output_texture, framebuffer, placement, flip=flip)
+        self._blit.present(self.output_texture, framebuffer, flip=flip)
 
     def _release_tiles(self) -> None:
         for resource in reversed(self._tile_objects):

@@ -1,4 +1,4 @@
-"""A stick figure on a ground grid: motion capture joints drawn headless, for videos.
+"""A stick figure on a ground grid: motion capture joints drawn for videos and live windows.
 
 Takes plain data: joint positions ``(J, 3)`` in the capture's own units with +y up, and each
 joint's parent (-1 for the root). Bones are thin ribbons that face the camera, joints small
@@ -7,13 +7,15 @@ squares, both flat-coloured; the ground is a plane at ``ground_y`` with grid lin
 side, from a fixed direction, at a distance that scales with the skeleton's ``height``; by
 default it follows the root's ground position, so the figure stays in the middle and the grid
 moves under it. Colours are exact (no lighting, no blending, no multisampling), so tests can
-find the figure by colour. :meth:`read` gives BGR uint8, top row first, for the video outputs.
+find the figure by colour. :meth:`read` gives BGR uint8, top row first, for the video outputs;
+:meth:`present` shows the picture in a window (``render.WindowOutput``).
 """
 from __future__ import annotations
 
 import numpy as np
 import moderngl
 
+from .blit import Blit
 from .context import GLContext, check_gl
 from .gl_owner import GLOwner
 
@@ -96,7 +98,7 @@ class SkeletonRenderer(GLOwner):
         self._readback = np.empty((self.size[1], self.size[0], 3), np.uint8)
         GLOwner.__init__(self)
         try:
-            self._color = self._own(self.ctx.renderbuffer(self.size, 4))
+            self._color = self._own(self.ctx.texture(self.size, 4))
             self._depth = self._own(self.ctx.depth_renderbuffer(self.size))
             check_gl(self.ctx, f"a {self.size[0]}x{self.size[1]} skeleton target")
             self._fbo = self._own(self.ctx.framebuffer(color_attachments=[self._color],
@@ -106,6 +108,7 @@ class SkeletonRenderer(GLOwner):
             self._buffer = self._own(self.ctx.buffer(reserve=1 << 16, dynamic=True))
             self._vao = self._own(self.ctx.vertex_array(
                 self._program, [(self._buffer, "3f 3f", "in_position", "in_color")]))
+            self._blit = self._own(Blit(self.ctx))
         except BaseException:
             self.release()
             raise
@@ -155,6 +158,11 @@ class SkeletonRenderer(GLOwner):
         self.ctx.enable(moderngl.DEPTH_TEST)
         self._vao.render(moderngl.TRIANGLES, vertices=len(figure), first=6 + len(grid))
         self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def present(self, screen: moderngl.Framebuffer) -> None:
+        """Show the last drawn picture on a window's ``screen`` (live playback), letterboxed;
+        GL drew it bottom row first, as a window wants it."""
+        self._blit.present(self._color, screen, flip=False)
 
     def read(self) -> np.ndarray:
         """The last drawn picture as BGR uint8 (h, w, 3), top row first."""

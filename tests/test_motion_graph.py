@@ -220,3 +220,35 @@ def test_the_predicted_root_of_every_move_is_where_playing_it_puts_the_root():
         assert np.allclose(played, np.array(roots), atol=1e-6) and node == w.node
         assert np.allclose(place, w.place, atol=1e-9)
     assert jumps >= 10
+
+
+@pytest.mark.realtime
+def test_play_walks_live_in_a_window_and_the_stick_turns_it(tmp_path, display):
+    """``--play`` under Xvfb: the recorded stream holds the stick right from 0.5 s to 3.5 s,
+    replayed in real time while the window shows the walk; the heading turns right while it
+    is held (less sharply than offline: the live stick acts half a second late)."""
+    bvh = tmp_path / "w.bvh"
+    bvh.write_text(walker()[0])
+    stream = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+    res = run_cli("motion", str(bvh), "--frames", "120", "--play", "--controller",
+                  f"replay:{stream}", "--sequence-out", str(tmp_path / "s.json"), "--json")
+    assert res.returncode == 0, res.stderr
+    assert "played 120 frames live" in res.stderr
+    assert json.loads(res.stdout)["frames"] == 120
+    root = np.array(json.loads((tmp_path / "s.json").read_text())["root"])
+    ahead = root[10:] - root[:-10]
+    yaw = np.degrees(np.unwrap(np.arctan2(ahead[:, 0], ahead[:, 1])))
+    assert yaw[100] - yaw[30] < -45
+
+
+def test_play_without_a_display_or_with_a_path_is_one_line(tmp_path, monkeypatch):
+    bvh = tmp_path / "w.bvh"
+    bvh.write_text(walker()[0])
+    monkeypatch.delenv("DISPLAY", raising=False)
+    res = run_cli("motion", str(bvh), "--frames", "10", "--play")
+    assert res.returncode == 2 and "no display" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    (tmp_path / "p.json").write_text('{"points": [[0, 0], [100, 0]]}')
+    res = run_cli("motion", str(bvh), "--frames", "10", "--play", "--path",
+                  str(tmp_path / "p.json"))
+    assert res.returncode == 2 and "give one of them" in res.stderr

@@ -64,5 +64,10 @@ def _range(low, high, above: bool, below: bool) -> str:
     return " and ".join(parts)
 
 
+def monitor_choice(text: str) -> int | str:
+    """``--monitor 1`` is the second monitor; any other text is part of a monitor's name."""
+    return int(text) if text.isdigit() else text
+
+
 positive_seconds = number(float, 0, 366 * 24 * 3600, above=True)  # every --seconds: up to a year
 rng_seed = number(int, 0, 2**32 - 1)  # what numpy's generators take

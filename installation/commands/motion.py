@@ -8,13 +8,13 @@ import os
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, monitor_choice, number, rng_seed
 from installation.errors import UserError
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
-from installation.motion.synthesis import (Path, Walker, fit_path, output_motion, random_walk,
-                                           steer_walk)
+from installation.motion.synthesis import (Path, Steering, Walker, fit_path, output_motion,
+                                           random_walk, steer_walk)
 from installation.offline.synth import write_json
 
 MAX_FRAMES = 1_000_000
@@ -57,9 +57,17 @@ def read_path(path: str) -> Path:
     return Path(points)
 
 
+def stick_direction(steering) -> tuple[float, float] | None:
+    """The stick (x right, y down) as a unit (right, forward), or None at rest."""
+    v = steering.vector
+    if v is None:
+        return None
+    n = math.hypot(*v)
+    return (v[0] / n, -v[1] / n)
+
+
 def stick_reader(spec: str, fps: float):
-    """Output frame t reads the controller at t / fps (offline, as synth does); the stick
-    (x right, y down) comes out as a unit (right, forward), or None at rest."""
+    """Output frame t reads the controller at t / fps (offline, as synth does)."""
     from installation.controllers import SteeringMapper, open_controller
     now = [0.0]
     ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
@@ -67,11 +75,7 @@ def stick_reader(spec: str, fps: float):
 
     def stick(t: int):
         now[0] = t / fps
-        v = mapper.update(ctl.poll()).vector
-        if v is None:
-            return None
-        n = math.hypot(*v)
-        return (v[0] / n, -v[1] / n)
+        return stick_direction(mapper.update(ctl.poll()))
     return ctl, stick
 
 
@@ -81,6 +85,9 @@ def run_motion(args: argparse.Namespace) -> int:
         if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
             raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
                             f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
+    if args.play and args.path:
+        raise UserError("--play is steered by --controller as it plays; --path is followed "
+                        "offline: give one of them")
     takes = load_takes(args.bvh)
     fps = takes.motions[0].fps
     k = max(2, int(round(args.window * fps)))
@@ -95,7 +102,11 @@ def run_motion(args: argparse.Namespace) -> int:
     horizon, commit = int(HORIZON_SECONDS * fps), int(COMMIT_SECONDS * fps)
     rng = np.random.default_rng(args.seed)
     path = read_path(args.path) if args.path else None
-    if path is not None:
+    if args.play:
+        from installation.commands.motion_play import play_live
+        play_live(walker, args.frames, Steering(walker, horizon, commit, rng), args.controller,
+                  fps, fullscreen=args.fullscreen, monitor=args.monitor)
+    elif path is not None:
         fit_path(walker, path, args.frames, horizon, commit)
     elif args.controller and args.controller != "none":
         ctl, stick = stick_reader(args.controller, fps)
@@ -165,5 +176,11 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="VIDEO",
                    help="render the motion as a stick figure on a ground grid, the camera "
                         "following the root (.avi, .mp4 or .mkv)")
+    p.add_argument("--play", action="store_true",
+                   help="play the motion live in a window, steered by --controller as it "
+                        "plays (stops after --frames, or when the window closes)")
+    p.add_argument("--fullscreen", action="store_true", help="with --play: full screen")
+    p.add_argument("--monitor", default=None, type=monitor_choice,
+                   help="with --play --fullscreen: the monitor, by index or name")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run_motion)

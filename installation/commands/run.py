@@ -8,7 +8,7 @@ import sys
 import time
 from dataclasses import fields, replace
 
-from installation.commands import HelpFormatter, positive_seconds, rng_seed
+from installation.commands import HelpFormatter, monitor_choice, positive_seconds, rng_seed
 from installation.commands.texture import DEFAULTS, add_texture_options, params_from
 from installation.texture.analysis import TextureParams
 
@@ -107,11 +107,6 @@ def method_params(args: argparse.Namespace, base: TextureParams) -> TextureParam
     params = replace(base, **changed)
     params.validate()
     return params
-
-
-def monitor_choice(text: str) -> int | str:
-    """``--monitor 1`` is the second monitor; any other text is part of a monitor's name."""
-    return int(text) if text.isdigit() else text
 
 
 def register(sub) -> None:

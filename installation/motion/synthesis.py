@@ -310,33 +310,47 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
 
-def steer_walk(walker: Walker, frames: int, stick: Callable[[int], tuple | None],
-               horizon: int, commit: int, rng: np.random.Generator) -> None:
-    """Live steering: before each commit the stick (``stick(output frame)``: (right, forward),
+class Steering:
+    """Live steering, one commit at a time: before each commit the stick ((right, forward),
     or None at rest) turns the character: its angle off forward, taken clockwise seen from
     above (to the character's right, +y up), turns the current heading, and a straight path
     that way from the root is fitted as above. Held right, the character keeps turning right.
-    With the stick at rest the walk is random."""
-    reach = 2.0 * horizon * walker.takes.mean_speed()
-    rest: list[int] = []
-    while len(walker.out.frames) < frames:
-        d = stick(len(walker.out.frames))
-        if d is None:
-            options = walker.options(walker.node)
-            walker.play(sample_next(np.array(options), np.ones(len(options)), rng))
-            rest = []
-            continue
-        yaw = walker.heading() - float(np.arctan2(d[0], d[1]))
-        path = Path([walker.last, walker.last + reach * np.array([np.sin(yaw), np.cos(yaw)])])
-        moves = search(walker, path, 0.0, horizon, seed=rest)
+    With the stick at rest the walk takes one random branch. Offline (:func:`steer_walk`) and
+    live playback step it the same way, so what a test steers is what a visitor steers."""
+
+    def __init__(self, walker: Walker, horizon: int, commit: int, rng: np.random.Generator):
+        self.walker, self.horizon, self.commit, self.rng = walker, horizon, commit, rng
+        self.reach = 2.0 * horizon * walker.takes.mean_speed()
+        self.rest: list[int] = []
+
+    def step(self, stick: tuple | None) -> bool:
+        """Play at least one frame more, steered by ``stick``; False at a dead end."""
+        w = self.walker
+        if stick is None:
+            options = w.options(w.node)
+            w.play(sample_next(np.array(options), np.ones(len(options)), self.rng))
+            self.rest = []
+            return True
+        yaw = w.heading() - float(np.arctan2(stick[0], stick[1]))
+        path = Path([w.last, w.last + self.reach * np.array([np.sin(yaw), np.cos(yaw)])])
+        moves = search(w, path, 0.0, self.horizon, seed=self.rest)
         if not moves:
-            break
+            return False
         done = 0
         for n, move in enumerate(moves):
-            done += walker.play(move)
-            if done >= commit:
+            done += w.play(move)
+            if done >= self.commit:
                 break
-        rest = moves[n + 1:]
+        self.rest = moves[n + 1:]
+        return True
+
+
+def steer_walk(walker: Walker, frames: int, stick: Callable[[int], tuple | None],
+               horizon: int, commit: int, rng: np.random.Generator) -> None:
+    """Offline steering: ``stick(output frame)`` is read before each :class:`Steering` step."""
+    steering = Steering(walker, horizon, commit, rng)
+    while len(walker.out.frames) < frames and steering.step(stick(len(walker.out.frames))):
+        pass
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
 
