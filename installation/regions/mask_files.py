@@ -1,5 +1,6 @@
 """Regions given as masks in files (the config's ``texture.regions = FILE`` and ``--masks``):
-PNG masks or polygons in a JSON or TOML region file, honoured exactly."""
+PNG masks or polygons in a JSON or TOML region file, honoured exactly; and the writer of one
+mask per frame (``--masks-out``) in the PNG form the reader takes."""
 from __future__ import annotations
 
 import json
@@ -96,3 +97,27 @@ def _png_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
         raise ValueError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, the clip is "
                          f"{size[0]}x{size[1]}; draw the mask at the clip's size")
     return img > 127
+
+
+def write_masks(folder: str | Path, masks) -> int:
+    """Write one 8-bit PNG per frame into ``folder`` (created if missing): ``NNNNNN.png`` from
+    000000, 255 = subject, 0 = not, the frame's size; what ``--masks`` and a region file read
+    back. Returns how many were written. A write that fails (a full disk, a folder that takes
+    no files) removes the masks this call wrote and raises OSError saying where."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"{folder}: cannot make the masks folder ({exc.strerror or exc}); give "
+                      "a path in a writable folder") from None
+    written: list[Path] = []
+    for index, mask in enumerate(masks):
+        path = folder / f"{index:06d}.png"
+        image = np.where(np.asarray(mask) > 0, 255, 0).astype(np.uint8)
+        if not cv2.imwrite(str(path), image):
+            for done in written + [path]:
+                done.unlink(missing_ok=True)
+            raise OSError(f"{path}: cannot write the mask (disk full, or a folder that takes no "
+                          f"files?); removed the {len(written)} written before it")
+        written.append(path)
+    return len(written)
