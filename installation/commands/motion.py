@@ -9,6 +9,7 @@ import os
 import numpy as np
 
 from installation.commands import HelpFormatter, monitor_choice, number, rng_seed
+from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
@@ -108,7 +109,7 @@ def run_motion(args: argparse.Namespace) -> int:
                   fps, fullscreen=args.fullscreen, monitor=args.monitor)
     elif path is not None:
         fit_path(walker, path, args.frames, horizon, commit)
-    elif args.controller and args.controller != "none":
+    elif parse_controller_spec(args.controller).steers:
         ctl, stick = stick_reader(args.controller, fps)
         with ctl:
             steer_walk(walker, args.frames, stick, horizon, commit, rng)

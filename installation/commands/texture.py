@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from installation.commands.clip_analysis import load_and_analyze
+from installation.controllers.device_spec import parse_controller_spec
 from installation.commands import HelpFormatter, number, rng_seed
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
@@ -146,7 +147,6 @@ def save_graph(path: str, a: Analysis) -> None:
 def check_recording(controller: str) -> None:
     """A ``replay:FILE`` controller is read before the clip is analysed: a bad recording is
     refused at once, not after the analysis and its progress bar."""
-    from installation.controllers.device_spec import parse_controller_spec
     from installation.controllers.recording import Recording
     spec = parse_controller_spec(controller)
     if spec.kind == "replay":
@@ -195,7 +195,7 @@ def run_synth(args: argparse.Namespace) -> int:
                            loop_range=parse_span(args.loop_range, "--loop-range", low=1)
                            if args.loop_range else None)
     steer = None
-    if args.controller and args.controller != "none":
+    if parse_controller_spec(args.controller).steers:
         if args.target:
             raise ValueError("--target and --controller both steer; give one of them")
         gallery = None

@@ -28,6 +28,11 @@ class ControllerSpec:
     argument: str | None = None  # hidraw: the device path; replay: the recording file
 
     @property
+    def steers(self) -> bool:
+        """Whether the spec names a controller at all (``none`` does not)."""
+        return self.kind != "none"
+
+    @property
     def file(self) -> Path:
         """A replay's recording, ``~`` expanded."""
         return Path(self.argument or "").expanduser()
