@@ -22,8 +22,9 @@ from capture.errors import DeviceLost, SourceStalled
 
 
 class Connection(Protocol):
-    def read(self) -> np.ndarray | None:
-        """Block for the next image; None (or an exception) means the read failed."""
+    def read(self) -> np.ndarray | tuple[np.ndarray, np.ndarray] | None:
+        """Block for the next image (with depth: (image, depth)); None (or an exception) means
+        the read failed."""
 
     def close(self) -> None:
         """Release the device handle."""
@@ -50,15 +51,18 @@ class LiveFeed:
 
     A frame is valid when it is a uint8 array of exactly ``shape``; anything else counts as a
     failed read, and ``max_failures`` failed reads in a row, or ``stall_timeout`` seconds without a
-    valid frame, end the connection.
+    valid frame, end the connection. With ``depth=True`` a read is a pair (image, depth), valid
+    when the depth is uint16 of the image's height and width too, and :meth:`take` returns
+    (image, arrival, depth): a picture never travels without the depth it was paired with.
     """
 
     def __init__(self, connect: Callable[[], Connection], shape: tuple[int, int, int], *,
-                 name: str, stall_timeout: float = 2.0, max_failures: int = 5,
+                 name: str, depth: bool = False, stall_timeout: float = 2.0, max_failures: int = 5,
                  backoff_initial: float = 0.1, backoff_max: float = 5.0,
                  clock: Callable[[], float] = time.monotonic):
         self._connect = connect
         self._shape = shape
+        self._depth = depth
         self._name = name
         self._stall_timeout = stall_timeout
         self._max_failures = max_failures
@@ -66,7 +70,7 @@ class LiveFeed:
         self._clock = clock
         self._cond = threading.Condition()
         self._stopping = False
-        self._image: np.ndarray | None = None
+        self._image = None  # the newest reading: an image, or (image, depth)
         self._arrival = 0.0
         self._seq = 0  # counts valid frames; consumers remember the last one they took
         self._taken = 0
@@ -81,8 +85,9 @@ class LiveFeed:
                                             name=f"{self._name} supervisor", daemon=True)
         self._supervisor.start()
 
-    def take(self, deadline: float) -> tuple[np.ndarray, float]:
-        """The newest frame not yet taken, waiting until ``deadline`` (on ``clock``)."""
+    def take(self, deadline: float) -> tuple:
+        """The newest frame not yet taken, waiting until ``deadline`` (on ``clock``): (image,
+        arrival), or (image, arrival, depth) for a feed with depth."""
         with self._cond:
             while self._seq == self._taken:
                 remaining = deadline - self._clock()
@@ -92,6 +97,9 @@ class LiveFeed:
                     raise SourceStalled(f"{self._name}: no frame before the deadline")
                 self._cond.wait(min(remaining, 0.05))
             self._taken = self._seq
+            if self._depth:
+                image, depth = self._image
+                return image, self._arrival, depth
             return self._image, self._arrival
 
     def stop(self, join_timeout: float = 1.0) -> None:
@@ -142,9 +150,16 @@ class LiveFeed:
             self._cond.notify_all()
         self._backoff.reset()
 
-    def _valid(self, image) -> bool:
-        return (isinstance(image, np.ndarray) and image.dtype == np.uint8
-                and image.shape == self._shape)
+    def _valid(self, reading) -> bool:
+        if self._depth:
+            if not (isinstance(reading, tuple) and len(reading) == 2):
+                return False
+            reading, depth = reading
+            if not (isinstance(depth, np.ndarray) and depth.dtype == np.uint16
+                    and depth.shape == self._shape[:2]):
+                return False
+        return (isinstance(reading, np.ndarray) and reading.dtype == np.uint8
+                and reading.shape == self._shape)
 
 
 class _Reader:

@@ -1,21 +1,27 @@
-"""OAK cameras through depthai v3, and the same consumer on a host-only replay pipeline.
+"""OAK cameras through depthai v3, and the consumer a host-only replay pipeline shares.
 
 Both sources are read by one consumer (:class:`_PipelineSource`): a :class:`capture.feed.LiveFeed`
-over a :class:`_PipelineConnection`, which takes BGR888i ``ImgFrame`` messages from a small output
-queue with :func:`take_image`. A closed queue (``MessageQueue.QueueException``) means the pipeline
-is gone: on a device that is an unplug or X_LINK error, and the feed rebuilds the pipeline with
-backoff. ``depthai-replay:PATH`` (``dai.Pipeline(False)`` + ``ReplayVideo``, no device) goes through
-the same code, which is how the tests exercise the OAK's reconnect; there a closed queue whose
-pipeline stopped by itself is the end of the file. depthai searches for 11 s by default when no
-device is there; we set ``DEPTHAI_SEARCH_TIMEOUT`` (milliseconds) short unless the user set it.
+over a :class:`_PipelineConnection`, which takes messages from a small output queue with
+:func:`take_reading`: BGR888i ``ImgFrame`` objects, or, with depth, the ``MessageGroup`` of a
+``Sync`` node pairing each colour frame with its depth (:func:`pair`). A closed queue
+(``MessageQueue.QueueException``) means the pipeline is gone: on a device that is an unplug or
+X_LINK error, and the feed rebuilds the pipeline with backoff. ``depthai-replay:PATH``
+(:mod:`capture.oak_replay`, no device) goes through the same code, which is how the tests
+exercise the OAK's pairing and reconnect; there a closed queue whose pipeline stopped by itself
+is the end of the file.
+
+Depth comes from a ``StereoDepth`` node on the two mono cameras, in millimetres, aligned to the
+colour camera at the colour frame's size: on RVC2 devices (OAK-D, OAK-D Lite) by StereoDepth
+itself (``setDepthAlign`` to the colour socket, ``setOutputSize``), on RVC4 devices (OAK 4) by an
+``ImageAlign`` node fed with the colour output as ``inputAlignTo``.
+
+depthai searches for 11 s by default when no device is there; we set ``DEPTHAI_SEARCH_TIMEOUT``
+(milliseconds) short unless the user set it.
 
 ``properties`` describe what arrives, not what was asked for: ``open()`` waits for the first
 ``ImgFrame`` and takes width and height from its image (a camera may not offer the requested
 size). The OAK source keeps the requested fps unless the device timestamps of its first few frames
-show a rate more than 5 % off; the replay source reports the file's rate, which it paces to.
-
-Known depthai behaviour: when a non-looping ``ReplayVideo`` reaches the end it stops the pipeline
-and the queue is closed with its last (at most ``maxSize``) frames still inside; they are lost.
+show a rate more than 5 % off.
 """
 from __future__ import annotations
 
@@ -25,7 +31,6 @@ import threading
 import time
 from collections.abc import Callable
 
-import cv2
 import numpy as np
 
 # depthai logs to stdout: its warnings (no USB in a container, ...) would mix into what a
@@ -33,42 +38,68 @@ import numpy as np
 os.environ.setdefault("DEPTHAI_LEVEL", "error")
 import depthai as dai  # noqa: E402
 
-from capture.clip_file import sane_fps
 from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalled
 from capture.feed import LiveFeed
 from capture.source import Source, SourceProperties
 
 
+COLOUR, DEPTH = "colour", "depth"  # the names of the paired streams in a Sync MessageGroup
+
+
 def take_message(queue, timeout: float):
-    """One ``ImgFrame`` from ``queue`` within ``timeout`` s, or None; ConnectionResetError if closed."""
+    """One message from ``queue`` within ``timeout`` s, or None; ConnectionResetError if closed."""
     try:
         return queue.get(datetime.timedelta(seconds=max(timeout, 0.0)))
     except dai.MessageQueue.QueueException as exc:
         raise ConnectionResetError(f"depthai queue closed ({exc})") from exc
 
 
-def take_image(queue, timeout: float) -> np.ndarray | None:
-    """One BGR image from ``queue`` within ``timeout`` s, or None; ConnectionResetError if closed."""
+def unpack(message):
+    """A message as the feed takes it: the BGR image of an ``ImgFrame``, or (BGR image, uint16
+    depth in mm) of a ``MessageGroup`` from :func:`pair`."""
+    if isinstance(message, dai.MessageGroup):
+        return message[COLOUR].getCvFrame(), message[DEPTH].getFrame()
+    return message.getCvFrame()
+
+
+def take_reading(queue, timeout: float):
+    """One :func:`unpack` ed message from ``queue`` within ``timeout`` s, or None;
+    ConnectionResetError if closed."""
     message = take_message(queue, timeout)
-    return None if message is None else message.getCvFrame()
+    return None if message is None else unpack(message)
 
 
 def first_frame(queue, timeout: float, clock: Callable[[], float]):
-    """(first ``ImgFrame``, its BGR image, arrival on ``clock``), or None if none came in time."""
+    """(first message, its reading, arrival on ``clock``), or None if none came in time."""
     deadline = clock() + timeout
     while True:
         message = take_message(queue, min(deadline - clock(), 0.1))
         if message is not None:
-            return message, message.getCvFrame(), clock()
+            return message, unpack(message), clock()
         if clock() >= deadline:
             return None
 
 
-def frame_size(message, image: np.ndarray) -> tuple[int, int]:
+def frame_size(message, reading) -> tuple[int, int]:
     """(width, height) delivered: the decoded image's, which the consumer gets; else the header's."""
+    image = reading[0] if isinstance(reading, tuple) else reading
     if isinstance(image, np.ndarray) and image.ndim >= 2 and image.size:
         return int(image.shape[1]), int(image.shape[0])
+    if isinstance(message, dai.MessageGroup):
+        message = message[COLOUR]
     return int(message.getWidth()), int(message.getHeight())
+
+
+def pair(pipeline, colour, depth, fps: float, *, on_host: bool = False):
+    """A ``Sync`` node grouping each colour frame with the depth frame taken with it (within half
+    a frame period); its ``out`` delivers the ``MessageGroup`` objects :func:`unpack` reads.
+    ``on_host`` for a pipeline without a device (a replay)."""
+    sync = pipeline.create(dai.node.Sync)
+    sync.setSyncThreshold(datetime.timedelta(seconds=0.5 / max(fps, 1.0)))
+    sync.setRunOnHost(on_host)
+    colour.link(sync.inputs[COLOUR])
+    depth.link(sync.inputs[DEPTH])
+    return sync
 
 
 def measured_fps(messages, requested: float, tolerance: float = 0.05) -> float:
@@ -89,6 +120,15 @@ def measured_fps(messages, requested: float, tolerance: float = 0.05) -> float:
     return round(fps, 2)
 
 
+def check_depth_size(reading, width: int, height: int, name: str) -> None:
+    """A paired reading's depth must cover the colour picture pixel for pixel; say so at open
+    rather than reject every frame later."""
+    if isinstance(reading, tuple) and reading[1].shape != (height, width):
+        raise SourceNotFound(f"{name}: depth arrives at {reading[1].shape[1]}x"
+                             f"{reading[1].shape[0]}, the colour at {width}x{height}; they must "
+                             f"be the same size (choose a size the camera delivers as asked)")
+
+
 _USER_SEARCH_TIMEOUT = "DEPTHAI_SEARCH_TIMEOUT" in os.environ
 
 
@@ -105,6 +145,9 @@ def list_oak_devices(search_seconds: float = 0.5) -> list[tuple[str, str, str]]:
             for info in dai.Device.getAllAvailableDevices()]
 
 
+_MONO_SIZE = (640, 400)  # the mono cameras' native 400p: StereoDepth's default, every OAK-D has it
+
+
 class _PipelineConnection:
     """One started pipeline and its output queue, read by :class:`LiveFeed`'s reader thread.
 
@@ -115,7 +158,7 @@ class _PipelineConnection:
     itself (a ReplayVideo that reached the end of its file), not a lost device.
     """
 
-    def __init__(self, device, pipeline, queue, *, first: np.ndarray | None = None,
+    def __init__(self, device, pipeline, queue, *, first=None,
                  credits: threading.Semaphore | None = None,
                  closing: threading.Event | None = None, ended: threading.Event | None = None):
         self.device, self.pipeline, self.queue = device, pipeline, queue
@@ -130,7 +173,7 @@ class _PipelineConnection:
             if self.first is not None:
                 image, self.first = self.first, None
             else:
-                image = take_image(self.queue, 0.5)
+                image = take_reading(self.queue, 0.5)
         except ConnectionResetError:
             self._give_back()
             if self.ended is not None and self._stopped_by_itself():
@@ -175,8 +218,8 @@ class _PipelineSource(Source):
 
     def _start_feed(self, connection: _PipelineConnection, shape: tuple[int, int, int],
                     reconnect: Callable[[], _PipelineConnection], name: str,
-                    options: dict) -> None:
-        self._feed = LiveFeed(reconnect, shape, name=name, **options)
+                    options: dict, depth: bool = False) -> None:
+        self._feed = LiveFeed(reconnect, shape, name=name, depth=depth, **options)
         self._feed.start(connection)
 
     def _next(self, deadline: float):
@@ -207,16 +250,22 @@ class _PipelineSource(Source):
 
 
 class DepthaiSource(_PipelineSource):
-    """A colour camera of an OAK device; ``device_id`` is a device id, a name or IP, or None."""
+    """A colour camera of an OAK device; ``device_id`` is a device id, a name or IP, or None.
+
+    ``depth=True`` gives every frame its stereo depth (see the module's docstring); the device
+    needs its two mono cameras on ``CAM_B`` and ``CAM_C``, as every OAK-D has.
+    """
 
     def __init__(self, device_id: str | None = None, *, width: int = 1280, height: int = 720,
-                 fps: float = 30.0, socket: str = "CAM_A", search_timeout: float = 2.0,
+                 fps: float = 30.0, depth: bool = False, socket: str = "CAM_A",
+                 search_timeout: float = 2.0,
                  stall_timeout: float = 3.0, backoff_initial: float = 0.5,
                  backoff_max: float = 10.0, clock: Callable[[], float] = time.monotonic):
         super().__init__(clock=clock)
         self.spec = f"depthai:{device_id}" if device_id else "depthai"
         self._device_id = device_id
         self._request = (int(width), int(height), float(fps))
+        self._depth = bool(depth)
         self._socket = getattr(dai.CameraBoardSocket, socket)
         self._search_timeout = search_timeout
         self._feed_options = dict(stall_timeout=stall_timeout, backoff_initial=backoff_initial,
@@ -234,12 +283,34 @@ class DepthaiSource(_PipelineSource):
             width, height, fps = self._request
             camera = pipeline.create(dai.node.Camera).build(self._socket)
             output = camera.requestOutput((width, height), dai.ImgFrame.Type.BGR888i, fps=fps)
+            if self._depth:
+                depth = self._aligned_depth(device, pipeline, output)
+                output = pair(pipeline, output, depth, fps).out
             queue = output.createOutputQueue(maxSize=2, blocking=False)
             pipeline.start()
         except Exception:
             device.close()
             raise
         return _PipelineConnection(device, pipeline, queue), device.getDeviceId()
+
+    def _aligned_depth(self, device, pipeline, colour):
+        """The output of depth in mm aligned to ``colour`` at its size, the way the device's
+        platform does it."""
+        width, height, fps = self._request
+        left = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_B)
+        right = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_C)
+        stereo = pipeline.create(dai.node.StereoDepth).build(
+            left.requestOutput(_MONO_SIZE, fps=fps), right.requestOutput(_MONO_SIZE, fps=fps),
+            dai.node.StereoDepth.PresetMode.DEFAULT)
+        stereo.setLeftRightCheck(True)  # holes where the two views disagree, not false depth
+        if device.getPlatform() == dai.Platform.RVC4:
+            align = pipeline.create(dai.node.ImageAlign)
+            stereo.depth.link(align.input)
+            colour.link(align.inputAlignTo)
+            return align.outputAligned
+        stereo.setDepthAlign(self._socket)
+        stereo.setOutputSize(width, height)
+        return stereo.depth
 
     def _open(self) -> SourceProperties:
         try:
@@ -255,7 +326,7 @@ class DepthaiSource(_PipelineSource):
             connection.close()
             raise
         self._start_feed(connection, (height, width, 3), lambda: self._connect()[0],
-                         f"OAK {device_id}", self._feed_options)
+                         f"OAK {device_id}", self._feed_options, self._depth)
         return SourceProperties(width, height, fps, "BGR888i", f"OAK {device_id}")
 
     def _probe(self, connection: "_PipelineConnection", device_id: str,
@@ -270,8 +341,9 @@ class DepthaiSource(_PipelineSource):
                                  f"frame ({exc})") from exc
         if first is None:
             raise SourceStalled(f"OAK {device_id}: opened, but no frame within {timeout:g} s")
-        message, image, arrival = first
-        width, height = frame_size(message, image)
+        message, reading, arrival = first
+        width, height = frame_size(message, reading)
+        check_depth_size(reading, width, height, f"OAK {device_id}")
         messages = [message]
         window_end = arrival + min(1.0, samples / max(wanted_fps, 1.0) + 0.2)
         while len(messages) < samples and self._clock() < window_end:
@@ -282,97 +354,3 @@ class DepthaiSource(_PipelineSource):
             if message is not None:
                 messages.append(message)
         return width, height, measured_fps(messages, wanted_fps)
-
-
-class DepthaiReplaySource(_PipelineSource):
-    """A video file played by depthai's own ``ReplayVideo`` node on the host, no device needed.
-
-    It is read by the same consumer as an OAK (:class:`_PipelineSource`: a :class:`LiveFeed` over
-    a :class:`_PipelineConnection`), so the tests exercise the OAK's reconnect path: when the
-    output queue closes while the pipeline still runs (what depthai does when a device is lost),
-    the pipeline is rebuilt with backoff and the file plays again from its start, with indices
-    and timestamps still monotonic; while it cannot be rebuilt (the file is gone) a read past its
-    deadline raises ``DeviceLost`` and it keeps trying. A closed queue with the pipeline stopped
-    by itself is the end of a non-looping file: ``EndOfStream``.
-
-    ``width`` and ``height`` (both or neither) ask ``ReplayVideo`` to scale the frames; the
-    ``properties`` report the size of the frames it delivers either way.
-
-    ``pace=True`` plays at the file's rate into a non-blocking queue, as a camera would (a slow
-    consumer gets the newest frame; ``stall_timeout`` s without one rebuilds the pipeline);
-    ``pace=False`` plays as fast as the consumer reads, through a blocking queue (no drops: each
-    frame is fetched only once the previous one was taken, so there is no stall watchdog).
-    """
-
-    def __init__(self, path: str, *, pace: bool = True, loop: bool = False,
-                 width: int | None = None, height: int | None = None,
-                 first_frame_timeout: float = 5.0, stall_timeout: float = 3.0,
-                 backoff_initial: float = 0.1, backoff_max: float = 2.0,
-                 clock: Callable[[], float] = time.monotonic):
-        super().__init__(clock=clock)
-        self.spec = f"depthai-replay:{path}"
-        self._path, self._pace, self._loop = path, pace, loop
-        if (width is None) != (height is None):
-            raise TypeError("depthai-replay: give both width and height, or neither")
-        self._size = None if width is None else (int(width), int(height))
-        self._first_frame_timeout = first_frame_timeout
-        self._feed_options = dict(stall_timeout=stall_timeout if pace else _NO_WATCHDOG,
-                                  backoff_initial=backoff_initial, backoff_max=backoff_max,
-                                  clock=clock)
-        self._fps = 30.0
-
-    @classmethod
-    def from_spec(cls, argument: str, **options) -> "DepthaiReplaySource":
-        return cls(argument, **options)
-
-    def _connect(self) -> _PipelineConnection:
-        """A started host-only pipeline playing the file from its start."""
-        if self._ended is not None and self._ended.is_set():
-            raise EndOfStream(f"{self.spec}: played to its end")
-        if not os.path.isfile(self._path):
-            raise SourceNotFound(f"depthai-replay: {self._path}: no such file")
-        pipeline = dai.Pipeline(False)
-        replay = pipeline.create(dai.node.ReplayVideo)
-        replay.setReplayVideoFile(self._path)
-        replay.setOutFrameType(dai.ImgFrame.Type.BGR888i)
-        replay.setLoop(self._loop)
-        if self._size is not None:
-            replay.setSize(*self._size)
-        # ReplayVideo's own default rate is not the file's
-        replay.setFps(self._fps if self._pace else 10_000.0)
-        queue = replay.out.createOutputQueue(maxSize=2, blocking=not self._pace)
-        pipeline.start()
-        return _PipelineConnection(None, pipeline, queue, credits=self._credits,
-                                   closing=self._closing, ended=self._ended)
-
-    def _open(self) -> SourceProperties:
-        if not os.path.isfile(self._path):
-            raise SourceNotFound(f"depthai-replay: {self._path}: no such file")
-        cap = cv2.VideoCapture(self._path)
-        width, height = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-        cap.release()
-        if width <= 0 or height <= 0:
-            raise SourceNotFound(f"depthai-replay: {self._path}: not a readable video")
-        self._fps = sane_fps(fps)
-        self._ended = None if self._loop else threading.Event()
-        self._credits = None if self._pace else threading.Semaphore(1)
-        self._closing = threading.Event()
-        connection = self._connect()
-        try:
-            first = first_frame(connection.queue, self._first_frame_timeout, self._clock)
-        except ConnectionResetError:
-            first = None
-        if first is None:
-            connection.close()
-            raise SourceNotFound(f"depthai-replay: {self._path}: ReplayVideo delivered no frame")
-        message, image, _ = first
-        connection.first = image  # handed out by the first read
-        width, height = frame_size(message, image)
-        name = f"depthai ReplayVideo {self._path}"
-        self._start_feed(connection, (height, width, 3), self._connect, name, self._feed_options)
-        return SourceProperties(width, height, self._fps, "BGR888i", name)
-
-
-# pace=False waits for the consumer, which may pause for as long as it likes
-_NO_WATCHDOG = 1e6

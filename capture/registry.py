@@ -33,7 +33,7 @@ register_backend("v4l2", "capture.v4l2:V4L2Source", requires=("cv2",),
                  install="opencv-contrib-python-headless", usage="v4l2:/dev/video0, v4l2:0, v4l2:NAME")
 register_backend("depthai", "capture.oak:DepthaiSource", requires=("depthai",),
                  install="depthai>=3", usage="depthai, depthai:DEVICE_ID")
-register_backend("depthai-replay", "capture.oak:DepthaiReplaySource", requires=("depthai",),
+register_backend("depthai-replay", "capture.oak_replay:DepthaiReplaySource", requires=("depthai",),
                  install="depthai>=3", usage="depthai-replay:PATH")
 register_backend("replay", "capture.replay:ClipReplaySource", requires=("cv2",),
                  install="opencv-contrib-python-headless", usage="replay:PATH")

@@ -3,6 +3,10 @@
 The rest of the system cannot tell a file from a camera: the same ``read(timeout)`` with a
 deadline, frames paced at the clip's own rate (or as fast as possible, for tests and analysis),
 and optionally looping forever, which is what a demo without a camera needs.
+
+``PATH`` is a video file or a clip folder of the library (its ``video.avi``); a clip folder
+recorded with depth replays its depth too, each frame carrying the depth of its index, so what
+a depth camera recorded plays back as that camera delivered it.
 """
 from __future__ import annotations
 
@@ -13,7 +17,9 @@ from collections.abc import Callable
 import cv2
 
 from capture.clip_file import ClipError, fourcc_text, sane_fps
+from capture.depth_frames import read_depth
 from capture.errors import EndOfStream, SourceNotFound, SourceStalled
+from capture.library import read_clip
 from capture.source import Source, SourceProperties
 
 
@@ -29,18 +35,24 @@ class ClipReplaySource(Source):
         self._fps = 30.0
         self._due = 0.0  # when the next frame is due, on ``clock``
         self._played = 0  # frames decoded in the current pass
+        self._video = path
+        self._depth_clip: str | None = None  # the clip folder whose depth frames are replayed
 
     @classmethod
     def from_spec(cls, argument: str, **options) -> "ClipReplaySource":
         return cls(argument, **options)
 
+    @property
+    def has_depth(self) -> bool:
+        """True once open when every frame carries depth (a clip folder recorded with it)."""
+        return self._depth_clip is not None
+
     def _open(self) -> SourceProperties:
-        if not os.path.isfile(self._path):
-            raise SourceNotFound(f"replay: {self._path}: no such file; give a video clip")
-        self._cap = cv2.VideoCapture(self._path)
+        self._video, self._depth_clip = replayed_files(self._path, "replay")
+        self._cap = cv2.VideoCapture(self._video)
         if not self._cap.isOpened():
             self._cap.release()
-            raise ClipError(f"replay: {self._path}: not a video OpenCV can read")
+            raise ClipError(f"replay: {self._video}: not a video OpenCV can read")
         fps = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self._fps = sane_fps(fps)
         codec = fourcc_text(self._cap.get(cv2.CAP_PROP_FOURCC))
@@ -48,7 +60,7 @@ class ClipReplaySource(Source):
         self._played = 0
         return SourceProperties(int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
                                 int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
-                                self._fps, f"file:{codec}", self._path)
+                                self._fps, f"file:{codec}", self._video)
 
     def _next(self, deadline: float):
         if self._pace:
@@ -67,8 +79,25 @@ class ClipReplaySource(Source):
             if not ok:
                 raise ClipError(f"replay: {self._path}: cannot seek back to the start to loop")
         self._played += 1
+        if self._depth_clip is not None:
+            return image, self._clock(), read_depth(self._depth_clip, self._played - 1)
         return image, self._clock()
 
     def _close(self) -> None:
         self._cap.release()
         self._cap = None
+
+
+def replayed_files(path: str, scheme: str) -> tuple[str, str | None]:
+    """(the video to play, the clip folder whose depth goes with it or None) for ``path``, a
+    video file or a library clip folder; SourceNotFound or ClipError saying what is wrong."""
+    if os.path.isfile(path):
+        return path, None
+    if not os.path.isdir(path):
+        raise SourceNotFound(f"{scheme}: {path}: no such file or folder; give a video file or "
+                             f"a clip folder")
+    try:
+        clip = read_clip(path)
+    except ClipError as exc:
+        raise ClipError(f"{scheme}: {path} is a folder but not a whole clip: {exc}") from exc
+    return clip.video, (clip.folder if clip.has_depth else None)

@@ -50,8 +50,9 @@ class Source(ABC):
         """Connect to the device or file; raise SourceNotFound/DeviceUnavailable on failure."""
 
     @abstractmethod
-    def _next(self, deadline: float) -> tuple[np.ndarray, float]:
-        """Return (BGR image, arrival time on ``self._clock``) before ``deadline`` or raise."""
+    def _next(self, deadline: float) -> tuple:
+        """Return (BGR image, arrival time on ``self._clock``) before ``deadline`` or raise; a
+        source that measures depth returns (image, arrival, HxW uint16 depth in mm)."""
 
     @abstractmethod
     def _close(self) -> None:
@@ -77,10 +78,11 @@ class Source(ABC):
         """The next frame, waiting at most ``timeout`` seconds."""
         if self._properties is None:
             raise RuntimeError(f"{self!r} is not open; call open() first")
-        image, arrival = self._next(self._clock() + timeout)
+        image, arrival, *depth = self._next(self._clock() + timeout)
         # A backend clock can step back across a reconnect; the frame's timestamp never does.
         timestamp = arrival if arrival > self._last_timestamp else self._last_timestamp + 1e-6
-        frame = Frame(index=self._index, timestamp=timestamp, image=image)
+        frame = Frame(index=self._index, timestamp=timestamp, image=image,
+                      depth=depth[0] if depth else None)
         self._index += 1
         self._last_timestamp = timestamp
         return frame

@@ -121,7 +121,7 @@ def test_depthai_replay_properties_are_the_delivered_frames_not_the_file(clip):
 
 def replay_recording_connections(path, **options):
     """A depthai-replay source recording every (re)connection: (source, times, connections)."""
-    from capture.oak import DepthaiReplaySource
+    from capture.oak_replay import DepthaiReplaySource
     source = DepthaiReplaySource(str(path), **options)
     attempts, connections = [], []
     connect = source._connect
