@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 # which of the camera settings each kind of source takes (a file has its own size and rate)
 SOURCE_OPTIONS = {
     "v4l2": ("width", "height", "fps"),
-    "depthai": ("width", "height", "fps"),
+    "depthai": ("width", "height", "fps", "depth"),
     "replay": ("pace", "loop"),
     "depthai-replay": ("pace", "loop"),
 }
@@ -68,7 +68,7 @@ class CameraPart(Part):
     idle_sleep = 0.005
 
     def __init__(self, spec: str, library: ClipLibrary, *, width: int, height: int, fps: float,
-                 record_seconds: float, motion_threshold: float,
+                 record_seconds: float, motion_threshold: float, depth: bool = False,
                  on_clip: Callable[[LiveClip], None],
                  on_recorded: Callable[[ClipInfo], None],
                  make_live: Callable[[float, tuple[int, int]], LiveClip],
@@ -77,7 +77,8 @@ class CameraPart(Part):
         super().__init__(clock)
         self.spec = spec
         self.library = library
-        self.options = dict(width=width, height=height, fps=fps)
+        self.options = dict(width=width, height=height, fps=fps, depth=depth)
+        self.depth = depth  # record depth with each clip, when the source delivers it
         self.options.update(source_options or {})
         self.record_seconds = record_seconds
         self.motion = MotionDetector(motion_threshold)
@@ -143,7 +144,10 @@ class CameraPart(Part):
         p = self.source.properties
         h, w = frame.image.shape[:2]
         fps = p.fps or 30.0
-        self.recorder.start(fps=fps, size=(w, h), source=self.spec)
+        if self.depth and frame.depth is None:
+            log.warning("camera %s delivers no depth: recording colour only", self.spec)
+        self.recorder.start(fps=fps, size=(w, h), source=self.spec,
+                            depth=self.depth and frame.depth is not None)
         try:
             self.live = self.make_live(fps, (w, h))
         except Exception as exc:  # noqa: BLE001 - the analysis must not stop the recording

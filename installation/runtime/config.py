@@ -61,6 +61,9 @@ class CameraSection(Section):
     width: int = Field(1280, gt=0, le=MAX_SIDE)
     height: int = Field(720, gt=0, le=MAX_SIDE)
     fps: float = Field(30.0, gt=0, le=1000)
+    # record each frame's depth with the clip (an OAK's stereo depth, or a replayed clip's own),
+    # for depth mattes and the 3D portrait; costs disk and CPU, so off unless asked for
+    depth: bool = False
 
     @field_validator("source")
     @classmethod
@@ -70,6 +73,13 @@ class CameraSection(Section):
         except UnknownBackend as exc:
             raise ValueError(f"{exc}; set source to one of them")
         return value
+
+    @model_validator(mode="after")
+    def _depth_source(self) -> "CameraSection":
+        if self.depth and parse_spec(self.source)[0] == "v4l2":
+            raise _keyed("depth", "a V4L2 camera measures no depth; set source to depthai (an "
+                                  "OAK camera) or depth = false")
+        return self
 
 
 class LibrarySection(Section):
