@@ -71,10 +71,13 @@ def expected_visibility_against_the_paper(path, rate):
     return vis.expected(a.graph, fallback), vis.expected(paper, fallback)
 
 
-@pytest.mark.parametrize("name,rate,ratio", [("tree.avi", 1.0, 0.92), ("box.mp4", 0.5, 1.0)])
+@pytest.mark.parametrize("name,rate,ratio", [("tree.avi", 1.0, 0.92), ("tree.avi", 0.599, 1.0),
+                                            ("box.mp4", 0.5, 1.0)])
 def test_jumps_are_less_visible_than_the_papers_on_real_clips(name, rate, ratio):
-    """tree at 1 jump/s has a choice of jumps and the texture takes the better ones; box's
-    good jumps are one short loop, which both rules end up playing: never worse there."""
+    """tree at 1 jump/s has a choice of jumps and the texture takes the better ones; at 0.6/s
+    its one good loop (26 -> 2) jumps 0.1% more often than asked, which still reaches the
+    rate: a worse jump is not taken for an exact figure. box's good jumps are one short loop,
+    which both rules end up playing: never worse there."""
     ours, theirs = expected_visibility_against_the_paper(ROOT / "fixtures" / "real" / name, rate)
     assert ours <= ratio * theirs, f"{name}: {ours:.3f} against the paper's {theirs:.3f}"
 

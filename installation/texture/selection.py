@@ -139,7 +139,9 @@ def fit_selection(options: JumpOptions, target: float, step: float, start: int =
     for limit in limits:
         pair = [e for e in (evaluate(limit, 0.0), evaluate(limit, 1.0)) if e is not None]
         ends += pair
-        if len(pair) == 2 and pair[0].per_frame <= target <= pair[1].per_frame:
+        # an end within CLOSE of the target reaches it (as the bisection's own stop does)
+        if len(pair) == 2 and pair[0].per_frame <= target * (1 + CLOSE) and \
+                target * (1 - CLOSE) <= pair[1].per_frame:
             feasible.append(bisect_q(evaluate, limit, pair[0], pair[1], target))
             if len(feasible) == CANDIDATES:
                 break
