@@ -1,0 +1,256 @@
+"""The 3D video portrait: a frame drawn as a surface lifted by its own depth, seen from an
+orbiting camera.
+
+Takes plain data: BGR frames (or textures holding them top row first) and their depth
+(uint16 millimetres, 0 = unmeasured, aligned to the colour frame). A vertex every ``step``
+pixels is lifted to its depth through the camera's intrinsics (a pinhole of horizontal field of
+view ``hfov``, the OAK colour camera's by default), so that the front view puts every vertex
+back on its own pixel, and the camera orbits a pivot at the subject's depth: ``view`` = (yaw,
+pitch) degrees, yaw > 0 moving the camera to the right around the subject, pitch > 0 moving it
+up. Near things then move against far ones: real parallax.
+
+Where the depth jumps between neighbouring vertices by more than ``tear`` of the nearer one,
+the mesh is torn (the geometry shader drops those triangles) instead of stretched into a
+rubber sheet from a head to the wall. What is seen through the tear is the back layer, drawn
+first: the same grid with everything nearer than the subject's back (``pivot * (1 +
+BODY_DEPTH)``) replaced by the farther surface around it, in depth and in colour, so the wall
+behind a visitor continues where the visitor hid it. Unmeasured vertices (stereo's holes) take
+the depth of their farthest measured neighbours: a hole at a body's edge is background the
+second camera could not see. A crossfade between frames blends their depths as it blends their
+colours.
+
+:meth:`PortraitRenderer.draw` renders into an offscreen target of ``output_size`` with a depth
+buffer (the source letterboxed in it); :meth:`read` gives BGR uint8 top row first, and
+:meth:`present` shows it on a window's screen, as :class:`~render.renderer.Renderer` does.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import moderngl
+import numpy as np
+
+from .blit import Blit
+from .context import GLContext, check_gl
+from .geometry import place
+from .gl_owner import GLOwner
+from .programs import set_uniforms, shader_source
+
+HFOV_DEGREES = 69.0  # the OAK colour camera's horizontal field of view
+TEAR = 0.08  # neighbours further apart in depth than this share of the nearer one: torn
+BODY_DEPTH = 0.3  # the back layer lifts off what is nearer than pivot * (1 + this)
+CLIP_MM = (50.0, 100_000.0)  # near and far planes
+_INDEX_BITS = 2.0 ** 20  # a vertex index packed under a depth: (depth * 2^20 + index)
+
+
+@dataclass(frozen=True)
+class MeshDepth:
+    """One frame's depth on the mesh grid, as drawn: per vertex (z mm, u, v) of the front
+    layer (holes filled from the background) and of the back layer (the subject lifted off)."""
+
+    front: np.ndarray  # (vertices, 3) float32
+    back: np.ndarray  # (vertices, 3) float32
+
+
+def orbit_matrix(yaw_degrees: float, pitch_degrees: float) -> np.ndarray:
+    """The rotation that takes camera coordinates (x right, y down, z forward), relative to the
+    pivot, to those of the camera moved ``yaw`` to the right and ``pitch`` up around it."""
+    y, p = np.radians(yaw_degrees), np.radians(pitch_degrees)
+    turn = np.array([[np.cos(y), 0.0, np.sin(y)], [0.0, 1.0, 0.0],
+                     [-np.sin(y), 0.0, np.cos(y)]])
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(p), -np.sin(p)],
+                     [0.0, np.sin(p), np.cos(p)]])
+    return tilt @ turn
+
+
+def fill_from_far(z: np.ndarray, missing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Give every ``missing`` grid point the depth of its farthest known neighbour, ring by
+    ring inwards (a 3x3 maximum each step); returns (depth, the flat index of the grid point
+    each depth came from). Points with no known point anywhere keep depth 0."""
+    h, w = z.shape
+    index = np.arange(h * w, dtype=np.float64).reshape(h, w)
+    key = np.where(missing, 0.0, np.rint(z) * _INDEX_BITS + index)
+    square = np.ones((3, 3), np.uint8)
+    hole = key == 0
+    for _ in range(h + w):
+        if not hole.any() or hole.all():
+            break
+        grown = cv2.dilate(key, square)
+        key[hole] = grown[hole]
+        hole = key == 0
+    depth = np.floor(key / _INDEX_BITS)
+    source = np.where(hole, index, key - depth * _INDEX_BITS)
+    return depth.astype(np.float32), source.astype(np.int64)
+
+
+class PortraitRenderer(GLOwner):
+    """Draws frames as a torn depth mesh from an orbiting camera; see the module docstring.
+
+    ``source_size`` (w, h) is the frames' size; ``output_size`` defaults to the context's.
+    ``pivot_mm`` is the depth the camera orbits (the subject's); None takes the 20th
+    percentile of the first frame's measured depth (a subject in front of a wall), kept after.
+    """
+
+    def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
+                 output_size: tuple[int, int] | None = None, step: int = 4,
+                 hfov: float = HFOV_DEGREES, tear: float = TEAR, pivot_mm: float | None = None,
+                 fit: str = "letterbox"):
+        self.ctx: moderngl.Context = getattr(context, "ctx", context)
+        self.source_size = (int(source_size[0]), int(source_size[1]))
+        if output_size is None and not hasattr(context, "size"):
+            raise ValueError("output_size is needed with a bare moderngl context")
+        self.output_size = tuple(int(v) for v in (output_size or context.size))
+        if not 1 <= step <= min(self.source_size):
+            raise ValueError(f"step {step}: a vertex every 1 to {min(self.source_size)} pixels")
+        if not 0.0 < hfov < 180.0 or tear <= 0.0:
+            raise ValueError(f"hfov {hfov} must lie in (0, 180) degrees and tear {tear} be > 0")
+        self.tear, self.pivot_mm = float(tear), pivot_mm
+        w, h = self.source_size
+        fx = w / 2 / np.tan(np.radians(hfov) / 2)
+        self.focal = (fx, fx)  # square pixels
+        self.placement = place(self.source_size, self.output_size, fit)
+        self._grid(step)
+        self._rgba = np.empty((h, w, 4), np.uint8)
+        self._readback = np.empty((self.output_size[1], self.output_size[0], 3), np.uint8)
+        GLOwner.__init__(self)
+        try:
+            self._build()
+        except BaseException:
+            self.release()
+            raise
+
+    def _grid(self, step: int) -> None:
+        """Grid points every ``step`` pixels, the last row and column always included, and two
+        triangles per cell."""
+        w, h = self.source_size
+        self.xs = np.unique(np.append(np.arange(0, w, step), w - 1))
+        self.ys = np.unique(np.append(np.arange(0, h, step), h - 1))
+        gw, gh = len(self.xs), len(self.ys)
+        px, py = np.meshgrid(self.xs + 0.5, self.ys + 0.5)
+        self._pixels = np.column_stack([px.ravel(), py.ravel()]).astype("f4")
+        self._uv = self._pixels / np.array([w, h], "f4")
+        corner = (np.arange(gh - 1)[:, None] * gw + np.arange(gw - 1)[None, :]).ravel()
+        self._indices = np.column_stack([corner, corner + 1, corner + gw, corner + 1,
+                                         corner + gw + 1, corner + gw]).astype("i4")
+
+    def _build(self) -> None:
+        ctx, (w, h) = self.ctx, self.source_size
+        self._colour = [self._own(ctx.texture((w, h), 4)) for _ in range(2)]
+        for texture in self._colour:
+            texture.repeat_x = texture.repeat_y = False
+        check_gl(ctx, f"two {w}x{h} portrait colour textures")
+
+        def program(blend: int) -> moderngl.Program:
+            def source(name: str) -> str:
+                version, rest = shader_source(name).split("\n", 1)
+                return f"{version}\n#define BLEND {blend}\n{rest}"
+            made = ctx.program(vertex_shader=source("portrait.vert.glsl"),
+                               geometry_shader=source("portrait.geom.glsl"),
+                               fragment_shader=source("portrait.frag.glsl"))
+            set_uniforms(made, u_colour_a=0, u_colour_b=1, u_size=self.source_size,
+                         u_focal=self.focal, u_clip=CLIP_MM)
+            return made
+
+        self._programs = [self._own(program(blend)) for blend in (0, 1)]
+        pixels = self._own(ctx.buffer(self._pixels.tobytes()))
+        indices = self._own(ctx.buffer(self._indices.tobytes()))
+        vertex_bytes = len(self._pixels) * 6 * 4
+        self._layers = [self._own(ctx.buffer(reserve=vertex_bytes, dynamic=True))
+                        for _ in range(2)]  # back, front
+        layouts = (("1f 2f 1f 8x", "in_z_a", "in_uv_a", "in_z_b"),  # b's colour unread
+                   ("1f 2f 1f 2f", "in_z_a", "in_uv_a", "in_z_b", "in_uv_b"))
+        self._vaos = {(layer, blend): self._own(ctx.vertex_array(
+            self._programs[blend], [(pixels, "2f", "in_pixel"), (buffer, *layouts[blend])],
+            index_buffer=indices))
+            for layer, buffer in enumerate(self._layers) for blend in (0, 1)}
+        self.output_texture = self._own(ctx.texture(self.output_size, 4))
+        self._depth = self._own(ctx.depth_renderbuffer(self.output_size))
+        check_gl(ctx, f"a {self.output_size[0]}x{self.output_size[1]} portrait target")
+        self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output_texture],
+                                              depth_attachment=self._depth))
+        self._blit = self._own(Blit(ctx))
+
+    def prepare(self, depth: np.ndarray) -> MeshDepth:
+        """One frame's depth (uint16 mm at the source size) on the grid, both layers: what
+        :meth:`draw` takes, worth keeping per source frame (a texture revisits its frames)."""
+        w, h = self.source_size
+        if depth.shape != (h, w) or depth.dtype != np.uint16:
+            raise ValueError(f"depth is {depth.dtype} {depth.shape}; the portrait takes uint16 "
+                             f"millimetres ({h}, {w}), aligned to the colour frame")
+        z = depth[np.ix_(self.ys, self.xs)].astype(np.float32)
+        measured = z > 0
+        if self.pivot_mm is None and measured.any():
+            self.pivot_mm = float(np.percentile(z[measured], 20))
+        front_z, _ = fill_from_far(z, ~measured)
+        near = front_z < (self.pivot_mm or 0.0) * (1.0 + BODY_DEPTH)
+        # colour for the back comes from measured wall only: a filled hole at a body's edge
+        # may hold the body's own edge colour
+        back_z, source = fill_from_far(front_z, near | ~measured)
+        front = np.column_stack([front_z.ravel(), self._uv])
+        back = np.column_stack([back_z.ravel(), self._uv[source.ravel()]])
+        return MeshDepth(front.astype("f4"), back.astype("f4"))
+
+    def draw(self, colour_a: np.ndarray | moderngl.Texture, depth_a: np.ndarray | MeshDepth,
+             colour_b: np.ndarray | moderngl.Texture | None = None,
+             depth_b: np.ndarray | MeshDepth | None = None, weight: float = 0.0,
+             view: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Render frame a, or a crossfaded towards b by ``weight`` (0 -> a, 1 -> b; colours and
+        depths both), from ``view`` = (yaw, pitch) degrees. Colours: BGR uint8 at the source
+        size, or textures holding the picture top row first (a renderer's output texture).
+        Depths: uint16 mm arrays, or what :meth:`prepare` made of them."""
+        if not 0.0 <= weight <= 1.0:
+            raise ValueError(f"weight must lie in [0, 1], not {weight}")
+        blend = int(colour_b is not None and weight > 0.0)
+        mesh_a = depth_a if isinstance(depth_a, MeshDepth) else self.prepare(depth_a)
+        mesh_b = mesh_a
+        if blend:
+            if depth_b is None:
+                raise ValueError("a crossfade needs frame b's depth too")
+            mesh_b = depth_b if isinstance(depth_b, MeshDepth) else self.prepare(depth_b)
+        for slot, colour in enumerate((colour_a, colour_b if blend else None)):
+            if colour is not None:
+                self._texture(slot, colour).use(slot)
+        program = self._programs[blend]
+        set_uniforms(program, u_pivot=float(self.pivot_mm or 1000.0), u_weight=float(weight),
+                     u_tear=self.tear)
+        program["u_turn"].write(orbit_matrix(*view).T.astype("f4").tobytes())
+        self._fbo.use()
+        self._fbo.viewport = (0, 0, *self.output_size)
+        self._fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        self._fbo.viewport = self.placement.viewport
+        self.ctx.disable(moderngl.BLEND)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "<="  # where the layers coincide (the wall) the front one wins
+        for layer, (a, b) in enumerate(((mesh_a.back, mesh_b.back),
+                                        (mesh_a.front, mesh_b.front))):
+            self._layers[layer].write(np.concatenate([a, b], axis=1).tobytes())
+            # the back layer is never torn: it is what shows through the front layer's tears
+            set_uniforms(program, u_tear=1e30 if layer == 0 else self.tear)
+            self.ctx.polygon_offset = (1.0, 4.0) if layer == 0 else (0.0, 0.0)
+            self._vaos[layer, blend].render(moderngl.TRIANGLES)
+        self.ctx.polygon_offset = (0.0, 0.0)
+        self.ctx.depth_func = "<"
+        self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def _texture(self, slot: int, colour: np.ndarray | moderngl.Texture) -> moderngl.Texture:
+        if isinstance(colour, moderngl.Texture):
+            return colour
+        w, h = self.source_size
+        if colour.shape != (h, w, 3) or colour.dtype != np.uint8:
+            raise ValueError(f"colour frame is {colour.dtype} {colour.shape}; the portrait "
+                             f"takes BGR uint8 ({h}, {w}, 3)")
+        cv2.cvtColor(colour, cv2.COLOR_BGR2RGBA, dst=self._rgba)
+        self._colour[slot].write(self._rgba)
+        return self._colour[slot]
+
+    def read(self) -> np.ndarray:
+        """The last drawn picture as BGR uint8 (h, w, 3), top row first."""
+        self._fbo.read_into(self._readback, components=3)
+        return cv2.cvtColor(self._readback, cv2.COLOR_RGB2BGR)
+
+    def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
+        """Draw the last picture into ``framebuffer`` (a window's screen), letterboxed; ``flip``
+        because a window's first row is the bottom of the screen."""
+        self._blit.draw(self.output_texture, framebuffer,
+                        place(self.output_size, framebuffer.size, "letterbox"), flip=flip)
