@@ -90,15 +90,20 @@ def frame_size(message, reading) -> tuple[int, int]:
     return int(message.getWidth()), int(message.getHeight())
 
 
-def pair(pipeline, colour, depth, fps: float, *, on_host: bool = False):
+def pair(pipeline, colour, depth, fps: float, *, on_host: bool = False,
+         blocking: bool = False):
     """A ``Sync`` node grouping each colour frame with the depth frame taken with it (within half
     a frame period); its ``out`` delivers the ``MessageGroup`` objects :func:`unpack` reads.
-    ``on_host`` for a pipeline without a device (a replay)."""
+    ``on_host`` for a pipeline without a device (a replay); ``blocking`` makes its inputs wait
+    for a slow consumer instead of dropping the oldest frames (a replay that must lose none)."""
     sync = pipeline.create(dai.node.Sync)
     sync.setSyncThreshold(datetime.timedelta(seconds=0.5 / max(fps, 1.0)))
     sync.setRunOnHost(on_host)
-    colour.link(sync.inputs[COLOUR])
-    depth.link(sync.inputs[DEPTH])
+    for name, output in ((COLOUR, colour), (DEPTH, depth)):
+        sync.inputs[name].setBlocking(blocking)
+        if blocking:  # what waits inside a pipeline is lost when a replay stops at its end
+            sync.inputs[name].setMaxSize(1)
+        output.link(sync.inputs[name])
     return sync
 
 

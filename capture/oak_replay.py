@@ -42,6 +42,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
     def __init__(self):
         super().__init__()
         self.input = self.createInput()
+        self.input.setMaxSize(1)  # frames queued here are lost when the replay ends
         self.colour = self.createOutput()
         self.depth = self.createOutput()
         self.clip: str = ""
@@ -143,7 +144,7 @@ class DepthaiReplaySource(_PipelineSource):
             self._feeder.clip = self._depth_clip
             replay.out.link(self._feeder.input)
             output = pair(pipeline, self._feeder.colour, self._feeder.depth, self._fps,
-                          on_host=True).out
+                          on_host=True, blocking=not self._pace).out
         queue = output.createOutputQueue(maxSize=2, blocking=not self._pace)
         pipeline.start()
         return _PipelineConnection(None, pipeline, queue, credits=self._credits,
