@@ -361,6 +361,50 @@ class StatusSection(Section):
         return parse_listen(self.listen)[1]
 
 
+class OscSection(Section):
+    """OSC in (off unless ``listen`` is set; off loopback only from ``allow``) and out."""
+
+    listen: str | None = None  # e.g. "127.0.0.1:9000"
+    allow: list[str] = []  # addresses, besides this machine, that may send
+    send: list[str] = []  # "HOST:PORT" targets of /vt/clip, /vt/jump, /vt/recording, /vt/visitor
+
+    @field_validator("listen")
+    @classmethod
+    def _listen(cls, value: str | None) -> str | None:
+        if value is not None:
+            parse_listen(value)
+        return value
+
+    @field_validator("allow")
+    @classmethod
+    def _allow(cls, value: list[str]) -> list[str]:
+        for item in value:
+            try:
+                ipaddress.ip_address(item)
+            except ValueError:
+                raise ValueError(f"{toml_value(item)} is not an IP address; list addresses, "
+                                 "e.g. allow = [\"192.168.1.20\"]") from None
+        return value
+
+    @field_validator("send")
+    @classmethod
+    def _send(cls, value: list[str]) -> list[str]:
+        for item in value:
+            if parse_listen(item)[1] == 0:
+                raise ValueError(f"{toml_value(item)}: port 0 is nowhere to send to; give the "
+                                 "receiver's port, e.g. \"127.0.0.1:9001\"")
+        return value
+
+    @model_validator(mode="after")
+    def _allow_off_loopback(self) -> "OscSection":
+        off_loopback = self.listen is not None and not is_loopback(parse_listen(self.listen)[0])
+        if off_loopback and not self.allow:
+            raise _keyed("allow", f"is required because listen = {toml_value(self.listen)} is "
+                         "reachable from other machines; list the addresses that may send "
+                         "(allow = [\"192.168.1.20\"]) or listen on 127.0.0.1")
+        return self
+
+
 class LoggingSection(Section):
     path: FilePath = Path("logs/installation.log")
     max_bytes: int = Field(10_000_000, ge=4096)
@@ -383,6 +427,7 @@ class GalleryConfig(Section):
     attract: AttractSection = Field(default_factory=AttractSection)
     schedule: ScheduleSection = Field(default_factory=ScheduleSection)
     status: StatusSection = Field(default_factory=StatusSection)
+    osc: OscSection = Field(default_factory=OscSection)
     logging: LoggingSection = Field(default_factory=LoggingSection)
     supervision: SupervisionSection = Field(default_factory=SupervisionSection)
 

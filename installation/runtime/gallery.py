@@ -9,7 +9,12 @@ States, decided per tick:
 * visitor: somebody used the controller within ``attract.idle_seconds``, or a clip they started
   is recording or playing: their clip plays, steered.
 * attract: library textures play on their own, moving to the next every ``clip_seconds`` with a
-  crossfade.
+  crossfade (unless the technician turned the rotation off).
+
+The technician's page and OSC act through the board's queue, drained once per tick
+(:mod:`installation.runtime.web_actions`); pausing holds the last frame. While somebody watches
+the preview the loop reads its output back a few times a second, downscaled, for the server to
+encode; nobody watching, it reads nothing back.
 """
 from __future__ import annotations
 
@@ -20,7 +25,6 @@ import signal
 import threading
 import time
 from contextlib import ExitStack
-from dataclasses import replace
 from datetime import datetime
 from typing import Callable
 
@@ -34,13 +38,16 @@ from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
+from installation.runtime.fade import ClipFade
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
+from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.prepare import PreparedClip, TextureSettings
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
-from installation.runtime.status import BoardLogHandler, RecentRate, StatusBoard
+from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRate, StatusBoard
+from installation.runtime.web_actions import GalleryActions, PreviewTap, config_for_page
 from installation.runtime.watchdog import SystemdNotifier
 from installation.texture.incremental import DENSE_LIMIT
 
@@ -57,47 +64,6 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
                            range_spans=tuple((r.start, r.end) for r in cfg.controller.ranges),
                            dense_limit=max(DENSE_LIMIT, math.ceil(
                                cfg.recording.seconds * cfg.camera.fps * 1.1)))
-
-
-class ClipFade:
-    """A crossfade between two shows, each drawn with all its layers (see Gallery._layers).
-
-    During the fade the renderer's regions are the old show's masks followed by the new
-    show's (:meth:`masks`; a show without regions has one all-ones mask), so both keep playing
-    region by region: the old show's layers are drawn as they are, then the new show's, their
-    regions offset by ``offset`` and at opacity w rising from 1/(frames+1) to
-    frames/(frames+1); the next frame shows the new show alone. Where the new show is one
-    full-picture layer this is the plain crossfade (1 - w) old + w new; inside a region of the
-    new show its background and region mix in over the old picture, one after the other.
-    """
-
-    def __init__(self, old: Show, frames: int, size: tuple[int, int]):
-        self.old = old
-        self.frames = max(1, frames)
-        self.done = 0
-        self.offset = self.mask_count(old)  # the new show's region 0 in the renderer
-
-    @staticmethod
-    def mask_count(show: Show) -> int:
-        """How many renderer regions a show uses (what :meth:`masks_of` would return)."""
-        return len(show.masks) if show.masks else 1
-
-    @staticmethod
-    def masks_of(show: Show, size: tuple[int, int]) -> list[np.ndarray]:
-        """A show's renderer masks (background first), or one all-ones mask without regions."""
-        return list(show.masks) if show.masks else [np.ones(size[::-1], np.float32)]
-
-    def masks(self, new: Show, size: tuple[int, int]) -> list[np.ndarray]:
-        """The renderer's regions while the fade runs: old show's masks, then the new one's."""
-        return self.masks_of(self.old, size) + self.masks_of(new, size)
-
-    def layers(self, new: Show) -> list[render.RegionLayer]:
-        """One output frame of the fade: both shows advance one frame."""
-        self.done += 1
-        w = self.done / (self.frames + 1)
-        return self.old.layers() + [
-            replace(layer, region=layer.region + self.offset, opacity=w)
-            for layer in new.layers()]
 
 
 class Gallery:
@@ -138,6 +104,11 @@ class Gallery:
         self._last_input = -1e9
         self._last_recording = -1e9
         self._open = True
+        self.paused = False  # the page's pause: the last frame stays on screen
+        self.attract = True  # the page's attract switch: off, the rotation holds its clip
+        self._last_drawn: list[render.RegionLayer] = []
+        self.osc: OscLink | None = None
+        self.actions: GalleryActions | None = None  # the page's and OSC's, once running
 
     # --- frame pixels for the renderer -----------------------------------------------------
     def frame_for(self, clip_id: str, index: int) -> np.ndarray:
@@ -155,6 +126,8 @@ class Gallery:
             show.set_loop_mode(True)
         self.show, self.show_clip, self._show_since = show, clip, now
         self.board.update(clip=show.clip_id, regions=show.region_ids or [0])
+        if self.osc is not None:
+            self.osc.clip(show.clip_id)
         log.info("playing %s", show.clip_id)
 
     def _set_masks(self, show: Show) -> None:
@@ -185,8 +158,8 @@ class Gallery:
         for cid in [c for c in self.stores if c not in keep]:
             del self.stores[cid]
 
-    def _next_attract(self, now: float) -> None:
-        ready = self.catalog.ready()
+    def _next_attract(self, now: float, avoid: str | None = None) -> None:
+        ready = [c for c in self.catalog.ready() if c.clip_id != avoid]
         if not ready:
             return
         self._attract_index = (self._attract_index + 1) % len(ready)
@@ -195,6 +168,24 @@ class Gallery:
             return  # the only clip is already playing: keep its texture going
         self._play(clip, clip.show(self.settings, seed=self.frames_drawn), now)
 
+    def move_off(self, clip_id: str, now: float) -> None:
+        """Nothing of ``clip_id`` stays on screen or open (it is about to be deleted): the next
+        clip cuts in (a crossfade would still read the old one), or black without another."""
+        if self.fade is not None and clip_id in (self.fade.old.clip_id, self.show.clip_id):
+            self.fade = None
+            self._set_masks(self.show)
+        if self.show is not None and self.show.clip_id == clip_id:
+            self._next_attract(now, avoid=clip_id)
+            self.fade = None
+            if self.show.clip_id == clip_id:  # no other clip to move to
+                self.show = self.show_clip = None
+                self.board.update(clip=None, regions=[])
+            else:
+                self._set_masks(self.show)
+        if self.paused:  # the held frame must not be the deleted clip's
+            self._last_drawn = self._layers()
+        self._drop_unused_stores()
+
     # --- one tick --------------------------------------------------------------------------
     def _visitor_active(self, now: float) -> bool:
         return (now - self._last_input < self.cfg.attract.idle_seconds
@@ -202,6 +193,8 @@ class Gallery:
 
     def _handle_input(self, now: float) -> None:
         steering = self.mapper.update(self.controller.poll())
+        if self.osc is not None:  # OSC's stick takes over while its messages arrive
+            steering = self.osc.steer(steering)
         if steering.vector is not None or steering.jump_rate > 0 or steering.events:
             self._last_input = now
         for event in steering.events:
@@ -258,7 +251,7 @@ class Gallery:
         """A recording is finished (camera thread): the library's retention rule runs now, not
         when the analysis gets to the clip, so the disk stays bounded even when recordings
         outrun the analysis. The new clip and whatever is on screen are never removed."""
-        keep = {info.name}
+        keep = {info.name, *(self.actions.pins.names if self.actions else ())}
         show, fade = self.show, self.fade
         if show is not None:
             keep.add(show.clip_id)
@@ -312,12 +305,20 @@ class Gallery:
             self.renderer.draw(self.closed_layers)
             return
         self._handle_input(now)
+        if self.paused:  # the same frame again; nothing moves on until resumed
+            self.renderer.draw(self._last_drawn)
+            return
         self._follow_live(now)
         if not self._visitor_active(now) and self.live is None:
-            due = now - self._show_since >= self.cfg.attract.clip_seconds
+            due = self.attract and now - self._show_since >= self.cfg.attract.clip_seconds
             if self.show is None or (due and self.fade is None):
                 self._next_attract(now)
-        self.renderer.draw(self._layers())
+        self._last_drawn = self._layers()
+        self.renderer.draw(self._last_drawn)
+        if self.osc is not None:
+            if self.show is not None:
+                self.osc.frame(self.show)
+            self.osc.flags(self.camera.recording, self._visitor_active(now))
         if self.fade is None and len(self.stores) > 1:
             self._drop_unused_stores()
 
@@ -330,9 +331,9 @@ class Gallery:
         cfg = self.cfg
         self._install_signals()
         with ExitStack() as stack:
-            board_log = BoardLogHandler(self.board)
-            logging.getLogger().addHandler(board_log)
-            stack.callback(logging.getLogger().removeHandler, board_log)
+            for handler in (BoardLogHandler(self.board), BoardLogLines(self.board)):
+                logging.getLogger().addHandler(handler)
+                stack.callback(logging.getLogger().removeHandler, handler)
             stack.callback(self.notifier.close)
             self.library = ClipLibrary(str(cfg.library.store))
             for note in self.library.recovery_notes:
@@ -363,6 +364,12 @@ class Gallery:
                 cfg.controller.device, mapping=cfg.controller.mapping, wait_for_file=True,
                 on_event=lambda e: log.info("controller %s", e)))
             self.mapper = SteeringMapper(cfg.controller.mapping)
+            self.osc = stack.enter_context(OscLink(cfg.osc, self.board, self._range_zones(),
+                                                   self.clock))
+            self.actions = GalleryActions(self, self.board.controls)
+            stack.callback(self.board.controls.detach)
+            self.board.set_info(config=config_for_page(cfg), library_root=self.library.root)
+            preview = PreviewTap(self.board, self.clock)
             supervisor = Supervisor([self.camera, self.catalog, self.live_part],
                                     stall_after=cfg.supervision.heartbeat_seconds,
                                     backoff_max=cfg.supervision.restart_backoff_max,
@@ -372,9 +379,13 @@ class Gallery:
             stack.callback(self._close_stores)
             self.notifier.ready()
             stack.callback(self.notifier.stopping)
-            return self._loop(output, supervisor)
+            return self._loop(output, supervisor, preview)
 
-    def _loop(self, output, supervisor: Supervisor) -> int:
+    def _range_zones(self) -> int:
+        """How many ranges the stick's x picks from in range control (OSC's /vt/range K)."""
+        return len(self.settings.range_spans) or self.settings.range_count
+
+    def _loop(self, output, supervisor: Supervisor, preview: PreviewTap) -> int:
         start = self.clock()
         next_check = start
         while not self.stop_requested.is_set():
@@ -383,8 +394,10 @@ class Gallery:
             if getattr(output, "should_close", False):
                 break
             try:
+                self.actions.run_pending(self.clock())
                 self._tick()
                 output.write(self.renderer)
+                preview.offer(self.renderer)
                 self.frames_drawn += 1
                 if self.on_frame is not None:
                     self.on_frame(self)
@@ -418,6 +431,7 @@ class Gallery:
     def _recover_playback(self) -> None:
         """Drop what is playing: the next tick picks a clip again."""
         self.show = self.show_clip = self.fade = None
+        self._last_drawn = []
         self._drop_unused_stores()
         time.sleep(0.05)
 
@@ -425,6 +439,8 @@ class Gallery:
         b = self.board
         state = ("closed" if not self._open else
                  "visitor" if self._visitor_active(now) else "attract")
+        b.set_info(paused=self.paused, attract=self.attract, ready=self.catalog.ready_names(),
+                   pinned=sorted(self.actions.pins.names))
         b.update(frames_rendered=self.frames_drawn,
                  fps=self._rate.update(now, self.frames_drawn),
                  dropped_frames=getattr(output, "dropped", 0),

@@ -1,37 +1,41 @@
 """What the installation is doing, for the technician's browser and for Prometheus.
 
 Every part of the runtime writes to one :class:`StatusBoard` (thread-safe, cheap enough to call
-per frame); :class:`StatusServer` serves it over HTTP from a daemon thread with the standard
-library only, so the endpoint adds no dependency and cannot stall the picture:
+per frame); :class:`StatusServer` (:mod:`installation.runtime.web_server`) serves it over HTTP
+from its own event-loop thread, so no client can stall the picture:
 
 * ``GET /status``: JSON (uptime, fps, dropped frames, current clip and regions, devices, parts,
   counters, the last 20 errors with their times);
-* ``GET /metrics``: the Prometheus text exposition format (version 0.0.4).
+* ``GET /metrics``: the Prometheus text exposition format (version 0.0.4);
+* ``GET /`` and the routes of :mod:`installation.runtime.web_routes`: the technician's page.
+
+Beside what ``/status`` shows, the board carries what only the page needs (:meth:`page_info`:
+the config as loaded, the last log lines, OSC counts), the preview picture the main loop hands
+over while somebody watches it, and the queue actions cross to the main loop by
+(:class:`installation.runtime.web_actions.Controls`).
 
 It listens on 127.0.0.1 by default. Off loopback a bearer token is required (the config refuses
-to start without one, and so does the server); with a token configured every request must carry
-``Authorization: Bearer TOKEN``, or gets 401.
+to start without one, and so does the server); with a token configured every request but the
+page's empty shell must carry ``Authorization: Bearer TOKEN``, or gets 401.
 """
 from __future__ import annotations
 
 import collections
 import datetime as dt
-import hmac
-import http.server
-import io
-import json
 import logging
-import socket
-import socketserver
 import threading
 import time
 from collections.abc import Callable
 
-from installation.runtime.config import is_loopback, parse_listen, toml_value
+import numpy as np
+
+from installation.runtime.web_actions import Controls
 
 log = logging.getLogger(__name__)
 
 RECENT_ERRORS = 20
+LOG_LINES = 40  # the last log lines the page shows
+PREVIEW_WATCHED_SECONDS = 3.0  # the loop reads the picture back only this long after a request
 
 # name -> help; each is exposed as installation_<name>_total and in /status "counters"
 COUNTERS = {
@@ -68,6 +72,23 @@ class BoardLogHandler(logging.Handler):
         try:
             part = getattr(record, "part", None) or record.name.rsplit(".", 1)[-1]
             self.board.record_error(part, record.getMessage())
+        except Exception:  # noqa: BLE001 - logging must never raise into the caller
+            self.handleError(record)
+
+
+class BoardLogLines(logging.Handler):
+    """Keeps the last :data:`LOG_LINES` log lines (info and up) for the page: what a technician
+    would otherwise read with ``journalctl``."""
+
+    def __init__(self, board: "StatusBoard"):
+        super().__init__(logging.INFO)
+        self.board = board
+        self.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s",
+                                            "%H:%M:%S"))
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self.board.record_log_line(self.format(record))
         except Exception:  # noqa: BLE001 - logging must never raise into the caller
             self.handleError(record)
 
@@ -113,6 +134,11 @@ class StatusBoard:
         self._parts: dict[str, dict] = {}
         self._errors: collections.deque[dict] = collections.deque(maxlen=RECENT_ERRORS)
         self._errors_total = 0
+        self._log_lines: collections.deque[str] = collections.deque(maxlen=LOG_LINES)
+        self._info: dict[str, object] = {}
+        self._preview: tuple[int, np.ndarray | None] = (0, None)
+        self._preview_asked = -1e9
+        self.controls = Controls()  # actions for the main loop (the page's, OSC's)
 
     def update(self, **fields: object) -> None:
         """Set any of :data:`FIELDS` (None clears one), or a counter of :data:`COUNTERS` to an
@@ -155,6 +181,41 @@ class StatusBoard:
         with self._lock:
             self._errors.append({"time": _now_iso(self._wall()), "part": part, "message": message})
             self._errors_total += 1
+
+    def record_log_line(self, line: str) -> None:
+        with self._lock:
+            self._log_lines.append(line)
+
+    def set_info(self, **info: object) -> None:
+        """What the page shows beside ``/status`` (``config``, ``library``: the clip library,
+        ``osc``: message counts, ``paused``, ``attract``, ``pinned``); replaced by key."""
+        with self._lock:
+            self._info.update(info)
+
+    def page_info(self) -> dict:
+        """The page's extras: a copy of :meth:`set_info`'s keys and the last log lines."""
+        with self._lock:
+            return {**self._info, "log": list(self._log_lines)}
+
+    # --- the preview: the loop reads the output back only while somebody looks ---------------
+    def ask_preview(self) -> None:
+        """A client wants the picture (``/preview.jpg``)."""
+        with self._lock:
+            self._preview_asked = self._clock()
+
+    def preview_wanted(self) -> bool:
+        with self._lock:
+            return self._clock() - self._preview_asked < PREVIEW_WATCHED_SECONDS
+
+    def set_preview(self, image: np.ndarray) -> None:
+        """The main loop's latest (downscaled, BGR) output frame; the server encodes it."""
+        with self._lock:
+            self._preview = (self._preview[0] + 1, image)
+
+    def preview(self) -> tuple[int, np.ndarray | None]:
+        """(a number that changes with every new picture, the picture or None)."""
+        with self._lock:
+            return self._preview
 
     def _entry(self, old: dict | None, state: str, **extra: object) -> dict:
         since = old["since"] if old and old["state"] == state else _now_iso(self._wall())
@@ -227,139 +288,5 @@ MAX_CONNECTIONS = 16  # served at once; more are closed at once (a browser and a
 REQUEST_SECONDS = 5.0  # for a whole request to arrive; a client dripping headers is cut off
 
 
-class _HTTPServer(http.server.ThreadingHTTPServer):
-    """One thread per connection, but at most :data:`MAX_CONNECTIONS` of them: slow clients
-    cannot pile up threads, and the picture's process keeps its memory."""
-
-    daemon_threads = True
-
-    def __init__(self, *args, **kwargs):
-        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
-        super().__init__(*args, **kwargs)
-
-    def process_request(self, request, client_address) -> None:
-        if not self._slots.acquire(blocking=False):
-            log.debug("status: %d connections open; refusing %s", MAX_CONNECTIONS, client_address)
-            self.shutdown_request(request)
-            return
-        super().process_request(request, client_address)
-
-    def process_request_thread(self, request, client_address) -> None:
-        try:
-            super().process_request_thread(request, client_address)
-        finally:
-            self._slots.release()
-
-    def server_bind(self) -> None:
-        # HTTPServer.server_bind asks DNS for our name (getfqdn), which can hang for seconds
-        socketserver.TCPServer.server_bind(self)
-        self.server_name, self.server_port = self.server_address[:2]
-
-
-class StatusServer:
-    """Serves ``board`` on ``listen`` ("host:port"; port 0 picks a free one, see ``address``)."""
-
-    def __init__(self, board: StatusBoard, listen: str = "127.0.0.1:8321",
-                 token: str | None = None):
-        host, port = parse_listen(listen)
-        if token is None and not is_loopback(host):
-            raise ValueError(f"the status endpoint on {listen} is reachable from other machines; "
-                             "give it a token (status.token)")
-        handler = type("StatusHandler", (_Handler,), {"board": board, "token": token})
-        server_class = type("Server", (_HTTPServer,), {
-            "address_family": socket.AF_INET6 if ":" in host else socket.AF_INET})
-        try:
-            self._httpd = server_class((host, port), handler)
-        except OSError as exc:  # in use, not an address of this machine, a name DNS cannot find
-            why = exc.strerror or str(exc)
-            raise ValueError(f"status.listen = {toml_value(listen)}: cannot listen there ({why}); "
-                             "pick a free port (or 0 for any) on an address of this machine") from None
-        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.2},
-                                        name="status-server", daemon=True)
-        self._thread.start()
-        log.info("status endpoint on %s", self.url, extra={"listen": self.url})
-
-    @property
-    def address(self) -> tuple[str, int]:
-        """The bound (host, port): the real port when ``listen`` asked for port 0."""
-        host, port = self._httpd.server_address[:2]
-        return host, port
-
-    @property
-    def url(self) -> str:
-        host, port = self.address
-        return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
-
-    def close(self) -> None:
-        """Stop serving and release the port (requests in flight finish on their own threads)."""
-        self._httpd.shutdown()
-        self._httpd.server_close()
-        self._thread.join(timeout=5)
-
-    def __enter__(self) -> "StatusServer":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class _Handler(http.server.BaseHTTPRequestHandler):
-    board: StatusBoard
-    token: str | None
-    timeout = REQUEST_SECONDS  # each send of the answer; the request itself has a deadline
-    server_version = "video-texture-installation"
-
-    def setup(self) -> None:
-        super().setup()
-        # the socket timeout alone restarts with every byte: read through a deadline instead
-        self.rfile = io.BufferedReader(_DeadlineReader(self.connection, REQUEST_SECONDS))
-
-    def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
-        if self.token is not None and not self._authorised():
-            self._send(401, "application/json", b'{"error": "a bearer token is required"}\n',
-                       {"WWW-Authenticate": 'Bearer realm="installation"'})
-            return
-        path = self.path.split("?", 1)[0]
-        if path == "/status":
-            body = json.dumps(self.board.snapshot(), indent=2).encode() + b"\n"
-            self._send(200, "application/json", body)
-        elif path == "/metrics":
-            self._send(200, "text/plain; version=0.0.4; charset=utf-8", self.board.metrics().encode())
-        else:
-            self._send(404, "application/json", b'{"error": "not found", "endpoints": '
-                                                 b'["/status", "/metrics"]}\n')
-
-    def _authorised(self) -> bool:
-        given = self.headers.get("Authorization", "")
-        return hmac.compare_digest(given.encode(), f"Bearer {self.token}".encode())
-
-    def _send(self, code: int, kind: str, body: bytes, headers: dict[str, str] | None = None) -> None:
-        self.connection.settimeout(self.timeout)  # not what the request's deadline left
-        self.send_response(code)
-        self.send_header("Content-Type", kind)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        for name, value in (headers or {}).items():
-            self.send_header(name, value)
-        self.end_headers()
-        self.wfile.write(body)
-
-    def log_message(self, format: str, *args: object) -> None:  # noqa: A002 (the base's name)
-        log.debug("status request: " + format, *args)
-
-
-class _DeadlineReader(io.RawIOBase):
-    """Reads a socket until a deadline: every read waits only for what is left of it."""
-
-    def __init__(self, sock: socket.socket, seconds: float):
-        self._sock, self._deadline = sock, time.monotonic() + seconds
-
-    def readable(self) -> bool:
-        return True
-
-    def readinto(self, buffer) -> int:
-        left = self._deadline - time.monotonic()
-        if left <= 0:
-            raise TimeoutError("the request took too long to arrive")
-        self._sock.settimeout(left)
-        return self._sock.recv_into(buffer)
+# the server is its own module; it is imported here because the board and server were one module
+from installation.runtime.web_server import StatusServer  # noqa: E402,F401
