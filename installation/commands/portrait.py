@@ -1,0 +1,203 @@
+"""``portrait``: a clip with depth as a 3D video portrait, its texture drawn as a surface that
+a controller's stick looks around; ``--masks-out`` writes its depth matte."""
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import sys
+from functools import lru_cache
+
+import numpy as np
+
+from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands.texture import add_texture_options, check_recording, params_from
+from installation.errors import UserError
+
+DEFAULT_FRAMES = 300  # of a video (--out): 10 s at 30 fps
+MAX_FRAMES = 1_000_000
+MESH_CACHE = 64  # source frames whose mesh depth is kept (a texture revisits its frames)
+PIVOT_SAMPLES = 16  # frames the subject's depth is taken from
+
+
+def clip_folder(path: str) -> tuple[str, str]:
+    """(folder, video) of a library clip given as its folder or its video.avi; a clip without
+    depth (a plain video file included) is refused in one line that says what to do."""
+    from capture.depth_frames import NoDepth, require_depth
+    from capture.partial import META, VIDEO
+    if os.path.isdir(path):
+        folder = path
+    elif os.path.isfile(path):
+        folder = os.path.dirname(os.path.abspath(path))
+        if os.path.basename(path) != VIDEO or not os.path.isfile(os.path.join(folder, META)):
+            raise NoDepth(f"{path}: a plain video has no depth: record it with an OAK camera "
+                          "([camera] depth = true) and give the clip's folder")
+    else:
+        raise UserError(f"{path}: no such clip; give a clip folder of the library")
+    require_depth(folder)
+    return folder, os.path.join(folder, VIDEO)
+
+
+def read_depths(folder: str, count: int, progress=None):
+    """Depth frames 0 .. count-1 of the clip, one at a time."""
+    from capture.depth_frames import read_depth
+    for i in range(count):
+        yield read_depth(folder, i)
+        if progress is not None:
+            progress("reading depth", i + 1, count)
+
+
+def subject_depth(folder: str, frames: int, depth_range: tuple[int, int] | None) -> float | None:
+    """The depth the camera orbits: the middle of the given range, or of the nearest body's box
+    over a few frames spread through the clip (None when nobody is found)."""
+    if depth_range is not None:
+        return (depth_range[0] + depth_range[1]) / 2
+    from capture.depth_frames import read_depth
+    from installation.depth.box import subject_range
+    picks = np.unique(np.linspace(0, frames - 1, min(frames, PIVOT_SAMPLES)).astype(int))
+    boxes = [b for b in (subject_range(read_depth(folder, int(i))) for i in picks) if b]
+    return float(np.median([(lo + hi) / 2 for lo, hi in boxes])) if boxes else None
+
+
+def write_mattes(folder: str, frames: np.ndarray, depth_range, out: str) -> None:
+    from installation.commands.progress import StageProgress
+    from installation.depth.matte import depth_mattes
+    from installation.regions.mask_files import write_masks
+    bar = StageProgress(f"matting {len(frames)} frames")
+    try:
+        mattes = depth_mattes(frames, read_depths(folder, len(frames)), depth_range, bar)
+    finally:
+        bar.close()
+    written = write_masks(out, mattes)
+    print(f"wrote {written} masks to {out}", file=sys.stderr)
+
+
+def view_source(args: argparse.Namespace, fps: float, offline: bool):
+    """(controller, view(t)): the view of output frame t, from ``--view`` and the stick read at
+    t / fps (the frame count is the clock, offline and live)."""
+    from installation.controllers import SteeringMapper, open_controller
+    from installation.depth.orbit import Orbit, parse_view
+    orbit = Orbit(fps, rest=parse_view(args.view) if args.view else (0.0, 0.0))
+    now = [0.0]
+    spec = args.controller or "none"
+    controller = open_controller(spec, clock=lambda: now[0],
+                                 threaded=False if offline else None)
+    mapper = SteeringMapper()
+
+    def view(t: int) -> tuple[float, float]:
+        now[0] = t / fps
+        return orbit.step(mapper.update(controller.poll()).vector)
+    return controller, view
+
+
+def run_portrait(args: argparse.Namespace) -> int:
+    from installation.depth.box import parse_depth_range
+    if args.monitor is not None and not args.fullscreen:
+        raise UserError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
+                        "--fullscreen, or leave --monitor out for a window")
+    if args.out:
+        from render.outputs import FOURCC_BY_SUFFIX
+        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
+            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
+                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
+    elif not os.environ.get("DISPLAY"):
+        raise UserError("no display: the portrait needs a screen (DISPLAY is unset); render it "
+                        "to a file with --out VIDEO instead")
+    depth_range = parse_depth_range(args.depth_range) if args.depth_range else None
+    if args.view:
+        from installation.depth.orbit import parse_view
+        parse_view(args.view)
+    if args.controller and args.controller != "none":
+        check_recording(args.controller)
+    folder, video = clip_folder(args.clip)
+    from capture.depth_frames import depth_count
+    from installation.commands.clip_analysis import load_and_analyze
+    tex = load_and_analyze(video, params_from(args))
+    frames, fps = tex.clip.frames, tex.clip.fps
+    if depth_count(folder) < len(frames):
+        raise UserError(f"{args.clip}: {len(frames)} video frames but {depth_count(folder)} "
+                        "depth frames; open the library once to recover the clip, or record "
+                        "it again")
+    if args.masks_out:
+        write_mattes(folder, frames, depth_range, args.masks_out)
+    pivot = subject_depth(folder, len(frames), depth_range)
+    count = args.frames or (DEFAULT_FRAMES if args.out else None)
+    shown = draw_portrait(args, folder, tex, pivot, count)
+    print(f"portrait: {shown} frames of {args.clip}", file=sys.stderr)
+    return 0
+
+
+def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
+                  count: int | None) -> int:
+    """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn."""
+    import render
+    from capture.depth_frames import read_depth
+    from installation.offline.synth import SynthOptions, make_player
+    from installation.runtime.layers import layer_for
+    from installation.texture.player import iterate_steps
+    from render.portrait import PortraitRenderer
+    frames, fps = tex.clip.frames, tex.clip.fps
+    size = (frames.shape[2], frames.shape[1])
+    analysis = tex.playing
+    player = make_player(analysis, SynthOptions(frames=count or 1, seed=args.seed))
+    steps = iterate_steps(player, args.crossfade, analysis.n)
+    if count is not None:
+        steps = itertools.islice(steps, count)
+    controller, view = view_source(args, fps, offline=bool(args.out))
+    context = render.create_context(headless=bool(args.out), fullscreen=args.fullscreen,
+                                    monitor=args.monitor, size=size)
+    with context, controller, PortraitRenderer(context, size, size if args.out else None,
+                                               step=args.mesh_step,
+                                               pivot_mm=pivot) as portrait:
+        mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(read_depth(folder, i)))
+        out = (render.VideoFileOutput(args.out, fps=fps, size=size) if args.out
+               else render.WindowOutput(context, fps))
+        with out:
+            t = 0
+            for t, (step, _) in enumerate(steps, 1):
+                layer = layer_for(step, "crossfade")
+                b = layer.b[1] if layer.b is not None else None
+                portrait.draw(frames[layer.a[1]], mesh(layer.a[1]),
+                              None if b is None else frames[b], None if b is None else mesh(b),
+                              layer.weight, view(t - 1))
+                out.write(portrait)
+                if getattr(out, "should_close", False):  # the viewer closed the window
+                    break
+    if args.out:
+        print(f"wrote {t} frames to {args.out}", file=sys.stderr)
+    return t
+
+
+def register(sub) -> None:
+    from installation.commands.run import monitor_choice
+    p = sub.add_parser("portrait", help="a clip with depth as a 3D video portrait to look "
+                                        "around with a controller", formatter_class=HelpFormatter)
+    p.add_argument("clip", help="a library clip folder recorded with depth (or its video.avi)")
+    p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), default=None, metavar="N",
+                   help=f"output frames (default: {DEFAULT_FRAMES} with --out; a window plays "
+                        "until it is closed)")
+    p.add_argument("--view", metavar="YAW,PITCH", default=None,
+                   help="the view in degrees (yaw > 0: from the right, pitch > 0: from above); "
+                        "with --controller, where the view drifts back to when the stick is "
+                        "let go (default: 0,0, the camera's own)")
+    p.add_argument("--controller", default=None, metavar="SPEC",
+                   help="orbit with a game controller's stick: auto, hidraw:/dev/hidrawN or "
+                        "replay:FILE.jsonl (output frame t reads it at t / fps)")
+    p.add_argument("--seed", type=rng_seed, default=0, help="seed of the texture's random walk")
+    p.add_argument("--crossfade", type=number(int, 0, 1000), default=3, metavar="K",
+                   help="frames of crossfade after each jump (colour and depth; 0: cuts)")
+    p.add_argument("--out", metavar="VIDEO",
+                   help="render to a video file (.avi, .mp4, .mkv) instead of a window")
+    p.add_argument("--fullscreen", action="store_true")
+    p.add_argument("--monitor", default=None, type=monitor_choice,
+                   help="monitor index (0, 1, ...) or name (or part of it), with --fullscreen")
+    p.add_argument("--depth-range", metavar="A:B", default=None,
+                   help="the subject's depths in millimetres (default: the nearest body); the "
+                        "camera orbits their middle")
+    p.add_argument("--masks-out", metavar="DIR", default=None,
+                   help="write the depth matte: one 8-bit PNG per source frame, NNNNNN.png, "
+                        "255 = subject")
+    p.add_argument("--mesh-step", type=number(int, 1, 64), default=4, metavar="PX",
+                   help="a mesh vertex every PX pixels")
+    add_texture_options(p, target=False)
+    p.set_defaults(handler=run_portrait)
