@@ -1,0 +1,111 @@
+"""The flow synthesis' acceptance, measured: the same numbers on the input and on the output.
+
+- motion: the median DIS flow in the flowing area (speed and direction), as the field is found;
+- detail: the grey level's high frequencies (the picture minus its Gaussian blur of sigma
+  :data:`DETAIL_SIGMA`, RMS) in the flowing area, eroded so its edge does not count;
+- steps: the mean absolute grey change between consecutive frames in the flowing area (a pop
+  is a step far above the input's median step);
+- repeats: the least mean absolute difference between two output frames at most a window
+  apart (a repeat would be as small as noise);
+- banks: the mean absolute difference from the still background outside the area.
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from installation.flow.field import flow_summary, pair_flows, shrink_mask
+
+DETAIL_SIGMA = 1.5
+LIMITS = {"speed": 0.25, "direction_deg": 20.0, "detail": 0.75, "step": 1.5,
+          "bank_levels": 2.0}
+
+
+def _grey(frames: np.ndarray) -> np.ndarray:
+    return np.stack([cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames]).astype(np.float32)
+
+
+def _erode(mask: np.ndarray, px: int = 3) -> np.ndarray:
+    kernel = np.ones((2 * px + 1, 2 * px + 1), np.uint8)
+    return cv2.erode(mask.astype(np.uint8), kernel).astype(bool)
+
+
+def motion(frames: np.ndarray, mask: np.ndarray) -> dict:
+    """Median speed and direction of the DIS flow inside ``mask`` (eroded)."""
+    flows = pair_flows(frames)
+    inside = shrink_mask(_erode(mask), flows.shape[1:3])
+    return flow_summary(flows[:, inside])
+
+
+def detail(frames: np.ndarray, mask: np.ndarray) -> float:
+    """RMS of the high frequencies inside ``mask`` (eroded), over all frames."""
+    inside = _erode(mask)
+    grey = _grey(frames)
+    high = [g - cv2.GaussianBlur(g, (0, 0), DETAIL_SIGMA) for g in grey]
+    return float(np.sqrt(np.mean([np.mean(h[inside] ** 2) for h in high])))
+
+
+def steps(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Mean absolute grey change inside ``mask`` from each frame to the next."""
+    grey = _grey(frames)[:, mask]
+    return np.abs(np.diff(grey, axis=0)).mean(axis=1)
+
+
+def least_difference(frames: np.ndarray, mask: np.ndarray, window: int) -> float:
+    """The least mean absolute difference inside ``mask`` between frames 1..window apart."""
+    grey = _grey(frames)[:, mask]
+    best = math.inf
+    for lag in range(1, min(window, len(grey) - 1) + 1):
+        best = min(best, float(np.abs(grey[lag:] - grey[:-lag]).mean(axis=1).min()))
+    return best
+
+
+def bank_change(frames: np.ndarray, background: np.ndarray, mask: np.ndarray) -> float:
+    """The largest mean absolute difference from ``background`` outside ``mask`` (dilated)."""
+    outside = ~cv2.dilate(mask.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    if not outside.any():
+        return 0.0
+    still = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY).astype(np.float32)[outside]
+    return float(max(np.abs(g[outside] - still).mean() for g in _grey(frames)))
+
+
+def angle_between(a: float, b: float) -> float:
+    """The unsigned difference of two directions in degrees, 0..180."""
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def acceptance(clip: np.ndarray, output: np.ndarray, mask: np.ndarray,
+               background: np.ndarray, fps: float, expected: dict | None = None) -> dict:
+    """Every number of the acceptance, the input's beside the output's, and whether each holds.
+
+    ``expected`` (speed, direction_deg) replaces the input's motion as the target where the
+    flow was edited (lines or --speed): the output must stream as asked, not as the clip did.
+    """
+    target = expected or motion(clip, mask)
+    got = motion(output, mask)
+    input_steps = steps(clip, mask)
+    output_steps = steps(output, mask)
+    window = int(round(2.0 * fps))
+    report = {
+        "speed": {"input": target["speed"], "output": got["speed"]},
+        "direction_deg": {"input": target["direction_deg"], "output": got["direction_deg"],
+                          "difference": angle_between(target["direction_deg"],
+                                                      got["direction_deg"])},
+        "detail": {"input": detail(clip, mask), "output": detail(output, mask)},
+        "step": {"input_median": float(np.median(input_steps)),
+                 "output_max": float(output_steps.max()) if len(output_steps) else 0.0},
+        "repeat": {"window_frames": window, "least_difference": least_difference(
+            output, mask, window), "input_noise": float(np.min(input_steps)) / 2},
+        "banks": {"largest_change": bank_change(output, background, mask)},
+    }
+    report["holds"] = {
+        "speed": abs(got["speed"] / max(target["speed"], 1e-9) - 1) <= LIMITS["speed"],
+        "direction": report["direction_deg"]["difference"] <= LIMITS["direction_deg"],
+        "detail": report["detail"]["output"] >= LIMITS["detail"] * report["detail"]["input"],
+        "pops": report["step"]["output_max"] <= LIMITS["step"] * report["step"]["input_median"],
+        "no_repeat": report["repeat"]["least_difference"] > report["repeat"]["input_noise"],
+        "banks": report["banks"]["largest_change"] <= LIMITS["bank_levels"],
+    }
+    return report

@@ -1,0 +1,161 @@
+"""Flow-map synthesis on the GPU: a picture that streams along a dense field, forever.
+
+Two phases, half a period apart, each show a source picture read through a map of source
+positions; every frame each map is carried one step along the field (``flow_advect``), and the
+phases are blended with triangle weights that keep the detail (``flow_blend``). The caller
+decides when a phase restarts and with which source (it restarts at weight 0, so it is never
+seen jumping), and passes the controller's rotation and speed per frame: the field is bent live
+without being uploaded again. Everything here is plain data in, pixels out (a leaf of the
+project); :meth:`FlowAdvect.publish` puts the result in a :class:`~render.frame_cache.FrameCache`
+layer on the GPU, so the region renderer composes a flow region like any other frame.
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import moderngl
+import numpy as np
+
+from .context import check_gl
+from .frame_cache import FrameCache, FrameKey
+from .gl_owner import GLOwner
+from .programs import build_program, set_uniforms
+
+DETAIL_LOD = 3.0  # the local mean the blend keeps detail around: 8-pixel mip level
+
+
+def control_matrix(speed: float = 1.0, rotation_deg: float = 0.0) -> tuple[float, ...]:
+    """The 2x2 matrix (column-major, GLSL's order) that turns and scales field vectors.
+
+    Rotation is clockwise on screen for positive degrees (y points down the picture)."""
+    c, s = math.cos(math.radians(rotation_deg)), math.sin(math.radians(rotation_deg))
+    return (speed * c, speed * s, -speed * s, speed * c)
+
+
+class FlowAdvect(GLOwner):
+    """The two-phase flow-map renderer for one picture of ``size`` (w, h).
+
+    ``field`` (rows, cols, 2) float32 source pixels a frame, on any grid over the picture;
+    ``mask`` (h, w) float in [0, 1], 1 where it flows; ``background`` (h, w, 3) BGR uint8, what
+    shows where it does not; ``margin`` pixels of padding on every side of each source picture
+    (:meth:`set_source` takes pictures of (h + 2 margin, w + 2 margin)). ``shaders`` names the
+    two fragment programs (the benchmark swaps in its texture-reads floor).
+    """
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], field: np.ndarray,
+                 mask: np.ndarray, background: np.ndarray, margin: int,
+                 shaders: tuple[tuple[str, dict], tuple[str, dict]] = (
+                     ("flow_advect.frag.glsl", {}), ("flow_blend.frag.glsl", {}))):
+        GLOwner.__init__(self)
+        self.ctx = ctx
+        self.size = w, h = int(size[0]), int(size[1])
+        self.margin = int(margin)
+        if mask.shape != (h, w) or background.shape != (h, w, 3):
+            raise ValueError(f"mask {mask.shape} and background {background.shape} must be the "
+                             f"picture's {w}x{h}")
+        try:
+            self._field = self._texture(field.shape[1::-1], 2, np.ascontiguousarray(
+                field, np.float32), "f4")
+            self._mask = self._texture((w, h), 1, np.rint(np.clip(mask, 0, 1) * 255).astype(
+                np.uint8), "f1")
+            self._background = self._texture((w, h), 4, cv2.cvtColor(background,
+                                                                      cv2.COLOR_BGR2RGBA), "f1")
+            padded = (w + 2 * self.margin, h + 2 * self.margin)
+            self._sources = [self._texture(padded, 4, None, "f1") for _ in range(2)]
+            for source in self._sources:
+                source.filter = moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR
+            self._maps = [self._texture((w, h), 4, None, "f4") for _ in range(2)]
+            self._map_fbos = [self._own(ctx.framebuffer(color_attachments=[m]))
+                              for m in self._maps]
+            self.output = self._texture((w, h), 4, None, "f1")
+            self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output]))
+            self._pbo = self._own(ctx.buffer(reserve=w * h * 4))
+            units = dict(u_maps=0, u_field=1, u_source0=2, u_source1=3, u_mask=4,
+                         u_background=5, u_size=(float(w), float(h)))
+            self._advect = self._program(*shaders[0], units)
+            self._blend = self._program(*shaders[1], units)
+            self._readback = np.empty((h, w, 4), np.uint8)
+            self._current = 0
+            self.restart((True, True))
+        except BaseException:
+            self.release()
+            raise
+
+    def _texture(self, size, components: int, data, dtype: str) -> moderngl.Texture:
+        texture = self._own(self.ctx.texture(size, components, data, dtype=dtype))
+        check_gl(self.ctx, f"a {size[0]}x{size[1]} flow texture")
+        texture.repeat_x = texture.repeat_y = False
+        return texture
+
+    def _program(self, fragment: str, defines: dict, units: dict):
+        program = self._own(build_program(self.ctx, "fullscreen.vert.glsl", fragment, defines,
+                                          **units))
+        return program, self._own(self.ctx.vertex_array(program, []))
+
+    def set_source(self, phase: int, picture: np.ndarray) -> None:
+        """The BGR uint8 source picture of ``phase`` (0 or 1), padded by :attr:`margin`."""
+        w, h = self.size
+        expected = (h + 2 * self.margin, w + 2 * self.margin, 3)
+        if picture.shape != expected or picture.dtype != np.uint8:
+            raise ValueError(f"a flow source is {picture.dtype} {picture.shape}; expected uint8 "
+                             f"{expected}")
+        texture = self._sources[phase]
+        texture.write(cv2.cvtColor(picture, cv2.COLOR_BGR2RGBA))
+        texture.build_mipmaps()
+
+    def restart(self, phases: tuple[bool, bool]) -> None:
+        """Give the chosen phases the identity map now (each pixel reads its own place)."""
+        w, h = self.size
+        ys, xs = np.mgrid[0:h, 0:w].astype(np.float32) + 0.5
+        identity = np.stack([xs, ys, xs, ys], -1)
+        current = np.frombuffer(self._maps[self._current].read(), np.float32).reshape(h, w, 4)
+        keep = np.repeat(~np.array(phases, bool), 2)
+        self._maps[self._current].write(np.where(keep, current, identity).astype(np.float32))
+
+    def draw(self, weights: tuple[float, float]) -> None:
+        """Blend the phases into :attr:`output` with their current maps."""
+        program, vao = self._blend
+        set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)),
+                     u_lod=DETAIL_LOD)
+        self._bind()
+        self._fbo.use()
+        self._fbo.viewport = (0, 0, *self.size)
+        self.ctx.disable(moderngl.BLEND)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def advect(self, speed: float = 1.0, rotation_deg: float = 0.0,
+               restart: tuple[bool, bool] = (False, False)) -> None:
+        """Carry both maps one frame along the field turned by ``rotation_deg`` and scaled by
+        ``speed``; a phase in ``restart`` gets the identity map instead."""
+        program, vao = self._advect
+        set_uniforms(program, u_control=control_matrix(speed, rotation_deg),
+                     u_restart=tuple(float(r) for r in restart))
+        self._bind()
+        target = 1 - self._current
+        self._map_fbos[target].use()
+        self._map_fbos[target].viewport = (0, 0, *self.size)
+        self.ctx.disable(moderngl.BLEND)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        self._current = target
+
+    def _bind(self) -> None:
+        for unit, texture in enumerate((self._maps[self._current], self._field, *self._sources,
+                                        self._mask, self._background)):
+            texture.use(unit)
+
+    def read(self) -> np.ndarray:
+        """The last drawn picture, BGR uint8 (h, w, 3), top row first."""
+        self._fbo.read_into(self._readback, components=4)
+        return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
+
+    def publish(self, frames: FrameCache, key: FrameKey) -> int:
+        """Copy the last drawn picture into ``frames`` under ``key`` on the GPU (no readback
+        once the key has a layer); returns the layer. The frame cache must be this size."""
+        if frames.size != self.size:
+            raise ValueError(f"the frame cache holds {frames.size} frames; the flow is "
+                             f"{self.size}")
+        layer = frames.layers([key], lambda *_: self.read())[0]
+        self._fbo.read_into(self._pbo, components=4)
+        frames.texture.write(self._pbo, viewport=(0, 0, layer, *self.size, 1))
+        return layer

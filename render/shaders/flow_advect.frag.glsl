@@ -1,0 +1,26 @@
+#version 330
+// Flow maps, advection: each pixel's source position is carried one frame along the field.
+// u_maps holds, for each output pixel, where in its phase's source picture it reads (xy phase
+// 0, zw phase 1, pixel units with pixel centres at +0.5). One semi-Lagrangian step:
+// map'(x) = map(x - v(x)): the texture streams downstream while the map stays smooth, so
+// repeating the step never blurs the picture (only the source is read, once, per frame).
+// v is the field times u_control (the controller's rotation and speed). A phase restarting
+// (u_restart) gets the identity map: its new source shows undistorted. A trace that leaves
+// the picture continues straight: map(y) = map(clamp(y)) + (y - clamp(y)), no branch (llvmpipe
+// pays for both sides of one).
+uniform sampler2D u_maps;     // RGBA32F, the picture's size
+uniform sampler2D u_field;    // RG32F, pixels a frame, any grid over the picture
+uniform vec2 u_size;          // picture size in pixels
+uniform mat2 u_control;
+uniform vec2 u_restart;       // 1 where a phase starts again
+
+out vec4 f_map;
+
+void main() {
+    vec2 x = gl_FragCoord.xy;
+    vec2 v = u_control * texture(u_field, x / u_size).xy;
+    vec2 y = x - v;
+    vec2 inside = clamp(y, vec2(0.5), u_size - 0.5);
+    vec4 map = texture(u_maps, inside / u_size) + (y - inside).xyxy;
+    f_map = mix(map, x.xyxy, u_restart.xxyy);
+}
