@@ -63,7 +63,7 @@ def sequence_document(prepared: PreparedFlow, restarts, fps: float, frames: int,
 
 def run_flow(args: argparse.Namespace) -> int:
     import render
-    from installation.flow.region import FlowRegion
+    from installation.flow.region import FlowRegion, render_frames
     from render import OutputError
 
     decoding = StageProgress("decoding", enabled=True)
@@ -89,9 +89,7 @@ def run_flow(args: argparse.Namespace) -> int:
                                                     args.speed))
             output = stack.enter_context(render.VideoFileOutput(args.out, fps=clip.fps,
                                                                 size=size)) if args.out else None
-            for t in range(args.frames):
-                region.tick()
-                picture = region.read()
+            for t, picture in enumerate(render_frames(region, args.frames)):
                 if output is not None:
                     output.write(picture)
                 if t < keep:

@@ -10,6 +10,7 @@ region's frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import moderngl
 import numpy as np
@@ -90,3 +91,12 @@ class FlowRegion:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def render_frames(region: FlowRegion, count: int,
+                  control: Callable[[int], FlowControl] = lambda t: FlowControl()
+                  ) -> Iterator[np.ndarray]:
+    """The next ``count`` pictures of ``region`` (BGR), output frame t bent by ``control(t)``."""
+    for t in range(count):
+        region.tick(control(t))
+        yield region.read()

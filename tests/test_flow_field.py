@@ -1,0 +1,146 @@
+"""Flow synthesis without GL: the flowing area and field found from the river fixture, LINES.json
+parsing and the field lines define, traced lines, the mirrored padding and the phase clock."""
+from __future__ import annotations
+
+import math
+import sys
+from functools import cache
+
+import numpy as np
+import pytest
+
+from helpers import ROOT
+from installation.errors import UserError
+from installation.flow import field as F
+from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
+from installation.flow.measure import angle_between
+from installation.flow.synthesis import PhaseClock, fill_maps
+
+sys.path.insert(0, str(ROOT / "fixtures"))
+import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
+
+SPEC = flow_clip.RiverSpec()
+
+
+@cache
+def river() -> np.ndarray:
+    return flow_clip.make_river(SPEC)
+
+
+def test_fixture_frames_never_repeat_and_banks_stand_still():
+    frames = river().astype(np.int16)
+    inside = flow_clip.river_mask(SPEC)
+    river_diff = [np.abs(frames[i][inside] - frames[j][inside]).mean()
+                  for i in range(0, len(frames), 10) for j in range(i + 1, len(frames), 7)]
+    assert min(river_diff) > 10
+    banks = np.abs(frames[1:][:, ~inside] - frames[:-1][:, ~inside]).mean()
+    assert banks < 1.5  # sensor noise only
+
+
+def test_flowing_area_is_the_river():
+    mask = F.moving_mask(river())
+    truth = flow_clip.river_mask(SPEC)
+    iou = (mask & truth).sum() / (mask | truth).sum()
+    assert iou > 0.97
+
+
+def test_measured_field_follows_the_curve_at_its_speed():
+    field = F.median_field(river())
+    truth = flow_clip.true_flow(SPEC)
+    core = F.reliable_cells(flow_clip.river_mask(SPEC))
+    error = np.hypot(*(field - truth)[core].T)
+    assert np.median(error) < 0.1 * SPEC.speed
+    summary = F.check_motion(field, core)
+    assert summary["speed"] == pytest.approx(SPEC.speed, rel=0.1)
+
+
+def test_extended_field_carries_the_interior_out_to_the_banks():
+    truth = flow_clip.true_flow(SPEC)
+    inside = flow_clip.river_mask(SPEC)
+    extended = F.extend_field(truth, inside, smooth=1.0)
+    speed = np.hypot(extended[..., 0], extended[..., 1])
+    assert speed.min() > 0.9 * SPEC.speed  # banks included: nothing slows at the edge
+
+
+def test_no_motion_is_refused():
+    still = np.repeat(river()[:1], 20, axis=0)
+    assert not F.moving_mask(still).any()
+    with pytest.raises(UserError, match="nothing streams"):
+        F.check_motion(F.median_field(still), np.ones(still.shape[1:3], bool))
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"lines": [{"points": [[0, 10], [250, 20]]}]}, "outside the 192x128 picture"),
+    ({"lines": [{"points": [[0, 10], [50, -1]]}]}, "outside"),
+    ({"lines": [{"points": [[5, 5]]}]}, "two distinct points"),
+    ({"lines": [{"points": [[5, 5], [5, 5]]}]}, "two distinct points"),
+    ({"lines": [{"points": [[0, 1], [9, 9]], "speed": 0}]}, "greater than 0"),
+    ({"lines": [{"points": [[0, 1], [9, 9]], "speed": float("nan")}]}, "finite number"),
+    ({"lines": [{"points": [[0, "a"], [9, 9]]}]}, "finite number"),
+    ({"lines": [{"points": [[0, 1], [9, 9]], "width": 3}]}, "unknown keys"),
+    ({"lines": []}, "non-empty"),
+    ([], "non-empty"),
+])
+def test_bad_lines_are_one_clear_message(doc, message):
+    with pytest.raises(UserError, match=message):
+        parse_lines(doc, (192, 128))
+
+
+def test_field_from_a_line_runs_along_it_and_takes_the_nearest_line():
+    lines = parse_lines({"lines": [{"points": [[0, 20], [192, 20]], "speed": 3},
+                                   {"points": [[192, 100], [0, 100]]}]}, (192, 128))
+    field = field_from_lines(lines, (192, 128), (32, 48), default_speed=1.5)
+    top, bottom = field[5], field[25]  # rows at y = 22 and y = 102
+    assert np.allclose(top, [3, 0], atol=0.05)
+    assert np.allclose(bottom, [-1.5, 0], atol=0.05)
+
+
+def test_traced_lines_follow_the_field():
+    truth = flow_clip.true_flow(SPEC)
+    inside = flow_clip.river_mask(SPEC)
+    field = F.extend_field(truth, inside, smooth=1.0)
+    lines = lines_from_field(field, inside, (SPEC.width, SPEC.height))
+    assert lines
+    for line in lines:
+        assert line.speed == pytest.approx(SPEC.speed, rel=0.02)
+        x, y = line.points.T
+        assert np.all(np.diff(x) > 0)  # downstream is +x all along this river
+        offset = y - SPEC.centre(x)  # a streamline keeps its distance from the curve
+        assert np.ptp(offset) < 3.0
+        doc = parse_lines({"lines": [line.to_json()]}, (SPEC.width, SPEC.height))
+        assert isinstance(doc[0], FlowLine)  # what is written can be given back
+
+
+def test_padding_reads_only_flowing_pixels():
+    inside = flow_clip.river_mask(SPEC)
+    margin = 40
+    mx, my = fill_maps(inside, margin)
+    assert mx.shape == (SPEC.height + 2 * margin, SPEC.width + 2 * margin)
+    cols, rows = np.rint(mx).astype(int), np.rint(my).astype(int)
+    assert inside[rows, cols].all()
+    core = np.pad(inside, margin)
+    grid_y, grid_x = np.mgrid[0:core.shape[0], 0:core.shape[1]] - margin
+    assert np.array_equal(mx[core], grid_x[core]) and np.array_equal(my[core], grid_y[core])
+
+
+def test_phase_clock_restarts_at_weight_zero_with_fresh_sources():
+    clock = PhaseClock(period=60, sources=10, seed=3)
+    recent = []
+    for t in range(clock.start, 600):
+        weights = clock.weights(t)
+        assert sum(weights) == pytest.approx(1.0)
+        for phase, source in clock.restarts_after(t):
+            assert clock.weights(t + 1)[phase] == 0.0
+            assert source not in recent[-4:]
+            recent.append(source)
+    assert len(recent) == 21 and len(set(recent)) > 5  # frames 0, 30, ..., 600
+    again = PhaseClock(period=60, sources=10, seed=3)
+    for t in range(again.start, 600):
+        again.restarts_after(t)
+    assert again.restarts == clock.restarts
+
+
+def test_angles_wrap():
+    assert angle_between(179.0, -179.0) == pytest.approx(2.0)
+    assert angle_between(10.0, 370.0) == pytest.approx(0.0)
+    assert math.isclose(angle_between(0.0, 90.0), 90.0)
