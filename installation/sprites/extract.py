@@ -1,0 +1,140 @@
+"""Sprites from mattes: per frame a premultiplied RGBA crop, its centroid, bounding box and
+velocity; ``mirror`` doubles the repertoire with each frame flipped.
+
+The *repertoire* is what the player chooses from: frames 0..N-1 are the source frames and, when
+mirrored, N..2N-1 the same frames flipped left to right (velocity x negated), as two separate
+stretches of video: the flipped stretch also plays forward in time, and neither runs into the
+other.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from installation.errors import UserError
+
+MIN_AREA = 16  # pixels: a smaller matte is noise, not a sprite
+MAX_COVER = 0.6  # a matte over more of the picture than this is a moved camera, not a sprite
+VELOCITY_SIGMA = 2.0  # frames: the Gaussian that smooths centroid steps into a velocity
+EDGE_SOFTNESS = 0.7  # px: the alpha edge is the hard matte blurred this much (antialiasing)
+PAD = 2  # px around the matte's box, so the soft edge is not cut
+
+
+@dataclass
+class SpriteClip:
+    """The sprites of one clip. Coordinates are pixel indices of the source frame (x right,
+    y down); ``anchor[i]`` is the centroid inside crop i."""
+
+    crops: list[np.ndarray]  # premultiplied BGRA uint8, one per source frame (tight box)
+    origin: np.ndarray  # N x 2 int: each crop's top-left corner in its frame
+    centroid: np.ndarray  # N x 2 float64
+    velocity: np.ndarray  # N x 2 float64, pixels per frame: v_i moves frame i's place to i+1's
+    present: np.ndarray  # N bool: frames with a sprite (the others are never shown)
+    fps: float
+    size: tuple[int, int]  # the source frame (w, h)
+    mirrored: bool = False
+
+    @property
+    def n(self) -> int:
+        return len(self.crops)
+
+    @property
+    def frames(self) -> int:
+        """Repertoire frames (twice the source frames when mirrored)."""
+        return 2 * self.n if self.mirrored else self.n
+
+    def source(self, r: int) -> tuple[int, bool]:
+        """(source frame, flipped) of repertoire frame r."""
+        return (r - self.n, True) if r >= self.n else (r, False)
+
+    def segments(self) -> list[tuple[int, int]]:
+        """The repertoire's stretches of continuous video, [start, end)."""
+        return [(0, self.n), (self.n, 2 * self.n)] if self.mirrored else [(0, self.n)]
+
+    def anchor(self, r: int) -> np.ndarray:
+        """The centroid inside the crop of repertoire frame r (flipped crops: mirrored)."""
+        i, flip = self.source(r)
+        a = self.centroid[i] - self.origin[i]
+        if flip:
+            a = np.array([self.crops[i].shape[1] - 1 - a[0], a[1]])
+        return a
+
+    def repertoire_velocity(self) -> np.ndarray:
+        """R x 2 velocities of the repertoire (flipped frames: x negated)."""
+        if not self.mirrored:
+            return self.velocity.copy()
+        flipped = self.velocity * np.array([-1.0, 1.0])
+        return np.concatenate([self.velocity, flipped])
+
+    def repertoire_present(self) -> np.ndarray:
+        return np.concatenate([self.present] * (2 if self.mirrored else 1))
+
+    def extents(self) -> np.ndarray:
+        """R x 4 (left, top, right, bottom) of each repertoire frame's crop around its
+        centroid, in pixels: where the picture reaches when the centroid is at the origin."""
+        out = np.zeros((self.frames, 4))
+        for r in range(self.frames):
+            i, _ = self.source(r)
+            h, w = self.crops[i].shape[:2]
+            ax, ay = self.anchor(r)
+            out[r] = (-ax, -ay, w - ax, h - ay)
+        return out
+
+    def crop(self, r: int) -> np.ndarray:
+        i, flip = self.source(r)
+        return self.crops[i][:, ::-1] if flip else self.crops[i]
+
+
+def smooth_velocity(centroid: np.ndarray, sigma: float = VELOCITY_SIGMA) -> np.ndarray:
+    """v_i = c_{i+1} - c_i smoothed by a Gaussian of ``sigma`` frames (the matte's outline
+    jitters and a wagging tail moves the centroid to and fro); the last repeats the one before."""
+    n = len(centroid)
+    if n < 2:
+        return np.zeros((n, 2))
+    step = np.diff(centroid, axis=0)
+    radius = int(np.ceil(3 * sigma))
+    k = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    k /= k.sum()
+    padded = np.pad(step, ((radius, radius), (0, 0)), mode="edge")
+    out = np.stack([np.convolve(padded[:, c], k, mode="valid") for c in range(2)], axis=1)
+    return np.concatenate([out, out[-1:]])
+
+
+def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
+                    mirror: bool = False, what: str = "the clip") -> SpriteClip:
+    """The sprites of ``frames`` under ``masks`` (bool, one per frame). Frames whose matte is
+    empty are absent: never shown, their centroid interpolated. Raises :class:`UserError`
+    "no sprite found" when no frame has one, or the matte covers most of the picture."""
+    n, h, w = frames.shape[:3]
+    crops, origin, centroid, present = [], np.zeros((n, 2), int), np.zeros((n, 2)), np.zeros(n, bool)
+    covered = 0.0
+    for i in range(n):
+        m = np.asarray(masks[i], bool)
+        area = int(m.sum())
+        covered = max(covered, area / m.size)
+        if area < MIN_AREA:
+            crops.append(np.zeros((1, 1, 4), np.uint8))
+            continue
+        ys, xs = np.nonzero(m)
+        centroid[i] = (xs.mean(), ys.mean())
+        x0, y0 = max(xs.min() - PAD, 0), max(ys.min() - PAD, 0)
+        x1, y1 = min(xs.max() + PAD + 1, w), min(ys.max() + PAD + 1, h)
+        alpha = cv2.GaussianBlur(m[y0:y1, x0:x1].astype(np.float32), (0, 0), EDGE_SOFTNESS)
+        bgr = frames[i, y0:y1, x0:x1].astype(np.float32) * alpha[..., None]
+        crops.append(np.dstack([bgr, alpha * 255.0]).round().astype(np.uint8))
+        origin[i] = (x0, y0)
+        present[i] = True
+    if not present.any():
+        raise UserError(f"no sprite found: nothing in {what} differs from its background "
+                        f"(film something moving over a still background, or give masks)")
+    if covered > MAX_COVER:
+        raise UserError(f"no sprite found: the matte of {what} covers {covered:.0%} of a frame; "
+                        f"the camera must stay still while one subject moves (or give masks)")
+    idx = np.arange(n)
+    for c in range(2):
+        centroid[~present, c] = np.interp(idx[~present], idx[present], centroid[present, c])
+    return SpriteClip(crops=crops, origin=origin, centroid=centroid,
+                      velocity=smooth_velocity(centroid), present=present, fps=fps,
+                      size=(w, h), mirrored=mirror)

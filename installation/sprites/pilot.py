@@ -1,0 +1,37 @@
+"""Per frame, the wanted vector of one sprite: the stick if it is pushed, else the target point
+if there is one, else a wander; then pushed away from the other sprites and bent at the walls
+(:mod:`installation.sprites.steer`)."""
+from __future__ import annotations
+
+import numpy as np
+
+from installation.sprites.sprite_player import SpritePlayer
+from installation.sprites.steer import Wander, away_from_others, bend_at_walls, toward
+
+WALL_MARGIN = 1.0  # the walls bend the direction from this many sprite radii away
+SLOW_RADIUS = 2.0  # a target slows the sprite from this many sprite radii away
+
+
+class Pilot:
+    def __init__(self, player: SpritePlayer, seed: int = 0, target=None):
+        self.player = player
+        self.target = None if target is None else np.asarray(target, np.float64)
+        self.wander = Wander(seed)
+        radius = player.model.radius
+        self.margin = max(WALL_MARGIN * radius, 8.0)
+        self.slow_radius = SLOW_RADIUS * radius
+
+    def want(self, stick: tuple[float, float] | None, others=()) -> np.ndarray:
+        """The wanted vector for the next frame; ``stick`` is the controller's (x right,
+        y down, length at most 1) or None at rest; ``others`` as for the player."""
+        p = self.player
+        pos = p.pos + p.velocity  # where the next frame is shown
+        if stick is not None:
+            want = np.array(stick, np.float64)
+        elif self.target is not None:
+            want = toward(pos, self.target, self.slow_radius)
+        else:
+            want = self.wander()
+        if others:
+            want = want + away_from_others(pos, p.model.radius, list(others))
+        return bend_at_walls(want, pos, p.model.reach, p.size, self.margin, p.velocity)

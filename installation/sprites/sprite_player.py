@@ -1,0 +1,141 @@
+"""One sprite playing on a canvas: which repertoire frame it shows and where.
+
+Each output frame moves the sprite by the velocity of the frame it shows,
+``x[t+1] = x[t] + v[frame[t]]``, so its feet (or fins) never skate; then the next frame is
+drawn among the shown frame's candidates by the blended future cost of the wanted direction
+(:mod:`installation.sprites.tables`), P ~ exp(-excess / sigma), with the texture core's Markov
+step. Two terms join the future cost here, per candidate, because they depend on where the
+sprite is: frames that would put its picture past an edge of the canvas are refused, and frames
+that would carry it into another sprite within a third of a second cost more (the collision
+term of Schodl and Essa's controlled sprites). A jump crossfades the RGBA sprites with the
+core's :class:`~installation.texture.player.Crossfader`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from installation.sprites.model import SpriteModel
+from installation.sprites.steer import split
+from installation.texture.markov import sample_next
+from installation.texture.player import Crossfader
+
+COLLISION_WEIGHT = 20.0  # mean costs for a candidate that runs straight into another sprite
+LOOKAHEAD = 10  # frames over which a candidate's velocity is followed for the collision term
+
+
+@dataclass(frozen=True)
+class SpriteStep:
+    """One output frame of a sprite: repertoire frames ``a`` blended towards ``b`` by
+    ``weight``, the player's frame (whose velocity moves it on) and the centroid's place."""
+
+    a: int
+    b: int
+    weight: float
+    frame: int
+    pos: tuple[float, float]
+    jumped: bool = False
+
+
+class SpritePlayer:
+    def __init__(self, model: SpriteModel, size: tuple[int, int], start=None, seed: int = 0,
+                 crossfade: int = 3, frame: int | None = None):
+        self.model, self.size = model, (int(size[0]), int(size[1]))
+        reach = model.reach
+        if reach[2] - reach[0] >= self.size[0] or reach[3] - reach[1] >= self.size[1]:
+            raise ValueError(f"the sprite is {reach[2] - reach[0]:.0f}x{reach[3] - reach[1]:.0f}"
+                             f" pixels; a {self.size[0]}x{self.size[1]} canvas cannot hold it")
+        self.pos = np.array(start if start is not None else (self.size[0] / 2, self.size[1] / 2),
+                            np.float64)
+        self.frame = model.start_frame() if frame is None else int(frame)
+        self.rng = np.random.default_rng(seed)
+        self.fader = Crossfader(crossfade, model.frames)
+        self._segments = model.clip.segments()
+        self._last = SpriteStep(self.frame, self.frame, 0.0, self.frame, tuple(self.pos))
+        self.pos = self._inside(self.pos, self.frame)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.model.velocity[self.frame]
+
+    def current(self) -> SpriteStep:
+        return self._last
+
+    def _inside(self, pos: np.ndarray, frame: int) -> np.ndarray:
+        """``pos`` moved the least that puts ``frame``'s picture on the canvas (only a start
+        place given too near an edge needs it)."""
+        e = self.model.extents[frame]
+        lo = -e[:2]
+        hi = np.array(self.size) - e[2:]
+        out = np.clip(pos, lo, np.maximum(lo, hi))
+        self._last = SpriteStep(self.frame, self.frame, 0.0, self.frame, tuple(out))
+        return out
+
+    def _fits(self, pos: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        """Whether frames ``dst`` shown at ``pos``, and moved on by their own velocity, keep
+        their pictures on the canvas."""
+        e = self.model.extents[dst]
+        nxt = pos + self.model.velocity[dst]
+        w, h = self.size
+        ok = np.ones(len(dst), bool)
+        for p in (np.broadcast_to(pos, nxt.shape), nxt):
+            ok &= (p[:, 0] + e[:, 0] >= 0) & (p[:, 1] + e[:, 1] >= 0)
+            ok &= (p[:, 0] + e[:, 2] <= w) & (p[:, 1] + e[:, 3] <= h)
+        return ok
+
+    def _collision(self, pos: np.ndarray, dst: np.ndarray, others) -> np.ndarray:
+        if not others:
+            return np.zeros(len(dst))
+        ahead = pos + LOOKAHEAD * self.model.velocity[dst]
+        cost = np.zeros(len(dst))
+        for centre, r in others:
+            dist = np.hypot(*(ahead - centre).T)
+            cost += np.clip(1.0 - dist / (self.model.radius + r), 0.0, None) ** 2
+        return COLLISION_WEIGHT * self.model.costs.unit * cost
+
+    def _recover(self, pos: np.ndarray, blend) -> int:
+        """The frame to jump to when no candidate will do: among those that keep the picture
+        on the canvas (else that leave it least), the cheapest to land on."""
+        m = self.model
+        every = np.flatnonzero(m.present)
+        e = m.extents[every]
+        w, h = self.size
+        over = np.zeros(len(every))
+        for p in (np.broadcast_to(pos, (len(every), 2)), pos + m.velocity[every]):
+            over += np.maximum(0, -(p[:, 0] + e[:, 0])) + np.maximum(0, -(p[:, 1] + e[:, 1]))
+            over += np.maximum(0, p[:, 0] + e[:, 2] - w) + np.maximum(0, p[:, 1] + e[:, 3] - h)
+        land = m.tables.landing(blend, every)
+        land = np.where(np.isfinite(land), land, np.nanmax(np.where(np.isfinite(land), land,
+                                                                    0)) + 1.0)
+        return int(every[np.lexsort((land, over))[0]])
+
+    def advance(self, want: np.ndarray | None, others=()) -> SpriteStep:
+        """One output frame. ``want``: the wanted vector (direction times magnitude, at most 1;
+        zero: keep still where the clip allows; None: free play). ``others``: (centre, radius)
+        of the other sprites."""
+        m, i = self.model, self.frame
+        pos = self.pos + m.velocity[i]
+        if want is None:
+            blend = m.tables.blend(None)
+        else:
+            u, mag = split(np.asarray(want, np.float64))
+            blend = m.tables.blend(u, mag) if u is not None else [(1.0, m.tables.still)]
+        dst = m.costs.dst[i]
+        score = m.costs.cost_p[i] + m.tables.landing(blend, dst) + self._collision(pos, dst,
+                                                                                     others)
+        ok = np.isfinite(score) & m.present[dst] & self._fits(pos, dst)
+        if ok.any():
+            excess = score[ok] - score[ok].min()
+            nxt = sample_next(dst[ok], np.exp(-excess / m.sigma), self.rng)
+        else:  # a recovery jump: nothing from here keeps the sprite on the canvas, or plays on
+            nxt = self._recover(pos, blend)
+        for a0, a1 in self._segments:
+            if a0 <= i < a1:
+                self.fader.within = (a0, a1 - 1)
+        jumped = nxt != i + 1
+        shown = self.fader.feed(nxt, jumped, i)
+        self.frame, self.pos = nxt, pos
+        self._last = SpriteStep(shown.a, shown.b, shown.weight, nxt, (float(pos[0]),
+                                                                       float(pos[1])), jumped)
+        return self._last
