@@ -1,0 +1,155 @@
+"""Flow synthesis through the shader path (headless GL) on the river fixture: speed, direction,
+detail, pops, no repeat, still banks; the controller bending the flow per frame; edited lines."""
+from __future__ import annotations
+
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+import render
+from helpers import ROOT
+from installation.flow import measure
+from installation.flow.lines import parse_lines
+from installation.flow.field import extend_field
+from installation.flow.plan import PreparedFlow, prepare
+from installation.flow.region import FlowControl, FlowRegion, render_frames
+from installation.flow.synthesis import PhaseClock, make_plan
+
+sys.path.insert(0, str(ROOT / "fixtures"))
+import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
+
+SPEC = flow_clip.RiverSpec()
+PERIOD = 60    # frames: 2 s at 30 fps
+LENGTH = 150   # output frames, longer than the 90-frame clip
+
+
+@pytest.fixture(scope="module")
+def river():
+    return flow_clip.make_river(SPEC)
+
+
+@pytest.fixture(scope="module")
+def context():
+    with render.create_context(headless=True, size=(SPEC.width, SPEC.height)) as ctx:
+        yield ctx
+
+
+@pytest.fixture(scope="module")
+def prepared(river):
+    return prepare(river, PERIOD)
+
+
+def play(context, river, prepared, count=LENGTH, seed=0, speed=1.0, control=None):
+    with FlowRegion(context.ctx, river, prepared.plan, seed, speed) as region:
+        frames = render_frames(region, count, control) if control else render_frames(region,
+                                                                                     count)
+        return np.stack(list(frames)), region.clock.restarts
+
+
+@pytest.fixture(scope="module")
+def output(context, river, prepared):
+    return play(context, river, prepared)[0]
+
+
+def test_output_meets_every_acceptance_number(river, prepared, output):
+    plan = prepared.plan
+    report = measure.acceptance(river, output, plan.mask, plan.background, SPEC.fps)
+    assert report["speed"]["input"] == pytest.approx(SPEC.speed, rel=0.1)
+    assert report["speed"]["output"] == pytest.approx(report["speed"]["input"], rel=0.25)
+    assert report["direction_deg"]["difference"] <= 20
+    assert report["detail"]["output"] >= 0.75 * report["detail"]["input"]
+    assert report["step"]["output_max"] <= 1.5 * report["step"]["input_median"]
+    assert report["banks"]["largest_change"] <= 2.0
+    assert all(report["holds"].values()), report
+
+
+def test_output_streams_along_the_true_flow(output, prepared):
+    truth = flow_clip.true_flow(SPEC)
+    inside = flow_clip.river_mask(SPEC)
+    got = measure.motion(output, inside)
+    want = measure.flow_summary(truth[inside])
+    assert got["speed"] == pytest.approx(SPEC.speed, rel=0.15)
+    assert measure.angle_between(got["direction_deg"], want["direction_deg"]) < 10
+
+
+def test_banks_are_the_clip_still_picture(river, output):
+    banks = ~cv2.dilate(flow_clip.river_mask(SPEC).astype(np.uint8), np.ones((5, 5))).astype(bool)
+    still = np.median(river, axis=0)
+    assert np.abs(output[:, banks].astype(np.float32) - still[banks]).max() <= 1.0
+
+
+def test_equal_weights_keep_the_detail_a_plain_mix_loses(river, prepared, output):
+    """Frames 15, 45, ... weigh both phases 1/2: a plain mix of two unrelated frames keeps
+    about 1/sqrt(2) of the detail (below the 75% asked); the blend keeps it."""
+    plan = prepared.plan
+    inside = plan.mask
+    level = measure.detail(river, inside)
+    halfway = output[15::30]
+    assert measure.detail(halfway, inside) >= 0.85 * level
+    mixed = (river[10].astype(np.float32) + river[70]) / 2
+    assert measure.detail(np.rint(mixed).astype(np.uint8)[None], inside) < 0.75 * level
+
+
+def test_no_repeat_within_two_seconds_and_seeds_differ(context, river, prepared, output):
+    plan = prepared.plan
+    steps = measure.steps(river, plan.mask)
+    least = measure.least_difference(output, plan.mask, window=int(2 * SPEC.fps))
+    assert least > 0.5 * np.median(steps)
+    other, restarts = play(context, river, prepared, count=40, seed=5)
+    assert np.abs(other[35].astype(np.int16) - output[35]).mean() > 5
+    again, restarts_again = play(context, river, prepared, count=40, seed=5)
+    assert np.array_equal(again, other) and restarts == restarts_again  # seeded: reproducible
+
+
+def test_first_frame_is_the_phase_source_carried_half_a_period(context, river, prepared):
+    """At frame 0 only phase 1 shows, half a period old: its source frame carried PERIOD/2
+    frames along the field, which is what the clip itself shows PERIOD/2 frames later."""
+    seed = next(s for s in range(100)
+                if PhaseClock(PERIOD, SPEC.frames, s).draw_source(0, 1) + PERIOD // 2
+                < SPEC.frames)
+    inside = flow_clip.river_mask(SPEC)
+    exact = PreparedFlow(make_plan(river, inside, extend_field(flow_clip.true_flow(SPEC), inside),
+                                   PERIOD), [], {}, 1.0, True)
+    frames, restarts = play(context, river, exact, count=1, seed=seed)
+    (start, phase, source), = [r for r in restarts if r[0] < 0]
+    assert phase == 1 and start == -PERIOD // 2
+    core = measure._erode(flow_clip.river_mask(SPEC), 4)
+    core[:, :80] = False  # upstream of here the water came in through the mirrored padding
+    later = river[source + PERIOD // 2][core].astype(np.int16)
+    diff = np.abs(frames[0][core] - later).mean()
+    unrelated = np.abs(frames[0][core] - river[source][core].astype(np.int16)).mean()
+    assert diff < 0.2 * unrelated, (diff, unrelated)
+
+
+def test_controller_turns_and_speeds_the_flow_per_frame(context, river, prepared):
+    half = 60
+
+    def control(t):
+        return FlowControl() if t < half else FlowControl(speed=1.5, rotation_deg=90)
+
+    frames, _ = play(context, river, prepared, count=2 * half, control=control)
+    inside = measure._erode(prepared.plan.mask, 6)
+    before = measure.motion(frames[:half], inside)
+    after = measure.motion(frames[half + 1:], inside)
+    assert measure.angle_between(after["direction_deg"], before["direction_deg"] + 90) < 20
+    assert after["speed"] == pytest.approx(1.5 * before["speed"], rel=0.25)
+
+
+def test_bent_lines_make_the_river_flow_the_new_way(context, river):
+    """Edited lines: right to left, down then up, at 1.5 px a frame; each half of the river
+    follows its own segment (the clip flows left to right)."""
+    lines = parse_lines({"lines": [{"points": [[188, 50], [96, 95], [4, 45]], "speed": 1.5}]},
+                        (SPEC.width, SPEC.height))
+    edited = prepare(river, PERIOD, lines=lines)
+    frames, _ = play(context, river, edited, count=90)
+    mask = edited.plan.mask
+    for columns, segment in ((slice(120, 180), (96 - 188, 95 - 50)),
+                             (slice(12, 72), (4 - 96, 45 - 95))):
+        part = np.zeros_like(mask)
+        part[:, columns] = mask[:, columns]
+        got = measure.motion(frames, part)
+        want = np.degrees(np.arctan2(segment[1], segment[0]))
+        assert measure.angle_between(got["direction_deg"], want) < 20, (got, want)
+        assert got["speed"] == pytest.approx(1.5, rel=0.25)
