@@ -69,3 +69,36 @@ def test_refused_before_any_work_through_the_entry_point():
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert res.returncode == 2 and len(lines) == 1 and "--frames" in lines[0], res.stderr
 
+
+
+CONFIG_SETTINGS = ("feature_width", "taps", "p", "alpha", "jump_rate", "sigma_multiple",
+                   "min_gap")
+
+
+@pytest.mark.parametrize("name", CONFIG_SETTINGS)
+def test_a_method_setting_has_one_bound_on_the_command_line_in_the_config_and_the_core(
+        capsys, name):
+    """Just past either end of a setting's bounds, the option, the [texture] key and
+    TextureParams all refuse the value, and just inside all take it."""
+    from installation.runtime.config import ConfigError, parse_config
+    from installation.texture.analysis import TextureParams
+    from installation.texture.settings import SETTINGS
+    bounds = SETTINGS[name]
+    flag = f"--{name.replace('_', '-')}"
+    ends = [(bounds.low, bounds.above, -1), (bounds.high, bounds.below, +1)]
+    for end, open_end, out in ends:
+        if end is None:
+            continue
+        step = 1 if bounds.kind is int else 1e-3 * max(1.0, abs(end))
+        outside = end if open_end else end + out * step
+        inside = end - out * step if open_end else end
+        outside, inside = bounds.kind(outside), bounds.kind(inside)
+        assert flag in refused(capsys, "analyze", CLIP, flag, str(outside))
+        with pytest.raises(ConfigError):
+            parse_config(f"[texture]\n{name} = {outside!r}", "g.toml")
+        with pytest.raises(ValueError):
+            TextureParams(**{name: outside}).validate()
+        args = build_parser().parse_args(["analyze", CLIP, flag, str(inside)])
+        assert getattr(args, name) == inside
+        assert getattr(parse_config(f"[texture]\n{name} = {inside!r}", "g.toml").texture_params(),
+                       name) == inside

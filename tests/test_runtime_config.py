@@ -58,7 +58,7 @@ def test_an_empty_file_is_the_default_config():
 def test_unknown_key_and_section_are_named_with_the_known_ones():
     assert only_problem("[camera]\nsoruce = 'v4l2:0'") == (
         "g.toml: camera.soruce: unknown key; remove it or fix its spelling "
-        "(keys here: source, width, height, fps)")
+        "(keys here: source, width, height, fps, depth)")
     line = only_problem("[camra]\nsource = 'v4l2:0'")
     assert line.startswith("g.toml: [camra]: unknown section") and "camera" in line
 

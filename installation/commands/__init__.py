@@ -10,6 +10,8 @@ on stderr and exit code 2, never a traceback.
 import argparse
 import math
 
+from installation.texture.settings import SETTINGS, Bounds
+
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Appends "(default: X)" to an option's help, except where there is no default to show
@@ -36,32 +38,31 @@ def number(kind: type = float, low: float | None = None, high: float | None = No
     that end). The one check behind every numeric option: NaN and infinity never pass (a NaN
     compares false with every bound, so ``--seconds nan`` would run forever), and each option's
     range keeps the work one value can ask for bounded."""
+    return bounded(Bounds(kind, low, high, above, below))
 
+
+def setting(name: str):
+    """The argparse ``type`` of a method setting, bounded as the config and the core bound it."""
+    return bounded(SETTINGS[name])
+
+
+def bounded(bounds: Bounds):
     def parse(text: str):
         try:
-            value = kind(text)
+            value = bounds.kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{text!r} is not {'a whole number' if kind is int else 'a number'}") from None
+                f"{text!r} is not {'a whole number' if bounds.kind is int else 'a number'}"
+            ) from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-        if (low is not None and (value <= low if above else value < low)) or \
-                (high is not None and (value >= high if below else value > high)):
+        if not bounds.holds(value):
             raise argparse.ArgumentTypeError(
-                f"{text} is out of range; it must be {_range(low, high, above, below)}")
+                f"{text} is out of range; it must be {bounds.describe()}")
         return value
 
-    parse.__name__ = kind.__name__  # argparse names the type in its own messages
+    parse.__name__ = bounds.kind.__name__  # argparse names the type in its own messages
     return parse
-
-
-def _range(low, high, above: bool, below: bool) -> str:
-    """``greater than 0 and at most 1,000,000``: the bounds as a person reads them."""
-    def show(v: float) -> str:
-        return f"{int(v):,}" if float(v).is_integer() else f"{v:g}"
-    parts = ([f"{'greater than' if above else 'at least'} {show(low)}"] if low is not None else [])
-    parts += [f"{'less than' if below else 'at most'} {show(high)}"] if high is not None else []
-    return " and ".join(parts)
 
 
 def monitor_choice(text: str) -> int | str:

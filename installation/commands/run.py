@@ -6,7 +6,7 @@ import logging
 import os
 import sys
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 
 from installation.commands import HelpFormatter, monitor_choice, positive_seconds, rng_seed
 from installation.commands.texture import DEFAULTS, add_texture_options, params_from
@@ -101,12 +101,8 @@ def cmd_play(args: argparse.Namespace) -> int:
 def method_params(args: argparse.Namespace, base: TextureParams) -> TextureParams:
     """The method's parameters for play: ``base`` (the config's, or the defaults) with every
     option given a value other than its default on the command line in its place."""
-    given = params_from(args)
-    changed = {f.name: getattr(given, f.name) for f in fields(TextureParams)
-               if getattr(given, f.name) != getattr(DEFAULTS, f.name)}
-    params = replace(base, **changed)
-    params.validate()
-    return params
+    return base.with_settings({name: value for name, value in vars(params_from(args)).items()
+                               if value != getattr(DEFAULTS, name)})
 
 
 def register(sub) -> None:

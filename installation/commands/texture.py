@@ -9,7 +9,7 @@ import numpy as np
 
 from installation.commands.clip_analysis import load_and_analyze
 from installation.controllers.device_spec import parse_controller_spec
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, number, rng_seed, setting
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.control import parse_span
@@ -23,34 +23,34 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
     """The method's parameters, shared by every command that analyses a clip; ``target=False``
     leaves out --target, for a command whose controller steers instead (play)."""
     g = p.add_argument_group("video-texture parameters")
-    g.add_argument("--feature-width", type=number(int, 4, 4096),
+    g.add_argument("--feature-width", type=setting("feature_width"),
                    default=DEFAULTS.feature_width,
                    help="frames are shrunk by a whole factor to about this width for matching")
-    g.add_argument("--taps", type=number(int, 0, 64), default=DEFAULTS.taps,
+    g.add_argument("--taps", type=setting("taps"), default=DEFAULTS.taps,
                    help="half-width m of the dynamics-preserving filter (0 turns it off)")
-    g.add_argument("--p", type=number(float, 0, 8, above=True), default=DEFAULTS.p,
+    g.add_argument("--p", type=setting("p"), default=DEFAULTS.p,
                    help="exponent on transition costs")
-    g.add_argument("--alpha", type=number(float, 0, 1, above=True, below=True),
+    g.add_argument("--alpha", type=setting("alpha"),
                    default=DEFAULTS.alpha,
                    help="discount of the future cost, in (0, 1)")
-    g.add_argument("--jump-rate", type=number(float, 0, 1000), default=DEFAULTS.jump_rate,
+    g.add_argument("--jump-rate", type=setting("jump_rate"), default=DEFAULTS.jump_rate,
                    metavar="R",
                    help="mean jumps per second of random play, where the clip's good jumps "
                         "allow it: the jump selection is fitted to it per clip and region, "
                         "the control tables' sigma too (0: the paper's rule, sigma from "
                         "--sigma-multiple)")
-    g.add_argument("--sigma", type=number(float, 0, above=True), default=None,
+    g.add_argument("--sigma", type=setting("sigma"), default=None,
                    help="temperature of the paper's jump probabilities P ~ exp(-F/sigma), for "
                         "free play too (default: the jump selection; control tables fit sigma "
                         "to --jump-rate)")
-    g.add_argument("--sigma-multiple", type=number(float, 0, 1e6, above=True),
+    g.add_argument("--sigma-multiple", type=setting("sigma_multiple"),
                    default=DEFAULTS.sigma_multiple,
                    help="with --jump-rate 0: sigma as a multiple of the mean finite non-zero "
                         "cost")
-    g.add_argument("--prune", type=number(float, 0, 1, below=True),
+    g.add_argument("--prune", type=setting("prune_threshold"), dest="prune_threshold", metavar="PRUNE",
                    default=DEFAULTS.prune_threshold,
                    help="drop transitions less likely than this")
-    g.add_argument("--min-gap", type=number(int, 1, 100_000), default=DEFAULTS.min_gap,
+    g.add_argument("--min-gap", type=setting("min_gap"), default=DEFAULTS.min_gap,
                    help="forbid jumps landing within this many frames of the next frame "
                         "(no frozen frames, no tiny loops)")
     if not target:
@@ -62,13 +62,7 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
 
 
 def params_from(args: argparse.Namespace) -> TextureParams:
-    params = TextureParams(feature_width=args.feature_width, taps=args.taps, p=args.p,
-                           alpha=args.alpha, sigma=args.sigma,
-                           sigma_multiple=args.sigma_multiple, jump_rate=args.jump_rate,
-                           prune_threshold=args.prune,
-                           min_gap=args.min_gap)
-    params.validate()
-    return params
+    return DEFAULTS.with_settings(vars(args))
 
 
 def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:

@@ -34,6 +34,7 @@ from installation.controllers.device_spec import ControllerSpecError, parse_cont
 from installation.controllers.mapping import ControlMapping
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import TextureParams
+from installation.texture.settings import SETTINGS
 
 
 class ConfigError(ValueError):
@@ -101,14 +102,20 @@ class RecordingSection(Section):
     cooldown_seconds: float = Field(20.0, ge=0)
 
 
+def _setting(name: str):
+    """A [texture] field of the method's setting ``name``: its default and bounds."""
+    return Field(getattr(TextureParams(), name), **SETTINGS[name].pydantic())
+
+
 class TextureSection(Section):
-    taps: int = Field(2, ge=0)
-    alpha: float = Field(0.995, gt=0, lt=1)
-    p: float = Field(2.0, gt=0, le=8)
-    sigma_multiple: float = Field(0.1, gt=0)
-    jump_rate: float = Field(1.0, ge=0)  # mean jumps per second; 0: sigma from sigma_multiple
-    min_gap: int = Field(15, ge=1)
-    feature_width: int = Field(64, ge=4)
+    # the method's settings: defaults and bounds are the core's own (texture/settings.py)
+    taps: int = _setting("taps")
+    alpha: float = _setting("alpha")
+    p: float = _setting("p")
+    sigma_multiple: float = _setting("sigma_multiple")
+    jump_rate: float = _setting("jump_rate")  # mean jumps per second; 0: sigma_multiple
+    min_gap: int = _setting("min_gap")
+    feature_width: int = _setting("feature_width")
     crossfade: int = Field(3, ge=0)  # frames blended around each jump
     transition: Literal["crossfade", "morph"] = "crossfade"
     regions: str = Field("none", min_length=1)  # "none", "auto" or a region file
@@ -432,10 +439,7 @@ class GalleryConfig(Section):
     supervision: SupervisionSection = Field(default_factory=SupervisionSection)
 
     def texture_params(self) -> TextureParams:
-        t = self.texture
-        return TextureParams(feature_width=t.feature_width, taps=t.taps, p=t.p, alpha=t.alpha,
-                             sigma_multiple=t.sigma_multiple, jump_rate=t.jump_rate,
-                             min_gap=t.min_gap)
+        return TextureParams().with_settings(self.texture.model_dump())
 
 
 # --- loading and the messages -------------------------------------------------------------

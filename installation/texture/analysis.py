@@ -13,13 +13,15 @@ from installation.texture.probabilities import (JumpOptions, TransitionGraph, ch
                                                 dense_options, dense_probabilities)
 from installation.texture.rate import fit_sigma, jump_rate_per_frame
 from installation.texture.selection import fit_selection
+from installation.texture.settings import SETTINGS
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 
 
 @dataclass(frozen=True)
 class TextureParams:
-    """Parameters of the method; the defaults work on real footage (see --help)."""
+    """Parameters of the method; the defaults work on real footage (see --help). Those a
+    person may set are bounded by :data:`SETTINGS`."""
 
     feature_width: int = 64  # features are frames shrunk to about this width
     taps: int = 2  # m, half-width of the dynamics filter; 0 turns it off
@@ -38,23 +40,22 @@ class TextureParams:
     max_jump_factor: float = 3.0  # a usable jump costs at most this x the mean frame-to-frame step
 
     def validate(self) -> None:
-        checks = [
-            (self.feature_width >= 4, "feature width must be at least 4 pixels"),
-            (self.taps >= 0, "taps must be 0 (no filter) or more"),
-            (self.p > 0, "p must be positive"),
-            (0 < self.alpha < 1, "alpha must lie strictly between 0 and 1"),
-            (self.sigma is None or self.sigma > 0, "sigma must be positive"),
-            (self.sigma_multiple > 0, "the sigma multiple must be positive"),
-            (self.jump_rate >= 0, "the jump rate must be 0 (off) or a positive number of jumps "
-                                  "per second"),
-            (self.fps > 0, "the frame rate must be positive"),
-            (0 <= self.prune_threshold < 1, "the prune threshold must lie in [0, 1)"),
-            (self.min_gap >= 1, "the minimum jump gap must be at least 1 frame"),
-            (self.loop_candidates >= 1, "at least one loop candidate is needed"),
-        ]
-        for ok, msg in checks:
-            if not ok:
-                raise ValueError(msg)
+        for name, bounds in SETTINGS.items():
+            value = getattr(self, name)
+            if not (name == "sigma" and value is None) and not bounds.holds(value):
+                raise ValueError(f"{bounds.meaning} must be {bounds.describe()}, not {value}")
+        if not self.fps > 0:
+            raise ValueError("the frame rate must be positive")
+        if self.loop_candidates < 1:
+            raise ValueError("at least one loop candidate is needed")
+
+    def with_settings(self, values: dict) -> "TextureParams":
+        """These parameters with each setting in ``values`` (by name; other keys are not
+        settings and are left out: a parsed command line, the config's [texture] section) in
+        its place, validated: the one copy from where settings are given to the method."""
+        params = replace(self, **{k: v for k, v in values.items() if k in SETTINGS})
+        params.validate()
+        return params
 
     def to_dict(self) -> dict:
         return asdict(self)
