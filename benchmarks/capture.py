@@ -13,6 +13,13 @@ decode -> LiveFeed -> ``Source.read`` -> recorder -> analysis. The floor, measur
 is the raw rate of ``cv2.imencode`` JPEG at the same size and quality on this machine: the
 recorder cannot beat it on one encoder thread, and the ratio says what the rest costs.
 
+Depth: the same sustained run recording colour plus a depth frame per image (a 16-bit surface in
+mm with stereo-like noise and holes, as an OAK delivers aligned to 1280x720), against colour
+only, in its own table: frames/s, CPU and bytes per frame, and the floor for that work, JPEG plus
+the lossless 16-bit PNG of the depth encoded back to back on one thread. The recorder encodes
+depth on two threads beside the JPEG writer, so with two cores free it beats that floor (ratio
+above 1); CPU per frame is the figure that does not depend on what else the machine is doing.
+
     .venv/bin/python benchmarks/capture.py [--frames 300] [--quality 90]
 """
 from __future__ import annotations
@@ -29,6 +36,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from capture import ClipLibrary, Frame, Recorder  # noqa: E402
+from capture.depth_frames import encode_depth  # noqa: E402
 from capture.v4l2 import V4L2Source  # noqa: E402
 
 W, H = 1280, 720
@@ -42,27 +50,52 @@ def camera_images(count: int) -> list[np.ndarray]:
             .astype(np.uint8) for i in range(count)]
 
 
-def encode_floor(images, quality: int) -> float:
+def depth_images(count: int) -> list[np.ndarray]:
+    """A person-sized bulge at 1.2 m swaying before a wall at 3 m, noise growing with distance,
+    a band of holes at the edge and speckle holes: what PNG really has to compress."""
+    rng = np.random.default_rng(1)
+    y, x = np.mgrid[0:H, 0:W].astype(np.float32)
+    frames = []
+    for i in range(count):
+        cx = W / 2 + 200 * np.sin(i / 10)
+        r = np.hypot((x - cx) / 260, (y - H * 0.7) / 420)
+        mm = np.where(r < 1, 1200 + 150 * r ** 2, 3000 - 0.3 * y)
+        mm += rng.normal(0, 1, mm.shape) * 2.5e-6 * mm ** 2
+        depth = np.clip(mm, 1, 65535).astype(np.uint16)
+        depth[(np.abs(r - 1) < 0.02) | (rng.random(mm.shape) < 0.005)] = 0
+        frames.append(depth)
+    return frames
+
+
+def encode_floor(images, quality: int, depths=None) -> float:
+    """Frames/s of JPEG encoding on one thread (and of the depth PNG after it, if given)."""
     params = [cv2.IMWRITE_JPEG_QUALITY, quality]
     start = time.perf_counter()
-    for image in images:
+    for i, image in enumerate(images):
         cv2.imencode(".jpg", image, params)
+        if depths is not None:
+            encode_depth(depths[i % len(depths)])
     return len(images) / (time.perf_counter() - start)
 
 
-def record(images, quality: int, store: str) -> dict:
+def record(images, quality: int, store: str, depths=None) -> dict:
+    """Record ``images`` as fast as the recorder takes them (with ``depths`` beside them)."""
     recorder = Recorder(ClipLibrary(store), quality=quality)
-    recorder.start("bench", fps=30.0, size=(W, H), source="benchmark")
+    recorder.start("bench", fps=30.0, size=(W, H), source="benchmark",
+                   depth=depths is not None)
     consumer = threading.Thread(target=lambda: sum(1 for _ in recorder.feed()))
     consumer.start()
     cpu, wall = time.process_time(), time.perf_counter()
     for i, image in enumerate(images):
-        recorder.write(Frame(i, time.monotonic(), image))
+        depth = None if depths is None else depths[i % len(depths)]
+        recorder.write(Frame(i, time.monotonic(), image, depth))
     clip = recorder.finish()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     consumer.join()
-    assert clip.frames == len(images)
-    return dict(fps=len(images) / wall, cpu=cpu / wall, bytes=clip.size_bytes / len(images))
+    assert clip.frames == len(images) and clip.depth_frames == (0 if depths is None else clip.frames)
+    recorder.library.remove(clip.name)  # the next run starts from the same empty store
+    return dict(fps=len(images) / wall, cpu=cpu / wall, cpu_ms=1000 * cpu / len(images),
+                bytes=clip.size_bytes / len(images))
 
 
 class PacedCapture:
@@ -142,9 +175,12 @@ def main() -> None:
     args = parser.parse_args()
     images = camera_images(min(args.frames, 60))
     images = [images[i % len(images)] for i in range(args.frames)]
+    depths = depth_images(min(args.frames, 60))
     floor = encode_floor(images[:100], args.quality)
+    depth_floor = encode_floor(images[:100], args.quality, depths)
     with tempfile.TemporaryDirectory() as store:
         r = record(images, args.quality, store)
+        d = record(images, args.quality, store, depths)
         live = live_latency(images, args.quality, store)
     print(f"capture benchmark: {args.frames} frames {W}x{H}, JPEG quality {args.quality}, "
           f"{os.cpu_count()} CPUs, cv2 {cv2.__version__} ({cv2.getNumThreads()} threads)")
@@ -160,6 +196,20 @@ def main() -> None:
     print(f"{'  of which MJPEG decode median, ms':<44} {live['decode']:>10.2f}")
     print(f"{'  (30 fps camera; frames dropped by source)':<44} {live['dropped']:>10d}")
     print(f"{'headroom over a 30 fps camera':<44} {r['fps'] / 30:>10.1f}x")
+    print()
+    print(f"depth recording overhead ({W}x{H} uint16 mm, lossless PNG beside each JPEG)")
+    print(f"{'measure':<44} {'colour':>10} {'+depth':>10} {'ratio':>7}")
+    # the cores figure is CPU per frame times 30: at full speed both runs keep one core busy
+    rows = [("floor: encode on one thread, frames/s", floor, depth_floor),
+            ("recorder sustained, frames/s", r["fps"], d["fps"]),
+            ("recorder CPU per frame, ms", r["cpu_ms"], d["cpu_ms"]),
+            ("cores busy recording a 30 fps camera", r["cpu_ms"] * 0.03, d["cpu_ms"] * 0.03),
+            ("bytes per frame on disk", r["bytes"], d["bytes"])]
+    for label, colour, deep in rows:
+        print(f"{label:<44} {colour:>10.2f} {deep:>10.2f} {deep / colour:>7.2f}")
+    print(f"{'ratio recorder / floor':<44} {r['fps'] / floor:>10.2f} "
+          f"{d['fps'] / depth_floor:>10.2f}")
+    print(f"{'headroom over a 30 fps camera':<44} {r['fps'] / 30:>9.1f}x {d['fps'] / 30:>9.1f}x")
 
 
 if __name__ == "__main__":

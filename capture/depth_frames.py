@@ -28,8 +28,13 @@ UNITS = "mm"
 _NAME = re.compile(r"^(\d{6})\.png$")
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk every complete PNG ends with
-# level 1: lossless either way, and the writer thread must keep up with 30 fps on two cores
-_PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+# Lossless whatever the settings; these are the fastest that still compress: stereo noise
+# leaves little for LZ77 to find, so Huffman codes of the row differences (the SUB filter) do
+# as well as zlib level 1 (about 1 MB for 1280x720) in less than half the time (18 against 42 ms
+# on the benchmark machine; see benchmarks/capture.py), which a 30 fps recording needs
+_PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1,
+             cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+             cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
 
 
 class NoDepth(ClipError):

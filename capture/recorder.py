@@ -2,10 +2,14 @@
 
 ``write()`` hands the frame to the subscribers straight away (the analyzer must not wait for the
 disk), then queues it for a writer thread that encodes JPEG (OpenCV releases the GIL, so on two
-cores encoding runs beside capture), and a PNG of its depth when the clip records depth, and
-appends them to the partial clip, syncing every
+cores encoding runs beside capture) and appends it to the partial clip, syncing every
 ``sync_interval`` seconds. The queue is short: if the disk or encoder falls behind, ``write()``
 blocks rather than losing frames or memory.
+
+A clip with depth also stores a lossless PNG of each frame's depth. Encoding one takes four times
+as long as the JPEG, more than a 30 fps frame period on a busy two-core machine, so ``write()``
+hands each depth to a pool of :data:`DEPTH_ENCODERS` threads at once and the writer appends the
+PNGs in frame order as they are done: the encodings of consecutive frames overlap.
 
 When the disk fills (ENOSPC from a write, or free space under ``disk_reserve`` at a sync) the
 recording stops: what is on disk is recovered exactly as after a crash (or, when not even the
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import errno
 import queue
+from concurrent.futures import ThreadPoolExecutor
 import shutil
 import threading
 import time
@@ -33,6 +38,7 @@ from capture.partial import PartialClip, recover
 
 Subscriber = Callable[[Frame], None]
 _END = None
+DEPTH_ENCODERS = 2  # threads encoding depth PNGs: one per core of the machines this runs on
 
 
 def _free_bytes(path: str) -> int:
@@ -61,6 +67,7 @@ class Recorder:
         self._partial: PartialClip | None = None
         self._size = (0, 0)
         self._depth = False
+        self._depth_pool: ThreadPoolExecutor | None = None
         self._count = 0
 
     # -- consumers ----------------------------------------------------------------------------
@@ -114,6 +121,8 @@ class Recorder:
         self._count = 0
         self._error: Exception | None = None
         self._pending: queue.Queue = queue.Queue(self._queue_frames)
+        self._depth_pool = (ThreadPoolExecutor(DEPTH_ENCODERS, thread_name_prefix="depth png")
+                            if depth else None)
         self._writer = threading.Thread(target=self._write_loop, name="clip writer", daemon=True)
         self._writer.start()
         return self
@@ -139,7 +148,8 @@ class Recorder:
         self._count += 1
         for callback in list(self._subscribers):
             callback(clip_frame)
-        self._pending.put(clip_frame)
+        png = None if self._depth_pool is None else self._depth_pool.submit(encode_depth, depth)
+        self._pending.put((clip_frame, png))
         return clip_frame.index
 
     def finish(self) -> ClipInfo:
@@ -181,15 +191,16 @@ class Recorder:
     def _write_loop(self) -> None:
         partial = self._partial
         last_sync = self._clock()
-        while (frame := self._pending.get()) is not _END:
+        while (item := self._pending.get()) is not _END:
             if self._error is not None:
                 continue  # keep draining so write() never blocks on a dead writer
+            frame, png = item  # png: the Future of the depth's encoding, None without depth
             try:
                 ok, jpeg = cv2.imencode(".jpg", frame.image, self._jpeg)
                 if not ok:
                     raise RuntimeError(f"JPEG encoding failed for frame {frame.index}")
-                png = encode_depth(frame.depth) if frame.depth is not None else None
-                partial.append(jpeg.tobytes(), frame.timestamp, png)
+                partial.append(jpeg.tobytes(), frame.timestamp,
+                               None if png is None else png.result())
                 if self._clock() - last_sync >= self._sync_interval:
                     partial.sync()
                     last_sync = self._clock()
@@ -215,6 +226,8 @@ class Recorder:
     def _stop_writer(self) -> None:
         self._pending.put(_END)
         self._writer.join()
+        if self._depth_pool is not None:
+            self._depth_pool.shutdown()  # the writer has taken every result it needs
         for callback in self._end_callbacks:
             callback()
         self._end_callbacks = []
