@@ -123,10 +123,16 @@ class RunningGallery:
         self.server = StatusServer(self.board, self.cfg.status.listen, self.cfg.status.token)
         self.url = "http://127.0.0.1:%d" % self.server.address[1]
         self.token = token
-        self.gallery = Gallery(self.cfg, board=self.board)
+        self.frames: list[tuple[str | None, tuple[int, ...]]] = []  # each tick's player frames
+        self.gallery = Gallery(self.cfg, board=self.board, on_frame=self._record_frame)
         self.failure: BaseException | None = None
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+
+    def _record_frame(self, gallery) -> None:
+        show = gallery.show
+        self.frames.append((show.clip_id, tuple(t.player.frame for t in show.tracks))
+                           if show else (None, ()))
 
     def _run(self) -> None:
         try:
