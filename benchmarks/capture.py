@@ -92,7 +92,8 @@ def record(images, quality: int, store: str, depths=None) -> dict:
     clip = recorder.finish()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     consumer.join()
-    assert clip.frames == len(images) and clip.depth_frames == (0 if depths is None else clip.frames)
+    assert clip.frames == len(images)
+    assert clip.depth_frames == (0 if depths is None else clip.frames)
     recorder.library.remove(clip.name)  # the next run starts from the same empty store
     return dict(fps=len(images) / wall, cpu=cpu / wall, cpu_ms=1000 * cpu / len(images),
                 bytes=clip.size_bytes / len(images))

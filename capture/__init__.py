@@ -5,9 +5,11 @@ value objects (:class:`Frame`, :class:`LoadedClip`, :class:`ClipInfo`).
 
 Sources are named by spec strings (``v4l2:/dev/video0``, ``v4l2:0``, ``v4l2:NAME``, ``depthai``,
 ``depthai:ID``, ``depthai-replay:PATH``, ``replay:PATH``) and opened with :func:`open_source`;
-backends are imported on first use, so depthai is only loaded when an OAK is named.
+backends are imported on first use, so depthai is only loaded when an OAK is named. A clip
+recorded with depth keeps it in ``CLIP/depth/`` (:mod:`capture.depth_frames`).
 """
 from capture.clip_file import ClipError, LoadedClip, load_clip
+from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
 from capture.errors import (BackendNotInstalled, DeviceLost, DeviceUnavailable, DiskFull,
                             EndOfStream, SourceNotFound, SourceStalled, UnknownBackend)
 from capture.frame import Frame
@@ -22,4 +24,5 @@ __all__ = [
     "SourceNotFound", "DeviceUnavailable", "DeviceLost", "SourceStalled", "EndOfStream",
     "UnknownBackend", "BackendNotInstalled", "DiskFull",
     "ClipInfo", "ClipLibrary", "default_store", "Recorder",
+    "NoDepth", "depth_count", "has_depth", "read_depth", "require_depth",
 ]
