@@ -25,7 +25,7 @@ def test_a_store_under_proc_is_named_by_its_key():
                           '[controller]\ndevice = "none"\n'
                           f'[camera]\nsource = "replay:{CLIP}"\n', "g.toml")
     problems = check_devices(config)
-    assert len(problems) == 1 and problems[0].startswith(
+    assert len(problems) == 1 and str(problems[0]).startswith(
         "library.store: /proc/vt-store cannot be written or created by this user"), problems
 
 

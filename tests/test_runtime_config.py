@@ -187,8 +187,10 @@ regions = "{tmp_path}/regions.json"
 [schedule]
 closed = "{tmp_path}/closed.png"
 """), "g")
-    keys = [line.split(":")[0] for line in check_devices(config)]
-    assert keys == ["camera.source", "controller.device", "texture.regions", "schedule.closed"]
+    found = check_devices(config)
+    assert [p.key for p in found] == ["camera.source", "controller.device", "texture.regions",
+                                      "schedule.closed"]
+    assert [p.fatal for p in found] == [False, False, True, True]  # devices may come later
     video = tmp_path / "clip.avi"
     video.write_bytes(b"RIFF")
     config = parse_config(headless(f'[camera]\nsource = "replay:{video}"\n[controller]\ndevice = "none"'), "g")
@@ -197,30 +199,30 @@ closed = "{tmp_path}/closed.png"
 
 def test_a_v4l2_device_that_is_not_there():
     found = check_devices(parse_config(headless("[camera]\nsource = 'v4l2:/dev/video987'"), "g"))
-    assert found and found[0].startswith("camera.source: /dev/video987 does not exist")
+    assert found and str(found[0]).startswith("camera.source: /dev/video987 does not exist")
     found = check_devices(parse_config(headless("[camera]\nsource = 'v4l2:No Such Camera'"), "g"))
-    assert found and found[0].startswith("camera.source: v4l2: no camera named")
+    assert found and str(found[0]).startswith("camera.source: v4l2: no camera named")
 
 
 def test_a_folder_that_cannot_be_created(tmp_path):
     (tmp_path / "file").write_text("in the way")
     config = parse_config(headless(f"[camera]\nsource = 'replay:{__file__}'\n"
                                    f"[library]\nstore = '{tmp_path}/file/clips'"), "g")
-    assert [line.split(":")[0] for line in check_devices(config)] == ["library.store"]
+    assert [p.key for p in check_devices(config)] == ["library.store"]
 
 
 def test_window_output_without_a_display_suggests_headless(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     found = check_devices(parse_config(f"[camera]\nsource = 'replay:{__file__}'", "g"))
-    assert len(found) == 1 and found[0].startswith("display.output:")
-    assert 'output = "headless"' in found[0]
+    assert len(found) == 1 and str(found[0]).startswith("display.output:")
+    assert 'output = "headless"' in str(found[0])
 
 
 def test_a_display_that_does_not_answer(monkeypatch):
     monkeypatch.setenv("DISPLAY", ":9876")
     found = check_devices(parse_config(f"[camera]\nsource = 'replay:{__file__}'", "g"))
-    assert len(found) == 1 and "cannot be used" in found[0]
+    assert len(found) == 1 and "cannot be used" in str(found[0])
 
 
 @pytest.fixture(scope="module")
@@ -246,7 +248,7 @@ def test_monitors_are_checked_on_the_display(xvfb, monkeypatch):
     base = f"[camera]\nsource = 'replay:{__file__}'\n[display]\n"
     assert check_devices(parse_config(base + "monitor = 0", "g")) == []
     found = check_devices(parse_config(base + "monitor = 3", "g"))
-    assert len(found) == 1 and found[0].startswith("display.monitor: no connected monitor matches 3")
-    assert "0 = " in found[0]
+    assert len(found) == 1 and str(found[0]).startswith("display.monitor: no connected monitor matches 3")
+    assert "0 = " in str(found[0])
     found = check_devices(parse_config(base + "monitor = 'HDMI-9'", "g"))
-    assert len(found) == 1 and found[0].startswith('display.monitor: no connected monitor matches "HDMI-9"')
+    assert len(found) == 1 and str(found[0]).startswith('display.monitor: no connected monitor matches "HDMI-9"')

@@ -12,9 +12,6 @@ from installation.commands import HelpFormatter, monitor_choice, positive_second
 from installation.commands.texture import DEFAULTS, add_texture_options, params_from
 from installation.texture.analysis import TextureParams
 
-UNPLUGGABLE = ("camera.source", "controller.device")  # devices that may come and go
-
-
 def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed)."""
     from installation.runtime.checks import check_devices
@@ -25,11 +22,11 @@ def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     problems = check_devices(config)
     # A camera or controller that is missing at start is no reason to leave the screen dark:
     # say so, play the library, and let the camera part keep trying. Anything else is fatal.
-    absent = [p for p in problems if p.startswith(UNPLUGGABLE)]
-    fatal = [p for p in problems if not p.startswith(UNPLUGGABLE)]
+    absent = [p for p in problems if not p.fatal]
+    fatal = [p for p in problems if p.fatal]
     if fatal:  # every problem at once, the ones it could have started without included
-        raise ValueError("\n".join(fatal + [f"{p} (alone, only a warning: it would start "
-                                             "without it)" for p in absent]))
+        raise ValueError("\n".join([str(p) for p in fatal] + [
+            f"{p} (alone, only a warning: it would start without it)" for p in absent]))
     handlers = setup_logging(config.logging, console=True)
     for problem in absent:
         logging.getLogger("installation").warning("%s (starting without it)", problem)

@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from capture.errors import SourceNotFound
@@ -19,27 +20,43 @@ from installation.controllers.device_spec import (ControllerSpecError, controlle
                                                   parse_controller_spec)
 from installation.runtime.config import GalleryConfig, toml_value
 
-def check_devices(config: GalleryConfig) -> list[str]:
-    """Problems with the devices and files ``config`` names, as ``dotted.key: what; what to do``.
+
+@dataclass(frozen=True)
+class Problem:
+    """What is wrong with one config key on this machine. ``fatal=False``: a device that may be
+    plugged in later (a camera, a controller), with which the installation starts anyway."""
+
+    key: str  # the dotted config key, e.g. "camera.source"
+    message: str  # what is wrong; what to do
+    fatal: bool = True
+
+    def __str__(self) -> str:
+        return f"{self.key}: {self.message}"
+
+def check_devices(config: GalleryConfig) -> list[Problem]:
+    """Problems with the devices and files ``config`` names (``str(problem)`` reads
+    ``dotted.key: what; what to do``).
 
     Fast (no camera is opened; the monitor query runs in a short-lived subprocess so that
     glfw's state in this process is untouched and a hung X server cannot hang us). An empty list
     means everything named is there; devices can still vanish later, which the runtime handles.
     """
-    problems = _camera_problems(config.camera.source)
+    problems = [Problem("camera.source", text, fatal=False)
+                for text in _camera_problems(config.camera.source)]
     try:
         controller = controller_problem(parse_controller_spec(config.controller.device))
     except ControllerSpecError:  # a --controller override: opening it says what is wrong
         controller = None
     if controller:
-        problems.append(f"controller.device: {controller}")
+        problems.append(Problem("controller.device", controller, fatal=False))
     region_file = config.texture.region_file
     if region_file and not region_file.is_file():
-        problems.append(f"texture.regions: no region file at {region_file}; fix the path, or use "
-                        "\"auto\" (regions from motion) or \"none\"")
+        problems.append(Problem("texture.regions", f"no region file at {region_file}; fix the "
+                                "path, or use \"auto\" (regions from motion) or \"none\""))
     still = config.schedule.closed_image
     if still and not still.is_file():
-        problems.append(f"schedule.closed: no image at {still}; fix the path or use \"black\"")
+        problems.append(Problem("schedule.closed", f"no image at {still}; fix the path or use "
+                                "\"black\""))
     for key, folder in (("library.store", config.library.store),
                         ("logging.path", config.logging.path.parent)):
         problems += _writable(key, folder)
@@ -57,21 +74,20 @@ def _camera_problems(spec: str) -> list[str]:
         try:
             path = resolve_device(argument or "0")
         except SourceNotFound as exc:
-            return [f"camera.source: {exc}; see `installation devices`"]
+            return [f"{exc}; see `installation devices`"]
         if not os.path.exists(path):
-            return [f"camera.source: {path} does not exist; plug the camera in, or pick one from "
+            return [f"{path} does not exist; plug the camera in, or pick one from "
                     "`installation devices`"]
     elif scheme in ("replay", "depthai-replay") and not Path(argument).expanduser().is_file():
-        return [f"camera.source: no video file at {argument}; fix the path"]
+        return [f"no video file at {argument}; fix the path"]
     elif scheme == "depthai":
         import importlib.util
         if importlib.util.find_spec("depthai") is None:
-            return ["camera.source: depthai is not installed; pip install 'depthai>=3' or use a "
-                    "v4l2 camera"]
+            return ["depthai is not installed; pip install 'depthai>=3' or use a v4l2 camera"]
     return []
 
 
-def _writable(key: str, folder: Path) -> list[str]:
+def _writable(key: str, folder: Path) -> list[Problem]:
     """A folder that exists and is writable, or can be created by this user. Permissions alone
     do not tell (root may write anywhere by them, yet not under /proc or a read-only mount):
     the folder is made and a file written in it, as the runtime will."""
@@ -79,8 +95,8 @@ def _writable(key: str, folder: Path) -> list[str]:
         folder.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=folder).close()
     except OSError as exc:
-        return [f"{key}: {folder} cannot be written or created by this user "
-                f"({exc.strerror or exc}); pick another folder or fix the permissions"]
+        return [Problem(key, f"{folder} cannot be written or created by this user "
+                        f"({exc.strerror or exc}); pick another folder or fix the permissions")]
     return []
 
 
@@ -96,12 +112,12 @@ else:
 """
 
 
-def _display_problems(monitor: int | str | None) -> list[str]:
+def _display_problems(monitor: int | str | None) -> list[Problem]:
     display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     if not display:
-        return ["display.output: \"window\" needs a display and none is available (DISPLAY is "
-                "not set); set output = \"headless\" (or \"video\"), or set DISPLAY (e.g. "
-                "Environment=DISPLAY=:0 in the systemd unit)"]
+        return [Problem("display.output", "\"window\" needs a display and none is available "
+                        "(DISPLAY is not set); set output = \"headless\" (or \"video\"), or set "
+                        "DISPLAY (e.g. Environment=DISPLAY=:0 in the systemd unit)")]
     try:
         run = subprocess.run([sys.executable, "-c", _MONITOR_QUERY], capture_output=True,
                              text=True, timeout=10)
@@ -109,16 +125,18 @@ def _display_problems(monitor: int | str | None) -> list[str]:
     except (subprocess.TimeoutExpired, IndexError, json.JSONDecodeError):
         answer = {"error": "the monitor query did not answer"}
     if "error" in answer:
-        return [f"display.output: the display {display} cannot be used ({answer['error']}); "
-                "check that the X session runs and this user may use it, or set output = \"headless\""]
+        return [Problem("display.output", f"the display {display} cannot be used "
+                        f"({answer['error']}); check that the X session runs and this user may "
+                        "use it, or set output = \"headless\"")]
     names = answer["monitors"]
     if not names:
-        return [f"display.output: no monitor is connected to display {display}; connect one or "
-                "set output = \"headless\""]
+        return [Problem("display.output", f"no monitor is connected to display {display}; "
+                        "connect one or set output = \"headless\"")]
     found = (0 <= monitor < len(names) if isinstance(monitor, int)
              else monitor is None or any(monitor.lower() in n.lower() for n in names))
     if not found:
         connected = ", ".join(f"{i} = {toml_value(n)}" for i, n in enumerate(names))
-        return [f"display.monitor: no connected monitor matches {toml_value(monitor)} (connected: "
-                f"{connected}); set monitor to one of these indices or names"]
+        return [Problem("display.monitor", f"no connected monitor matches {toml_value(monitor)} "
+                        f"(connected: {connected}); set monitor to one of these indices or "
+                        "names")]
     return []
