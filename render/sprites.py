@@ -52,7 +52,7 @@ class SpriteRenderer(GLOwner):
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.size = (int(size[0]), int(size[1]))
         GLOwner.__init__(self)
-        self._sheets: list[tuple[moderngl.Texture, tuple[int, int], np.ndarray]] = []
+        self._sheets: list[tuple[moderngl.Texture, tuple[int, int], np.ndarray] | None] = []
         self._readback = np.empty((self.size[1], self.size[0], 4), np.uint8)
         try:
             self._canvas = self._own(self.ctx.texture(self.size, 4))
@@ -103,6 +103,15 @@ class SpriteRenderer(GLOwner):
         self._sheets.append((texture, (w, h), sizes))
         return len(self._sheets) - 1
 
+    def remove_sheet(self, sheet: int) -> None:
+        """Release a sheet's texture (a sprite that left); its id is not reused."""
+        entry = self._sheets[sheet]
+        if entry is None:
+            return
+        self._resources.remove(entry[0])
+        entry[0].release()
+        self._sheets[sheet] = None
+
     def draw(self, sprites: Sequence[SpriteDraw]) -> None:
         """One output frame: the background, then every sprite in list order."""
         fbo = self._fbo
@@ -119,7 +128,10 @@ class SpriteRenderer(GLOwner):
         self.ctx.disable(moderngl.BLEND)
 
     def _draw_run(self, run: Sequence[SpriteDraw]) -> None:
-        texture, layer_size, sizes = self._sheets[run[0].sheet]
+        entry = self._sheets[run[0].sheet]
+        if entry is None:
+            raise ValueError(f"sprite sheet {run[0].sheet} was removed")
+        texture, layer_size, sizes = entry
         rows = np.zeros((len(run), INSTANCE_FLOATS), np.float32)
         for r, s in enumerate(run):
             aw, ah = sizes[s.a]

@@ -1,0 +1,257 @@
+"""``sprite``: a subject filmed over a still background becomes a sprite that a controller, a
+target point or a wander moves over a canvas (video-based animation)."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands.progress import StageProgress
+from installation.commands.texture import add_texture_options, check_recording, params_from
+from installation.errors import UserError
+
+MAX_FRAMES = 1_000_000
+MAX_SIDE = 8192  # of the canvas, as every picture side
+
+
+def parse_point(text: str, what: str) -> tuple[float, float]:
+    """'X,Y' -> (x, y), two finite numbers."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"{what} {text!r} must look like X,Y (two numbers, pixels)") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise UserError(f"{what} {text!r} must be two finite numbers")
+    return x, y
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--size {text!r} must look like WxH (two whole numbers)") from None
+    if not (1 <= w <= MAX_SIDE and 1 <= h <= MAX_SIDE):
+        raise UserError(f"--size {text}: each side must be 1 to {MAX_SIDE:,} pixels")
+    return w, h
+
+
+def on_canvas(point, size, what: str) -> None:
+    w, h = size
+    if not (0 <= point[0] <= w and 0 <= point[1] <= h):
+        raise UserError(f"{what} {point[0]:g},{point[1]:g} lies off the {w}x{h} canvas; give a "
+                        f"point with 0 <= X <= {w} and 0 <= Y <= {h}")
+
+
+def clip_video(path: str) -> str:
+    """The video of CLIP: the file itself, or a library clip folder's video."""
+    from capture.partial import VIDEO
+    return os.path.join(path, VIDEO) if os.path.isdir(path) else path
+
+
+def folder_masks(folder: str, count: int, size: tuple[int, int]) -> list[np.ndarray]:
+    """``NNNNNN.png`` for every frame from 000000, at the clip's size, honoured exactly."""
+    from pathlib import Path
+
+    from installation.regions.mask_files import _png_mask
+    names = sorted(p.name for p in Path(folder).glob("*.png"))
+    want = [f"{i:06d}.png" for i in range(count)]
+    if names != want:
+        raise UserError(f"--matte {folder}: {len(names)} masks for {count} frames; give one "
+                        f"NNNNNN.png per frame, 000000.png to {count - 1:06d}.png")
+    return [_png_mask(Path(folder) / n, size) for n in names]
+
+
+def depth_masks(clip: str, frames: np.ndarray) -> list[np.ndarray]:
+    """The depth matte of a library clip recorded with depth; one line when it has none."""
+    from installation.commands.portrait import clip_folder, read_depths
+    from installation.depth.matte import depth_mattes
+    folder, _ = clip_folder(clip)
+    bar = StageProgress(f"matting {len(frames)} frames")
+    try:
+        mattes = depth_mattes(frames, read_depths(folder, len(frames)), None, bar)
+    finally:
+        bar.close()
+    return [m > 127 for m in mattes]
+
+
+def mattes(args, frames: np.ndarray):
+    """(masks, background plate) of the clip, by the ``--matte`` asked for."""
+    from installation.sprites.matte import BackgroundMatte, background_plate
+    size = (frames.shape[2], frames.shape[1])
+    if args.matte == "background":
+        matte = BackgroundMatte(frames)
+        bar = StageProgress(f"matting {len(frames)} frames")
+        try:
+            masks = matte.masks(lambda done, total: bar("matte", done, total))
+        finally:
+            bar.close()
+        return masks, matte.plate
+    if args.matte == "depth":
+        masks = depth_masks(args.clip, frames)
+    elif os.path.isdir(args.matte):
+        masks = folder_masks(args.matte, len(frames), size)
+    else:
+        raise UserError(f"--matte {args.matte}: give background, depth or a folder of masks")
+    return masks, background_plate(frames)
+
+
+def stick_reader(spec: str | None, fps: float):
+    """(controller or None, stick(t)): output frame t reads the controller at t / fps; the
+    stick as (x right, y down), length at most 1, or None at rest."""
+    if not spec or spec == "none":
+        return None, lambda t: None
+    from installation.controllers import SteeringMapper, open_controller
+    now = [0.0]
+    ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
+    mapper = SteeringMapper()
+
+    def stick(t: int):
+        now[0] = t / fps
+        return mapper.update(ctl.poll()).vector
+    return ctl, stick
+
+
+def play(model, args, size, fps: float):
+    """The played steps, one per output frame."""
+    from installation.sprites.pilot import Pilot
+    from installation.sprites.sprite_player import SpritePlayer
+    player = SpritePlayer(model, size, start=args.start, seed=args.seed,
+                          crossfade=args.crossfade)
+    pilot = Pilot(player, seed=args.seed, target=args.target)
+    ctl, stick = stick_reader(args.controller, fps)
+    steps = [player.current()]
+    try:
+        for t in range(1, args.frames):
+            steps.append(player.advance(pilot.want(stick(t))))
+    finally:
+        if ctl is not None:
+            ctl.close()
+    return steps
+
+
+def sequence_document(steps, model, size, fps: float) -> dict:
+    source = model.clip.source
+    jumps = [[t, source(steps[t - 1].frame)[0], source(s.frame)[0]]
+             for t, s in enumerate(steps) if t and s.jumped]
+    return {"fps": fps, "size": list(size), "frames": [source(s.frame)[0] for s in steps],
+            "positions": [[round(s.pos[0], 3), round(s.pos[1], 3)] for s in steps],
+            "mirrored": [source(s.frame)[1] for s in steps], "jumps": jumps}
+
+
+def render(steps, model, plate: np.ndarray, size, fps: float, path: str) -> int:
+    import render as gl
+    from installation.sprites.pond import sprite_draw
+    from render.sprites import SpriteDraw, SpriteRenderer
+    with gl.create_context(headless=True, size=size) as context:
+        with SpriteRenderer(context, size, plate) as renderer:
+            sheet = renderer.add_sheet(model.clip.crops)
+            with gl.VideoFileOutput(path, fps=fps, size=size) as out:
+                for s in steps:
+                    renderer.draw([sprite_draw(SpriteDraw, sheet, model, s)])
+                    out.write(renderer.read())
+    return len(steps)
+
+
+def run_sprite(args: argparse.Namespace) -> int:
+    from capture import load_clip
+    from installation.offline.synth import write_json
+    from installation.regions.mask_files import write_masks
+    from installation.sprites.extract import extract_sprites
+    from installation.sprites.model import analyze_sprite
+    if args.out:
+        from render.outputs import FOURCC_BY_SUFFIX
+        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
+            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
+                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
+    if args.controller and args.controller != "none":
+        if args.target:
+            raise UserError("--target and --controller both steer; give one of them")
+        check_recording(args.controller)
+    if args.matte == "depth":  # a clip without depth is refused before it is decoded
+        from installation.commands.portrait import clip_folder
+        clip_folder(args.clip)
+    params = params_from(args)
+    decoding = StageProgress(f"decoding {os.path.basename(args.clip)}")
+    try:
+        clip = load_clip(clip_video(args.clip),
+                         progress=lambda done, total: decoding("decoding", done, total))
+    finally:
+        decoding.close()
+    frames, fps = clip.frames, clip.fps
+    size = parse_size(args.size) if args.size else (frames.shape[2], frames.shape[1])
+    args.target = parse_point(args.target, "--target") if args.target else None
+    args.start = parse_point(args.start, "--start") if args.start else None
+    for point, what in ((args.target, "--target"), (args.start, "--start")):
+        if point is not None:
+            on_canvas(point, size, what)
+    masks, plate = mattes(args, frames)
+    if args.masks_out:
+        written = write_masks(args.masks_out, masks)
+        print(f"wrote {written} masks to {args.masks_out}", file=sys.stderr)
+    if args.scale != 1.0:
+        frames, masks = scaled(frames, masks, args.scale)
+    sprites = extract_sprites(frames, masks, fps, mirror=args.mirror, what=args.clip)
+    bar = StageProgress(f"analysing {sprites.frames} sprite frames")
+    try:
+        model = analyze_sprite(sprites, params, args.directions, progress=bar)
+    finally:
+        bar.close()
+    steps = play(model, args, size, fps)
+    if args.sequence_out:
+        write_json(args.sequence_out, sequence_document(steps, model, size, fps))
+    if args.out:
+        written = render(steps, model, plate, size, fps, args.out)
+        print(f"wrote {written} frames to {args.out}", file=sys.stderr)
+    jumps = sum(s.jumped for s in steps)
+    print(f"played {len(steps)} frames of a {sprites.frames}-frame sprite repertoire with "
+          f"{jumps} jumps", file=sys.stderr)
+    return 0
+
+
+def scaled(frames: np.ndarray, masks, scale: float):
+    """Frames and masks resized by ``scale`` (the sprite's size on the canvas)."""
+    import cv2
+    h, w = frames.shape[1:3]
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    out = np.stack([cv2.resize(f, size, interpolation=cv2.INTER_AREA) for f in frames])
+    ms = [cv2.resize(np.asarray(m, np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+          for m in masks]
+    return out, ms
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sprite", help="a filmed subject as a sprite steered over a canvas",
+                       formatter_class=HelpFormatter)
+    p.add_argument("clip", help="video file, or a library clip folder")
+    p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), required=True, metavar="N",
+                   help="output frames")
+    p.add_argument("--matte", default="background", metavar="background|depth|MASKS_DIR",
+                   help="the sprite's matte: from the background plate, from the clip's depth, "
+                        "or a folder of NNNNNN.png masks (255 = sprite), honoured exactly")
+    p.add_argument("--controller", metavar="SPEC",
+                   help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
+                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    p.add_argument("--target", metavar="X,Y", help="steer toward this canvas point")
+    p.add_argument("--size", metavar="WxH", help="the canvas (default: the clip's size)")
+    p.add_argument("--start", metavar="X,Y", help="where the sprite's centroid starts "
+                                                  "(default: the canvas centre)")
+    p.add_argument("--scale", type=number(float, 0.05, 8), default=1.0,
+                   help="the sprite's size on the canvas per source pixel")
+    p.add_argument("--mirror", action="store_true",
+                   help="add every frame flipped left to right (twice the repertoire)")
+    p.add_argument("--directions", type=number(int, 4, 64), default=16, metavar="K",
+                   help="direction tables (the two nearest to the wanted direction blend)")
+    p.add_argument("--crossfade", type=number(int, 0, 100), default=3, metavar="K",
+                   help="frames of crossfade after each jump (0: cuts)")
+    p.add_argument("--masks-out", metavar="DIR", help="write every source frame's matte as "
+                                                      "NNNNNN.png (8-bit, 255 = sprite)")
+    p.add_argument("--sequence-out", metavar="SEQ.json",
+                   help="write fps, size, frames, positions, mirrored and jumps per output frame")
+    p.add_argument("--out", metavar="VIDEO", help="render the sprite over the background plate "
+                                                  "(.avi, .mp4 or .mkv)")
+    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    add_texture_options(p, target=False)
+    p.set_defaults(handler=run_sprite)
