@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "installation.commands.capture",
     "installation.commands.text",
     "installation.commands.motion",
+    "installation.commands.sprite",
     "installation.commands.flow",
     "installation.commands.portrait",
 )
