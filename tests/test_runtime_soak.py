@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import statistics
 
+import pytest
+
 from capture import ClipLibrary
 from installation.runtime.gallery import Gallery
 from runtime_helpers import gallery_config
@@ -18,6 +20,8 @@ from runtime_helpers import gallery_config
 FRAMES = int(os.environ.get("SOAK_FRAMES", "200000"))
 WARMUP = FRAMES // 8
 SAMPLE_EVERY = FRAMES // 200
+
+pytestmark = pytest.mark.soak
 
 
 def rss_mb() -> float:
