@@ -254,6 +254,28 @@ class _PipelineSource(Source):
         self._feed = None
 
 
+def aligned_depth(platform, pipeline, colour, socket, request: tuple[int, int, float]):
+    """The output of stereo depth in mm aligned to ``colour`` (from camera ``socket``, asked for
+    at ``request`` = (width, height, fps)) at its size, the way the device's ``platform`` does
+    it."""
+    width, height, fps = request
+    left = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_B)
+    right = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_C)
+    stereo = pipeline.create(dai.node.StereoDepth).build(
+        left.requestOutput(_MONO_SIZE, fps=fps), right.requestOutput(_MONO_SIZE, fps=fps),
+        dai.node.StereoDepth.PresetMode.DEFAULT)
+    stereo.setLeftRightCheck(True)  # holes where the two views disagree, not false depth
+    if platform == dai.Platform.RVC4:
+        align = pipeline.create(dai.node.ImageAlign)
+        align.setOutputSize(width, height)
+        stereo.depth.link(align.input)
+        colour.link(align.inputAlignTo)
+        return align.outputAligned
+    stereo.setDepthAlign(socket)
+    stereo.setOutputSize(width, height)
+    return stereo.depth
+
+
 class DepthaiSource(_PipelineSource):
     """A colour camera of an OAK device; ``device_id`` is a device id, a name or IP, or None.
 
@@ -289,7 +311,8 @@ class DepthaiSource(_PipelineSource):
             camera = pipeline.create(dai.node.Camera).build(self._socket)
             output = camera.requestOutput((width, height), dai.ImgFrame.Type.BGR888i, fps=fps)
             if self._depth:
-                depth = self._aligned_depth(device, pipeline, output)
+                depth = aligned_depth(device.getPlatform(), pipeline, output, self._socket,
+                                      self._request)
                 output = pair(pipeline, output, depth, fps).out
             queue = output.createOutputQueue(maxSize=2, blocking=False)
             pipeline.start()
@@ -298,24 +321,6 @@ class DepthaiSource(_PipelineSource):
             raise
         return _PipelineConnection(device, pipeline, queue), device.getDeviceId()
 
-    def _aligned_depth(self, device, pipeline, colour):
-        """The output of depth in mm aligned to ``colour`` at its size, the way the device's
-        platform does it."""
-        width, height, fps = self._request
-        left = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_B)
-        right = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_C)
-        stereo = pipeline.create(dai.node.StereoDepth).build(
-            left.requestOutput(_MONO_SIZE, fps=fps), right.requestOutput(_MONO_SIZE, fps=fps),
-            dai.node.StereoDepth.PresetMode.DEFAULT)
-        stereo.setLeftRightCheck(True)  # holes where the two views disagree, not false depth
-        if device.getPlatform() == dai.Platform.RVC4:
-            align = pipeline.create(dai.node.ImageAlign)
-            stereo.depth.link(align.input)
-            colour.link(align.inputAlignTo)
-            return align.outputAligned
-        stereo.setDepthAlign(self._socket)
-        stereo.setOutputSize(width, height)
-        return stereo.depth
 
     def _open(self) -> SourceProperties:
         try:

@@ -205,3 +205,35 @@ def test_the_depth_fixture_is_a_library_clip_with_its_truth(tmp_path):
         assert 0 < (depth[~edge] == 0).mean() < 0.1  # ...and a few elsewhere
     with pytest.raises(FileExistsError, match="exists; remove it"):
         generate_depth_clip(tmp_path, frames=2)
+
+
+@pytest.mark.parametrize("platform", ["RVC2", "RVC4"])
+def test_oak_depth_is_aligned_to_the_colour_camera_the_platforms_way(platform):
+    """No device here, so the pipeline is a recorder of the calls: RVC2 aligns inside
+    StereoDepth, RVC4 through an ImageAlign node fed the colour output; both at colour size."""
+    from unittest import mock
+
+    from capture.oak import aligned_depth
+    nodes = {}
+
+    def create(kind):
+        node = nodes.setdefault(kind, mock.MagicMock(name=kind.__name__))
+        node.build.return_value = node
+        return node
+    pipeline = mock.MagicMock()
+    pipeline.create.side_effect = create
+    colour = mock.MagicMock(name="colour")
+    depth = aligned_depth(getattr(dai.Platform, platform), pipeline, colour,
+                          dai.CameraBoardSocket.CAM_A, (1280, 720, 30.0))
+    stereo = nodes[dai.node.StereoDepth]
+    stereo.setLeftRightCheck.assert_called_once_with(True)
+    if platform == "RVC2":
+        stereo.setDepthAlign.assert_called_once_with(dai.CameraBoardSocket.CAM_A)
+        stereo.setOutputSize.assert_called_once_with(1280, 720)
+        assert depth is stereo.depth and dai.node.ImageAlign not in nodes
+    else:
+        align = nodes[dai.node.ImageAlign]
+        stereo.depth.link.assert_called_once_with(align.input)
+        colour.link.assert_called_once_with(align.inputAlignTo)
+        align.setOutputSize.assert_called_once_with(1280, 720)
+        assert depth is align.outputAligned and not stereo.setDepthAlign.called
