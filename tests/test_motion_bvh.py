@@ -102,3 +102,35 @@ GOOD = (MOCAP / "sinusoidal.bvh").read_text()
 def test_malformed_files_are_named_errors(text, needle):
     with pytest.raises(BvhError, match=needle.replace("(", r"\(")):
         parse_bvh(text, "x.bvh")
+
+
+@pytest.mark.parametrize("source", ["mocapbank", "sinusoidal", "walker", "written"])
+def test_the_reader_agrees_with_an_independent_one(source, tmp_path):
+    """bvh-python (a test-only dependency) parses the same hierarchy, offsets, channels,
+    frame time and every channel value, also of a file our writer produced."""
+    from bvh import Bvh
+    if source == "walker":
+        text = walker()[0]
+    elif source == "written":
+        text = format_bvh(read_bvh(MOCAP / "mocapbank.bvh"))
+    else:
+        text = (MOCAP / f"{source}.bvh").read_text()
+    # bvh-python loses a last frame line that has no newline after it (sinusoidal.bvh's)
+    ours, theirs = parse_bvh(text), Bvh(text if text.endswith("\n") else text + "\n")
+    joints = [j for j in ours.skeleton.joints if not j.end_site]
+    assert [j.name for j in joints] == theirs.get_joints_names()
+    assert ours.frames == theirs.nframes
+    assert ours.frame_time == pytest.approx(theirs.frame_time, rel=1e-6)
+    column = 0
+    for j in joints:
+        assert j.channels == theirs.joint_channels(j.name)
+        assert np.allclose(j.offset, theirs.joint_offset(j.name))
+        parent = theirs.joint_parent(j.name)
+        assert (parent.name if parent else None) == \
+            (ours.skeleton.joints[j.parent].name if j.parent >= 0 else None)
+        values = np.array(theirs.frames_joint_channels(j.name, j.channels), np.float64)
+        width = len(j.channels)
+        assert np.allclose(ours.channels[:, column:column + width], values.reshape(-1, width),
+                           atol=1e-6)
+        column += width
+    assert column == ours.channels.shape[1]
