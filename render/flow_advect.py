@@ -40,13 +40,14 @@ class FlowAdvect(GLOwner):
     ``mask`` (h, w) float in [0, 1], 1 where it flows; ``background`` (h, w, 3) BGR uint8, what
     shows where it does not; ``margin`` pixels of padding on every side of each source picture
     (:meth:`set_source` takes pictures of (h + 2 margin, w + 2 margin)). ``shaders`` names the
-    two fragment programs (the benchmark swaps in its texture-reads floor).
+    two fragment programs with their defines (the benchmark swaps in its texture-reads floor).
     """
+
+    SHADERS = (("flow_advect.frag.glsl", {}), ("flow_blend.frag.glsl", {}))
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], field: np.ndarray,
                  mask: np.ndarray, background: np.ndarray, margin: int,
-                 shaders: tuple[tuple[str, dict], tuple[str, dict]] = (
-                     ("flow_advect.frag.glsl", {}), ("flow_blend.frag.glsl", {}))):
+                 shaders: tuple[tuple[str, dict], tuple[str, dict]] = SHADERS):
         GLOwner.__init__(self)
         self.ctx = ctx
         self.size = w, h = int(size[0]), int(size[1])
