@@ -10,14 +10,16 @@ pitch) degrees, yaw > 0 moving the camera to the right around the subject, pitch
 up. Near things then move against far ones: real parallax.
 
 Where the depth jumps between neighbouring vertices by more than ``tear`` of the nearer one,
-the mesh is torn (the geometry shader drops those triangles) instead of stretched into a
-rubber sheet from a head to the wall. What is seen through the tear is the back layer, drawn
+the mesh is torn instead of stretched into a rubber sheet from a head to the wall: the
+geometry shader pulls such a cell's far corners to its near depth, and the fragment shader
+keeps only the cell's pixels whose own depth is near or unmeasured, in their own colours (the
+body's edge to the pixel, whatever the mesh step). What is seen through the tear is the back layer, drawn
 first: the same grid with everything nearer than the subject's back (``pivot * (1 +
 BODY_DEPTH)``) replaced by the farther surface around it, in depth and in colour, so the wall
 behind a visitor continues where the visitor hid it. Unmeasured vertices (stereo's holes) take
 the depth of their farthest measured neighbours: a hole at a body's edge is background the
-second camera could not see. A crossfade between frames blends their depths as it blends their
-colours.
+second camera could not see, and show the colour of the wall they were filled from. A
+crossfade between frames blends their depths as it blends their colours.
 
 :meth:`PortraitRenderer.draw` renders into an offscreen target of ``output_size`` with a depth
 buffer (the source letterboxed in it); :meth:`read` gives BGR uint8 top row first, and
@@ -51,6 +53,13 @@ class MeshDepth:
 
     front: np.ndarray  # (vertices, 3) float32
     back: np.ndarray  # (vertices, 3) float32
+    image: np.ndarray  # (h, w) float32 mm, 0 = unmeasured: what a torn cell's pixels test
+
+
+def default_step(source_size: tuple[int, int]) -> int:
+    """A vertex every few pixels: 2 on a small picture, more on a large one (a 1080p frame
+    every 8), so the mesh's cost and the jagged band a tear leaves stay a small share of it."""
+    return max(2, min(8, int(source_size[0]) // 200))
 
 
 def orbit_matrix(yaw_degrees: float, pitch_degrees: float) -> np.ndarray:
@@ -88,12 +97,13 @@ class PortraitRenderer(GLOwner):
     """Draws frames as a torn depth mesh from an orbiting camera; see the module docstring.
 
     ``source_size`` (w, h) is the frames' size; ``output_size`` defaults to the context's.
+    ``step``: pixels between mesh vertices (None: :func:`default_step`).
     ``pivot_mm`` is the depth the camera orbits (the subject's); None takes the 20th
     percentile of the first frame's measured depth (a subject in front of a wall), kept after.
     """
 
     def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
-                 output_size: tuple[int, int] | None = None, step: int = 4,
+                 output_size: tuple[int, int] | None = None, step: int | None = None,
                  hfov: float = HFOV_DEGREES, tear: float = TEAR, pivot_mm: float | None = None,
                  fit: str = "letterbox"):
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
@@ -101,6 +111,7 @@ class PortraitRenderer(GLOwner):
         if output_size is None and not hasattr(context, "size"):
             raise ValueError("output_size is needed with a bare moderngl context")
         self.output_size = tuple(int(v) for v in (output_size or context.size))
+        step = default_step(self.source_size) if step is None else int(step)
         if not 1 <= step <= min(self.source_size):
             raise ValueError(f"step {step}: a vertex every 1 to {min(self.source_size)} pixels")
         if not 0.0 < hfov < 180.0 or tear <= 0.0:
@@ -110,6 +121,7 @@ class PortraitRenderer(GLOwner):
         fx = w / 2 / np.tan(np.radians(hfov) / 2)
         self.focal = (fx, fx)  # square pixels
         self.placement = place(self.source_size, self.output_size, fit)
+        self.step = step
         self._grid(step)
         self._rgba = np.empty((h, w, 4), np.uint8)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 3), np.uint8)
@@ -137,9 +149,12 @@ class PortraitRenderer(GLOwner):
     def _build(self) -> None:
         ctx, (w, h) = self.ctx, self.source_size
         self._colour = [self._own(ctx.texture((w, h), 4)) for _ in range(2)]
-        for texture in self._colour:
+        self._depths = [self._own(ctx.texture((w, h), 1, dtype="f4")) for _ in range(2)]
+        for texture in self._colour + self._depths:
             texture.repeat_x = texture.repeat_y = False
-        check_gl(ctx, f"two {w}x{h} portrait colour textures")
+        for texture in self._depths:  # a pixel's own depth, never a blend across an edge
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        check_gl(ctx, f"two {w}x{h} portrait colour and depth textures")
 
         def program(blend: int) -> moderngl.Program:
             def source(name: str) -> str:
@@ -148,7 +163,9 @@ class PortraitRenderer(GLOwner):
             made = ctx.program(vertex_shader=source("portrait.vert.glsl"),
                                geometry_shader=source("portrait.geom.glsl"),
                                fragment_shader=source("portrait.frag.glsl"))
-            set_uniforms(made, u_colour_a=0, u_colour_b=1, u_size=self.source_size,
+            set_uniforms(made, u_colour_a=0, u_colour_b=1, u_depth_a=2, u_depth_b=3,
+                         u_size=self.source_size,
+                         u_seam=tuple(3.0 * self.step / v for v in self.source_size),
                          u_focal=self.focal, u_clip=CLIP_MM)
             return made
 
@@ -182,14 +199,18 @@ class PortraitRenderer(GLOwner):
         measured = z > 0
         if self.pivot_mm is None and measured.any():
             self.pivot_mm = float(np.percentile(z[measured], 20))
-        front_z, _ = fill_from_far(z, ~measured)
+        front_z, filled_from = fill_from_far(z, ~measured)
         near = front_z < (self.pivot_mm or 0.0) * (1.0 + BODY_DEPTH)
-        # colour for the back comes from measured wall only: a filled hole at a body's edge
-        # may hold the body's own edge colour
-        back_z, source = fill_from_far(front_z, near | ~measured)
-        front = np.column_stack([front_z.ravel(), self._uv])
+        # colour for the back comes from measured wall two cells clear of the body: a filled
+        # hole at a body's edge may hold the body's own colour, and a cell between two sources
+        # right at the edge would sample across the body's corner
+        clear = cv2.dilate(near.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        back_z, source = fill_from_far(front_z, clear | ~measured)
+        # a filled hole shows the wall it was filled from: stereo's holes at a body's edge
+        # hold the body's edge colour too, which would stand on the wall as a ghost outline
+        front = np.column_stack([front_z.ravel(), self._uv[filled_from.ravel()]])
         back = np.column_stack([back_z.ravel(), self._uv[source.ravel()]])
-        return MeshDepth(front.astype("f4"), back.astype("f4"))
+        return MeshDepth(front.astype("f4"), back.astype("f4"), depth.astype(np.float32))
 
     def draw(self, colour_a: np.ndarray | moderngl.Texture, depth_a: np.ndarray | MeshDepth,
              colour_b: np.ndarray | moderngl.Texture | None = None,
@@ -208,9 +229,12 @@ class PortraitRenderer(GLOwner):
             if depth_b is None:
                 raise ValueError("a crossfade needs frame b's depth too")
             mesh_b = depth_b if isinstance(depth_b, MeshDepth) else self.prepare(depth_b)
-        for slot, colour in enumerate((colour_a, colour_b if blend else None)):
+        for slot, (colour, mesh) in enumerate(((colour_a, mesh_a),
+                                               (colour_b, mesh_b) if blend else (None, None))):
             if colour is not None:
                 self._texture(slot, colour).use(slot)
+                self._depths[slot].write(mesh.image)
+                self._depths[slot].use(2 + slot)
         program = self._programs[blend]
         set_uniforms(program, u_pivot=float(self.pivot_mm or 1000.0), u_weight=float(weight),
                      u_tear=self.tear)
