@@ -3,6 +3,8 @@ the page in headless Chromium (the token prompt, the clip on screen, the preview
 and every action over HTTP and OSC changing what the gallery does."""
 from __future__ import annotations
 
+import json
+import socket
 import time
 
 import cv2
@@ -172,3 +174,106 @@ def test_osc_jumps_arrive_at_the_send_target_as_the_picture_jumps(running, osc_t
         assert (frm, to) in steps, f"/vt/jump {frm} {to} is not a step the picture took"
     clips = [args[0] for args in osc_target.of("/vt/clip")]
     assert len(clips) >= 3 and set(clips) <= set(CLIPS)
+
+
+# --- every action against the running gallery ---------------------------------------------------
+
+def frames_since(g: RunningGallery, start: int) -> list[tuple[str | None, tuple[int, ...]]]:
+    return g.frames[start:]
+
+
+def test_pause_holds_the_frame_until_resume(running):
+    code, answer = act(running, "/control/pause")
+    assert (code, answer) == (200, {"ok": True, "paused": True})
+    code, answer = act(running, "/control/pause")
+    assert code == 409 and answer["error"] == "already paused"
+    start = len(running.frames)
+    wait_for(lambda: len(running.frames) > start + 20, 60, what="20 frames while paused")
+    held = frames_since(running, start)
+    assert len(set(held)) == 1  # the same clip and frame, frame after frame
+    assert state(running)["paused"] is True
+    assert act(running, "/control/resume") == (200, {"ok": True, "paused": False})
+    assert act(running, "/control/resume")[0] == 409
+    start = len(running.frames)
+    wait_for(lambda: len(set(frames_since(running, start))) > 5, 60, what="playback to go on")
+
+
+def test_attract_off_and_on(running):
+    for bad in ({}, {"on": "yes"}, {"on": 1}):
+        code, answer = act(running, "/control/attract", bad)
+        assert code == 400 and "attract takes" in answer["error"]
+    assert act(running, "/control/attract", {"on": False}) == (200, {"ok": True, "attract": False})
+    wait_for(lambda: state(running)["attract"] is False, 30, what="the page to say attract off")
+    assert running.gallery.attract is False
+    assert act(running, "/control/attract", {"on": True}) == (200, {"ok": True, "attract": True})
+
+
+def test_play_now_and_its_refusals(running):
+    code, answer = act(running, "/clips/second/play")
+    assert code == 200 and answer["clip"] == "second" and running.status()["clip"] == "second"
+    code, answer = act(running, "/clips/nothing-like-it/play")
+    assert code == 404 and "no clip named 'nothing-like-it'" in answer["error"]
+
+
+def test_a_pinned_clip_is_kept_and_cannot_be_deleted(running):
+    assert act(running, "/clips/first/pin") == (200, {"ok": True, "clip": "first", "pinned": True})
+    pins = running.cfg.library.store / ".pinned.json"
+    assert json.loads(pins.read_text()) == ["first"]
+    wait_for(lambda: [c["pinned"] for c in state(running)["library"] if c["name"] == "first"]
+             == [True], 30, what="the page to show the pin")
+    code, answer = act(running, "/clips/first", None, "DELETE")
+    assert code == 409 and "pinned" in answer["error"]
+    assert (running.cfg.library.store / "first").is_dir()
+    assert act(running, "/clips/first/pin", {"on": False})[1]["pinned"] is False
+    assert json.loads(pins.read_text()) == []
+    assert act(running, "/clips/nothing-like-it/pin")[0] == 404
+    assert act(running, "/clips/first/pin", {"on": "please"})[0] == 400
+
+
+def test_deleting_the_clip_on_screen_moves_on_first(running):
+    assert act(running, "/clips/%3Cscript%3E/play")[1]["clip"] == "<script>"
+    errors_before = running.status()["errors_total"]
+    start = len(running.frames)
+    code, answer = act(running, "/clips/%3Cscript%3E", None, "DELETE")
+    assert code == 200 and answer["deleted"] == "<script>"
+    assert answer["clip"] in ("first", "second")
+    assert not (running.cfg.library.store / "<script>").exists()
+    answered = len(running.frames)
+    wait_for(lambda: len(running.frames) > answered + 30, 60, what="30 frames after the delete")
+    shown = [clip for clip, _ in frames_since(running, start)]
+    # a cut from the clip to the next, never a frame of nothing, and never the clip again
+    assert None not in shown and "<script>" not in shown[answered - start:]
+    assert running.status()["errors_total"] == errors_before  # no playback error either
+    assert act(running, "/clips/%3Cscript%3E", None, "DELETE")[0] == 404
+    wait_for(lambda: "<script>" not in [c["name"] for c in state(running)["library"]], 30,
+             what="the page's library to lose the clip")
+
+
+def test_record_now_and_the_osc_recording_and_visitor_messages(running, osc_target):
+    code, answer = act(running, "/control/record")
+    assert (code, answer) == (200, {"ok": True, "recording": True})
+    wait_for(lambda: running.gallery.camera.recording, 60, what="the recording to start")
+    code, answer = act(running, "/control/record")
+    if running.gallery.camera.recording:  # a 2 s recording may be over by now on a slow day
+        assert code == 409 and answer["error"] == "a recording is already running"
+    wait_for(lambda: [1] in osc_target.of("/vt/recording") and
+             osc_target.of("/vt/recording")[-1] == [0], 60, what="/vt/recording 1 then 0")
+    wait_for(lambda: [1] in osc_target.of("/vt/visitor"), 60, what="/vt/visitor 1")
+    assert osc_target.of("/vt/recording")[:2] == [[1], [0]]
+    wait_for(lambda: running.status()["counters"]["clips_recorded"] == 1, 60,
+             what="the recording in the library")
+
+
+def test_malformed_and_unknown_osc_is_counted_and_ignored(running):
+    host, port = running.osc_address()
+    before = state(running)["osc"]
+    client = SimpleUDPClient(host, port)
+    client.send_message("/vt/stick", [2.0, 0.0])  # out of range
+    client.send_message("/vt/attract", ["yes"])
+    client.send_message("/vt/nothing", [1])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
+        raw.sendto(b"not osc at all", (host, port))
+    after = wait_for(lambda: (s := state(running)["osc"])["malformed"] >= before["malformed"] + 3
+                     and s, 30, what="the malformed messages to be counted")
+    assert after["unknown"] == before["unknown"] + 1
+    assert running.gallery.attract is True and running.failure is None

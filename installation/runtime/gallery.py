@@ -439,8 +439,7 @@ class Gallery:
         b = self.board
         state = ("closed" if not self._open else
                  "visitor" if self._visitor_active(now) else "attract")
-        b.set_info(paused=self.paused, attract=self.attract, ready=self.catalog.ready_names(),
-                   pinned=sorted(self.actions.pins.names))
+        b.set_info(ready=self.catalog.ready_names())
         b.update(frames_rendered=self.frames_drawn,
                  fps=self._rate.update(now, self.frames_drawn),
                  dropped_frames=getattr(output, "dropped", 0),

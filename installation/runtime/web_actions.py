@@ -168,7 +168,13 @@ class GalleryActions:
         self.controls = controls
         self.pins = Pins(gallery.library.root)
         self._current: Future | None = None
+        self.publish()
         controls.attached = True
+
+    def publish(self) -> None:
+        """What the actions changed, for the page at once (not at the next report)."""
+        g = self.gallery
+        g.board.set_info(paused=g.paused, attract=g.attract, pinned=sorted(self.pins.names))
 
     def run_pending(self, now: float) -> None:
         for action, args, future in self.controls.drain():
@@ -185,6 +191,7 @@ class GalleryActions:
             else:
                 if answer is not None:  # None: a worker thread answers (a deletion)
                     future.set_result(answer)
+            self.publish()
 
     # --- playback ----------------------------------------------------------------------------
     def _open(self) -> None:
