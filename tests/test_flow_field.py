@@ -14,7 +14,7 @@ from installation.errors import UserError
 from installation.flow import field as F
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
 from installation.flow.measure import angle_between
-from installation.flow.synthesis import PhaseClock, fill_maps
+from installation.flow.phases import PhaseClock, fill_maps
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 import flow_clip  # noqa: E402  (fixtures/flow_clip.py)

@@ -11,7 +11,7 @@ import pytest
 import render
 from helpers import ROOT
 from installation.flow.plan import prepare
-from installation.flow.region import FlowControl, FlowRegion
+from installation.flow.playback import FlowControl, FlowRegion
 from render.flow_advect import control_matrix
 from render_helpers import assert_images_close
 

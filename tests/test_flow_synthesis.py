@@ -14,8 +14,8 @@ from installation.flow import measure
 from installation.flow.lines import parse_lines
 from installation.flow.field import extend_field
 from installation.flow.plan import PreparedFlow, prepare
-from installation.flow.region import FlowControl, FlowRegion, render_frames
-from installation.flow.synthesis import PhaseClock, make_plan
+from installation.flow.playback import FlowControl, FlowRegion, render_frames
+from installation.flow.phases import PhaseClock, make_plan
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 import flow_clip  # noqa: E402  (fixtures/flow_clip.py)

@@ -63,7 +63,7 @@ def sequence_document(prepared: PreparedFlow, restarts, fps: float, frames: int,
 
 def run_flow(args: argparse.Namespace) -> int:
     import render
-    from installation.flow.region import FlowRegion, render_frames
+    from installation.flow.playback import FlowRegion, render_frames
     from render import OutputError
 
     decoding = StageProgress("decoding", enabled=True)

@@ -16,7 +16,7 @@ from installation.errors import UserError
 from installation.flow.field import (check_motion, extend_field, flow_scale, flow_summary,
                                      median_field, moving_mask, reliable_cells, shrink_mask)
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field
-from installation.flow.synthesis import FlowPlan, make_plan
+from installation.flow.phases import FlowPlan, make_plan
 
 SMOOTH_CELLS = 3.0  # of the measured field: DIS's frame-to-frame noise out, the bends kept
 

@@ -15,7 +15,7 @@ from typing import Callable, Iterator
 import moderngl
 import numpy as np
 
-from installation.flow.synthesis import MAX_SPEED_GAIN, FlowPlan, PhaseClock, source_picture
+from installation.flow.phases import MAX_SPEED_GAIN, FlowPlan, PhaseClock, source_picture
 from render.flow_advect import FlowAdvect
 
 
