@@ -23,6 +23,7 @@ from installation.texture.player import Crossfader
 
 COLLISION_WEIGHT = 20.0  # mean costs for a candidate that runs straight into another sprite
 LOOKAHEAD = 10  # frames over which a candidate's velocity is followed for the collision term
+RECOVERY_AHEAD = (1, 5, 15)  # frames ahead at which a recovery frame's motion is checked
 
 
 @dataclass(frozen=True)
@@ -75,14 +76,8 @@ class SpritePlayer:
     def _fits(self, pos: np.ndarray, dst: np.ndarray) -> np.ndarray:
         """Whether frames ``dst`` shown at ``pos``, and moved on by their own velocity, keep
         their pictures on the canvas."""
-        e = self.model.extents[dst]
         nxt = pos + self.model.velocity[dst]
-        w, h = self.size
-        ok = np.ones(len(dst), bool)
-        for p in (np.broadcast_to(pos, nxt.shape), nxt):
-            ok &= (p[:, 0] + e[:, 0] >= 0) & (p[:, 1] + e[:, 1] >= 0)
-            ok &= (p[:, 0] + e[:, 2] <= w) & (p[:, 1] + e[:, 3] <= h)
-        return ok
+        return (self._overshoot(pos, dst) == 0) & (self._overshoot(nxt, dst) == 0)
 
     def _collision(self, pos: np.ndarray, dst: np.ndarray, others) -> np.ndarray:
         if not others:
@@ -94,21 +89,27 @@ class SpritePlayer:
             cost += np.clip(1.0 - dist / (self.model.radius + r), 0.0, None) ** 2
         return COLLISION_WEIGHT * self.model.costs.unit * cost
 
+    def _overshoot(self, pos: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """How far (pixels, summed over the four edges) the pictures of ``frames`` shown at
+        ``pos`` (one place, or one per frame) reach past the canvas."""
+        e = self.model.extents[frames]
+        p = np.broadcast_to(pos, (len(frames), 2))
+        w, h = self.size
+        return (np.maximum(0, -(p[:, 0] + e[:, 0])) + np.maximum(0, -(p[:, 1] + e[:, 1]))
+                + np.maximum(0, p[:, 0] + e[:, 2] - w) + np.maximum(0, p[:, 1] + e[:, 3] - h))
+
     def _recover(self, pos: np.ndarray, blend) -> int:
-        """The frame to jump to when no candidate will do: among those that keep the picture
-        on the canvas (else that leave it least), the cheapest to land on."""
+        """The frame to jump to when no candidate will do: of the frames whose picture fits
+        here (else that overshoot least), those whose own motion keeps it on the canvas for
+        longest, and of those the cheapest to land on."""
         m = self.model
         every = np.flatnonzero(m.present)
-        e = m.extents[every]
-        w, h = self.size
-        over = np.zeros(len(every))
-        for p in (np.broadcast_to(pos, (len(every), 2)), pos + m.velocity[every]):
-            over += np.maximum(0, -(p[:, 0] + e[:, 0])) + np.maximum(0, -(p[:, 1] + e[:, 1]))
-            over += np.maximum(0, p[:, 0] + e[:, 2] - w) + np.maximum(0, p[:, 1] + e[:, 3] - h)
+        now = self._overshoot(pos, every)
+        ahead = sum(self._overshoot(pos + h * m.velocity[every], every) for h in RECOVERY_AHEAD)
         land = m.tables.landing(blend, every)
-        land = np.where(np.isfinite(land), land, np.nanmax(np.where(np.isfinite(land), land,
-                                                                    0)) + 1.0)
-        return int(every[np.lexsort((land, over))[0]])
+        worst = np.max(land[np.isfinite(land)]) if np.isfinite(land).any() else 0.0
+        land = np.where(np.isfinite(land), land, worst + 1.0)
+        return int(every[np.lexsort((land, ahead, now))[0]])
 
     def advance(self, want: np.ndarray | None, others=()) -> SpriteStep:
         """One output frame. ``want``: the wanted vector (direction times magnitude, at most 1;
@@ -133,6 +134,10 @@ class SpritePlayer:
         for a0, a1 in self._segments:
             if a0 <= i < a1:
                 self.fader.within = (a0, a1 - 1)
+        over = self._overshoot(pos, np.array([nxt]))[0]
+        if over > 0:  # the last resort: the picture is kept on the canvas, skating this once
+            e = m.extents[nxt]
+            pos = np.clip(pos, -e[:2], np.maximum(-e[:2], np.array(self.size) - e[2:]))
         jumped = nxt != i + 1
         shown = self.fader.feed(nxt, jumped, i)
         self.frame, self.pos = nxt, pos
