@@ -10,7 +10,8 @@ the picture, 4 pixels a frame) is planned as ``installation flow`` plans it, the
   render/shaders/flow_reads.frag.glsl: the same texture reads at the same sizes, nothing
   computed. Real and floor runs alternate and each figure is the best of a few.
 - offline synthesis time per frame (tick, readback, the sources padded at each restart), against
-  the readback alone; and the planning time (DIS field, mask, padding maps) once per clip.
+  the floor's frame time with readback; and the planning time (DIS field, mask, padding maps)
+  once per clip.
 """
 from __future__ import annotations
 
@@ -97,11 +98,8 @@ def main() -> None:
                 region.tick()
                 region.read()
             per_frame = 1e3 * (time.perf_counter() - t0) / n
-            t0 = time.perf_counter()
-            for _ in range(n):
-                region.read()
-            readback = 1e3 * (time.perf_counter() - t0) / n
-        rows.append(("1920x1080 offline synthesis per frame (ms)", per_frame, readback))
+        rows.append(("1920x1080 offline synthesis per frame (ms)", per_frame,
+                     1e3 / rows[-1][2]))
     width = max(len(r[0]) for r in rows)
     print(f"{'figure':<{width}}  {'value':>7}  {'floor':>7}  {'ratio':>5}")
     for name, value, base in rows:
@@ -109,7 +107,7 @@ def main() -> None:
         print(f"{name:<{width}}  {value:7.1f}  {base:7.1f}  {ratio:5.2f}")
     print(f"planning once per clip ({len(frames)} frames: DIS field, mask, padding maps, "
           f"margin {plan.margin} px): {plan_s:.2f} s")
-    print("floors: the flow_reads shader's texture reads (fps); the readback alone (ms); "
+    print("floor: the same passes with only the flow_reads shader's texture reads; "
           "ratio = how many times the floor's cost")
 
 
