@@ -21,9 +21,11 @@ the depth of their farthest measured neighbours: a hole at a body's edge is back
 second camera could not see, and show the colour of the wall they were filled from. A
 crossfade between frames blends their depths as it blends their colours.
 
-:meth:`PortraitRenderer.draw` renders into an offscreen target of ``output_size`` with a depth
-buffer (the source letterboxed in it); :meth:`read` gives BGR uint8 top row first, and
-:meth:`present` shows it on a window's screen, as :class:`~render.renderer.Renderer` does.
+:meth:`PortraitRenderer.draw` renders the mesh at the source's size (its picture holds no finer
+detail; at 1080p llvmpipe's fragment work would triple the frame time) with a depth buffer, then
+scales it into ``output_size`` letterboxed, like the flat renderer's two passes; :meth:`read`
+gives BGR uint8 top row first and :meth:`present` shows it on a window's screen, as
+:class:`~render.renderer.Renderer` does.
 """
 from __future__ import annotations
 
@@ -57,9 +59,9 @@ class MeshDepth:
 
 
 def default_step(source_size: tuple[int, int]) -> int:
-    """A vertex every few pixels: 2 on a small picture, more on a large one (a 1080p frame
-    every 8), so the mesh's cost and the jagged band a tear leaves stay a small share of it."""
-    return max(2, min(8, int(source_size[0]) // 200))
+    """A vertex every few pixels: 2 up to 480 pixels wide, 4 at 640, at most 8 (1280 and up):
+    the mesh's cost follows the picture's size, and a torn cell is cut to the pixel anyway."""
+    return max(2, min(8, int(source_size[0]) // 160))
 
 
 def orbit_matrix(yaw_degrees: float, pitch_degrees: float) -> np.ndarray:
@@ -181,11 +183,19 @@ class PortraitRenderer(GLOwner):
             self._programs[blend], [(pixels, "2f", "in_pixel"), (buffer, *layouts[blend])],
             index_buffer=indices))
             for layer, buffer in enumerate(self._layers) for blend in (0, 1)}
-        self.output_texture = self._own(ctx.texture(self.output_size, 4))
-        self._depth = self._own(ctx.depth_renderbuffer(self.output_size))
-        check_gl(ctx, f"a {self.output_size[0]}x{self.output_size[1]} portrait target")
-        self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output_texture],
+        self._picture = self._own(ctx.texture((w, h), 4))
+        self._picture.repeat_x = self._picture.repeat_y = False
+        self._depth = self._own(ctx.depth_renderbuffer((w, h)))
+        check_gl(ctx, f"a {w}x{h} portrait target")
+        self._fbo = self._own(ctx.framebuffer(color_attachments=[self._picture],
                                               depth_attachment=self._depth))
+        if self.output_size == self.source_size:  # no scaling pass
+            self.output_texture, self._output_fbo = self._picture, self._fbo
+        else:
+            self.output_texture = self._own(ctx.texture(self.output_size, 4))
+            check_gl(ctx, f"a {self.output_size[0]}x{self.output_size[1]} portrait output")
+            self._output_fbo = self._own(ctx.framebuffer(
+                color_attachments=[self.output_texture]))
         self._blit = self._own(Blit(ctx))
 
     def prepare(self, depth: np.ndarray) -> MeshDepth:
@@ -240,9 +250,8 @@ class PortraitRenderer(GLOwner):
                      u_tear=self.tear)
         program["u_turn"].write(orbit_matrix(*view).T.astype("f4").tobytes())
         self._fbo.use()
-        self._fbo.viewport = (0, 0, *self.output_size)
+        self._fbo.viewport = (0, 0, *self.source_size)
         self._fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        self._fbo.viewport = self.placement.viewport
         self.ctx.disable(moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.depth_func = "<="  # where the layers coincide (the wall) the front one wins
@@ -256,6 +265,8 @@ class PortraitRenderer(GLOwner):
         self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.depth_func = "<"
         self.ctx.disable(moderngl.DEPTH_TEST)
+        if self._output_fbo is not self._fbo:
+            self._blit.draw(self._picture, self._output_fbo, self.placement)
 
     def _texture(self, slot: int, colour: np.ndarray | moderngl.Texture) -> moderngl.Texture:
         if isinstance(colour, moderngl.Texture):
@@ -270,7 +281,7 @@ class PortraitRenderer(GLOwner):
 
     def read(self) -> np.ndarray:
         """The last drawn picture as BGR uint8 (h, w, 3), top row first."""
-        self._fbo.read_into(self._readback, components=3)
+        self._output_fbo.read_into(self._readback, components=3)
         return cv2.cvtColor(self._readback, cv2.COLOR_RGB2BGR)
 
     def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:

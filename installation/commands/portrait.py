@@ -198,7 +198,7 @@ def register(sub) -> None:
                    help="write the depth matte: one 8-bit PNG per source frame, NNNNNN.png, "
                         "255 = subject")
     p.add_argument("--mesh-step", type=number(int, 1, 64), default=None, metavar="PX",
-                   help="a mesh vertex every PX pixels (default: 2 up to 400 pixels wide, "
-                        "then one more per 200, at most 8)")
+                   help="a mesh vertex every PX pixels (default: a picture's width / 160, "
+                        "from 2 to 8)")
     add_texture_options(p, target=False)
     p.set_defaults(handler=run_portrait)
