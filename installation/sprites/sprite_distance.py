@@ -22,7 +22,7 @@ from installation.texture.distance import (apply_transition_rules, filter_dynami
 from installation.texture.features import downsample_factor
 
 CANDIDATES = 48  # cheapest jumps kept per frame, besides the natural successor
-JUMP_COST = 3.0  # what any jump adds to its C^p, in mean costs (see transition_costs)
+JUMP_COST = 2.0  # what any jump adds to its C^p, in mean costs (see transition_costs)
 
 
 def aligned_features(clip: SpriteClip, feature_width: int) -> np.ndarray:

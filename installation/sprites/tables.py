@@ -6,7 +6,10 @@ added to C^p before the future cost is solved. One table per direction u_k = 2 p
 once; a wanted direction between two of them blends the two nearest tables linearly in angle,
 so the sprite turns smoothly rather than in K steps. A third table prefers slow frames
 (penalty growing with speed): the stick's magnitude blends it in, so a half-pushed stick gives
-slower frames, or more still ones where the clip has them.
+slower frames, or more still ones where the clip has them. The other way round, a direction
+table charges frames slower than the clip's median speed a little (up to ``SLOW_WEIGHT``):
+the direction term alone finds a slow frame heading the right way as good as a fast one, and a
+fully pushed stick should get the clip's real pace.
 
 The tables are solved by the core's policy iteration with a sweep over each frame's candidate
 jumps only (:mod:`installation.sprites.sprite_distance`).
@@ -26,6 +29,7 @@ from installation.texture.steering import direction_penalty
 DEFAULT_DIRECTIONS = 16
 DIRECTION_WEIGHT = 6.0  # beta, in mean costs per (angle / pi)
 STILL_WEIGHT = 3.0  # the still table's penalty per median speed, in mean costs
+SLOW_WEIGHT = 1.0  # a direction table's penalty on a still frame, in mean costs (see below)
 
 
 def sparse_sweep(costs: SpriteCosts, penalty: np.ndarray):
@@ -111,8 +115,9 @@ class SpriteTables:
         zero = np.zeros(costs.frames)
         self.free = solve(zero)
         self.still = solve(still_weight * costs.unit * speed / max(median, 1e-9))
-        self.by_direction = [solve(direction_penalty(self.velocity, self.direction(k),
-                                                     direction_weight, costs.unit))
+        slow = SLOW_WEIGHT * costs.unit * np.clip(1.0 - speed / max(median, 1e-9), 0.0, 1.0)
+        self.by_direction = [solve(slow + direction_penalty(self.velocity, self.direction(k),
+                                                            direction_weight, costs.unit))
                              for k in range(directions)]
 
     def direction(self, k: int) -> tuple[float, float]:
