@@ -72,12 +72,13 @@ def variant_scene(seed: int, size: tuple[int, int], shape: str, near: float, far
                   hole: int, frames: int = 5):
     """A subject of ``shape`` at ``near`` mm, relief 8 cm, moving sideways, over a slanted
     textured wall at ``far`` mm; stereo's holes: the ``hole``-pixel strip left of the subject
-    (80% of it), half of the edge pixels, speckles. Colours: two random tints, apart."""
+    (80% of it), half of the edge pixels, speckles. Colours: two random tints at least 50
+    levels apart, noise, JPEG at quality 75."""
     rng = np.random.default_rng(seed)
     w, h = size
     tint_bg = rng.uniform(30, 220, 3)
     tint_fg = rng.uniform(30, 220, 3)
-    while np.linalg.norm(tint_fg - tint_bg) < 70:
+    while np.linalg.norm(tint_fg - tint_bg) < 50:
         tint_fg = rng.uniform(30, 220, 3)
     background = _texture(rng, h, w, tint_bg, 2.0 * w / 320)
     skin = _texture(rng, h, w, tint_fg, 1.5 * w / 320)
@@ -90,6 +91,8 @@ def variant_scene(seed: int, size: tuple[int, int], shape: str, near: float, far
         colour = background.copy()
         colour[inside] = np.roll(skin, int(cx - w / 2), axis=1)[inside]
         colour = np.clip(colour + rng.normal(0, 3, colour.shape), 0, 255).astype(np.uint8)
+        colour = cv2.imdecode(cv2.imencode(".jpg", colour, [cv2.IMWRITE_JPEG_QUALITY, 75])[1],
+                              cv2.IMREAD_COLOR)  # what the library's MJPEG does to edges
         relief = 80 * np.exp(-((cols - cx) ** 2 + (rows - cy) ** 2) / (2 * (0.3 * h) ** 2))
         depth = np.where(inside, near - relief, wall) * (1 + rng.normal(0, 0.005, (h, w)))
         strip = np.zeros_like(inside)
