@@ -274,3 +274,10 @@ def test_cli_without_display_or_out(clip, monkeypatch):
     done = run_cli("portrait", str(clip))
     assert done.returncode == 2 and "--out VIDEO" in done.stderr, done.stderr
 
+
+
+def test_cli_window(clip, display):
+    """In a window (a private X server), for the frames asked for."""
+    done = run_cli("portrait", str(clip), "--frames", "6", "--view=-8,0")
+    assert done.returncode == 0, done.stderr
+    assert "portrait: 6 frames" in done.stderr

@@ -132,6 +132,7 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
     """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn."""
     import render
     from capture.depth_frames import read_depth
+    from installation.commands.progress import StageProgress
     from installation.offline.synth import SynthOptions, make_player
     from installation.runtime.layers import layer_for
     from installation.texture.player import iterate_steps
@@ -152,9 +153,11 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
         mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(read_depth(folder, i)))
         out = (render.VideoFileOutput(args.out, fps=fps, size=size) if args.out
                else render.WindowOutput(context, fps))
+        bar = StageProgress(f"drawing {count} frames", enabled=bool(args.out))
         with out:
             t = 0
             for t, (step, _) in enumerate(steps, 1):
+                bar("drawing", t, count)
                 layer = layer_for(step, "crossfade")
                 b = layer.b[1] if layer.b is not None else None
                 portrait.draw(frames[layer.a[1]], mesh(layer.a[1]),
@@ -163,6 +166,7 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
                 out.write(portrait)
                 if getattr(out, "should_close", False):  # the viewer closed the window
                     break
+        bar.close()
     if args.out:
         print(f"wrote {t} frames to {args.out}", file=sys.stderr)
     return t
@@ -179,7 +183,8 @@ def register(sub) -> None:
     p.add_argument("--view", metavar="YAW,PITCH", default=None,
                    help="the view in degrees (yaw > 0: from the right, pitch > 0: from above); "
                         "with --controller, where the view drifts back to when the stick is "
-                        "let go (default: 0,0, the camera's own)")
+                        "let go (default: 0,0, the camera's own; a negative yaw as "
+                        "--view=-8,0)")
     p.add_argument("--controller", default=None, metavar="SPEC",
                    help="orbit with a game controller's stick: auto, hidraw:/dev/hidrawN or "
                         "replay:FILE.jsonl (output frame t reads it at t / fps)")
