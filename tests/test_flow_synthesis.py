@@ -41,8 +41,8 @@ def prepared(river):
     return prepare(river, PERIOD)
 
 
-def play(context, river, prepared, count=LENGTH, seed=0, speed=1.0, control=None):
-    with FlowRegion(context.ctx, river, prepared.plan, seed, speed) as region:
+def play(context, river, prepared, count=LENGTH, seed=0, control=None):
+    with FlowRegion(context.ctx, river, prepared.plan, seed) as region:
         frames = render_frames(region, count, control) if control else render_frames(region,
                                                                                      count)
         return np.stack(list(frames)), region.clock.restarts
@@ -111,7 +111,7 @@ def test_first_frame_is_the_phase_source_carried_half_a_period(context, river, p
                 < SPEC.frames)
     inside = flow_clip.river_mask(SPEC)
     exact = PreparedFlow(make_plan(river, inside, extend_field(flow_clip.true_flow(SPEC), inside),
-                                   PERIOD), [], {}, 1.0, True)
+                                   PERIOD), [], {}, True)
     frames, restarts = play(context, river, exact, count=1, seed=seed)
     (start, phase, source), = [r for r in restarts if r[0] < 0]
     assert phase == 1 and start == -PERIOD // 2
@@ -153,3 +153,29 @@ def test_bent_lines_make_the_river_flow_the_new_way(context, river):
         want = np.degrees(np.arctan2(segment[1], segment[0]))
         assert measure.angle_between(got["direction_deg"], want) < 20, (got, want)
         assert got["speed"] == pytest.approx(1.5, rel=0.25)
+
+
+def test_sharp_detail_survives_the_sub_pixel_reads(context):
+    """A river of one-pixel grain: bilinear reads at sub-pixel positions would keep about 70%
+    of its high frequencies; the pre-sharpened sources keep them at the input's."""
+    sharp = flow_clip.make_river(flow_clip.RiverSpec(grain=0.4, speed=1.3, frames=60))
+    planned = prepare(sharp, PERIOD)
+    frames, _ = play(context, sharp, planned, count=90)
+    level = measure.detail(sharp, planned.plan.mask)
+    assert 0.9 * level <= measure.detail(frames, planned.plan.mask) <= 1.2 * level
+    steps = measure.steps(frames, planned.plan.mask)
+    assert steps.max() <= 1.5 * np.median(measure.steps(sharp, planned.plan.mask))
+
+
+def test_speed_scales_the_flow_and_a_given_mask_keeps_the_rest_still(context, river):
+    half = flow_clip.river_mask(SPEC).copy()
+    half[:, SPEC.width // 2:] = False
+    planned = prepare(river, PERIOD, speed=1.5, mask=half)
+    assert planned.plan.speed == 1.5 and planned.edited
+    frames, _ = play(context, river, planned, count=60)
+    got = measure.motion(frames, half)
+    assert got["speed"] == pytest.approx(planned.target["speed"], rel=0.25)
+    assert planned.target["speed"] == pytest.approx(1.5 * SPEC.speed, rel=0.1)
+    still = planned.plan.background
+    rest = ~cv2.dilate(half.astype(np.uint8), np.ones((5, 5))).astype(bool)
+    assert np.abs(frames[:, rest].astype(np.int16) - still[rest]).max() == 0

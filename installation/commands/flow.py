@@ -52,7 +52,7 @@ def sequence_document(prepared: PreparedFlow, restarts, fps: float, frames: int,
     edges = np.flatnonzero(np.diff(flat))
     return {
         "fps": fps, "frames": frames, "size": list(plan.size), "method": "flow-maps",
-        "seed": seed, "speed": prepared.speed, "period": plan.period, "margin": plan.margin,
+        "seed": seed, "speed": plan.speed, "period": plan.period, "margin": plan.margin,
         "phases": [{"start": t, "phase": k, "source": s} for t, k, s in restarts],
         "lines": [line.to_json() for line in prepared.lines],
         "field": {"rows": rows, "cols": cols,
@@ -85,8 +85,7 @@ def run_flow(args: argparse.Namespace) -> int:
     try:
         with ExitStack() as stack:
             context = stack.enter_context(render.create_context(headless=True, size=size))
-            region = stack.enter_context(FlowRegion(context.ctx, frames, plan, args.seed,
-                                                    args.speed))
+            region = stack.enter_context(FlowRegion(context.ctx, frames, plan, args.seed))
             output = stack.enter_context(render.VideoFileOutput(args.out, fps=clip.fps,
                                                                 size=size)) if args.out else None
             for t, picture in enumerate(render_frames(region, args.frames)):
@@ -114,9 +113,8 @@ def report_acceptance(clip: np.ndarray, output: np.ndarray, prepared: PreparedFl
                       fps: float) -> None:
     """Print the measured acceptance of the output's first seconds, one line per figure."""
     plan = prepared.plan
-    edited = prepared.edited or prepared.speed != 1.0
     report = acceptance(clip, output, plan.mask, plan.background, fps,
-                        expected=prepared.target if edited else None)
+                        expected=prepared.target if prepared.edited else None)
     holds = report["holds"]
     lines = [
         f"speed: {report['speed']['output']:.3f} px/frame (asked {report['speed']['input']:.3f})",

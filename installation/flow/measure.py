@@ -6,7 +6,8 @@
 - steps: the mean absolute grey change between consecutive frames in the flowing area (a pop
   is a step far above the input's median step);
 - repeats: the least mean absolute difference between two output frames at most a window
-  apart (a repeat would be as small as noise);
+  apart, against a quarter of the input's median step (a repeated picture differs by noise
+  only, a few grey levels; a stream's frames differ by about a step);
 - banks: the mean absolute difference from the still background outside the area.
 """
 from __future__ import annotations
@@ -20,7 +21,7 @@ from installation.flow.field import flow_summary, pair_flows, shrink_mask
 
 DETAIL_SIGMA = 1.5
 LIMITS = {"speed": 0.25, "direction_deg": 20.0, "detail": 0.75, "step": 1.5,
-          "bank_levels": 2.0}
+          "bank_levels": 2.0, "repeat": 0.25}
 
 
 def _grey(frames: np.ndarray) -> np.ndarray:
@@ -97,7 +98,7 @@ def acceptance(clip: np.ndarray, output: np.ndarray, mask: np.ndarray,
         "step": {"input_median": float(np.median(input_steps)),
                  "output_max": float(output_steps.max()) if len(output_steps) else 0.0},
         "repeat": {"window_frames": window, "least_difference": least_difference(
-            output, mask, window), "input_noise": float(np.min(input_steps)) / 2},
+            output, mask, window), "limit": LIMITS["repeat"] * float(np.median(input_steps))},
         "banks": {"largest_change": bank_change(output, background, mask)},
     }
     report["holds"] = {
@@ -105,7 +106,7 @@ def acceptance(clip: np.ndarray, output: np.ndarray, mask: np.ndarray,
         "direction": report["direction_deg"]["difference"] <= LIMITS["direction_deg"],
         "detail": report["detail"]["output"] >= LIMITS["detail"] * report["detail"]["input"],
         "pops": report["step"]["output_max"] <= LIMITS["step"] * report["step"]["input_median"],
-        "no_repeat": report["repeat"]["least_difference"] > report["repeat"]["input_noise"],
+        "no_repeat": report["repeat"]["least_difference"] > report["repeat"]["limit"],
         "banks": report["banks"]["largest_change"] <= LIMITS["bank_levels"],
     }
     return report

@@ -24,6 +24,14 @@ import numpy as np
 MAX_SPEED_GAIN = 2.0   # the controller may speed the flow up this much; the padding covers it
 REFLECTIONS = 16       # mirror steps to bring a padded pixel into a narrow flowing area
 AVOID_RECENT = 4       # restarts before a source frame may be drawn again
+# The shader reads a source bilinearly at the map's sub-pixel positions: at a fraction t of a
+# pixel that scales a frequency w by |1 - t + t e^(-iw)|, on average (t uniform) an energy of
+# 1 - (1 - cos w) / 3 per axis, a third at the Nyquist frequency: sharp detail would fade. Each
+# source is pre-sharpened per axis by [-a, 1 + 2a, -a] (gain 1 + 2a (1 - cos w)), which gives
+# back that average: a = 0.15 matches it within 6% up to half the Nyquist frequency and gives
+# 1.6 of the 1.7 asked at the Nyquist frequency.
+PRESHARPEN = 0.15
+_PRESHARPEN = np.array([-PRESHARPEN, 1 + 2 * PRESHARPEN, -PRESHARPEN], np.float32)
 
 
 @dataclass(frozen=True)
@@ -35,6 +43,7 @@ class FlowPlan:
     mask: np.ndarray         # (h, w) bool, where it flows
     background: np.ndarray   # (h, w, 3) BGR uint8, the clip's still picture
     period: int              # frames, even
+    speed: float             # the base factor on the field (``--speed``)
     margin: int              # padding of each source picture, pixels
     fill: tuple[np.ndarray, np.ndarray] = dataclass_field(repr=False)  # cv2.remap maps
 
@@ -83,13 +92,16 @@ def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: i
     margin = int(math.ceil(top * speed * MAX_SPEED_GAIN * period)) + 2
     margin = min(margin, max(w, h))  # farther reads clamp to the padding's edge
     return FlowPlan(size=(w, h), field=field.astype(np.float32), mask=mask.astype(bool),
-                    background=still_background(frames), period=period, margin=margin,
+                    background=still_background(frames), period=period, speed=float(speed),
+                    margin=margin,
                     fill=fill_maps(mask.astype(bool), margin))
 
 
 def source_picture(plan: FlowPlan, frame: np.ndarray) -> np.ndarray:
-    """A clip frame as a phase's source: padded, with the flowing texture mirrored outward."""
-    return cv2.remap(frame, *plan.fill, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    """A clip frame as a phase's source: padded, with the flowing texture mirrored outward,
+    and pre-sharpened by :data:`PRESHARPEN` (see there)."""
+    padded = cv2.remap(frame, *plan.fill, cv2.INTER_NEAREST)
+    return cv2.sepFilter2D(padded, -1, _PRESHARPEN, _PRESHARPEN, borderType=cv2.BORDER_REFLECT)
 
 
 def phase_age(t: int, phase: int, period: int) -> int:

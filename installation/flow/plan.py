@@ -26,8 +26,7 @@ class PreparedFlow:
     plan: FlowPlan
     lines: list[FlowLine]
     target: dict     # the flow asked for in the area: flow_summary of the field times speed
-    speed: float     # the base speed factor
-    edited: bool     # the flow was given (lines) rather than measured
+    edited: bool     # the flow was given (lines or a speed) rather than measured
 
 
 def check_mask(mask: np.ndarray, size: tuple[int, int], where: str = "--mask") -> np.ndarray:
@@ -75,8 +74,8 @@ def prepare(frames: np.ndarray, period: int, speed: float = 1.0, mask: np.ndarra
         raise UserError("the flowing area is smaller than one cell of the flow grid; give a "
                         "larger --mask")
     target = flow_summary(field[inside] * speed)
-    return PreparedFlow(make_plan(frames, mask, field, period, speed), traced, target, speed,
-                        lines is not None)
+    return PreparedFlow(make_plan(frames, mask, field, period, speed), traced, target,
+                        lines is not None or speed != 1.0)
 
 
 def _grid(size: tuple[int, int]) -> tuple[int, int]:

@@ -31,14 +31,13 @@ class FlowControl:
 class FlowRegion:
     """Endless flow of ``frames`` (the clip, N x H x W x 3 BGR) along ``plan`` on ``ctx``.
 
-    ``speed`` is the base speed (``--speed``), which a :class:`FlowControl` multiplies, up to
-    the headroom the plan's padding was made for. Call :meth:`tick` once per output frame.
+    The plan's base speed (``--speed``) is multiplied by each tick's :class:`FlowControl`, up
+    to the headroom the plan's padding was made for. Call :meth:`tick` once per output frame.
     """
 
     def __init__(self, ctx: moderngl.Context, frames: np.ndarray, plan: FlowPlan,
-                 seed: int = 0, speed: float = 1.0):
+                 seed: int = 0):
         self.plan = plan
-        self.speed = float(speed)
         self._frames = frames
         self.clock = PhaseClock(plan.period, len(frames), seed)
         self.gl = FlowAdvect(ctx, plan.size, plan.field, plan.mask.astype(np.float32),
@@ -64,7 +63,7 @@ class FlowRegion:
         restarts = self.clock.restarts_after(self._t)
         restarting = {phase for phase, _ in restarts}
         gain = min(max(control.speed, 0.0), MAX_SPEED_GAIN)
-        self.gl.advect(self.speed * gain, control.rotation_deg,
+        self.gl.advect(self.plan.speed * gain, control.rotation_deg,
                        restart=(0 in restarting, 1 in restarting))
         for phase, source in restarts:
             self._load(phase, source)
