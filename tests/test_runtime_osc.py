@@ -3,6 +3,7 @@ the trigger, actions queued for the loop, refusals, a bounded flood, the jumps s
 the [osc] config."""
 from __future__ import annotations
 
+import re
 import threading
 from types import SimpleNamespace
 
@@ -16,6 +17,7 @@ from installation.runtime.config import ConfigError, parse_config
 from installation.runtime.osc import OscInput, OscLink, OscOutput
 from installation.runtime.status import StatusBoard
 from installation.runtime.web_actions import QUEUE_SIZE
+from helpers import ROOT
 from web_helpers import OscReceiver, wait_for
 
 
@@ -184,6 +186,16 @@ def test_the_osc_config():
     assert "is not an IP address" in only_problem("[osc]\nallow = ['gallery-pc']")
     assert "port 0 is nowhere to send to" in only_problem("[osc]\nsend = ['127.0.0.1:0']")
     assert only_problem("[osc]\nsned = []").startswith("g.toml: osc.sned: unknown key")
+
+
+def test_the_example_configs_osc_lines_load_uncommented():
+    text = (ROOT / "gallery.toml").read_text()
+    section = text[text.index("[osc]"):]
+    section = section[:section.index("\n[", 1)]
+    uncommented = re.sub(r"(?m)^# (listen|allow|send) =", r"\1 =", section)
+    cfg = parse_config(uncommented, "gallery.toml").osc
+    assert cfg.listen == "127.0.0.1:9000" and cfg.send == ["127.0.0.1:9001"]
+    assert cfg.allow == ["192.168.1.20"]
 
 
 def test_a_port_in_use_and_an_unknown_host_name_the_key():

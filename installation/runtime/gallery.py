@@ -39,6 +39,7 @@ from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
 from installation.runtime.fade import ClipFade
+from installation.runtime.gallery_report import report
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.osc import OscLink
@@ -167,24 +168,6 @@ class Gallery:
         if self.show is not None and clip.clip_id == self.show.clip_id and len(ready) == 1:
             return  # the only clip is already playing: keep its texture going
         self._play(clip, clip.show(self.settings, seed=self.frames_drawn), now)
-
-    def move_off(self, clip_id: str, now: float) -> None:
-        """Nothing of ``clip_id`` stays on screen or open (it is about to be deleted): the next
-        clip cuts in (a crossfade would still read the old one), or black without another."""
-        if self.fade is not None and clip_id in (self.fade.old.clip_id, self.show.clip_id):
-            self.fade = None
-            self._set_masks(self.show)
-        if self.show is not None and self.show.clip_id == clip_id:
-            self._next_attract(now, avoid=clip_id)
-            self.fade = None
-            if self.show.clip_id == clip_id:  # no other clip to move to
-                self.show = self.show_clip = None
-                self.board.update(clip=None, regions=[])
-            else:
-                self._set_masks(self.show)
-        if self.paused:  # the held frame must not be the deleted clip's
-            self._last_drawn = self._layers()
-        self._drop_unused_stores()
 
     # --- one tick --------------------------------------------------------------------------
     def _visitor_active(self, now: float) -> bool:
@@ -412,9 +395,9 @@ class Gallery:
                 next_check = now + 1.0
                 supervisor.check()
                 self._check_input()
-                self._report(output, now)
+                report(self, output, now)
                 self.notifier.alive()  # the loop turns: systemd's watchdog is fed
-        self._report(output, self.clock())
+        report(self, output, self.clock())
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
 
@@ -434,38 +417,6 @@ class Gallery:
         self._last_drawn = []
         self._drop_unused_stores()
         time.sleep(0.05)
-
-    def _report(self, output, now: float) -> None:
-        b = self.board
-        state = ("closed" if not self._open else
-                 "visitor" if self._visitor_active(now) else "attract")
-        b.set_info(ready=self.catalog.ready_names())
-        b.update(frames_rendered=self.frames_drawn,
-                 fps=self._rate.update(now, self.frames_drawn),
-                 dropped_frames=getattr(output, "dropped", 0),
-                 clip=self.show.clip_id if self.show else None,
-                 regions=(self.show.region_ids or [0]) if self.show else [],
-                 open=self._open,
-                 state=state,
-                 clips_recorded=self.camera.clips_recorded)
-        totals = self.catalog.library_totals
-        if totals is not None:  # the catalog's last scan (every few seconds), not a walk now
-            b.update(library_clips=totals[0], library_bytes=totals[1])
-        self.notifier.status(f"{state}: {self.show.clip_id if self.show else '-'}, "
-                             f"{self.frames_drawn} frames")
-        b.set_device("camera", "disconnected" if not self.camera.connected else
-                     "stalled" if self.camera.stalled else "ok",
-                     self.cfg.camera.source)
-        b.set_device("store", "disk full" if self.camera.disk_full else "ok",
-                     self.library.root)
-        b.set_device("controller", "ok" if self.controller.connected else "disconnected",
-                     self.cfg.controller.device)
-        b.set_device("display", "ok", self.cfg.display.output)
-        for part in (self.camera, self.catalog, self.live_part):
-            b.set_part(part.name, "running" if part.alive else
-                       "paused" if part.paused else "failed")
-        b.set_part("playback", "running")  # this loop; a hung one is systemd's watchdog's job
-        b.set_part("input", "running")
 
     def _cache_bytes(self) -> int:
         """GPU frame cache: the frames of two clips (the one playing and the one fading out),

@@ -283,7 +283,7 @@ class GalleryActions:
             raise ActionError(409, f"clip {name!r} is being written; delete it when it is done")
         if name in self.pins.names:
             raise ActionError(409, f"clip {name!r} is pinned; unpin it first")
-        g.move_off(name, now)
+        self._move_off(name, now)
         g.catalog.forget([name])
         future = self._current
 
@@ -299,3 +299,22 @@ class GalleryActions:
 
         threading.Thread(target=remove, name="delete-clip", daemon=True).start()
         return None
+
+    def _move_off(self, clip_id: str, now: float) -> None:
+        """Nothing of ``clip_id`` stays on screen or open (it is about to be deleted): the next
+        clip cuts in (a crossfade would still read the old one), or black without another."""
+        g = self.gallery
+        if g.fade is not None and clip_id in (g.fade.old.clip_id, g.show.clip_id):
+            g.fade = None
+            g._set_masks(g.show)
+        if g.show is not None and g.show.clip_id == clip_id:
+            g._next_attract(now, avoid=clip_id)
+            g.fade = None
+            if g.show.clip_id == clip_id:  # no other clip to move to
+                g.show = g.show_clip = None
+                g.board.update(clip=None, regions=[])
+            else:
+                g._set_masks(g.show)
+        if g.paused:  # the held frame must not be the deleted clip's
+            g._last_drawn = g._layers()
+        g._drop_unused_stores()
