@@ -125,19 +125,18 @@ def test_padding_reads_only_flowing_pixels():
 
 def test_phase_clock_restarts_at_weight_zero_with_fresh_sources():
     clock = PhaseClock(period=60, sources=10, seed=3)
-    recent = []
-    for t in range(clock.start, 600):
-        weights = clock.weights(t)
-        assert sum(weights) == pytest.approx(1.0)
-        for phase, source in clock.restarts_after(t):
-            assert clock.weights(t + 1)[phase] == 0.0
-            assert source not in recent[-4:]
-            recent.append(source)
-    assert len(recent) == 21 and len(set(recent)) > 5  # frames 0, 30, ..., 600
-    again = PhaseClock(period=60, sources=10, seed=3)
-    for t in range(again.start, 600):
-        again.restarts_after(t)
-    assert again.restarts == clock.restarts
+    restarts = [clock.restart(k) for k in range(21)]
+    assert [(t, phase) for t, phase, _ in restarts[:3]] == [(-30, 1), (0, 0), (30, 1)]
+    for k, (t, phase, source) in enumerate(restarts):
+        assert t == -30 + 30 * k and phase == (k + 1) % 2
+        assert clock.weights(t)[phase] == 0.0  # a phase restarts unseen
+        assert source not in [s for _, _, s in restarts[max(0, k - 4):k]]
+    for t in range(-30, 600):
+        assert sum(clock.weights(t)) == pytest.approx(1.0)
+    assert len({s for _, _, s in restarts}) > 5
+    ahead = PhaseClock(period=60, sources=10, seed=3)
+    ahead.restart(20)  # asking ahead draws the same sources in the same order
+    assert ahead.restarts == restarts
 
 
 def test_angles_wrap():

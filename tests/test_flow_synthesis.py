@@ -107,7 +107,7 @@ def test_first_frame_is_the_phase_source_carried_half_a_period(context, river, p
     """At frame 0 only phase 1 shows, half a period old: its source frame carried PERIOD/2
     frames along the field, which is what the clip itself shows PERIOD/2 frames later."""
     seed = next(s for s in range(100)
-                if PhaseClock(PERIOD, SPEC.frames, s).draw_source(0, 1) + PERIOD // 2
+                if PhaseClock(PERIOD, SPEC.frames, s).restart(0)[2] + PERIOD // 2
                 < SPEC.frames)
     inside = flow_clip.river_mask(SPEC)
     exact = PreparedFlow(make_plan(river, inside, extend_field(flow_clip.true_flow(SPEC), inside),

@@ -118,36 +118,34 @@ def triangle(age: int, period: int) -> float:
 class PhaseClock:
     """Which source each phase shows when: seeded, never a source of the last few restarts.
 
-    Output starts at frame 0; phase 1 (half a period old then) started at frame -period/2,
-    which :meth:`start` gives, so a player warms it up by advecting that many frames first.
+    Restarts come every half period, alternating phases: restart k is at frame
+    ``start + k * period / 2``. Output starts at frame 0; phase 1 (half a period old then)
+    restarted at frame :attr:`start` = -period/2, so a player warms it up by advecting that many
+    frames first. Sources are drawn in restart order, when a restart is first asked for, so a
+    player may ask ahead (to prepare the picture in time) without changing what is drawn.
     """
 
     def __init__(self, period: int, sources: int, seed: int = 0):
         self.period = period
         self.sources = sources
         self._rng = np.random.default_rng(seed)
-        self._recent: list[int] = []
-        self.restarts: list[tuple[int, int, int]] = []  # (frame, phase, source): the record
+        self.restarts: list[tuple[int, int, int]] = []  # (frame, phase, source), drawn so far
 
     @property
     def start(self) -> int:
         return -(self.period // 2)
 
-    def draw_source(self, t: int, phase: int) -> int:
-        """A new source frame for ``phase`` restarting at frame ``t``, recorded."""
-        avoid = set(self._recent[-min(AVOID_RECENT, self.sources - 1):]) \
-            if self.sources > 1 else set()
-        choices = [i for i in range(self.sources) if i not in avoid]
-        source = int(choices[int(self._rng.integers(len(choices)))])
-        self._recent.append(source)
-        self.restarts.append((t, phase, source))
-        return source
+    def restart(self, k: int) -> tuple[int, int, int]:
+        """Restart ``k``: (frame, phase, source frame)."""
+        while len(self.restarts) <= k:
+            j = len(self.restarts)
+            recent = {s for _, _, s in self.restarts[-min(AVOID_RECENT, self.sources - 1):]} \
+                if self.sources > 1 else set()
+            choices = [i for i in range(self.sources) if i not in recent]
+            source = int(choices[int(self._rng.integers(len(choices)))])
+            self.restarts.append((self.start + j * (self.period // 2), (j + 1) % 2, source))
+        return self.restarts[k]
 
     def weights(self, t: int) -> tuple[float, float]:
         """Each phase's weight at output frame ``t``; they sum to 1."""
         return tuple(triangle(phase_age(t, k, self.period), self.period) for k in (0, 1))
-
-    def restarts_after(self, t: int) -> list[tuple[int, int]]:
-        """(phase, new source) of the phases that restart at frame t + 1, drawn and recorded."""
-        return [(k, self.draw_source(t + 1, k)) for k in (0, 1)
-                if phase_age(t + 1, k, self.period) == 0]

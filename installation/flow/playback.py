@@ -9,6 +9,7 @@ region's frame.
 """
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
@@ -33,6 +34,9 @@ class FlowRegion:
 
     The plan's base speed (``--speed``) is multiplied by each tick's :class:`FlowControl`, up
     to the headroom the plan's padding was made for. Call :meth:`tick` once per output frame.
+    The next restart's source picture (padding and pre-sharpening: about 150 ms of CPU at
+    1080p) is made on a worker thread half a period ahead, so a restart costs the render loop
+    only its upload.
     """
 
     def __init__(self, ctx: moderngl.Context, frames: np.ndarray, plan: FlowPlan,
@@ -42,13 +46,16 @@ class FlowRegion:
         self.clock = PhaseClock(plan.period, len(frames), seed)
         self.gl = FlowAdvect(ctx, plan.size, plan.field, plan.mask.astype(np.float32),
                              plan.background, plan.margin)
+        self._worker = ThreadPoolExecutor(1, thread_name_prefix="flow-source")
         try:
             self._t = self.clock.start
-            self._load(1, self.clock.draw_source(self._t, 1))
+            self._next = 0  # the restart to come
+            self._pending = self._prepare(0)
+            self._apply_restart()
             while self._t < 0:  # phase 1 is half a period old at frame 0
                 self._advance(FlowControl())
         except BaseException:
-            self.gl.release()
+            self.release()
             raise
 
     @property
@@ -56,17 +63,25 @@ class FlowRegion:
         """The output frame the next :meth:`tick` draws."""
         return self._t
 
-    def _load(self, phase: int, source: int) -> None:
-        self.gl.set_source(phase, source_picture(self.plan, self._frames[source]))
+    def _prepare(self, k: int) -> Future:
+        source = self.clock.restart(k)[2]
+        return self._worker.submit(source_picture, self.plan, self._frames[source])
+
+    def _apply_restart(self) -> None:
+        """Load the pending restart's source and start preparing the one after it."""
+        phase = self.clock.restart(self._next)[1]
+        self.gl.set_source(phase, self._pending.result())
+        self._next += 1
+        self._pending = self._prepare(self._next)
 
     def _advance(self, control: FlowControl) -> None:
-        restarts = self.clock.restarts_after(self._t)
-        restarting = {phase for phase, _ in restarts}
+        t, phase, _ = self.clock.restart(self._next)
+        restarting = t == self._t + 1
         gain = min(max(control.speed, 0.0), MAX_SPEED_GAIN)
         self.gl.advect(self.plan.speed * gain, control.rotation_deg,
-                       restart=(0 in restarting, 1 in restarting))
-        for phase, source in restarts:
-            self._load(phase, source)
+                       restart=(restarting and phase == 0, restarting and phase == 1))
+        if restarting:
+            self._apply_restart()
         self._t += 1
 
     def tick(self, control: FlowControl = FlowControl()) -> None:
@@ -83,6 +98,7 @@ class FlowRegion:
         return self.gl.publish(frames, key)
 
     def release(self) -> None:
+        self._worker.shutdown(cancel_futures=True)
         self.gl.release()
 
     def __enter__(self) -> "FlowRegion":
