@@ -15,6 +15,7 @@ from installation.flow import field as F
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
 from installation.flow.measure import angle_between
 from installation.flow.phases import PhaseClock, fill_maps
+from installation.flow.plan import prepare
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
@@ -143,3 +144,14 @@ def test_angles_wrap():
     assert angle_between(179.0, -179.0) == pytest.approx(2.0)
     assert angle_between(10.0, 370.0) == pytest.approx(0.0)
     assert math.isclose(angle_between(0.0, 90.0), 90.0)
+
+
+def test_a_region_flows_only_where_it_moves():
+    """A gallery region's mask has room around the water: the banks inside it stay still."""
+    box = np.zeros((SPEC.height, SPEC.width), bool)
+    box[:, : SPEC.width // 2] = True
+    planned = prepare(river(), 60, within=box)
+    truth = flow_clip.river_mask(SPEC) & box
+    assert (planned.plan.mask & ~box).sum() == 0
+    assert (planned.plan.mask ^ truth).sum() <= 0.02 * truth.sum()
+    assert planned.lines and not planned.edited

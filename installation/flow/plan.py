@@ -42,16 +42,19 @@ def check_mask(mask: np.ndarray, size: tuple[int, int], where: str = "--mask") -
 
 
 def prepare(frames: np.ndarray, period: int, speed: float = 1.0, mask: np.ndarray | None = None,
-            lines: list[FlowLine] | None = None) -> PreparedFlow:
+            lines: list[FlowLine] | None = None,
+            within: np.ndarray | None = None) -> PreparedFlow:
     """Plan the flow of ``frames`` with a phase period of ``period`` frames.
 
-    Without ``mask`` the flowing area is found from motion; a clip where nothing streams is
-    refused (:class:`UserError`), unless lines give every speed and a mask says where.
+    Without ``mask`` the flowing area is found from motion, inside ``within`` if given (a
+    gallery region: its mask is drawn with room around what moves, and the banks in that room
+    must stay still); a clip where nothing streams is refused (:class:`UserError`), unless
+    lines give every speed and a mask says where.
     """
     n, h, w = frames.shape[:3]
     size = (w, h)
     if mask is None:
-        mask = moving_mask(frames)
+        mask = moving_mask(frames) & (True if within is None else np.asarray(within, bool))
         if not mask.any():
             raise UserError("nothing moves in this clip: no flowing area was found; give a clip "
                             "of moving water or smoke, or --mask")
