@@ -1,6 +1,6 @@
 """The 3D video portrait: the front view is the frame, parallax from two views, tearing at
-depth jumps, crossfades blending depth, the stick's orbit, and the command (its video, its
-masks, and every way a clip without depth is refused)."""
+depth jumps, crossfades blending depth, regions' depth, the stick's orbit, and the command (its
+video, its masks, a window, regions, and every way a clip without depth is refused)."""
 from __future__ import annotations
 
 import shutil
@@ -14,6 +14,7 @@ import render
 from capture import ClipLibrary, Frame, Recorder, load_clip
 from capture.depth_frames import read_depth
 from helpers import ROOT, run_cli
+from installation.depth.composite import blend_depth, composite_depth
 from installation.depth.orbit import Orbit, parse_view
 from render.portrait import PortraitRenderer, orbit_matrix
 
@@ -281,3 +282,30 @@ def test_cli_window(clip, display):
     done = run_cli("portrait", str(clip), "--frames", "6", "--view=-8,0")
     assert done.returncode == 0, done.stderr
     assert "portrait: 6 frames" in done.stderr
+
+
+def test_region_depth_composites_as_the_colour_does():
+    """Each region's depth over the ones before it through its hard mask; a crossfade blends
+    depths where both frames measured, and leaves a hole where either did not."""
+    depths = {0: np.full((4, 6), 1000, np.uint16), 1: np.full((4, 6), 3000, np.uint16),
+              2: np.full((4, 6), 2000, np.uint16)}
+    depths[2][0, 0] = 0
+    right = np.zeros((4, 6), np.float32)
+    right[:, 3:] = 0.8
+    right[:, 2] = 0.3  # a feathered edge: under a half, not the region's
+    out = composite_depth([(np.ones((4, 6)), 0, None, 0.0), (right, 1, 2, 0.25)],
+                          depths.__getitem__)
+    assert (out[:, :3] == 1000).all() and (out[:, 3:] == 2750).all()
+    assert blend_depth(depths[2], depths[1], 0.5)[0, 0] == 0
+    assert blend_depth(depths[2], depths[1], 0.5)[1, 1] == 2500
+
+
+def test_cli_with_regions(clip, tmp_path):
+    """--regions as synth takes them: the left part of the picture loops on its own."""
+    regions = tmp_path / "left.json"
+    regions.write_text('{"regions": [{"polygon": [[0, 0], [120, 0], [120, 180], [0, 180]]}]}')
+    out = tmp_path / "regions.avi"
+    done = run_cli("portrait", str(clip), "--frames", "8", "--regions", str(regions),
+                   "--out", str(out), "--view", "6,0")
+    assert done.returncode == 0, done.stderr
+    assert frame_count(out) == 8

@@ -1,11 +1,12 @@
-"""``portrait``: a clip with depth as a 3D video portrait, its texture drawn as a surface that
-a controller's stick looks around; ``--masks-out`` writes its depth matte."""
+"""``portrait``: a clip with depth as a 3D video portrait, its texture (its regions too) drawn
+as a surface that a controller's stick looks around; ``--masks-out`` writes its depth matte."""
 from __future__ import annotations
 
 import argparse
 import itertools
 import os
 import sys
+from contextlib import ExitStack
 from functools import lru_cache
 
 import numpy as np
@@ -13,6 +14,7 @@ import numpy as np
 from installation.commands import HelpFormatter, number, rng_seed
 from installation.commands.texture import add_texture_options, check_recording, params_from
 from installation.errors import UserError
+from installation.regions.region import MAX_FEATHER_PX
 
 DEFAULT_FRAMES = 300  # of a video (--out): 10 s at 30 fps
 MAX_FRAMES = 1_000_000
@@ -127,42 +129,96 @@ def run_portrait(args: argparse.Namespace) -> int:
     return 0
 
 
-def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
-                  count: int | None) -> int:
-    """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn."""
-    import render
-    from capture.depth_frames import read_depth
-    from installation.commands.progress import StageProgress
+def texture_layers(args: argparse.Namespace, tex, count: int | None):
+    """What the renderer draws at each output frame: one region's layer (the whole picture)
+    per frame, for ever when ``count`` is None."""
     from installation.offline.synth import SynthOptions, make_player
     from installation.runtime.layers import layer_for
     from installation.texture.player import iterate_steps
-    from render.portrait import PortraitRenderer
-    frames, fps = tex.clip.frames, tex.clip.fps
-    size = (frames.shape[2], frames.shape[1])
     analysis = tex.playing
     player = make_player(analysis, SynthOptions(frames=count or 1, seed=args.seed))
     steps = iterate_steps(player, args.crossfade, analysis.n)
     if count is not None:
         steps = itertools.islice(steps, count)
+    return ([layer_for(step, "crossfade")] for step, _ in steps)
+
+
+def region_layers(args: argparse.Namespace, tex, count: int):
+    """(layers per output frame, masks): the background and each region's own texture, as
+    ``synth --regions`` plays them."""
+    from dataclasses import replace
+
+    from installation.commands.texture import pick_regions
+    from installation.offline.synth import SynthOptions, synthesize_clip
+    from installation.regions.textures import analyze_regions, background_steps, region_masks
+    from installation.runtime.layers import layer_for
+    frames = tex.clip.frames
+    regions = pick_regions(args.regions, frames)
+    textures = analyze_regions(frames, regions, params_from(args))
+    options = SynthOptions(frames=count, seed=args.seed, crossfade=args.crossfade)
+    steps = [background_steps(args.background, count, frames,
+                              synthesize_clip(tex.playing, options))]
+    steps += [synthesize_clip(t.analysis, replace(options, seed=args.seed + t.region.id)).steps
+              for t in textures]
+    layers = ([layer_for(s[t], "crossfade", r) for r, s in enumerate(steps)]
+              for t in range(count))
+    return layers, region_masks(regions, (frames.shape[2], frames.shape[1]))
+
+
+def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
+                  count: int | None) -> int:
+    """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn.
+
+    One region: the portrait crossfades the two frames itself (colours and depths). With
+    regions the flat renderer composites the colour picture at the source's size, the depth
+    is composited the same way, and the portrait draws the two."""
+    import render
+    from capture.depth_frames import read_depth
+    from installation.commands.progress import StageProgress
+    from installation.depth.composite import composite_depth
+    from render.portrait import PortraitRenderer
+    frames, fps = tex.clip.frames, tex.clip.fps
+    size = (frames.shape[2], frames.shape[1])
+    masks = None
+    if args.regions:
+        count = count or DEFAULT_FRAMES
+        layer_lists, masks = region_layers(args, tex, count)
+    else:
+        layer_lists = texture_layers(args, tex, count)
     controller, view = view_source(args, fps, offline=bool(args.out))
     context = render.create_context(headless=bool(args.out), fullscreen=args.fullscreen,
                                     monitor=args.monitor, size=size)
-    with context, controller, PortraitRenderer(context, size, size if args.out else None,
-                                               step=args.mesh_step,
-                                               pivot_mm=pivot) as portrait:
-        mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(read_depth(folder, i)))
+    depth_of = lru_cache(MESH_CACHE)(lambda i: read_depth(folder, i))
+    with ExitStack() as stack:
+        for part in (context, controller):
+            stack.enter_context(part)
+        portrait = stack.enter_context(PortraitRenderer(
+            context, size, size if args.out else None, step=args.mesh_step, pivot_mm=pivot))
+        mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(depth_of(i)))
+        if masks is not None:  # the colour picture at the source's size, for the portrait
+            flat = stack.enter_context(render.Renderer(
+                context, size, size, frame_provider=lambda c, i: frames[i],
+                cache_bytes=MESH_CACHE * size[0] * size[1] * 4))
+            flat.set_regions(masks, feather_px=args.feather)
         out = (render.VideoFileOutput(args.out, fps=fps, size=size) if args.out
                else render.WindowOutput(context, fps))
         bar = StageProgress(f"drawing {count} frames", enabled=bool(args.out))
         with out:
             t = 0
-            for t, (step, _) in enumerate(steps, 1):
+            for t, layers in enumerate(layer_lists, 1):
                 bar("drawing", t, count)
-                layer = layer_for(step, "crossfade")
-                b = layer.b[1] if layer.b is not None else None
-                portrait.draw(frames[layer.a[1]], mesh(layer.a[1]),
-                              None if b is None else frames[b], None if b is None else mesh(b),
-                              layer.weight, view(t - 1))
+                if masks is None:
+                    layer = layers[0]
+                    b = layer.b[1] if layer.b is not None else None
+                    portrait.draw(frames[layer.a[1]], mesh(layer.a[1]),
+                                  None if b is None else frames[b],
+                                  None if b is None else mesh(b), layer.weight, view(t - 1))
+                else:
+                    flat.draw(layers)
+                    depth = composite_depth(
+                        [(masks[x.region], x.a[1], None if x.b is None else x.b[1], x.weight)
+                         for x in layers], depth_of)
+                    portrait.draw(flat.output_texture, depth, view=view(t - 1))
                 out.write(portrait)
                 if getattr(out, "should_close", False):  # the viewer closed the window
                     break
@@ -202,6 +258,14 @@ def register(sub) -> None:
     p.add_argument("--masks-out", metavar="DIR", default=None,
                    help="write the depth matte: one 8-bit PNG per source frame, NNNNNN.png, "
                         "255 = subject")
+    p.add_argument("--regions", metavar="auto|MASKS", default=None,
+                   help="loop parts of the picture independently, as synth does: auto (from "
+                        "motion), PNG masks (comma-separated) or a .json/.toml region file")
+    p.add_argument("--background", choices=("still", "texture"), default="still",
+                   help="with --regions: what the static background shows")
+    p.add_argument("--feather", type=number(float, 0, MAX_FEATHER_PX), default=6.0,
+                   metavar="PX", help="with --regions: soft edge of the region masks' colour, "
+                                      "in pixels (their depth is cut hard)")
     p.add_argument("--mesh-step", type=number(int, 1, 64), default=None, metavar="PX",
                    help="a mesh vertex every PX pixels (default: a picture's width / 160, "
                         "from 2 to 8)")
