@@ -4,6 +4,7 @@ the [osc] config."""
 from __future__ import annotations
 
 import re
+import socket
 import threading
 from types import SimpleNamespace
 
@@ -109,9 +110,9 @@ def test_a_flood_is_bounded_and_counted(reader):
 
 def test_counts_reach_the_page(reader):
     osc_in, board, _ = reader
-    client = SimpleUDPClient(*osc_in.address)
-    client.send_message("/vt/what", 1)
-    client._sock.sendto(b"\x00garbage", osc_in.address)
+    SimpleUDPClient(*osc_in.address).send_message("/vt/what", 1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
+        raw.sendto(b"\x00garbage", osc_in.address)
     info = wait_for(lambda: (board.page_info().get("osc") or {}).get("malformed") and
                     board.page_info()["osc"], 30, what="the counts on the board")
     assert info == {"received": 1, "malformed": 1, "unknown": 1, "refused": 0, "dropped": 0}
