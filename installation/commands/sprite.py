@@ -12,6 +12,7 @@ from installation.commands import HelpFormatter, number, rng_seed
 from installation.commands.progress import StageProgress
 from installation.commands.texture import add_texture_options, check_recording, params_from
 from installation.errors import UserError
+from installation.sprites.sprite_distance import FEATURE_WIDTH
 
 MAX_FRAMES = 1_000_000
 MAX_SIDE = 8192  # of the canvas, as every picture side
@@ -254,4 +255,4 @@ def register(sub) -> None:
                                                   "(.avi, .mp4 or .mkv)")
     p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
     add_texture_options(p, target=False)
-    p.set_defaults(handler=run_sprite)
+    p.set_defaults(handler=run_sprite, feature_width=FEATURE_WIDTH)

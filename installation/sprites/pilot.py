@@ -21,7 +21,7 @@ class Pilot:
         self.margin = max(WALL_MARGIN * radius, 8.0)
         self.slow_radius = SLOW_RADIUS * radius
 
-    def want(self, stick: tuple[float, float] | None, others=()) -> np.ndarray:
+    def want(self, stick: tuple[float, float] | None, others=None) -> np.ndarray:
         """The wanted vector for the next frame; ``stick`` is the controller's (x right,
         y down, length at most 1) or None at rest; ``others`` as for the player."""
         p = self.player
@@ -32,6 +32,6 @@ class Pilot:
             want = toward(pos, self.target, self.slow_radius)
         else:
             want = self.wander()
-        if others:
-            want = want + away_from_others(pos, p.model.radius, list(others))
+        if others is not None and len(others[0]):
+            want = want + away_from_others(pos, p.model.radius, *others)
         return bend_at_walls(want, pos, p.model.reach, p.size, self.margin, p.velocity)

@@ -82,10 +82,12 @@ class Pond:
     def step(self, stick: tuple[float, float] | None) -> list[SpriteStep]:
         """One output frame for every sprite, oldest first: the newest follows ``stick``
         (wanders when it is None), the others wander."""
-        places = [(s.player.pos.copy(), s.model.radius) for s in self.sprites]
+        centres = np.array([s.player.pos for s in self.sprites])
+        radii = np.array([s.model.radius for s in self.sprites])
         out = []
         for k, s in enumerate(self.sprites):
-            others = places[:k] + places[k + 1:]
+            rest = np.arange(len(self.sprites)) != k
+            others = (centres[rest], radii[rest])
             steer = stick if k == len(self.sprites) - 1 else None
             s.step = s.player.advance(s.pilot.want(steer, others), others)
             out.append(s.step)

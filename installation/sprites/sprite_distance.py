@@ -21,6 +21,7 @@ from installation.texture.distance import (apply_transition_rules, filter_dynami
                                            pairwise_distances)
 from installation.texture.features import downsample_factor
 
+FEATURE_WIDTH = 32  # a sprite's window is a small part of a frame: this much is enough to match
 CANDIDATES = 48  # cheapest jumps kept per frame, besides the natural successor
 JUMP_COST = 2.0  # what any jump adds to its C^p, in mean costs (see transition_costs)
 

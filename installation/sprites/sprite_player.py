@@ -80,14 +80,14 @@ class SpritePlayer:
         return (self._overshoot(pos, dst) == 0) & (self._overshoot(nxt, dst) == 0)
 
     def _collision(self, pos: np.ndarray, dst: np.ndarray, others) -> np.ndarray:
-        if not others:
+        if others is None or not len(others[0]):
             return np.zeros(len(dst))
+        centres, radii = others
         ahead = pos + LOOKAHEAD * self.model.velocity[dst]
-        cost = np.zeros(len(dst))
-        for centre, r in others:
-            dist = np.hypot(*(ahead - centre).T)
-            cost += np.clip(1.0 - dist / (self.model.radius + r), 0.0, None) ** 2
-        return COLLISION_WEIGHT * self.model.costs.unit * cost
+        gap = ahead[:, None, :] - centres[None, :, :]
+        dist = np.hypot(gap[..., 0], gap[..., 1])
+        cost = (np.clip(1.0 - dist / (self.model.radius + radii[None, :]), 0.0, None) ** 2)
+        return COLLISION_WEIGHT * self.model.costs.unit * cost.sum(axis=1)
 
     def _overshoot(self, pos: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """How far (pixels, summed over the four edges) the pictures of ``frames`` shown at
@@ -111,10 +111,10 @@ class SpritePlayer:
         land = np.where(np.isfinite(land), land, worst + 1.0)
         return int(every[np.lexsort((land, ahead, now))[0]])
 
-    def advance(self, want: np.ndarray | None, others=()) -> SpriteStep:
+    def advance(self, want: np.ndarray | None, others=None) -> SpriteStep:
         """One output frame. ``want``: the wanted vector (direction times magnitude, at most 1;
-        zero: keep still where the clip allows; None: free play). ``others``: (centre, radius)
-        of the other sprites."""
+        zero: keep still where the clip allows; None: free play). ``others``: (centres M x 2,
+        radii M) of the other sprites, or None."""
         m, i = self.model, self.frame
         pos = self.pos + m.velocity[i]
         if want is None:

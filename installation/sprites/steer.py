@@ -68,21 +68,20 @@ def toward(pos: np.ndarray, target: np.ndarray, slow_radius: float) -> np.ndarra
     return d / dist * min(1.0, max(dist / max(slow_radius, 1e-9), 0.25))
 
 
-def away_from_others(pos: np.ndarray, radius: float,
-                     others: list[tuple[np.ndarray, float]]) -> np.ndarray:
-    """A push away from each other sprite (centre, radius) closer than twice the two radii,
-    growing as they near: what keeps the pond's sprites apart before the player's collision
-    term has to."""
-    push = np.zeros(2)
-    for centre, r in others:
-        d = pos - centre
-        dist = float(np.hypot(*d))
-        reach = 2.0 * (radius + r)
-        if dist >= reach:
-            continue
-        away = d / dist if dist > 1e-9 else np.array([1.0, 0.0])
-        push += AVOID * (1.0 - dist / reach) ** 2 * away
-    return push
+def away_from_others(pos: np.ndarray, radius: float, centres: np.ndarray,
+                     radii: np.ndarray) -> np.ndarray:
+    """A push away from each other sprite (``centres`` M x 2, ``radii`` M) closer than twice
+    the two radii, growing as they near: what keeps the pond's sprites apart before the
+    player's collision term has to."""
+    d = pos[None, :] - centres
+    dist = np.hypot(d[:, 0], d[:, 1])
+    reach = 2.0 * (radius + radii)
+    near = dist < reach
+    if not near.any():
+        return np.zeros(2)
+    away = np.where(dist[:, None] > 1e-9, d / np.maximum(dist, 1e-9)[:, None], [1.0, 0.0])
+    weight = AVOID * np.where(near, (1.0 - dist / reach) ** 2, 0.0)
+    return (weight[:, None] * away).sum(axis=0)
 
 
 class Wander:

@@ -1,0 +1,128 @@
+"""Video sprites: analysis time, the per-frame control step, render rate with many sprites.
+
+    python benchmarks/sprites.py [--quick]
+
+Analysis: the fish fixture (fixtures/sprite_clip.py) of 600 and 1800 frames, mirrored (1200
+and 3600 repertoire frames), from its true mattes: extraction, centroid-aligned features,
+distances, costs and the 18 tables; its floor is the distance stage's one matrix product
+(X X^T of the same features) timed alone. The background matte of the same frames is timed
+beside it, against reading every frame once (the plate's floor). Control: one output frame of
+wanted vector, wall bend and candidate choice, against one exp over a candidate row (what a
+Markov step cannot avoid). Render: 1, 8 and 32 sprites on a 1920x1080 canvas with read-back,
+against the background blit alone with read-back (a plain textured quad); and a pond step of
+that many sprites (every player, with the avoidance between them) against that many lone
+control steps.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[0] = str(ROOT)  # this folder holds render.py, which would shadow the package
+sys.path.insert(1, str(ROOT / "fixtures"))
+
+import sprite_clip  # noqa: E402
+from installation.sprites.extract import extract_sprites  # noqa: E402
+from installation.sprites.matte import BackgroundMatte  # noqa: E402
+from installation.sprites.model import analyze_sprite  # noqa: E402
+from installation.sprites.pilot import Pilot  # noqa: E402
+from installation.sprites.pond import Pond  # noqa: E402
+from installation.sprites.sprite_distance import FEATURE_WIDTH, aligned_features  # noqa: E402
+from installation.sprites.sprite_player import SpritePlayer  # noqa: E402
+from installation.texture.analysis import TextureParams  # noqa: E402
+from installation.texture.distance import centred  # noqa: E402
+
+HD = (1920, 1080)
+
+
+def best(fn, repeat: int = 3) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def analysis_rows(frames: int, rows: list) -> object:
+    spec = sprite_clip.SpriteClipSpec(frames=frames, seed=frames)
+    pictures, masks, _ = sprite_clip.make_sprite_clip(spec)
+    pictures = np.array(pictures)
+    params = TextureParams(feature_width=FEATURE_WIDTH)  # the sprite command's default
+    t0 = time.perf_counter()
+    clip = extract_sprites(pictures, masks, 30.0, mirror=True)
+    model = analyze_sprite(clip, params)
+    took = time.perf_counter() - t0
+    x = centred(aligned_features(clip, params.feature_width))
+    gemm = best(lambda: x @ x.T)
+    rows.append((f"analysis, {frames} frames x2 mirrored ({clip.frames}), s", took, gemm,
+                 "X X^T alone, s"))
+    matte = best(lambda: BackgroundMatte(pictures).masks(), repeat=1)
+    read = best(lambda: [f.astype(np.float32).sum() for f in pictures], repeat=1)
+    rows.append((f"background matte, {frames} frames, s", matte, read, "read every frame, s"))
+    return model
+
+
+def control_rows(model, rows: list, steps: int = 3000) -> float:
+    player = SpritePlayer(model, (1600, 1200), seed=0)
+    pilot = Pilot(player, seed=0)
+    t0 = time.perf_counter()
+    for t in range(steps):
+        player.advance(pilot.want((math.cos(t / 60), math.sin(t / 60))))
+    per = (time.perf_counter() - t0) / steps
+    row = np.random.default_rng(0).random(model.costs.dst.shape[1])
+    floor = best(lambda: [np.exp(-row) for _ in range(1000)]) / 1000
+    rows.append((f"control step, {model.frames} frames, us", per * 1e6, floor * 1e6,
+                 "one exp over a candidate row, us"))
+    return per
+
+
+def render_rows(model, rows: list, single: float, frames: int = 60) -> None:
+    import render
+    from render.sprites import SpriteRenderer
+    background = sprite_clip.background(HD, np.random.default_rng(0))
+    with render.create_context(headless=True, size=HD) as context:
+        with SpriteRenderer(context, HD, background) as renderer:
+            def rate(draw) -> float:
+                draw()
+                renderer.read()
+                t0 = time.perf_counter()
+                for _ in range(frames):
+                    draw()
+                    renderer.read()
+                return frames / (time.perf_counter() - t0)
+            floor = rate(lambda: renderer.draw([]))
+            for count in (1, 8, 32):
+                pond = Pond(HD, capacity=count, seed=1)
+                for _ in range(count):
+                    pond.add(model)
+                pond.step(None)
+                fps = rate(lambda: pond.draw(renderer))
+                rows.append((f"render {count} sprites 1080p + read-back, fps", fps, floor,
+                             "background blit + read-back, fps"))
+                step = best(lambda: [pond.step(None) for _ in range(10)], repeat=1) / 10
+                rows.append((f"pond step, {count} sprites (all players, avoidance), ms",
+                             step * 1e3, count * single * 1e3, "that many lone control steps"))
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    rows: list = []
+    model = None
+    for frames in ((300,) if quick else (600, 1800)):
+        model = analysis_rows(frames, rows)
+    single = control_rows(model, rows)
+    render_rows(model, rows, single, frames=20 if quick else 60)
+    width = max(len(r[0]) for r in rows)
+    print(f"{'figure':<{width}}  {'value':>9}  {'floor':>9}  {'ratio':>6}  floor is")
+    for name, value, floor, what in rows:
+        print(f"{name:<{width}}  {value:9.3f}  {floor:9.3f}  {value / floor:6.2f}  {what}")
+
+
+if __name__ == "__main__":
+    main()
