@@ -1,7 +1,7 @@
 """What the technician's page costs the picture, and how fast an action answers.
 
 * preview: the main loop's cost of handing one preview picture to the board (read the output
-  back, downscale) at a 1920x1080 output on this machine's GL, beside a floor measured in the
+  back; the server scales and encodes it) at a 1920x1080 output on this machine's GL, beside a floor measured in the
   same run: one frame drawn by the renderer (what every tick pays anyway). The loop pays this at
   most 5 times a second, and only while somebody watches the preview.
 * action: a POST /control/next answered through the queue by a loop draining it at 30 fps,
@@ -64,7 +64,7 @@ def preview_cost(repeats: int = 20) -> tuple[float, float]:
 
         draw_ms = _median_ms(draw, repeats)
         preview_ms = _median_ms(hand_over, repeats)
-    assert board.preview()[1].shape == (270, 480, 3)
+    assert board.preview()[1].shape == (OUTPUT[1], OUTPUT[0], 3)
     return preview_ms, draw_ms
 
 
@@ -103,7 +103,7 @@ def main() -> int:
     preview_ms, draw_ms = preview_cost()
     action_ms, status_ms = action_latency()
     print(f"{'figure':<44}{'ms':>8}{'  floor':<30}{'ms':>8}{'ratio':>8}")
-    print(f"{'preview hand-over, 1920x1080 -> 480x270':<44}{preview_ms:>8.2f}"
+    print(f"{'preview hand-over, 1920x1080 read back':<44}{preview_ms:>8.2f}"
           f"{'  one frame drawn':<30}{draw_ms:>8.2f}{preview_ms / draw_ms:>8.2f}")
     print(f"{'POST /control/next via a 30 fps loop':<44}{action_ms:>8.2f}"
           f"{'  GET /status':<30}{status_ms:>8.2f}{action_ms / status_ms:>8.2f}")

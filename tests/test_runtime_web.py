@@ -255,6 +255,11 @@ def test_the_preview_is_the_frame_the_loop_handed_over(guarded):
     decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
     assert decoded.shape == (60, 80, 3)
     assert np.abs(decoded - picture).mean() < 8
+    board.set_preview(np.repeat(np.repeat(picture, 24, axis=0), 24, axis=1))  # 1920x1440
+    code, _, jpeg = call(url + "/preview.jpg", token=TOKEN)
+    big = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    assert code == 200 and big.shape == (360, 480, 3)  # scaled down for a phone, same picture
+    assert np.abs(big[::6, ::6] - picture).mean() < 8
 
 
 def test_a_full_action_queue_refuses_at_once():

@@ -21,8 +21,6 @@ import threading
 from collections.abc import Mapping
 from concurrent.futures import Future
 
-import cv2
-
 from capture.clip_file import ClipError
 from capture.library import check_name
 from capture.partial import is_locked
@@ -30,7 +28,6 @@ from capture.partial import is_locked
 log = logging.getLogger(__name__)
 
 PREVIEW_FPS = 5.0  # output frames handed to the board a second, while somebody watches
-PREVIEW_WIDTH = 480  # pixels: enough for a phone, cheap to copy and encode
 QUEUE_SIZE = 64  # actions waiting for the loop; one tick drains them all
 PINS_FILE = ".pinned.json"  # in the store; hidden, so the library never takes it for a clip
 
@@ -111,7 +108,8 @@ class Pins:
 class PreviewTap:
     """The loop's side of the preview: after a frame is written, and only while the board says
     somebody asked for the picture lately, at most :data:`PREVIEW_FPS` times a second, read
-    the output back and hand a downscaled copy to the board (the server encodes it)."""
+    the output back and hand it to the board; the server scales and encodes it on its own
+    threads (the loop pays the read-back alone, about a millisecond at 1920x1080)."""
 
     def __init__(self, board, clock):
         self.board, self.clock = board, clock
@@ -122,12 +120,7 @@ class PreviewTap:
         if now < self._next or not self.board.preview_wanted():
             return
         self._next = now + 1.0 / PREVIEW_FPS
-        image = renderer.read()
-        h, w = image.shape[:2]
-        if w > PREVIEW_WIDTH:
-            image = cv2.resize(image, (PREVIEW_WIDTH, max(1, round(h * PREVIEW_WIDTH / w))),
-                               interpolation=cv2.INTER_AREA)
-        self.board.set_preview(image)  # read() made a new array: the board may keep it
+        self.board.set_preview(renderer.read())  # a new array each read: the board keeps it
 
 
 def config_for_page(cfg) -> dict:

@@ -22,6 +22,7 @@ from installation.runtime.web_actions import ActionError, clip_name
 ACTION_SECONDS = 5.0  # for the main loop to answer an action (it drains every frame)
 LIBRARY_SECONDS = 2.0  # a library listing is reused this long (the page polls every second)
 THUMB_WIDTH = 160
+PREVIEW_WIDTH = 480  # pixels: enough for a phone, quick to encode and send
 PREVIEW_QUALITY = 75
 PAGE_FILES = {"/": ("index.html", "text/html"), "/page.js": ("page.js", "text/javascript"),
               "/page.css": ("page.css", "text/css")}
@@ -116,8 +117,8 @@ class Routes:
             if image is None:
                 return error(503, "no picture yet; ask again in a moment")
             if self._jpeg is None or self._jpeg[0] != seq:
-                jpeg = await asyncio.get_running_loop().run_in_executor(None, _jpeg, image,
-                                                                        PREVIEW_QUALITY)
+                jpeg = await asyncio.get_running_loop().run_in_executor(
+                    None, lambda: _jpeg(_narrow(image, PREVIEW_WIDTH), PREVIEW_QUALITY))
                 self._jpeg = (seq, jpeg)
             return web.Response(body=self._jpeg[1], content_type="image/jpeg")
 
@@ -203,10 +204,15 @@ def _thumbnail(video: str) -> bytes | None:
         cap.release()
     if not ok:
         return None
-    h, w = frame.shape[:2]
-    small = cv2.resize(frame, (THUMB_WIDTH, max(1, round(h * THUMB_WIDTH / w))),
-                       interpolation=cv2.INTER_AREA)
-    return _jpeg(small, 80)
+    return _jpeg(_narrow(frame, THUMB_WIDTH), 80)
+
+
+def _narrow(image, width: int):
+    """``image`` scaled down to ``width`` pixels across (as it is if it is no wider)."""
+    h, w = image.shape[:2]
+    if w <= width:
+        return image
+    return cv2.resize(image, (width, max(1, round(h * width / w))), interpolation=cv2.INTER_AREA)
 
 
 def _jpeg(image, quality: int) -> bytes:
