@@ -14,7 +14,7 @@ the mesh is torn instead of stretched into a rubber sheet from a head to the wal
 geometry shader pulls such a cell's far corners to its near depth, and the fragment shader
 keeps only the cell's pixels whose own depth is near or unmeasured, in their own colours (the
 body's edge to the pixel, whatever the mesh step). What is seen through the tear is the back layer, drawn
-first: the same grid with everything nearer than the subject's back (``pivot * (1 +
+first: a grid half as fine with everything nearer than the subject's back (``pivot * (1 +
 BODY_DEPTH)``) replaced by the farther surface around it, in depth and in colour, so the wall
 behind a visitor continues where the visitor hid it. Unmeasured vertices (stereo's holes) take
 the depth of their farthest measured neighbours: a hole at a body's edge is background the
@@ -95,6 +95,27 @@ def fill_from_far(z: np.ndarray, missing: np.ndarray) -> tuple[np.ndarray, np.nd
     return depth.astype(np.float32), source.astype(np.int64)
 
 
+class Grid:
+    """Mesh points every ``step`` pixels (the last row and column always included; ``xs``,
+    ``ys`` their pixels), their pixel centres and colour positions, two triangles per cell."""
+
+    def __init__(self, size: tuple[int, int], step: int):
+        w, h = size
+        self.step = step
+        self.xs = np.unique(np.append(np.arange(0, w, step), w - 1))
+        self.ys = np.unique(np.append(np.arange(0, h, step), h - 1))
+        gw, gh = len(self.xs), len(self.ys)
+        px, py = np.meshgrid(self.xs + 0.5, self.ys + 0.5)
+        self.pixels = np.column_stack([px.ravel(), py.ravel()]).astype("f4")
+        self.uv = self.pixels / np.array([w, h], "f4")
+        corner = (np.arange(gh - 1)[:, None] * gw + np.arange(gw - 1)[None, :]).ravel()
+        self.indices = np.column_stack([corner, corner + 1, corner + gw, corner + 1,
+                                        corner + gw + 1, corner + gw]).astype("i4")
+
+    def sample(self, depth: np.ndarray) -> np.ndarray:
+        return depth[np.ix_(self.ys, self.xs)].astype(np.float32)
+
+
 class PortraitRenderer(GLOwner):
     """Draws frames as a torn depth mesh from an orbiting camera; see the module docstring.
 
@@ -124,7 +145,8 @@ class PortraitRenderer(GLOwner):
         self.focal = (fx, fx)  # square pixels
         self.placement = place(self.source_size, self.output_size, fit)
         self.step = step
-        self._grid(step)
+        # the back layer only shows through tears and is smooth: half as fine is enough
+        self._grids = (Grid(self.source_size, 2 * step), Grid(self.source_size, step))
         self._rgba = np.empty((h, w, 4), np.uint8)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 3), np.uint8)
         GLOwner.__init__(self)
@@ -133,20 +155,6 @@ class PortraitRenderer(GLOwner):
         except BaseException:
             self.release()
             raise
-
-    def _grid(self, step: int) -> None:
-        """Grid points every ``step`` pixels, the last row and column always included, and two
-        triangles per cell."""
-        w, h = self.source_size
-        self.xs = np.unique(np.append(np.arange(0, w, step), w - 1))
-        self.ys = np.unique(np.append(np.arange(0, h, step), h - 1))
-        gw, gh = len(self.xs), len(self.ys)
-        px, py = np.meshgrid(self.xs + 0.5, self.ys + 0.5)
-        self._pixels = np.column_stack([px.ravel(), py.ravel()]).astype("f4")
-        self._uv = self._pixels / np.array([w, h], "f4")
-        corner = (np.arange(gh - 1)[:, None] * gw + np.arange(gw - 1)[None, :]).ravel()
-        self._indices = np.column_stack([corner, corner + 1, corner + gw, corner + 1,
-                                         corner + gw + 1, corner + gw]).astype("i4")
 
     def _build(self) -> None:
         ctx, (w, h) = self.ctx, self.source_size
@@ -166,23 +174,22 @@ class PortraitRenderer(GLOwner):
                                geometry_shader=source("portrait.geom.glsl"),
                                fragment_shader=source("portrait.frag.glsl"))
             set_uniforms(made, u_colour_a=0, u_colour_b=1, u_depth_a=2, u_depth_b=3,
-                         u_size=self.source_size,
-                         u_seam=tuple(3.0 * self.step / v for v in self.source_size),
-                         u_focal=self.focal, u_clip=CLIP_MM)
+                         u_size=self.source_size, u_focal=self.focal, u_clip=CLIP_MM)
             return made
 
         self._programs = [self._own(program(blend)) for blend in (0, 1)]
-        pixels = self._own(ctx.buffer(self._pixels.tobytes()))
-        indices = self._own(ctx.buffer(self._indices.tobytes()))
-        vertex_bytes = len(self._pixels) * 6 * 4
-        self._layers = [self._own(ctx.buffer(reserve=vertex_bytes, dynamic=True))
-                        for _ in range(2)]  # back, front
         layouts = (("1f 2f 1f 8x", "in_z_a", "in_uv_a", "in_z_b"),  # b's colour unread
                    ("1f 2f 1f 2f", "in_z_a", "in_uv_a", "in_z_b", "in_uv_b"))
-        self._vaos = {(layer, blend): self._own(ctx.vertex_array(
-            self._programs[blend], [(pixels, "2f", "in_pixel"), (buffer, *layouts[blend])],
-            index_buffer=indices))
-            for layer, buffer in enumerate(self._layers) for blend in (0, 1)}
+        self._layers, self._vaos = [], {}
+        for layer, grid in enumerate(self._grids):  # back, front
+            pixels = self._own(ctx.buffer(grid.pixels.tobytes()))
+            indices = self._own(ctx.buffer(grid.indices.tobytes()))
+            buffer = self._own(ctx.buffer(reserve=len(grid.pixels) * 6 * 4, dynamic=True))
+            self._layers.append(buffer)
+            for blend in (0, 1):
+                self._vaos[layer, blend] = self._own(ctx.vertex_array(
+                    self._programs[blend], [(pixels, "2f", "in_pixel"),
+                                            (buffer, *layouts[blend])], index_buffer=indices))
         self._picture = self._own(ctx.texture((w, h), 4))
         self._picture.repeat_x = self._picture.repeat_y = False
         self._depth = self._own(ctx.depth_renderbuffer((w, h)))
@@ -205,21 +212,24 @@ class PortraitRenderer(GLOwner):
         if depth.shape != (h, w) or depth.dtype != np.uint16:
             raise ValueError(f"depth is {depth.dtype} {depth.shape}; the portrait takes uint16 "
                              f"millimetres ({h}, {w}), aligned to the colour frame")
-        z = depth[np.ix_(self.ys, self.xs)].astype(np.float32)
+        back_grid, front_grid = self._grids
+        z = front_grid.sample(depth)
         measured = z > 0
         if self.pivot_mm is None and measured.any():
             self.pivot_mm = float(np.percentile(z[measured], 20))
         front_z, filled_from = fill_from_far(z, ~measured)
-        near = front_z < (self.pivot_mm or 0.0) * (1.0 + BODY_DEPTH)
-        # colour for the back comes from measured wall two cells clear of the body: a filled
-        # hole at a body's edge may hold the body's own colour, and a cell between two sources
-        # right at the edge would sample across the body's corner
-        clear = cv2.dilate(near.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-        back_z, source = fill_from_far(front_z, clear | ~measured)
         # a filled hole shows the wall it was filled from: stereo's holes at a body's edge
         # hold the body's edge colour too, which would stand on the wall as a ghost outline
-        front = np.column_stack([front_z.ravel(), self._uv[filled_from.ravel()]])
-        back = np.column_stack([back_z.ravel(), self._uv[source.ravel()]])
+        front = np.column_stack([front_z.ravel(), front_grid.uv[filled_from.ravel()]])
+        z = back_grid.sample(depth)
+        measured = z > 0
+        near = fill_from_far(z, ~measured)[0] < (self.pivot_mm or 0.0) * (1.0 + BODY_DEPTH)
+        # colour for the back comes from measured wall a cell clear of the body: a filled
+        # hole at a body's edge may hold the body's own colour, and a cell between two sources
+        # right at the edge would sample across the body's corner
+        clear = cv2.dilate(near.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        back_z, source = fill_from_far(z, clear | ~measured)
+        back = np.column_stack([back_z.ravel(), back_grid.uv[source.ravel()]])
         return MeshDepth(front.astype("f4"), back.astype("f4"), depth.astype(np.float32))
 
     def draw(self, colour_a: np.ndarray | moderngl.Texture, depth_a: np.ndarray | MeshDepth,
@@ -259,7 +269,9 @@ class PortraitRenderer(GLOwner):
                                         (mesh_a.front, mesh_b.front))):
             self._layers[layer].write(np.concatenate([a, b], axis=1).tobytes())
             # the back layer is never torn: it is what shows through the front layer's tears
-            set_uniforms(program, u_tear=1e30 if layer == 0 else self.tear)
+            set_uniforms(program, u_tear=1e30 if layer == 0 else self.tear,
+                         u_seam=tuple(3.0 * self._grids[layer].step / v
+                                      for v in self.source_size))
             self.ctx.polygon_offset = (1.0, 4.0) if layer == 0 else (0.0, 0.0)
             self._vaos[layer, blend].render(moderngl.TRIANGLES)
         self.ctx.polygon_offset = (0.0, 0.0)
