@@ -93,6 +93,24 @@ def test_nothing_moves(tmp_path):
     one_line_error(run_cli("sprite", str(still), "--frames", "10"), "no sprite found")
 
 
+def test_depth_matte_of_a_clip_with_depth(tmp_path):
+    """A library clip recorded with depth: its sprite's matte is the depth matte."""
+    import depth_clip
+    from capture.depth_frames import read_depth
+    from installation.depth.matte import depth_mattes
+    folder = depth_clip.generate_depth_clip(tmp_path, frames=24)
+    out = tmp_path / "masks"
+    result = run_cli("sprite", str(folder), "--matte", "depth", "--frames", "5",
+                     "--masks-out", str(out))
+    assert result.returncode == 0, result.stderr
+    frames = [f for f in read_video(folder / "video.avi")]
+    want = depth_mattes(frames, [read_depth(folder, i) for i in range(len(frames))])
+    for i in (0, 11, 23):
+        got = cv2.imread(str(out / f"{i:06d}.png"), cv2.IMREAD_GRAYSCALE)
+        assert ((got > 127) == (want[i] > 127)).all()
+        assert (want[i] > 127).any()
+
+
 def test_depth_matte_without_depth(clip):
     one_line_error(run_cli("sprite", str(clip[0]), "--frames", "10", "--matte", "depth"),
                    "depth")
