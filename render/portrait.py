@@ -113,6 +113,7 @@ class Grid:
                                         corner + gw + 1, corner + gw]).astype("i4")
 
     def sample(self, depth: np.ndarray) -> np.ndarray:
+        """The depth at the grid points, (rows, columns) float32."""
         return depth[np.ix_(self.ys, self.xs)].astype(np.float32)
 
 

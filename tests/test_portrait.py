@@ -252,7 +252,8 @@ def test_cli_refuses_depth_that_ends_early(clip, tmp_path):
     shutil.copytree(clip, copy)
     (copy / "depth" / "000039.png").unlink()
     done = run_cli("portrait", str(copy), "--out", str(tmp_path / "x.avi"))
-    assert done.returncode == 2 and "40 video frames but 39 depth frames" in done.stderr, \
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and "40" in lines[0] and "39" in lines[0], \
         done.stderr
 
 

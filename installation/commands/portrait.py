@@ -40,13 +40,11 @@ def clip_folder(path: str) -> tuple[str, str]:
     return folder, os.path.join(folder, VIDEO)
 
 
-def read_depths(folder: str, count: int, progress=None):
+def read_depths(folder: str, count: int):
     """Depth frames 0 .. count-1 of the clip, one at a time."""
     from capture.depth_frames import read_depth
     for i in range(count):
         yield read_depth(folder, i)
-        if progress is not None:
-            progress("reading depth", i + 1, count)
 
 
 def subject_depth(folder: str, frames: int, depth_range: tuple[int, int] | None) -> float | None:
@@ -113,13 +111,14 @@ def run_portrait(args: argparse.Namespace) -> int:
         check_recording(args.controller)
     folder, video = clip_folder(args.clip)
     from capture.depth_frames import depth_count
+    from capture.library import read_clip
     from installation.commands.clip_analysis import load_and_analyze
+    declared = read_clip(folder).frames  # before the analysis: a refusal comes at once
+    if depth_count(folder) < declared:
+        raise UserError(f"{args.clip}: {declared} video frames but {depth_count(folder)} "
+                        "depth frames; its depth is incomplete: record the clip again")
     tex = load_and_analyze(video, params_from(args))
-    frames, fps = tex.clip.frames, tex.clip.fps
-    if depth_count(folder) < len(frames):
-        raise UserError(f"{args.clip}: {len(frames)} video frames but {depth_count(folder)} "
-                        "depth frames; open the library once to recover the clip, or record "
-                        "it again")
+    frames = tex.clip.frames
     if args.masks_out:
         write_mattes(folder, frames, depth_range, args.masks_out)
     pivot = subject_depth(folder, len(frames), depth_range)
