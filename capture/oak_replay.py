@@ -25,7 +25,7 @@ from collections.abc import Callable
 import cv2
 
 from capture.clip_file import ClipError, sane_fps
-from capture.depth_frames import read_depth
+from capture.depth_frames import depth_count, read_depth
 from capture.errors import EndOfStream, SourceNotFound
 from capture.oak import _PipelineConnection, _PipelineSource, check_depth_size, dai, first_frame, \
     frame_size, pair
@@ -34,7 +34,8 @@ from capture.source import SourceProperties
 
 
 class _DepthFeeder(dai.node.ThreadedHostNode):
-    """Forwards each colour frame and sends the recorded depth of the same index beside it.
+    """Forwards each colour frame and sends the recorded depth of the same index beside it
+    (counting from the start again after the last of ``frames``, as a looping ReplayVideo does).
 
     A depth file that cannot be read stops the pipeline; ``error`` says why, so the source can
     tell that from the end of the file."""
@@ -46,6 +47,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
         self.colour = self.createOutput()
         self.depth = self.createOutput()
         self.clip: str = ""
+        self.frames = 0
         self.error: Exception | None = None
 
     def run(self) -> None:
@@ -56,7 +58,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
             except dai.MessageQueue.QueueException:
                 return  # the pipeline is stopping
             try:
-                depth = read_depth(self.clip, index)
+                depth = read_depth(self.clip, index % self.frames)
             except ClipError as exc:
                 self.error = exc
                 self.stopPipeline()
@@ -142,6 +144,7 @@ class DepthaiReplaySource(_PipelineSource):
         if self._depth_clip is not None:
             self._feeder = pipeline.create(_DepthFeeder)
             self._feeder.clip = self._depth_clip
+            self._feeder.frames = depth_count(self._depth_clip)
             replay.out.link(self._feeder.input)
             output = pair(pipeline, self._feeder.colour, self._feeder.depth, self._fps,
                           on_host=True, blocking=not self._pace).out

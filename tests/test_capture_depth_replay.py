@@ -237,3 +237,13 @@ def test_oak_depth_is_aligned_to_the_colour_camera_the_platforms_way(platform):
         colour.link.assert_called_once_with(align.inputAlignTo)
         align.setOutputSize.assert_called_once_with(1280, 720)
         assert depth is align.outputAligned and not stereo.setDepthAlign.called
+
+
+def test_a_looping_depthai_replay_starts_the_depth_over_with_the_video(tmp_path):
+    clip = record(ClipLibrary(tmp_path), 5)
+    images = [frame_image(i) for i in range(5)]
+    with open_source(f"depthai-replay:{clip.folder}", pace=False, loop=True) as source:
+        frames = read_frames(source, 13)
+    shown = [best_match(f.image, images) for f in frames]
+    assert shown == [i % 5 for i in range(13)]
+    assert all(np.array_equal(f.depth, depth_image(m)) for m, f in zip(shown, frames))
