@@ -6,9 +6,9 @@ It lives in ``STORE/.recording-NAME/``: ``partial.json`` (what the recording is)
 ``depth/NNNNNN.png`` (see :mod:`capture.depth_frames`). ``sync()`` runs at least once a second:
 the video first, then the depth, then the timestamps, so every timestamp line names a frame that
 is on disk, and a crash loses at most the last second. A crash can leave the video and the depth
-at different lengths; recovery keeps the frames both have. The leading dot keeps it out of every listing;
-:func:`recover` turns an unlocked one into a shorter whole clip (or leaves it for a later try
-when even that cannot be written), or removes it when it holds no complete frame.
+at different lengths; recovery keeps the frames both have. The leading dot keeps it out of every
+listing; :func:`recover` turns an unlocked one into a shorter whole clip (or leaves it for a
+later try when even that cannot be written), or removes it when it holds no complete frame.
 """
 from __future__ import annotations
 
