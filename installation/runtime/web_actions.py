@@ -23,7 +23,6 @@ from concurrent.futures import Future
 
 from capture.clip_file import ClipError
 from capture.library import check_name
-from capture.partial import is_locked
 
 log = logging.getLogger(__name__)
 
@@ -268,12 +267,11 @@ class GalleryActions:
 
     def do_delete(self, now: float, name: object) -> None:
         """Moves off the clip if it is on screen (a cut: a crossfade would still read it), then
-        deletes it on a worker thread (the store's lock is the retention's too)."""
+        deletes it on a worker thread (the store's lock is the retention's too). A recording
+        is written in a hidden folder and published whole, so a name that can be listed is
+        never being written: the hidden ones are refused as names (400)."""
         name = self._existing(name)
         g = self.gallery
-        folder = os.path.join(g.library.root, name)
-        if is_locked(folder):
-            raise ActionError(409, f"clip {name!r} is being written; delete it when it is done")
         if name in self.pins.names:
             raise ActionError(409, f"clip {name!r} is pinned; unpin it first")
         self._move_off(name, now)
