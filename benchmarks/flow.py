@@ -9,9 +9,9 @@ the picture, 4 pixels a frame) is planned as ``installation flow`` plans it, the
   with and without readback; the floor is the same two passes with
   render/shaders/flow_reads.frag.glsl: the same texture reads at the same sizes, nothing
   computed. Real and floor runs alternate and each figure is the best of a few.
-- offline synthesis time per frame (tick, readback, the sources padded at each restart), against
-  the floor's frame time with readback; and the planning time (DIS field, mask, padding maps)
-  once per clip.
+- offline synthesis time per frame (FlowRegion ticks and readback over half a period, so one
+  restart's source is made and loaded), against the floor's frame time with readback, the two
+  alternating; and the planning time (DIS field, mask, padding maps) once per clip.
 """
 from __future__ import annotations
 
@@ -88,18 +88,21 @@ def main() -> None:
                 real, floor = best_of(pair, args.frames, args.repeat, readback)
                 rows.append((f"1920x1080 flow region{' + readback' if readback else ''} (fps)",
                              real, floor))
+            with FlowRegion(ctx, frames, plan) as region:
+                offline, floor_ms = 0.0, 0.0
+                n = plan.period // 2  # half a period: one restart (a source made and loaded)
+                for _ in range(args.repeat):  # alternating with the floor, as above
+                    t0 = time.perf_counter()
+                    for _ in range(n):
+                        region.tick()
+                        region.read()
+                    offline = max(offline, n / (time.perf_counter() - t0))
+                    floor_ms = max(floor_ms, frame_rate(pair[1], n, readback=True))
+            rows.append(("1920x1080 offline synthesis per frame (ms)", 1e3 / offline,
+                         1e3 / floor_ms))
         finally:
             for gl in pair:
                 gl.release()
-        with FlowRegion(ctx, frames, plan) as region:
-            n = max(args.frames, plan.period)  # a period: every restart's padding is in it
-            t0 = time.perf_counter()
-            for _ in range(n):
-                region.tick()
-                region.read()
-            per_frame = 1e3 * (time.perf_counter() - t0) / n
-        rows.append(("1920x1080 offline synthesis per frame (ms)", per_frame,
-                     1e3 / rows[-1][2]))
     width = max(len(r[0]) for r in rows)
     print(f"{'figure':<{width}}  {'value':>7}  {'floor':>7}  {'ratio':>5}")
     for name, value, base in rows:

@@ -1,7 +1,8 @@
 #version 330
 // Benchmark floor (benchmarks/flow.py): the texture reads of flow_advect.frag.glsl (PASS 0)
-// and flow_blend.frag.glsl (PASS 1) at the same places, drawn through the same pipeline, with
-// nothing computed beyond adding what was read: what the flow costs above its memory traffic.
+// and flow_blend.frag.glsl (PASS 1) where identity maps read, drawn through the same
+// pipeline, with nothing computed beyond adding what was read: what the flow costs above its
+// memory traffic.
 uniform sampler2D u_maps;
 uniform sampler2D u_field;
 uniform sampler2D u_source0;
@@ -9,6 +10,7 @@ uniform sampler2D u_source1;
 uniform sampler2D u_mask;
 uniform sampler2D u_background;
 uniform vec2 u_size;
+uniform float u_margin;
 uniform float u_lod;
 
 out vec4 f_color;
@@ -20,8 +22,9 @@ void main() {
     f_color = texture(u_maps, uv) + texture(u_field, uv).xyxy;
 #else
     vec4 map = texelFetch(u_maps, px, 0);
-    vec3 sum = map.rgb + textureLod(u_source0, uv, 0.0).rgb + textureLod(u_source1, uv, 0.0).rgb
-             + textureLod(u_source0, uv, u_lod).rgb + textureLod(u_source1, uv, u_lod).rgb
+    vec2 at = (gl_FragCoord.xy + u_margin) / (u_size + 2.0 * u_margin);  // identity maps' reads
+    vec3 sum = map.rgb + textureLod(u_source0, at, 0.0).rgb + textureLod(u_source1, at, 0.0).rgb
+             + textureLod(u_source0, at, u_lod).rgb + textureLod(u_source1, at, u_lod).rgb
              + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0).rgb;
     f_color = vec4(sum, 1.0);
 #endif
