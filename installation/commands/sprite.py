@@ -95,7 +95,8 @@ def mattes(args, frames: np.ndarray):
     elif os.path.isdir(args.matte):
         masks = folder_masks(args.matte, len(frames), size)
     else:
-        raise UserError(f"--matte {args.matte}: give background, depth or a folder of masks")
+        raise UserError(f"--matte {args.matte}: no such folder; give background, depth or a "
+                        f"folder of NNNNNN.png masks")
     return masks, background_plate(frames)
 
 
@@ -124,10 +125,13 @@ def play(model, args, size, fps: float):
     pilot = Pilot(player, seed=args.seed, target=args.target)
     ctl, stick = stick_reader(args.controller, fps)
     steps = [player.current()]
+    bar = StageProgress(f"playing {args.frames} frames")
     try:
         for t in range(1, args.frames):
             steps.append(player.advance(pilot.want(stick(t))))
+            bar("play", t + 1, args.frames)
     finally:
+        bar.close()
         if ctl is not None:
             ctl.close()
     return steps
@@ -149,10 +153,15 @@ def render(steps, model, plate: np.ndarray, size, fps: float, path: str) -> int:
     with gl.create_context(headless=True, size=size) as context:
         with SpriteRenderer(context, size, plate) as renderer:
             sheet = renderer.add_sheet(model.clip.crops)
-            with gl.VideoFileOutput(path, fps=fps, size=size) as out:
-                for s in steps:
-                    renderer.draw([sprite_draw(SpriteDraw, sheet, model, s)])
-                    out.write(renderer.read())
+            bar = StageProgress(f"rendering {len(steps)} frames")
+            try:
+                with gl.VideoFileOutput(path, fps=fps, size=size) as out:
+                    for t, s in enumerate(steps):
+                        renderer.draw([sprite_draw(SpriteDraw, sheet, model, s)])
+                        out.write(renderer.read())
+                        bar("render", t + 1, len(steps))
+            finally:
+                bar.close()
     return len(steps)
 
 

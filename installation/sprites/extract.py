@@ -108,7 +108,8 @@ def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
     empty are absent: never shown, their centroid interpolated. Raises :class:`UserError`
     "no sprite found" when no frame has one, or the matte covers most of the picture."""
     n, h, w = frames.shape[:3]
-    crops, origin, centroid, present = [], np.zeros((n, 2), int), np.zeros((n, 2)), np.zeros(n, bool)
+    crops, origin = [], np.zeros((n, 2), int)
+    centroid, present = np.zeros((n, 2)), np.zeros(n, bool)
     covered = 0.0
     for i in range(n):
         m = np.asarray(masks[i], bool)
