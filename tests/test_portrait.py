@@ -310,3 +310,11 @@ def test_cli_with_regions(clip, tmp_path):
                    "--out", str(out), "--view", "6,0")
     assert done.returncode == 0, done.stderr
     assert frame_count(out) == 8
+
+
+def test_cli_unwritable_out(clip, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    done = run_cli("portrait", str(clip), "--frames", "2", "--out", str(blocker / "x.avi"))
+    assert done.returncode == 2 and "cannot write there" in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1

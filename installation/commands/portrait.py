@@ -164,6 +164,16 @@ def region_layers(args: argparse.Namespace, tex, count: int):
     return layers, region_masks(regions, (frames.shape[2], frames.shape[1]))
 
 
+def open_output(path: str, fps: float, size: tuple[int, int]):
+    """The video file ``--out`` names; a path that cannot be written is one line."""
+    import render
+    try:
+        return render.VideoFileOutput(path, fps=fps, size=size)
+    except OSError as exc:
+        raise UserError(f"--out {path}: cannot write there ({exc.strerror or exc}); give a "
+                        "path in a writable folder") from None
+
+
 def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
                   count: int | None) -> int:
     """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn.
@@ -199,8 +209,7 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
                 context, size, size, frame_provider=lambda c, i: frames[i],
                 cache_bytes=MESH_CACHE * size[0] * size[1] * 4))
             flat.set_regions(masks, feather_px=args.feather)
-        out = (render.VideoFileOutput(args.out, fps=fps, size=size) if args.out
-               else render.WindowOutput(context, fps))
+        out = open_output(args.out, fps, size) if args.out else render.WindowOutput(context, fps)
         bar = StageProgress(f"drawing {count} frames", enabled=bool(args.out))
         with out:
             t = 0
