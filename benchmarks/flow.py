@@ -1,4 +1,4 @@
-"""Flow synthesis speed on this machine's GL (llvmpipe here) against a floor measured in the same run.
+"""Flow synthesis speed on this machine's GL (llvmpipe here) against a floor of the same run.
 
     python benchmarks/flow.py [--frames N] [--repeat R]
 

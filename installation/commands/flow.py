@@ -116,15 +116,17 @@ def report_acceptance(clip: np.ndarray, output: np.ndarray, prepared: PreparedFl
     report = acceptance(clip, output, plan.mask, plan.background, fps,
                         expected=prepared.target if prepared.edited else None)
     holds = report["holds"]
+    speed, turn = report["speed"], report["direction_deg"]
     lines = [
-        f"speed: {report['speed']['output']:.3f} px/frame (asked {report['speed']['input']:.3f})",
-        f"direction: {report['direction_deg']['output']:.1f} deg (asked "
-        f"{report['direction_deg']['input']:.1f}, off by {report['direction_deg']['difference']:.1f})",
+        f"speed: {speed['output']:.3f} px/frame (asked {speed['input']:.3f})",
+        f"direction: {turn['output']:.1f} deg (asked {turn['input']:.1f}, off by "
+        f"{turn['difference']:.1f})",
         f"detail: {report['detail']['output']:.2f} (input {report['detail']['input']:.2f})",
         f"largest step: {report['step']['output_max']:.2f} (input median "
         f"{report['step']['input_median']:.2f})",
         f"least difference within {report['repeat']['window_frames']} frames: "
-        f"{report['repeat']['least_difference']:.2f}",
+        f"{report['repeat']['least_difference']:.2f} (a repeat: under "
+        f"{report['repeat']['limit']:.2f})",
         f"banks: largest change {report['banks']['largest_change']:.2f} grey levels",
     ]
     for line in lines:
