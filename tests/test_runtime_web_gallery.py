@@ -277,3 +277,17 @@ def test_malformed_and_unknown_osc_is_counted_and_ignored(running):
                      and s, 30, what="the malformed messages to be counted")
     assert after["unknown"] == before["unknown"] + 1
     assert running.gallery.attract is True and running.failure is None
+
+
+def test_the_osc_stick_takes_over_as_a_visitor_would(running):
+    host, port = running.osc_address()
+    client = SimpleUDPClient(host, port)
+    wait_for(lambda: running.status()["state"] == "attract", 60, what="attract mode")
+
+    def steering_seen():
+        client.send_message("/vt/stick", [1.0, 0.0])  # held right, message after message
+        return running.status()["state"] == "visitor"
+
+    wait_for(steering_seen, 60, every=0.05, what="the OSC stick to count as a visitor")
+    # the messages stop: after attract.idle_seconds (1 s here) nobody is at the controls
+    wait_for(lambda: running.status()["state"] == "attract", 60, what="attract mode again")

@@ -71,6 +71,7 @@ class OscInput:
         self._handlers = {"/vt/stick": self._on_stick, "/vt/trigger": self._on_trigger,
                           "/vt/range": self._on_range, "/vt/next": self._on_next,
                           "/vt/record": self._on_record, "/vt/attract": self._on_attract}
+        self.board.set_info(osc=dict(self.counts))  # the page shows OSC is on, nothing yet
         self._thread = threading.Thread(target=self._read, name="osc-in", daemon=True)
         self._thread.start()
         log.info("OSC in on %s:%d", *self.address)
