@@ -29,7 +29,7 @@ from capture.depth_frames import depth_count, read_depth
 from capture.errors import EndOfStream, SourceNotFound
 from capture.oak import _PipelineConnection, _PipelineSource, check_depth_size, dai, first_frame, \
     frame_size, pair
-from capture.replay import replayed_files
+from capture.replay import replay_problem, replayed_files
 from capture.source import SourceProperties
 
 
@@ -121,6 +121,10 @@ class DepthaiReplaySource(_PipelineSource):
     @classmethod
     def from_spec(cls, argument: str, **options) -> "DepthaiReplaySource":
         return cls(argument, **options)
+
+    @classmethod
+    def problem(cls, argument: str) -> str | None:
+        return replay_problem(argument, "depthai-replay")
 
     @property
     def has_depth(self) -> bool:

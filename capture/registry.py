@@ -63,6 +63,17 @@ def source_class(scheme: str) -> type[Source]:
     return getattr(module, class_name)
 
 
+def source_problem(spec: str) -> str | None:
+    """What this machine lacks for ``spec`` (its backend's package, a device node, a file),
+    found without opening it; None when nothing is missing."""
+    scheme, argument = parse_spec(spec)
+    try:
+        cls = source_class(scheme)
+    except BackendNotInstalled as exc:
+        return str(exc)
+    return cls.problem(argument)
+
+
 def make_source(spec: str, **options) -> Source:
     """The source a spec names, not yet opened."""
     scheme, argument = parse_spec(spec)

@@ -42,6 +42,10 @@ class ClipReplaySource(Source):
     def from_spec(cls, argument: str, **options) -> "ClipReplaySource":
         return cls(argument, **options)
 
+    @classmethod
+    def problem(cls, argument: str) -> str | None:
+        return replay_problem(argument, "replay")
+
     @property
     def has_depth(self) -> bool:
         """True once open when every frame carries depth (a clip folder recorded with it)."""
@@ -101,3 +105,13 @@ def replayed_files(path: str, scheme: str) -> tuple[str, str | None]:
     except ClipError as exc:
         raise ClipError(f"{scheme}: {path} is a folder but not a whole clip: {exc}") from exc
     return clip.video, (clip.folder if clip.has_depth else None)
+
+
+def replay_problem(path: str, scheme: str) -> str | None:
+    """Why ``path`` cannot be replayed (no such file or folder, a folder that is no whole
+    clip), or None."""
+    try:
+        replayed_files(os.path.expanduser(path), scheme)
+    except (SourceNotFound, ClipError) as exc:
+        return str(exc)
+    return None

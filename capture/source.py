@@ -45,6 +45,13 @@ class Source(ABC):
         self._last_timestamp = float("-inf")
 
     # -- hooks for backends -------------------------------------------------------------------
+    @classmethod
+    def problem(cls, argument: str) -> str | None:
+        """What this machine lacks for the spec's ``argument`` (a device node, a file), found
+        without opening anything; None when nothing is missing. The config's device check asks
+        this, so each backend alone knows what it needs."""
+        return None
+
     @abstractmethod
     def _open(self) -> SourceProperties:
         """Connect to the device or file; raise SourceNotFound/DeviceUnavailable on failure."""

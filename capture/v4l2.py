@@ -100,6 +100,17 @@ class V4L2Source(Source):
     def from_spec(cls, argument: str, **options) -> "V4L2Source":
         return cls(argument or "0", **options)
 
+    @classmethod
+    def problem(cls, argument: str) -> str | None:
+        try:
+            path = resolve_device(argument or "0")
+        except SourceNotFound as exc:
+            return f"{exc}; see `installation devices`"
+        if not os.path.exists(path):
+            return (f"{path} does not exist; plug the camera in, or pick one from "
+                    "`installation devices`")
+        return None
+
     @property
     def feed(self) -> LiveFeed | None:
         """Counters (reconnects, dropped) for monitoring."""

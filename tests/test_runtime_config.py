@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import re
 import shutil
 import subprocess
@@ -252,3 +253,20 @@ def test_monitors_are_checked_on_the_display(xvfb, monkeypatch):
     assert "0 = " in str(found[0])
     found = check_devices(parse_config(base + "monitor = 'HDMI-9'", "g"))
     assert len(found) == 1 and str(found[0]).startswith('display.monitor: no connected monitor matches "HDMI-9"')
+
+
+@pytest.mark.parametrize("scheme", ["replay", "depthai-replay"])
+def test_a_clip_folder_is_a_replay_source_and_a_folder_that_is_no_clip_is_named(
+        tmp_path, scheme):
+    sys.path.insert(0, str(ROOT / "fixtures"))
+    from depth_clip import generate_depth_clip
+    folder = generate_depth_clip(tmp_path, frames=4)
+    ok = parse_config(headless(f'[camera]\nsource = "{scheme}:{folder}"\n'
+                               '[controller]\ndevice = "none"'), "g")
+    assert check_devices(ok) == []
+    (tmp_path / "empty").mkdir()
+    bad = parse_config(headless(f'[camera]\nsource = "{scheme}:{tmp_path / "empty"}"\n'
+                                '[controller]\ndevice = "none"'), "g")
+    [problem] = check_devices(bad)
+    assert problem.key == "camera.source" and not problem.fatal
+    assert "is a folder but not a whole clip" in problem.message

@@ -13,9 +13,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from capture.errors import SourceNotFound
-from capture.registry import parse_spec
-from capture.v4l2 import resolve_device
+from capture.registry import source_problem
 from installation.controllers.device_spec import (ControllerSpecError, controller_problem,
                                                   parse_controller_spec)
 from installation.runtime.config import GalleryConfig, toml_value
@@ -41,8 +39,8 @@ def check_devices(config: GalleryConfig) -> list[Problem]:
     glfw's state in this process is untouched and a hung X server cannot hang us). An empty list
     means everything named is there; devices can still vanish later, which the runtime handles.
     """
-    problems = [Problem("camera.source", text, fatal=False)
-                for text in _camera_problems(config.camera.source)]
+    camera = source_problem(config.camera.source)
+    problems = [Problem("camera.source", camera, fatal=False)] if camera else []
     try:
         controller = controller_problem(parse_controller_spec(config.controller.device))
     except ControllerSpecError:  # a --controller override: opening it says what is wrong
@@ -66,25 +64,6 @@ def check_devices(config: GalleryConfig) -> list[Problem]:
     if config.display.output == "window":
         problems += _display_problems(config.display.monitor)
     return problems
-
-
-def _camera_problems(spec: str) -> list[str]:
-    scheme, argument = parse_spec(spec)
-    if scheme == "v4l2":
-        try:
-            path = resolve_device(argument or "0")
-        except SourceNotFound as exc:
-            return [f"{exc}; see `installation devices`"]
-        if not os.path.exists(path):
-            return [f"{path} does not exist; plug the camera in, or pick one from "
-                    "`installation devices`"]
-    elif scheme in ("replay", "depthai-replay") and not Path(argument).expanduser().is_file():
-        return [f"no video file at {argument}; fix the path"]
-    elif scheme == "depthai":
-        import importlib.util
-        if importlib.util.find_spec("depthai") is None:
-            return ["depthai is not installed; pip install 'depthai>=3' or use a v4l2 camera"]
-    return []
 
 
 def _writable(key: str, folder: Path) -> list[Problem]:

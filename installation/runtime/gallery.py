@@ -328,7 +328,7 @@ class Gallery:
                                               on_prepared=self._on_prepared)
             self.camera = CameraPart(
                 cfg.camera.source, self.library, width=cfg.camera.width,
-                height=cfg.camera.height, fps=cfg.camera.fps,
+                height=cfg.camera.height, fps=cfg.camera.fps, depth=cfg.camera.depth,
                 record_seconds=cfg.recording.seconds,
                 motion_threshold=cfg.recording.motion_threshold,
                 on_clip=self._on_live_clip, on_recorded=self._on_recorded,
