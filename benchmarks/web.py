@@ -1,9 +1,9 @@
 """What the technician's page costs the picture, and how fast an action answers.
 
 * preview: the main loop's cost of handing one preview picture to the board (read the output
-  back; the server scales and encodes it) at a 1920x1080 output on this machine's GL, beside a floor measured in the
-  same run: one frame drawn by the renderer (what every tick pays anyway). The loop pays this at
-  most 5 times a second, and only while somebody watches the preview.
+  back; the server scales and encodes it) at a 1920x1080 output on this machine's GL, beside
+  a floor measured in the same run: one frame drawn by the renderer (what every tick pays).
+  The loop pays this at most 5 times a second, and only while somebody watches the preview.
 * action: a POST /control/next answered through the queue by a loop draining it at 30 fps,
   beside the floor of a GET /status round trip on the same server (no queue, no loop); the
   difference is the wait for the loop's next tick, up to one frame (33 ms).

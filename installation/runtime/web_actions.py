@@ -87,11 +87,14 @@ class Pins:
         try:
             with open(self.path) as f:
                 names = json.load(f)
-            self.names = {n for n in names if isinstance(n, str)} if isinstance(names, list) else set()
+            if not isinstance(names, list):
+                raise ValueError("not a list of names")
+            self.names = {n for n in names if isinstance(n, str)}
         except FileNotFoundError:
             self.names = set()
         except (OSError, ValueError) as exc:
-            log.warning("pinned clips: %s unreadable (%s); starting with none pinned", self.path, exc)
+            log.warning("pinned clips: %s unreadable (%s); starting with none pinned",
+                        self.path, exc)
             self.names = set()
 
     def set(self, name: str, on: bool) -> None:
