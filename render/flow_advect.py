@@ -41,6 +41,9 @@ class FlowAdvect(GLOwner):
     shows where it does not; ``margin`` pixels of padding on every side of each source picture
     (:meth:`set_source` takes pictures of (h + 2 margin, w + 2 margin)). ``shaders`` names the
     two fragment programs with their defines (the benchmark swaps in its texture-reads floor).
+
+    Both passes draw only the mask's bounding box (:attr:`box`): a waterfall in a corner costs
+    its corner, and the rest of the output keeps the background written once.
     """
 
     SHADERS = (("flow_advect.frag.glsl", {}), ("flow_blend.frag.glsl", {}))
@@ -77,6 +80,13 @@ class FlowAdvect(GLOwner):
             self._advect = self._program(*shaders[0], units)
             self._blend = self._program(*shaders[1], units)
             self._readback = np.empty((h, w, 4), np.uint8)
+            self.output.write(cv2.cvtColor(background, cv2.COLOR_BGR2RGBA))
+            x, y, bw, bh = cv2.boundingRect((np.asarray(mask) > 0).astype(np.uint8))
+            self.box = (x, y, bw, bh) if bw and bh else (0, 0, w, h)
+            for fbo in (*self._map_fbos, self._fbo):
+                fbo.scissor = self.box
+            x, y, bw, bh = self.box
+            set_uniforms(self._advect[0], u_box=(x + 0.5, y + 0.5, x + bw - 0.5, y + bh - 0.5))
             self._current = 0
             self.restart((True, True))
         except BaseException:

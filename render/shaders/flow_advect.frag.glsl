@@ -5,12 +5,14 @@
 // map'(x) = map(x - v(x)): the texture streams downstream while the map stays smooth, so
 // repeating the step never blurs the picture (only the source is read, once, per frame).
 // v is the field times u_control (the controller's rotation and speed). A phase restarting
-// (u_restart) gets the identity map: its new source shows undistorted. A trace that leaves
-// the picture continues straight: map(y) = map(clamp(y)) + (y - clamp(y)), no branch (llvmpipe
+// (u_restart) gets the identity map: its new source shows undistorted. Only the flowing
+// area's bounding box u_box (x0, y0, x1, y1 of pixel centres) is drawn and kept; a trace that
+// leaves it continues straight: map(y) = map(clamp(y)) + (y - clamp(y)), no branch (llvmpipe
 // pays for both sides of one).
 uniform sampler2D u_maps;     // RGBA32F, the picture's size
 uniform sampler2D u_field;    // RG32F, pixels a frame, any grid over the picture
 uniform vec2 u_size;          // picture size in pixels
+uniform vec4 u_box;
 uniform mat2 u_control;
 uniform vec2 u_restart;       // 1 where a phase starts again
 
@@ -20,7 +22,7 @@ void main() {
     vec2 x = gl_FragCoord.xy;
     vec2 v = u_control * texture(u_field, x / u_size).xy;
     vec2 y = x - v;
-    vec2 inside = clamp(y, vec2(0.5), u_size - 0.5);
+    vec2 inside = clamp(y, u_box.xy, u_box.zw);
     vec4 map = texture(u_maps, inside / u_size) + (y - inside).xyxy;
     f_map = mix(map, x.xyxy, u_restart.xxyy);
 }
