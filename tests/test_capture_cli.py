@@ -53,3 +53,27 @@ def test_devices_answers_quickly_with_no_cameras(capsys):
 def test_missing_camera_is_one_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="plugged in"):
         run(["record", "--source", "v4l2:/dev/video-absent", "--store", str(tmp_path)])
+
+
+def test_record_with_depth_from_a_clip_folder_keeps_every_depth_frame(tmp_path):
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from capture import ClipLibrary, read_depth
+    from installation.errors import UserError
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
+    from depth_clip import generate_depth_clip
+    folder = generate_depth_clip(tmp_path / "src", frames=8)
+    store = tmp_path / "store"
+    assert run(["record", "--source", f"replay:{folder}", "--store", str(store),
+                "--name", "again", "--depth"]) == 0
+    clip = {c.name: c for c in ClipLibrary(str(store)).scan()[0]}["again"]
+    assert clip.frames == 8 and clip.has_depth
+    for i in range(8):  # lossless: the same millimetres
+        assert np.array_equal(read_depth(clip.folder, i), read_depth(folder, i))
+    video = tmp_path / "in.avi"
+    write_clip(video, frames=5, fps=30.0)
+    with pytest.raises(UserError, match="delivers no depth"):
+        run(["record", "--source", f"replay:{video}", "--store", str(store), "--depth"])

@@ -15,6 +15,8 @@ from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.discovery import list_devices
 from capture.library import check_name, default_store
+from capture.registry import parse_spec
+from installation.errors import UserError
 
 
 def run_record(args: argparse.Namespace) -> int:
@@ -25,17 +27,38 @@ def run_record(args: argparse.Namespace) -> int:
         print(note, file=sys.stderr)
     options = {k: v for k, v in (("width", args.width), ("height", args.height),
                                  ("fps", args.fps)) if v is not None}
+    if args.depth and parse_spec(args.source)[0] == "depthai":
+        options["depth"] = True  # the OAK's stereo depth, aligned to colour
     with open_source(args.source, **options) as source:
         props = source.properties
+        first = _first_frame(source)
+        if args.depth and first.depth is None:
+            raise UserError(f"--depth: {args.source} delivers no depth; record from an OAK "
+                            "camera (--source depthai) or replay a clip folder recorded with "
+                            "depth")
         print(f"recording {props.width}x{props.height} at {props.fps:g} fps "
-              f"({props.pixel_format}) from {props.device}", file=sys.stderr)
+              f"({props.pixel_format}{', with depth' if args.depth else ''}) from "
+              f"{props.device}", file=sys.stderr)
         with Recorder(library).start(args.name, fps=props.fps, size=(props.width, props.height),
-                                     source=args.source) as recorder:
+                                     source=args.source, depth=args.depth) as recorder:
+            recorder.write(first)
             _record_loop(source, recorder, args.frames, args.seconds)
             clip = recorder.finish()
     print(f"recorded clip {clip.name!r}: {clip.frames} frames, {clip.duration:.1f} s, "
           f"{clip.size_bytes / 1e6:.1f} MB in {clip.folder}")
     return 0
+
+
+def _first_frame(source):
+    """The first frame (the recording starts from it), waiting through a slow start."""
+    for _ in range(5):
+        try:
+            return source.read(timeout=2.0)
+        except EndOfStream:
+            break
+        except (TimeoutError, ConnectionResetError) as exc:  # the source reconnects
+            print(f"warning: {exc}", file=sys.stderr)
+    raise UserError(f"{source.spec or 'the source'} gave no frame; check the camera or file")
 
 
 def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float | None) -> None:
@@ -109,6 +132,9 @@ def register(sub) -> None:
                    help="camera height to request (cameras only)")
     p.add_argument("--fps", type=number(float, 0, 1000, above=True),
                    help="camera frame rate to request (cameras only)")
+    p.add_argument("--depth", action="store_true",
+                   help="record depth with every frame (CLIP/depth/NNNNNN.png, 16-bit mm): an "
+                        "OAK camera's stereo depth, or a replayed clip folder's")
     p.set_defaults(handler=run_record)
 
     p = sub.add_parser("clips", help="list the clips in the library", formatter_class=fmt)
