@@ -83,6 +83,14 @@ def element_text(driver, element_id: str) -> str:
     return driver.find_element("id", element_id).text
 
 
+def positive(text: str) -> float | None:
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if value > 0 else None
+
+
 # --- must show: the page in headless Chromium ---------------------------------------------------
 
 def test_the_page_asks_for_the_token_then_shows_the_clip_on_screen(running, browser):
@@ -106,8 +114,10 @@ def test_the_page_asks_for_the_token_then_shows_the_clip_on_screen(running, brow
     labels = [e.text for e in browser.find_elements("css selector", "#library .clip-name")]
     assert any(label.startswith("<script>") for label in labels)
     assert browser.execute_script("return document.querySelectorAll('main script').length") == 0
-    assert "capture" in element_text(browser, "parts") and "fps" not in element_text(browser, "fps")
-    assert '"osc"' in element_text(browser, "config")
+    wait.until(lambda d: "part capture" in element_text(d, "parts"))
+    fps = wait.until(lambda d: positive(element_text(d, "fps")))
+    assert fps <= 31.0  # the 30 fps display, as measured (the first report says 0)
+    assert json.loads(element_text(browser, "config"))["osc"]["send"] == [running.cfg.osc.send[0]]
 
 
 def test_the_preview_on_the_page_updates(running, browser):
