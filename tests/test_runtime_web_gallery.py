@@ -221,6 +221,9 @@ def test_attract_off_and_on(running):
 def test_play_now_and_its_refusals(running):
     code, answer = act(running, "/clips/second/play")
     assert code == 200 and answer["clip"] == "second" and running.status()["clip"] == "second"
+    for _ in range(4):  # next is always another clip, whatever put this one on screen
+        before = running.status()["clip"]
+        assert act(running, "/control/next")[1]["clip"] != before
     code, answer = act(running, "/clips/nothing-like-it/play")
     assert code == 404 and "no clip named 'nothing-like-it'" in answer["error"]
 

@@ -201,7 +201,8 @@ class GalleryActions:
         self._open()
         if not self.gallery.catalog.ready():
             raise ActionError(409, "no library clip is prepared yet; wait for the analysis")
-        self.gallery._next_attract(now)
+        show = self.gallery.show  # next means another clip, whatever put this one on screen
+        self.gallery._next_attract(now, avoid=show.clip_id if show else None)
         return self._on_screen()
 
     def do_play(self, now: float, name: object) -> dict:
