@@ -32,12 +32,12 @@ import numpy as np
 
 PLATE_SAMPLES = 41  # frames the median is taken over (odd: a true median)
 STRONG_NOISE = 7.0  # strong threshold in units of the median difference ...
-STRONG_MIN = 30.0  # ... but never below this many grey levels (JPEG noise on texture)
+STRONG_MIN = 25.0  # ... but never below this many grey levels (JPEG noise on texture)
 WEAK_FRACTION = 0.45  # the weak threshold, a fraction of the strong one
 EDGE_CONTRAST = 12.0  # below this colour contrast sprite/plate, a band pixel keeps its mask
 INTERIOR_PX = 4  # how far the interior colour is looked for around a band pixel
 MIN_COMPONENT = 0.15  # components smaller than this fraction of the largest are dropped
-BAND_PX = 2
+BAND_PX = 4  # the outline band decided by coverage, either side
 
 
 def background_plate(frames: np.ndarray, samples: int = PLATE_SAMPLES) -> np.ndarray:
