@@ -6,7 +6,9 @@ A synthetic 1920x1080 river (fixtures/flow_clip.py at full HD: a curved band a l
 the picture, 4 pixels a frame) is planned as ``installation flow`` plans it, then:
 
 - render fps of the flow region (one advection pass and one blend pass a frame, GL finished),
-  with and without readback; the floor is the same two passes with
+  with and without readback, for the whole river and for its part in the picture's top-left
+  quarter (both passes draw only the flowing area's bounding box); the floor is the same two
+  passes with
   render/shaders/flow_reads.frag.glsl: the same texture reads at the same sizes, nothing
   computed. Real and floor runs alternate and each figure is the best of a few.
 - offline synthesis time per frame (FlowRegion ticks and readback over half a period, so one
@@ -63,6 +65,22 @@ def best_of(pair: list[FlowAdvect], frames: int, repeat: int, readback: bool) ->
     return best
 
 
+def offline_row(ctx, frames: np.ndarray, plan, floor: FlowAdvect, repeat: int) -> tuple:
+    """Milliseconds a frame of FlowRegion ticks with readback over half a period (so one
+    restart's source is made and loaded), alternating with the floor's frames."""
+    with FlowRegion(ctx, frames, plan) as region:
+        offline, floor_fps = 0.0, 0.0
+        n = plan.period // 2
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                region.tick()
+                region.read()
+            offline = max(offline, n / (time.perf_counter() - t0))
+            floor_fps = max(floor_fps, frame_rate(floor, n, readback=True))
+    return "1920x1080 offline synthesis per frame (ms)", 1e3 / offline, 1e3 / floor_fps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames per timed run")
@@ -77,32 +95,26 @@ def main() -> None:
     with render.create_context(headless=True, size=SIZE) as context:
         ctx = context.ctx
         print(f"GL renderer: {context.renderer_name}")
-        pair = [FlowAdvect(ctx, plan.size, plan.field, plan.mask.astype(np.float32),
-                           plan.background, plan.margin, shaders=shaders)
-                for shaders in (FlowAdvect.SHADERS, FLOOR)]
-        try:
-            for gl in pair:  # an empty source would be an incomplete texture: reads skipped
-                for phase in (0, 1):
-                    gl.set_source(phase, source_picture(plan, frames[phase]))
-            for readback in (False, True):
-                real, floor = best_of(pair, args.frames, args.repeat, readback)
-                rows.append((f"1920x1080 flow region{' + readback' if readback else ''} (fps)",
-                             real, floor))
-            with FlowRegion(ctx, frames, plan) as region:
-                offline, floor_ms = 0.0, 0.0
-                n = plan.period // 2  # half a period: one restart (a source made and loaded)
-                for _ in range(args.repeat):  # alternating with the floor, as above
-                    t0 = time.perf_counter()
-                    for _ in range(n):
-                        region.tick()
-                        region.read()
-                    offline = max(offline, n / (time.perf_counter() - t0))
-                    floor_ms = max(floor_ms, frame_rate(pair[1], n, readback=True))
-            rows.append(("1920x1080 offline synthesis per frame (ms)", 1e3 / offline,
-                         1e3 / floor_ms))
-        finally:
-            for gl in pair:
-                gl.release()
+        quarter = plan.mask.copy()
+        quarter[SIZE[1] // 2:] = False
+        quarter[:, SIZE[0] // 2:] = False
+        for label, mask in (("the river", plan.mask), ("its top-left quarter", quarter)):
+            pair = [FlowAdvect(ctx, plan.size, plan.field, mask.astype(np.float32),
+                               plan.background, plan.margin, shaders=shaders)
+                    for shaders in (FlowAdvect.SHADERS, FLOOR)]
+            try:
+                for gl in pair:  # an empty source is an incomplete texture: reads skipped
+                    for phase in (0, 1):
+                        gl.set_source(phase, source_picture(plan, frames[phase]))
+                for readback in (False, True):
+                    real, floor = best_of(pair, args.frames, args.repeat, readback)
+                    rows.append((f"1920x1080 flow region, {label}"
+                                 f"{' + readback' if readback else ''} (fps)", real, floor))
+                if mask is plan.mask:
+                    rows.append(offline_row(ctx, frames, plan, pair[1], args.repeat))
+            finally:
+                for gl in pair:
+                    gl.release()
     width = max(len(r[0]) for r in rows)
     print(f"{'figure':<{width}}  {'value':>7}  {'floor':>7}  {'ratio':>5}")
     for name, value, base in rows:
