@@ -45,7 +45,7 @@ class SpriteDraw:
 
 class SpriteRenderer(GLOwner):
     """Draws sprites over a background picture into an offscreen canvas of ``size`` (w, h),
-    read back with :meth:`read` (BGR, top row first)."""
+    read back with :meth:`read` (BGR, top row first) or shown with :meth:`present`."""
 
     def __init__(self, context: GLContext | moderngl.Context, size: tuple[int, int],
                  background: np.ndarray):
@@ -155,6 +155,13 @@ class SpriteRenderer(GLOwner):
         self._program["u_layer_size"] = layer_size
         texture.use(0)
         self._vao.render(moderngl.TRIANGLE_STRIP, vertices=4, instances=len(run))
+
+    def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
+        """Draw the last canvas into ``framebuffer`` (a window's screen), letterboxed to its
+        size; what :class:`~render.outputs.WindowOutput` calls. ``flip``: a window's first row
+        is the bottom of the screen."""
+        self._blit.draw(self._canvas, framebuffer, place(self.size, framebuffer.size,
+                                                         "letterbox"), flip=flip)
 
     def read(self) -> np.ndarray:
         """The last drawn canvas as BGR uint8 (H, W, 3), top row first."""

@@ -2,6 +2,7 @@
 crops, crossfades between two crops at two places, many sprites in order, sheets released."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -90,3 +91,22 @@ def test_a_removed_sheet_is_released_and_refused(renderer):
     assert texture not in renderer._resources
     with pytest.raises(ValueError, match="removed"):
         renderer.draw([SpriteDraw(sheet, 0, (0, 0))])
+
+
+def test_present_shows_the_canvas_letterboxed(gl, renderer):
+    """What a window output shows: the canvas fitted into the screen's framebuffer."""
+    crop = premultiplied(20, 30, 8)
+    sheet = renderer.add_sheet([crop])
+    renderer.draw([SpriteDraw(sheet, 0, (30, 20))])
+    canvas = renderer.read()
+    target = gl.ctx.texture((2 * W, 2 * H), 4)
+    fbo = gl.ctx.framebuffer(color_attachments=[target])
+    try:
+        renderer.present(fbo, flip=False)
+        shown = np.frombuffer(fbo.read(components=3), np.uint8).reshape(2 * H, 2 * W, 3)
+        want = cv2.cvtColor(cv2.resize(canvas, (2 * W, 2 * H), interpolation=cv2.INTER_LINEAR),
+                            cv2.COLOR_BGR2RGB)
+        assert np.abs(shown.astype(int) - want).mean() < 3
+    finally:
+        fbo.release()
+        target.release()
