@@ -115,7 +115,7 @@ def test_first_frame_is_the_phase_source_carried_half_a_period(context, river, p
     frames, restarts = play(context, river, exact, count=1, seed=seed)
     (start, phase, source), = [r for r in restarts if r[0] < 0]
     assert phase == 1 and start == -PERIOD // 2
-    core = measure._erode(flow_clip.river_mask(SPEC), 4)
+    core = measure.eroded(flow_clip.river_mask(SPEC), 4)
     core[:, :80] = False  # upstream of here the water came in through the mirrored padding
     later = river[source + PERIOD // 2][core].astype(np.int16)
     diff = np.abs(frames[0][core] - later).mean()
@@ -130,7 +130,7 @@ def test_controller_turns_and_speeds_the_flow_per_frame(context, river, prepared
         return FlowControl() if t < half else FlowControl(speed=1.5, rotation_deg=90)
 
     frames, _ = play(context, river, prepared, count=2 * half, control=control)
-    inside = measure._erode(prepared.plan.mask, 6)
+    inside = measure.eroded(prepared.plan.mask, 6)
     before = measure.motion(frames[:half], inside)
     after = measure.motion(frames[half + 1:], inside)
     assert measure.angle_between(after["direction_deg"], before["direction_deg"] + 90) < 20

@@ -19,7 +19,8 @@ from installation.flow.plan import PreparedFlow, check_mask, prepare
 from installation.offline.synth import write_json
 
 MAX_FRAMES = 1_000_000
-CHECK_SECONDS = 8.0  # of output the acceptance is measured on (every frame is rendered)
+CHECK_SECONDS = 3.0  # of output the acceptance is measured on: 2 s of repeats and a margin
+CHECK_FRAMES = 3    # fewer give no frame steps or flow to measure
 
 
 def read_lines(path: str, size: tuple[int, int]):
@@ -105,7 +106,10 @@ def run_flow(args: argparse.Namespace) -> int:
     if args.sequence_out:
         write_json(args.sequence_out, sequence_document(prepared, restarts, clip.fps,
                                                         args.frames, args.seed))
-    report_acceptance(frames, np.stack(checked), prepared, clip.fps)
+    if len(checked) >= CHECK_FRAMES:
+        report_acceptance(frames, np.stack(checked), prepared, clip.fps)
+    else:
+        print(f"{len(checked)} frames: too few to measure the flow")
     return 0
 
 

@@ -116,9 +116,8 @@ def extend_field(field: np.ndarray, inside: np.ndarray, smooth: float = 1.5) -> 
     smoothed = np.where(inside[..., None], blurred / np.maximum(weight, 1e-6)[..., None], 0)
     _, labels = cv2.distanceTransformWithLabels((~inside).astype(np.uint8), cv2.DIST_L2, 5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
-    rows, cols = np.nonzero(inside)  # labels number the zero (inside) pixels in scan order
-    order = np.argsort(rows * inside.shape[1] + cols)
-    nearest = order[labels - 1]
+    rows, cols = np.nonzero(inside)  # label k is the k-th inside cell in scan order
+    nearest = labels - 1
     return smoothed[rows[nearest], cols[nearest]].astype(np.float32)
 
 

@@ -28,7 +28,7 @@ def _grey(frames: np.ndarray) -> np.ndarray:
     return np.stack([cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames]).astype(np.float32)
 
 
-def _erode(mask: np.ndarray, px: int = 3) -> np.ndarray:
+def eroded(mask: np.ndarray, px: int = 3) -> np.ndarray:
     kernel = np.ones((2 * px + 1, 2 * px + 1), np.uint8)
     return cv2.erode(mask.astype(np.uint8), kernel).astype(bool)
 
@@ -36,13 +36,13 @@ def _erode(mask: np.ndarray, px: int = 3) -> np.ndarray:
 def motion(frames: np.ndarray, mask: np.ndarray) -> dict:
     """Median speed and direction of the DIS flow inside ``mask`` (eroded)."""
     flows = pair_flows(frames)
-    inside = shrink_mask(_erode(mask), flows.shape[1:3])
+    inside = shrink_mask(eroded(mask), flows.shape[1:3])
     return flow_summary(flows[:, inside])
 
 
 def detail(frames: np.ndarray, mask: np.ndarray) -> float:
     """RMS of the high frequencies inside ``mask`` (eroded), over all frames."""
-    inside = _erode(mask)
+    inside = eroded(mask)
     grey = _grey(frames)
     high = [g - cv2.GaussianBlur(g, (0, 0), DETAIL_SIGMA) for g in grey]
     return float(np.sqrt(np.mean([np.mean(h[inside] ** 2) for h in high])))

@@ -51,7 +51,7 @@ def prepare(frames: np.ndarray, period: int, speed: float = 1.0, mask: np.ndarra
     must stay still); a clip where nothing streams is refused (:class:`UserError`), unless
     lines give every speed and a mask says where.
     """
-    n, h, w = frames.shape[:3]
+    h, w = frames.shape[1:3]
     size = (w, h)
     if mask is None:
         mask = moving_mask(frames) & (True if within is None else np.asarray(within, bool))
