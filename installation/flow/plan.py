@@ -58,24 +58,20 @@ def prepare(frames: np.ndarray, period: int, speed: float = 1.0, mask: np.ndarra
         if not mask.any():
             raise UserError("nothing moves in this clip: no flowing area was found; give a clip "
                             "of moving water or smoke, or --mask")
-    measured = None
-    if lines is None or any(line.speed is None for line in lines):
-        measured = median_field(frames)
-        default = check_motion(measured, shrink_mask(mask, measured.shape[:2]))["speed"]
-    else:
-        default = 0.0
-    if lines is None:
-        inside = shrink_mask(mask, measured.shape[:2])
-        field = extend_field(measured, reliable_cells(inside), SMOOTH_CELLS)
-        traced = lines_from_field(field, inside, size)
-    else:
-        grid = measured.shape[:2] if measured is not None else _grid(size)
-        inside = shrink_mask(mask, grid)
-        field = field_from_lines(lines, size, grid, default)
-        traced = lines
+    needs_measure = lines is None or any(line.speed is None for line in lines)
+    measured = median_field(frames) if needs_measure else None
+    grid = measured.shape[:2] if measured is not None else _grid(size)
+    inside = shrink_mask(mask, grid)
     if not inside.any():
         raise UserError("the flowing area is smaller than one cell of the flow grid; give a "
                         "larger --mask")
+    default = check_motion(measured, inside)["speed"] if measured is not None else 0.0
+    if lines is None:
+        field = extend_field(measured, reliable_cells(inside), SMOOTH_CELLS)
+        traced = lines_from_field(field, inside, size)
+    else:
+        field = field_from_lines(lines, size, grid, default)
+        traced = lines
     target = flow_summary(field[inside] * speed)
     return PreparedFlow(make_plan(frames, mask, field, period, speed), traced, target,
                         lines is not None or speed != 1.0)

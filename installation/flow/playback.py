@@ -23,7 +23,8 @@ from render.flow_advect import FlowAdvect
 @dataclass(frozen=True)
 class FlowControl:
     """How the flow is bent this frame: ``rotation_deg`` turns the field (clockwise on screen),
-    ``speed`` scales it (1: as planned; at most the plan's headroom)."""
+    ``speed`` scales it (1: as planned; clamped to 0 .. MAX_SPEED_GAIN, the plan's headroom;
+    turn it 180 degrees to run it backwards)."""
 
     speed: float = 1.0
     rotation_deg: float = 0.0
