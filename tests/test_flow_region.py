@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -22,17 +23,23 @@ SPEC = flow_clip.RiverSpec(frames=60)
 
 
 def test_flow_region_beside_a_frame_jumping_region():
+    """The gallery's region is the whole river band and a margin (as regions are drawn); the
+    flow region flows where it moves and the jumping region shows the clip everywhere else."""
     river = flow_clip.make_river(SPEC)
-    prepared = prepare(river, 60)
-    banks = ~prepared.plan.mask
+    region_mask = cv2.dilate(flow_clip.river_mask(SPEC).astype(np.uint8),
+                             np.ones((9, 9), np.uint8)).astype(bool)
     played = [0, 1, 2, 3, 40, 41, 42, 10, 11, 12]  # a texture's frames with two jumps
     size = (SPEC.width, SPEC.height)
     with render.create_context(headless=True, size=size) as context:
         with render.Renderer(context, source_size=size, output_size=size,
                              frame_provider=lambda clip, i: river[i]) as renderer, \
-                FlowRegion(context.ctx, river, prepared.plan, seed=2) as flow:
-            renderer.set_regions([banks.astype(np.float32),
-                                  prepared.plan.mask.astype(np.float32)])
+                FlowRegion.for_region(context.ctx, river, SPEC.fps, region_mask,
+                                      seed=2) as flow:
+            flowing = flow.plan.mask
+            assert not (flowing & ~region_mask).any()
+            assert (flowing ^ flow_clip.river_mask(SPEC)).mean() < 0.01
+            banks = ~region_mask
+            renderer.set_regions([banks.astype(np.float32), region_mask.astype(np.float32)])
             uploads = []
             for t, index in enumerate(played):
                 flow.tick(FlowControl(rotation_deg=10.0 * t))
@@ -43,6 +50,8 @@ def test_flow_region_beside_a_frame_jumping_region():
                 picture = renderer.read()
                 expected = np.where(banks[..., None], river[index], flow.read())
                 assert_images_close(picture, expected, tolerance=0, what=f"frame {t}")
+                margin = region_mask & ~flowing  # in the region, not flowing: the still picture
+                assert np.array_equal(picture[margin], flow.plan.background[margin])
             previous = flow.read()
             flow.tick()
             assert np.abs(flow.read().astype(np.int16) - previous).mean() > 3  # it flows

@@ -17,6 +17,7 @@ import moderngl
 import numpy as np
 
 from installation.flow.phases import MAX_SPEED_GAIN, FlowPlan, PhaseClock, source_picture
+from installation.flow.plan import prepare
 from render.flow_advect import FlowAdvect
 
 
@@ -58,6 +59,17 @@ class FlowRegion:
         except BaseException:
             self.release()
             raise
+
+    @classmethod
+    def for_region(cls, ctx: moderngl.Context, frames: np.ndarray, fps: float,
+                   region_mask: np.ndarray, period_seconds: float = 2.0, speed: float = 1.0,
+                   seed: int = 0) -> "FlowRegion":
+        """A gallery region in ``mode = "flow"``: the clip flows where it moves inside
+        ``region_mask`` (bool H x W at the clip's size), along its own measured flow; the rest
+        of the region shows the clip's still picture. Raises :class:`UserError` where nothing
+        streams in the region."""
+        period = max(int(round(2.0 * fps)), int(round(period_seconds * fps)))
+        return cls(ctx, frames, prepare(frames, period, speed, within=region_mask).plan, seed)
 
     @property
     def frame_index(self) -> int:
