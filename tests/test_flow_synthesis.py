@@ -3,6 +3,7 @@ detail, pops, no repeat, still banks; the controller bending the flow per frame;
 from __future__ import annotations
 
 import sys
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -179,3 +180,19 @@ def test_speed_scales_the_flow_and_a_given_mask_keeps_the_rest_still(context, ri
     still = planned.plan.background
     rest = ~cv2.dilate(half.astype(np.uint8), np.ones((5, 5))).astype(bool)
     assert np.abs(frames[:, rest].astype(np.int16) - still[rest]).max() == 0
+
+
+def test_the_stick_points_where_the_water_goes(context, river, prepared):
+    """Stick down (image y), trigger half pressed: the river turns to flow down, 1.5x as fast."""
+    with FlowRegion(context.ctx, river, prepared.plan) as region:
+        steering = SimpleNamespace(vector=(0.0, 1.0), jump_rate=0.5)
+        control = FlowControl.from_steering(steering, region.direction_deg)
+        assert control.speed == pytest.approx(1.5)
+        assert region.direction_deg + control.rotation_deg == pytest.approx(90.0)
+        frames = np.stack(list(render_frames(region, 60, lambda t: control)))
+    got = measure.motion(frames, measure.eroded(prepared.plan.mask, 6))
+    assert measure.angle_between(got["direction_deg"], 90.0) < 20
+    released = FlowControl.from_steering(SimpleNamespace(vector=None, jump_rate=0.0), 0.0)
+    assert released == FlowControl()
+    half = FlowControl.from_steering(SimpleNamespace(vector=(0.0, -0.5), jump_rate=0.0), 0.0)
+    assert half.rotation_deg == pytest.approx(-45.0)  # half pushed: half the turn

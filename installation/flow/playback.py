@@ -9,6 +9,7 @@ region's frame.
 """
 from __future__ import annotations
 
+import math
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Callable, Iterator
@@ -16,6 +17,7 @@ from typing import Callable, Iterator
 import moderngl
 import numpy as np
 
+from installation.flow.field import flow_summary, shrink_mask
 from installation.flow.phases import MAX_SPEED_GAIN, FlowPlan, PhaseClock, source_picture
 from installation.flow.plan import prepare
 from render.flow_advect import FlowAdvect
@@ -29,6 +31,23 @@ class FlowControl:
 
     speed: float = 1.0
     rotation_deg: float = 0.0
+
+    @classmethod
+    def from_steering(cls, steering, flow_direction_deg: float) -> "FlowControl":
+        """The controller's :class:`~installation.controllers.mapping.Steering` as a bend: the
+        stick points where the water should go (the field turns from ``flow_direction_deg``
+        towards the stick's direction, by as much as the stick is pushed), the trigger
+        (``jump_rate``, 0 .. 1) speeds it up to MAX_SPEED_GAIN. A released stick leaves the flow
+        as planned."""
+        speed = 1.0 + min(max(float(steering.jump_rate), 0.0), 1.0) * (MAX_SPEED_GAIN - 1.0)
+        if steering.vector is None:
+            return cls(speed=speed)
+        x, y = steering.vector
+        push = min(1.0, math.hypot(x, y))
+        if push == 0.0:
+            return cls(speed=speed)
+        turn = (math.degrees(math.atan2(y, x)) - flow_direction_deg + 180.0) % 360.0 - 180.0
+        return cls(speed=speed, rotation_deg=turn * push)
 
 
 class FlowRegion:
@@ -46,6 +65,8 @@ class FlowRegion:
         self.plan = plan
         self._frames = frames
         self.clock = PhaseClock(plan.period, len(frames), seed)
+        inside = shrink_mask(plan.mask, plan.field.shape[:2])
+        self.direction_deg = flow_summary(plan.field[inside])["direction_deg"]  # the stick's 0
         self.gl = FlowAdvect(ctx, plan.size, plan.field, plan.mask.astype(np.float32),
                              plan.background, plan.margin)
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="flow-source")
