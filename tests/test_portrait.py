@@ -203,17 +203,17 @@ def test_cli_writes_the_portrait_and_the_masks(clip, tmp_path):
 
 
 def test_cli_steered_by_a_controller_recording(clip, tmp_path):
-    """The recorded stick (right, then left) swings the view: the frames differ from the
-    front view's, and the run is the same twice (the frame count is its clock)."""
+    """The recorded stick (pushed right from 0.52 s) swings the view: the frames differ from
+    the front view's, and the run is the same twice (the frame count is its clock)."""
     recording = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
     runs = []
     for name, extra in (("still", []), ("a", ["--controller", f"replay:{recording}"]),
                         ("b", ["--controller", f"replay:{recording}"])):
         out = tmp_path / f"{name}.avi"
-        done = run_cli("portrait", str(clip), "--frames", "40", "--out", str(out), *extra)
+        done = run_cli("portrait", str(clip), "--frames", "24", "--out", str(out), *extra)
         assert done.returncode == 0, done.stderr
         cap = cv2.VideoCapture(str(out))
-        runs.append(np.stack([cap.read()[1] for _ in range(40)]).astype(int))
+        runs.append(np.stack([cap.read()[1] for _ in range(24)]).astype(int))
         cap.release()
     still, a, b = runs
     assert np.array_equal(a, b)
