@@ -217,7 +217,8 @@ def test_cli_steered_by_a_controller_recording(clip, tmp_path):
         cap.release()
     still, a, b = runs
     assert np.array_equal(a, b)
-    assert np.abs(a - still).mean() > 2
+    assert np.array_equal(a[:12], still[:12])  # the stick at rest until 0.52 s
+    assert np.abs(a[-4:] - still[-4:]).mean() > 4
 
 
 def no_depth_clip(root) -> str:
