@@ -69,11 +69,11 @@ def _silhouette(shape: str, w: int, h: int, cx: float, cy: float, s: float) -> n
 
 
 def variant_scene(seed: int, size: tuple[int, int], shape: str, near: float, far: float,
-                  hole: int, frames: int = 5):
-    """A subject of ``shape`` at ``near`` mm, relief 8 cm, moving sideways, over a slanted
-    textured wall at ``far`` mm; stereo's holes: the ``hole``-pixel strip left of the subject
-    (80% of it), half of the edge pixels, speckles. Colours: two random tints at least 50
-    levels apart, noise, JPEG at quality 75."""
+                  hole: int, frames: int = 5, scale: float = 0.7):
+    """A subject of ``shape`` (``scale`` of the picture's height), at ``near`` mm, relief 8 cm,
+    moving sideways, over a slanted textured wall at ``far`` mm; stereo's holes: the
+    ``hole``-pixel strip left of the subject (80% of it), half of the edge pixels, speckles.
+    Colours: two random tints at least 50 levels apart, noise, JPEG at quality 75."""
     rng = np.random.default_rng(seed)
     w, h = size
     tint_bg = rng.uniform(30, 220, 3)
@@ -87,7 +87,7 @@ def variant_scene(seed: int, size: tuple[int, int], shape: str, near: float, far
     colours, depths, truths = [], [], []
     for t in range(frames):
         cx, cy = w * (0.5 + 0.08 * np.sin(0.7 * t + seed)), 0.55 * h
-        inside = _silhouette(shape, w, h, cx, cy, 0.7 * h)
+        inside = _silhouette(shape, w, h, cx, cy, scale * h)
         colour = background.copy()
         colour[inside] = np.roll(skin, int(cx - w / 2), axis=1)[inside]
         colour = np.clip(colour + rng.normal(0, 3, colour.shape), 0, 255).astype(np.uint8)
@@ -110,14 +110,15 @@ def variant_scene(seed: int, size: tuple[int, int], shape: str, near: float, far
     return colours, depths, truths
 
 
-@pytest.mark.parametrize("seed, size, shape, near, far, hole", [
-    (11, (320, 240), "figure", 1200, 3000, 8),
-    (12, (200, 150), "ellipse", 900, 2500, 5),
-    (13, (400, 224), "star", 1600, 4200, 14),
-    (14, (240, 240), "figure", 700, 1600, 18),
+@pytest.mark.parametrize("seed, size, shape, near, far, hole, scale", [
+    (11, (320, 240), "figure", 1200, 3000, 8, 0.7),
+    (12, (200, 150), "ellipse", 900, 2500, 5, 0.7),
+    (13, (400, 224), "star", 1600, 4200, 14, 0.9),
+    (14, (240, 240), "figure", 700, 1600, 18, 1.1),
+    (15, (320, 240), "ellipse", 1500, 3500, 6, 0.15),  # under 1% of the picture
 ])
-def test_variant_scenes(seed, size, shape, near, far, hole):
-    colours, depths, truths = variant_scene(seed, size, shape, near, far, hole)
+def test_variant_scenes(seed, size, shape, near, far, hole, scale):
+    colours, depths, truths = variant_scene(seed, size, shape, near, far, hole, scale=scale)
     assert_acceptable(depth_mattes(colours, depths), truths, f"{shape} {size} hole {hole}")
 
 

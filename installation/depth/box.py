@@ -12,7 +12,7 @@ import numpy as np
 
 MIN_MM, MAX_MM = 200, 20_000  # what the OAK's stereo reports at all
 BIN_RATIO = 1.02  # log bins: each 2% farther than the last
-MIN_SHARE = 0.02  # a hump must hold this share of the picture's pixels to be a subject
+MIN_SHARE = 0.005  # a hump must hold this share of the picture's pixels to be a subject
 VALLEY_SPLIT = 0.3  # humps are separate bodies where the valley falls below this of the lower
 
 _EDGES = np.exp(np.arange(np.log(MIN_MM), np.log(MAX_MM) + np.log(BIN_RATIO), np.log(BIN_RATIO)))
