@@ -163,3 +163,27 @@ def test_positions_follow_the_shown_frames_velocity(model):
     p = np.array(pos)
     assert (p[:, 0] + e[:, 0] >= 0).all() and (p[:, 0] + e[:, 2] <= 500).all()
     assert (p[:, 1] + e[:, 1] >= 0).all() and (p[:, 1] + e[:, 3] <= 400).all()
+
+
+def test_stick_magnitude_gates_speed(model):
+    """A gently pushed stick plays slower frames than a fully pushed one, the same way: asked
+    the way the clip's slow frames head, it slows down and keeps the direction."""
+    v = model.velocity[model.present]
+    speed = np.linalg.norm(v, axis=1)
+    slow = v[(speed > 0.1 * np.median(speed)) & (speed < 0.6 * np.median(speed))]
+    assert len(slow) > 10, "the fixture has slow stretches"
+    mean = slow.mean(axis=0)
+    u = mean / np.linalg.norm(mean)
+    speeds, heading = {}, {}
+    for mag in (1.0, 0.3):
+        player = SpritePlayer(model, (2400, 2400), seed=1)
+        pilot = Pilot(player, seed=1)
+        pos = [player.pos.copy()]
+        for _ in range(240):
+            pos.append(np.array(player.advance(pilot.want(mag * u)).pos))
+        steps = np.diff(np.array(pos[45:]), axis=0)
+        speeds[mag] = np.linalg.norm(steps, axis=1).mean()
+        total = steps.sum(axis=0)
+        heading[mag] = float(total @ u / np.linalg.norm(total))
+    assert speeds[0.3] < 0.75 * speeds[1.0], speeds
+    assert heading[0.3] > 0.8 and heading[1.0] > 0.8, heading

@@ -50,9 +50,9 @@ def analyze_sprite(clip: SpriteClip, params: TextureParams,
                    directions: int = DEFAULT_DIRECTIONS,
                    direction_weight: float = DIRECTION_WEIGHT,
                    progress: Progress | None = None) -> SpriteModel:
-    """Distances, costs and the K + 2 tables of ``clip``'s repertoire."""
+    """Distances, costs and the 2K + 2 tables of ``clip``'s repertoire."""
     report = progress or (lambda stage, done, total: None)
-    total = directions + 4
+    total = 2 * directions + 4
     present = clip.repertoire_present()
     need = 2 * params.taps + params.min_gap + 2
     if int(clip.present.sum()) < need:

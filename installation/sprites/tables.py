@@ -1,15 +1,16 @@
-"""Future-cost tables of a sprite: free play, K directions and stillness, blended per frame.
+"""Future-cost tables of a sprite: free play, stillness and K directions at two paces, blended
+per frame.
 
 The animation cost of landing on frame j while the wanted direction is u is the paper's
 ``alpha C + beta angle(v_j, u)``: the texture core's direction term (``direction_penalty``)
 added to C^p before the future cost is solved. One table per direction u_k = 2 pi k / K, solved
 once; a wanted direction between two of them blends the two nearest tables linearly in angle,
-so the sprite turns smoothly rather than in K steps. A third table prefers slow frames
-(penalty growing with speed): the stick's magnitude blends it in, so a half-pushed stick gives
-slower frames, or more still ones where the clip has them. The other way round, a direction
-table charges frames slower than the clip's median speed a little (up to ``SLOW_WEIGHT``):
-the direction term alone finds a slow frame heading the right way as good as a fast one, and a
-fully pushed stick should get the clip's real pace.
+so the sprite turns smoothly rather than in K steps. The stick's magnitude gates the pace: each
+direction has a full-pace table, which charges frames slower than the clip's median speed a
+little (up to ``SLOW_WEIGHT``: the angle term alone finds a slow frame heading the right way as
+good as a fast one), and a gentle one, which charges frames faster than half the median speed
+(so slow frames, or still ones, heading that way); the magnitude blends the two. A still table
+(penalty growing with speed) serves a wanted vector of zero.
 
 The tables are solved by the core's policy iteration with a sweep over each frame's candidate
 jumps only (:mod:`installation.sprites.sprite_distance`).
@@ -28,8 +29,11 @@ from installation.texture.steering import direction_penalty
 
 DEFAULT_DIRECTIONS = 16
 DIRECTION_WEIGHT = 6.0  # beta, in mean costs per (angle / pi)
-STILL_WEIGHT = 3.0  # the still table's penalty per median speed, in mean costs
+STILL_WEIGHT = 8.0  # the still table's penalty per median speed, in mean costs
+GENTLE_WEIGHT = 2.0  # a gentle table's, per median speed above GENTLE_SPEED: less than the
+# angle term's, so a gentle push picks slow frames that head its way, never ones that do not
 SLOW_WEIGHT = 1.0  # a direction table's penalty on a still frame, in mean costs (see below)
+GENTLE_SPEED = 0.5  # a gentle table charges frames faster than this share of the median speed
 
 
 def sparse_sweep(costs: SpriteCosts, penalty: np.ndarray):
@@ -88,7 +92,7 @@ class Table:
 
 
 class SpriteTables:
-    """The free, still and K direction tables of one repertoire."""
+    """The free and still tables and the 2K direction tables of one repertoire."""
 
     def __init__(self, costs: SpriteCosts, velocity: np.ndarray, segments, alpha: float,
                  directions: int = DEFAULT_DIRECTIONS, direction_weight: float = DIRECTION_WEIGHT,
@@ -115,10 +119,13 @@ class SpriteTables:
         zero = np.zeros(costs.frames)
         self.free = solve(zero)
         self.still = solve(still_weight * costs.unit * speed / max(median, 1e-9))
-        slow = SLOW_WEIGHT * costs.unit * np.clip(1.0 - speed / max(median, 1e-9), 0.0, 1.0)
-        self.by_direction = [solve(slow + direction_penalty(self.velocity, self.direction(k),
-                                                            direction_weight, costs.unit))
-                             for k in range(directions)]
+        relative = speed / max(median, 1e-9)
+        too_slow = SLOW_WEIGHT * costs.unit * np.clip(1.0 - relative, 0.0, 1.0)
+        too_fast = GENTLE_WEIGHT * costs.unit * np.clip(relative - GENTLE_SPEED, 0.0, None)
+        angle = [direction_penalty(self.velocity, self.direction(k), direction_weight,
+                                   costs.unit) for k in range(directions)]
+        self.by_direction = [solve(too_slow + a) for a in angle]
+        self.gentle = [solve(too_fast + a) for a in angle]
 
     def direction(self, k: int) -> tuple[float, float]:
         a = 2 * math.pi * k / self.directions
@@ -127,18 +134,17 @@ class SpriteTables:
     def blend(self, u: tuple[float, float] | None, magnitude: float = 1.0
               ) -> list[tuple[float, Table]]:
         """(weight, table) pairs for a wanted direction ``u`` (None: free play) at stick
-        magnitude 0..1: the two nearest directions, linearly in angle, times the magnitude,
-        and the still table for the rest."""
+        magnitude 0..1: the two nearest directions, linearly in angle, each its full-pace
+        table times the magnitude and its gentle table for the rest."""
         if u is None:
             return [(1.0, self.free)]
         pos = (math.atan2(u[1], u[0]) / (2 * math.pi) * self.directions) % self.directions
         k0 = int(math.floor(pos)) % self.directions
         f = pos - math.floor(pos)
         m = min(max(magnitude, 0.0), 1.0)
-        out = [(m * (1 - f), self.by_direction[k0]),
-               (m * f, self.by_direction[(k0 + 1) % self.directions])]
-        if m < 1.0:
-            out.append((1.0 - m, self.still))
+        k1 = (k0 + 1) % self.directions
+        out = [(m * (1 - f), self.by_direction[k0]), (m * f, self.by_direction[k1]),
+               ((1 - m) * (1 - f), self.gentle[k0]), ((1 - m) * f, self.gentle[k1])]
         return [(w, t) for w, t in out if w > 0]
 
     def landing(self, blend: list[tuple[float, Table]], dst: np.ndarray) -> np.ndarray:
