@@ -127,8 +127,9 @@ def test_blend_interpolates_the_two_nearest_directions(model):
     blend = t.blend((math.cos(a), math.sin(a)), 1.0)
     assert [w for w, _ in blend] == pytest.approx([0.75, 0.25])
     assert blend[0][1] is t.by_direction[3] and blend[1][1] is t.by_direction[4]
-    half = t.blend((1.0, 0.0), 0.5)
-    assert [w for w, _ in half] == pytest.approx([0.5, 0.5]) and half[-1][1] is t.still
+    half = t.blend((1.0, 0.0), 0.4)  # the magnitude shares between full pace and gentle
+    assert [w for w, _ in half] == pytest.approx([0.4, 0.6])
+    assert half[0][1] is t.by_direction[0] and half[1][1] is t.gentle[0]
     assert t.blend(None) == [(1.0, t.free)]
 
 
