@@ -22,7 +22,7 @@ from .frame_cache import FrameCache, FrameKey
 from .gl_owner import GLOwner
 from .programs import build_program, set_uniforms
 
-DETAIL_LOD = 3.0  # the local mean the blend keeps detail around: 8-pixel mip level
+MEAN_SHRINK = 8  # the local mean the blend keeps detail around: 8 x 8 pixel boxes
 
 
 def control_matrix(speed: float = 1.0, rotation_deg: float = 0.0) -> tuple[float, ...]:
@@ -67,8 +67,8 @@ class FlowAdvect(GLOwner):
                                                                       cv2.COLOR_BGR2RGBA), "f1")
             padded = (w + 2 * self.margin, h + 2 * self.margin)
             self._sources = [self._texture(padded, 4, None, "f1") for _ in range(2)]
-            for source in self._sources:
-                source.filter = moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR
+            self._mean_size = tuple(-(-side // MEAN_SHRINK) for side in padded)
+            self._means = [self._texture(self._mean_size, 4, None, "f1") for _ in range(2)]
             self._maps = [self._texture((w, h), 4, None, "f4") for _ in range(2)]
             self._map_fbos = [self._own(ctx.framebuffer(color_attachments=[m]))
                               for m in self._maps]
@@ -76,7 +76,7 @@ class FlowAdvect(GLOwner):
             self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output]))
             self._pbo = self._own(ctx.buffer(reserve=w * h * 4))
             units = dict(u_maps=0, u_field=1, u_source0=2, u_source1=3, u_mask=4,
-                         u_background=5, u_size=(float(w), float(h)))
+                         u_background=5, u_mean0=6, u_mean1=7, u_size=(float(w), float(h)))
             self._advect = self._program(*shaders[0], units)
             self._blend = self._program(*shaders[1], units)
             self._readback = np.empty((h, w, 4), np.uint8)
@@ -111,9 +111,11 @@ class FlowAdvect(GLOwner):
         if picture.shape != expected or picture.dtype != np.uint8:
             raise ValueError(f"a flow source is {picture.dtype} {picture.shape}; expected uint8 "
                              f"{expected}")
-        texture = self._sources[phase]
-        texture.write(cv2.cvtColor(picture, cv2.COLOR_BGR2RGBA))
-        texture.build_mipmaps()
+        rgba = cv2.cvtColor(picture, cv2.COLOR_BGR2RGBA)
+        self._sources[phase].write(rgba)
+        # box means, read linearly: a mip level's trilinear mean for a fraction of its cost
+        # (no mipmaps to build at each restart, one bilinear read of a small texture)
+        self._means[phase].write(cv2.resize(rgba, self._mean_size, interpolation=cv2.INTER_AREA))
 
     def restart(self, phases: tuple[bool, bool]) -> None:
         """Give the chosen phases the identity map now (each pixel reads its own place)."""
@@ -127,8 +129,7 @@ class FlowAdvect(GLOwner):
     def draw(self, weights: tuple[float, float]) -> None:
         """Blend the phases into :attr:`output` with their current maps."""
         program, vao = self._blend
-        set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)),
-                     u_lod=DETAIL_LOD)
+        set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)))
         self._bind()
         self._fbo.use()
         self._fbo.viewport = (0, 0, *self.size)
@@ -152,7 +153,7 @@ class FlowAdvect(GLOwner):
 
     def _bind(self) -> None:
         for unit, texture in enumerate((self._maps[self._current], self._field, *self._sources,
-                                        self._mask, self._background)):
+                                        self._mask, self._background, *self._means)):
             texture.use(unit)
 
     def read(self) -> np.ndarray:

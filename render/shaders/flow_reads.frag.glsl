@@ -9,9 +9,10 @@ uniform sampler2D u_source0;
 uniform sampler2D u_source1;
 uniform sampler2D u_mask;
 uniform sampler2D u_background;
+uniform sampler2D u_mean0;
+uniform sampler2D u_mean1;
 uniform vec2 u_size;
 uniform float u_margin;
-uniform float u_lod;
 
 out vec4 f_color;
 
@@ -23,8 +24,8 @@ void main() {
 #else
     vec4 map = texelFetch(u_maps, px, 0);
     vec2 at = (gl_FragCoord.xy + u_margin) / (u_size + 2.0 * u_margin);  // identity maps' reads
-    vec3 sum = map.rgb + textureLod(u_source0, at, 0.0).rgb + textureLod(u_source1, at, 0.0).rgb
-             + textureLod(u_source0, at, u_lod).rgb + textureLod(u_source1, at, u_lod).rgb
+    vec3 sum = map.rgb + texture(u_source0, at).rgb + texture(u_source1, at).rgb
+             + texture(u_mean0, at).rgb + texture(u_mean1, at).rgb
              + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0).rgb;
     f_color = vec4(sum, 1.0);
 #endif
