@@ -104,8 +104,12 @@ def run_flow(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     if args.sequence_out:
-        write_json(args.sequence_out, sequence_document(prepared, restarts, clip.fps,
-                                                        args.frames, args.seed))
+        try:
+            write_json(args.sequence_out, sequence_document(prepared, restarts, clip.fps,
+                                                            args.frames, args.seed))
+        except OSError as exc:
+            raise UserError(f"--sequence-out {args.sequence_out}: cannot write there "
+                            f"({exc.strerror or exc})") from None
     if len(checked) >= CHECK_FRAMES:
         report_acceptance(frames, np.stack(checked), prepared, clip.fps)
     else:
