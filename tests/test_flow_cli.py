@@ -11,6 +11,7 @@ import pytest
 
 from capture import load_clip
 from helpers import ROOT, run_cli
+from installation.cli import build_parser
 from installation.flow import measure
 
 sys.path.insert(0, str(ROOT / "fixtures"))
@@ -108,3 +109,21 @@ def test_a_mask_of_the_wrong_size_or_empty(clip, tmp_path):
 def test_a_period_under_two_seconds(clip):
     _one_line_error(run_cli("flow", str(clip), "--frames", "5", "--period", "1.5"),
                     "--period", "at least 2")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("--frames", "0"), ("--frames", "out of range")),
+    (("--frames", "5", "--speed", "nan"), ("--speed", "not a finite number")),
+    (("--frames", "5", "--speed", "0"), ("--speed", "greater than 0")),
+    (("--frames", "5", "--speed", "1e9"), ("--speed", "out of range")),
+    (("--frames", "5", "--period", "inf"), ("--period", "not a finite number")),
+    (("--frames", "5", "--seed", "-1"), ("--seed", "out of range")),
+])
+def test_numeric_options_are_refused_by_the_parser(capsys, argv, words):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["flow", "clip.mkv", *argv])
+    assert exc.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1
+    for word in words:
+        assert word in lines[0], lines[0]
