@@ -188,3 +188,12 @@ def test_stick_magnitude_gates_speed(model):
         heading[mag] = float(total @ u / np.linalg.norm(total))
     assert speeds[0.3] < 0.75 * speeds[1.0], speeds
     assert heading[0.3] > 0.8 and heading[1.0] > 0.8, heading
+
+
+def test_frames_cut_by_the_picture_edge_are_never_shown(fish):
+    frames, masks, _ = fish
+    cut = [m.copy() for m in masks]
+    for i in (30, 31, 32):  # the subject reaches the right edge in these frames
+        cut[i][60, -3:] = True
+    clip = extract_sprites(frames, cut, 30.0)
+    assert not clip.present[[30, 31, 32]].any() and clip.present[[29, 33]].all()

@@ -105,12 +105,15 @@ def smooth_velocity(centroid: np.ndarray, sigma: float = VELOCITY_SIGMA) -> np.n
 def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
                     mirror: bool = False, what: str = "the clip") -> SpriteClip:
     """The sprites of ``frames`` under ``masks`` (bool, one per frame). Frames whose matte is
-    empty are absent: never shown, their centroid interpolated. Raises :class:`UserError`
-    "no sprite found" when no frame has one, or the matte covers most of the picture."""
+    empty are absent: never shown, their centroid interpolated; so are frames whose matte
+    touches the picture's edge while others do not (the subject is cut off there: its crop is
+    not the whole sprite and its centroid is off). Raises :class:`UserError` "no sprite found"
+    when no frame has one, or the matte covers most of the picture."""
     n, h, w = frames.shape[:3]
     crops, origin = [], np.zeros((n, 2), int)
     centroid, present = np.zeros((n, 2)), np.zeros(n, bool)
     covered = 0.0
+    cut = np.zeros(n, bool)
     for i in range(n):
         m = np.asarray(masks[i], bool)
         area = int(m.sum())
@@ -120,6 +123,7 @@ def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
             continue
         ys, xs = np.nonzero(m)
         centroid[i] = (xs.mean(), ys.mean())
+        cut[i] = xs.min() == 0 or ys.min() == 0 or xs.max() == w - 1 or ys.max() == h - 1
         x0, y0 = max(xs.min() - PAD, 0), max(ys.min() - PAD, 0)
         x1, y1 = min(xs.max() + PAD + 1, w), min(ys.max() + PAD + 1, h)
         alpha = cv2.GaussianBlur(m[y0:y1, x0:x1].astype(np.float32), (0, 0), EDGE_SOFTNESS)
@@ -133,6 +137,8 @@ def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
     if covered > MAX_COVER:
         raise UserError(f"no sprite found: the matte of {what} covers {covered:.0%} of a frame; "
                         f"the camera must stay still while one subject moves (or give masks)")
+    if (present & ~cut).any():
+        present &= ~cut
     idx = np.arange(n)
     for c in range(2):
         centroid[~present, c] = np.interp(idx[~present], idx[present], centroid[present, c])
