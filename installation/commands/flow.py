@@ -162,7 +162,8 @@ def register(sub) -> None:
     p.add_argument("--period", type=number(float, 2, 600), default=2.0, metavar="SECONDS",
                    help="each phase's life: a new source frame of the clip starts flowing "
                         "every half period (the output never loops)")
-    p.add_argument("--seed", type=rng_seed, default=0, help="random seed of the source frames")
+    p.add_argument("--seed", type=rng_seed, default=0, metavar="S",
+                   help="random seed of the source frames")
     p.add_argument("--out", metavar="VIDEO", help="write the output (.avi, .mp4, .mkv)")
     p.add_argument("--sequence-out", metavar="SEQ.json",
                    help="write what reproduces the output: fps, frames, seed, period, the "
