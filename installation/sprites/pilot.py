@@ -9,7 +9,10 @@ from installation.sprites.sprite_player import SpritePlayer
 from installation.sprites.steer import Wander, away_from_others, bend_at_walls, toward
 
 WALL_MARGIN = 1.0  # the walls bend the direction from this many sprite radii away
-SLOW_RADIUS = 2.0  # a target slows the sprite from this many sprite radii away
+SLOW_RADIUS = 2.0  # a target slows the sprite from this many sprite radii away ...
+SETTLE_RADIUS = 0.5  # ... and within this many it settles (asks for stillness) until it has
+# drifted twice as far: aiming at a point it sits on would flip the direction every frame,
+# and the sprite would jump every frame after it
 
 
 class Pilot:
@@ -20,6 +23,8 @@ class Pilot:
         radius = player.model.radius
         self.margin = max(WALL_MARGIN * radius, 8.0)
         self.slow_radius = SLOW_RADIUS * radius
+        self.settle_radius = SETTLE_RADIUS * radius
+        self.settled = False
 
     def want(self, stick: tuple[float, float] | None, others=None) -> np.ndarray:
         """The wanted vector for the next frame; ``stick`` is the controller's (x right,
@@ -29,7 +34,10 @@ class Pilot:
         if stick is not None:
             want = np.array(stick, np.float64)
         elif self.target is not None:
-            want = toward(pos, self.target, self.slow_radius)
+            dist = float(np.hypot(*(self.target - pos)))
+            limit = self.settle_radius * (2.0 if self.settled else 1.0)
+            self.settled = dist < limit
+            want = np.zeros(2) if self.settled else toward(pos, self.target, self.slow_radius)
         else:
             want = self.wander()
         if others is not None and len(others[0]):
