@@ -11,7 +11,7 @@ from installation.sprites.extract import SpriteClip
 from installation.sprites.sprite_distance import SpriteCosts, aligned_features, transition_costs
 from installation.sprites.tables import DEFAULT_DIRECTIONS, DIRECTION_WEIGHT, SpriteTables
 from installation.texture.analysis import TextureParams
-from installation.texture.probabilities import sigma_from_mean
+from installation.texture.probabilities import choose_sigma
 
 Progress = Callable[[str, int, int], None]
 
@@ -75,10 +75,8 @@ def analyze_sprite(clip: SpriteClip, params: TextureParams,
     if not np.isfinite(tables.free.min_cost[present]).any():
         raise UserError("the sprite never comes back to a pose it had before, so it cannot "
                         "play on; record a longer clip of the subject moving about")
-    finite = costs.cost[np.isfinite(costs.cost) & (costs.cost > 0)]
-    mean = float(finite.mean()) if finite.size else None
-    sigma = params.sigma if params.sigma is not None else sigma_from_mean(
-        mean, params.sigma_multiple, params.p)
+    sigma = params.sigma if params.sigma is not None else choose_sigma(
+        costs.cost, params.sigma_multiple, params.p)
     report("done", total, total)
     return SpriteModel(clip=clip, costs=costs, tables=tables, velocity=velocity,
                        extents=clip.extents(), present=present, sigma=sigma)

@@ -19,6 +19,7 @@ import numpy as np
 from installation.sprites.extract import SpriteClip
 from installation.texture.distance import (apply_transition_rules, filter_dynamics,
                                            pairwise_distances)
+from installation.texture.control import mean_cost
 from installation.texture.features import downsample_factor
 
 FEATURE_WIDTH = 32  # a sprite's window is a small part of a frame: this much is enough to match
@@ -113,7 +114,6 @@ def transition_costs(features: np.ndarray, segments: list[tuple[int, int]],
     c = np.concatenate([np.where(has_succ, 0.0, np.inf)[:, None],
                         np.take_along_axis(jumps, pick, axis=1)], axis=1).astype(np.float64)
     cost_p = np.power(c, p)
-    finite = cost_p[np.isfinite(cost_p) & (cost_p > 0)]
-    unit = float(finite.mean()) if finite.size else 1.0
+    unit = mean_cost(cost_p)
     cost_p[:, 1:] += jump_cost * unit
     return SpriteCosts(dst=dst, cost_p=cost_p, cost=c, step=step, unit=unit)
