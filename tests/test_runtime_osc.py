@@ -18,7 +18,7 @@ from installation.runtime.config import ConfigError, parse_config
 from installation.runtime.osc import OscInput, OscLink, OscOutput
 from installation.runtime.status import StatusBoard
 from installation.runtime.web_actions import QUEUE_SIZE
-from helpers import ROOT
+from helpers import ROOT, run_cli
 from web_helpers import OscReceiver, wait_for
 
 
@@ -209,3 +209,22 @@ def test_a_port_in_use_and_an_unknown_host_name_the_key():
         first.close()
     with pytest.raises(ValueError, match=r'^osc.send: "no-such-host.invalid:9001": cannot find'):
         OscOutput(["no-such-host.invalid:9001"])
+
+
+def test_run_with_the_osc_port_taken_is_one_line(tmp_path, fixture_clips):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        config = tmp_path / "gallery.toml"
+        config.write_text(
+            f'[camera]\nsource = "replay:{fixture_clips["pendulum"]}"\n'
+            f'[library]\nstore = "{tmp_path / "library"}"\n'
+            f'[display]\noutput = "headless"\nsize = [160, 120]\n'
+            f'[controller]\ndevice = "none"\n[status]\nlisten = "127.0.0.1:0"\n'
+            f'[logging]\npath = "{tmp_path / "log.jsonl"}"\n'
+            f'[osc]\nlisten = "127.0.0.1:{port}"\n')
+        done = run_cli("run", "--config", str(config), "--seconds", "5")
+    assert done.returncode == 2, done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith(f'installation run: error: osc.listen = "127.0.0.1:{port}": cannot '
+                           "listen there") and "Traceback" not in done.stderr
