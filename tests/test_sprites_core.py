@@ -44,11 +44,11 @@ def test_extraction_and_mirroring(fish):
     clip = extract_sprites(frames, masks, 30.0, mirror=True)
     n = len(frames)
     assert clip.frames == 2 * n and clip.segments() == [(0, n), (n, 2 * n)]
-    assert np.allclose(clip.centroid, truth["centroid"])
+    # the core centroid lies on the matte, and its velocity follows the body's true one
+    assert all(masks[i][int(round(y)), int(round(x))] for i, (x, y) in enumerate(clip.centroid))
     v = clip.repertoire_velocity()
     assert np.allclose(v[n:, 0], -v[:n, 0]) and np.allclose(v[n:, 1], v[:n, 1])
-    # the smoothed centroid velocity follows the body's true velocity
-    assert np.median(np.linalg.norm(v[:n] - np.array(truth["velocity"]), axis=1)) < 0.6
+    assert np.median(np.linalg.norm(v[:n] - np.array(truth["velocity"]), axis=1)) < 0.4
     for r in (3, 77):
         crop, flipped = clip.crop(r), clip.crop(n + r)
         assert (flipped == crop[:, ::-1]).all()

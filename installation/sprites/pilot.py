@@ -8,7 +8,7 @@ import numpy as np
 from installation.sprites.sprite_player import SpritePlayer
 from installation.sprites.steer import Wander, away_from_others, bend_at_walls, toward
 
-WALL_MARGIN = 1.0  # the walls bend the direction from this many sprite radii away
+WALL_MARGIN = 0.6  # the walls bend the direction from this many sprite radii away
 SLOW_RADIUS = 2.0  # a target slows the sprite from this many sprite radii away ...
 SETTLE_RADIUS = 0.5  # ... and within this many it settles (asks for stillness) until it has
 # drifted twice as far: aiming at a point it sits on would flip the direction every frame,
