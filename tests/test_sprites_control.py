@@ -86,14 +86,15 @@ def test_pushed_right_stays_inside_near_the_right_wall(clip, tmp_path):
     doc = play(clip, tmp_path, "--frames", str(int(seconds * FPS)), "--size", "640x480",
                "--controller", spec)
     pos = np.array(doc["positions"])
-    masks_dir = clip[1]
     import cv2
+
+    from installation.sprites.extract import core_centroid
     sizes = {}
-    for f in set(doc["frames"]):
-        m = cv2.imread(str(masks_dir / f"{f:06d}.png"), cv2.IMREAD_GRAYSCALE) > 127
+    for f in set(doc["frames"]):  # how far each played frame's matte reaches from its centroid
+        m = cv2.imread(str(clip[1] / f"{f:06d}.png"), cv2.IMREAD_GRAYSCALE) > 127
         ys, xs = np.nonzero(m)
-        sizes[f] = (xs.mean() - xs.min(), ys.mean() - ys.min(), xs.max() - xs.mean(),
-                    ys.max() - ys.mean())
+        cx, cy = core_centroid(m)
+        sizes[f] = (cx - xs.min(), cy - ys.min(), xs.max() - cx, ys.max() - cy)
     reach = np.array([sizes[f] for f in doc["frames"]])
     flip = np.array(doc["mirrored"])
     left = np.where(flip, reach[:, 2], reach[:, 0])
