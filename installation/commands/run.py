@@ -33,7 +33,7 @@ def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     board = StatusBoard()
     server = StatusServer(board, config.status.listen, config.status.token)
     try:
-        print(f"status: {server.url}/status", file=sys.stderr)
+        print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
         return Gallery(config, seconds=seconds, board=board, on_frame=on_frame).run()
     finally:
         server.close()
