@@ -4,7 +4,7 @@
 
 Analysis: the fish fixture (fixtures/sprite_clip.py) of 600 and 1800 frames, mirrored (1200
 and 3600 repertoire frames), from its true mattes: extraction, centroid-aligned features,
-distances, costs and the 18 tables; its floor is the distance stage's one matrix product
+distances, costs and the 34 tables; its floor is the distance stage's one matrix product
 (X X^T of the same features) timed alone. The background matte of the same frames is timed
 beside it, against reading every frame once (the plate's floor). Control: one output frame of
 wanted vector, wall bend and candidate choice, against one exp over a candidate row (what a

@@ -7,7 +7,7 @@ is, and alpha compares the outlines. The distances are the texture core's (Gram 
 dynamics filter and the transition cost are applied per pair of stretches of the repertoire (a
 window never runs from the source frames into the flipped ones), and each frame keeps its
 cheapest jumps as candidates: the direction tables are solved on those (a few dozen per frame
-instead of all, which is what makes 3,600 frames and 17 tables quick).
+instead of all, which is what makes 3,600 frames and 34 tables quick).
 """
 from __future__ import annotations
 
