@@ -34,7 +34,7 @@ A process uses either a headless context or windows at a time: release the headl
 (mixing EGL and GLX contexts on one thread is refused with a clear error).
 """
 from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
-from .flow import FlowCache, dense_flow
+from .morph_flow import FlowCache, dense_flow
 from .frame_cache import FrameCache
 from .geometry import Placement, place
 from .outputs import Output, OutputError, PngOutput, VideoFileOutput, WindowOutput

@@ -19,7 +19,7 @@ import numpy as np
 
 from .blit import Blit
 from .context import GLContext, check_gl
-from .flow import FlowCache
+from .morph_flow import FlowCache
 from .gl_owner import GLOwner
 from .frame_cache import FrameCache, FrameKey, FrameProvider
 from .geometry import place
@@ -88,7 +88,7 @@ class Renderer(GLOwner):
     also be pushed with ``renderer.frames.upload(key, image)``. ``output_size`` defaults to the
     context's size. Until :meth:`set_regions` is called there is one region covering everything.
     ``shader`` names the pass-1 fragment shader in render/shaders (the benchmark swaps in its
-    floor); ``flow_*`` tune the morph's DIS flow (see :class:`~render.flow.FlowCache`).
+    floor); ``flow_*`` tune the morph's DIS flow (see :class:`~render.morph_flow.FlowCache`).
     """
 
     def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
