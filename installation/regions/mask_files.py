@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from installation.regions.region import Region
+from installation.regions.region import MODES, Region
 
 MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
 MAX_POINTS = 10_000  # of one polygon
@@ -19,17 +19,35 @@ MAX_POINTS = 10_000  # of one polygon
 def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
     """Regions given as masks: a comma-separated list of PNG files (white = inside), or a
     .json/.toml file ``{"regions": [{"mask": "a.png"} | {"polygon": [[x, y], ...]}, ...]}``
-    (paths relative to that file). Honoured exactly: no threshold, no morphology."""
+    (paths relative to that file). Honoured exactly: no threshold, no morphology. An entry of
+    a region file may say how its region plays: ``"mode": "texture"`` (the default) or
+    ``"flow"``."""
     path = Path(spec)
     if path.suffix.lower() in (".json", ".toml"):
         entries = _region_entries(path)
-        masks = [_entry_mask(e, path.parent, size, f"{spec}: regions[{k}]")
-                 for k, e in enumerate(entries)]
+        wheres = [f"{spec}: regions[{k}]" for k in range(len(entries))]
+        modes = [_entry_mode(e, where) for e, where in zip(entries, wheres)]
+        masks = [_entry_mask(e, path.parent, size, where) for e, where in zip(entries, wheres)]
     else:
         masks = [_png_mask(Path(p), size) for p in spec.split(",") if p]
+        modes = ["texture"] * len(masks)
     if len(masks) > MAX_REGIONS:
         raise ValueError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
-    return [Region(i + 1, m) for i, m in enumerate(masks)]
+    return [Region(i + 1, m, mode) for i, (m, mode) in enumerate(zip(masks, modes))]
+
+
+def _entry_mode(entry, where: str) -> str:
+    """How a region file's entry plays: its ``mode``, ``"texture"`` where it gives none."""
+    mode = entry.get("mode", "texture") if isinstance(entry, dict) else "texture"
+    if mode not in MODES:
+        raise ValueError(f"{where}: mode must be " + " or ".join(f'"{m}"' for m in MODES)
+                         + f", not {json.dumps(mode) if _plain(mode) else type(mode).__name__}")
+    return mode
+
+
+def _plain(value) -> bool:
+    """Whether a value is short and plain enough to quote back in a one-line message."""
+    return isinstance(value, (str, int, float, bool)) and len(str(value)) <= 40
 
 
 def _region_entries(path: Path) -> list:

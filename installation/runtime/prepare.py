@@ -3,16 +3,26 @@
 Analysis works on small frames (about 320 pixels wide) decoded once: features, velocities and
 regions are all computed at or below that size, so a 10 s 720p clip costs ~50 MB while it is
 prepared instead of ~800 MB, and the full-size pixels are decoded on demand while it plays.
+
+A region in ``mode = "flow"`` is the exception: its flow plan is made at the size the clip
+plays at (the pixels stream along the field, so the plan's masks, still picture and padding
+maps are full size), from the whole clip decoded at that size once, then dropped; only the plan
+is kept. A region where nothing streams plays as a texture instead (its texture analysis is
+made for every region anyway).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import logging
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import cv2
 import numpy as np
 
 from capture import ClipError
+from installation.errors import UserError
+from installation.flow.phases import FlowPlan
+from installation.flow.plan import prepare as prepare_flow
 from installation.regions.detect import find_regions
 from installation.regions.mask_files import regions_from_config
 from installation.regions.region import Region
@@ -25,7 +35,10 @@ from installation.texture.incremental import DENSE_LIMIT
 from installation.texture.steering import SteeringTables, target_ranges
 from installation.texture.velocity import frame_velocities
 
+log = logging.getLogger(__name__)
 ANALYSIS_WIDTH = 320
+FLOW_PERIOD_S = 2.0  # a flow region's phase period: no picture comes back within it
+FLOW_SPEED = 1.0  # a flow region streams as fast as the clip did (the controller bends it)
 
 
 @dataclass(frozen=True)
@@ -62,10 +75,11 @@ class PreparedClip:
     regions: list[RegionTexture]
     region_tables: list[SteeringTables | None]
     still: int
+    flows: dict[int, FlowPlan] = field(default_factory=dict)  # region id -> its plan (flow mode)
 
     def show(self, settings: TextureSettings, seed: int = 0) -> Show:
         size = self.store.size
-        full = [RegionTexture(Region(rt.region.id, resize_mask(rt.region.mask, size)),
+        full = [RegionTexture(replace(rt.region, mask=resize_mask(rt.region.mask, size)),
                               rt.analysis) for rt in self.regions]
         show = build_show(self.clip_id, size, self.analysis, seed=seed,
                           crossfade=settings.crossfade, transition=settings.transition,
@@ -73,6 +87,7 @@ class PreparedClip:
                           background=settings.background, steer_region=settings.steer_region)
         if show.background_still is not None:
             show.background_still = self.still
+        show.flow_plans = dict(self.flows)
         return show
 
 
@@ -120,7 +135,7 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
     if settings.regions != "none":
         small_size = (small.shape[2], small.shape[1])
         found = (find_regions(small) if settings.regions == "auto"
-                 else [Region(r.id, resize_mask(r.mask, small_size))
+                 else [replace(r, mask=resize_mask(r.mask, small_size))
                        for r in regions_from_config(settings.regions, native)])
         regions = analyze_regions(small, found, params, progress=lambda *_: beat())
         for rt in regions:
@@ -136,5 +151,33 @@ def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: Textu
     beat()
     analysis, tables, regions, region_tables = analyze_small(small, settings, native, fps,
                                                              beat=beat)
-    return PreparedClip(clip_id, FileFrames(path, size, frames=frames or len(small)), fps,
-                        analysis, tables, regions, region_tables, still_frame(small))
+    store = FileFrames(path, size, frames=frames or len(small))
+    flows = prepare_flows(store, [rt.region for rt in regions], fps, clip_id, beat)
+    return PreparedClip(clip_id, store, fps, analysis, tables, regions, region_tables,
+                        still_frame(small), flows)
+
+
+def prepare_flows(store: FrameStore, regions: list[Region], fps: float, clip_id: str,
+                  beat: Callable[[], None] = lambda: None) -> dict[int, FlowPlan]:
+    """The flow plans of the regions in ``mode = "flow"`` (masks at any size), at the store's
+    size: region id -> plan. A region where nothing streams is left out (it plays as a texture)
+    with a warning naming it."""
+    flowing = [r for r in regions if r.mode == "flow"]
+    if not flowing:
+        return {}
+    frames = np.empty((len(store), store.size[1], store.size[0], 3), np.uint8)
+    for i in range(len(store)):
+        frames[i] = store.get(i)
+        if i % 30 == 0:
+            beat()
+    period = round(max(2.0, FLOW_PERIOD_S) * fps)
+    plans = {}
+    for region in flowing:
+        try:
+            plans[region.id] = prepare_flow(frames, period, FLOW_SPEED,
+                                            within=resize_mask(region.mask, store.size)).plan
+        except UserError as exc:
+            log.warning("clip %s: region %d plays as a texture, not a flow: %s", clip_id,
+                        region.id, exc)
+        beat()
+    return plans

@@ -4,6 +4,11 @@ The gallery loop asks a show for one output frame at a time (:meth:`Show.layers`
 advances its players (the global one for the background or the whole picture, one per region)
 and says what the renderer draws. Graphs can be replaced while it plays (a live clip's analysis
 grows; loop mode toggles): a player reads its graph once per step, so a swap is atomic.
+
+A region in flow mode keeps its texture track (it plays as that texture wherever its flow does
+not run: the offline commands, a live clip, a flow that could not start), but while its flow
+runs on the GL thread (:mod:`installation.runtime.flow_layers`, which fills :attr:`Show.flowing`)
+its layer shows the flow's picture instead.
 """
 from __future__ import annotations
 
@@ -58,6 +63,9 @@ class Show:
     background_still: int | None = None  # with regions: the still frame behind them
     shown: list[int] = field(default_factory=list)
     source: object | None = None  # what the show was built from (a live clip's texture)
+    flow_plans: dict = field(default_factory=dict)  # region id -> FlowPlan: may play as a flow
+    flowing: dict = field(default_factory=dict)  # region id -> frame key of its running flow
+    steering: Steering | None = None  # the last steering given (the flows bend with it)
 
     @property
     def region_ids(self) -> list[int]:
@@ -65,10 +73,11 @@ class Show:
         return [t.region for t in self.tracks if t.region != 0]
 
     def steer(self, steering: Steering) -> None:
+        self.steering = steering
         for t in self.tracks:
             if t.tables is None or not isinstance(t.player, SteeredPlayer):
                 continue
-            if self.steer_region is None or self.steer_region == t.region:
+            if self.steers(t.region):
                 t.player.steer(steering.mode, steering.vector, steering.jump_rate)
             else:
                 t.player.steer(steering.mode, None, 0.0)
@@ -95,6 +104,10 @@ class Show:
                     t.player.graph = analysis.graph
                 t.stepper.fader.n = analysis.n
 
+    def steers(self, region: int) -> bool:
+        """Whether the controller steers ``region``."""
+        return self.steer_region is None or self.steer_region == region
+
     def steps(self) -> list[Step]:
         out = [t.step() for t in self.tracks]
         if self.background_still is not None:
@@ -105,9 +118,12 @@ class Show:
 
     def layers(self) -> list[render.RegionLayer]:
         """This output frame's layers, region 0 first. A morph's layers carry the pair where
-        their jump's fade began (:func:`layer_for`): one optical flow per jump, per region."""
-        return [layer_for(s, self.transition, region, self.clip_id)
-                for region, s in enumerate(self.steps())]
+        their jump's fade began (:func:`layer_for`): one optical flow per jump, per region. A
+        region whose flow runs shows the flow's picture."""
+        ids = ([0] if self.background_still is not None else []) + [t.region for t in self.tracks]
+        return [render.RegionLayer(index, self.flowing[rid]) if rid in self.flowing
+                else layer_for(s, self.transition, index, self.clip_id)
+                for index, (rid, s) in enumerate(zip(ids, self.steps()))]
 
 
 def build_show(clip_id: str, size: tuple[int, int], analysis: Analysis, *, seed: int = 0,
