@@ -39,6 +39,7 @@ from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
 from installation.runtime.fade import ClipFade
+from installation.runtime.flow_layers import FlowShows
 from installation.runtime.gallery_report import report
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
@@ -110,6 +111,7 @@ class Gallery:
         self._last_drawn: list[render.RegionLayer] = []
         self.osc: OscLink | None = None
         self.actions: GalleryActions | None = None  # the page's and OSC's, once running
+        self.flows = FlowShows()  # the flow regions of the shows on screen (GL thread)
 
     # --- frame pixels for the renderer -----------------------------------------------------
     def frame_for(self, clip_id: str, index: int) -> np.ndarray:
@@ -126,6 +128,7 @@ class Gallery:
         if self.loop_mode:
             show.set_loop_mode(True)
         self.show, self.show_clip, self._show_since = show, clip, now
+        self.flows.start(self.renderer, show, clip.store, seed=self.frames_drawn)
         self.board.update(clip=show.clip_id, regions=show.region_ids or [0])
         if self.osc is not None:
             self.osc.clip(show.clip_id)
@@ -297,6 +300,7 @@ class Gallery:
             if self.show is None or (due and self.fade is None):
                 self._next_attract(now)
         self._last_drawn = self._layers()
+        self.flows.tick(self.renderer, (self.show, self.fade and self.fade.old))
         self.renderer.draw(self._last_drawn)
         if self.osc is not None:
             if self.show is not None:
@@ -360,6 +364,7 @@ class Gallery:
             supervisor.start()
             stack.callback(supervisor.stop)
             stack.callback(self._close_stores)
+            stack.callback(self.flows.release)
             self.notifier.ready()
             stack.callback(self.notifier.stopping)
             return self._loop(output, supervisor, preview)
