@@ -137,6 +137,9 @@ class DisplaySection(Section):
     fit: Literal["letterbox", "crop"] = "letterbox"
     path: FilePath = Path("out/installation.avi")  # for output = "video" (a file) or "png" (a folder)
     fps: float | None = Field(None, gt=0)  # None: the clip's own rate
+    # a clip recorded with depth plays as the 3D video portrait (a surface the stick looks
+    # around); clips without depth play flat either way. Off: every clip flat
+    portrait: bool = False
 
     @field_validator("monitor", mode="before")
     @classmethod

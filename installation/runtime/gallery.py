@@ -45,6 +45,7 @@ from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
+from installation.runtime.portrait_display import PortraitDisplay
 from installation.runtime.prepare import PreparedClip, TextureSettings
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
@@ -194,6 +195,7 @@ class Gallery:
                     self.show.set_loop_mode(self.loop_mode)
         if self.show is not None:
             self.show.steer(steering)
+        self.portrait.steer(steering.vector)
         cam = self.camera
         if cam.motion_seen:
             cam.motion_seen = False
@@ -345,6 +347,9 @@ class Gallery:
                 context, source_size=self.size, output_size=tuple(cfg.display.size),
                 fit=cfg.display.fit, frame_provider=self.frame_for,
                 cache_bytes=self._cache_bytes()))
+            self.portrait = stack.enter_context(PortraitDisplay(
+                context, self.renderer, self.stores, self.fps, enabled=cfg.display.portrait,
+                fit=cfg.display.fit))
             self.closed_layers = self._closed_layers()
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
             self.controller = stack.enter_context(self._controller or open_controller(
@@ -384,8 +389,10 @@ class Gallery:
             try:
                 self.actions.run_pending(self.clock())
                 self._tick()
-                output.write(self.renderer)
-                preview.offer(self.renderer)
+                picture = self.portrait.picture(self._last_drawn if self._open else [],
+                                                self.show, self.fade)
+                output.write(picture)
+                preview.offer(picture)
                 self.frames_drawn += 1
                 if self.on_frame is not None:
                     self.on_frame(self)

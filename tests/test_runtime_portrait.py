@@ -1,0 +1,243 @@
+"""The gallery's 3D video portrait (``[display] portrait = true``): a library clip with depth
+plays as a portrait the recorded stick orbits, with real parallax, and what the output writes
+is that portrait; a clip without depth plays flat; going from a portrait clip to a flat one
+releases the portrait's GL objects; with the key off every clip plays flat."""
+from __future__ import annotations
+
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from capture import ClipLibrary, Frame, Recorder, load_clip
+from capture.depth_frames import read_depth
+from helpers import ROOT
+from installation.runtime.config import parse_config
+from installation.runtime.gallery import Gallery
+from render.portrait import orbit_matrix
+from runtime_helpers import controller_recording, gallery_config
+
+sys.path.insert(0, str(ROOT / "fixtures"))
+from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)
+
+# the gallery's camera, catalog and display run in their own threads on the wall clock
+pytestmark = pytest.mark.realtime
+
+CAMERA = ROOT / "fixtures" / "clips" / "pendulum.avi"  # 160x120: the gallery's picture size
+SIZE = (160, 120)
+DEPTH_SIZE = (240, 180)  # the depth clip is bigger: its colour and depth are scaled down
+SECONDS = 11.0
+CLIP_SECONDS = 3.0  # the two clips take turns: the portrait clip plays twice
+PERIOD, HELD = 4.0, (1.0, 2.4)  # every PERIOD seconds the stick is held right over HELD:
+# whichever turns the portrait clip plays, it is seen held off-axis and at rest
+
+
+def stick(t: float) -> dict:
+    return {"X": 255} if HELD[0] <= t % PERIOD < HELD[1] else {}
+
+
+def library_with(root, flat: bool = True):
+    """A library holding the depth fixture clip ("portrait") and, with ``flat``, a clip
+    recorded without depth ("flat")."""
+    generate_depth_clip(root, "portrait", frames=40, size=DEPTH_SIZE, seed=3)
+    if flat:
+        frames = load_clip(str(CAMERA)).frames[:40]
+        recorder = Recorder(ClipLibrary(str(root), recover=False))
+        recorder.start("flat", fps=30.0, size=SIZE, source="test")
+        for i, image in enumerate(frames):
+            recorder.write(Frame(i, i / 30.0, image))
+        recorder.finish()
+    return root
+
+
+def config(tmp, portrait: bool, controller: str = 'device = "none"'):
+    return gallery_config(
+        tmp, f"replay:{CAMERA}",
+        recording='seconds = 4\ntrigger = "button"\ncooldown_seconds = 600',
+        display=f'output = "png"\nsize = [{SIZE[0]}, {SIZE[1]}]\npath = "{tmp / "png"}"\n'
+                f'portrait = {"true" if portrait else "false"}',
+        attract=f"clip_seconds = {CLIP_SECONDS}\ncrossfade_seconds = 0.3\n"
+                "idle_seconds = 0.01",  # the rotation goes on while the stick is held
+        controller=controller)
+
+
+class Recorded:
+    """Per drawn frame: what played, the view, the portrait renderer, both pictures."""
+
+    def __init__(self):
+        self.rows = []
+        self.start = time.monotonic()
+
+    def __call__(self, g) -> None:
+        p = g.portrait
+        layers = g._last_drawn
+        cut = (len(layers) == 1 and layers[0].plan()[2] is None and g.fade is None)
+        self.rows.append(dict(
+            t=time.monotonic() - self.start, index=g.frames_drawn - 1,
+            clip=g.show.clip_id if g.show else None, fade=g.fade is not None,
+            portrait=p.portrait, view=p.view, frame=layers[0].a[1] if cut else None,
+            pivot=p.portrait.pivot_mm if p.portrait else None,
+            focal=p.portrait.focal[0] if p.portrait else None,
+            flat=g.renderer.read(), shown=p.portrait.read() if p.portrait else None))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("gallery_portrait")
+    library_with(tmp / "library")
+    recording = controller_recording(tmp / "stick.jsonl", SECONDS + 2, stick)
+    recorded = Recorded()
+    gallery = Gallery(config(tmp, True, f'device = "replay:{recording}"'), seconds=SECONDS,
+                      on_frame=recorded)
+    assert gallery.run() == 0
+    return tmp, gallery, recorded.rows
+
+
+def steady(rows, clip: str):
+    """The frames of ``clip`` outside clip fades."""
+    return [r for r in rows if r["clip"] == clip and not r["fade"]]
+
+
+def test_a_clip_with_depth_is_a_portrait_and_one_without_plays_flat(run):
+    _, _, rows = run
+    portrait, flat = steady(rows, "portrait"), steady(rows, "flat")
+    assert len(portrait) > 30 and len(flat) > 30, (len(portrait), len(flat))
+    assert all(r["portrait"] is not None for r in portrait)
+    assert all(r["portrait"] is None for r in flat)
+
+
+def test_the_output_writes_what_is_shown(run):
+    """The png output holds the portrait on a portrait frame and the flat picture otherwise."""
+    tmp, _, rows = run
+    for r in steady(rows, "portrait")[::15] + steady(rows, "flat")[::15]:
+        written = cv2.imread(str(tmp / "png" / f"frame_{r['index']:06d}.png"))
+        assert written is not None, r["index"]
+        expected = r["shown"] if r["shown"] is not None else r["flat"]
+        assert np.array_equal(written, expected), r["index"]
+
+
+def test_front_view_is_the_flat_picture(run):
+    """With the stick at rest the view is the camera's own: the portrait is the flat frame,
+    but for stereo's holes (which show the wall they are filled from)."""
+    _, _, rows = run
+    rest = [r for r in steady(rows, "portrait") if abs(r["view"][0]) < 0.2]
+    assert rest
+    for r in rest:
+        diff = np.abs(r["shown"].astype(int) - r["flat"]).max(axis=2)[2:-2, 2:-2]
+        assert diff.mean() < 4 and (diff > 32).mean() < 0.03, (diff.mean(), (diff > 32).mean())
+
+
+def test_the_stick_orbits_and_the_view_drifts_back(run):
+    """The recorded stick, held right, swings the view to the right (towards the orbit's
+    25 degrees); let go, it drifts back to the front view; the pitch never moves."""
+    _, _, rows = run
+    held = [r["view"][0] for r in rows if HELD[0] + 1.0 <= r["t"] % PERIOD < HELD[1]]
+    let_go = [r["view"][0] for r in rows
+              if r["t"] % PERIOD >= HELD[1] + 1.2 or r["t"] % PERIOD < HELD[0]]
+    assert held and min(held) > 20, held
+    assert let_go and min(let_go) >= 0 and np.median(let_go) < 2, let_go
+    assert all(r["view"][1] == 0 for r in rows)
+
+
+def patch_at(mask: np.ndarray, image: np.ndarray, clear: np.ndarray | None = None,
+             side: int = 16, room: int = 0):
+    """The most textured ``side`` square whose every pixel is in ``mask`` and with ``room``
+    pixels to its right inside the picture, all of them ``clear`` too; (x, y) of its corner."""
+    best, where = -1.0, None
+    h, w = mask.shape
+    for y in range(0, h - side, 2):
+        for x in range(0, w - side - room, 2):
+            if mask[y:y + side, x:x + side].all() and (
+                    clear is None or clear[y:y + side, x:x + side + room].all()):
+                v = float(image[y:y + side, x:x + side].std())
+                if v > best:
+                    best, where = v, (x, y)
+    assert where is not None, "no patch fits"
+    return where
+
+
+def moved(flat: np.ndarray, shown: np.ndarray, corner, side: int = 16, reach: int = 40) -> float:
+    """How far (x, pixels) the flat picture's patch at ``corner`` moved in ``shown``, looked
+    for within ``reach`` pixels across and a few up and down."""
+    x, y = corner
+    h, w = shown.shape[:2]
+    x0, y0 = max(0, x - reach), max(0, y - 6)
+    area = shown[y0:min(h, y + side + 6), x0:min(w, x + side + reach)]
+    score = cv2.matchTemplate(area, flat[y:y + side, x:x + side], cv2.TM_SQDIFF)
+    return float(cv2.minMaxLoc(score)[2][0] + x0 - x)
+
+
+def test_parallax_near_subject_moves_against_far_wall(run):
+    """Seen from the right, the wall behind the subject moves right by what the pinhole of
+    the portrait's camera says for its measured depth; the subject, where the camera orbits,
+    barely moves."""
+    tmp, _, rows = run
+    folder = tmp / "library" / "portrait"
+    checked = 0
+    for r in [r for r in steady(rows, "portrait") if r["frame"] is not None
+              and r["view"][0] > 15][::10]:
+        truth = cv2.imread(str(folder / "truth" / f"{r['frame']:06d}.png"), cv2.IMREAD_GRAYSCALE)
+        subject = cv2.resize(truth, SIZE, interpolation=cv2.INTER_NEAREST) > 127
+        depth = cv2.resize(read_depth(folder, r["frame"]), SIZE,
+                           interpolation=cv2.INTER_NEAREST)
+        gray = cv2.cvtColor(r["flat"], cv2.COLOR_BGR2GRAY)
+        # a patch of measured wall with room to its right to move into, the subject clear
+        wall = ~cv2.dilate(subject.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+        wall_at = patch_at(wall & (depth > 0), gray, clear=wall, room=32)
+        body = cv2.erode(subject.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+        body_at = patch_at(body, gray)
+        x, y = wall_at
+        patch = depth[y:y + 16, x:x + 16]
+        z = float(np.median(patch[patch > 0]))
+        focal, pivot = r["focal"], r["pivot"]
+        point = np.array([(x + 8 - SIZE[0] / 2) * z / focal, (y + 8 - SIZE[1] / 2) * z / focal,
+                          z - pivot])
+
+        def image_x(view) -> float:
+            q = orbit_matrix(*view) @ point + [0, 0, pivot]
+            return focal * q[0] / q[2] + SIZE[0] / 2
+        expected = image_x(r["view"]) - image_x((0.0, 0.0))
+        wall_shift = moved(r["flat"], r["shown"], wall_at)
+        body_shift = moved(r["flat"], r["shown"], body_at)
+        assert expected > 8, expected
+        assert abs(wall_shift - expected) < 0.25 * expected + 2, (wall_shift, expected, wall_at)
+        assert abs(body_shift) < 0.3 * wall_shift, (body_shift, wall_shift)
+        checked += 1
+    assert checked >= 2
+
+
+def test_leaving_a_portrait_clip_releases_the_portrait(run):
+    """From the portrait clip to the flat one the portrait renderer is released (its GL
+    objects freed); coming back to a clip with depth makes a new one."""
+    _, gallery, rows = run
+    made = []
+    for r in rows:
+        if r["portrait"] is not None and (not made or made[-1] is not r["portrait"]):
+            made.append(r["portrait"])
+    switches = sum(1 for a, b in zip(rows, rows[1:])
+                   if a["portrait"] is not None and b["portrait"] is None)
+    assert switches >= 1 and len(made) == gallery.portrait.made >= 1
+    assert all(not p._resources for p in made)  # released; the last one at shutdown
+    assert gallery.portrait.portrait is None and not gallery.portrait._meshes
+
+
+def test_with_the_key_off_a_clip_with_depth_plays_flat(tmp_path):
+    library_with(tmp_path / "library", flat=False)
+    recorded = Recorded()
+    gallery = Gallery(config(tmp_path, False), seconds=2.0, on_frame=recorded)
+    assert gallery.run() == 0
+    shown = [r for r in recorded.rows if r["clip"] == "portrait"]
+    assert len(shown) > 10 and all(r["portrait"] is None for r in shown)
+    last = shown[-1]
+    written = cv2.imread(str(tmp_path / "png" / f"frame_{last['index']:06d}.png"))
+    assert np.array_equal(written, last["flat"])
+
+
+def test_the_key_is_a_boolean():
+    base = '[camera]\nsource = "replay:x.avi"\n[display]\n'
+    assert parse_config(base, "g.toml").display.portrait is False
+    assert parse_config(base + "portrait = true", "g.toml").display.portrait is True
+    with pytest.raises(ValueError, match=r"display\.portrait: must be true or false"):
+        parse_config(base + 'portrait = "yes"', "g.toml")
