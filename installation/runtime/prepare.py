@@ -37,7 +37,8 @@ from installation.texture.velocity import frame_velocities
 
 log = logging.getLogger(__name__)
 ANALYSIS_WIDTH = 320
-FLOW_PERIOD_S = 2.0  # a flow region's phase period: no picture comes back within it
+FLOW_PERIOD_S = 2.0  # a flow region's phase period, the least the flow allows: no picture
+# comes back within it, and a longer one only pads each source picture further
 FLOW_SPEED = 1.0  # a flow region streams as fast as the clip did (the controller bends it)
 
 
@@ -170,7 +171,7 @@ def prepare_flows(store: FrameStore, regions: list[Region], fps: float, clip_id:
         frames[i] = store.get(i)
         if i % 30 == 0:
             beat()
-    period = round(max(2.0, FLOW_PERIOD_S) * fps)
+    period = round(FLOW_PERIOD_S * fps)
     plans = {}
     for region in flowing:
         try:
