@@ -110,6 +110,31 @@ def test_a_flow_region_where_nothing_streams_plays_as_a_texture(caplog):
     assert "clip composite: region 2 plays as a texture" in caplog.text
 
 
+def test_a_finished_visitor_clip_gets_its_flow_plans(tmp_path):
+    """A recording the live analysis prepares when it ends plans its flow regions as the
+    catalog would, so a visitor's waterfall flows without waiting for a restart."""
+    from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
+    from installation.runtime.prepare import TextureSettings
+    frames = composite_clip()
+    library = ClipLibrary(str(tmp_path / "library"))
+    rec = Recorder(library).start("visitor", fps=FPS, size=SIZE, source="test")
+    for f in frames:
+        rec.write(f)
+    info = rec.finish()
+    regions = region_file(tmp_path, ".json", [{"polygon": LEFT, "mode": "flow"},
+                                              {"polygon": RIGHT}])
+    settings = TextureSettings(regions=str(regions))
+    clip = LiveClip(FPS, SIZE, SIZE, settings)
+    for i, f in enumerate(frames):
+        clip.add(i, f)
+    clip.finish(info)
+    prepared = []
+    part = LiveAnalysisPart(settings, SIZE, on_prepared=prepared.append)
+    part.follow(clip)
+    assert part.step() and prepared == [clip]
+    assert list(clip.prepared.flows) == [1]  # the river's region; the pendulum's is a texture
+
+
 # --- a gallery playing a flow region beside a texture region --------------------------------
 class Script:
     """Drives and records a running gallery from its on_frame hook: frames of the river clip

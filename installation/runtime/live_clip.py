@@ -29,7 +29,7 @@ from installation.regions.textures import RegionTexture, still_frame
 from installation.runtime.frames import FileFrames, LiveFrames
 from installation.runtime.parts import Part
 from installation.runtime.prepare import (ANALYSIS_WIDTH, PreparedClip, TextureSettings,
-                                         analyze_small, resize_mask)
+                                         analyze_small, prepare_flows, resize_mask)
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis
 from installation.texture.features import frame_features
@@ -306,6 +306,9 @@ class LiveAnalysisPart(Part):
                                                                frames=info.frames),
                                          info.fps, analysis, tables, regions, region_tables,
                                          still_frame(small))
+            clip.prepared.flows = prepare_flows(clip.prepared.store,
+                                                [rt.region for rt in regions], info.fps,
+                                                info.name, self.beat)
         except Exception as exc:  # noqa: BLE001 - any analysis failure skips this clip only
             if os.path.exists(info.video):
                 log.warning("the visitor clip %s cannot play as a texture: %s", info.name, exc)
