@@ -235,6 +235,45 @@ def test_with_the_key_off_a_clip_with_depth_plays_flat(tmp_path):
     assert np.array_equal(written, last["flat"])
 
 
+@pytest.mark.parametrize("output", ["window", "headless", "video"])
+def test_every_output_shows_the_portrait(tmp_path, request, output):
+    """The window presents the portrait (on a private X server), headless draws it, a video
+    file gets every frame; png is the run above."""
+    if output == "window":
+        request.getfixturevalue("display")
+    generate_depth_clip(tmp_path / "library", "portrait", frames=30, size=SIZE, seed=4)
+    cfg = config(tmp_path, True)
+    path = tmp_path / "out.avi"
+    display = cfg.display.model_copy(update={"output": output, "fullscreen": False,
+                                             "path": path})
+    recorded = Recorded()
+    gallery = Gallery(cfg.model_copy(update={"display": display}), seconds=1.5,
+                      on_frame=recorded)
+    assert gallery.run() == 0
+    assert sum(r["portrait"] is not None for r in recorded.rows) > 5
+    if output == "video":
+        assert len(load_clip(str(path)).frames) == gallery.frames_drawn
+
+
+def test_a_fade_between_two_portrait_clips_stays_a_portrait(tmp_path):
+    """Both clips have depth: the fade is drawn by the same portrait renderer, its depth the
+    two clips' layers composited; at the front view it is the flat fade."""
+    for name, seed in (("portrait", 3), ("second", 8)):
+        generate_depth_clip(tmp_path / "library", name, frames=30, size=SIZE, seed=seed)
+    cfg = config(tmp_path, True)
+    cfg = cfg.model_copy(update={"attract": cfg.attract.model_copy(
+        update={"clip_seconds": 1.0, "crossfade_seconds": 0.5})})
+    recorded = Recorded()
+    gallery = Gallery(cfg, seconds=3.0, on_frame=recorded)
+    assert gallery.run() == 0
+    fading = [r for r in recorded.rows if r["fade"]]
+    assert len(fading) > 10 and all(r["portrait"] is not None for r in fading)
+    assert gallery.portrait.made == 1
+    for r in fading:
+        diff = np.abs(r["shown"].astype(int) - r["flat"]).max(axis=2)[2:-2, 2:-2]
+        assert diff.mean() < 4 and (diff > 32).mean() < 0.03, (diff.mean(), (diff > 32).mean())
+
+
 def test_the_key_is_a_boolean():
     base = '[camera]\nsource = "replay:x.avi"\n[display]\n'
     assert parse_config(base, "g.toml").display.portrait is False
