@@ -40,29 +40,32 @@ from installation.runtime.show import Show
 from render.portrait import MeshDepth, PortraitRenderer
 
 log = logging.getLogger(__name__)
-MESH_BYTES = 256 << 20  # the mesh cache: ~70 frames of 720p, ~280 of 360p
+MESH_BYTES = 256 << 20  # the mesh cache: ~65 frames of 720p, ~230 of 360p
 
 
 @dataclass
 class ClipDepth:
-    """Where one clip's depth is, and the depth its camera orbits (None until a frame says)."""
+    """Where one clip's depth is, and the depth its camera orbits: the middle of the nearest
+    body's box in the first of its frames read (looked for once: the main thread cannot wait
+    for a look through the clip, 0.3 s of PNG decoding at 720p), else what the portrait
+    renderer takes from the frame it prepares first. None until then."""
 
     folder: str
-    pivot_mm: float | None
+    pivot_mm: float | None = None
+    looked: bool = False
 
 
 def clip_depth(store: FrameStore) -> ClipDepth | None:
     """The depth of the clip a store plays, when it is a library clip with a depth frame for
     every video frame; None otherwise (it plays flat)."""
     from capture.depth_frames import depth_count
-    from installation.commands.portrait import subject_depth
     path = getattr(store, "path", None)
     if not isinstance(store, FileFrames) or path is None:
         return None
     folder = os.path.dirname(os.path.abspath(path))
     if depth_count(folder) < len(store):
         return None
-    return ClipDepth(folder, subject_depth(folder, len(store), None))
+    return ClipDepth(folder)
 
 
 class PortraitDisplay:
@@ -84,8 +87,7 @@ class PortraitDisplay:
         self._stick: tuple[float, float] | None = None
         self._clips: dict[str, ClipDepth | None] = {}
         self._meshes: OrderedDict[tuple[str, int], MeshDepth] = OrderedDict()
-        w, h = self.size
-        self._mesh_capacity = max(8, MESH_BYTES // (w * h * 4 * 2))  # the image and the grids
+        self._mesh_bytes = 0
         self._masks: tuple[Show | None, ClipFade | None, list[np.ndarray]] = (None, None, [])
 
     def steer(self, stick: tuple[float, float] | None) -> None:
@@ -153,9 +155,16 @@ class PortraitDisplay:
     def _depth(self, key: tuple[str, int]) -> np.ndarray:
         """A source frame's depth (uint16 mm) at the gallery's picture size."""
         from capture.depth_frames import read_depth
-        depth = read_depth(self._clips[key[0]].folder, key[1])
+        from installation.depth.box import subject_range
+        clip = self._clips[key[0]]
+        depth = read_depth(clip.folder, key[1])
         if (depth.shape[1], depth.shape[0]) != self.size:  # a depth is never blended
             depth = cv2.resize(depth, self.size, interpolation=cv2.INTER_NEAREST)
+        if not clip.looked:
+            clip.looked = True
+            box = subject_range(depth)
+            if box is not None:
+                clip.pivot_mm = (box[0] + box[1]) / 2
         return depth
 
     def _mesh(self, key: tuple[str, int]) -> MeshDepth:
@@ -165,12 +174,14 @@ class PortraitDisplay:
             self._meshes.move_to_end(key)
             return mesh
         clip = self._clips[key[0]]
+        depth = self._depth(key)
         self.portrait.pivot_mm = clip.pivot_mm
-        mesh = self.portrait.prepare(self._depth(key))
+        mesh = self.portrait.prepare(depth)
         clip.pivot_mm = self.portrait.pivot_mm  # None: the renderer took it from this frame
         self._meshes[key] = mesh
-        if len(self._meshes) > self._mesh_capacity:
-            self._meshes.popitem(last=False)
+        self._mesh_bytes += _size(mesh)
+        while self._mesh_bytes > MESH_BYTES and len(self._meshes) > 1:
+            self._mesh_bytes -= _size(self._meshes.popitem(last=False)[1])
         return mesh
 
     def _set_pivot(self, show: Show, fade: ClipFade | None,
@@ -202,7 +213,7 @@ class PortraitDisplay:
             del self._clips[cid]
         if gone:
             for key in [k for k in self._meshes if k[0] in gone]:
-                del self._meshes[key]
+                self._mesh_bytes -= _size(self._meshes.pop(key))
 
     def _release_portrait(self) -> None:
         if self.portrait is not None:
@@ -210,4 +221,9 @@ class PortraitDisplay:
             self.portrait = None
             log.info("portrait off")
         self._meshes.clear()
+        self._mesh_bytes = 0
         self._masks = (None, None, [])
+
+
+def _size(mesh: MeshDepth) -> int:
+    return mesh.front.nbytes + mesh.back.nbytes + mesh.image.nbytes
