@@ -235,10 +235,10 @@ def test_with_the_key_off_a_clip_with_depth_plays_flat(tmp_path):
     assert np.array_equal(written, last["flat"])
 
 
-@pytest.mark.parametrize("output", ["window", "headless", "video"])
+@pytest.mark.parametrize("output", ["window", "video"])
 def test_every_output_shows_the_portrait(tmp_path, request, output):
-    """The window presents the portrait (on a private X server), headless draws it, a video
-    file gets every frame; png is the run above."""
+    """The window presents the portrait (on a private X server), a video file gets every
+    frame; png is the run above, headless the visitor's clip below."""
     if output == "window":
         request.getfixturevalue("display")
     generate_depth_clip(tmp_path / "library", "portrait", frames=30, size=SIZE, seed=4)
@@ -272,6 +272,28 @@ def test_a_fade_between_two_portrait_clips_stays_a_portrait(tmp_path):
     for r in fading:
         diff = np.abs(r["shown"].astype(int) - r["flat"]).max(axis=2)[2:-2, 2:-2]
         assert diff.mean() < 4 and (diff > 32).mean() < 0.03, (diff.mean(), (diff > 32).mean())
+
+
+def test_a_visitor_clip_recorded_with_depth_plays_as_a_portrait(tmp_path):
+    """The camera replays a clip folder with depth and records it with depth: while it
+    records the visitor's clip plays flat (from memory), once the recording is finished the
+    show moves onto its library file, and that plays as a portrait."""
+    camera = generate_depth_clip(tmp_path / "camera", "scene", frames=40, size=SIZE, seed=6)
+    cfg = gallery_config(
+        tmp_path, f"replay:{camera}",
+        recording='seconds = 2\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+                  "cooldown_seconds = 600",
+        display=f'output = "headless"\nsize = [{SIZE[0]}, {SIZE[1]}]\nportrait = true')
+    cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(
+        update={"width": SIZE[0], "height": SIZE[1], "depth": True})})
+    recorded = Recorded()
+    gallery = Gallery(cfg, seconds=7.0, on_frame=recorded)
+    assert gallery.run() == 0
+    live = [r for r in recorded.rows if (r["clip"] or "").startswith("live-")]
+    filed = [r for r in recorded.rows if r["clip"] and not r["clip"].startswith("live-")
+             and not r["fade"]]
+    assert live and all(r["portrait"] is None for r in live)
+    assert len(filed) > 10 and all(r["portrait"] is not None for r in filed), len(filed)
 
 
 def test_the_key_is_a_boolean():
