@@ -427,6 +427,16 @@ class SupervisionSection(Section):
     restart_backoff_max: float = Field(30.0, gt=0)  # longest wait between restarts of a part
 
 
+class SpritesSection(Section):
+    # a visitor's clip also becomes a video sprite swimming over the picture; off by default:
+    # its analysis (matte, distances, tables) costs seconds of CPU per recording
+    enabled: bool = False
+    capacity: int = Field(6, ge=1, le=32)  # sprites in the pond; beyond it the oldest leaves
+    matte: Literal["auto", "background", "depth"] = "auto"  # auto: depth when the clip has it
+    mirror: bool = True  # every frame flipped too: twice the repertoire, no memory more
+    directions: int = Field(16, ge=4, le=64)  # steering tables per pace
+
+
 class GalleryConfig(Section):
     camera: CameraSection = Field(default_factory=CameraSection)
     library: LibrarySection = Field(default_factory=LibrarySection)
@@ -440,6 +450,7 @@ class GalleryConfig(Section):
     osc: OscSection = Field(default_factory=OscSection)
     logging: LoggingSection = Field(default_factory=LoggingSection)
     supervision: SupervisionSection = Field(default_factory=SupervisionSection)
+    sprites: SpritesSection = Field(default_factory=SpritesSection)
 
     def texture_params(self) -> TextureParams:
         return TextureParams().with_settings(self.texture.model_dump())
