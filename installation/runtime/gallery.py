@@ -49,6 +49,7 @@ from installation.runtime.portrait_display import PortraitDisplay
 from installation.runtime.prepare import PreparedClip, TextureSettings
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
+from installation.runtime.sprite_pond import PondLayer
 from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRate, StatusBoard
 from installation.runtime.web_actions import GalleryActions, PreviewTap, config_for_page
 from installation.runtime.watchdog import SystemdNotifier
@@ -112,6 +113,8 @@ class Gallery:
         self._last_drawn: list[render.RegionLayer] = []
         self.osc: OscLink | None = None
         self.actions: GalleryActions | None = None  # the page's and OSC's, once running
+        self.stick = None  # this tick's stick: the sprite pond's newest sprite follows it
+        self.pond = PondLayer(config.sprites, tuple(config.display.size), board=self.board)
         self.flows = FlowShows()  # the flow regions of the shows on screen (GL thread)
 
     # --- frame pixels for the renderer -----------------------------------------------------
@@ -195,6 +198,7 @@ class Gallery:
                     self.show.set_loop_mode(self.loop_mode)
         if self.show is not None:
             self.show.steer(steering)
+        self.stick = steering.vector
         self.portrait.steer(steering.vector)
         cam = self.camera
         if cam.motion_seen:
@@ -251,7 +255,9 @@ class Gallery:
                                                      keep=tuple(keep))
         if removed:
             self.catalog.forget(removed)
+            self.pond.forget(removed)
             log.info("retention removed %s", ", ".join(removed))
+        self.pond.recorded(info)
 
     def _on_prepared(self, live: LiveClip) -> None:
         """A visitor clip is finished and prepared (live-analysis thread): it joins the
@@ -350,6 +356,7 @@ class Gallery:
             self.portrait = stack.enter_context(PortraitDisplay(
                 context, self.renderer, self.stores, self.fps, enabled=cfg.display.portrait,
                 fit=cfg.display.fit))
+            stack.enter_context(self.pond.start(context, self.renderer.placement.viewport[2]))
             self.closed_layers = self._closed_layers()
             output = stack.enter_context(make_output(cfg, context, self.fps, pace=self.pace))
             self.controller = stack.enter_context(self._controller or open_controller(
@@ -362,7 +369,7 @@ class Gallery:
             stack.callback(self.board.controls.detach)
             self.board.set_info(config=config_for_page(cfg), library_root=self.library.root)
             preview = PreviewTap(self.board, self.clock)
-            supervisor = Supervisor([self.camera, self.catalog, self.live_part],
+            supervisor = Supervisor([self.camera, self.catalog, self.live_part, *self.pond.parts],
                                     stall_after=cfg.supervision.heartbeat_seconds,
                                     backoff_max=cfg.supervision.restart_backoff_max,
                                     on_restart=self._on_restart)
@@ -391,6 +398,9 @@ class Gallery:
                 self._tick()
                 picture = self.portrait.picture(self._last_drawn if self._open else [],
                                                 self.show, self.fade)
+                if self._open:  # the sprites swim over the picture (closed: it alone)
+                    picture = self.pond.frame(picture, self.stick, self.show, self.show_clip,
+                                              move=not self.paused)
                 output.write(picture)
                 preview.offer(picture)
                 self.frames_drawn += 1
