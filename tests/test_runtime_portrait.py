@@ -296,6 +296,44 @@ def test_a_visitor_clip_recorded_with_depth_plays_as_a_portrait(tmp_path):
     assert len(filed) > 10 and all(r["portrait"] is not None for r in filed), len(filed)
 
 
+def test_a_flow_region_lies_on_the_depth_under_it(tmp_path):
+    """A layer drawn from no clip's store (a flow region's live picture, in the renderer's
+    cache under its own key) has no depth: the portrait is the flat picture, flow included,
+    lifted by the depth of the layers under it."""
+    from types import SimpleNamespace
+
+    import render
+    from installation.runtime.frames import FileFrames
+    from installation.runtime.portrait_display import PortraitDisplay
+    from render.portrait import PortraitRenderer
+    clip = generate_depth_clip(tmp_path, "portrait", frames=30, size=SIZE, seed=9)
+    store = FileFrames(str(clip / "video.avi"))
+    right = np.zeros(SIZE[::-1], np.float32)
+    right[:, SIZE[0] // 2:] = 1.0
+    show = SimpleNamespace(clip_id="portrait", masks=[np.ones_like(right), right])
+    flow = ("flow:portrait:1", 0)
+    layers = [render.RegionLayer(0, ("portrait", 3)), render.RegionLayer(1, flow)]
+    with render.create_context(headless=True, size=SIZE) as context, \
+            render.Renderer(context, SIZE, SIZE, frame_provider=lambda c, i: store.get(i)) as flat:
+        flat.set_regions(show.masks)
+        flat.frames.upload(flow, np.full((SIZE[1], SIZE[0], 3), 200, np.uint8))
+        flat.draw(layers)
+        picture = flat.read()
+        with PortraitDisplay(context, flat, {"portrait": store}, 30.0) as display:
+            display.orbit.view = (14.0, 0.0)
+            display.orbit.rest = display.orbit.view  # the view stays there
+            shown = display.picture(layers, show, None)
+            assert shown is display.portrait
+            image = shown.read()
+            pivot = shown.pivot_mm
+        with PortraitRenderer(context, SIZE, SIZE, pivot_mm=pivot) as alone:
+            alone.draw(picture, read_depth(clip, 3), view=(14.0, 0.0))
+            expected = alone.read()
+    store.close()
+    assert np.abs(image.astype(int) - expected).max() <= 2
+    assert np.abs(image.astype(int) - picture).mean() > 5  # off-axis: not the flat picture
+
+
 def test_the_key_is_a_boolean():
     base = '[camera]\nsource = "replay:x.avi"\n[display]\n'
     assert parse_config(base, "g.toml").display.portrait is False

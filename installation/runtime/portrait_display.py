@@ -103,6 +103,9 @@ class PortraitDisplay:
         if not self.enabled:
             return self.renderer
         self._forget_gone_clips()
+        # a layer drawn from no clip's store (a flow region's live picture) has no depth of
+        # its own: it lies on the depth of what is under it
+        layers = [layer for layer in layers if layer.a[0] in self.stores]
         keys = [key for layer in layers for key in layer.plan()[1:] if key is not None]
         clips = {cid: self._clip(cid) for cid, _ in keys}
         if show is None or not keys or None in clips.values():
