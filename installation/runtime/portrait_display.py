@@ -8,7 +8,8 @@ view, and the output shows the portrait instead. The depth is that of the same p
 layer's frame (or the two frames it crossfades, blended by the same weight), or with several
 layers (regions, a fade between two clips with depth) the layers' depths through their masks
 cut hard (:func:`installation.depth.composite.composite_depth`; a clip fade's layer counts
-where mask times opacity is over a half, so the surface changes clip half way through it).
+where mask times opacity is over a half, so the surface changes clip half way through it). A
+flow region's live picture has no depth of its own: it lies on the depth under it.
 
 A frame showing any clip without depth (a fade from a portrait clip to a flat one included:
 it cuts to flat at the fade's start) is the flat picture, exactly as with the portrait off;
