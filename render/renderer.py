@@ -207,6 +207,12 @@ class Renderer(GLOwner):
         self._output_fbo.read_into(self._readback, components=4)  # no new buffer per frame
         return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
 
+    @property
+    def source_texture(self) -> moderngl.Texture:
+        """The last composite at the source's size, top row first (before it is scaled into the
+        output): what a pass that reworks the picture (the 3D portrait) starts from."""
+        return self._source
+
     def present(self, framebuffer: moderngl.Framebuffer, flip: bool = True) -> None:
         """Draw the last output into ``framebuffer`` (a window's screen), letterboxed to its
         size; ``flip`` because a window's first row is the bottom of the screen."""

@@ -285,7 +285,7 @@ def test_a_visitor_clip_recorded_with_depth_plays_as_a_portrait(tmp_path):
                   "cooldown_seconds = 600",
         display=f'output = "headless"\nsize = [{SIZE[0]}, {SIZE[1]}]\nportrait = true')
     cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(
-        update={"width": SIZE[0], "height": SIZE[1], "depth": True})})
+        update={"depth": True})})  # the picture's size is the replayed folder's video's
     recorded = Recorded()
     gallery = Gallery(cfg, seconds=7.0, on_frame=recorded)
     assert gallery.run() == 0

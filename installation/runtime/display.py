@@ -1,10 +1,14 @@
 """The gallery's output and picture size, from the [display] and [camera] config."""
 from __future__ import annotations
 
+import os
+
 import cv2
 
 import render
-from capture import ClipLibrary, parse_spec
+from capture import ClipError, ClipLibrary, parse_spec
+from capture.errors import SourceNotFound
+from capture.replay import replayed_files
 from installation.runtime.config import GalleryConfig
 
 
@@ -53,7 +57,11 @@ def source_size_for(cfg: GalleryConfig, library: ClipLibrary) -> tuple[int, int]
     else the newest library clip's."""
     scheme, arg = parse_spec(cfg.camera.source)
     if scheme in ("replay", "depthai-replay"):
-        cap = cv2.VideoCapture(arg)
+        try:  # a video file, or a library clip folder's video
+            video = replayed_files(os.path.expanduser(arg), scheme)[0]
+        except (SourceNotFound, ClipError):
+            video = arg  # the camera part says what is wrong with it
+        cap = cv2.VideoCapture(video)
         try:
             w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
         finally:

@@ -117,7 +117,7 @@ class PortraitDisplay:
                                              fit=self.fit)
             self.made += 1
             log.info("portrait on for %s", show.clip_id)
-        colour = self.renderer._source  # the flat picture at the source size, top row first
+        colour = self.renderer.source_texture  # the flat picture at the source size
         if len(layers) == 1:
             _, a, b = layers[0].plan()
             mesh_a = self._mesh(a)
