@@ -29,7 +29,7 @@ from capture import load_clip  # noqa: E402
 from capture.depth_frames import read_depth  # noqa: E402
 from depth_clip import generate_depth_clip  # noqa: E402
 from installation.depth import matte  # noqa: E402
-from render.portrait import PortraitRenderer  # noqa: E402
+from render.portrait_mesh import PortraitRenderer  # noqa: E402
 
 OUTPUT = (1920, 1080)
 

@@ -16,7 +16,7 @@ from capture.depth_frames import read_depth
 from helpers import ROOT, run_cli
 from installation.depth.composite import blend_depth, composite_depth
 from installation.depth.orbit import Orbit, parse_view
-from render.portrait import PortraitRenderer, orbit_matrix
+from render.portrait_mesh import PortraitRenderer, orbit_matrix
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)

@@ -16,7 +16,7 @@ from capture.depth_frames import read_depth
 from helpers import ROOT
 from installation.runtime.config import parse_config
 from installation.runtime.gallery import Gallery
-from render.portrait import orbit_matrix
+from render.portrait_mesh import orbit_matrix
 from runtime_helpers import controller_recording, gallery_config
 
 sys.path.insert(0, str(ROOT / "fixtures"))
@@ -305,7 +305,7 @@ def test_a_flow_region_lies_on_the_depth_under_it(tmp_path):
     import render
     from installation.runtime.frames import FileFrames
     from installation.runtime.portrait_display import PortraitDisplay
-    from render.portrait import PortraitRenderer
+    from render.portrait_mesh import PortraitRenderer
     clip = generate_depth_clip(tmp_path, "portrait", frames=30, size=SIZE, seed=9)
     store = FileFrames(str(clip / "video.avi"))
     right = np.zeros(SIZE[::-1], np.float32)

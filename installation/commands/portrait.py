@@ -185,7 +185,7 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
     from capture.depth_frames import read_depth
     from installation.commands.progress import StageProgress
     from installation.depth.composite import composite_depth
-    from render.portrait import PortraitRenderer
+    from render.portrait_mesh import PortraitRenderer
     frames, fps = tex.clip.frames, tex.clip.fps
     size = (frames.shape[2], frames.shape[1])
     masks = None

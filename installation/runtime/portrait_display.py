@@ -38,7 +38,7 @@ from installation.depth.orbit import Orbit
 from installation.runtime.fade import ClipFade
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show
-from render.portrait import MeshDepth, PortraitRenderer
+from render.portrait_mesh import MeshDepth, PortraitRenderer
 
 log = logging.getLogger(__name__)
 MESH_BYTES = 256 << 20  # the mesh cache: ~65 frames of 720p, ~230 of 360p
