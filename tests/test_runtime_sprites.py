@@ -65,6 +65,43 @@ class Board:
         self.info.update(info)
 
 
+def test_every_output_takes_the_pond_picture(tmp_path, display):
+    """A window presents the pond's picture the right way up (on a private X server); PNG
+    and video files get exactly what it holds. First in the module: a window cannot open
+    while the headless context of the tests below is current."""
+    texture = cv2.resize(np.random.default_rng(2).integers(0, 255, (9, 12, 3)).astype(
+        np.uint8), CANVAS)
+    cfg = SpritesSection(enabled=True, capacity=1, directions=8)
+    info = fish_clip(tmp_path / "fish", seed=21, frames=90)
+    with render.create_context(headless=False, fullscreen=False, size=CANVAS,
+                               vsync=False) as context:
+        with (PondLayer(cfg, CANVAS).start(context, SPEC.size[0]) as pond,
+              render.Renderer(context, CANVAS, CANVAS, frame_provider=lambda c, i: texture)
+              as flat):
+            pond.recorded(info)
+            pond.part.step()
+            flat.draw([render.RegionLayer(0, ("other", 0), None, 0.0, "cut")])
+            picture = pond.frame(flat, (1.0, 0.0), SimpleNamespace(clip_id="other"))
+            assert picture is pond.canvas
+            expected = picture.read()
+            render.WindowOutput(context, fps=30).write(picture)
+            picture.present(context.screen())  # what the next swap would show
+            screen = context.screen()
+            rgb = np.frombuffer(screen.read(components=3), np.uint8).reshape(
+                CANVAS[1], CANVAS[0], 3)
+            with render.PngOutput(tmp_path / "png") as png:
+                png.write(picture)
+            with render.VideoFileOutput(tmp_path / "out.mkv", 30, CANVAS) as video:
+                video.write(picture)
+    assert np.abs(expected.astype(int) - texture).max(axis=2).sum() > 0  # a fish on it
+    assert np.abs(rgb[::-1, :, ::-1].astype(int) - expected).max() <= 1
+    assert np.array_equal(cv2.imread(str(tmp_path / "png" / "frame_000000.png")), expected)
+    cap = cv2.VideoCapture(str(tmp_path / "out.mkv"))
+    ok, frame = cap.read()
+    cap.release()
+    assert ok and np.array_equal(frame, expected)
+
+
 @pytest.fixture(scope="module")
 def layer(gl, tmp_path_factory):  # noqa: F811
     """A pond of capacity 2 fed three fish clips and a still one through the analysis part."""
@@ -103,10 +140,12 @@ def test_capacity_lets_the_oldest_leave_and_releases_its_sheet(layer):
         picture = layer.frame(flat, None, SimpleNamespace(clip_id="other"))
         assert picture is layer.canvas
         first = layer.pond.sprites[0].sheet
+        owned = len(layer.canvas._resources)  # GL objects with one sprite's sheet
         analyse_all(layer, layer.infos[1:])
         layer.frame(flat, None, SimpleNamespace(clip_id="other"))
     assert [s.clip for s in layer.clips.values()] == ["fish1", "fish2"]
     assert layer.canvas._sheets[first] is None  # the oldest's crops left the GPU
+    assert len(layer.canvas._resources) == owned + 1  # two sheets: nothing else stays
     assert layer.board.info["sprites"]["count"] == 2
 
 
@@ -163,6 +202,7 @@ def test_retention_removes_the_sprite_of_its_clip(layer):
         assert [s.clip for s in layer.clips.values()] == ["fish2"]
         layer.forget(["fish2"])
         assert layer.frame(flat, None, None) is flat  # an empty pond: the picture alone
+    assert all(sheet is None for sheet in layer.canvas._sheets)  # every crop left the GPU
     assert layer.board.info["sprites"]["count"] == 0
 
 

@@ -216,6 +216,8 @@ class PondLayer:
         present = {s.id for s in self.pond.sprites}
         changed = set(self.clips) != present
         self.clips = {sid: s for sid, s in self.clips.items() if sid in present}
+        if changed and not self.clips:  # the last one left: its crops leave the GPU now
+            self.pond.draw(self.canvas)
         if changed and self.board is not None:
             self.board.set_info(sprites={"count": len(self.clips), "capacity": self.cfg.capacity,
                                          "clips": [s.clip for s in self.clips.values()]})
