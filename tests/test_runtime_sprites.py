@@ -217,6 +217,32 @@ def test_the_section_is_checked_in_one_line_per_problem():
     assert parse_config("", "g.toml").sprites.enabled is False
 
 
+def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
+    """matte = "auto" takes the depth matte of a clip recorded with depth (frames decoded
+    smaller get their depth shrunk with them); "depth" on a clip without it is refused."""
+    from capture.depth_frames import NoDepth, read_depth
+    from depth_clip import generate_depth_clip
+    from installation.depth.matte import depth_mattes
+    from installation.runtime.sprite_pond import decode_frames, sprite_masks
+    generate_depth_clip(tmp_path / "library", "deep", frames=24, size=(160, 120), seed=2)
+    info = ClipLibrary(str(tmp_path / "library")).get("deep")
+    assert info.has_depth
+    frames, _ = decode_frames(info.video, 80, 20)
+    assert frames.shape == (20, 60, 80, 3)  # halved, the first 20
+    depths = [cv2.resize(read_depth(info.folder, i), (80, 60),
+                         interpolation=cv2.INTER_NEAREST) for i in range(20)]
+    want = [m > 127 for m in depth_mattes(frames, depths)]
+    got = sprite_masks(frames, info, "auto", lambda: None)
+    # the depth matte's GrabCut draws from OpenCV's global random state, so two calls differ
+    # in a few outline pixels; "background" asks for another matte altogether
+    assert all(w.sum() > 500 and (g != w).sum() <= 0.02 * w.sum() for g, w in zip(got, want))
+    other = sprite_masks(frames, info, "background", lambda: None)
+    assert max((o != w).sum() / w.sum() for o, w in zip(other, want)) > 0.1
+    flat = still_clip(tmp_path / "flat", frames=10)
+    with pytest.raises(NoDepth):
+        sprite_masks(decode_frames(flat.video, 240, 10)[0], flat, "depth", lambda: None)
+
+
 # --- a whole gallery run ------------------------------------------------------------------
 PHASE = 2.5  # seconds of each stick direction, right first
 SECONDS = 15.0

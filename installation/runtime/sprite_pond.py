@@ -4,7 +4,7 @@ whatever the gallery plays, the newest steered by the controller, the others wan
 Two halves, because the analysis takes seconds and the picture may not wait:
 
 * :class:`SpriteAnalysisPart`, a supervised part: a finished recording is decoded at about the
-  size it has on screen, matted (its depth when it has some, else against its median
+  size it has on screen (bounded, as is its length), matted (its depth when it has some, else against its median
   background), cut into sprites and analysed (:func:`installation.sprites.model.analyze_sprite`).
   A clip with no sprite in it is said in one line; it plays on as an ordinary texture clip.
 * :class:`PondLayer`, on the GL thread: once per output frame it takes the finished sprites
@@ -19,6 +19,7 @@ leaves the pond (its textures released on the next frame) and a pending analysis
 from __future__ import annotations
 
 import logging
+import math
 import os
 import threading
 from collections import deque
@@ -28,11 +29,10 @@ import cv2
 import moderngl
 import numpy as np
 
-from capture import ClipInfo
+from capture import ClipError, ClipInfo
 from installation.errors import UserError
 from installation.runtime.config import SpritesSection
 from installation.runtime.parts import Part
-from installation.runtime.prepare import decode_small
 from installation.sprites.extract import extract_sprites
 from installation.sprites.matte import BackgroundMatte, background_plate
 from installation.sprites.model import SpriteModel, analyze_sprite
@@ -42,8 +42,10 @@ from installation.texture.analysis import TextureParams
 from render.sprites import SpriteRenderer
 
 log = logging.getLogger(__name__)
-MAX_WIDTH = 960  # sprite frames are decoded at most this wide: a 1080p clip of 30 s would
-# otherwise hold 5 GB of frames while it is matted
+MAX_WIDTH = 640  # sprite frames are decoded at most this wide, and at most MAX_SECONDS of
+MAX_SECONDS = 15.0  # them: a 2-minute 1080p recording would hold 22 GB of frames while it is
+# matted, its sheet would pass the GPU's layer limit, and the analysis's longest step (between
+# two heartbeats) grows with the pixels; 15 s of a subject moving about is repertoire enough
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,30 @@ class PondSprite:
     clip: str  # the library clip's name
     model: SpriteModel
     plate: np.ndarray  # BGR: the still background behind the sprite
+
+
+def decode_frames(path: str, width: int, limit: int) -> tuple[np.ndarray, float]:
+    """The first ``limit`` frames of ``path`` shrunk by the least whole factor that makes them
+    at most ``width`` wide (one frame at a time: the full-size frames are never all held)."""
+    cap = cv2.VideoCapture(path)
+    if not cap.isOpened():
+        raise ClipError(f"{path}: cannot be opened as video")
+    fps = float(cap.get(cv2.CAP_PROP_FPS) or 30.0)
+    frames = []
+    try:
+        while len(frames) < limit:
+            ok, img = cap.read()
+            if not ok or img is None:
+                break
+            h, w = img.shape[:2]
+            f = max(1, math.ceil(w / width))
+            frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
+                                                       interpolation=cv2.INTER_AREA))
+    finally:
+        cap.release()
+    if not frames:
+        raise ClipError(f"{path}: no frame decodes")
+    return np.stack(frames), fps
 
 
 def sprite_masks(frames: np.ndarray, info: ClipInfo, matte: str, beat) -> list[np.ndarray]:
@@ -72,7 +98,7 @@ def sprite_masks(frames: np.ndarray, info: ClipInfo, matte: str, beat) -> list[n
 def analyze_clip(info: ClipInfo, cfg: SpritesSection, width: int, beat) -> PondSprite:
     """The sprite of a recorded clip, decoded about ``width`` wide; UserError when the clip
     holds no sprite (nothing moves over a still background, or the camera moved)."""
-    frames, fps, _ = decode_small(info.video, width)
+    frames, fps = decode_frames(info.video, width, int(MAX_SECONDS * info.fps))
     beat()
     masks = sprite_masks(frames, info, cfg.matte, beat)
     clip = extract_sprites(frames, masks, fps, mirror=cfg.mirror, what=f"clip {info.name}")
