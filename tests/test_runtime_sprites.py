@@ -245,7 +245,7 @@ def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
 
 # --- a whole gallery run ------------------------------------------------------------------
 PHASE = 2.5  # seconds of each stick direction, right first
-SECONDS = 15.0
+SECONDS = 18.0  # the sprite joins after about 7 s: the recording, then its analysis
 
 
 def right_then_left(t: float) -> dict:

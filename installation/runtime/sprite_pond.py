@@ -4,9 +4,10 @@ whatever the gallery plays, the newest steered by the controller, the others wan
 Two halves, because the analysis takes seconds and the picture may not wait:
 
 * :class:`SpriteAnalysisPart`, a supervised part: a finished recording is decoded at about the
-  size it has on screen (bounded, as is its length), matted (its depth when it has some, else against its median
-  background), cut into sprites and analysed (:func:`installation.sprites.model.analyze_sprite`).
-  A clip with no sprite in it is said in one line; it plays on as an ordinary texture clip.
+  size it has on screen (bounded, as is its length), matted (its depth when it has some, else
+  against its median background), cut into sprites and analysed
+  (:func:`installation.sprites.model.analyze_sprite`). A clip with no sprite in it is said in
+  one line; it plays on as an ordinary texture clip.
 * :class:`PondLayer`, on the GL thread: once per output frame it takes the finished sprites
   into the :class:`~installation.sprites.pond.Pond` (the oldest leaving beyond its capacity),
   steps it and draws it over the renderer's output texture, straight on the GPU. What the
@@ -46,6 +47,7 @@ MAX_WIDTH = 640  # sprite frames are decoded at most this wide, and at most MAX_
 MAX_SECONDS = 15.0  # them: a 2-minute 1080p recording would hold 22 GB of frames while it is
 # matted, its sheet would pass the GPU's layer limit, and the analysis's longest step (between
 # two heartbeats) grows with the pixels; 15 s of a subject moving about is repertoire enough
+MAX_FRAMES = 900  # nor more frames, whatever the rate: one GPU layer each (2048: a usual limit)
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,8 @@ def sprite_masks(frames: np.ndarray, info: ClipInfo, matte: str, beat) -> list[n
 def analyze_clip(info: ClipInfo, cfg: SpritesSection, width: int, beat) -> PondSprite:
     """The sprite of a recorded clip, decoded about ``width`` wide; UserError when the clip
     holds no sprite (nothing moves over a still background, or the camera moved)."""
-    frames, fps = decode_frames(info.video, width, int(MAX_SECONDS * info.fps))
+    limit = int(min(MAX_SECONDS * info.fps, MAX_FRAMES))
+    frames, fps = decode_frames(info.video, width, limit)
     beat()
     masks = sprite_masks(frames, info, cfg.matte, beat)
     clip = extract_sprites(frames, masks, fps, mirror=cfg.mirror, what=f"clip {info.name}")
