@@ -23,7 +23,7 @@ from render_helpers import gl  # noqa: F401
 from runtime_helpers import controller_recording, gallery_config
 
 sys.path.insert(0, str(ROOT / "fixtures"))
-from sprite_clip import FPS, SpriteClipSpec, make_sprite_clip, write_sprite_clip  # noqa: E402
+from sprite_clip import FPS, SpriteClipSpec, write_sprite_clip  # noqa: E402
 
 SPEC = SpriteClipSpec(size=(240, 180), frames=150, body=(20, 7), speed=1.5, seed=3)
 CANVAS = (480, 360)
@@ -93,7 +93,7 @@ def test_every_output_takes_the_pond_picture(tmp_path, display):
                 png.write(picture)
             with render.VideoFileOutput(tmp_path / "out.mkv", 30, CANVAS) as video:
                 video.write(picture)
-    assert np.abs(expected.astype(int) - texture).max(axis=2).sum() > 0  # a fish on it
+    assert (np.abs(expected.astype(int) - texture).max(axis=2) > 30).sum() > 200  # a fish
     assert np.abs(rgb[::-1, :, ::-1].astype(int) - expected).max() <= 1
     assert np.array_equal(cv2.imread(str(tmp_path / "png" / "frame_000000.png")), expected)
     cap = cv2.VideoCapture(str(tmp_path / "out.mkv"))
@@ -115,7 +115,8 @@ def layer(gl, tmp_path_factory):  # noqa: F811
         yield pond
 
 
-def analyse_all(layer, infos, caplog=None) -> None:
+def analyse_all(layer, infos) -> None:
+    """Hand the part finished recordings and let it work through them, as its thread does."""
     for info in infos:
         layer.recorded(info)
     while layer.part.step():
