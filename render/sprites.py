@@ -67,21 +67,33 @@ class SpriteRenderer(GLOwner):
             self._vao = self._own(self.ctx.vertex_array(self._program, [
                 (self._instances, "4f 4f 2f 4f 2f 1f/i", "i_rect", "i_a", "i_a_size", "i_b",
                  "i_b_size", "i_weight")]))
-            self._background = None
+            self._plate: moderngl.Texture | None = None  # an uploaded picture, owned
+            self._plate_of: np.ndarray | None = None  # the array last uploaded into it
+            self._backdrop: moderngl.Texture | None = None  # what draw() puts under sprites
             self.set_background(background)
         except BaseException:
             self.release()
             raise
 
     def set_background(self, image: np.ndarray) -> None:
-        """The picture under the sprites (BGR uint8, any size: stretched to the canvas)."""
-        rgb = cv2.cvtColor(cv2.resize(image, self.size, interpolation=cv2.INTER_AREA
-                                      if image.shape[1] > self.size[0] else cv2.INTER_LINEAR),
-                           cv2.COLOR_BGR2RGB)
-        if self._background is None:
-            self._background = self._own(self.ctx.texture(self.size, 3))
-            check_gl(self.ctx, "the sprite background")
-        self._background.write(np.ascontiguousarray(rgb).tobytes())
+        """The picture under the sprites (BGR uint8, any size: stretched to the canvas). The
+        same array given again is not uploaded again."""
+        if image is not self._plate_of:
+            rgb = cv2.cvtColor(cv2.resize(image, self.size, interpolation=cv2.INTER_AREA
+                                          if image.shape[1] > self.size[0]
+                                          else cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
+            if self._plate is None:
+                self._plate = self._own(self.ctx.texture(self.size, 3))
+                check_gl(self.ctx, "the sprite background")
+            self._plate.write(np.ascontiguousarray(rgb).tobytes())
+            self._plate_of = image
+        self._backdrop = self._plate
+
+    def set_background_texture(self, texture: moderngl.Texture) -> None:
+        """A picture already on the GPU under the sprites (another renderer's output, top row
+        first, stretched to the canvas): no read-back and upload per frame. The texture stays
+        its owner's and must live while it is drawn."""
+        self._backdrop = texture
 
     def add_sheet(self, crops: Sequence[np.ndarray]) -> int:
         """Upload one sprite clip's crops (premultiplied BGRA uint8, any sizes); returns the
@@ -115,7 +127,7 @@ class SpriteRenderer(GLOwner):
     def draw(self, sprites: Sequence[SpriteDraw]) -> None:
         """One output frame: the background, then every sprite in list order."""
         fbo = self._fbo
-        self._blit.draw(self._background, fbo, place(self.size, self.size))
+        self._blit.draw(self._backdrop, fbo, place(self.size, self.size))
         self.ctx.enable(moderngl.BLEND)
         self.ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         k = 0

@@ -41,7 +41,10 @@ def test_fixture_clip_matte(tmp_path, seed, size):
     depths = [read_depth(folder, i) for i in range(n)]
     truths = [cv2.imread(str(folder / "truth" / f"{i:06d}.png"), cv2.IMREAD_GRAYSCALE)
               for i in range(n)]
-    assert_acceptable(depth_mattes(clip.frames, depths), truths, f"seed {seed} {size}")
+    mattes = depth_mattes(clip.frames, depths)
+    assert_acceptable(mattes, truths, f"seed {seed} {size}")
+    again = depth_mattes(clip.frames, depths)  # the same frames, the same matte
+    assert all(np.array_equal(a, b) for a, b in zip(mattes, again))
 
 
 def _texture(rng, h, w, tint, blur):

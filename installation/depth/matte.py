@@ -181,6 +181,8 @@ def refine(colour: np.ndarray, trimap: np.ndarray) -> np.ndarray:
     has_bg = (work_t == cv2.GC_BGD).any() or (work_t == cv2.GC_PR_BGD).any()
     if has_fg and has_bg:
         bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+        cv2.setRNGSeed(0)  # GrabCut seeds its colour models from OpenCV's global generator:
+        # seeded, the same frames give the same matte (a test, a re-run, a retried analysis)
         cv2.grabCut(work_c, work_t, None, bgd, fgd, 3, cv2.GC_INIT_WITH_MASK)
     soft = ((work_t == cv2.GC_FGD) | (work_t == cv2.GC_PR_FGD)).astype(np.float32)
     if shrink < 1.0:  # back to full size, along the colour edges the shrunk copy lost

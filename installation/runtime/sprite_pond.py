@@ -27,7 +27,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import cv2
-import moderngl
 import numpy as np
 
 from capture import ClipError, ClipInfo
@@ -166,25 +165,6 @@ class SpriteAnalysisPart(Part):
         return True
 
 
-class BackdropSprites(SpriteRenderer):
-    """A :class:`SpriteRenderer` whose background is a texture already on the GPU (the
-    gallery's picture: no read-back per frame), or an uploaded still (a plate)."""
-
-    def __init__(self, context, size: tuple[int, int]):
-        super().__init__(context, size, np.zeros((1, 1, 3), np.uint8))
-        self._still = self._background  # owned: released with the renderer
-        self._still_of: np.ndarray | None = None  # the plate uploaded into it
-
-    def over_texture(self, texture: moderngl.Texture) -> None:
-        self._background = texture
-
-    def over_still(self, image: np.ndarray) -> None:
-        self._background = self._still
-        if self._still_of is not image:
-            self.set_background(image)
-            self._still_of = image
-
-
 def playing_clip(show, show_clip) -> str | None:
     """The library name of what plays: a visitor's clip still playing live (``live-N``) is
     already its recording once that is finished."""
@@ -208,14 +188,14 @@ class PondLayer:
         self.pond = Pond(size, capacity=cfg.capacity, seed=seed)
         self.clips: dict[int, PondSprite] = {}  # pond sprite id -> its clip
         self._removed: deque[str] = deque()  # clip names retention removed (camera thread)
-        self.canvas: BackdropSprites | None = None
+        self.canvas: SpriteRenderer | None = None
 
     def start(self, context, width: int) -> "PondLayer":
         """The GL side, on the GL thread; ``width``: how wide a clip is on screen (sprites are
         analysed at about that size)."""
         self.part.width = min(int(width), MAX_WIDTH)
         if self.enabled:
-            self.canvas = BackdropSprites(context, self.size)
+            self.canvas = SpriteRenderer(context, self.size, np.zeros((1, 1, 3), np.uint8))
         return self
 
     @property
@@ -263,9 +243,9 @@ class PondLayer:
             return picture
         playing = playing_clip(show, show_clip)
         if playing is None or playing in {s.clip for s in self.clips.values()}:
-            self.canvas.over_still(self.clips[max(self.clips)].plate)
+            self.canvas.set_background(self.clips[max(self.clips)].plate)
         else:
-            self.canvas.over_texture(picture.output_texture)
+            self.canvas.set_background_texture(picture.output_texture)
         if move:
             self.pond.step(stick)
         self.pond.draw(self.canvas)
