@@ -28,7 +28,7 @@ sys.path.insert(1, str(ROOT / "fixtures"))
 
 import sprite_clip  # noqa: E402
 from installation.sprites.extract import extract_sprites  # noqa: E402
-from installation.sprites.matte import BackgroundMatte  # noqa: E402
+from installation.sprites.background_matte import BackgroundMatte  # noqa: E402
 from installation.sprites.model import analyze_sprite  # noqa: E402
 from installation.sprites.pilot import Pilot  # noqa: E402
 from installation.sprites.pond import Pond  # noqa: E402

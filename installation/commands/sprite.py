@@ -56,13 +56,13 @@ def folder_masks(folder: str, count: int, size: tuple[int, int]) -> list[np.ndar
     """``NNNNNN.png`` for every frame from 000000, at the clip's size, honoured exactly."""
     from pathlib import Path
 
-    from installation.regions.mask_files import _png_mask
+    from installation.regions.mask_files import read_mask
     names = sorted(p.name for p in Path(folder).glob("*.png"))
     want = [f"{i:06d}.png" for i in range(count)]
     if names != want:
         raise UserError(f"--matte {folder}: {len(names)} masks for {count} frames; give one "
                         f"NNNNNN.png per frame, 000000.png to {count - 1:06d}.png")
-    return [_png_mask(Path(folder) / n, size) for n in names]
+    return [read_mask(Path(folder) / n, size) for n in names]
 
 
 def depth_masks(clip: str, frames: np.ndarray) -> list[np.ndarray]:
@@ -80,7 +80,7 @@ def depth_masks(clip: str, frames: np.ndarray) -> list[np.ndarray]:
 
 def mattes(args, frames: np.ndarray):
     """(masks, background plate) of the clip, by the ``--matte`` asked for."""
-    from installation.sprites.matte import BackgroundMatte, background_plate
+    from installation.sprites.background_matte import BackgroundMatte, background_plate
     size = (frames.shape[2], frames.shape[1])
     if args.matte == "background":
         matte = BackgroundMatte(frames)

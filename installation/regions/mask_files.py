@@ -29,7 +29,7 @@ def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
         modes = [_entry_mode(e, where) for e, where in zip(entries, wheres)]
         masks = [_entry_mask(e, path.parent, size, where) for e, where in zip(entries, wheres)]
     else:
-        masks = [_png_mask(Path(p), size) for p in spec.split(",") if p]
+        masks = [read_mask(Path(p), size) for p in spec.split(",") if p]
         modes = ["texture"] * len(masks)
     if len(masks) > MAX_REGIONS:
         raise ValueError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
@@ -77,7 +77,7 @@ def _region_entries(path: Path) -> list:
 
 def _entry_mask(entry, base: Path, size: tuple[int, int], where: str) -> np.ndarray:
     if isinstance(entry, dict) and isinstance(entry.get("mask"), str):
-        return _png_mask(base / entry["mask"], size)
+        return read_mask(base / entry["mask"], size)
     if isinstance(entry, dict) and "polygon" in entry:
         mask = np.zeros(size[::-1], np.uint8)
         cv2.fillPoly(mask, [_polygon(entry["polygon"], size, where)], 1)
@@ -107,7 +107,9 @@ def _polygon(points, size: tuple[int, int], where: str) -> np.ndarray:
     return np.round(pts).astype(np.int32)
 
 
-def _png_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
+def read_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
+    """One PNG mask (white = inside) of exactly ``size`` (w, h), honoured exactly; a
+    ValueError naming the file when it cannot be read or has another size."""
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise ValueError(f"{path}: not a readable PNG mask")

@@ -34,7 +34,7 @@ from installation.errors import UserError
 from installation.runtime.config import SpritesSection
 from installation.runtime.parts import Part
 from installation.sprites.extract import extract_sprites
-from installation.sprites.matte import BackgroundMatte, background_plate
+from installation.sprites.background_matte import BackgroundMatte, background_plate
 from installation.sprites.model import SpriteModel, analyze_sprite
 from installation.sprites.pond import Pond
 from installation.sprites.sprite_distance import FEATURE_WIDTH
