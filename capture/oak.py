@@ -165,9 +165,11 @@ class _PipelineConnection:
 
     def __init__(self, device, pipeline, queue, *, first=None,
                  credits: threading.Semaphore | None = None,
-                 closing: threading.Event | None = None, ended: threading.Event | None = None):
+                 closing: threading.Event | None = None, ended: threading.Event | None = None,
+                 before_stop: Callable[[], None] | None = None):
         self.device, self.pipeline, self.queue = device, pipeline, queue
         self.first, self.credits, self.closing, self.ended = first, credits, closing, ended
+        self.before_stop = before_stop  # what must end before the pipeline stops (host nodes)
 
     def read(self):
         if self.credits is not None:
@@ -202,6 +204,8 @@ class _PipelineConnection:
         return True
 
     def close(self) -> None:
+        if self.before_stop is not None:
+            self.before_stop()
         self.pipeline.stop()
         if self.device is not None:
             self.device.close()

@@ -49,14 +49,33 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
         self.clip: str = ""
         self.frames = 0
         self.error: Exception | None = None
+        self._halt = threading.Event()
+        self._finished = threading.Event()
+
+    def halt(self, timeout: float = 1.0) -> None:
+        """Stop forwarding and wait until ``run`` has returned. Called before the pipeline is
+        stopped: depthai's ``stop`` waits for this thread while holding the GIL, so a thread
+        still running Python code (reading a depth file) could never finish, and closing the
+        source would hang."""
+        self._halt.set()
+        self._finished.wait(timeout)
 
     def run(self) -> None:
+        try:
+            self._forward()
+        finally:
+            self._finished.set()
+
+    def _forward(self) -> None:
         index = 0
-        while self.isRunning():
-            try:
-                colour = self.input.get()
+        while self.isRunning() and not self._halt.is_set():
+            try:  # polled, never a blocking wait inside depthai (see halt)
+                colour = self.input.tryGet()
             except dai.MessageQueue.QueueException:
                 return  # the pipeline is stopping
+            if colour is None:
+                time.sleep(0.002)
+                continue
             try:
                 depth = read_depth(self.clip, index % self.frames)
             except ClipError as exc:
@@ -72,8 +91,18 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
             message.setTimestamp(colour.getTimestamp())
             message.setTimestampDevice(colour.getTimestampDevice())
             index += 1
-            self.depth.send(message)
-            self.colour.send(colour)
+            if not (self._send(self.depth, message) and self._send(self.colour, colour)):
+                return  # the pipeline is stopping
+
+    def _send(self, output, message) -> bool:
+        """Send without losing the frame, and without blocking inside depthai: a blocking
+        ``send`` into the Sync's full (blocking) input waits holding the GIL, so the thread
+        that would drain the Sync could never run, and closing the source would hang."""
+        while self.isRunning() and not self._halt.is_set():
+            if output.trySend(message):
+                return True
+            time.sleep(0.002)  # the GIL free: the consumer takes the waiting frame
+        return False
 
 
 class DepthaiReplaySource(_PipelineSource):
@@ -155,7 +184,8 @@ class DepthaiReplaySource(_PipelineSource):
         queue = output.createOutputQueue(maxSize=2, blocking=not self._pace)
         pipeline.start()
         return _PipelineConnection(None, pipeline, queue, credits=self._credits,
-                                   closing=self._closing, ended=self._ended)
+                                   closing=self._closing, ended=self._ended,
+                                   before_stop=self._feeder.halt if self._feeder else None)
 
     def _next(self, deadline: float):
         try:
