@@ -10,8 +10,9 @@ recorded with depth keeps it in ``CLIP/depth/`` (:mod:`capture.depth_frames`).
 """
 from capture.clip_file import ClipError, LoadedClip, load_clip
 from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
-from capture.errors import (BackendNotInstalled, DeviceLost, DeviceUnavailable, DiskFull,
-                            EndOfStream, SourceNotFound, SourceStalled, UnknownBackend)
+from capture.errors import (BackendNotInstalled, CaptureError, DeviceLost, DeviceUnavailable,
+                            DiskFull, EndOfStream, SourceNotFound, SourceStalled,
+                            UnknownBackend)
 from capture.frame import Frame
 from capture.library import ClipInfo, ClipLibrary, default_store
 from capture.recorder import Recorder
@@ -21,7 +22,7 @@ from capture.source import Source, SourceProperties
 __all__ = [
     "Frame", "ClipError", "LoadedClip", "load_clip",
     "Source", "SourceProperties", "open_source", "make_source", "parse_spec", "register_backend",
-    "SourceNotFound", "DeviceUnavailable", "DeviceLost", "SourceStalled", "EndOfStream",
+    "CaptureError", "SourceNotFound", "DeviceUnavailable", "DeviceLost", "SourceStalled", "EndOfStream",
     "UnknownBackend", "BackendNotInstalled", "DiskFull",
     "ClipInfo", "ClipLibrary", "default_store", "Recorder",
     "NoDepth", "depth_count", "has_depth", "read_depth", "require_depth",

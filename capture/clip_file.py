@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from capture.errors import CaptureError
 
-class ClipError(ValueError):
+
+class ClipError(CaptureError, ValueError):
     """A clip that cannot be used; the message says what is wrong and what to do."""
 
 

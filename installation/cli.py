@@ -11,7 +11,9 @@ os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
 
 from installation.commands import HelpFormatter, OneLineParser  # noqa: E402 (after the env)
-from installation.errors import UserError
+from capture.errors import CaptureError  # noqa: E402
+from installation.errors import InstallationError  # noqa: E402
+from render.errors import RenderError  # noqa: E402
 
 # One line per module, so that parallel work adds commands without touching each other's lines.
 COMMAND_MODULES = (
@@ -45,9 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.handler(args) or 0)
-    except (UserError, ValueError, OSError) as exc:
-        # ValueError/OSError raised by our own modules carry messages written for people
-        # (ClipError, device errors); anything else is a bug and keeps its traceback.
+    except (InstallationError, CaptureError, RenderError) as exc:
+        # the three packages' roots carry messages written for people (bad input, a device, a
+        # write that failed); anything else, a numpy ValueError say, is a bug and keeps its
+        # traceback
         print(f"installation {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -34,6 +34,7 @@ A process uses either a headless context or windows at a time: release the headl
 (mixing EGL and GLX contexts on one thread is refused with a clear error).
 """
 from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
+from .errors import RenderError, RenderInputError
 from .morph_flow import FlowCache, dense_flow
 from .frame_cache import FrameCache
 from .geometry import Placement, place
@@ -42,7 +43,7 @@ from .pacing import FramePacer
 from .renderer import TRANSITIONS, RegionLayer, Renderer
 
 __all__ = [
-    "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",
+    "RenderError", "RenderInputError", "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",
     "FlowCache", "dense_flow", "FrameCache", "Placement", "place", "Output", "OutputError",
     "PngOutput", "VideoFileOutput", "WindowOutput", "FramePacer", "TRANSITIONS", "RegionLayer",
     "Renderer",

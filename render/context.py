@@ -14,10 +14,12 @@ from typing import Callable
 
 import moderngl
 
+from .errors import RenderError
+
 Clock = Callable[[], float]
 
 
-class GPUMemoryError(MemoryError):
+class GPUMemoryError(RenderError, MemoryError):
     """The GL implementation could not allocate a texture or buffer.
 
     OpenGL reports this through ``glGetError`` only; the call that failed returns normally, so

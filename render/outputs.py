@@ -14,13 +14,14 @@ import cv2
 import numpy as np
 
 from .context import GLContext
+from .errors import RenderError, RenderInputError
 from .pacing import FramePacer
 from .renderer import Renderer
 
 FOURCC_BY_SUFFIX = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "FFV1"}
 
 
-class OutputError(OSError):
+class OutputError(RenderError, OSError):
     """An output could not be written (a full disk, a path that takes no data); what it had
     written is removed, never left looking like a whole file."""
 
@@ -53,6 +54,14 @@ def _image(frame: Renderer | np.ndarray, size: tuple[int, int] | None = None) ->
     return image
 
 
+def _make_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot make the folder {folder} ({exc.strerror or exc}); give a "
+                          "writable path") from None
+
+
 class VideoFileOutput(Output):
     """A video file through ``cv2.VideoWriter``; the codec follows the suffix.
 
@@ -72,13 +81,13 @@ class VideoFileOutput(Output):
         self.size = (int(size[0]), int(size[1]))
         fourcc = fourcc or FOURCC_BY_SUFFIX.get(self.path.suffix.lower())
         if fourcc is None:
-            raise ValueError(f"no codec for {self.path.suffix!r}; use one of "
-                             f"{sorted(FOURCC_BY_SUFFIX)} or pass fourcc")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+            raise RenderInputError(f"no codec for {self.path.suffix!r}; use one of "
+                                   f"{sorted(FOURCC_BY_SUFFIX)} or pass fourcc")
+        _make_folder(self.path.parent)
         self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*fourcc),
                                        float(fps), self.size)
         if not self._writer.isOpened():
-            raise OSError(f"cannot write {fourcc} video to {self.path}")
+            raise OutputError(f"cannot write {fourcc} video to {self.path}")
         self.frames = 0
 
     def write(self, frame: Renderer | np.ndarray) -> None:
@@ -127,7 +136,7 @@ class PngOutput(Output):
 
     def __init__(self, folder: str | Path, pattern: str = "frame_{:06d}.png"):
         self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
+        _make_folder(self.folder)
         self.pattern = pattern
         self.frames = 0
 

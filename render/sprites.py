@@ -21,6 +21,7 @@ import numpy as np
 
 from .blit import Blit
 from .context import GLContext, check_gl
+from .errors import RenderInputError
 from .geometry import place
 from .gl_owner import GLOwner
 from .programs import build_program
@@ -102,8 +103,8 @@ class SpriteRenderer(GLOwner):
             raise ValueError("a sprite sheet needs at least one crop")
         limit = self.ctx.info.get("GL_MAX_ARRAY_TEXTURE_LAYERS", 2048)
         if len(crops) > limit:
-            raise ValueError(f"{len(crops)} sprite frames; this GL holds at most {limit} per "
-                             f"sheet (use a shorter clip)")
+            raise RenderInputError(f"{len(crops)} sprite frames; this GL holds at most {limit} "
+                                   f"per sheet (use a shorter clip)")
         sizes = np.array([c.shape[1::-1] for c in crops], np.int64)
         w, h = (int(v) for v in sizes.max(axis=0))
         data = np.zeros((len(crops), h, w, 4), np.uint8)

@@ -9,11 +9,12 @@ import glfw
 import moderngl
 
 from .context import Clock, GLContext, egl_current_context
+from .errors import RenderError, RenderInputError
 
 _open_windows = 0
 
 
-class WindowUnavailableError(RuntimeError):
+class WindowUnavailableError(RenderError, RuntimeError):
     """glfw could not start (no display, no GLX/EGL) or could not open the window."""
 
 
@@ -41,7 +42,7 @@ def _pick_monitor(monitor: str | int | None):
         for handle, name in zip(monitors, names):
             if monitor.lower() in name.lower():
                 return handle
-    raise ValueError(f"monitor {monitor!r} not found; connected: {names}")
+    raise RenderInputError(f"monitor {monitor!r} not found; connected: {names}")
 
 
 def _close_on_escape(window, key, scancode, action, mods) -> None:

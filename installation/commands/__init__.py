@@ -3,8 +3,9 @@ only the commands use: ``clip_analysis`` (a clip file through the core, with ``p
 and ``plot`` (the ``--plot`` images).
 
 A handler returns the process exit code. Bad input raises :class:`installation.errors.UserError`
-(or a subclass of ValueError/OSError that says what is wrong); ``cli.main`` turns it into one line
-on stderr and exit code 2, never a traceback.
+(a failed write :class:`~installation.errors.CannotWrite`; the capture and render packages raise
+their own roots' errors); ``cli.main`` turns any of the three roots into one line on stderr and
+exit code 2, never a traceback. Anything else is a bug and keeps its traceback.
 """
 
 import argparse

@@ -9,6 +9,7 @@ import numpy as np
 
 from installation.regions.region import Region
 from installation.texture.analysis import Analysis
+from installation.errors import CannotWrite, UserError
 
 PANEL = 420  # pixels per matrix panel
 MARGIN = 48
@@ -57,10 +58,10 @@ def check_image_path(path: str) -> None:
     no writer for, and would block on a FIFO."""
     target = Path(path)
     if target.exists() and not target.is_file():
-        raise ValueError(f"{path}: not a regular file (a folder, a device or a pipe); give a "
-                         "file name ending in .png")
+        raise UserError(f"{path}: not a regular file (a folder, a device or a pipe); give a "
+                        "file name ending in .png")
     if not cv2.haveImageWriter(path):
-        raise ValueError(f"{path}: unknown image type; give a file name ending in .png or .jpg")
+        raise UserError(f"{path}: unknown image type; give a file name ending in .png or .jpg")
 
 
 def write_image(path: str, img: np.ndarray) -> None:
@@ -69,9 +70,9 @@ def write_image(path: str, img: np.ndarray) -> None:
     try:
         written = cv2.imwrite(path, img)
     except cv2.error as exc:
-        raise OSError(f"{path}: cannot write the image ({exc.err})") from None
+        raise CannotWrite(f"{path}: cannot write the image ({exc.err})") from None
     if not written:
-        raise OSError(f"{path}: cannot write the image (check the folder exists and is writable)")
+        raise CannotWrite(f"{path}: cannot write the image (check the folder exists and is writable)")
 
 
 def regions_overlay(frame: np.ndarray, regions: list[Region]) -> np.ndarray:

@@ -11,6 +11,7 @@ from dataclasses import replace
 from installation.commands import HelpFormatter, monitor_choice, positive_seconds, rng_seed
 from installation.commands.texture import DEFAULTS, add_texture_options, params_from
 from installation.texture.analysis import TextureParams
+from installation.errors import UserError
 
 def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed)."""
@@ -25,7 +26,7 @@ def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     absent = [p for p in problems if not p.fatal]
     fatal = [p for p in problems if p.fatal]
     if fatal:  # every problem at once, the ones it could have started without included
-        raise ValueError("\n".join([str(p) for p in fatal] + [
+        raise UserError("\n".join([str(p) for p in fatal] + [
             f"{p} (alone, only a warning: it would start without it)" for p in absent]))
     handlers = setup_logging(config.logging, console=True)
     for problem in absent:
@@ -57,16 +58,16 @@ def cmd_play(args: argparse.Namespace) -> int:
     from installation.runtime.prepare import TextureSettings, prepare_clip
 
     if args.monitor is not None and not args.fullscreen:  # a window goes where the desktop puts it
-        raise ValueError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
-                         "--fullscreen, or leave --monitor out for a window")
+        raise UserError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
+                        "--fullscreen, or leave --monitor out for a window")
     if not os.environ.get("DISPLAY"):
-        raise ValueError("no display: play needs a screen (DISPLAY is unset); render to a file "
-                         "with 'installation synth CLIP --frames N --out VIDEO' instead")
+        raise UserError("no display: play needs a screen (DISPLAY is unset); render to a file "
+                        "with 'installation synth CLIP --frames N --out VIDEO' instead")
     probe = cv2.VideoCapture(args.clip)
     size = (int(probe.get(cv2.CAP_PROP_FRAME_WIDTH)), int(probe.get(cv2.CAP_PROP_FRAME_HEIGHT)))
     probe.release()
     if size[0] <= 0:
-        raise ValueError(f"{args.clip}: not a video OpenCV can read")
+        raise UserError(f"{args.clip}: not a video OpenCV can read")
     settings, mapping = TextureSettings(), None
     if args.config:  # the gallery's texture settings, controller mapping and range targets
         from installation.runtime.config import load_config

@@ -14,6 +14,7 @@ from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
+from installation.errors import UserError
 
 DEFAULTS = TextureParams()
 MAX_FRAMES = 1_000_000  # 9 hours at 30 fps: the whole sequence is held before it is written
@@ -175,8 +176,8 @@ def run_analyze(args: argparse.Namespace) -> int:
 def check_steer_region(steer, region_ids: list[int]) -> None:
     """--steer-region must name a region the clip has (0 is the whole picture)."""
     if steer is not None and steer.region is not None and steer.region not in [0, *region_ids]:
-        raise ValueError(f"--steer-region {steer.region}: the clip has regions "
-                         f"{region_ids or 'none'}; give one of them, 0 or all")
+        raise UserError(f"--steer-region {steer.region}: the clip has regions "
+                        f"{region_ids or 'none'}; give one of them, 0 or all")
 
 
 def run_synth(args: argparse.Namespace) -> int:
@@ -191,7 +192,7 @@ def run_synth(args: argparse.Namespace) -> int:
     steer = None
     if parse_controller_spec(args.controller).steers:
         if args.target:
-            raise ValueError("--target and --controller both steer; give one of them")
+            raise UserError("--target and --controller both steer; give one of them")
         gallery = None
         if args.config:
             from installation.runtime.config import load_config
@@ -249,7 +250,7 @@ def pick_regions(spec: str, frames: np.ndarray):
     if spec == "auto":
         regions = find_regions(frames)
         if not regions:
-            raise ValueError("no moving region found in this clip; give masks instead of auto")
+            raise UserError("no moving region found in this clip; give masks instead of auto")
         return regions
     return regions_from_config(spec, (frames.shape[2], frames.shape[1]))
 

@@ -30,12 +30,13 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 from installation.controllers import usages as U
+from installation.errors import UserError
 
 INPUT, OUTPUT, FEATURE = "input", "output", "feature"
 _MAIN_KIND = {0x8: INPUT, 0x9: OUTPUT, 0xB: FEATURE}
 
 
-class DescriptorError(ValueError):
+class DescriptorError(UserError):
     """The report descriptor cannot be parsed (truncated item, Pop without Push, ...)."""
 
 

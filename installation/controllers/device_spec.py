@@ -12,13 +12,15 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from installation.errors import UserError
+
 KINDS = ("none", "auto", "hidraw", "replay")
 USAGE = "none, auto, hidraw:/dev/hidrawN or replay:FILE"
 # The config's form: exact words, a device node under /dev, a non-empty file name.
 _CONFIG_FORM = re.compile(r"auto|none|hidraw:/dev/\S+|replay:.+")
 
 
-class ControllerSpecError(ValueError):
+class ControllerSpecError(UserError):
     """A ``--controller`` value that names no known kind of controller."""
 
 

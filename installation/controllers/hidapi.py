@@ -19,11 +19,12 @@ from typing import Any, Protocol
 
 from installation.controllers import usages as U
 from installation.controllers.descriptor import ReportDescriptor
+from installation.errors import InstallationError
 
 log = logging.getLogger(__name__)
 
 
-class BackendUnavailable(ImportError):
+class BackendUnavailable(InstallationError, ImportError):
     """No hidapi backend is installed (neither ``hidraw`` nor ``hid``)."""
 
 

@@ -28,6 +28,7 @@ from typing import Any, Mapping
 
 from installation.controllers.state import ControlState
 from installation.controllers.usages import is_usage_name
+from installation.errors import UserError
 
 MODES = ("direction", "range")
 ACTIONS = ("next_clip", "loop_mode", "record")
@@ -70,21 +71,21 @@ class ControlMapping:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"control mode must be one of {', '.join(MODES)}, not {self.mode!r}")
+            raise UserError(f"control mode must be one of {', '.join(MODES)}, not {self.mode!r}")
         if len(self.stick) != 2:
-            raise ValueError(f"stick must name two axes (x, y), not {self.stick!r}")
+            raise UserError(f"stick must name two axes (x, y), not {self.stick!r}")
         unknown = set(self.buttons) - set(ACTIONS)
         if unknown:
-            raise ValueError(f"unknown controller action(s) {sorted(unknown)}; known: {', '.join(ACTIONS)}")
+            raise UserError(f"unknown controller action(s) {sorted(unknown)}; known: {', '.join(ACTIONS)}")
         named = [*self.stick, *self.trigger, *(n for ns in self.buttons.values() for n in ns)]
         unknown_names = [n for n in named if not is_usage_name(n)]
         if unknown_names:
-            raise ValueError(f"no controller has a control named "
-                             f"{', '.join(map(repr, unknown_names))}; use HID names such as "
-                             "\"Button 2\", \"X\", \"Ry\" or \"Hat switch\"")
+            raise UserError(f"no controller has a control named "
+                            f"{', '.join(map(repr, unknown_names))}; use HID names such as "
+                            "\"Button 2\", \"X\", \"Ry\" or \"Hat switch\"")
         for name in ("axis_dead_zone", "stick_dead_zone", "trigger_dead_zone"):
             if not 0.0 <= getattr(self, name) < 1.0:
-                raise ValueError(f"{name} must be in [0, 1)")
+                raise UserError(f"{name} must be in [0, 1)")
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> "ControlMapping":
@@ -92,7 +93,7 @@ class ControlMapping:
         known = set(cls.__dataclass_fields__)
         extra = set(d) - known
         if extra:
-            raise ValueError(f"unknown controller mapping key(s) {sorted(extra)}; known: {', '.join(sorted(known))}")
+            raise UserError(f"unknown controller mapping key(s) {sorted(extra)}; known: {', '.join(sorted(known))}")
         if "stick" in d:
             d["stick"] = tuple(d["stick"])
         if "trigger" in d:

@@ -26,11 +26,12 @@ from typing import Callable, Iterable, Sequence
 
 from installation.controllers.descriptor import DescriptorError, ReportDescriptor
 from installation.controllers.hidapi import DeviceInfo
+from installation.errors import UserError
 
 Clock = Callable[[], float]
 
 
-class RecordingError(ValueError):
+class RecordingError(UserError):
     """A recording file that is not in the controller JSON Lines format."""
 
 

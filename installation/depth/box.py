@@ -9,6 +9,7 @@ holds a real share of the picture, so a few noisy near pixels never win over a v
 from __future__ import annotations
 
 import numpy as np
+from installation.errors import UserError
 
 MIN_MM, MAX_MM = 200, 20_000  # what the OAK's stereo reports at all
 BIN_RATIO = 1.02  # log bins: each 2% farther than the last
@@ -23,10 +24,10 @@ def parse_depth_range(text: str) -> tuple[int, int]:
     try:
         a, b = (int(v) for v in text.split(":"))
     except ValueError:
-        raise ValueError(f"--depth-range {text!r} must look like A:B (two whole numbers of "
-                         "millimetres, e.g. 500:2000)") from None
+        raise UserError(f"--depth-range {text!r} must look like A:B (two whole numbers of "
+                        "millimetres, e.g. 500:2000)") from None
     if not 0 < a < b <= 65535:
-        raise ValueError(f"--depth-range {text!r} needs 0 < A < B <= 65535 (millimetres)")
+        raise UserError(f"--depth-range {text!r} needs 0 < A < B <= 65535 (millimetres)")
     return a, b
 
 

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from installation.depth.box import subject_range
+from installation.errors import UserError
 
 WORK_SIDE = 480  # GrabCut runs on the subject's surroundings shrunk to this longest side
 RANGE_WINDOW = 9  # frames over which the automatic box is a median
@@ -40,8 +41,8 @@ def depth_mattes(colours: Iterable[np.ndarray], depths: Iterable[np.ndarray],
     total)`` hears of each frame."""
     colours, depths = list(colours), list(depths)
     if len(colours) != len(depths):
-        raise ValueError(f"{len(colours)} colour frames but {len(depths)} depth frames; the "
-                         "matte needs one depth frame per colour frame")
+        raise UserError(f"{len(colours)} colour frames but {len(depths)} depth frames; the "
+                        "matte needs one depth frame per colour frame")
     for i, (c, d) in enumerate(zip(colours, depths)):
         check_pair(c, d, i)
     boxes = steady_boxes(depths) if depth_range is None else [tuple(depth_range)] * len(depths)
@@ -57,12 +58,12 @@ def check_pair(colour: np.ndarray, depth: np.ndarray, index: int = 0) -> None:
     """A BGR uint8 frame and a uint16 depth frame of the same size, or a ValueError saying
     which frame is wrong and how."""
     if colour.ndim != 3 or colour.shape[2] != 3 or colour.dtype != np.uint8:
-        raise ValueError(f"frame {index}: colour is {colour.dtype} {colour.shape}; the matte "
-                         "takes BGR uint8 (H, W, 3)")
+        raise UserError(f"frame {index}: colour is {colour.dtype} {colour.shape}; the matte "
+                        "takes BGR uint8 (H, W, 3)")
     if depth.shape != colour.shape[:2] or depth.dtype != np.uint16:
-        raise ValueError(f"frame {index}: depth is {depth.dtype} {depth.shape}, the colour "
-                         f"frame {colour.shape[1]}x{colour.shape[0]}; depth must be uint16 mm "
-                         "at the colour frame's size (aligned to the colour camera)")
+        raise UserError(f"frame {index}: depth is {depth.dtype} {depth.shape}, the colour "
+                        f"frame {colour.shape[1]}x{colour.shape[0]}; depth must be uint16 mm "
+                        "at the colour frame's size (aligned to the colour camera)")
 
 
 def steady_boxes(depths: list[np.ndarray]) -> list[tuple[int, int] | None]:

@@ -8,6 +8,7 @@ views however fast they run, and a live one does not jump when a frame is late.
 from __future__ import annotations
 
 import math
+from installation.errors import UserError
 
 REACH_DEGREES = (25.0, 15.0)  # yaw, pitch at the stick's full travel
 SETTLE_SECONDS = 0.35  # the view covers 63% of the way to its target in this long
@@ -19,12 +20,12 @@ def parse_view(text: str) -> tuple[float, float]:
     try:
         yaw, pitch = (float(v) for v in text.split(","))
     except ValueError:
-        raise ValueError(f"--view {text!r} must look like YAW,PITCH (two numbers of degrees, "
-                         "e.g. 12,-5)") from None
+        raise UserError(f"--view {text!r} must look like YAW,PITCH (two numbers of degrees, "
+                        "e.g. 12,-5)") from None
     if not (math.isfinite(yaw) and math.isfinite(pitch) and abs(yaw) <= 60 and
             abs(pitch) <= 45):
-        raise ValueError(f"--view {text!r}: yaw must lie within ±60 and pitch within ±45 "
-                         "degrees")
+        raise UserError(f"--view {text!r}: yaw must lie within ±60 and pitch within ±45 "
+                        "degrees")
     return yaw, pitch
 
 

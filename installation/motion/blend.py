@@ -11,12 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.motion.bvh import Motion, forward_kinematics, local_transforms
 from installation.motion.rotations import axis_matrix, slerp_matrices
 from installation.motion.window_distance import apply_ground
 
 
-class SkeletonMismatch(ValueError):
+class SkeletonMismatch(UserError):
     pass
 
 

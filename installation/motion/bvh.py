@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.motion.rotations import euler_to_matrix
 
 CHANNEL_NAMES = {f"{a}{kind}".lower(): f"{a}{kind}" for a in "XYZ"
@@ -23,7 +24,7 @@ MAX_FRAMES = 1_000_000
 MAX_JOINTS = 1024
 
 
-class BvhError(ValueError):
+class BvhError(UserError):
     """A file that is not a readable BVH; the message names the file and the line."""
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+from installation.errors import UserError
 
 
 def _weights(joints: int, weights: np.ndarray | None) -> np.ndarray:
@@ -68,7 +69,7 @@ def distance_matrix(p: np.ndarray, q: np.ndarray, k: int, weights: np.ndarray | 
     GIL); each block is one matrix product (few BLAS calls: on a busy machine each call can
     wait for BLAS's own threads), then tiles of ``block_cols`` columns."""
     if len(p) < k or len(q) < k:
-        raise ValueError(f"a window of {k} frames needs at least {k} frames per take")
+        raise UserError(f"a window of {k} frames needs at least {k} frames per take")
     w = _weights(p.shape[1], weights)
     big_w = k * w.sum()
     p, q = np.array(p, np.float64), np.array(q, np.float64)

@@ -14,6 +14,7 @@ from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, Ste
                                          synthesize)
 from installation.texture.steering import SteeringTables, even_ranges
 from installation.texture.velocity import frame_velocities
+from installation.errors import UserError
 
 
 @dataclass(frozen=True)
@@ -34,14 +35,14 @@ def make_player(analysis: Analysis, options: SynthOptions):
     if options.mode == "loop":
         lo, hi = options.loop_range or (analysis.params.min_gap, analysis.params.max_loop_length)
         return LoopPlayer(schedule(best_loop(analysis.loops, lo, hi)))
-    raise ValueError(f"unknown mode {options.mode!r}; use random or loop")
+    raise UserError(f"unknown mode {options.mode!r}; use random or loop")
 
 
 def check_options(options: SynthOptions) -> None:
     if options.frames < 1:
-        raise ValueError(f"--frames must be at least 1, got {options.frames}")
+        raise UserError(f"--frames must be at least 1, got {options.frames}")
     if options.crossfade < 0:
-        raise ValueError(f"--crossfade must be 0 (cuts) or more, got {options.crossfade}")
+        raise UserError(f"--crossfade must be 0 (cuts) or more, got {options.crossfade}")
 
 
 def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from installation.regions.region import MODES, Region
+from installation.errors import CannotWrite, UserError
 
 MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
 MAX_POINTS = 10_000  # of one polygon
@@ -32,7 +33,7 @@ def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
         masks = [read_mask(Path(p), size) for p in spec.split(",") if p]
         modes = ["texture"] * len(masks)
     if len(masks) > MAX_REGIONS:
-        raise ValueError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
+        raise UserError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
     return [Region(i + 1, m, mode) for i, (m, mode) in enumerate(zip(masks, modes))]
 
 
@@ -40,8 +41,8 @@ def _entry_mode(entry, where: str) -> str:
     """How a region file's entry plays: its ``mode``, ``"texture"`` where it gives none."""
     mode = entry.get("mode", "texture") if isinstance(entry, dict) else "texture"
     if mode not in MODES:
-        raise ValueError(f"{where}: mode must be " + " or ".join(f'"{m}"' for m in MODES)
-                         + f", not {json.dumps(mode) if _plain(mode) else type(mode).__name__}")
+        raise UserError(f"{where}: mode must be " + " or ".join(f'"{m}"' for m in MODES)
+                        + f", not {json.dumps(mode) if _plain(mode) else type(mode).__name__}")
     return mode
 
 
@@ -55,23 +56,23 @@ def _region_entries(path: Path) -> list:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ValueError(f"{path}: no such region file") from None
+        raise UserError(f"{path}: no such region file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read the region file ({exc})") from None
+        raise UserError(f"{path}: cannot read the region file ({exc})") from None
     kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
     try:
         data = json.loads(text) if kind == "JSON" else tomllib.loads(text)
     except RecursionError:
-        raise ValueError(f"{path}: nested too deeply to read; a region file is "
-                         "{\"regions\": [...]} with a list of points per polygon") from None
+        raise UserError(f"{path}: nested too deeply to read; a region file is "
+                        "{\"regions\": [...]} with a list of points per polygon") from None
     except ValueError as exc:  # JSONDecodeError, TOMLDecodeError
-        raise ValueError(f"{path}: not valid {kind} ({exc})") from None
+        raise UserError(f"{path}: not valid {kind} ({exc})") from None
     entries = data.get("regions") if isinstance(data, dict) else None
     if not isinstance(entries, list) or not entries:
-        raise ValueError(f"{path}: needs a non-empty 'regions' list at the top level, e.g. "
-                         "{\"regions\": [{\"polygon\": [[0, 0], [50, 0], [50, 40]]}]}")
+        raise UserError(f"{path}: needs a non-empty 'regions' list at the top level, e.g. "
+                        "{\"regions\": [{\"polygon\": [[0, 0], [50, 0], [50, 40]]}]}")
     if len(entries) > MAX_REGIONS:
-        raise ValueError(f"{path}: {len(entries)} regions; at most {MAX_REGIONS} can play at once")
+        raise UserError(f"{path}: {len(entries)} regions; at most {MAX_REGIONS} can play at once")
     return entries
 
 
@@ -82,8 +83,8 @@ def _entry_mask(entry, base: Path, size: tuple[int, int], where: str) -> np.ndar
         mask = np.zeros(size[::-1], np.uint8)
         cv2.fillPoly(mask, [_polygon(entry["polygon"], size, where)], 1)
         return mask.astype(bool)
-    raise ValueError(f"{where}: each region needs 'mask' (a PNG file name) or 'polygon' "
-                     "([[x, y], ...])")
+    raise UserError(f"{where}: each region needs 'mask' (a PNG file name) or 'polygon' "
+                    "([[x, y], ...])")
 
 
 def _polygon(points, size: tuple[int, int], where: str) -> np.ndarray:
@@ -95,15 +96,15 @@ def _polygon(points, size: tuple[int, int], where: str) -> np.ndarray:
                   all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in p)
                   for p in points))
     if not ok:
-        raise ValueError(f"{where}: a polygon needs at least three [x, y] points (numbers) and "
-                         f"at most {MAX_POINTS:,}")
+        raise UserError(f"{where}: a polygon needs at least three [x, y] points (numbers) and "
+                        f"at most {MAX_POINTS:,}")
     pts = np.asarray(points, np.float64)
     inside = (np.isfinite(pts).all() and (pts[:, 0] >= -w).all() and (pts[:, 0] <= 2 * w).all()
               and (pts[:, 1] >= -h).all() and (pts[:, 1] <= 2 * h).all())
     if not inside:
-        raise ValueError(f"{where}: polygon points must lie within the {w}x{h} picture or at "
-                         f"most one picture size beyond its edges (x from {-w} to {2 * w}, "
-                         f"y from {-h} to {2 * h})")
+        raise UserError(f"{where}: polygon points must lie within the {w}x{h} picture or at "
+                        f"most one picture size beyond its edges (x from {-w} to {2 * w}, "
+                        f"y from {-h} to {2 * h})")
     return np.round(pts).astype(np.int32)
 
 
@@ -112,10 +113,10 @@ def read_mask(path: Path, size: tuple[int, int]) -> np.ndarray:
     ValueError naming the file when it cannot be read or has another size."""
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:
-        raise ValueError(f"{path}: not a readable PNG mask")
+        raise UserError(f"{path}: not a readable PNG mask")
     if img.shape[::-1] != tuple(size):
-        raise ValueError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, the clip is "
-                         f"{size[0]}x{size[1]}; draw the mask at the clip's size")
+        raise UserError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, the clip is "
+                        f"{size[0]}x{size[1]}; draw the mask at the clip's size")
     return img > 127
 
 
@@ -128,8 +129,8 @@ def write_masks(folder: str | Path, masks) -> int:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OSError(f"{folder}: cannot make the masks folder ({exc.strerror or exc}); give "
-                      "a path in a writable folder") from None
+        raise CannotWrite(f"{folder}: cannot make the masks folder ({exc.strerror or exc}); give "
+                          "a path in a writable folder") from None
     written: list[Path] = []
     for index, mask in enumerate(masks):
         path = folder / f"{index:06d}.png"
@@ -137,7 +138,7 @@ def write_masks(folder: str | Path, masks) -> int:
         if not cv2.imwrite(str(path), image):
             for done in written + [path]:
                 done.unlink(missing_ok=True)
-            raise OSError(f"{path}: cannot write the mask (disk full, or a folder that takes no "
-                          f"files?); removed the {len(written)} written before it")
+            raise CannotWrite(f"{path}: cannot write the mask (disk full, or a folder that takes no "
+                              f"files?); removed the {len(written)} written before it")
         written.append(path)
     return len(written)

@@ -14,6 +14,7 @@ from installation.regions.region import Region
 from installation.texture.analysis import Analysis, Progress, TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.player import Sequence, Step
+from installation.errors import UserError
 
 BACKGROUNDS = ("still", "texture")
 
@@ -32,7 +33,7 @@ def analyze_regions(frames: np.ndarray, regions: list[Region], params: TexturePa
     for r in regions:
         feats = frame_features(frames, params.feature_width, mask=r.mask)
         if feats.shape[1] == 0:
-            raise ValueError(f"region {r.id} is smaller than one feature pixel; enlarge it")
+            raise UserError(f"region {r.id} is smaller than one feature pixel; enlarge it")
         out.append(RegionTexture(r, analyze_features(feats, params, progress=progress)))
     return out
 
@@ -53,9 +54,9 @@ def background_steps(kind: str, count: int, frames: np.ndarray,
         return [Step(k, k, 0.0)] * count
     if kind == "texture":
         if global_sequence is None:
-            raise ValueError("a texture background needs the global sequence")
+            raise UserError("a texture background needs the global sequence")
         return global_sequence.steps
-    raise ValueError(f"background must be one of {', '.join(BACKGROUNDS)}, not {kind!r}")
+    raise UserError(f"background must be one of {', '.join(BACKGROUNDS)}, not {kind!r}")
 
 
 def region_masks(regions: list[Region], size: tuple[int, int]) -> list[np.ndarray]:

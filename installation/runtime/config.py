@@ -32,12 +32,13 @@ from capture.library import default_store
 from capture.registry import parse_spec
 from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
 from installation.controllers.mapping import ControlMapping
+from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import TextureParams
 from installation.texture.settings import SETTINGS
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """The config cannot be used. ``problems`` holds the lines of the message, one per problem."""
 
     def __init__(self, problems: list[str]):

@@ -54,6 +54,7 @@ from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRa
 from installation.runtime.web_actions import GalleryActions, PreviewTap, config_for_page
 from installation.runtime.watchdog import SystemdNotifier
 from installation.texture.incremental import DENSE_LIMIT
+from installation.errors import UserError
 
 log = logging.getLogger(__name__)
 CLOSED = "closed"  # the store of the still shown outside gallery hours
@@ -154,8 +155,8 @@ class Gallery:
             return []
         image = cv2.imread(str(path))
         if image is None:
-            raise ValueError(f"schedule.closed: {path} is not an image OpenCV can read; give a "
-                             "PNG or JPEG, or \"black\"")
+            raise UserError(f"schedule.closed: {path} is not an image OpenCV can read; give a "
+                            "PNG or JPEG, or \"black\"")
         self.stores[CLOSED] = StillFrames(image, self.size)
         return [render.RegionLayer(0, (CLOSED, 0), None, 0.0, "cut")]
 

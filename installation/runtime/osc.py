@@ -28,6 +28,7 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 
 from installation.controllers import Steering
 from installation.runtime.config import parse_listen, toml_value
+from installation.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -63,9 +64,9 @@ class OscInput:
             self.sock = socket.socket(family, socket.SOCK_DGRAM)
             self.sock.bind((host, port))
         except OSError as exc:
-            raise ValueError(f"osc.listen = {toml_value(listen)}: cannot listen there "
-                             f"({exc.strerror or exc}); pick a free port on an address of this "
-                             "machine") from None
+            raise UserError(f"osc.listen = {toml_value(listen)}: cannot listen there "
+                            f"({exc.strerror or exc}); pick a free port on an address of this "
+                            "machine") from None
         self.sock.settimeout(0.2)
         self._stop = threading.Event()
         self._handlers = {"/vt/stick": self._on_stick, "/vt/trigger": self._on_trigger,
@@ -242,9 +243,9 @@ def _resolve(target: str) -> tuple[int, tuple]:
     try:
         family, _, _, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
     except OSError as exc:
-        raise ValueError(f"osc.send: {toml_value(target)}: cannot find that host "
-                         f"({exc.strerror or exc}); give an address or a name this machine "
-                         "can resolve") from None
+        raise UserError(f"osc.send: {toml_value(target)}: cannot find that host "
+                        f"({exc.strerror or exc}); give an address or a name this machine "
+                        "can resolve") from None
     return family, address
 
 

@@ -25,6 +25,7 @@ import threading
 from aiohttp import web
 
 from installation.runtime.config import is_loopback, parse_listen, toml_value
+from installation.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -48,8 +49,8 @@ class StatusServer:
 
         host, port = parse_listen(listen)
         if token is None and not is_loopback(host):
-            raise ValueError(f"the status endpoint on {listen} is reachable from other machines; "
-                             "give it a token (status.token)")
+            raise UserError(f"the status endpoint on {listen} is reachable from other machines; "
+                            "give it a token (status.token)")
         self.board, self.token = board, token
         self._max_connections, self._deadline = limits.MAX_CONNECTIONS, limits.REQUEST_SECONDS
         self._sock = _bind(host, port, listen)
@@ -180,6 +181,6 @@ def _bind(host: str, port: int, listen: str) -> socket.socket:
             raise
     except OSError as exc:  # in use, not an address of this machine, a name DNS cannot find
         why = exc.strerror or str(exc)
-        raise ValueError(f"status.listen = {toml_value(listen)}: cannot listen there ({why}); "
-                         "pick a free port (or 0 for any) on an address of this machine") from None
+        raise UserError(f"status.listen = {toml_value(listen)}: cannot listen there ({why}); "
+                        "pick a free port (or 0 for any) on an address of this machine") from None
     return sock

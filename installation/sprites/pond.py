@@ -21,6 +21,7 @@ import numpy as np
 from installation.sprites.model import SpriteModel
 from installation.sprites.pilot import Pilot
 from installation.sprites.sprite_player import SpritePlayer, SpriteStep
+from installation.errors import UserError
 
 
 @dataclass
@@ -37,7 +38,7 @@ class Pond:
     def __init__(self, size: tuple[int, int], capacity: int = 6, seed: int = 0,
                  crossfade: int = 3):
         if capacity < 1:
-            raise ValueError(f"a pond holds at least one sprite, not {capacity}")
+            raise UserError(f"a pond holds at least one sprite, not {capacity}")
         self.size, self.capacity, self.seed, self.crossfade = size, capacity, seed, crossfade
         self.sprites: list[PondSprite] = []  # oldest first
         self._ids = count()

@@ -20,6 +20,7 @@ from installation.sprites.model import SpriteModel
 from installation.sprites.steer import split
 from installation.texture.markov import sample_next
 from installation.texture.player import Crossfader
+from installation.errors import UserError
 
 COLLISION_WEIGHT = 20.0  # mean costs for a candidate that runs straight into another sprite
 LOOKAHEAD = 10  # frames over which a candidate's velocity is followed for the collision term
@@ -45,8 +46,8 @@ class SpritePlayer:
         self.model, self.size = model, (int(size[0]), int(size[1]))
         reach = model.reach
         if reach[2] - reach[0] >= self.size[0] or reach[3] - reach[1] >= self.size[1]:
-            raise ValueError(f"the sprite is {reach[2] - reach[0]:.0f}x{reach[3] - reach[1]:.0f}"
-                             f" pixels; a {self.size[0]}x{self.size[1]} canvas cannot hold it")
+            raise UserError(f"the sprite is {reach[2] - reach[0]:.0f}x{reach[3] - reach[1]:.0f}"
+                            f" pixels; a {self.size[0]}x{self.size[1]} canvas cannot hold it")
         self.pos = np.array(start if start is not None else (self.size[0] / 2, self.size[1] / 2),
                             np.float64)
         self.frame = model.start_frame() if frame is None else int(frame)

@@ -26,6 +26,7 @@ import numpy as np
 from installation.sprites.sprite_distance import SpriteCosts
 from installation.texture.future_cost import policy_iteration
 from installation.texture.steering import direction_penalty
+from installation.errors import UserError
 
 DEFAULT_DIRECTIONS = 16
 DIRECTION_WEIGHT = 6.0  # beta, in mean costs per (angle / pi)
@@ -98,7 +99,7 @@ class SpriteTables:
                  directions: int = DEFAULT_DIRECTIONS, direction_weight: float = DIRECTION_WEIGHT,
                  still_weight: float = STILL_WEIGHT, beat: Callable[[], None] = lambda: None):
         if directions < 4:
-            raise ValueError(f"at least 4 directions are needed, got {directions}")
+            raise UserError(f"at least 4 directions are needed, got {directions}")
         self.costs, self.alpha, self.directions = costs, alpha, directions
         self.velocity = np.asarray(velocity, np.float64)
         policy = start_policy(costs, segments)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.texture.markov import sample_next
+from installation.errors import UserError
 
 
 def tokenize(text: str, letters: bool) -> list[str]:
@@ -40,12 +41,12 @@ class NgramModel:
     @classmethod
     def build(cls, tokens: list[str], order: int) -> "NgramModel":
         if order < 1:
-            raise ValueError(f"--order must be at least 1, got {order}")
+            raise UserError(f"--order must be at least 1, got {order}")
         if not tokens:
-            raise ValueError("the corpus is empty; give a text with at least one word")
+            raise UserError("the corpus is empty; give a text with at least one word")
         if len(tokens) < order:
-            raise ValueError(f"the corpus has {len(tokens)} symbols, too few for order {order} "
-                             f"(it needs at least {order}); lower --order or give a longer text")
+            raise UserError(f"the corpus has {len(tokens)} symbols, too few for order {order} "
+                            f"(it needs at least {order}); lower --order or give a longer text")
         n = order - 1
         index: dict[tuple[str, ...], int] = {}
         seen: list[dict[str, int]] = []

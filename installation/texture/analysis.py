@@ -14,6 +14,7 @@ from installation.texture.probabilities import (JumpOptions, TransitionGraph, ch
 from installation.texture.rate import fit_sigma, jump_rate_per_frame
 from installation.texture.selection import fit_selection
 from installation.texture.settings import SETTINGS
+from installation.errors import UserError
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 
@@ -43,11 +44,11 @@ class TextureParams:
         for name, bounds in SETTINGS.items():
             value = getattr(self, name)
             if not (name == "sigma" and value is None) and not bounds.holds(value):
-                raise ValueError(f"{bounds.meaning} must be {bounds.describe()}, not {value}")
+                raise UserError(f"{bounds.meaning} must be {bounds.describe()}, not {value}")
         if not self.fps > 0:
-            raise ValueError("the frame rate must be positive")
+            raise UserError("the frame rate must be positive")
         if self.loop_candidates < 1:
-            raise ValueError("at least one loop candidate is needed")
+            raise UserError("at least one loop candidate is needed")
 
     def with_settings(self, values: dict) -> "TextureParams":
         """These parameters with each setting in ``values`` (by name; other keys are not
@@ -93,8 +94,8 @@ class Analysis:
 def check_clip_length(n: int, params: TextureParams) -> None:
     need = 2 * params.taps + params.min_gap + 2
     if n < need:
-        raise ValueError(f"the clip has {n} frames; at least {need} are needed to find a loop "
-                         f"with taps={params.taps} and min gap={params.min_gap}")
+        raise UserError(f"the clip has {n} frames; at least {need} are needed to find a loop "
+                        f"with taps={params.taps} and min gap={params.min_gap}")
 
 
 def backward_is_usable(best: float, step: float, params: TextureParams) -> bool:
@@ -114,7 +115,7 @@ def check_backward_transition(d: np.ndarray, cost: np.ndarray, params: TexturePa
     back = cost[np.tril_indices(n)]
     best = float(back.min()) if back.size else np.inf
     if not backward_is_usable(best, step, params):
-        raise ValueError(NO_BACKWARD)
+        raise UserError(NO_BACKWARD)
 
 
 NO_BACKWARD = ("the clip has no usable backward transition: no two moments look alike "

@@ -7,6 +7,7 @@ table is solved per control setting, so a change of control switches tables at o
 from __future__ import annotations
 
 import numpy as np
+from installation.errors import UserError
 
 
 def mean_cost(cost_p: np.ndarray) -> float:
@@ -19,9 +20,9 @@ def parse_span(text: str, what: str, low: int = 0) -> tuple[int, int]:
     try:
         a, b = (int(v) for v in text.split(":"))
     except ValueError:
-        raise ValueError(f"{what} {text!r} must look like A:B (two whole numbers)") from None
+        raise UserError(f"{what} {text!r} must look like A:B (two whole numbers)") from None
     if not low <= a <= b:
-        raise ValueError(f"{what} {text!r} needs {low} <= A <= B")
+        raise UserError(f"{what} {text!r} needs {low} <= A <= B")
     return a, b
 
 
@@ -29,7 +30,7 @@ def parse_range(text: str, n: int) -> tuple[int, int]:
     """'A:B' -> (A, B), inclusive 0-based frames, checked against a clip of n frames."""
     a, b = parse_span(text, "target range")
     if b >= n:
-        raise ValueError(f"target range {a}:{b} must lie within frames 0:{n - 1} with A <= B")
+        raise UserError(f"target range {a}:{b} must lie within frames 0:{n - 1} with A <= B")
     return a, b
 
 
@@ -43,7 +44,7 @@ def range_penalty(n: int, start: int, end: int, weight: float, unit: float) -> n
     gradient back in. ``unit`` (the mean cost) makes ``weight`` independent of the clip.
     """
     if not weight > 0:
-        raise ValueError(f"the target weight must be positive (got {weight}); 4 is the default")
+        raise UserError(f"the target weight must be positive (got {weight}); 4 is the default")
     j = np.arange(n)
     dist = np.maximum(start - j, 0) + np.maximum(j - end, 0)
     span = max(end - start + 1, 1)

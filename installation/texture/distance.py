@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from installation.errors import UserError
 
 
 def pairwise_distances(features: np.ndarray) -> np.ndarray:
@@ -39,7 +40,7 @@ def centred(x: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
 def binomial_weights(m: int) -> np.ndarray:
     """The 2m binomial taps w_{-m}..w_{m-1} (m=2: [1, 3, 3, 1] / 8)."""
     if m < 0:
-        raise ValueError(f"taps must be >= 0, got {m}")
+        raise UserError(f"taps must be >= 0, got {m}")
     if m == 0:
         return np.ones(1)
     w = np.array([1.0])

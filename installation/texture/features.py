@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from installation.errors import UserError
 
 
 def downsample_factor(width: int, height: int, feature_width: int) -> int:
     """The whole-number factor that brings ``width`` closest to ``feature_width`` (at least 1)."""
     if feature_width <= 0:
-        raise ValueError(f"feature width must be positive, got {feature_width}")
+        raise UserError(f"feature width must be positive, got {feature_width}")
     return max(1, min(round(width / feature_width), width, height))
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from installation.errors import UserError
 
 DEFAULT_TOLERANCE = 1e-7  # max relative change of m between two sweeps
 
@@ -169,7 +170,7 @@ def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAU
     :func:`initial_policy` otherwise.
     """
     if not 0.0 < alpha < 1.0:
-        raise ValueError(f"alpha must lie in (0, 1), got {alpha}")
+        raise UserError(f"alpha must lie in (0, 1), got {alpha}")
     n = cost_p.shape[0]
     rows = np.arange(n)
     if policy is None:

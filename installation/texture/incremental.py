@@ -63,6 +63,7 @@ from installation.texture.probabilities import (TransitionGraph, dense_probabili
                                                 sigma_from_mean)
 from installation.texture.sparse import (SparseTable, solve_sparse, sparse_initial_policy,
                                          sparse_options)
+from installation.errors import UserError
 
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode
@@ -451,7 +452,7 @@ class IncrementalAnalyzer:
         if not snap.playable:
             if not np.isfinite(snap.sigma):
                 sigma_from_mean(None, params.sigma_multiple, params.p)  # raises the batch's error
-            raise ValueError(NO_BACKWARD)
+            raise UserError(NO_BACKWARD)
         assert snap.future is not None  # a playable snapshot is solved
         cost_p = np.power(cost, params.p, dtype=np.float64)
         return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=snap.sigma,

@@ -11,6 +11,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
+from installation.errors import UserError
 
 
 @dataclass(frozen=True)
@@ -124,6 +125,6 @@ def best_loop(loops: dict[int, CompoundLoop], min_length: int, max_length: int) 
     """The cheapest loop with a length in [min_length, max_length]."""
     fitting = [lp for length, lp in loops.items() if min_length <= length <= max_length]
     if not fitting:
-        raise ValueError(f"no loop of {min_length} to {max_length} frames exists in this clip; "
-                         f"widen --loop-range")
+        raise UserError(f"no loop of {min_length} to {max_length} frames exists in this clip; "
+                        f"widen --loop-range")
     return min(fitting, key=lambda lp: (lp.cost, lp.length))

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from installation.errors import UserError
 
 
 def choose_sigma(cost: np.ndarray, multiple: float, p: float) -> float:
@@ -22,10 +23,10 @@ def sigma_from_mean(mean: float | None, multiple: float, p: float) -> float:
     """sigma from the mean finite non-zero cost (None: there is none), as in :func:`choose_sigma`;
     the incremental analyzer keeps that mean as running sums instead of rescanning C."""
     if multiple <= 0:
-        raise ValueError(f"sigma multiple must be positive, got {multiple}")
+        raise UserError(f"sigma multiple must be positive, got {multiple}")
     if mean is None:
-        raise ValueError("the clip has no usable transition besides plain playback "
-                         "(too short, or every frame differs too much)")
+        raise UserError("the clip has no usable transition besides plain playback "
+                        "(too short, or every frame differs too much)")
     return float((multiple * mean) ** p)
 
 
@@ -36,7 +37,7 @@ def probabilities(future: np.ndarray, sigma: float) -> np.ndarray:
     their differences within a row matter.
     """
     if sigma <= 0:
-        raise ValueError(f"sigma must be positive, got {sigma}")
+        raise UserError(f"sigma must be positive, got {sigma}")
     row_min = np.min(future, axis=1, keepdims=True)
     row_min[~np.isfinite(row_min)] = 0.0  # a row of +inf stays +inf, so all zero after exp
     # in place, one N x N temporary: F has no NaN and no -inf, so +inf - min = +inf -> exp 0
@@ -104,7 +105,7 @@ class JumpOptions:
         """P ~ exp(-excess / sigma) per row; options under ``threshold`` dropped (the successor
         is kept while it has any probability), then renormalised."""
         if sigma <= 0:
-            raise ValueError(f"sigma must be positive, got {sigma}")
+            raise UserError(f"sigma must be positive, got {sigma}")
         with np.errstate(over="ignore"):
             w = np.exp(self.excess * (-1.0 / sigma))
         total = np.bincount(self.src, weights=w, minlength=self.n)

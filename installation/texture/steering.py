@@ -18,6 +18,7 @@ import numpy as np
 
 from installation.texture.analysis import Analysis, control_sigma, with_penalty
 from installation.texture.control import mean_cost, range_penalty
+from installation.errors import UserError
 
 COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 STILL_ANGLE = math.pi / 2  # a frame that does not move counts as neither with nor against u
@@ -75,7 +76,7 @@ class SteeringTables:
         self.ranges = ranges if ranges is not None else even_ranges(base.n, 4)
         for a, b in self.ranges:
             if not 0 <= a <= b < base.n:
-                raise ValueError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
+                raise UserError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
         sigma = control_sigma(base, beat)
 
         def table(penalty: np.ndarray) -> Analysis:
@@ -105,4 +106,4 @@ class SteeringTables:
                 raise ValueError("direction control needs frame velocities")
             k = nearest_compass(vector)
             return f"dir{k}", self.by_direction[k]
-        raise ValueError(f"unknown control mode {mode!r}; use direction or range")
+        raise UserError(f"unknown control mode {mode!r}; use direction or range")
