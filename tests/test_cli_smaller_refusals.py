@@ -64,3 +64,34 @@ def test_the_config_names_the_key_of_an_unknown_button():
         "g.toml: controller.mapping.buttons: no controller has a control named 'Cross'; use HID "
         "names such as \"Button 2\", \"X\", \"Ry\" or \"Hat switch\"; see [controller.mapping] "
         "in the example gallery.toml"]
+
+
+@pytest.mark.parametrize("error, one_line", [
+    ("installation.errors:UserError", True), ("capture.errors:SourceNotFound", True),
+    ("render.errors:RenderInputError", True), ("builtins:ValueError", False),
+    ("builtins:KeyError", False)])
+def test_cli_main_turns_the_roots_into_one_line_and_lets_a_bug_raise(monkeypatch, capsys,
+                                                                      error, one_line):
+    """A root's error is a message for a person (one line, exit 2); anything else is a bug,
+    whose traceback must not be hidden."""
+    import importlib
+
+    from installation import cli
+    module, name = error.split(":")
+    kind = getattr(importlib.import_module(module), name)
+    parser = cli.build_parser()
+
+    def failing(args):
+        raise kind("what is wrong; what to do")
+    real = parser.parse_args
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    monkeypatch.setattr(parser, "parse_args", lambda argv: real(argv).__class__(
+        **{**vars(real(argv)), "handler": failing}))
+    argv = ["clips", "--store", "/nonexistent-store"]
+    if one_line:
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.strip() == "installation clips: error: what is wrong; what to do"
+    else:
+        with pytest.raises(kind):
+            cli.main(argv)
