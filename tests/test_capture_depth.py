@@ -23,7 +23,7 @@ from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, re
 from capture.partial import PartialClip
 from helpers import ROOT
 from test_capture_support import H, W, close_to, frame_image
-from test_trust_lost_recovery import decoded, disk  # noqa: F401 (the fixture)
+from test_capture_recovery import decoded, disk  # noqa: F401 (the fixture)
 
 
 def depth_image(i: int) -> np.ndarray:

@@ -15,7 +15,7 @@ from installation.runtime.camera import SPACE_CHECK_SECONDS, CameraPart
 from installation.runtime.gallery import Gallery, texture_settings
 from installation.runtime.live_clip import LiveClip
 from runtime_helpers import gallery_config
-from test_trust_lost_recovery import disk  # noqa: F401 (the fixture)
+from test_capture_recovery import disk  # noqa: F401 (the fixture)
 
 FPS = 30.0
 
