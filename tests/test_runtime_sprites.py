@@ -224,11 +224,12 @@ def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
     from capture.depth_frames import NoDepth, read_depth
     from depth_clip import generate_depth_clip
     from installation.depth.matte import depth_mattes
-    from installation.runtime.sprite_pond import decode_frames, sprite_masks
+    from installation.runtime.prepare import decode_small
+    from installation.runtime.sprite_pond import sprite_masks
     generate_depth_clip(tmp_path / "library", "deep", frames=24, size=(160, 120), seed=2)
     info = ClipLibrary(str(tmp_path / "library")).get("deep")
     assert info.has_depth
-    frames, _ = decode_frames(info.video, 80, 20)
+    frames, _, _ = decode_small(info.video, 80, limit=20, at_most=True)
     assert frames.shape == (20, 60, 80, 3)  # halved, the first 20
     depths = [cv2.resize(read_depth(info.folder, i), (80, 60),
                          interpolation=cv2.INTER_NEAREST) for i in range(20)]
@@ -241,7 +242,7 @@ def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
     assert max((o != w).sum() / w.sum() for o, w in zip(other, want)) > 0.1
     flat = still_clip(tmp_path / "flat", frames=10)
     with pytest.raises(NoDepth):
-        sprite_masks(decode_frames(flat.video, 240, 10)[0], flat, "depth", lambda: None)
+        sprite_masks(decode_small(flat.video, 240, limit=10, at_most=True)[0], flat, "depth", lambda: None)
 
 
 # --- a whole gallery run ------------------------------------------------------------------

@@ -13,6 +13,7 @@ made for every region anyway).
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -97,9 +98,11 @@ def resize_mask(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
 
 
-def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, float, tuple]:
-    """Every decodable frame of ``path`` shrunk by a whole factor to about ``width``; its fps;
-    its native (w, h)."""
+def decode_small(path: str, width: int = ANALYSIS_WIDTH, *, limit: int | None = None,
+                 at_most: bool = False) -> tuple[np.ndarray, float, tuple]:
+    """Every decodable frame of ``path`` (the first ``limit``) shrunk by a whole factor to about
+    ``width`` (``at_most``: the least factor that makes them no wider), one frame at a time so
+    the full-size frames are never all held; its fps; its native (w, h)."""
     cap = cv2.VideoCapture(path)
     if not cap.isOpened():
         raise ClipError(f"{path}: cannot be opened as video")
@@ -107,12 +110,12 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH) -> tuple[np.ndarray, fl
     frames = []
     native = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
     try:
-        while True:
+        while limit is None or len(frames) < limit:
             ok, img = cap.read()
             if not ok or img is None:
                 break
             h, w = img.shape[:2]
-            f = max(1, round(w / width))
+            f = max(1, math.ceil(w / width) if at_most else round(w / width))
             frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
                                                        interpolation=cv2.INTER_AREA))
     finally:

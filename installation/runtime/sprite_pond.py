@@ -20,7 +20,6 @@ leaves the pond (its textures released on the next frame) and a pending analysis
 from __future__ import annotations
 
 import logging
-import math
 import os
 import threading
 from collections import deque
@@ -29,12 +28,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from capture import ClipError, ClipInfo
+from capture import ClipInfo
 from installation.errors import UserError
 from installation.runtime.config import SpritesSection
 from installation.runtime.parts import Part
-from installation.sprites.extract import extract_sprites
+from installation.runtime.prepare import decode_small
 from installation.sprites.background_matte import BackgroundMatte, background_plate
+from installation.sprites.extract import extract_sprites
 from installation.sprites.model import SpriteModel, analyze_sprite
 from installation.sprites.pond import Pond
 from installation.sprites.sprite_distance import FEATURE_WIDTH
@@ -58,30 +58,6 @@ class PondSprite:
     plate: np.ndarray  # BGR: the still background behind the sprite
 
 
-def decode_frames(path: str, width: int, limit: int) -> tuple[np.ndarray, float]:
-    """The first ``limit`` frames of ``path`` shrunk by the least whole factor that makes them
-    at most ``width`` wide (one frame at a time: the full-size frames are never all held)."""
-    cap = cv2.VideoCapture(path)
-    if not cap.isOpened():
-        raise ClipError(f"{path}: cannot be opened as video")
-    fps = float(cap.get(cv2.CAP_PROP_FPS) or 30.0)
-    frames = []
-    try:
-        while len(frames) < limit:
-            ok, img = cap.read()
-            if not ok or img is None:
-                break
-            h, w = img.shape[:2]
-            f = max(1, math.ceil(w / width))
-            frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
-                                                       interpolation=cv2.INTER_AREA))
-    finally:
-        cap.release()
-    if not frames:
-        raise ClipError(f"{path}: no frame decodes")
-    return np.stack(frames), fps
-
-
 def sprite_masks(frames: np.ndarray, info: ClipInfo, matte: str, beat) -> list[np.ndarray]:
     """One bool matte per frame: the depth matte when ``matte`` asks for it (or is "auto" and
     the clip has depth), else the background matte."""
@@ -100,7 +76,7 @@ def analyze_clip(info: ClipInfo, cfg: SpritesSection, width: int, beat) -> PondS
     """The sprite of a recorded clip, decoded about ``width`` wide; UserError when the clip
     holds no sprite (nothing moves over a still background, or the camera moved)."""
     limit = int(min(MAX_SECONDS * info.fps, MAX_FRAMES))
-    frames, fps = decode_frames(info.video, width, limit)
+    frames, fps, _ = decode_small(info.video, width, limit=limit, at_most=True)
     beat()
     masks = sprite_masks(frames, info, cfg.matte, beat)
     clip = extract_sprites(frames, masks, fps, mirror=cfg.mirror, what=f"clip {info.name}")
