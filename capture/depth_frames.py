@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from capture.clip_file import ClipError
-from capture.durable import fsync_dir
+from capture.durable import discard, fsync_dir
 
 DEPTH_DIR = "depth"
 UNITS = "mm"
@@ -174,10 +174,7 @@ class DepthWriter:
             with self._open_file(temporary, "wb") as f:
                 f.write(png)
         except BaseException:
-            try:  # a full disk: leave no half file taking the space
-                os.remove(temporary)
-            except OSError:
-                pass
+            discard(temporary)
             raise
         os.rename(temporary, final)
         self._unsynced.append(final)

@@ -28,12 +28,18 @@ def write_json(path: str, data: dict) -> None:
             os.fsync(f.fileno())
         os.replace(temporary, path)
     except BaseException:
-        try:  # a full disk: leave no half file taking the space
-            os.remove(temporary)
-        except OSError:
-            pass
+        discard(temporary)
         raise
     fsync_dir(os.path.dirname(path) or ".")
+
+
+def discard(temporary: str) -> None:
+    """Remove a half-written file after a failed write (a full disk: leave nothing taking the
+    space); one that was never created is fine."""
+    try:
+        os.remove(temporary)
+    except OSError:
+        pass
 
 
 def tree_bytes(path: str) -> int:
