@@ -123,15 +123,9 @@ def test_jumps_clip_and_flags_go_out():
     link = OscLink(SimpleNamespace(listen=None, allow=[], send=[receiver.target]),
                    StatusBoard(), zones=4)
     try:
-        def show(clip, *frames):
-            return SimpleNamespace(clip_id=clip, tracks=[
-                SimpleNamespace(region=r, player=SimpleNamespace(frame=f))
-                for r, f in enumerate(frames)])
         link.clip("a")
-        for frames in ((10, 5), (11, 6), (12, 40), (3, 41), (4, 41)):
-            link.frame(show("a", *frames))
-        link.frame(show("b", 70, 0))  # a new clip: its first frames are no jump
-        link.frame(show("b", 71, 9))
+        for jumps in ([], [(1, 6, 40)], [(0, 12, 3)], [], [(1, 0, 9)]):
+            link.frame(SimpleNamespace(jumps=jumps))  # what the show's players said
         link.flags(recording=True, visitor=True)
         link.flags(recording=True, visitor=True)
         link.flags(recording=False, visitor=True)
@@ -228,3 +222,25 @@ def test_run_with_the_osc_port_taken_is_one_line(tmp_path, fixture_clips):
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith(f'installation run: error: osc.listen = "127.0.0.1:{port}": cannot '
                            "listen there") and "Traceback" not in done.stderr
+
+
+def test_a_show_reports_the_jumps_its_players_take_and_no_other(fixture_clips):
+    """/vt/jump comes from the players: every reported jump is a step the player took that is
+    not plain playback, and a new show of the same clip starting elsewhere is no jump."""
+    from capture import load_clip
+    from installation.runtime.show import build_show
+    from installation.texture.analysis import TextureParams, analyze_features
+    from installation.texture.features import frame_features
+    clip = load_clip(str(fixture_clips["pendulum"]))
+    a = analyze_features(frame_features(clip.frames), TextureParams(fps=clip.fps, jump_rate=2))
+    show = build_show("pendulum", (160, 120), a, seed=1, crossfade=0)
+    frames, reported = [], []
+    for _ in range(600):
+        show.steps()
+        frames.append(show.tracks[0].player.frame)
+        reported += show.jumps
+    taken = [(0, f, t) for f, t in zip(frames, frames[1:]) if t != f + 1]
+    assert reported == taken and len(taken) >= 10
+    again = build_show("pendulum", (160, 120), a, seed=2, crossfade=0)
+    again.steps()
+    assert again.jumps == []

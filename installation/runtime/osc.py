@@ -262,8 +262,6 @@ class OscLink:
             if self.input is not None:
                 self.input.close()
             raise
-        self._frames: dict[int, int] = {}
-        self._clip: str | None = None
         self._flags = {"/vt/recording": False, "/vt/visitor": False}
 
     def steer(self, steering: Steering) -> Steering:
@@ -274,15 +272,10 @@ class OscLink:
             self.output.send("/vt/clip", name)
 
     def frame(self, show) -> None:
-        """After a frame was stepped: one ``/vt/jump`` for each region whose player jumped
-        (its frame is not the one after the last)."""
-        if show.clip_id != self._clip:
-            self._clip, self._frames = show.clip_id, {}
-        for track in show.tracks:
-            now, before = track.player.frame, self._frames.get(track.region)
-            self._frames[track.region] = now
-            if before is not None and now not in (before, before + 1) and self.output is not None:
-                self.output.send("/vt/jump", track.region, before, now)
+        """After a frame was stepped: one ``/vt/jump`` for each region whose player jumped."""
+        if self.output is not None:
+            for region, before, now in show.jumps:
+                self.output.send("/vt/jump", region, before, now)
 
     def flags(self, recording: bool, visitor: bool) -> None:
         for address, on in (("/vt/recording", recording), ("/vt/visitor", visitor)):

@@ -40,8 +40,11 @@ class Track:
     def player(self):
         return self.stepper.player
 
+    jump: tuple[int, int] | None = None  # (from, to) when the last step's player jumped
+
     def step(self) -> Step:
-        return self.stepper.next()[0]
+        step, self.jump = self.stepper.next()
+        return step
 
 
 def make_track(region: int, analysis: Analysis, seed: int, crossfade: int,
@@ -107,6 +110,12 @@ class Show:
     def steers(self, region: int) -> bool:
         """Whether the controller steers ``region``."""
         return self.steer_region is None or self.steer_region == region
+
+    @property
+    def jumps(self) -> list[tuple[int, int, int]]:
+        """(region, from, to) of each region whose player jumped on the last step, as the
+        player says (a new show starting elsewhere in the same clip is no jump)."""
+        return [(t.region, *t.jump) for t in self.tracks if t.jump is not None]
 
     def steps(self) -> list[Step]:
         out = [t.step() for t in self.tracks]
