@@ -74,7 +74,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
             except dai.MessageQueue.QueueException:
                 return  # the pipeline is stopping
             if colour is None:
-                time.sleep(0.002)
+                time.sleep(0.0005)
                 continue
             try:
                 depth = read_depth(self.clip, index % self.frames)
@@ -101,7 +101,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
         while self.isRunning() and not self._halt.is_set():
             if output.trySend(message):
                 return True
-            time.sleep(0.002)  # the GIL free: the consumer takes the waiting frame
+            time.sleep(0.0005)  # the GIL free: the consumer takes the waiting frame
         return False
 
 
