@@ -1,0 +1,252 @@
+"""The remaining sections ([camera] to [sprites]), and :class:`GalleryConfig`, the whole file.
+
+Each section is a strict, frozen model with every key optional (the defaults are the embedded
+demo's) and no unknown key allowed; a check about one key of a section raises
+:func:`keyed_error`, so its message names that key rather than the section.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, Strict, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from capture.errors import UnknownBackend
+from capture.library import default_store
+from capture.registry import parse_spec
+from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
+from installation.controllers.mapping import ControlMapping
+from installation.regions.region import MAX_FEATHER_PX
+from installation.runtime.config.hours import ScheduleSection
+from installation.runtime.config.network import OscSection, StatusSection
+from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
+                                                show_value, toml_value)
+from installation.texture.analysis import TextureParams
+from installation.texture.settings import SETTINGS
+
+
+class CameraSection(Section):
+    source: str = "v4l2:0"  # a capture spec: v4l2:0, v4l2:/dev/video2, depthai, replay:PATH
+    width: int = Field(1280, gt=0, le=MAX_SIDE)
+    height: int = Field(720, gt=0, le=MAX_SIDE)
+    fps: float = Field(30.0, gt=0, le=1000)
+    # record each frame's depth with the clip (an OAK's stereo depth, or a replayed clip's own),
+    # for depth mattes and the 3D portrait; costs disk and CPU, so off unless asked for
+    depth: bool = False
+
+    @field_validator("source")
+    @classmethod
+    def _spec(cls, value: str) -> str:
+        try:
+            parse_spec(value)
+        except UnknownBackend as exc:
+            raise ValueError(f"{exc}; set source to one of them")
+        return value
+
+    @model_validator(mode="after")
+    def _depth_source(self) -> "CameraSection":
+        if self.depth and parse_spec(self.source)[0] == "v4l2":
+            raise keyed_error("depth", "a V4L2 camera measures no depth; set source to depthai (an "
+                                       "OAK camera) or depth = false")
+        return self
+
+
+class LibrarySection(Section):
+    store: FilePath = Field(default_factory=lambda: Path(default_store()))
+    max_clips: int = Field(50, ge=1)
+    max_bytes: Annotated[int, Field(gt=0)] = 20_000_000_000
+
+    @field_validator("max_bytes", mode="before")
+    @classmethod
+    def _whole_float(cls, value: Any) -> Any:
+        # 20e9 reads better than 20_000_000_000, and TOML makes it a float
+        return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+class RecordingSection(Section):
+    seconds: float = Field(10.0, ge=1, le=120)
+    trigger: Literal["button", "motion", "both"] = "button"
+    motion_threshold: float = Field(0.02, gt=0, lt=1)  # fraction of pixels that change
+    cooldown_seconds: float = Field(20.0, ge=0)
+
+
+def _setting(name: str):
+    """A [texture] field of the method's setting ``name``: its default and bounds."""
+    return Field(getattr(TextureParams(), name), **SETTINGS[name].pydantic())
+
+
+class TextureSection(Section):
+    # the method's settings: defaults and bounds are the core's own (texture/settings.py)
+    taps: int = _setting("taps")
+    alpha: float = _setting("alpha")
+    p: float = _setting("p")
+    sigma_multiple: float = _setting("sigma_multiple")
+    jump_rate: float = _setting("jump_rate")  # mean jumps per second; 0: sigma_multiple
+    min_gap: int = _setting("min_gap")
+    feature_width: int = _setting("feature_width")
+    crossfade: int = Field(3, ge=0)  # frames blended around each jump
+    transition: Literal["crossfade", "morph"] = "crossfade"
+    regions: str = Field("none", min_length=1)  # "none", "auto" or a region file
+    background: Literal["still", "texture"] = "still"
+    feather: float = Field(6.0, ge=0, le=MAX_FEATHER_PX)  # pixels of soft edge around each region
+    steer_region: int | None = Field(None, ge=0)  # the region the controller steers; None: all
+
+    @property
+    def region_file(self) -> Path | None:
+        return None if self.regions in ("none", "auto") else Path(self.regions).expanduser()
+
+
+class DisplaySection(Section):
+    output: Literal["window", "headless", "video", "png"] = "window"
+    fullscreen: bool = True
+    monitor: int | str | None = None  # glfw index (0 is the primary) or part of its name
+    size: Annotated[tuple[Annotated[int, Field(gt=0, le=MAX_SIDE)],
+                          Annotated[int, Field(gt=0, le=MAX_SIDE)]], Strict(False)] = (1920, 1080)
+    fit: Literal["letterbox", "crop"] = "letterbox"
+    path: FilePath = Path("out/installation.avi")  # for output = "video" (a file) or "png" (a folder)
+    fps: float | None = Field(None, gt=0)  # None: the clip's own rate
+    # a clip recorded with depth plays as the 3D video portrait (a surface the stick looks
+    # around); clips without depth play flat either way. Off: every clip flat
+    portrait: bool = False
+
+    @field_validator("monitor", mode="before")
+    @classmethod
+    def _monitor(cls, value: Any) -> Any:
+        if isinstance(value, bool) or not isinstance(value, (int, str)):
+            raise ValueError(f"must be a monitor index (0 is the primary) or part of its name, not "
+                             f"{show_value(value)}; list them with `xrandr --listmonitors`")
+        return value
+
+    @model_validator(mode="after")
+    def _video_suffix(self) -> "DisplaySection":
+        from render.outputs import FOURCC_BY_SUFFIX  # render loads GL modules: only when needed
+        if self.output == "video" and self.path.suffix.lower() not in FOURCC_BY_SUFFIX:
+            raise keyed_error("path", f"a video file must end in {', '.join(FOURCC_BY_SUFFIX)}, "
+                                      f"not {toml_value(str(self.path))}; rename it")
+        return self
+
+
+class TargetRange(Section):
+    """One target of range control: a named span of each clip, in seconds from its start."""
+    name: str = Field(min_length=1)
+    start: float = Field(ge=0)
+    end: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "TargetRange":
+        if self.end <= self.start:
+            raise ValueError(f"range {self.name!r} ends ({self.end} s) before it starts "
+                             f"({self.start} s); give start < end")
+        return self
+
+
+class ControllerSection(Section):
+    device: str = "auto"  # auto | none | hidraw:/dev/hidrawN | replay:FILE
+    mapping: ControlMapping = Field(default_factory=ControlMapping)
+    range_count: int = Field(4, ge=1, le=16)  # range control: even parts of each clip...
+    ranges: list[TargetRange] = []  # ...or these spans, left to right on the stick
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, value: str) -> str:
+        try:
+            parse_controller_spec(value, strict=True)
+        except ControllerSpecError:
+            raise ValueError(f"unknown controller {toml_value(value)}; use \"auto\", \"none\", "
+                             "\"hidraw:/dev/hidrawN\" or \"replay:FILE\"") from None
+        return value
+
+    @field_validator("mapping", mode="before")
+    @classmethod
+    def _mapping(cls, value: Any) -> ControlMapping:
+        if not isinstance(value, dict):
+            raise ValueError(f"must be a table ([controller.mapping]), not {show_value(value)}")
+        # from_dict says what is wrong but not always where: check the keys one at a time first
+        problems = [(key, problem) for key, item in value.items()
+                    if (problem := _mapping_problem(key, item))]
+        if not problems:
+            try:
+                return ControlMapping.from_dict(value)
+            except (ValueError, TypeError) as exc:
+                problems = [("", f"{exc}; see [controller.mapping] in the example gallery.toml")]
+        raise PydanticCustomError("mapping", "{problems}", {"problems": problems})
+
+
+def _mapping_problem(key: str, item: Any) -> str | None:
+    """What is wrong with one [controller.mapping] key on its own, or None."""
+    fields = ControlMapping.__dataclass_fields__
+    if key not in fields:
+        return f"unknown key; remove it or fix its spelling (keys here: {', '.join(fields)})"
+    default = getattr(ControlMapping(), key)
+    names = ((isinstance(item, str) and key != "stick")  # "XY" must not pass as two axes
+             or (isinstance(item, list) and all(isinstance(n, str) for n in item)))
+    expected = ("true or false" if isinstance(default, bool) and not isinstance(item, bool) else
+                "a number" if isinstance(default, float) and (isinstance(item, bool) or
+                                                              not isinstance(item, (int, float))) else
+                "a string" if isinstance(default, str) and not isinstance(item, str) else
+                "a name or a list of names" if isinstance(default, tuple) and not names else
+                "a table of action = names" if key == "buttons" and not isinstance(item, dict) else None)
+    if expected:
+        return (f"must be {expected}, not {show_value(item)}; "
+                f"write e.g. {key} = {toml_value(default)}")
+    try:
+        ControlMapping.from_dict({key: item})
+    except (ValueError, TypeError) as exc:
+        return f"{exc}; see [controller.mapping] in the example gallery.toml"
+    return None
+
+
+class AttractSection(Section):
+    clip_seconds: float = Field(60.0, gt=0)
+    crossfade_seconds: float = Field(2.0, ge=0)
+    idle_seconds: float = Field(30.0, gt=0)  # no controller input this long: nobody is there
+
+    @model_validator(mode="after")
+    def _fade_fits(self) -> "AttractSection":
+        if self.crossfade_seconds >= self.clip_seconds:
+            raise keyed_error("crossfade_seconds", "must be shorter than attract.clip_seconds "
+                              f"({self.clip_seconds:g}); shorten the crossfade")
+        return self
+
+
+
+class LoggingSection(Section):
+    path: FilePath = Path("logs/installation.log")
+    max_bytes: int = Field(10_000_000, ge=4096)
+    backups: int = Field(5, ge=1)  # 0 would make the file grow without bound
+    level: Literal["debug", "info", "warning", "error", "critical"] = "info"
+
+
+class SupervisionSection(Section):
+    heartbeat_seconds: float = Field(5.0, gt=0)  # a part silent this long counts as stalled
+    restart_backoff_max: float = Field(30.0, gt=0)  # longest wait between restarts of a part
+
+
+class SpritesSection(Section):
+    # a visitor's clip also becomes a video sprite swimming over the picture; off by default:
+    # its analysis (matte, distances, tables) costs seconds of CPU per recording
+    enabled: bool = False
+    capacity: int = Field(6, ge=1, le=32)  # sprites in the pond; beyond it the oldest leaves
+    matte: Literal["auto", "background", "depth"] = "auto"  # auto: depth when the clip has it
+    mirror: bool = True  # every frame flipped too: twice the repertoire, no memory more
+    directions: int = Field(16, ge=4, le=64)  # steering tables per pace
+
+
+class GalleryConfig(Section):
+    camera: CameraSection = Field(default_factory=CameraSection)
+    library: LibrarySection = Field(default_factory=LibrarySection)
+    recording: RecordingSection = Field(default_factory=RecordingSection)
+    texture: TextureSection = Field(default_factory=TextureSection)
+    display: DisplaySection = Field(default_factory=DisplaySection)
+    controller: ControllerSection = Field(default_factory=ControllerSection)
+    attract: AttractSection = Field(default_factory=AttractSection)
+    schedule: ScheduleSection = Field(default_factory=ScheduleSection)
+    status: StatusSection = Field(default_factory=StatusSection)
+    osc: OscSection = Field(default_factory=OscSection)
+    logging: LoggingSection = Field(default_factory=LoggingSection)
+    supervision: SupervisionSection = Field(default_factory=SupervisionSection)
+    sprites: SpritesSection = Field(default_factory=SpritesSection)
+
+    def texture_params(self) -> TextureParams:
+        return TextureParams().with_settings(self.texture.model_dump())
