@@ -100,6 +100,22 @@ def test_incremental_equals_batch_on_real_clips(name):
     check_incremental_path(features_of(real_clip(name)))
 
 
+def test_an_earlier_snapshot_is_the_analysis_of_its_own_frames_while_more_arrive(fixture_clips):
+    """A recording in progress: the live part analyses the snapshot it has while the analyzer
+    already holds more frames; that analysis is the batch's of the snapshot's frames."""
+    x = features_of(fixture_clips["two_pendulums"])
+    k = 150
+    with IncrementalAnalyzer(TextureParams(), dense_limit=x.shape[0], max_batch=16) as inc:
+        inc.append(x[:k])
+        snap = inc.wait()
+        inc.append(x[k:])
+        inc.wait()
+        assert inc.snapshot.frames == x.shape[0] > snap.frames == k
+        res = inc.snapshot_analysis(snap)
+    assert res.graph is snap.graph and res.distance.shape == (k, k)
+    assert_same_analysis(analyze_features(x[:k]), res)
+
+
 def test_snapshot_analysis_raises_the_batch_errors(fixture_clips):
     x = features_of(fixture_clips["pendulum"])
     inc, snap = feed(x[:15])  # too short for a loop: the snapshot is plain playback

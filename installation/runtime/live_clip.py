@@ -237,8 +237,7 @@ class LiveAnalysisPart(Part):
         if clip.texture is not None and clip.texture.frames >= snap.frames:
             return False
         self._next = now + self.refresh_seconds
-        analysis = clip.analyzer.analysis(lambda *_: self.beat())
-        self.beat()
+        analysis = clip.analyzer.snapshot_analysis(snap)  # the refresh thread's own solution
         tables = self.settings.steering_tables(analysis, self._velocities(clip, analysis.n),
                                                clip.fps, self.beat)
         regions, region_tables = [], []
@@ -247,8 +246,7 @@ class LiveAnalysisPart(Part):
             if rsnap is None or not rsnap.playable:
                 regions = []  # regions play once every one of them can
                 break
-            ra = analyzer.analysis(lambda *_: self.beat())
-            self.beat()
+            ra = analyzer.snapshot_analysis(rsnap)
             regions.append(RegionTexture(region, ra))
             region_tables.append(self.settings.steering_tables(
                 ra, self._velocities(clip, ra.n, region), clip.fps, self.beat))

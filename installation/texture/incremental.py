@@ -426,7 +426,9 @@ class IncrementalAnalyzer:
     # --- the whole analysis -----------------------------------------------------------------
     def snapshot_analysis(self, snap: GraphSnapshot | None = None) -> Analysis:
         """An :class:`Analysis` of the published snapshot ``snap`` (default: the latest), dense
-        mode only, once nothing is pending beyond it.
+        mode only. Frames ingested after ``snap`` are left out (the first ``snap.frames`` rows
+        and columns of D and C are final), so a recording in progress gets the analysis its
+        refresh thread already made, without solving it again.
 
         The graph (pruned transitions, probabilities, recovery), the future cost (m, policy,
         sweeps, residual), sigma, the primitive and compound loops are the snapshot's own, as the
@@ -442,10 +444,10 @@ class IncrementalAnalyzer:
             if not g.dense:
                 raise ValueError(f"the analyzer is in sparse mode ({g.n} frames > dense limit "
                                  f"{g.dense_limit}): there is no dense analysis to return")
-            if g.n != snap.frames:
-                raise ValueError(f"the snapshot covers {snap.frames} frames, the analyzer holds "
-                                 f"{g.n}: wait() for the snapshot of every frame first")
-            n = g.n
+            n = snap.frames
+            if g.n < n:
+                raise ValueError(f"the snapshot covers {n} frames, the analyzer holds only "
+                                 f"{g.n}: it is not this analyzer's snapshot")
             d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
         params = self.params
         check_clip_length(n, params)
