@@ -1,6 +1,7 @@
 """Helpers for the runtime tests: configs on fixtures, controller recordings, played sequences."""
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
@@ -8,6 +9,7 @@ from pathlib import Path
 
 from helpers import ROOT
 from installation.runtime.config import parse_config
+from installation.runtime.gallery_parts import GalleryParts
 
 
 def gallery_config(tmp: Path, camera: str, **sections) -> "GalleryConfig":
@@ -27,6 +29,25 @@ def gallery_config(tmp: Path, camera: str, **sections) -> "GalleryConfig":
     base.update(sections)
     text = "\n".join(f"[{name}]\n{body}\n" for name, body in base.items())
     return parse_config(text, "<test config>")
+
+
+class Unbuilt:
+    """A part a unit test did not build: touching it fails, naming the part."""
+
+    def __init__(self, name: str):
+        self._name = name
+
+    def __getattr__(self, attribute: str):
+        raise AssertionError(f"the test built no {self._name} part (asked for .{attribute})")
+
+
+def some_parts(**built) -> GalleryParts:
+    """A :class:`GalleryParts` of the parts a unit test built; any other part is
+    :class:`Unbuilt`, so a test that leans on a part it did not build fails loudly."""
+    names = [f.name for f in dataclasses.fields(GalleryParts)]
+    unknown = set(built) - set(names)
+    assert not unknown, f"GalleryParts has no {', '.join(sorted(unknown))}"
+    return GalleryParts(**{name: built.get(name, Unbuilt(name)) for name in names})
 
 
 def controller_recording(path: Path, seconds: float, stick_at) -> Path:

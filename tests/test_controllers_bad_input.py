@@ -160,4 +160,4 @@ def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
 
     gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
     assert gallery.run() == 0 and gallery.frames_drawn >= 20
-    assert not gallery.controller.connected
+    assert not gallery.parts.controller.connected

@@ -137,7 +137,7 @@ def test_range_targets_are_checked():
         "[controller]\nranges = [{name = 'slow', start = 2.0, end = 1.0}]")
     assert "controller.range_count" in only_problem("[controller]\nrange_count = 0")
     config = parse_config("[controller]\nranges = [{name = 'a', start = 0, end = 1.5}]", "g")
-    from installation.runtime.gallery import texture_settings
+    from installation.runtime.gallery_parts import texture_settings
     from installation.texture.analysis import analyze_features
     import numpy as np
     settings = texture_settings(config)

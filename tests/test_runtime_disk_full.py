@@ -12,7 +12,8 @@ import pytest
 
 from capture import ClipLibrary, Recorder
 from installation.runtime.camera import SPACE_CHECK_SECONDS, CameraPart
-from installation.runtime.gallery import Gallery, texture_settings
+from installation.runtime.gallery import Gallery
+from installation.runtime.gallery_parts import texture_settings
 from installation.runtime.live_clip import LiveClip
 from runtime_helpers import gallery_config
 from test_capture_recovery import disk  # noqa: F401 (the fixture)
@@ -105,7 +106,7 @@ def test_the_status_page_says_disk_full_and_nothing_thrashes(tmp_path, fixture_c
     assert status["devices"]["store"]["state"] == "disk full"
     assert status["parts"]["capture"] == {**status["parts"]["capture"], "state": "running",
                                           "restarts": 0}
-    assert gallery.camera.frames_read > 0 and gallery.camera.clips_recorded == 0
+    assert gallery.parts.camera.frames_read > 0 and gallery.parts.camera.clips_recorded == 0
     assert any("disk full" in e["message"] for e in status["recent_errors"])
     assert os.listdir(store) == []  # no recording was even begun
     assert 'installation_device_up{device="store"} 0' in gallery.board.metrics()

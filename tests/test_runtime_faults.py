@@ -122,7 +122,7 @@ def faulty_run(tmp_path_factory, fixture_clips):
 
     def on_frame(g):
         played(g)
-        states.append((time.monotonic() - start, g.controller.connected,
+        states.append((time.monotonic() - start, g.parts.controller.connected,
                        g.board.snapshot()["devices"].get("camera", {}).get("state")))
 
     gallery = Gallery(cfg, seconds=SECONDS, controller=controller, on_frame=on_frame)

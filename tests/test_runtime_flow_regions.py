@@ -154,7 +154,7 @@ class Script:
         return replace(self.stick, events=events)
 
     def __call__(self, g) -> None:
-        g.mapper.update = self.steering
+        g.parts.mapper.update = self.steering
         show = g.show
         if show is None or show.clip_id not in self.clip_ids:
             return
@@ -165,7 +165,7 @@ class Script:
                 self.after_fade = [(r.show, dict(r.show.flowing)) for r in g.flows.running]
                 g.stop_requested.set()
             return
-        picture = g.renderer.read()
+        picture = g.parts.renderer.read()
         if len(self.unsteered) < UNSTEERED:
             self.unsteered.append(picture)
             self.shown.append(list(show.shown))
@@ -173,7 +173,7 @@ class Script:
                 self.stick = Steering(vector=(0.0, 1.0))  # down the picture, from now on
         elif len(self.steered) < STEERED + 1:  # the first comes before the stick is read
             self.steered.append(picture)
-        elif not self.old_flows and len(g.catalog.ready()) == 2:
+        elif not self.old_flows and len(g.parts.catalog.ready()) == 2:
             self.old_flows = [f for r in g.flows.running if r.show is show
                               for f in r.regions.values()]
             self.stick, self.events = Steering(), ("next_clip",)

@@ -36,7 +36,7 @@ def test_closed_means_black_and_no_camera(tmp_path, fixture_clips):
     gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 3, 0), counted=True)
     assert len(frames) == 90
     assert max(float(f.mean()) for f in frames[5:]) < 1.0
-    assert not gallery.camera.alive and gallery.camera.frames_read < 10
+    assert not gallery.parts.camera.alive and gallery.parts.camera.frames_read < 10
     assert gallery.board.snapshot()["state"] == "closed"
 
 
@@ -55,5 +55,5 @@ def test_closed_can_show_a_still(tmp_path, fixture_clips):
 def test_open_plays_and_records(tmp_path, fixture_clips):
     gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 12, 0))
     assert gallery.board.snapshot()["state"] != "closed"
-    assert gallery.camera.frames_read > 30
+    assert gallery.parts.camera.frames_read > 30
     assert max(float(f.mean()) for f in frames) > 30

@@ -11,8 +11,10 @@ import capture.library as library_module
 from capture import ClipLibrary, Recorder, load_clip
 from installation.runtime.catalog import Catalog
 from installation.runtime.frames import FileFrames
-from installation.runtime.gallery import Gallery, texture_settings
-from runtime_helpers import gallery_config
+from installation.runtime.gallery import Gallery
+from installation.runtime.gallery_parts import texture_settings
+from installation.runtime.web_actions import GalleryActions
+from runtime_helpers import gallery_config, some_parts
 
 
 def record(lib: ClipLibrary, clip_path, name: str):
@@ -30,14 +32,15 @@ def test_retention_runs_when_a_recording_finishes_and_spares_the_screen(tmp_path
     cfg = gallery_config(tmp_path, "v4l2:0",
                          library=f'store = "{tmp_path / "library"}"\nmax_clips = 2')
     gallery = Gallery(cfg)
-    gallery.library = lib = ClipLibrary(str(cfg.library.store))
-    gallery.catalog = Catalog(lib, texture_settings(cfg), (160, 120))
+    lib = ClipLibrary(str(cfg.library.store))
+    gallery.parts = some_parts(library=lib, catalog=Catalog(lib, texture_settings(cfg), (160, 120)),
+                               actions=GalleryActions(gallery, gallery.board.controls, lib.root))
     newest = [record(lib, fixture_clips["dead_end"], n) for n in ("a", "b", "c", "d")][-1]
     gallery.show = SimpleNamespace(clip_id="a")  # the oldest clip is on screen
-    gallery._on_recorded(newest)
+    gallery.on_recorded(newest)
     assert sorted(lib.names()) == ["a", "d"]  # b and c went; a stays while it is shown
     gallery.show = SimpleNamespace(clip_id="d")
-    gallery._on_recorded(record(lib, fixture_clips["dead_end"], "e"))
+    gallery.on_recorded(record(lib, fixture_clips["dead_end"], "e"))
     assert sorted(lib.names()) == ["d", "e"]
 
 

@@ -71,7 +71,7 @@ class Recorded:
         self.start = time.monotonic()
 
     def __call__(self, g) -> None:
-        p = g.portrait
+        p = g.parts.portrait
         layers = g._last_drawn
         cut = (len(layers) == 1 and layers[0].plan()[2] is None and g.fade is None)
         self.rows.append(dict(
@@ -80,7 +80,7 @@ class Recorded:
             portrait=p.portrait, view=p.view, frame=layers[0].a[1] if cut else None,
             pivot=p.portrait.pivot_mm if p.portrait else None,
             focal=p.portrait.focal[0] if p.portrait else None,
-            flat=g.renderer.read(), shown=p.portrait.read() if p.portrait else None))
+            flat=g.parts.renderer.read(), shown=p.portrait.read() if p.portrait else None))
 
 
 @pytest.fixture(scope="module")
@@ -218,9 +218,9 @@ def test_leaving_a_portrait_clip_releases_the_portrait(run):
             made.append(r["portrait"])
     switches = sum(1 for a, b in zip(rows, rows[1:])
                    if a["portrait"] is not None and b["portrait"] is None)
-    assert switches >= 1 and len(made) == gallery.portrait.made >= 1
+    assert switches >= 1 and len(made) == gallery.parts.portrait.made >= 1
     assert all(not p._resources for p in made)  # released; the last one at shutdown
-    assert gallery.portrait.portrait is None and not gallery.portrait._meshes
+    assert gallery.parts.portrait.portrait is None and not gallery.parts.portrait._meshes
 
 
 def test_with_the_key_off_a_clip_with_depth_plays_flat(tmp_path):
@@ -268,7 +268,7 @@ def test_a_fade_between_two_portrait_clips_stays_a_portrait(tmp_path):
     assert gallery.run() == 0
     fading = [r for r in recorded.rows if r["fade"]]
     assert len(fading) > 10 and all(r["portrait"] is not None for r in fading)
-    assert gallery.portrait.made == 1
+    assert gallery.parts.portrait.made == 1
     for r in fading:
         diff = np.abs(r["shown"].astype(int) - r["flat"]).max(axis=2)[2:-2, 2:-2]
         assert diff.mean() < 4 and (diff > 32).mean() < 0.03, (diff.mean(), (diff > 32).mean())

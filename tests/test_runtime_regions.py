@@ -10,10 +10,11 @@ import pytest
 
 import render
 from installation.runtime.gallery import Gallery
+from installation.runtime.osc import OscLink
 from installation.runtime.show import Show, Track
 from installation.texture.player import LoopPlayer, Stepper
 from render_helpers import assert_images_close, gl, smooth_noise  # noqa: F401
-from runtime_helpers import gallery_config
+from runtime_helpers import gallery_config, some_parts
 
 
 @pytest.mark.realtime  # the live analysis must keep up with a camera on the wall clock
@@ -28,7 +29,7 @@ def test_a_live_clip_plays_region_by_region_while_recording(tmp_path, fixture_cl
     def on_frame(g):
         show = g.show
         if show is not None and show.clip_id.startswith("live-") and show.region_ids:
-            seen.append((g.camera.recording, show.region_ids, show.masks is not None))
+            seen.append((g.parts.camera.recording, show.region_ids, show.masks is not None))
 
     # 12 s of recording: regions are found after 2 s, then three analyzers (the clip, two
     # regions) and their steering tables share two cores with the camera and the display
@@ -122,13 +123,15 @@ def composite(frames, show: Show) -> np.ndarray:
 def fading_gallery(tmp_path, gl, old_mask, new_mask, fade_frames: int = 5):
     cfg = gallery_config(tmp_path, "replay:unused.mp4", texture="feather = 0")
     gallery = Gallery(cfg)
-    gallery.size, gallery.fps = (W, H), fade_frames / cfg.attract.crossfade_seconds
+    gallery.parts = some_parts(
+        size=(W, H), fps=fade_frames / cfg.attract.crossfade_seconds,
+        renderer=render.Renderer(gl, (W, H), (W, H), frame_provider=gallery.frame_for),
+        osc=OscLink(cfg.osc, gallery.board, zones=1))  # cfg.osc is off: it sends nothing
     frames = {"old": clip_frames(0), "new": clip_frames(100)}
-    gallery.renderer = render.Renderer(gl, (W, H), (W, H), frame_provider=gallery.frame_for)
     old, new = make_show("old", old_mask), make_show("new", new_mask)
     gallery._play(SimpleNamespace(store=ArrayStore(frames["old"])), old, 0.0)
     for _ in range(3):
-        gallery.renderer.draw(gallery._layers())
+        gallery.parts.renderer.draw(gallery._layers())
     gallery._play(SimpleNamespace(store=ArrayStore(frames["new"])), new, 1.0)
     return gallery, frames, old, new
 
@@ -136,7 +139,7 @@ def fading_gallery(tmp_path, gl, old_mask, new_mask, fade_frames: int = 5):
 def test_a_clip_change_between_region_shows_keeps_both_playing(tmp_path, gl):
     old_mask, new_mask = box(4, 4, 36, 40), box(24, 8, 60, 44)
     gallery, frames, old, new = fading_gallery(tmp_path, gl, old_mask, new_mask)
-    renderer = gallery.renderer
+    renderer = gallery.parts.renderer
     shots = []
     try:
         for t in range(8):
@@ -171,12 +174,12 @@ def test_a_clip_change_without_regions_is_a_plain_crossfade(tmp_path, gl):
     try:
         for t in range(5):
             layers = gallery._layers()
-            gallery.renderer.draw(layers)
+            gallery.parts.renderer.draw(layers)
             w = (t + 1) / 4 if t < 3 else 1.0
             expected = frames["old"][old.shown[0]] * (1 - w) + frames["new"][new.shown[0]] * w
             if t >= 3:
-                assert len(layers) == 1 and gallery.renderer.regions == 1
-            assert_images_close(gallery.renderer.read(), np.rint(expected).astype(np.uint8), 2,
+                assert len(layers) == 1 and gallery.parts.renderer.regions == 1
+            assert_images_close(gallery.parts.renderer.read(), np.rint(expected).astype(np.uint8), 2,
                                 what=f"frame{t}")
     finally:
-        gallery.renderer.release()
+        gallery.parts.renderer.release()

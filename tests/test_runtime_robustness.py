@@ -21,7 +21,8 @@ from helpers import ROOT, run_cli
 from installation.cli import main
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
-from installation.runtime.gallery import Gallery, texture_settings
+from installation.runtime.gallery import Gallery
+from installation.runtime.gallery_parts import texture_settings
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.status import BoardLogHandler, StatusBoard
 from runtime_helpers import gallery_config
@@ -81,7 +82,7 @@ def test_the_status_page_shows_the_library_size(tmp_path, fixture_clips):
 
     def wait_for_the_scan(gallery):  # the catalog scans in its own thread
         deadline = time.monotonic() + 60  # a hang bound, not a speed
-        while gallery.catalog.library_totals is None and time.monotonic() < deadline:
+        while gallery.parts.catalog.library_totals is None and time.monotonic() < deadline:
             time.sleep(0.01)
 
     holder = []
@@ -235,9 +236,9 @@ def test_the_live_part_gives_up_on_a_clip_whose_analysis_raises(tmp_path, fixtur
     class Snapshot:
         playable, frames = True, 3
 
-    def analysis(report=None):  # IncrementalAnalyzer.analysis(report)
+    def snapshot_analysis(snap=None):  # IncrementalAnalyzer.snapshot_analysis(snap)
         raise FloatingPointError("every frame is the same")
-    clip.analyzer.snapshot, clip.analyzer.analysis = Snapshot(), analysis
+    clip.analyzer.snapshot, clip.analyzer.snapshot_analysis = Snapshot(), snapshot_analysis
     part = LiveAnalysisPart(settings, (W, H), clock=Clock())
     part.follow(clip)
     assert part.step()  # a raise here crashed the part, which then retried the clip forever
@@ -253,13 +254,13 @@ def test_a_gallery_keeps_recording_when_the_analysis_fails(tmp_path, fixture_cli
     deadline = time.monotonic() + 120  # a hang bound
 
     def until_two_clips(gallery):
-        if gallery.camera.clips_recorded >= 2 or time.monotonic() > deadline:
+        if gallery.parts.camera.clips_recorded >= 2 or time.monotonic() > deadline:
             gallery.stop_requested.set()
 
     gallery = Gallery(cfg, on_frame=until_two_clips)
     assert gallery.run() == 0
     status = gallery.board.snapshot()
-    assert gallery.camera.clips_recorded >= 2
+    assert gallery.parts.camera.clips_recorded >= 2
     assert status["parts"]["capture"]["restarts"] == 0
     assert [c.frames for c in ClipLibrary(str(cfg.library.store)).clips()][:2] == [30, 30]
     assert any(e["part"] == "live-analysis" and "degenerate clip" in e["message"]

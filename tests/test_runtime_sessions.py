@@ -41,7 +41,7 @@ def test_the_record_button_starts_a_visitor_session(tmp_path, fixture_clips):
                          controller=f'device = "replay:{BUTTONS}"')
     gallery = Gallery(cfg, seconds=9.0)  # the press at 3.0 s, its 2 s recording, and margin
     assert gallery.run() == 0
-    assert gallery.camera.clips_recorded == 1  # that press, and nothing else
+    assert gallery.parts.camera.clips_recorded == 1  # that press, and nothing else
     status = gallery.board.snapshot()
     assert status["counters"]["visitor_sessions"] == 1
     assert len(ClipLibrary(str(tmp_path / "library")).clips()) == 1

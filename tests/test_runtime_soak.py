@@ -46,7 +46,7 @@ def test_memory_stays_flat_over_200k_frames(tmp_path, fixture_clips):
 
     def on_frame(g):
         if g.frames_drawn == WARMUP:
-            marks["clips_at_warmup"] = g.camera.clips_recorded
+            marks["clips_at_warmup"] = g.parts.camera.clips_recorded
         if g.frames_drawn > WARMUP and g.frames_drawn % SAMPLE_EVERY == 0:
             rss.append(rss_mb())
             library_sizes.append(len(library.names()))
@@ -61,10 +61,10 @@ def test_memory_stays_flat_over_200k_frames(tmp_path, fixture_clips):
     quarter = len(rss) // 4
     early, late = statistics.median(rss[:quarter]), statistics.median(rss[-quarter:])
     print(f"RSS median {early:.0f} MB early, {late:.0f} MB late (min {min(rss):.0f}, max "
-          f"{max(rss):.0f}) over {len(rss)} samples; {gallery.camera.clips_recorded} clips "
+          f"{max(rss):.0f}) over {len(rss)} samples; {gallery.parts.camera.clips_recorded} clips "
           f"recorded, at most {max(library_sizes)} in the library, {gallery.frames_drawn} drawn")
     assert late - early < 50, f"memory grew by {late - early:.0f} MB"
-    assert gallery.camera.clips_recorded > marks["clips_at_warmup"] + 10  # the pipeline kept on
+    assert gallery.parts.camera.clips_recorded > marks["clips_at_warmup"] + 10  # the pipeline kept on
     # retention holds all along: 3 clips, and for a moment a 4th (a recording just finished,
     # before retention runs on it)
     assert max(library_sizes) <= 4

@@ -280,23 +280,25 @@ def test_retention_keeps_pinned_clips(tmp_path, fixture_clips):
 
     from capture import ClipLibrary
     from installation.runtime.catalog import Catalog
-    from installation.runtime.gallery import Gallery, texture_settings
+    from installation.runtime.gallery import Gallery
+    from installation.runtime.gallery_parts import texture_settings
     from installation.runtime.web_actions import GalleryActions
-    from runtime_helpers import gallery_config
+    from runtime_helpers import gallery_config, some_parts
 
     cfg = gallery_config(tmp_path, "v4l2:0",
                          library=f'store = "{tmp_path / "library"}"\nmax_clips = 2')
     clip = {name: fixture_clips["dead_end"] for name in ("a", "b", "c")}
     seed_library(tmp_path / "library", clip)
     gallery = Gallery(cfg)
-    gallery.library = ClipLibrary(str(cfg.library.store))
-    gallery.catalog = Catalog(gallery.library, texture_settings(cfg), (160, 120))
-    gallery.actions = GalleryActions(gallery, gallery.board.controls)
+    library = ClipLibrary(str(cfg.library.store))
+    actions = GalleryActions(gallery, gallery.board.controls, library.root)
+    gallery.parts = some_parts(library=library, actions=actions,
+                               catalog=Catalog(library, texture_settings(cfg), (160, 120)))
     future = gallery.board.controls.submit("pin", name="a")
-    gallery.actions.run_pending(0.0)
+    actions.run_pending(0.0)
     assert future.result(timeout=0) == {"clip": "a", "pinned": True}
     gallery.show = SimpleNamespace(clip_id="c")
     newest = seed_library(tmp_path / "library", {"d": fixture_clips["dead_end"]}).get("d")
-    gallery._on_recorded(newest)
+    gallery.on_recorded(newest)
     # over the limit of 2: b goes; a is pinned, c on screen and d just recorded stay
-    assert sorted(gallery.library.names()) == ["a", "c", "d"]
+    assert sorted(library.names()) == ["a", "c", "d"]

@@ -265,9 +265,9 @@ def test_deleting_the_clip_on_screen_moves_on_first(running):
 def test_record_now_and_the_osc_recording_and_visitor_messages(running, osc_target):
     code, answer = act(running, "/control/record")
     assert (code, answer) == (200, {"ok": True, "recording": True})
-    wait_for(lambda: running.gallery.camera.recording, 60, what="the recording to start")
+    wait_for(lambda: running.gallery.parts.camera.recording, 60, what="the recording to start")
     code, answer = act(running, "/control/record")
-    if running.gallery.camera.recording:  # a 2 s recording may be over by now on a slow day
+    if running.gallery.parts.camera.recording:  # a 2 s recording may be over by now on a slow day
         assert code == 409 and answer["error"] == "a recording is already running"
     wait_for(lambda: [1] in osc_target.of("/vt/recording") and
              osc_target.of("/vt/recording")[-1] == [0], 60, what="/vt/recording 1 then 0")

@@ -144,7 +144,7 @@ class RunningGallery:
         return call_json(self.url + "/status", token=self.token)[1]
 
     def osc_address(self) -> tuple[str, int]:
-        return wait_for(lambda: self.gallery.osc and self.gallery.osc.input.address,
+        return wait_for(lambda: self.gallery.parts and self.gallery.parts.osc.input.address,
                         what="the OSC input")
 
     def stop(self) -> None:

@@ -71,7 +71,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     settings, mapping = TextureSettings(), None
     if args.config:  # the gallery's texture settings, controller mapping and range targets
         from installation.runtime.config import load_config
-        from installation.runtime.gallery import texture_settings
+        from installation.runtime.gallery_parts import texture_settings
         gallery = load_config(args.config)
         settings, mapping = texture_settings(gallery), gallery.controller.mapping
     settings = replace(settings, params=method_params(args, settings.params))

@@ -158,10 +158,10 @@ class GalleryActions:
     """Carries out queued actions on a running :class:`installation.runtime.gallery.Gallery`
     (its playback methods and state; only ever on its main loop)."""
 
-    def __init__(self, gallery, controls: Controls):
+    def __init__(self, gallery, controls: Controls, library_root: str):
         self.gallery = gallery
         self.controls = controls
-        self.pins = Pins(gallery.library.root)
+        self.pins = Pins(library_root)
         self._current: Future | None = None
         self.publish()
         controls.attached = True
@@ -199,7 +199,7 @@ class GalleryActions:
 
     def do_next(self, now: float) -> dict:
         self._open()
-        if not self.gallery.catalog.ready():
+        if not self.gallery.parts.catalog.ready():
             raise ActionError(409, "no library clip is prepared yet; wait for the analysis")
         show = self.gallery.show  # next means another clip, whatever put this one on screen
         self.gallery._next_attract(now, avoid=show.clip_id if show else None)
@@ -208,7 +208,7 @@ class GalleryActions:
     def do_play(self, now: float, name: object) -> dict:
         self._open()
         name = clip_name(name)
-        clip = next((c for c in self.gallery.catalog.ready() if c.clip_id == name), None)
+        clip = next((c for c in self.gallery.parts.catalog.ready() if c.clip_id == name), None)
         if clip is None:
             if name not in self._library_names():
                 raise ActionError(404, f"no clip named {name!r} in the library")
@@ -219,7 +219,7 @@ class GalleryActions:
 
     def do_record(self, now: float) -> dict:
         self._open()
-        cam = self.gallery.camera
+        cam = self.gallery.parts.camera
         if cam.recording:
             raise ActionError(409, "a recording is already running")
         if not cam.connected:
@@ -254,7 +254,7 @@ class GalleryActions:
 
     # --- the library -------------------------------------------------------------------------
     def _library_names(self) -> set[str]:
-        return self.gallery.library.names()
+        return self.gallery.parts.library.names()
 
     def _existing(self, name: object) -> str:
         name = clip_name(name)
@@ -279,13 +279,13 @@ class GalleryActions:
         if name in self.pins.names:
             raise ActionError(409, f"clip {name!r} is pinned; unpin it first")
         self._move_off(name, now)
-        g.catalog.forget([name])
+        g.parts.catalog.forget([name])
         future = self._current
 
         def remove() -> None:
             try:
                 with g._library_lock:
-                    g.library.remove(name)
+                    g.parts.library.remove(name)
             except (OSError, ClipError) as exc:
                 future.set_exception(ActionError(409, f"clip {name!r} could not be deleted: {exc}"))
                 return
