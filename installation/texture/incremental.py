@@ -54,7 +54,7 @@ from typing import Callable
 import numpy as np
 
 from installation.texture.analysis import (NO_BACKWARD, Analysis, Progress, TextureParams,
-                                           analyze_cost, backward_is_usable, check_clip_length,
+                                           backward_is_usable, check_clip_length,
                                            choose_graph, clip_loops, transition_graph)
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.growing import GrowingCosts
@@ -462,27 +462,6 @@ class IncrementalAnalyzer:
                         prob=dense_probabilities(snap.graph), graph=snap.graph,
                         primitives=list(snap.primitives),
                         loops={lp.length: lp for lp in snap.loops}, selection=snap.selection)
-
-    def analysis(self, report: Progress | None = None) -> Analysis:
-        """The batch :class:`Analysis` of all ingested frames (dense mode only), from the
-        analyzer's own D, C, running sigma, running primitive list and warm-started policy: the
-        batch stages after the cost are *rerun* (at any time, whatever the snapshot).
-        :meth:`snapshot_analysis` returns the published snapshot's result instead.
-        Raises the batch's errors (too short, no usable backward transition)."""
-        with self._state:
-            g = self._costs
-            if not g.dense:
-                raise ValueError(f"the analyzer is in sparse mode ({g.n} frames > dense limit "
-                                 f"{g.dense_limit}): there is no dense analysis to return")
-            n = g.n
-            d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
-            mean_cost, prims = g.mean_cost(), g.primitives()
-        check_clip_length(n, self.params)
-        auto = None if mean_cost is None else sigma_from_mean(mean_cost, 1.0, self.params.p)
-        cost_p = np.power(cost, self.params.p, dtype=np.float64)
-        policy = self._warm_policy(n, lambda: initial_policy(cost_p))
-        return analyze_cost(d, cost, self.params, None, report or (lambda *a: None),
-                            auto_sigma=auto, policy=policy, primitives=prims)
 
 
 def feed(features: np.ndarray, params: TextureParams = TextureParams(), batch: int = 16,
