@@ -3,8 +3,10 @@
     python benchmarks/analyze.py [N ...]        (default: 1000 4000)
 
 For N frames of the default feature size (64x48 colour = 9216 values, what a 4:3 camera gives)
-it prints the distance stage against the syrk floor (X @ X.T alone, measured in the same run),
-the whole analysis, the future-cost sweeps and peak memory.
+it prints the distance stage against its floor, measured in the same run: the float64 product
+X @ X.T alone (one dsyrk on a float64 copy made before timing), the arithmetic the distance stage
+does, as it accumulates the Gram matrix in float64. Then the whole analysis, the future-cost
+sweeps and peak memory.
 """
 from __future__ import annotations
 
@@ -44,8 +46,10 @@ def best_of(fn, repeat=3):
 
 def bench(n: int) -> list[tuple[str, str, str, str]]:
     x = synthetic_features(n)
-    floor = best_of(lambda: x @ x.T)
+    x64 = x.astype(np.float64)
+    floor = best_of(lambda: x64 @ x64.T)
     flops = n * n * DIMS  # syrk: half of 2 n^2 d
+    del x64
     dist = best_of(lambda: pairwise_distances(x))
     tracemalloc.start()
     t0 = time.perf_counter()
@@ -55,7 +59,7 @@ def bench(n: int) -> list[tuple[str, str, str, str]]:
     tracemalloc.stop()
     return [
         (f"N={n} distance stage", f"{dist * 1e3:.1f} ms",
-         f"syrk {floor * 1e3:.1f} ms ({flops / floor / 1e9:.0f} GFLOP/s)", f"{dist / floor:.2f}x"),
+         f"float64 syrk {floor * 1e3:.1f} ms ({flops / floor / 1e9:.0f} GFLOP/s)", f"{dist / floor:.2f}x"),
         (f"N={n} whole analysis", f"{whole:.2f} s", "", ""),
         (f"N={n} future-cost sweeps", f"{a.future.sweeps}", f"tolerance {a.future.tolerance:g}",
          ""),

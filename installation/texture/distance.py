@@ -5,22 +5,60 @@ import numpy as np
 from installation.errors import UserError
 
 
-def pairwise_distances(features: np.ndarray) -> np.ndarray:
-    """D[i, j] = ||f_i - f_j||_2 from the Gram matrix.
+GRAM_BLOCK = 512  # rows per float64 block of the Gram product (a block of 9216 values: 38 MB)
 
-    ``X @ X.T`` runs as one syrk call (about 1.6x the speed of a general product), and the rest is
-    done in place so the N x N matrix exists once.
+
+def pairwise_distances(features: np.ndarray) -> np.ndarray:
+    """D[i, j] = ||f_i - f_j||_2 from the Gram matrix, accumulated in float64, stored float32.
+
+    The Gram products run block by block (``GRAM_BLOCK`` rows, converted to float64 as they are
+    multiplied, so no float64 copy of the features exists) over the blocks on and above the
+    diagonal, mirrored below; each block's distances are formed in float64
+    (:func:`distances_from_gram`) and rounded once into the float32 N x N result.
     """
     x = centred(np.asarray(features, dtype=np.float32))
-    d = x @ x.T
-    sq = np.diagonal(d).copy()
-    d *= -2.0
-    d += sq[:, None]
-    d += sq[None, :]
-    np.maximum(d, 0.0, out=d)
-    np.sqrt(d, out=d)
+    n = x.shape[0]
+    d = np.empty((n, n), np.float32)
+    sq = squared_norms(x)
+    for i0 in range(0, n, GRAM_BLOCK):
+        i1 = min(i0 + GRAM_BLOCK, n)
+        a = x[i0:i1].astype(np.float64)
+        for j0 in range(i0, n, GRAM_BLOCK):
+            j1 = min(j0 + GRAM_BLOCK, n)
+            b = a if j0 == i0 else x[j0:j1].astype(np.float64)
+            block = distances_from_gram(a @ b.T, sq[i0:i1], sq[j0:j1])
+            d[i0:i1, j0:j1] = block
+            if j0 != i0:
+                d[j0:j1, i0:i1] = block.T
     np.fill_diagonal(d, 0.0)  # exact zero despite rounding in sq_i + sq_i - 2 G_ii
     return d
+
+
+def squared_norms(x: np.ndarray) -> np.ndarray:
+    """|x_i|^2 in float64, row by row (a block of rows converted at a time): the same value
+    whichever rows are passed together."""
+    sq = np.empty(x.shape[0], np.float64)
+    for i0 in range(0, x.shape[0], GRAM_BLOCK):
+        sq[i0:i0 + GRAM_BLOCK] = np.square(x[i0:i0 + GRAM_BLOCK], dtype=np.float64).sum(axis=1)
+    return sq
+
+
+def distances_from_gram(g: np.ndarray, sq_rows: np.ndarray, sq_cols: np.ndarray) -> np.ndarray:
+    """``sqrt(max(sq_i + sq_j - 2 G_ij, 0))`` for a float64 Gram block ``g`` (overwritten),
+    rounded once to float32. The one formula of the batch and the incremental distances.
+
+    Why float64: a float32 Gram entry of a 9216-long dot product is off by about 1e-4 relative
+    to its thousands, which is not small next to the distance between neighbouring frames, and
+    how it rounds depends on the BLAS kernel and the shape of the product (a syrk, or a gemm of
+    1 or 64 rows, accumulate in different orders). Accumulated in float64 the entry is the same
+    to about 1e-13 however the frames were blocked, so the float32 D rounds alike in both paths.
+    """
+    g *= -2.0
+    g += sq_rows[:, None]
+    g += sq_cols[None, :]
+    np.maximum(g, 0.0, out=g)
+    np.sqrt(g, out=g)
+    return g.astype(np.float32)
 
 
 def centred(x: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
@@ -28,8 +66,10 @@ def centred(x: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
 
     Distances do not change, but ``sq_i + sq_j - 2 G_ij`` cancels far less: with features in 0..1
     the squared norms are thousands while neighbouring frames differ by a few units, and float32
-    rounding of the uncentred sums would show in the probabilities (about 1e-3 relative). The
-    incremental analyzer centres on the same first frame, so both round alike.
+    rounding of the uncentred sums would show in the probabilities (about 1e-3 relative); the
+    products are float64 now, and centring still keeps the squared norms near the distances. The
+    incremental analyzer centres on the same first frame, so both start from the same float32
+    rows.
     """
     if x.shape[0] == 0:
         return np.ascontiguousarray(x, dtype=np.float32)

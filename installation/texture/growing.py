@@ -3,7 +3,10 @@
 For a batch of b new frames (clip grows from n0 to n1 frames):
 
 1. one matrix product ``X_new @ X[:n1].T`` gives the b new rows of D (and, D being symmetric, its
-   b new columns); squared norms come from the same product, as in the batch's Gram matrix;
+   b new columns), accumulated in float64 from the float32 features stored (each storage block is
+   converted as it is multiplied) and turned into distances by the batch's own formula
+   (:func:`~installation.texture.distance.distances_from_gram`), so they round as the batch's do
+   however the frames arrive;
 2. the rows of D' whose filter window became whole (``valid_end(n0) .. valid_end(n1)``) are
    filtered from a rolling window of the last rows of D (:func:`filter_row_block`); D' is
    symmetric, so those rows are also its new columns;
@@ -25,8 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from installation.texture.analysis import TextureParams
-from installation.texture.distance import (apply_transition_rules, centred, filter_row_block,
-                                           valid_end)
+from installation.texture.distance import (GRAM_BLOCK, apply_transition_rules, centred,
+                                           distances_from_gram, filter_row_block,
+                                           squared_norms, valid_end)
 from installation.texture.loops import PrimitiveLoop
 from installation.texture.sparse import Candidates, neighbour_costs
 
@@ -45,7 +49,7 @@ class GrowingCosts:
         self.dim: int | None = None
         self.origin: np.ndarray | None = None  # the first frame: features are stored centred
         self._chunks: list[np.ndarray] = []
-        self.sq = np.empty(0, np.float32)
+        self.sq = np.empty(0, np.float64)  # |x_i|^2, as squared_norms gives them
         self.win = np.empty((0, 0), np.float32)  # D rows win0 .. n-1, all n columns
         self.win0 = 0
         self.D: np.ndarray | None = None  # dense mode: capacity x capacity
@@ -73,14 +77,15 @@ class GrowingCosts:
             pos += take
 
     def gram_rows(self, x: np.ndarray, n1: int) -> np.ndarray:
-        """x @ X[:n1].T in one product per storage block (each block read once per batch)."""
-        parts = []
-        for c, block in enumerate(self._chunks):
-            rows = min(CHUNK, n1 - c * CHUNK)
-            if rows <= 0:
-                break
-            parts.append(x @ block[:rows].T)
-        return np.concatenate(parts, axis=1)
+        """x @ X[:n1].T in float64: the stored float32 rows are converted ``GRAM_BLOCK`` at a
+        time as they are multiplied (each read once per batch; storage stays float32)."""
+        x64 = x.astype(np.float64)
+        g = np.empty((x.shape[0], n1), np.float64)
+        for j0 in range(0, n1, GRAM_BLOCK):
+            j1 = min(j0 + GRAM_BLOCK, n1)
+            c, r = divmod(j0, CHUNK)  # CHUNK is a multiple of GRAM_BLOCK: a block is in one chunk
+            g[:, j0:j1] = x64 @ self._chunks[c][r:r + j1 - j0].astype(np.float64).T
+        return g
 
     # --- one batch ----------------------------------------------------------------------------
     def append(self, x: np.ndarray) -> None:
@@ -122,17 +127,12 @@ class GrowingCosts:
 
     def _distance_rows(self, x: np.ndarray, n0: int, n1: int) -> np.ndarray:
         """D[n0:n1, :n1], the same arithmetic as :func:`pairwise_distances`."""
-        g = self.gram_rows(x, n1)
-        k = np.arange(x.shape[0])
-        sq_new = g[k, n0 + k].copy()
+        sq_new = squared_norms(x)
         self.sq = np.concatenate([self.sq, sq_new])
-        g *= -2.0
-        g += sq_new[:, None]
-        g += self.sq[None, :n1]
-        np.maximum(g, 0.0, out=g)
-        np.sqrt(g, out=g)
-        g[k, n0 + k] = 0.0
-        return g
+        d = distances_from_gram(self.gram_rows(x, n1), sq_new, self.sq[:n1])
+        k = np.arange(x.shape[0])
+        d[k, n0 + k] = 0.0
+        return d
 
     def _update_window(self, d_new: np.ndarray, n0: int, n1: int) -> None:
         keep = min(n0, 2 * self.m + 2)
