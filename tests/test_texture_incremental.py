@@ -138,9 +138,9 @@ def test_costs_grown_in_uneven_batches_equal_the_batch_matrices(fixture_clips, t
         g.append(x[pos:pos + b])
         pos += b
     n = g.n
-    # Batches of 1..11 rows round differently from the batch's one syrk: float32 Gram distances
-    # carry an absolute error of about sqrt(eps |x|^2) near small distances, in both.
-    tol = 5e-3
+    # Both accumulate the Gram in float64 and round D once to float32, so batches of 1..11 rows
+    # give the batch's D; the filtered costs may differ in their last float32 bits (sum order).
+    tol = 1e-5
     d = pairwise_distances(x)
     c = transition_cost(filter_dynamics(d, taps), gap)
     np.testing.assert_allclose(g.D[:n, :n], d, atol=tol)
