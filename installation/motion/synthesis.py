@@ -44,6 +44,18 @@ class Output:
     frames: list[tuple[int, int]] = field(default_factory=list)  # (take, frame) shown
     transitions: list[tuple[int, tuple[int, int], tuple[int, int]]] = field(default_factory=list)
 
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` frames (and the transitions that start among them)."""
+        del self.trans[n:], self.rot[n:], self.frames[n:]
+        self.transitions = [t for t in self.transitions if t[0] < n]
+
+    def frames_within(self, length: float) -> int:
+        """How many frames it takes the root to travel ``length`` along the ground (all of
+        them where it travels less): the frame that reaches it is the last one counted."""
+        roots = np.array([t[0][[0, 2]] for t in self.trans])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(roots, axis=0), axis=1))])
+        return int(min(np.searchsorted(arc, length) + 1, len(roots)))
+
 
 class Walker:
     def __init__(self, graph: MotionGraph, start: int):
@@ -291,7 +303,9 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
 def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
              timings: list | None = None) -> None:
     """Follow ``path`` until its end is reached (by arc length) or ``frames`` are out. The
-    character is first placed on the path's start, facing along it."""
+    character is first placed on the path's start, facing along it. The output ends at the
+    frame that reaches the path's end: the commit that got there may have played on past it
+    (the walker's own state is then past the output's end; the fit is over)."""
     walker.face(path.points[0], path.direction())
     rest: list[int] = []
     while len(walker.out.frames) < frames and walker.s < path.length:
@@ -304,10 +318,10 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
         done = 0
         for n, move in enumerate(moves):
             done += walker.play(move)
-            if done >= commit or len(walker.out.frames) >= frames:
+            if done >= commit or len(walker.out.frames) >= frames or walker.s >= path.length:
                 break
         rest = moves[n + 1:]
-    del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
+    walker.out.truncate(min(frames, walker.out.frames_within(path.length)))
 
 
 class Steering:
