@@ -66,10 +66,10 @@ def centred(x: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
 
     Distances do not change, but ``sq_i + sq_j - 2 G_ij`` cancels far less: with features in 0..1
     the squared norms are thousands while neighbouring frames differ by a few units, and float32
-    rounding of the uncentred sums would show in the probabilities (about 1e-3 relative); the
-    products are float64 now, and centring still keeps the squared norms near the distances. The
-    incremental analyzer centres on the same first frame, so both start from the same float32
-    rows.
+    rounding of the uncentred sums would show in the probabilities (about 1e-3 relative). With
+    the products in float64 the cancellation is far smaller still, and centring keeps the squared
+    norms near the distances. The incremental analyzer centres on the same first frame, so both
+    start from the same float32 rows.
     """
     if x.shape[0] == 0:
         return np.ascontiguousarray(x, dtype=np.float32)

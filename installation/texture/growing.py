@@ -81,10 +81,12 @@ class GrowingCosts:
         time as they are multiplied (each read once per batch; storage stays float32)."""
         x64 = x.astype(np.float64)
         g = np.empty((x.shape[0], n1), np.float64)
-        for j0 in range(0, n1, GRAM_BLOCK):
-            j1 = min(j0 + GRAM_BLOCK, n1)
-            c, r = divmod(j0, CHUNK)  # CHUNK is a multiple of GRAM_BLOCK: a block is in one chunk
-            g[:, j0:j1] = x64 @ self._chunks[c][r:r + j1 - j0].astype(np.float64).T
+        for c, chunk in enumerate(self._chunks):
+            base = c * CHUNK
+            rows = min(CHUNK, n1 - base)
+            for r0 in range(0, rows, GRAM_BLOCK):
+                r1 = min(r0 + GRAM_BLOCK, rows)
+                g[:, base + r0:base + r1] = x64 @ chunk[r0:r1].astype(np.float64).T
         return g
 
     # --- one batch ----------------------------------------------------------------------------
