@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -216,6 +217,7 @@ def test_snapshots_are_consistent_under_a_concurrent_player(fixture_clips, dense
         rp = None
         try:
             while not done.is_set() or (rp is None):
+                time.sleep(0.001)  # a player steps at its frame rate: it must not hog the GIL
                 s = inc.snapshot
                 if s is None:
                     continue
@@ -231,13 +233,15 @@ def test_snapshots_are_consistent_under_a_concurrent_player(fixture_clips, dense
             errors.append(exc)
 
     with IncrementalAnalyzer(TextureParams(), dense_limit=dense_limit, max_batch=8) as inc:
-        t = threading.Thread(target=player, args=(inc,))
+        t = threading.Thread(target=player, args=(inc,), daemon=True)
         t.start()
-        for k in range(len(x)):
-            inc.append(x[k])  # one frame at a time, as from a camera
-        last = inc.wait(timeout=60)
-        done.set()
-        t.join(timeout=30)
+        try:
+            for k in range(len(x)):
+                inc.append(x[k])  # one frame at a time, as from a camera
+            last = inc.wait(timeout=60)
+        finally:  # a failure here must not leave the player running through later tests
+            done.set()
+            t.join(timeout=30)
     assert not errors, errors[0]
     assert last.frames == len(x) and last.playable
     frames = [s.frames for s in seen]
