@@ -4,11 +4,12 @@
 width, height, fps, frames, per-frame timestamps in seconds from the first frame, created). Only
 folders with a valid meta.json and a video whose structure matches it (RIFF size, index of as many
 frames as meta.json says; see :func:`capture.avi.check`, cheap enough for a scan every few
-seconds, no decoding) are clips; a folder that looks damaged is reported in ``problems`` (and
-logged) and skipped, never fatal. A clip recorded with depth has ``STORE/NAME/depth/NNNNNN.png``
-and ``"depth": {"units": "mm", "frames": N}`` in meta.json (see :mod:`capture.depth_frames`); it
-is only a clip while exactly N depth frames are there. Opening a library first recovers
-recordings that a crash left behind (see :mod:`capture.partial`).
+seconds, no decoding) are clips; a video another program wrote (OpenCV's ``VideoWriter``,
+FFmpeg) is one too, as long as its AVI structure is whole. A folder that looks damaged is reported
+in ``problems`` (and logged) and skipped, never fatal. A clip recorded with depth has
+``STORE/NAME/depth/NNNNNN.png`` and ``"depth": {"units": "mm", "frames": N}`` in meta.json (see
+:mod:`capture.depth_frames`); it is only a clip while exactly N depth frames are there. Opening a
+library first recovers recordings that a crash left behind (see :mod:`capture.partial`).
 
 The default store is ``$VT_STORE`` or else ``~/.local/share/video-texture/clips``.
 """
