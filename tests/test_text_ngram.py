@@ -1,4 +1,5 @@
-"""N-gram text: only seen n-grams, counts followed, dead ends avoided or restarted, bad input."""
+"""N-gram text: only seen n-grams, counts followed, dead ends avoided or restarted, letter loops
+without a space avoided or refused, linear in the text, bad input."""
 from __future__ import annotations
 
 from collections import Counter
@@ -7,7 +8,8 @@ import numpy as np
 import pytest
 
 from helpers import run_cli
-from installation.text import NgramModel, generate_text, tokenize
+from installation.errors import UserError
+from installation.text import NgramModel, generate_text, ngram, tokenize
 from installation.texture.markov import sample_next
 
 
@@ -75,6 +77,96 @@ def test_a_corpus_that_cannot_loop_restarts_on_new_lines():
         assert _ngrams(line.split(), 3) <= _ngrams(tokens, 3)
 
 
+def _step_by_step(model, words, letters, seed):
+    """The walk as it was first written: sample_next at every step, steered by the live
+    contexts, words re-counted from the text (fine for a short text of a corpus that loops)."""
+    rng = np.random.default_rng(seed)
+    counts = np.array([c.sum() for c in model.counts])
+    c = sample_next(np.arange(len(counts)), counts * model.live, rng)
+    out = list(model.contexts[c])
+    while len(("".join(out) if letters else " ".join(out)).split()) < words + letters:
+        ok = model.live[model.successors[c]]
+        k = sample_next(np.arange(len(ok)), model.counts[c] * ok if ok.any() else model.counts[c],
+                        rng)
+        out.append(model.symbols[c][k])
+        c = int(model.successors[c][k])
+    return ngram._first_words(out, words, letters)
+
+
+@pytest.mark.parametrize("letters, order", [(False, 3), (True, 4)])
+def test_same_text_as_step_by_step_sample_next(letters, order):
+    model = NgramModel.build(tokenize(_corpus(), letters), order)
+    for seed in (0, 1, 2):
+        assert generate_text(model, 300, letters, seed) == _step_by_step(model, 300, letters, seed)
+
+
+def test_twenty_thousand_letter_words_are_linear(monkeypatch):
+    # the old loop re-joined the whole text at every letter: quadratic, minutes at this size.
+    # Here each letter is one draw, and the text is joined once
+    draws = []
+    real = ngram._Walk.draw
+    monkeypatch.setattr(ngram._Walk, "draw", lambda self, cum: draws.append(1) or real(self, cum))
+    joins = []
+    first_words = ngram._first_words
+    monkeypatch.setattr(ngram, "_first_words", lambda *a: joins.append(1) or first_words(*a))
+    out = generate_text(NgramModel.build(tokenize(_corpus(words=4000), True), 4), 20000, True)
+    assert len(out.split()) == 20000
+    assert len(joins) == 1 and len(draws) <= len(out) + 20  # + the start and the next word
+
+
+@pytest.mark.parametrize("text, order", [("xxxxxxxxxx", 2), ("xxxxxxxxxx", 1), ("x", 1),
+                                         ("abab", 2)])
+def test_letters_that_never_reach_a_space_are_refused_at_once(text, order, monkeypatch):
+    model = NgramModel.build(tokenize(text, True), order)
+    draws = []
+    real = ngram._Walk.draw
+    monkeypatch.setattr(ngram._Walk, "draw", lambda self, cum: draws.append(1) or real(self, cum))
+    with pytest.raises(UserError, match="has no space"):
+        generate_text(model, 3, True)
+    assert draws == []  # decided from the chain, before a letter is drawn
+
+
+def test_a_letter_loop_without_a_space_is_avoided():
+    # at order 3 'ha'/'ah' only lead to each other: endless, but no word ever ends there
+    tokens = tokenize("ab cd ab hahahaha", True)
+    model = NgramModel.build(tokens, 3)
+    assert model.live[model.contexts.index(("h", "a"))]
+    for seed in range(5):
+        out = generate_text(model, 200, True, seed)
+        assert len(out.split()) == 200 and "h" not in out
+
+
+def test_letters_that_only_end_at_the_corpus_end_restart_on_new_lines():
+    # the loop 'xy' holds no space; the only way out of it runs to the corpus end
+    out = generate_text(NgramModel.build(tokenize("xyxyxy ab", True), 2), 50, True, seed=1)
+    assert len(out.split()) == 50 and "\n" in out
+    assert all(w in {"ab", "a", "b"} or set(w) <= {"x", "y"} or w.endswith("ab")
+               for w in out.split())
+
+
+def test_a_walk_that_falls_into_a_spaceless_loop_is_refused_where_it_falls():
+    # every walk of 'ab xyxyxy' at order 2 ends in 'xyxy...'; one that starts at 'a' or 'b'
+    # still gives a first word, so one word is refused only by the walks that cannot give it
+    model = NgramModel.build(tokenize("ab xyxyxy", True), 2)
+    given, refused = [], []
+    for seed in range(40):
+        try:
+            given.append(generate_text(model, 1, True, seed))
+        except UserError as exc:
+            assert "loop without a space" in str(exc) and "0 of 1 words" in str(exc)
+            refused.append(seed)
+    assert given and set(given) <= {"ab", "b"} and refused
+    with pytest.raises(UserError, match="after 1 of 2 words"):
+        generate_text(model, 2, True, next(s for s in range(40) if s not in refused))
+
+
+@pytest.mark.parametrize("text, order, words", [("one", 1, 7), ("one two", 2, 7),
+                                                ("one two three", 3, 7)])
+def test_word_corpora_of_one_word_or_the_order_itself_give_k_words(text, order, words):
+    out = generate_text(NgramModel.build(tokenize(text, False), order), words, False, seed=4)
+    assert len(out.split()) == words
+
+
 def test_cli_prints_k_words(tmp_path):
     corpus = tmp_path / "c.txt"
     corpus.write_text(_corpus())
@@ -89,6 +181,9 @@ def test_cli_prints_k_words(tmp_path):
     ("   \n\t ", ["--order", "2"], "empty"),
     ("one two three", ["--order", "9"], "too few for order 9"),
     ("abc", ["--order", "9", "--letters"], "too few for order 9"),
+    ("one", ["--order", "2"], "too few for order 2"),
+    ("xxxxxxxxxx", ["--order", "2", "--letters"], "has no space"),
+    ("ab xyxyxyxy", ["--order", "2", "--letters", "--seed", "1"], "loop without a space"),
     ("one two", ["--order", "0"], "out of range"),
     (b"\xff\xfe\x00bad", ["--order", "2"], "not UTF-8"),
 ])

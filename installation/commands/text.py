@@ -24,11 +24,12 @@ def read_corpus(path: str) -> str:
 
 def run_text(args: argparse.Namespace) -> int:
     tokens = tokenize(read_corpus(args.corpus), args.letters)
-    try:
+    try:  # a corpus too short for its order, or letters that never reach a space
         model = NgramModel.build(tokens, args.order)
-    except ValueError as exc:
+        text = generate_text(model, args.words, args.letters, args.seed)
+    except UserError as exc:  # anything else is a bug and keeps its traceback
         raise UserError(f"{args.corpus}: {exc}") from None
-    print(generate_text(model, args.words, args.letters, args.seed))
+    print(text)
     return 0
 
 
