@@ -22,13 +22,16 @@ _FEATURES: dict[str, np.ndarray] = {}
 
 def assert_same_rule(x, y, rel=1e-5):
     """The same jump rule with the same parameters: sigma (the paper's rule) or the selection
-    rule's score limit and jump probability."""
+    rule's reference (the paper's sigma and rate) and the rate it aimed at."""
     assert (x.sigma is None) == (y.sigma is None)
     if x.sigma is not None:
         assert x.sigma == pytest.approx(y.sigma, rel=rel)
     assert (x.selection is None) == (y.selection is None)
     if x.selection is not None:
-        assert x.selection == pytest.approx(y.selection, rel=rel)
+        sx, sy = x.selection, y.selection
+        assert (sx.reference_sigma, sx.reference_rate, sx.target_rate) == pytest.approx(
+            (sy.reference_sigma, sy.reference_rate, sy.target_rate), rel=rel)
+        assert sx.reach == sy.reach
 
 def features_of(path) -> np.ndarray:
     key = str(path)
@@ -314,7 +317,10 @@ def test_cli_incremental_prints_the_batch_output(fixture_clips):
     for key in ("frames", "feature_size", "kept_transitions", "kept_jumps", "tolerance"):
         assert inc[key] == batch[key], key
     assert inc["sigma"] == batch["sigma"] is None  # the selection rule chose both graphs
-    assert inc["selection"] == pytest.approx(batch["selection"], rel=1e-5)
+    numbers = ("reference_sigma", "reference_rate", "target_rate", "variety_missed")
+    assert [inc["selection"][k] for k in numbers] == pytest.approx(
+        [batch["selection"][k] for k in numbers], rel=1e-5, abs=1e-9)
+    assert inc["selection"]["reach"] == batch["selection"]["reach"]
     assert [(t["from"], t["to"]) for t in inc["best_backward"]] == \
         [(t["from"], t["to"]) for t in batch["best_backward"]]
     assert [lp["length"] for lp in inc["best_loops"]] == [lp["length"] for lp in batch["best_loops"]]

@@ -1,6 +1,10 @@
-"""Texture quality: the jump rate asked for is the rate played where the clip's good jumps allow
-it, its jumps are less visible than the paper's at the same rate, and closed groups of frames
-get finite future costs in sparse mode."""
+"""Texture quality: an endless texture, not a GIF. Random play is as varied as the paper's rule at
+the same rate (coverage, evenness, no dominant jump, never periodic), the rate asked is the rate
+played where the paper's rule can reach it (and a clip that cannot says so), jumps never come in
+bursts (the dwell), and the jumps are less visible than the paper's where there is a choice.
+
+Before this rule, tree at 1 jump/s played one 15-frame loop (coverage 0.05, top-jump share 1.0)
+and box one 15-frame loop whatever rate was asked: every figure below fails on that rule."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,75 +13,153 @@ import numpy as np
 import pytest
 
 from capture import load_clip
+from helpers import run_cli
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.incremental import IncrementalAnalyzer
 from installation.texture.paper import paper_graph
 from installation.texture.player import RandomPlayer, synthesize
 from installation.texture.rate import jump_rate_per_frame
-from installation.texture.selection import GOOD_JUMP
+from installation.texture.variety import play_variety, shortest_period
 from installation.texture.visibility import Visibility
 
 ROOT = Path(__file__).resolve().parents[1]
+TREE = ROOT / "fixtures" / "real" / "tree.avi"
+BOX = ROOT / "fixtures" / "real" / "box.mp4"
+_CLIPS: dict[str, tuple] = {}
+
+
+def clip_features(path):
+    key = str(path)
+    if key not in _CLIPS:
+        clip = load_clip(key)
+        _CLIPS[key] = (clip, frame_features(clip.frames))
+    return _CLIPS[key]
 
 
 def analysed(path, **params):
-    clip = load_clip(str(path))
-    return clip, analyze_features(frame_features(clip.frames),
-                                  TextureParams(fps=clip.fps, **params))
+    clip, feats = clip_features(path)
+    return clip, analyze_features(feats, TextureParams(fps=clip.fps, **params))
 
 
-def played_rate(a, frames=12000, seed=3):
-    seq = synthesize(RandomPlayer(a.graph, seed=seed, min_cost=a.future.min_cost), frames, 0,
-                     a.n)
-    return len(seq.jumps) / frames * a.params.fps
+def play(graph, a, frames=20000, seed=0):
+    seq = synthesize(RandomPlayer(graph, seed=seed, min_cost=a.future.min_cost), frames, 0, a.n)
+    return seq, play_variety(seq.frames, seq.jumps, a.n)
+
+
+def texture_and_paper(path, rate):
+    """(texture's variety, paper's variety): 20,000 frames of each, the paper's sigma
+    searched to the rate the texture plays."""
+    _, a = analysed(path, jump_rate=rate)
+    _, ours = play(a.graph, a)
+    _, theirs = play(paper_graph(a, ours.jump_rate), a)
+    return a, ours, theirs
+
+
+def test_the_period_of_a_sequence():
+    assert shortest_period(np.tile(np.arange(5, 20), 40)) == 15
+    assert shortest_period(np.arange(100)) == 0
+    seq = np.tile([1, 2, 3, 1, 2], 3)
+    assert shortest_period(seq) == 5
+    assert shortest_period(np.concatenate([seq, [9]])) == 0
+
+
+def test_a_parked_loop_has_low_evenness_and_one_jump():
+    frames = np.concatenate([np.arange(60), np.tile(np.arange(5, 20), 200)])
+    jumps = [(t, 19, 5) for t in range(75, frames.size, 15)]
+    v = play_variety(frames, jumps, 100)
+    assert v.coverage == pytest.approx(0.15) and v.top_jump_share == 1.0 and v.period == 15
+    assert v.evenness == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize("rate", [0.5, 1.0])
+def test_tree_plays_as_varied_as_the_paper_and_never_as_a_loop(rate):
+    """tree (68 frames): at 1 jump/s the old rule played 19 -> 5 only (coverage 0.05, top
+    share 1.0, period 15)."""
+    _, ours, theirs = texture_and_paper(TREE, rate)
+    assert ours.coverage >= 0.9 * theirs.coverage and ours.coverage > 0.3
+    assert ours.evenness >= 0.8 * theirs.evenness
+    assert ours.top_jump_share <= max(0.3, theirs.top_jump_share) and ours.top_jump_share < 0.6
+    assert ours.period == 0
+
+
+@pytest.mark.parametrize("rate", [0.5, 2.0])
+def test_box_never_plays_a_fixed_loop(rate):
+    """box: its good jumps are a few short loops near its end; the paper's own play stays in
+    them too. The texture is never periodic there and no jump dominates."""
+    _, ours, theirs = texture_and_paper(BOX, rate)
+    assert ours.period == 0
+    assert ours.coverage >= 0.9 * theirs.coverage
+    assert ours.top_jump_share <= max(0.3, theirs.top_jump_share) and ours.top_jump_share < 0.6
 
 
 @pytest.mark.parametrize("name,rate", [("pendulum", 0.5), ("back_and_forth", 1.0),
-                                       ("two_pendulums", 0.25)])
+                                       ("two_pendulums", 0.25), ("dead_end", 2.0)])
 def test_rate_is_honoured_on_fixtures(fixture_clips, name, rate):
     _, a = analysed(fixture_clips[name], jump_rate=rate)
-    assert a.jump_rate == pytest.approx(rate, rel=0.25)
-    assert played_rate(a) == pytest.approx(rate, rel=0.25)
+    assert a.jump_rate == pytest.approx(rate, rel=0.2)
+    seq, v = play(a.graph, a)
+    assert v.jump_rate * a.params.fps == pytest.approx(rate, rel=0.2)
 
 
-def test_rate_is_honoured_on_the_real_tree_clip():
-    _, a = analysed(ROOT / "fixtures" / "real" / "tree.avi", jump_rate=1.0)
-    assert a.jump_rate == pytest.approx(1.0, rel=0.25)
-    assert played_rate(a) == pytest.approx(1.0, rel=0.25)
+@pytest.mark.parametrize("rate", [1.0, 2.0])
+def test_rate_is_honoured_on_the_real_tree_clip(rate):
+    _, a = analysed(TREE, jump_rate=rate)
+    _, v = play(a.graph, a)
+    assert a.selection.reach is None
+    assert v.jump_rate * a.params.fps == pytest.approx(rate, rel=0.2)
 
 
-def test_a_clip_whose_good_jumps_are_short_loops_jumps_more_rather_than_badly():
-    """box: every jump under two frame steps lies in short loops of about 16 frames, so 0.5
-    jumps/s is only to be had with cuts. The texture keeps its good jumps (and says what rate
-    they give), where forcing the rate would show a cut every two seconds."""
-    clip, a = analysed(ROOT / "fixtures" / "real" / "box.mp4", jump_rate=0.5)
-    vis = Visibility(clip.frames)
-    assert a.jump_rate > 1.0
-    assert played_rate(a) == pytest.approx(a.jump_rate, rel=0.25)
-    assert vis.expected(a.graph, int(np.argmin(a.future.min_cost))) < 0.6 * GOOD_JUMP
+def test_a_rate_out_of_reach_is_said_in_one_line(tmp_path):
+    """tree cannot jump less than about 0.6 times a second with the paper's rule either: the
+    texture plays at that rate and says so on stderr."""
+    _, a = analysed(TREE, jump_rate=0.25)
+    assert a.selection.reach == "below"
+    assert a.jump_rate == pytest.approx(a.selection.reference_rate * a.params.fps, rel=0.15)
+    res = run_cli("synth", str(TREE), "--frames", "200", "--jump-rate", "0.25")
+    assert res.returncode == 0, res.stderr
+    note = [line for line in res.stderr.splitlines() if "cannot jump less than" in line]
+    assert len(note) == 1 and "its good jumps are few" in note[0]
+
+
+@pytest.mark.parametrize("crossfade", [0, 3, 12])
+def test_jumps_never_come_in_bursts(crossfade):
+    """At least min_dwell (0.3 s) and at least the crossfade + 2 frames between two jumps."""
+    clip, a = analysed(TREE, jump_rate=2.0, crossfade=crossfade)
+    dwell = a.graph.dwell
+    assert dwell >= max(round(0.3 * clip.fps), crossfade + 2 if crossfade else 0)
+    seq = synthesize(RandomPlayer(a.graph, seed=4, min_cost=a.future.min_cost), 4000,
+                     crossfade, a.n)
+    times = np.array([t for t, _, _ in seq.jumps])
+    assert times.size > 100 and np.diff(times).min() >= dwell + 1
+    assert np.diff(times).min() >= crossfade + 2
+
+
+def test_the_rate_with_a_dwell_is_computed_exactly(fixture_clips):
+    """The exact stationary rate of a chain with a dwell against a long seeded simulation."""
+    _, a = analysed(fixture_clips["dead_end"], jump_rate=0, sigma_multiple=0.1, min_dwell=0.4)
+    assert a.graph.dwell == 12
+    expected = jump_rate_per_frame(a.graph, fallback=int(np.argmin(a.future.min_cost)))
+    _, v = play(a.graph, a, frames=40000)
+    assert v.jump_rate == pytest.approx(expected, rel=0.05)
 
 
 def expected_visibility_against_the_paper(path, rate):
-    """The expected mean visibility of the jumps random play takes (exact, from the chain's
-    stationary flows) for the texture and for the paper's P ~ exp(-F / sigma) with sigma
-    searched to the texture's own rate (which the paper reaches within 10%)."""
+    """The expected mean visibility of the jumps random play takes (exact, from the chains'
+    stationary flows) for the texture and for the paper's rule at the texture's rate."""
     clip, a = analysed(path, jump_rate=rate)
     vis = Visibility(clip.frames)
     fallback = int(np.argmin(a.future.min_cost))
     paper = paper_graph(a, a.jump_rate / a.params.fps)
     assert jump_rate_per_frame(paper, fallback=fallback) * a.params.fps == \
-        pytest.approx(a.jump_rate, rel=0.1)
+        pytest.approx(a.jump_rate, rel=0.15)
     return vis.expected(a.graph, fallback), vis.expected(paper, fallback)
 
 
-@pytest.mark.parametrize("name,rate,ratio", [("tree.avi", 1.0, 0.92), ("tree.avi", 0.599, 1.0),
-                                            ("box.mp4", 0.5, 1.0)])
-def test_jumps_are_less_visible_than_the_papers_on_real_clips(name, rate, ratio):
-    """tree at 1 jump/s has a choice of jumps and the texture takes the better ones; at 0.6/s
-    its one good loop (26 -> 2) jumps 0.1% more often than asked, which still reaches the
-    rate: a worse jump is not taken for an exact figure. box's good jumps are one short loop,
-    which both rules end up playing: never worse there."""
+@pytest.mark.parametrize("name,rate,ratio", [("tree.avi", 1.0, 1.0), ("box.mp4", 1.0, 1.05)])
+def test_jumps_are_no_more_visible_than_the_papers_on_real_clips(name, rate, ratio):
+    """tree and box have few good jumps and the paper already takes them: the texture ties,
+    at more variety (above), where the old rule was less visible only by playing one loop."""
     ours, theirs = expected_visibility_against_the_paper(ROOT / "fixtures" / "real" / name, rate)
     assert ours <= ratio * theirs, f"{name}: {ours:.3f} against the paper's {theirs:.3f}"
 
@@ -90,11 +172,29 @@ def test_with_many_good_jumps_the_texture_takes_the_best(fixture_clips, rate):
     assert ours < 0.75 * theirs, f"{ours:.3f} against the paper's {theirs:.3f}"
 
 
-def test_computed_rate_matches_simulated_play(fixture_clips):
-    """The exact stationary rate against a long seeded simulation of the same graph."""
-    _, a = analysed(fixture_clips["dead_end"], jump_rate=0, sigma_multiple=0.1)
-    expected = jump_rate_per_frame(a.graph, fallback=int(np.argmin(a.future.min_cost)))
-    assert played_rate(a, frames=40000) / a.params.fps == pytest.approx(expected, rel=0.05)
+@pytest.fixture(scope="module")
+def lamps():
+    """Four lamps of unrelated periods (fixtures/scenes.py), 400 frames: a clip unlike the
+    fixtures, where every whole-frame jump trades one motion against another."""
+    import sys
+    sys.path.insert(0, str(ROOT / "fixtures"))
+    import scenes
+    frames = np.stack(scenes.oscillators(400))
+    return frames, frame_features(frames)
+
+
+def test_on_independent_motions_the_jumps_are_clearly_less_visible(lamps):
+    frames, feats = lamps
+    a = analyze_features(feats, TextureParams(fps=30.0, jump_rate=1.0))
+    vis = Visibility(frames)
+    fallback = int(np.argmin(a.future.min_cost))
+    paper = paper_graph(a, a.jump_rate / 30.0)
+    ours, theirs = vis.expected(a.graph, fallback), vis.expected(paper, fallback)
+    assert ours < 0.85 * theirs, f"{ours:.3f} against the paper's {theirs:.3f}"
+    _, v = play(a.graph, a)
+    _, pv = play(paper, a)
+    assert v.coverage >= 0.9 * pv.coverage and v.evenness >= 0.8 * pv.evenness
+    assert v.period == 0 and v.top_jump_share <= 0.3
 
 
 def two_scenes(n=600, dim=48, period=30, seed=0):

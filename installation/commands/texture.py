@@ -54,6 +54,10 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
     g.add_argument("--min-gap", type=setting("min_gap"), default=DEFAULTS.min_gap,
                    help="forbid jumps landing within this many frames of the next frame "
                         "(no frozen frames, no tiny loops)")
+    g.add_argument("--min-dwell", type=setting("min_dwell"), default=DEFAULTS.min_dwell,
+                   metavar="SECONDS",
+                   help="plain play after each jump before the next may come (at least the "
+                        "crossfade + 2 frames): no bursts of jumps, no double exposures")
     if not target:
         return
     g.add_argument("--target", metavar="A:B", default=None,
@@ -63,7 +67,11 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
 
 
 def params_from(args: argparse.Namespace) -> TextureParams:
-    return DEFAULTS.with_settings(vars(args))
+    """The method's parameters of a command line; with its --crossfade, where it has one."""
+    from dataclasses import replace
+    params = DEFAULTS.with_settings(vars(args))
+    crossfade = getattr(args, "crossfade", None)
+    return params if crossfade is None else replace(params, crossfade=crossfade)
 
 
 def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
@@ -74,7 +82,12 @@ def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
         "feature_size": int(feature_len),
         "sigma": a.sigma,
         "selection": None if a.selection is None else {
-            "score_limit": a.selection[0], "jump_probability": a.selection[1]},
+            "reference_sigma": a.selection.reference_sigma,
+            "reference_rate": a.selection.reference_rate * a.params.fps,
+            "target_rate": a.selection.target_rate * a.params.fps,
+            "reach": a.selection.reach,
+            "variety_missed": a.selection.variety_missed},
+        "dwell_frames": a.graph.dwell,
         "jump_rate": a.params.jump_rate,
         "expected_jump_rate": a.jump_rate,
         "expected_visibility": Visibility(frames).expected(a.graph, fallback),
@@ -97,8 +110,9 @@ def print_summary(s: dict) -> None:
         print(f"sigma:             {s['sigma']:.6g}")
     else:
         sel = s["selection"]
-        print(f"jump selection:    jumps scoring <= {sel['score_limit']:.4g}, taken with "
-              f"probability {sel['jump_probability']:.3g}")
+        print(f"jump selection:    least visible play with the paper's variety at "
+              f"{sel['target_rate']:.3g} jumps/s (the paper's sigma {sel['reference_sigma']:.4g})"
+              f", {s['dwell_frames']} frames of dwell after each jump")
     print(f"jump rate:         {s['expected_jump_rate']:.3g} jumps/s expected (asked "
           f"{s['jump_rate']:g}), mean visibility {s['expected_visibility']:.3g}")
     print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative, "
@@ -112,10 +126,17 @@ def print_summary(s: dict) -> None:
         print(f"  {lp['length']:6d}  {lp['cost']:.4f}")
 
 
-def warn_rate(s: dict) -> None:
-    """Say so where the clip's good jumps cannot give the asked rate (within 25%): it then
-    jumps less often (too few good jumps) or more often (its good jumps form short loops)
-    rather than cut."""
+def warn_rate(s: dict, a: Analysis) -> None:
+    """Say so where the clip cannot give the asked rate: the selection rule's own note (the
+    paper's rule cannot reach it either), or, under another rule, where it is off by more than
+    25%: it then jumps less often (too few good jumps) or more often (its good jumps form
+    short loops) rather than cut."""
+    from installation.texture.selection import reach_note
+    if a.selection is not None:
+        note = reach_note(a.selection, a.params.jump_rate, a.params.fps)
+        if note:
+            print(f"warning: {note}", file=sys.stderr)
+        return
     asked, got = s["jump_rate"], s["expected_jump_rate"]
     if asked <= 0 or 0.75 * asked <= got <= 1.25 * asked:
         return
@@ -127,6 +148,11 @@ def warn_rate(s: dict) -> None:
                "(record a longer clip of a repeating motion for a calmer texture)")
     print(f"warning: this clip has good jumps for about {got:.2g} jumps/s, not the {asked:g} "
           f"asked; {why}", file=sys.stderr)
+
+
+def summary_rate(a: Analysis) -> dict:
+    """The two figures :func:`warn_rate` reads, without the rest of the summary."""
+    return {"jump_rate": a.params.jump_rate, "expected_jump_rate": a.jump_rate}
 
 
 def save_graph(path: str, a: Analysis) -> None:
@@ -156,7 +182,7 @@ def run_analyze(args: argparse.Namespace) -> int:
                            target_weight=args.target_weight, incremental=args.incremental)
     a = tex.playing
     s = summary(a, tex.features.shape[1], tex.clip.frames)
-    warn_rate(s)
+    warn_rate(s, a)
     if not s["converged"]:
         print(f"warning: the future cost did not converge in {s['sweeps']} sweeps (residual "
               f"{s['residual']:.2g}); the probabilities are approximate", file=sys.stderr)
@@ -210,6 +236,7 @@ def run_synth(args: argparse.Namespace) -> int:
     params = params_from(args)
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight)
+    warn_rate(summary_rate(tex.playing), tex.playing)
     frames, fps = tex.clip.frames, tex.clip.fps
     options = replace(options, within=tex.target)
     if steer is not None and steer.ranges is None and gallery and gallery.ranges:

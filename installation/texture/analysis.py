@@ -12,7 +12,7 @@ from installation.texture.loops import CompoundLoop, PrimitiveLoop, compound_loo
 from installation.texture.probabilities import (JumpOptions, TransitionGraph, choose_sigma,
                                                 dense_options, dense_probabilities)
 from installation.texture.rate import fit_sigma, jump_rate_per_frame
-from installation.texture.selection import fit_selection
+from installation.texture.selection import Selection, fit_selection
 from installation.texture.settings import SETTINGS
 from installation.errors import UserError
 
@@ -39,6 +39,9 @@ class TextureParams:
     loop_candidates: int = 24  # primitive loops fed to the compound-loop DP
     max_loop_length: int = 400
     max_jump_factor: float = 3.0  # a usable jump costs at most this x the mean frame-to-frame step
+    min_dwell: float = 0.3  # seconds of plain play after each jump before the next may come:
+    # no bursts of jumps, no double exposures (see ``dwell``)
+    crossfade: int = 0  # frames the player blends after each jump (the dwell outlasts it)
 
     def validate(self) -> None:
         for name, bounds in SETTINGS.items():
@@ -61,6 +64,14 @@ class TextureParams:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @property
+    def dwell(self) -> int:
+        """Frames play runs on after each landing: ``min_dwell`` in frames, and at least the
+        crossfade + 2, so no jump comes while the last one's crossfade still shows, nor right
+        after it (where there is a crossfade)."""
+        least = self.crossfade + 2 if self.crossfade > 0 else 0
+        return max(least, int(round(self.min_dwell * self.fps)))
+
 
 @dataclass(frozen=True)
 class Analysis:
@@ -75,7 +86,7 @@ class Analysis:
     graph: TransitionGraph
     primitives: list[PrimitiveLoop] = field(default_factory=list)
     loops: dict[int, CompoundLoop] = field(default_factory=dict)
-    selection: tuple[float, float] | None = None  # (jump score limit, q) of the selection rule
+    selection: Selection | None = None  # what chose the graph, where the selection rule did
 
     @property
     def n(self) -> int:
@@ -158,6 +169,8 @@ def control_sigma(base: Analysis, tick: Callable[[], None] = lambda: None) -> fl
     and each fit evaluates a dozen graphs."""
     if base.sigma is not None:
         return base.sigma
+    if base.selection is not None:
+        return base.selection.reference_sigma
     params = base.params
     future = base.future_matrix()
     recovery = (np.power(base.distance, params.p, dtype=np.float64)
@@ -189,7 +202,10 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
     if penalty is not None:
         cost_p = cost_p + penalty[None, :]
     report("future cost", 2, 4)
-    fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
+    # a steered table's future cost plans around the dwell (the free play's selection accounts
+    # for it exactly itself)
+    fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy,
+                            dwell=params.dwell if penalty is not None else 0)
     report("probabilities", 3, 4)
     choice = transition_graph(d, cost, cost_p, fut, unit, params,
                               tick=lambda: report("probabilities", 3, 4))
@@ -225,7 +241,7 @@ class GraphChoice:
     graph: TransitionGraph
     per_second: float  # expected jumps per second
     sigma: float | None = None  # the paper's rule: P ~ exp(-excess / sigma), pruned
-    selection: tuple[float, float] | None = None  # the selection rule: (score limit, q)
+    selection: Selection | None = None  # the selection rule: what it aimed at and why
 
 
 def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
@@ -233,24 +249,28 @@ def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
                  tick: Callable[[], None] = lambda: None) -> GraphChoice:
     """The one rule every path uses (batch, incremental dense and sparse, regions). Free play
     at a ``params.jump_rate`` uses the selection rule (:mod:`installation.texture.selection`:
-    only good jumps, as often as asked; ``step`` is the clip's mean distance between
-    consecutive frames, a running sum in the incremental analyzer). An explicit
-    ``params.sigma`` (a control table: :func:`control_sigma`), or rate 0 (sigma from
-    ``sigma_multiple`` in units of C), is the paper's rule: P ~ exp(-F / sigma), pruned.
-    ``tick`` is called after each graph a fit tries (a supervised part's heartbeat)."""
+    the least visible play with the paper's variety at that rate; ``step`` is the clip's mean
+    distance between consecutive frames, a running sum in the incremental analyzer). An
+    explicit ``params.sigma`` (a control table: :func:`control_sigma`), or rate 0 (sigma from
+    ``sigma_multiple`` in units of C), is the paper's rule: P ~ exp(-F / sigma), pruned. Every
+    graph waits ``params.dwell`` frames after a landing. ``tick`` is called after each graph a
+    fit tries (a supervised part's heartbeat)."""
     fallback = int(np.argmin(min_cost)) if min_cost.size else 0
+    dwell = params.dwell
     if params.sigma is None and params.jump_rate > 0:
         target = params.jump_rate / params.fps
-        sel = fit_selection(options, target, step, fallback=fallback, tick=tick)
-        if sel is not None:
-            return GraphChoice(sel.graph, sel.per_frame * params.fps,
-                               selection=(sel.limit, sel.probability))
-        # no jump is safe to select: the paper's rule, whose future cost knows the way out
-        sigma, graph, per_frame = fit_sigma(lambda s: options.graph(s, params.prune_threshold),
+        chosen = fit_selection(options, target, step, unit, params.prune_threshold, dwell,
+                               fallback=fallback, tick=tick)
+        if chosen is not None:
+            graph, sel = chosen
+            return GraphChoice(graph, jump_rate_per_frame(graph, fallback=fallback) * params.fps,
+                               selection=sel)
+        sigma, graph, per_frame = fit_sigma(lambda s: options.graph(s, params.prune_threshold,
+                                                                    dwell),
                                             target, unit, fallback=fallback, tick=tick)
         return GraphChoice(graph, per_frame * params.fps, sigma=sigma)
     sigma = params.sigma if params.sigma is not None else unit * params.sigma_multiple ** params.p
-    graph = options.graph(sigma, params.prune_threshold)
+    graph = options.graph(sigma, params.prune_threshold, dwell)
     return GraphChoice(graph, jump_rate_per_frame(graph, fallback=fallback) * params.fps,
                        sigma=sigma)
 

@@ -12,6 +12,14 @@ handful of sweeps, and every sweep updates every row from a fresh m (no aliased 
 
 Frames whose every path runs into the dead end (the last frame) keep m = +inf, so nothing jumps
 towards them.
+
+With a dwell of K frames (play runs on K frames after each jump before it may jump again), a
+jump i -> j commits to the K plain steps after it: its future is the landing value
+H_j = sum_{a<K} alpha^a s_{j+a} + alpha^K m_{j+K} (s_t: the cost of the step t -> t+1, the
+control penalty of t+1), while playing on to i+1 keeps m_{i+1}. So F[i -> j] = C^p[i, j] +
+alpha H_j for jumps and C^p[i, i+1] + alpha m_{i+1} for the successor; a policy's jump is one
+step of K+1 frames (discount alpha^(K+1)) in the evaluation. A steered table solved so plans
+around the dwell instead of jumping every frame.
 """
 from __future__ import annotations
 
@@ -31,6 +39,7 @@ class FutureCost:
     residual: float  # max relative Bellman residual at the end
     tolerance: float
     policy: np.ndarray | None = None  # the final policy pi(i) (a warm start for a later solve)
+    landing: np.ndarray | None = None  # H_j, the value of landing at j with a dwell (None: m)
 
     @property
     def converged(self) -> bool:
@@ -38,14 +47,23 @@ class FutureCost:
         return self.residual <= self.tolerance
 
     def matrix(self, cost_p: np.ndarray, alpha: float) -> np.ndarray:
-        """F[i -> j] = C^p[i, j] + alpha * m_j as float64 (inf stays inf)."""
+        """F[i -> j] = C^p[i, j] + alpha * m_j as float64 (inf stays inf); with a dwell, alpha
+        * H_j for the jumps (see the module)."""
         with np.errstate(invalid="ignore"):
-            return cost_p + alpha * self.min_cost[None, :]
+            if self.landing is None:
+                return cost_p + alpha * self.min_cost[None, :]
+            f = cost_p + alpha * self.landing[None, :]
+            i = np.arange(cost_p.shape[0] - 1)
+            f[i, i + 1] = cost_p[i, i + 1] + alpha * self.min_cost[i + 1]
+            return f
 
 
 def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
-                    horizon_bits: int | None = None) -> np.ndarray:
-    """sum_t alpha^t step_cost[pi^t(i)] for every i, by pointer doubling.
+                    horizon_bits: int | None = None,
+                    discount: np.ndarray | None = None) -> np.ndarray:
+    """sum_t alpha^t step_cost[pi^t(i)] for every i, by pointer doubling; with ``discount``
+    (per node: the discount of its one step, a dwell's jump spanning several frames), the
+    discounts multiply along the path instead.
 
     After k doublings the sum covers 2^k steps; we stop when alpha^(2^k) is below float64
     resolution relative to the sum, so the result is exact to rounding.
@@ -57,11 +75,12 @@ def evaluate_policy(step_cost: np.ndarray, policy: np.ndarray, alpha: float,
         horizon_bits = int(np.ceil(np.log2(max(steps, 2.0))))
     total = step_cost.astype(np.float64).copy()
     jump = policy.copy()
-    discount = alpha
+    discount = alpha if discount is None else discount.astype(np.float64).copy()
     for _ in range(horizon_bits):
-        total = total + discount * total[jump]
+        with np.errstate(invalid="ignore"):
+            total = total + discount * total[jump]
+        discount = discount * (discount if np.ndim(discount) == 0 else discount[jump])
         jump = jump[jump]
-        discount *= discount
     # A path that reaches the dead end only after the horizon is still doomed: after 2^k > N
     # steps it sits on its final cycle, whose value is +inf if the cycle is the dead end.
     total[~np.isfinite(total[jump])] = np.inf
@@ -162,8 +181,10 @@ def seed_closed_groups(sweep, policy: np.ndarray, step: np.ndarray, m: np.ndarra
 
 
 def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAULT_TOLERANCE,
-                      max_sweeps: int = 200, policy: np.ndarray | None = None) -> FutureCost:
-    """Solve m_i = min_j(C^p[i, j] + alpha m_j) by policy iteration.
+                      max_sweeps: int = 200, policy: np.ndarray | None = None,
+                      dwell: int = 0) -> FutureCost:
+    """Solve m_i = min_j(C^p[i, j] + alpha m_j) by policy iteration (with a ``dwell``, the
+    jumps' continuation is the landing value H_j: see the module).
 
     ``cost_p`` is C^p with +inf for forbidden transitions (and the whole last row). ``policy``
     (optional) is where to start from, e.g. the previous solution of a clip that has grown;
@@ -175,9 +196,83 @@ def solve_future_cost(cost_p: np.ndarray, alpha: float, tolerance: float = DEFAU
     rows = np.arange(n)
     if policy is None:
         policy = initial_policy(cost_p)
+    if dwell <= 0 or n <= dwell + 1:
+        def sweep(discounted):
+            best, value = bellman_sweep(cost_p, discounted)
+            return best, value, cost_p[rows, best]
 
-    def sweep(discounted):
-        best, value = bellman_sweep(cost_p, discounted)
-        return best, value, cost_p[rows, best]
+        return policy_iteration(sweep, policy, cost_p[rows, policy], alpha, tolerance, max_sweeps)
+    return solve_with_dwell(cost_p, alpha, tolerance, max_sweeps, policy, dwell)
 
-    return policy_iteration(sweep, policy, cost_p[rows, policy], alpha, tolerance, max_sweeps)
+
+def held_steps(cost_p: np.ndarray, alpha: float, dwell: int) -> np.ndarray:
+    """h_j = sum_{a<K} alpha^a s_{j+a}: the discounted cost of the K plain steps after landing
+    at j (s_t = C^p[t, t+1]); +inf where they would run past the last frame."""
+    n = cost_p.shape[0]
+    s = np.full(n, np.inf)
+    s[:-1] = np.diagonal(cost_p, 1)
+    h = np.full(n, np.inf)
+    ok = np.arange(n) + dwell <= n - 1
+    acc = np.zeros(int(ok.sum()))
+    for a in range(dwell):
+        acc = acc + alpha ** a * s[np.flatnonzero(ok) + a]
+    h[ok] = acc
+    return h
+
+
+def solve_with_dwell(cost_p: np.ndarray, alpha: float, tolerance: float, max_sweeps: int,
+                     policy: np.ndarray, dwell: int) -> FutureCost:
+    """Policy iteration where a jump commits to ``dwell`` plain steps (see the module)."""
+    n = cost_p.shape[0]
+    rows = np.arange(n)
+    held = held_steps(cost_p, alpha, dwell)
+    land = np.minimum(rows + dwell, n - 1)  # where play from a landing may first jump
+    tail = alpha ** dwell
+
+    def landing(m):
+        with np.errstate(invalid="ignore"):
+            return np.where(np.isfinite(held), held + tail * m[land], np.inf)
+
+    def sweep(m):
+        value_jump = landing(m)
+        best, value = bellman_sweep(cost_p, alpha * value_jump)
+        # the successor continues from m, not from the landing value
+        on = np.full(n, np.inf)
+        on[:-1] = np.diagonal(cost_p, 1) + alpha * m[1:]
+        take = on <= value
+        best = np.where(take, np.minimum(rows + 1, n - 1), best)
+        value = np.where(take, on, value)
+        return best, value
+
+    def evaluate(pol):
+        is_succ = pol == rows + 1
+        step = np.where(is_succ, cost_p[rows, pol],
+                        cost_p[rows, pol] + alpha * held[pol])
+        nxt = np.where(is_succ, pol, land[pol])
+        disc = np.where(is_succ, alpha, alpha ** (dwell + 1))
+        return evaluate_policy(step, nxt, alpha, discount=disc)
+
+    pol = np.asarray(policy, dtype=np.int64).copy()
+    m = evaluate(pol)
+    if not np.all(np.isfinite(m)):  # rows stuck at +inf: a few value sweeps from zero
+        v = np.zeros(n)
+        for _ in range(SEED_SWEEPS):
+            b, v = sweep(v)
+        stuck = ~np.isfinite(m) & np.isfinite(v)
+        pol = np.where(stuck, b, pol)
+        m = evaluate(pol)
+    residual = np.inf
+    for count in range(1, max_sweeps + 1):
+        if count > 1:
+            m = evaluate(pol)
+        best, m_new = sweep(m)
+        finite = np.isfinite(m_new) & np.isfinite(m)
+        scale = np.maximum(np.abs(m_new[finite]), 1e-300)
+        residual = float(np.max(np.abs(m_new[finite] - m[finite]) / scale)) if finite.any() \
+            else 0.0
+        changed = (m_new < m * (1 - 1e-12)) & np.isfinite(m_new)
+        if not changed.any() and residual <= tolerance:
+            break
+        pol = np.where(changed, best, pol)
+    return FutureCost(min_cost=m, sweeps=count, residual=residual, tolerance=tolerance,
+                      policy=pol, landing=landing(m))

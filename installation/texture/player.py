@@ -41,7 +41,9 @@ class RandomPlayer:
     """A seeded Markov chain over a pruned transition graph.
 
     A frame with an empty row (the dead end) jumps to its recovery frame: the picture never
-    freezes, and since the future cost makes the dead end expensive, this is rare.
+    freezes, and since the future cost makes the dead end expensive, this is rare. After a jump,
+    play runs on for the graph's ``dwell`` frames before it may jump again (the clip's last
+    frame aside, which has nowhere to run on to).
     """
 
     JUMP_BOOST = 8.0  # at jump_rate 1 the natural successor weighs 1/(1 + 8) of its probability
@@ -53,11 +55,16 @@ class RandomPlayer:
         self.frame = start
         self.jump_rate = 0.0  # 0..1, from the controller's trigger: how much more often to jump
         self._fallback = int(np.argmin(min_cost)) if min_cost is not None else 0
+        self._held = 0  # frames left to run on after the last jump
 
     def step(self) -> tuple[int, bool]:
         """Advance one frame; returns (new frame, whether it was a jump)."""
         g = self.graph
         i = min(self.frame, g.n - 1)
+        if self._held > 0 and i < g.n - 1:
+            self._held -= 1
+            self.frame = i + 1
+            return i + 1, False
         dst, prob = g.row(i)
         if dst.size:
             if self.jump_rate > 0 and dst.size > 1:
@@ -68,7 +75,9 @@ class RandomPlayer:
         else:
             nxt = self._fallback
         self.frame = nxt
-        return nxt, nxt != i + 1
+        jumped = nxt != i + 1
+        self._held = g.dwell if jumped else 0
+        return nxt, jumped
 
 
 class SteeredPlayer:

@@ -63,6 +63,10 @@ class TransitionGraph:
 
     A frame with no outgoing transition (the last frame, or a frame that can only run into the
     dead end) has an empty row; players recover from it with ``recovery[i]``.
+
+    ``dwell``: after a jump lands, play runs on this many frames before it may jump again
+    (the rows are the chances once it may): no jump is taken while the last one's crossfade
+    still shows, so no burst of jumps shows as a double exposure.
     """
 
     n: int
@@ -71,6 +75,7 @@ class TransitionGraph:
     prob: np.ndarray  # float32, each row sums to 1
     ptr: np.ndarray  # int64, n + 1 row offsets
     recovery: np.ndarray  # int32 destination for frames with an empty row, -1 elsewhere
+    dwell: int = 0  # frames after a landing in which play runs on
 
     def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         a, b = self.ptr[i], self.ptr[i + 1]
@@ -101,9 +106,9 @@ class JumpOptions:
     score: np.ndarray  # float64: how visible each option's jump is (0 for the successor); see
     # :mod:`installation.texture.selection`
 
-    def graph(self, sigma: float, threshold: float) -> TransitionGraph:
+    def graph(self, sigma: float, threshold: float, dwell: int = 0) -> TransitionGraph:
         """P ~ exp(-excess / sigma) per row; options under ``threshold`` dropped (the successor
-        is kept while it has any probability), then renormalised."""
+        is kept while it has any probability), then renormalised; played with ``dwell``."""
         if sigma <= 0:
             raise UserError(f"sigma must be positive, got {sigma}")
         with np.errstate(over="ignore"):
@@ -119,7 +124,7 @@ class JumpOptions:
         recovery[ptr[1:] > ptr[:-1]] = -1
         return TransitionGraph(n=self.n, src=src.astype(np.int32), dst=dst.astype(np.int32),
                                prob=(kept / total[src]).astype(np.float32), ptr=ptr,
-                               recovery=recovery)
+                               recovery=recovery, dwell=dwell)
 
 
 def dense_options(future: np.ndarray, recovery_cost: np.ndarray,

@@ -12,6 +12,11 @@ The fixed point is found on the embedded chain itself, built once as a small mat
 landing frames and stepped (then squared where it settles slowly): exact also where jumps are
 rare or periodic. Beyond ``EXACT_STATES`` landing frames the landing distribution is iterated
 through the doubling scan instead, each step O(E log N) vector work.
+
+A graph with a dwell (``graph.dwell`` = K frames) never jumps in the K frames after a landing:
+play from a landing frame j runs on to min(j + K, N - 1) whatever the rows say, and only from
+there may jump. So each landing is first carried K frames on (each of those frames visited
+once), and the recurrence above starts from where it is carried to.
 """
 from __future__ import annotations
 
@@ -69,28 +74,60 @@ SQUARINGS = 40  # at most: then (I + M) / 2 raised up to 2^40, far beyond any mi
 SETTLED = 1e-9  # largest change of a landing probability at which the squaring stops
 
 
-def stationary_jumps(graph: TransitionGraph, start: int = 0, fallback: int = 0,
-                     max_iterations: int = 2000):
-    """The long-run jumps per output frame of random play from ``start``, and each jump
-    edge's share of them: (rate, src, dst, flow).
+def dwell_visits(y: np.ndarray, dwell: int) -> tuple[np.ndarray, np.ndarray]:
+    """(carried, held): landing mass ``y`` carried ``dwell`` frames on (to at most the last
+    frame), where play may first jump; and the visits of the frames it passed on the way."""
+    n = y.size
+    if dwell <= 0:
+        return y, np.zeros(n)
+    land = np.flatnonzero(y)
+    end = np.minimum(land + dwell, n - 1)
+    carried = np.bincount(end, weights=y[land], minlength=n)
+    edges = np.bincount(land, weights=y[land], minlength=n + 1)
+    edges -= np.bincount(end, weights=y[land], minlength=n + 1)
+    return carried, np.cumsum(edges)[:n]
+
+
+def free_and_total(y: np.ndarray, r: np.ndarray, dwell: int) -> tuple[np.ndarray, np.ndarray]:
+    """(free, total) visits of each frame before the next jump, given landing mass ``y``:
+    ``free`` counts the visits where play may jump (after the dwell), ``total`` all."""
+    carried, held = dwell_visits(y, dwell)
+    free = forward_runs(carried, r)
+    return free, free + held
+
+
+def stationary_visits(graph: TransitionGraph, start: int = 0, fallback: int = 0,
+                      max_iterations: int = 2000):
+    """(rate, visits, src, dst, flow): the long-run jumps per output frame of random play from
+    ``start``, the share of output frames each source frame takes, and each jump edge's share
+    of the jumps.
 
     With at most ``EXACT_STATES`` landing frames the embedded chain is solved directly
     (:func:`embedded_landing`); beyond, it is iterated (:func:`iterated_landing`)."""
     n = graph.n
     r, js, jd, jp = chain_parts(graph, fallback)
-    states = np.unique(np.concatenate([jd, [min(start, n - 1)]]))
+    start = min(start, n - 1)
+    states = np.unique(np.concatenate([jd, [start]]))
     if states.size <= EXACT_STATES:
-        y = embedded_landing(r, js, jd, jp, states, min(start, n - 1))
+        y = embedded_landing(r, js, jd, jp, states, start, graph.dwell)
     else:
-        y = iterated_landing(r, js, jd, jp, min(start, n - 1), max_iterations)
-    x = forward_runs(y, r)
-    rate = float(y.sum() / x.sum())
-    flow = x[js] * jp
-    return rate, js, jd, flow / max(flow.sum(), 1e-300)
+        y = iterated_landing(r, js, jd, jp, start, max_iterations, graph.dwell)
+    free, total = free_and_total(y, r, graph.dwell)
+    rate = float(y.sum() / total.sum())
+    flow = free[js] * jp
+    return rate, total / total.sum(), js, jd, flow / max(flow.sum(), 1e-300)
+
+
+def stationary_jumps(graph: TransitionGraph, start: int = 0, fallback: int = 0,
+                     max_iterations: int = 2000):
+    """The long-run jumps per output frame of random play from ``start``, and each jump
+    edge's share of them: (rate, src, dst, flow) (see :func:`stationary_visits`)."""
+    rate, _, js, jd, flow = stationary_visits(graph, start, fallback, max_iterations)
+    return rate, js, jd, flow
 
 
 def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarray,
-                     states: np.ndarray, start: int) -> np.ndarray:
+                     states: np.ndarray, start: int, dwell: int = 0) -> np.ndarray:
     """The landing distribution (length n) that random play from ``start`` settles to.
 
     From a landing frame j, play reaches frame s >= j with probability S(j, s), the product
@@ -101,7 +138,8 @@ def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
     ``start`` until it stops changing: with several closed groups of frames, the mix that play
     from ``start`` sees. Where it has not settled after ``STEPS`` steps (jumps rare or
     periodic: step by step would need thousands), each further step applies the chain raised
-    to the next power of two, by squaring."""
+    to the next power of two, by squaring. With a ``dwell``, play from j may first jump at
+    min(j + dwell, N - 1)."""
     n = r.size
     if js.size == 0:  # plays to the end and stays: nothing to settle
         y = np.zeros(n)
@@ -112,10 +150,11 @@ def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
     zeros = np.concatenate([[0], np.cumsum(zero)])
     sources, row = np.unique(js, return_inverse=True)
     t = states.size
+    free = np.minimum(states + max(dwell, 0), n - 1)  # where play from each landing may jump
     with np.errstate(under="ignore"):  # S(j, s) for every landing frame j and source s
-        reach = np.where((zeros[sources][None, :] == zeros[states][:, None])
-                         & (sources[None, :] >= states[:, None]),
-                         np.exp(np.minimum(logs[sources][None, :] - logs[states][:, None],
+        reach = np.where((zeros[sources][None, :] == zeros[free][:, None])
+                         & (sources[None, :] >= free[:, None]),
+                         np.exp(np.minimum(logs[sources][None, :] - logs[free][:, None],
                                            0.0)), 0.0)
     jumps = np.zeros((sources.size, t))  # each source's jump probabilities by landing frame
     np.add.at(jumps, (row, np.searchsorted(states, jd)), jp)
@@ -139,7 +178,7 @@ def embedded_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
 
 
 def iterated_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarray,
-                     start: int, max_iterations: int) -> np.ndarray:
+                     start: int, max_iterations: int, dwell: int = 0) -> np.ndarray:
     """The landing distribution by iterating the embedded chain from ``start`` (to
     ``RATE_TOLERANCE`` in the rate). It is iterated lazily (half old, half new), so a periodic
     jump pattern converges too; a chain with several closed groups gives the mix that play
@@ -149,12 +188,12 @@ def iterated_landing(r: np.ndarray, js: np.ndarray, jd: np.ndarray, jp: np.ndarr
     y[start] = 1.0
     prev = np.nan
     for _ in range(max_iterations):
-        x = forward_runs(y, r)
-        rate = float(y.sum() / x.sum())
+        free, total = free_and_total(y, r, dwell)
+        rate = float(y.sum() / total.sum())
         if np.isfinite(prev) and abs(rate - prev) <= RATE_TOLERANCE * rate:
             break
         prev = rate
-        landed = np.bincount(jd, weights=x[js] * jp, minlength=n)
+        landed = np.bincount(jd, weights=free[js] * jp, minlength=n)
         y = 0.5 * y + 0.5 * landed / max(landed.sum(), 1e-300)
     return y
 
@@ -187,9 +226,11 @@ def fit_sigma(build: Callable[[float], TransitionGraph], target: float, unit: fl
         return abs(e[2] - target) <= 0.02 * target
 
     scan = [evaluate(float(m * unit)) for m in GRID]
+    reached = [e for e in scan if close(e)]
+    if reached:  # the smallest sigma that reaches the rate: the sharpest such rule, and the
+        # same choice when two grid sigmas both reach it to within rounding
+        return reached[0]
     best = min(scan, key=lambda e: abs(e[2] - target))
-    if close(best):
-        return best
     for a, b in zip(scan, scan[1:]):
         if min(a[2], b[2]) < target < max(a[2], b[2]):
             return bisect(evaluate, a, b, target, best, close)

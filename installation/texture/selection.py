@@ -1,20 +1,20 @@
-"""The jump selection rule of random play: jump only where a jump is good, as often as asked.
+"""The jump selection of random play: as often as asked, as varied as the paper, less visible.
 
-The paper samples every row by P ~ exp(-F / sigma). To reach a jump rate, sigma must grow until
-enough probability leaks off the natural successor, and then it leaks everywhere: mediocre jumps
-are taken about as often as the best ones. Here the decision is split in two instead:
+The paper samples every row by P ~ exp(-F / sigma), sigma raised until random play jumps as
+often as asked. That play is varied (it wanders over most of the clip) but takes mediocre jumps
+about as often as the best. A rule that only takes the best jumps is less visible but, on real
+clips, closes into one short loop of 15-30 frames and plays it forever: a GIF, not a texture.
 
-- *where* to jump: only the options whose jump scores at most ``limit`` (the score is the jump's
-  filtered transition cost C: how far what the jump shows is from what the viewer expected,
-  over a few frames around it), each row's local minima of F only;
-- *how often*: a frame that has such a jump takes it with probability ``q``, and otherwise plays
-  on. The chain must never run into the dead end, so the last frame that can jump always jumps,
-  and no jump lands beyond it: random play then stays inside a stretch it can always leave.
+So the paper's play at the asked rate is the *reference* for variety, and the flow program
+(:mod:`installation.texture.flow_program`) finds the least visible play that is at least about
+as even over the clip as the reference, jumps at the same rate, never lets one jump take more
+than ``CAP`` of the jumps (or the reference's own top share, where a clip has so few), and
+waits ``dwell`` frames after each landing. Its candidates are each row's local minima of the
+future cost F (the jumps the paper could take), at most ``PER_ROW`` a row, none scoring above
+``WORST_JUMP`` frame steps, inside the part of the clip from which play can always come back.
 
-``limit`` and ``q`` are fitted to the asked rate (:func:`fit_selection`), with the jump rate
-of the chain computed exactly (:mod:`installation.texture.rate`). Among the limits that reach
-the rate, the one whose played jumps score least on average wins: a higher limit lets in worse
-jumps, but a lower one can force the last frame's jump, which may be worse still.
+Where the paper's rule cannot reach the asked rate on a clip (its good jumps are few), the
+texture aims at the rate the paper reaches, and says so (:attr:`Selection.reach`).
 """
 from __future__ import annotations
 
@@ -23,151 +23,139 @@ from typing import Callable
 
 import numpy as np
 
+from installation.texture.flow_program import Flows, Jumps, Variety, solve_flows
 from installation.texture.probabilities import JumpOptions, TransitionGraph
-from installation.texture.rate import stationary_jumps
+from installation.texture.rate import fit_sigma, stationary_visits
 
-GOOD_JUMP = 2.0  # a jump scoring above this many mean frame steps is a visible cut
-LIMITS = 32  # limits tried, from the best jump's score to GOOD_JUMP steps
-STEPS = 14  # bisection steps on q (2% of the rate, or the q interval exhausted)
-CLOSE = 0.02  # relative rate error that ends the bisection
-NEAR = np.log(1.15)  # out of reach: rates within 15% of the closest count as equally close
-CANDIDATES = 6  # feasible limits, lowest first, whose fitted q is compared by mean score
+WORST_JUMP = 3.0  # candidate jumps score at most this many mean frame steps
+PER_ROW = 4  # the best-scoring candidates kept per frame
+CAP = 0.2  # the largest share of all jumps one jump may take (unless the reference takes more)
+REACH = 0.1  # the paper's rate within this share of the asked one: the rate is reachable
+MIN_SHARE = 1e-9  # jump shares under this (as fractions of the play) are solver noise
 
 
 @dataclass(frozen=True)
 class Selection:
-    """A fitted selection: the graph, its limit and jump probability, and what it does."""
+    """What chose a graph: the reference (the paper's sigma and rate), the rate aimed at, and
+    whether the asked rate was out of the clip's reach."""
 
-    graph: TransitionGraph
-    limit: float  # the worst jump score allowed (feature distance)
-    probability: float  # q: the chance that a frame with a good jump takes it
-    per_frame: float  # expected jumps per output frame
-    mean_score: float  # expected mean score of the jumps played (feature distance)
+    reference_sigma: float
+    reference_rate: float  # jumps per frame of the paper's play
+    target_rate: float  # jumps per frame aimed at
+    reach: str | None  # "below" / "above": the asked rate is out of reach that way; None: in
+    variety_missed: float  # share of the reference's variety the play falls short of
 
 
-def selection_graph(options: JumpOptions, limit: float, q: float) -> TransitionGraph | None:
-    """The graph that jumps along options scoring <= ``limit`` with probability ``q`` (the last
-    frame that can jump: always), split evenly over a row's allowed jumps; None if no option
-    is allowed. Rows left empty go to ``options.recovery`` (see :func:`candidates`)."""
-    n, src, dst = options.n, options.src, options.dst
-    jump = dst != src + 1
-    allowed = jump & (options.score <= limit)
-    # the last frame that can jump is the last with an allowed jump back: past it, frames that
-    # only jump forward would land past every way back, so nothing may land beyond it
-    back = allowed & (dst <= src)
-    if not back.any():
-        return None
-    last = int(src[back].max())
-    allowed &= dst <= last
-    count = np.bincount(src[allowed], minlength=n)
-    take = np.where(count > 0, q, 0.0)
-    take[last] = 1.0
-    rows_q = take[src]
-    keep = allowed | (~jump & (rows_q < 1.0))
-    prob = np.where(allowed, rows_q / np.maximum(count[src], 1), 1.0 - rows_q)[keep]
-    ks, kd = src[keep], dst[keep]
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(ks, minlength=n), out=ptr[1:])
+def candidate_jumps(options: JumpOptions, step: float, dwell: int) -> Jumps | None:
+    """The jumps the flow program may use (see the module), over frames 0..L where L is the
+    last frame that can jump; None if no jump can be taken without running into the end."""
+    src, dst = options.src, options.dst
+    ok = (dst != src + 1) & (options.score <= WORST_JUMP * max(step, 1e-12))
+    s, d = src[ok], dst[ok]
+    w = options.score[ok] / max(step, 1e-12)
+    order = np.lexsort((w, s))
+    s, d, w = s[order], d[order], w[order]
+    rank = np.arange(s.size) - np.searchsorted(s, s)
+    keep = rank < PER_ROW
+    s, d, w = s[keep], d[keep], w[keep]
+    while s.size:
+        last = int(s.max())
+        back = closed_part(s, d, last)  # play landing past L would run off the end
+        ok = back & (d + dwell <= last)
+        if ok.all():
+            return Jumps(n=last + 1, src=s, dst=d, weight=w)
+        s, d, w = s[ok], d[ok], w[ok]
+    return None
+
+
+def closed_part(s: np.ndarray, d: np.ndarray, last: int) -> np.ndarray:
+    """Which jumps lie in the part of the clip that play from ``last`` can reach and come back
+    from (the strongly connected component of ``last``, play running forward between jumps)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+    n = last + 1
+    inside = (s <= last) & (d <= last)
+    a = np.concatenate([np.arange(n - 1), s[inside]])
+    b = np.concatenate([np.arange(1, n), d[inside]])
+    _, label = connected_components(sparse.csr_matrix((np.ones(a.size), (a, b)), shape=(n, n)),
+                                    connection="strong")
+    keep = np.zeros(s.size, bool)
+    keep[inside] = (label[s[inside]] == label[last]) & (label[d[inside]] == label[last])
+    return keep
+
+
+def flow_graph(options: JumpOptions, jumps: Jumps, flows: Flows, dwell: int) -> TransitionGraph:
+    """The chain whose stationary flow is ``flows``: a free frame i jumps along e with chance
+    f_e / F_i and plays on otherwise; the program's last frame always jumps; frames play never
+    reaches free (only in a dwell, or never) play on."""
+    n, last = options.n, jumps.n - 1
+    take = flows.jump > MIN_SHARE
+    s, d, f = jumps.src[take], jumps.dst[take], flows.jump[take]
+    free = np.zeros(n)
+    free[:jumps.n] = flows.free
+    out = np.bincount(s, weights=f, minlength=n)
+    has = out > 0
+    prob_jump = f / np.where(has, np.maximum(free, out), 1.0)[s]
+    stay = np.where(has, 1.0 - out / np.maximum(np.maximum(free, out), 1e-300), 1.0)
+    stay[last] = 0.0 if has[last] else stay[last]
+    succ = np.arange(n - 1)
+    succ = succ[stay[succ] > 0]
+    src = np.concatenate([s, succ])
+    dst = np.concatenate([d, succ + 1])
+    prob = np.concatenate([prob_jump, stay[succ]])
+    order = np.lexsort((dst, src))
+    src, dst, prob = src[order], dst[order], prob[order]
+    total = np.bincount(src, weights=prob, minlength=n)
+    prob = prob / total[src]
+    ptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=ptr[1:])
     recovery = options.recovery.copy()
     recovery[ptr[1:] > ptr[:-1]] = -1
-    return TransitionGraph(n=n, src=ks.astype(np.int32), dst=kd.astype(np.int32),
-                           prob=prob.astype(np.float32), ptr=ptr, recovery=recovery)
+    return TransitionGraph(n=n, src=src.astype(np.int32), dst=dst.astype(np.int32),
+                           prob=prob.astype(np.float32), ptr=ptr, recovery=recovery.astype(np.int32),
+                           dwell=dwell)
 
 
-def candidates(options: JumpOptions, cap: float) -> JumpOptions:
-    """The options a selection up to ``cap`` can use: the successors and the jumps scoring at
-    most ``cap`` (on a long clip a small share of all, so each fitted graph is cheap). A row
-    left with no option recovers to its lowest-scoring one of all (the last frame, say, whose
-    only options are jumps); the original recovery stays for rows that had none."""
-    n, src = options.n, options.src
-    order = np.lexsort((options.score, src))
-    has = np.bincount(src, minlength=n) > 0
-    first = np.searchsorted(src[order], np.flatnonzero(has))
-    recovery = options.recovery.copy()
-    recovery[has] = options.dst[order][first]
-    keep = (options.dst == src + 1) | (options.score <= cap)
-    return JumpOptions(n=n, src=src[keep], dst=options.dst[keep], excess=options.excess[keep],
-                       recovery=recovery, score=options.score[keep])
-
-
-def mean_score(options: JumpOptions, graph: TransitionGraph, start: int, fallback: int
-               ) -> tuple[float, float]:
-    """(jumps per frame, mean score of the jumps played) of random play on ``graph``; a
-    recovery jump that is no option scores as the worst option."""
-    per_frame, js, jd, flow = stationary_jumps(graph, start, fallback)
-    if flow.size == 0:
-        return per_frame, 0.0
-    keys = options.src * options.n + options.dst
-    want = js * options.n + jd
-    at = np.minimum(np.searchsorted(keys, want), keys.size - 1)
-    score = np.where(keys[at] == want, options.score[at], options.score.max())
-    return per_frame, float(np.sum(flow * score))
-
-
-def fit_selection(options: JumpOptions, target: float, step: float, start: int = 0,
-                  fallback: int = 0, tick: Callable[[], None] = lambda: None
-                  ) -> Selection | None:
-    """The selection that jumps ``target`` times per frame with the least visible jumps.
-
-    ``step`` is the clip's typical distance between consecutive frames: jumps scoring above
-    ``GOOD_JUMP`` steps are left out while better ones exist. Where no limit and q reach the
-    target (the good jumps form only short loops, or too few frames have one), the closest
-    rate wins (the least visible of those about as close): the clip then jumps more or less
-    often than asked rather than badly. None where no jump can be taken without running into
-    the dead end (every jump lands past the last frame that has one, as early in a recording).
-    """
-    jump = options.dst != options.src + 1
-    if not jump.any():
-        return None
-    best = float(options.score[jump].min())
-    cap = max(GOOD_JUMP * step, best)
-    options = candidates(options, cap)
-    # a geometric grid from the best jump to the cap: the limits do not move when one option
-    # more or less is kept (the incremental analyzer must choose as the batch does)
-    limits = best * np.geomspace(1.0, cap / best, LIMITS) if best > 0 else np.geomspace(
-        max(cap, 1e-12) * 1e-3, max(cap, 1e-12), LIMITS)
-
-    def evaluate(limit: float, q: float) -> Selection | None:
-        tick()  # each graph: a heartbeat for a supervised caller
-        g = selection_graph(options, limit, q)
-        if g is None:
+def fit_selection(options: JumpOptions, target: float, step: float, unit: float,
+                  threshold: float, dwell: int, start: int = 0, fallback: int = 0,
+                  tick: Callable[[], None] = lambda: None
+                  ) -> tuple[TransitionGraph, Selection] | None:
+    """The least visible graph at ``target`` jumps per frame with the variety of the paper's
+    rule there (see the module). ``unit`` is sigma's unit and ``threshold`` the prune
+    threshold of the paper's rule; ``step`` the clip's mean distance between consecutive
+    frames; ``dwell`` the frames to run on after each landing. Where no flow can be found (no
+    jump can be taken without running into the end, as early in a recording), the paper's own
+    graph with the dwell; None where even that has no jump."""
+    sigma, paper, per_frame = fit_sigma(lambda s: options.graph(s, threshold), target, unit,
+                                        start=start, fallback=fallback, tick=tick)
+    reach = None
+    if abs(per_frame - target) > REACH * target:
+        reach = "below" if target < per_frame else "above"
+        target = per_frame
+    _, visits, _, _, flow = stationary_visits(paper, start, fallback)
+    top = float(flow.max()) if flow.size else 0.0
+    jumps = candidate_jumps(options, step, dwell)
+    tick()
+    flows = None if jumps is None else solve_flows(jumps, target, dwell, Variety.of(visits),
+                                                   max(CAP, top))
+    tick()
+    if flows is None or flows.rate <= 0:
+        if paper.jump_count == 0:
             return None
-        per_frame, score = mean_score(options, g, start, fallback)
-        return Selection(g, float(limit), q, per_frame, score)
+        return options.graph(sigma, threshold, dwell), Selection(sigma, per_frame, target,
+                                                                 reach, 0.0)
+    graph = flow_graph(options, jumps, flows, dwell)
+    return graph, Selection(sigma, per_frame, target, reach, flows.variety_missed)
 
-    feasible, ends = [], []
-    for limit in limits:
-        pair = [e for e in (evaluate(limit, 0.0), evaluate(limit, 1.0)) if e is not None]
-        ends += pair
-        # an end within CLOSE of the target reaches it (as the bisection's own stop does)
-        if len(pair) == 2 and pair[0].per_frame <= target * (1 + CLOSE) and \
-                target * (1 - CLOSE) <= pair[1].per_frame:
-            feasible.append(bisect_q(evaluate, limit, pair[0], pair[1], target))
-            if len(feasible) == CANDIDATES:
-                break
-    if feasible:
-        return min(feasible, key=lambda s: s.mean_score)
-    if not ends:
+
+def reach_note(selection: Selection | None, asked: float, fps: float) -> str | None:
+    """One line for a person where the asked rate (jumps per second) is out of the clip's
+    reach; None where it is in reach."""
+    if selection is None or selection.reach is None:
         return None
-    # out of reach: the least visible of the selections within NEAR of the closest rate
-    miss = [abs(np.log(max(e.per_frame, 1e-12) / target)) for e in ends]
-    near = [e for e, m in zip(ends, miss) if m <= min(miss) + NEAR]
-    return min(near, key=lambda s: s.mean_score)
-
-
-def bisect_q(evaluate, limit: float, lo: Selection, hi: Selection, target: float) -> Selection:
-    """q between lo.probability and hi.probability whose rate is ``target`` (the rate rises
-    with q: more frames jump); the closest seen."""
-    best = min((lo, hi), key=lambda s: abs(s.per_frame - target))
-    a, b = lo.probability, hi.probability
-    for _ in range(STEPS):
-        if abs(best.per_frame - target) <= CLOSE * target:
-            break
-        mid = evaluate(limit, 0.5 * (a + b))
-        if abs(mid.per_frame - target) < abs(best.per_frame - target):
-            best = mid
-        if mid.per_frame > target:
-            b = mid.probability
-        else:
-            a = mid.probability
-    return best
+    can = selection.reference_rate * fps
+    if selection.reach == "below":
+        return (f"this clip cannot jump less than {can:.2g} times a second (asked {asked:g}): "
+                f"its good jumps are few; it plays at {can:.2g}")
+    return (f"this clip cannot jump more than {can:.2g} times a second (asked {asked:g}) "
+            f"without visible cuts; it plays at {can:.2g}")

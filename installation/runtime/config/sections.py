@@ -6,6 +6,8 @@ demo's) and no unknown key allowed; a check about one key of a section raises
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -84,6 +86,7 @@ class TextureSection(Section):
     sigma_multiple: float = _setting("sigma_multiple")
     jump_rate: float = _setting("jump_rate")  # mean jumps per second; 0: sigma_multiple
     min_gap: int = _setting("min_gap")
+    min_dwell: float = _setting("min_dwell")  # seconds of plain play after each jump
     feature_width: int = _setting("feature_width")
     crossfade: int = Field(3, ge=0)  # frames blended around each jump
     transition: Literal["crossfade", "morph"] = "crossfade"
@@ -249,4 +252,7 @@ class GalleryConfig(Section):
     sprites: SpritesSection = Field(default_factory=SpritesSection)
 
     def texture_params(self) -> TextureParams:
-        return TextureParams().with_settings(self.texture.model_dump())
+        """The method's parameters of the [texture] section, its crossfade among them (the
+        dwell after each jump outlasts it)."""
+        values = self.texture.model_dump()
+        return replace(TextureParams().with_settings(values), crossfade=values["crossfade"])

@@ -1,0 +1,207 @@
+"""The least visible random play with a given rate and variety, as a linear program.
+
+Random play is a Markov chain whose long run is a flow: each frame i is shown a share x_i of
+the output, each jump e (a -> b) is taken a share f_e of output frames. Play only runs forward
+between jumps, so the shares obey one conservation law per frame, x_i = x_{i-1} - out_{i-1} +
+in_i (what arrives at i: play from i-1 that did not jump, and the jumps landing at i). Any
+flow that obeys it is the stationary flow of the chain that, at frame i, jumps along e with
+probability f_e / x_i. So instead of tuning a temperature and hoping, the flow is chosen
+directly, by linear programming:
+
+- minimise sum_e f_e w_e, the mean visibility of the jumps (w: the jump's score in frame steps);
+- at the asked rate: sum_e f_e = rate, within ``RATE_BAND`` of it at a small price (a jump is
+  not taken just to make up the rate unless it is about as good as an ordinary frame step),
+  beyond at a high one (where the clip cannot, the nearest);
+- with the variety of a reference play (the paper's rule at the same rate): for a few levels
+  tau_k, sum_i min(x_i, tau_k) >= theta_k. Holding these at the reference's own values for all
+  levels says x is at least as even as the reference (Lorenz order), so its coverage and
+  entropy are too; a few levels taken at the reference's mass quantiles hold it closely
+  (``VARIETY_SHARE`` of the reference, at a price);
+- no jump takes more than ``cap`` of all jumps (at a price): no single loop dominates;
+- a frame jumps with at most ``MAX_JUMP`` of its free visits: it always plays on often enough,
+  so no loop is repeated many times over and the chain is irreducible (every cut that play
+  crosses forward is crossed back by conservation);
+- a dwell of K frames after each landing: those visits cannot jump. F_i, the free visits,
+  obey their own law F_i = F_{i-1} - out_{i-1} + in_{i-K}, and out_i <= F_i.
+
+The program has O(E + N) non-zeros and is solved by HiGHS (scipy.optimize.linprog). Values are
+scaled so that the shares sum to N (an average frame has share 1): the program stays well
+conditioned on long clips. A linear program often has many optimal vertices, and which one a
+solver returns can flip with the last bits of its data; so the data are rounded first
+(``DIGITS`` decimals, in these units): the incremental analyzer, whose costs differ from the
+batch's in the last float bits, then chooses the same play.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_JUMP = 0.5  # the largest chance a free frame jumps: a loop is played twice at most on average
+VARIETY_SHARE = 0.9  # the variety asked: this share of the reference's at every level
+LEVELS = (0.5, 0.75, 0.9, 0.98)  # reference mass quantiles whose flat share is held
+RATE_BAND = 0.1  # the share of the rate that may be missed at RATE_NEAR_PRICE
+RATE_NEAR_PRICE = 1.0  # per unit of rate missed inside the band: one frame step's visibility
+RATE_PRICE = 1000.0  # per unit of rate missed beyond the band: the rate is near hard
+VARIETY_PRICE = 20.0  # per unit of variety missed
+CAP_PRICE = 5.0  # per unit over the cap of one jump
+DIGITS = 4  # decimals the program's data keep (weights in frame steps, shares in mean frames)
+
+
+@dataclass(frozen=True)
+class Jumps:
+    """Candidate jumps: sources, destinations and visibility weights, over frames 0..n-1
+    (frame n-1 is the program's dead end: the last frame that can jump)."""
+
+    n: int
+    src: np.ndarray
+    dst: np.ndarray
+    weight: np.ndarray
+
+
+@dataclass(frozen=True)
+class Variety:
+    """The variety to match: levels tau_k and the flat shares sum_i min(x_i, tau_k) there, both
+    as fractions of the whole play."""
+
+    levels: np.ndarray
+    shares: np.ndarray
+
+    @classmethod
+    def of(cls, visits: np.ndarray, share: float = VARIETY_SHARE) -> "Variety":
+        """The variety of a reference play's visit shares (summing to 1), ``share`` of it."""
+        desc = np.sort(visits[visits > 0])[::-1]
+        if desc.size == 0:
+            return cls(np.zeros(0), np.zeros(0))
+        mass = np.cumsum(desc) / desc.sum()
+        levels = desc[np.minimum(np.searchsorted(mass, LEVELS), desc.size - 1)]
+        shares = np.array([np.minimum(visits, t).sum() for t in levels]) * share
+        return cls(levels, shares)
+
+
+@dataclass(frozen=True)
+class Flows:
+    """A solution: jump shares f (per candidate), free and total visit shares per frame (all
+    summing as fractions of the play), and how much of the rate and variety it missed."""
+
+    jump: np.ndarray
+    free: np.ndarray
+    visits: np.ndarray
+    rate: float
+    variety_missed: float
+
+
+class _Rows:
+    """Sparse rows of a constraint matrix, built block by block."""
+
+    def __init__(self):
+        self.r, self.c, self.v, self.rhs = [], [], [], []
+        self.count = 0
+
+    def block(self, size: int, rhs) -> int:
+        first = self.count
+        self.count += size
+        self.rhs.append(np.broadcast_to(np.asarray(rhs, np.float64), (size,)))
+        return first
+
+    def add(self, rows, cols, value) -> None:
+        rows = np.atleast_1d(rows)
+        self.r.append(rows)
+        self.c.append(np.atleast_1d(cols))
+        self.v.append(np.broadcast_to(np.asarray(value, np.float64), rows.shape))
+
+    def matrix(self, columns: int):
+        from scipy import sparse
+        a = sparse.csr_matrix((np.concatenate(self.v), (np.concatenate(self.r),
+                                                         np.concatenate(self.c))),
+                              shape=(self.count, columns))
+        return a, np.concatenate(self.rhs)
+
+
+def solve_flows(jumps: Jumps, rate: float, dwell: int, variety: Variety,
+                cap: float) -> Flows | None:
+    """The least visible flow over ``jumps`` at ``rate`` jumps per output frame (see the
+    module); ``cap`` is the largest share of the jumps one may take. None if the solver fails."""
+    from scipy.optimize import linprog
+    n, s, d = jumps.n, jumps.src, jumps.dst
+    w = np.round(jumps.weight, DIGITS)
+    rate_n = float(np.round(rate * n, DIGITS))
+    tau_n = np.round(variety.levels * n, DIGITS)
+    theta_n = np.round(variety.shares * n, DIGITS)
+    cap_n = float(np.round(cap * rate * n, DIGITS))
+    e_count, levels = s.size, variety.levels.size
+    # columns: f (E) | x (n) | F (n) | y (levels x n) | variety slack (levels) | cap slack (E)
+    # | rate under, over inside the band | beyond it
+    cf, cx, cF = 0, e_count, e_count + n
+    cy = cF + n
+    cv = cy + levels * n
+    ct = cv + levels
+    cu = ct + e_count
+    columns = cu + 4
+    e, i = np.arange(e_count), np.arange(n)
+    eq, ub = _Rows(), _Rows()
+    # visits: x_i - x_{i-1} - in_i + out_{i-1} = 0
+    k = eq.block(n, 0.0)
+    eq.add(k + i, cx + i, 1.0)
+    eq.add(k + i[1:], cx + i[1:] - 1, -1.0)
+    eq.add(k + d, cf + e, -1.0)
+    later = s + 1 < n
+    eq.add(k + s[later] + 1, cf + e[later], 1.0)
+    # free visits: F_i - F_{i-1} + out_{i-1} - in_{i-K} = 0
+    k = eq.block(n, 0.0)
+    eq.add(k + i, cF + i, 1.0)
+    eq.add(k + i[1:], cF + i[1:] - 1, -1.0)
+    eq.add(k + s[later] + 1, cf + e[later], 1.0)
+    held = d + dwell < n
+    eq.add(k + d[held] + dwell, cf + e[held], -1.0)
+    # the dead end jumps whenever it is free: out_{n-1} = F_{n-1}
+    k = eq.block(1, 0.0)
+    last = s == n - 1
+    eq.add(np.full(last.sum(), k), cf + e[last], 1.0)
+    eq.add(k, cF + n - 1, -1.0)
+    # the shares sum to n; the jumps to rate x n (under and over priced)
+    k = eq.block(1, float(n))
+    eq.add(np.full(n, k), cx + i, 1.0)
+    k = eq.block(1, rate_n)
+    eq.add(np.full(e_count, k), cf + e, 1.0)
+    eq.add(np.full(4, k), cu + np.arange(4), np.array([1.0, -1.0, 1.0, -1.0]))
+    # a free frame jumps with at most MAX_JUMP of its free visits
+    k = ub.block(n - 1, 0.0)
+    inner = s < n - 1
+    ub.add(k + s[inner], cf + e[inner], 1.0)
+    ub.add(k + i[:-1], cF + i[:-1], -MAX_JUMP)
+    # variety: y_kj <= x_j, y_kj <= tau_k (a bound), sum_j y_kj + slack_k >= theta_k n
+    for level in range(levels):
+        k = ub.block(n, 0.0)
+        ub.add(k + i, cy + level * n + i, 1.0)
+        ub.add(k + i, cx + i, -1.0)
+        k = ub.block(1, -theta_n[level])
+        ub.add(np.full(n, k), cy + level * n + i, -1.0)
+        ub.add(k, cv + level, -1.0)
+    # one jump's share: f_e - t_e <= cap x rate x n
+    k = ub.block(e_count, cap_n)
+    ub.add(k + e, cf + e, 1.0)
+    ub.add(k + e, ct + e, -1.0)
+    a_eq, b_eq = eq.matrix(columns)
+    a_ub, b_ub = ub.matrix(columns)
+    cost = np.zeros(columns)
+    cost[cf:cf + e_count] = w
+    cost[cv:cv + levels] = VARIETY_PRICE
+    cost[ct:ct + e_count] = CAP_PRICE
+    cost[cu:cu + 2] = RATE_NEAR_PRICE
+    cost[cu + 2:cu + 4] = RATE_PRICE
+    bounds = np.zeros((columns, 2))
+    bounds[:, 1] = np.inf
+    bounds[cu:cu + 2, 1] = RATE_BAND * rate_n
+    for level in range(levels):
+        bounds[cy + level * n:cy + (level + 1) * n, 1] = tau_n[level]
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds,
+                  method="highs-ipm")
+    if res.status != 0 or res.x is None:
+        return None
+    x = res.x
+    jump = np.maximum(x[cf:cf + e_count], 0.0) / n
+    missed = float(x[cv:cv + levels].sum() / n / max(variety.shares.sum(), 1e-300))
+    return Flows(jump=jump, free=np.maximum(x[cF:cF + n], 0.0) / n,
+                 visits=np.maximum(x[cx:cx + n], 0.0) / n, rate=float(jump.sum()),
+                 variety_missed=missed)
