@@ -166,7 +166,9 @@ def test_schedule_values_are_checked():
 def test_texture_params_and_byte_counts():
     config = parse_config("[texture]\ntaps = 1\nalpha = 0.99\nmin_gap = 5\n"
                           "[library]\nmax_bytes = 5e9", "g")
-    assert config.texture_params() == TextureParams(taps=1, alpha=0.99, min_gap=5)
+    # the section's crossfade (3 by default) travels with the method: the dwell outlasts it
+    assert config.texture_params() == TextureParams(taps=1, alpha=0.99, min_gap=5, crossfade=3)
+    assert config.texture_params().dwell == 9  # 0.3 s at 30 fps, more than crossfade + 2
     assert config.library.max_bytes == 5_000_000_000 and isinstance(config.library.max_bytes, int)
     assert "library.max_bytes: must be an integer" in only_problem("[library]\nmax_bytes = 1.5")
 

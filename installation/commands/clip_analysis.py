@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import sys
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
@@ -30,7 +31,11 @@ class ClipTexture:
 
 def load_and_analyze(path: str, params: TextureParams, target: str | None = None,
                      target_weight: float = 4.0, progress: bool = True,
-                     incremental: bool = False) -> ClipTexture:
+                     incremental: bool = False,
+                     before_analysis: Callable[[np.ndarray], None] | None = None) -> ClipTexture:
+    """Decode and analyse a clip; ``before_analysis(frames)`` checks what depends on the
+    frames (the regions a command names) before the analysis, so a wrong option is refused at
+    once, not after a progress bar."""
     decoding = StageProgress(f"decoding {os.path.basename(path)}", enabled=progress)
     try:
         clip = load_clip(path, progress=lambda done, total: decoding("decoding", done, total))
@@ -41,6 +46,8 @@ def load_and_analyze(path: str, params: TextureParams, target: str | None = None
     params = replace(params, fps=clip.fps)  # the jump rate is per second of this clip
     span = parse_range(target, len(clip.frames)) if target is not None else None  # before the
     # analysis: a wrong range is refused at once, not after a progress bar
+    if before_analysis is not None:
+        before_analysis(clip.frames)
     bar = StageProgress(f"analysing {len(clip.frames)} frames", enabled=progress)
     try:
         feats = frame_features(clip.frames, params.feature_width)

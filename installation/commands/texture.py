@@ -54,6 +54,10 @@ def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> N
     g.add_argument("--min-gap", type=setting("min_gap"), default=DEFAULTS.min_gap,
                    help="forbid jumps landing within this many frames of the next frame "
                         "(no frozen frames, no tiny loops)")
+    g.add_argument("--variety", type=setting("variety"), default=DEFAULTS.variety,
+                   metavar="SHARE",
+                   help="the share of the paper's variety (coverage, evenness at the same rate) "
+                        "free play keeps: lower for less visible jumps, higher for more variety")
     g.add_argument("--min-dwell", type=setting("min_dwell"), default=DEFAULTS.min_dwell,
                    metavar="SECONDS",
                    help="plain play after each jump before the next may come (at least the "
@@ -234,8 +238,15 @@ def run_synth(args: argparse.Namespace) -> int:
             check_steer_region(steer, [])
         check_recording(args.controller)
     params = params_from(args)
+    picked = {}
+
+    def check_regions(frames: np.ndarray) -> None:
+        if args.regions:
+            picked["regions"] = pick_regions(args.regions, frames)
+            check_steer_region(steer, [r.id for r in picked["regions"]])
+
     tex = load_and_analyze(args.clip, params, target=args.target,
-                           target_weight=args.target_weight)
+                           target_weight=args.target_weight, before_analysis=check_regions)
     warn_rate(summary_rate(tex.playing), tex.playing)
     frames, fps = tex.clip.frames, tex.clip.fps
     options = replace(options, within=tex.target)
@@ -249,8 +260,7 @@ def run_synth(args: argparse.Namespace) -> int:
     if args.regions:
         from installation.regions.textures import (analyze_regions, background_steps,
                                                    region_masks)
-        regions = pick_regions(args.regions, frames)
-        check_steer_region(steer, [r.id for r in regions])
+        regions = picked["regions"]
         textures = analyze_regions(frames, regions, params)
         seqs = [synthesize_any(frames, t.analysis, replace(options, seed=args.seed + t.region.id),
                                fps, steer, mask=t.region.mask, region_id=t.region.id)

@@ -10,6 +10,7 @@ import numpy as np
 from installation.controllers import ControlMapping, SteeringMapper, open_controller
 from installation.texture.analysis import Analysis
 from installation.texture.loops import best_loop, schedule
+from installation.texture.fades import jump_fades
 from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, SteeredPlayer,
                                          synthesize)
 from installation.texture.steering import SteeringTables, even_ranges
@@ -48,7 +49,8 @@ def check_options(options: SynthOptions) -> None:
 def synthesize_clip(analysis: Analysis, options: SynthOptions) -> Sequence:
     check_options(options)
     return synthesize(make_player(analysis, options), options.frames, options.crossfade,
-                      analysis.n, within=options.within)
+                      analysis.n, within=options.within,
+                      fades=jump_fades(analysis.distance, options.crossfade))
 
 
 def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOptions,
@@ -75,7 +77,8 @@ def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOpt
             s = mapper.update(ctl.poll())
             player.steer(s.mode, s.vector, s.jump_rate)
 
-        return synthesize(player, options.frames, options.crossfade, analysis.n, steer)
+        return synthesize(player, options.frames, options.crossfade, analysis.n, steer,
+                          fades=jump_fades(analysis.distance, options.crossfade))
 
 
 def sequence_document(seq: Sequence, fps: float, **extra) -> dict:

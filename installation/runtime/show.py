@@ -22,6 +22,7 @@ from installation.regions.textures import RegionTexture, region_masks, still_fra
 from installation.runtime.layers import layer_for
 from installation.texture.analysis import Analysis
 from installation.texture.loops import best_loop, schedule
+from installation.texture.fades import jump_fades
 from installation.texture.player import LoopPlayer, RandomPlayer, SteeredPlayer, Step, Stepper
 from installation.texture.steering import SteeringTables
 
@@ -52,7 +53,9 @@ def make_track(region: int, analysis: Analysis, seed: int, crossfade: int,
     player = (SteeredPlayer(tables, seed=seed, start=start) if tables is not None
               else RandomPlayer(analysis.graph, seed=seed, start=start,
                                 min_cost=analysis.future.min_cost))
-    return Track(region, Stepper(player, crossfade, analysis.n), analysis, tables)
+    return Track(region, Stepper(player, crossfade, analysis.n,
+                                 fades=jump_fades(analysis.distance, crossfade)),
+                 analysis, tables)
 
 
 @dataclass

@@ -42,6 +42,8 @@ class TextureParams:
     min_dwell: float = 0.3  # seconds of plain play after each jump before the next may come:
     # no bursts of jumps, no double exposures (see ``dwell``)
     crossfade: int = 0  # frames the player blends after each jump (the dwell outlasts it)
+    variety: float = 0.9  # the share of the paper's variety (at the same rate) free play keeps:
+    # lower trades variety for less visible jumps, higher the other way
 
     def validate(self) -> None:
         for name, bounds in SETTINGS.items():
@@ -260,7 +262,7 @@ def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
     if params.sigma is None and params.jump_rate > 0:
         target = params.jump_rate / params.fps
         chosen = fit_selection(options, target, step, unit, params.prune_threshold, dwell,
-                               fallback=fallback, tick=tick)
+                               params.variety, fallback=fallback, tick=tick)
         if chosen is not None:
             graph, sel = chosen
             return GraphChoice(graph, jump_rate_per_frame(graph, fallback=fallback) * params.fps,

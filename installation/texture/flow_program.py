@@ -16,7 +16,7 @@ directly, by linear programming:
   tau_k, sum_i min(x_i, tau_k) >= theta_k. Holding these at the reference's own values for all
   levels says x is at least as even as the reference (Lorenz order), so its coverage and
   entropy are too; a few levels taken at the reference's mass quantiles hold it closely
-  (``VARIETY_SHARE`` of the reference, at a price);
+  (a share of the reference's, the ``variety`` setting, at a price);
 - no jump takes more than ``cap`` of all jumps (at a price): no single loop dominates;
 - a frame jumps with at most ``MAX_JUMP`` of its free visits: it always plays on often enough,
   so no loop is repeated many times over and the chain is irreducible (every cut that play
@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_JUMP = 0.5  # the largest chance a free frame jumps: a loop is played twice at most on average
-VARIETY_SHARE = 0.9  # the variety asked: this share of the reference's at every level
 LEVELS = (0.5, 0.75, 0.9, 0.98)  # reference mass quantiles whose flat share is held
 RATE_BAND = 0.1  # the share of the rate that may be missed at RATE_NEAR_PRICE
 RATE_NEAR_PRICE = 1.0  # per unit of rate missed inside the band: one frame step's visibility
@@ -68,7 +67,7 @@ class Variety:
     shares: np.ndarray
 
     @classmethod
-    def of(cls, visits: np.ndarray, share: float = VARIETY_SHARE) -> "Variety":
+    def of(cls, visits: np.ndarray, share: float) -> "Variety":
         """The variety of a reference play's visit shares (summing to 1), ``share`` of it."""
         desc = np.sort(visits[visits > 0])[::-1]
         if desc.size == 0:

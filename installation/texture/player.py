@@ -149,25 +149,33 @@ class Crossfader:
 
     ``within`` (a target range A..B of the clip): a jump from inside it fades out on frames up
     to B only (the old sequence holds B), so a fade never shows what lies past the range.
+
+    ``fades`` (optional): the fade length of each jump (from, to), at most K: a dissolve
+    between two unlike pictures is a double exposure, so such a jump fades shorter or cuts
+    (:func:`installation.texture.fades.jump_fades`).
     """
 
-    def __init__(self, frames: int, n: int, within: tuple[int, int] | None = None):
+    def __init__(self, frames: int, n: int, within: tuple[int, int] | None = None,
+                 fades: Callable[[int, int], int] | None = None):
         self.k = frames
         self.n = n
         self.within = within
+        self.fades = fades
         self.old = -1  # next frame of the old sequence, -1 when no fade runs
         self.last = n - 1  # the last frame the old sequence may show
         self.left = 0
+        self.length = frames  # the running fade's length
         self.start: tuple[int, int] | None = None  # (a, b) of the running fade's first step
 
     def feed(self, frame: int, jumped: bool, previous: int) -> Step:
         if jumped and self.k > 0 and previous + 1 < self.n:
+            length = self.k if self.fades is None else min(self.k, self.fades(previous, frame))
             lo, hi = self.within or (0, self.n - 1)
             self.last = hi if lo <= previous <= hi else self.n - 1
-            self.old, self.left = min(previous + 1, self.last), self.k
+            self.old, self.left, self.length = min(previous + 1, self.last), length, length
             self.start = (self.old, frame)
         if self.left > 0 and self.old < self.n:
-            weight = (self.k - self.left + 1) / (self.k + 1)
+            weight = (self.length - self.left + 1) / (self.length + 1)
             step = Step(a=self.old, b=frame, weight=weight, fade=self.start)
             self.old = min(self.old + 1, self.last)
             self.left -= 1
@@ -192,9 +200,10 @@ class Stepper:
     """A player and its crossfader, one output frame per call. ``player`` may be replaced
     between calls (loop mode on and off); the fade continues from where the picture was."""
 
-    def __init__(self, player, crossfade: int, n: int, within: tuple[int, int] | None = None):
+    def __init__(self, player, crossfade: int, n: int, within: tuple[int, int] | None = None,
+                 fades: Callable[[int, int], int] | None = None):
         self.player = player
-        self.fader = Crossfader(crossfade, n, within)
+        self.fader = Crossfader(crossfade, n, within, fades)
         self._started = False
 
     def next(self) -> tuple[Step, tuple[int, int] | None]:
@@ -210,13 +219,15 @@ class Stepper:
 
 def iterate_steps(player, crossfade: int, n: int,
                   before_step: Callable[[int], None] | None = None,
-                  within: tuple[int, int] | None = None
+                  within: tuple[int, int] | None = None,
+                  fades: Callable[[int, int], int] | None = None
                   ) -> Iterator[tuple[Step, tuple[int, int] | None]]:
     """Endless (step, jump) pairs from ``player``, starting with its current frame.
     ``before_step(t)`` runs before output frame t is chosen (steering reads the controller);
-    ``within``: the target range fades stay in (:class:`Crossfader`).
+    ``within``: the target range fades stay in; ``fades``: each jump's fade length
+    (:class:`Crossfader`).
     """
-    stepper = Stepper(player, crossfade, n, within)
+    stepper = Stepper(player, crossfade, n, within, fades)
     yield stepper.next()
     t = 1
     while True:
@@ -228,11 +239,12 @@ def iterate_steps(player, crossfade: int, n: int,
 
 def synthesize(player, count: int, crossfade: int, n: int,
                before_step: Callable[[int], None] | None = None,
-               within: tuple[int, int] | None = None) -> Sequence:
+               within: tuple[int, int] | None = None,
+               fades: Callable[[int, int], int] | None = None) -> Sequence:
     """The first ``count`` output frames of ``player``."""
     steps, jumps = [], []
     for t, (step, jump) in zip(range(count), iterate_steps(player, crossfade, n, before_step,
-                                                           within)):
+                                                           within, fades)):
         steps.append(step)
         if jump:
             jumps.append((t, *jump))

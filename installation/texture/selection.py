@@ -117,13 +117,15 @@ def flow_graph(options: JumpOptions, jumps: Jumps, flows: Flows, dwell: int) -> 
 
 
 def fit_selection(options: JumpOptions, target: float, step: float, unit: float,
-                  threshold: float, dwell: int, start: int = 0, fallback: int = 0,
+                  threshold: float, dwell: int, variety: float, start: int = 0,
+                  fallback: int = 0,
                   tick: Callable[[], None] = lambda: None
                   ) -> tuple[TransitionGraph, Selection] | None:
     """The least visible graph at ``target`` jumps per frame with the variety of the paper's
     rule there (see the module). ``unit`` is sigma's unit and ``threshold`` the prune
     threshold of the paper's rule; ``step`` the clip's mean distance between consecutive
-    frames; ``dwell`` the frames to run on after each landing. Where no flow can be found (no
+    frames; ``dwell`` the frames to run on after each landing; ``variety`` the share of the
+    reference's variety to keep. Where no flow can be found (no
     jump can be taken without running into the end, as early in a recording), the paper's own
     graph with the dwell; None where even that has no jump."""
     sigma, paper, per_frame = fit_sigma(lambda s: options.graph(s, threshold), target, unit,
@@ -136,7 +138,7 @@ def fit_selection(options: JumpOptions, target: float, step: float, unit: float,
     top = float(flow.max()) if flow.size else 0.0
     jumps = candidate_jumps(options, step, dwell)
     tick()
-    flows = None if jumps is None else solve_flows(jumps, target, dwell, Variety.of(visits),
+    flows = None if jumps is None else solve_flows(jumps, target, dwell, Variety.of(visits, variety),
                                                    max(CAP, top))
     tick()
     if flows is None or flows.rate <= 0:

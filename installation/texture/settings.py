@@ -64,5 +64,6 @@ SETTINGS = {
     "sigma_multiple": Bounds(float, 0, 1e6, above=True, meaning="the sigma multiple"),
     "prune_threshold": Bounds(float, 0, 1, below=True, meaning="the prune threshold"),
     "min_gap": Bounds(int, 1, 100_000, meaning="the minimum jump gap (frames)"),
+    "variety": Bounds(float, 0, 2, meaning="the share of the paper's variety kept"),
     "min_dwell": Bounds(float, 0, 60, meaning="the minimum dwell after a jump (seconds)"),
 }

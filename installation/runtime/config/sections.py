@@ -87,6 +87,7 @@ class TextureSection(Section):
     jump_rate: float = _setting("jump_rate")  # mean jumps per second; 0: sigma_multiple
     min_gap: int = _setting("min_gap")
     min_dwell: float = _setting("min_dwell")  # seconds of plain play after each jump
+    variety: float = _setting("variety")  # the share of the paper's variety free play keeps
     feature_width: int = _setting("feature_width")
     crossfade: int = Field(3, ge=0)  # frames blended around each jump
     transition: Literal["crossfade", "morph"] = "crossfade"
