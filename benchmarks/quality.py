@@ -13,7 +13,10 @@ realised and played as long, as published (no dwell). For each, over the steady 
 second half): the realised rate, coverage, evenness, top-jump share and period
 (installation/texture/variety.py), and the mean visibility of the jumps played: |thumb(a+1) -
 thumb(b)| over the median step on 64x48 colour thumbnails (1: one ordinary frame step). The
-last column is the texture's mean visibility over the paper's.
+ratio column is the texture's mean visibility over the paper's. "ghost": the share of pixels of
+output frames that are a double exposure (installation/texture/visibility.py ghosting), per
+thousand, over 6,000 frames played with a crossfade of 3 frames: the texture with its dwell
+and its fades shortened by how unlike a jump's sides are, the paper with every fade whole.
 
 The floor each figure is held against is the paper's own figure in the same run: coverage
 >= 0.9x, evenness >= 0.8x, top-jump share <= max(0.3, the paper's), never periodic where the
@@ -37,11 +40,12 @@ sys.path.insert(0, str(ROOT / "fixtures"))
 
 from capture import load_clip  # noqa: E402
 from installation.texture.analysis import TextureParams, analyze_features  # noqa: E402
+from installation.texture.fades import jump_fades  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
 from installation.texture.paper import paper_graph  # noqa: E402
 from installation.texture.player import RandomPlayer, synthesize  # noqa: E402
 from installation.texture.variety import play_variety  # noqa: E402
-from installation.texture.visibility import Visibility  # noqa: E402
+from installation.texture.visibility import Visibility, ghosting, thumbnails  # noqa: E402
 
 REAL = ("tree", "box", "street", "oscillators", "flame")  # the clips the averages are over
 
@@ -54,6 +58,17 @@ def played(graph, a, frames: int, vis: Visibility, seed: int = 0):
                      np.int64).reshape(-1, 2)
     mean = float(np.mean(vis.of(jumps[:, 0], jumps[:, 1]))) if len(jumps) else float("nan")
     return v, mean
+
+
+GHOST_FRAMES, GHOST_FADE = 6000, 3
+
+
+def ghosts(graph, a, thumbs, fades) -> float:
+    """Per thousand output pixels: the double exposures of crossfaded play (see the module)."""
+    seq = synthesize(RandomPlayer(graph, seed=0, min_cost=a.future.min_cost), GHOST_FRAMES,
+                     GHOST_FADE, a.n, fades=fades)
+    return 1000.0 * ghosting(thumbs, seq.steps) * sum(
+        0 < s.weight < 1 for s in seq.steps) / len(seq.steps)
 
 
 def clips() -> dict[str, Path]:
@@ -79,15 +94,15 @@ def misses(tex, paper, ratio: float) -> str:
     return out
 
 
-def row(name: str, asked: float, a, tex, tv, paper, pv, fps: float) -> str:
+def row(name: str, asked: float, a, tex, tv, paper, pv, fps: float, ghost) -> str:
     ratio = tv / pv if pv > 0 else float("nan")
     bad = misses(tex, paper, ratio)
     reach = a.selection.reach if a.selection is not None and a.selection.reach else "-"
     return (f"{name:14} {asked:5.2f} {reach:5} | {tex.jump_rate * fps:5.2f} {tex.coverage:5.2f} "
             f"{tex.evenness:5.2f} {tex.top_jump_share:5.2f} {tex.period:4d} {tv:5.2f} | "
             f"{paper.jump_rate * fps:5.2f} {paper.coverage:5.2f} {paper.evenness:5.2f} "
-            f"{paper.top_jump_share:5.2f} {paper.period:4d} {pv:5.2f} | {ratio:5.2f} "
-            f"{'!' + bad if bad else ''}")
+            f"{paper.top_jump_share:5.2f} {paper.period:4d} {pv:5.2f} | {ratio:5.2f} | "
+            f"{ghost[0]:5.2f} {ghost[1]:5.2f} {'!' + bad if bad else ''}")
 
 
 def table(args) -> int:
@@ -96,19 +111,25 @@ def table(args) -> int:
     print(f"{'':14} {'':5} {'':5} | {'texture':^34} | {'paper, same rate':^34} |")
     print(f"{'clip':14} {'asked':>5} {'reach':5} | {'rate':>5} {'cov':>5} {'even':>5} "
           f"{'top':>5} {'per':>4} {'vis':>5} | {'rate':>5} {'cov':>5} {'even':>5} {'top':>5} "
-          f"{'per':>4} {'vis':>5} | {'ratio':>5}")
+          f"{'per':>4} {'vis':>5} | {'ratio':>5} | {'ghost':>5} {'paper':>5}")
     ratios: dict[str, list[float]] = {}
     for name, path in clips().items():
         if only and name not in only:
             continue
         clip = load_clip(str(path))
         vis = Visibility(clip.frames)
+        thumbs = thumbnails(clip.frames)
         feats = frame_features(clip.frames)
         for rate in rates:
             a = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps))
             tex, tv = played(a.graph, a, args.frames, vis)
-            paper, pv = played(paper_graph(a, tex.jump_rate), a, args.frames, vis)
-            print(row(name, rate, a, tex, tv, paper, pv, clip.fps), flush=True)
+            pg = paper_graph(a, tex.jump_rate)
+            paper, pv = played(pg, a, args.frames, vis)
+            faded = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps,
+                                                          crossfade=GHOST_FADE))
+            ghost = (ghosts(faded.graph, faded, thumbs, jump_fades(a.distance, GHOST_FADE)),
+                     ghosts(pg, a, thumbs, None))
+            print(row(name, rate, a, tex, tv, paper, pv, clip.fps, ghost), flush=True)
             ratios.setdefault(name, []).append(tv / pv)
     real = [r for name in REAL if name in ratios for r in ratios[name]]
     if real:

@@ -221,3 +221,27 @@ def test_a_closed_group_gets_finite_costs_in_sparse_mode():
     assert snap.sparse and snap.playable
     assert np.all(np.isfinite(snap.min_cost[:-20])), \
         f"{np.count_nonzero(~np.isfinite(snap.min_cost))} frames keep an infinite cost"
+
+
+def test_unlike_jumps_fade_shorter_so_fewer_pixels_are_double_exposed():
+    """Walkers crossing a street (fixtures/scenes.py): a dissolve between frames with a walker
+    in different places shows two half-transparent walkers. Fades shortened by how unlike the
+    two sides are (a cut from 2 frame steps) show clearly fewer such pixels than whole ones."""
+    import sys
+    sys.path.insert(0, str(ROOT / "fixtures"))
+    import scenes
+    from installation.texture.fades import fade_length, jump_fades
+    from installation.texture.visibility import ghosting, thumbnails
+    assert [fade_length(s, 4) for s in (0.5, 1.0, 1.5, 2.0, 5.0)] == [4, 4, 2, 0, 0]
+    frames = np.stack(scenes.street(600))
+    a = analyze_features(frame_features(frames), TextureParams(fps=30.0, jump_rate=1.0,
+                                                               crossfade=3))
+    thumbs = thumbnails(frames)
+    shown = []
+    for fades in (None, jump_fades(a.distance, 3)):
+        seq = synthesize(RandomPlayer(a.graph, seed=0, min_cost=a.future.min_cost), 3000, 3,
+                         a.n, fades=fades)
+        blended = sum(0 < s.weight < 1 for s in seq.steps) / len(seq.steps)
+        shown.append(ghosting(thumbs, seq.steps) * blended)
+    whole, shortened = shown
+    assert whole > 0 and shortened < 0.7 * whole, (whole, shortened)

@@ -78,6 +78,26 @@ def params_from(args: argparse.Namespace) -> TextureParams:
     return params if crossfade is None else replace(params, crossfade=crossfade)
 
 
+VARIETY_FRAMES = 20000  # output frames of seeded random play the summary's variety is taken on
+
+
+def played_variety(a: Analysis) -> dict:
+    """The variety of 20,000 frames of seeded random play (its second half: the steady state)."""
+    from installation.texture.player import RandomPlayer, synthesize
+    from installation.texture.variety import play_variety
+    seq = synthesize(RandomPlayer(a.graph, seed=0, min_cost=a.future.min_cost), VARIETY_FRAMES,
+                     0, a.n)
+    v = play_variety(seq.frames, seq.jumps, a.n).to_dict()
+    v["jump_rate"] *= a.params.fps  # jumps per second, as everywhere a person reads it
+    return v
+
+
+def variety_line(v: dict) -> str:
+    period = f"repeats every {v['period']} frames" if v["period"] else "never repeats"
+    return (f"coverage {v['coverage']:.2f}, evenness {v['evenness']:.2f}, top jump "
+            f"{v['top_jump_share']:.2f} of the jumps, {period}, {v['jump_rate']:.3g} jumps/s")
+
+
 def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
     from installation.texture.visibility import Visibility
     fallback = int(np.argmin(a.future.min_cost))
@@ -92,6 +112,7 @@ def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
             "reach": a.selection.reach,
             "variety_missed": a.selection.variety_missed},
         "dwell_frames": a.graph.dwell,
+        "variety": played_variety(a),
         "jump_rate": a.params.jump_rate,
         "expected_jump_rate": a.jump_rate,
         "expected_visibility": Visibility(frames).expected(a.graph, fallback),
@@ -119,6 +140,8 @@ def print_summary(s: dict) -> None:
               f", {s['dwell_frames']} frames of dwell after each jump")
     print(f"jump rate:         {s['expected_jump_rate']:.3g} jumps/s expected (asked "
           f"{s['jump_rate']:g}), mean visibility {s['expected_visibility']:.3g}")
+    print(f"variety:           {variety_line(s['variety'])} (steady state of "
+          f"{VARIETY_FRAMES:,} frames of random play)")
     print(f"future-cost sweeps:{s['sweeps']:>4} (tolerance {s['tolerance']:g} relative, "
           f"residual {s['residual']:.2g}{'' if s['converged'] else ', NOT converged'})")
     print(f"kept transitions:  {s['kept_transitions']} ({s['kept_jumps']} jumps)")
@@ -277,7 +300,11 @@ def run_synth(args: argparse.Namespace) -> int:
         written = render_steps(frames, region_steps, args.out, fps, masks=masks,
                                transition=args.transition, feather_px=args.feather)
         print(f"wrote {written} frames to {args.out}", file=sys.stderr)
-    print(f"synthesized {len(seq.steps)} frames with {len(seq.jumps)} jumps", file=sys.stderr)
+    from installation.texture.variety import play_variety
+    v = play_variety(seq.frames, seq.jumps, len(frames)).to_dict()
+    v["jump_rate"] *= fps
+    print(f"synthesized {len(seq.steps)} frames with {len(seq.jumps)} jumps; second half: "
+          f"{variety_line(v)}", file=sys.stderr)
     return 0
 
 

@@ -6,7 +6,10 @@ the empty street in the other), the same dissolve shows both at once, half trans
 ghost, far worse than the jump itself. So a jump a -> b fades for the full K frames while
 frame b is within ``FULL`` frame steps of the frame a+1 it replaces (on the analysis' feature
 distances, one step being the clip's median distance between consecutive frames), cuts from
-``CUT`` steps on, and fades proportionally shorter in between.
+``CUT`` steps on, and fades proportionally shorter in between. On the street scene
+(fixtures/scenes.py) at 1 jump/s with a 3-frame crossfade this takes the double-exposed share
+of the output from 0.41 to 0.20 per thousand pixels, cutting 9% of the jumps
+(benchmarks/quality.py, "ghost").
 """
 from __future__ import annotations
 
@@ -14,8 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-FULL = 1.5  # frame steps up to which a jump gets its whole crossfade
-CUT = 3.0  # frame steps from which a jump is a cut: a dissolve would show two pictures
+FULL = 1.0  # frame steps up to which a jump gets its whole crossfade (like one frame step)
+CUT = 2.0  # frame steps from which a jump is a cut: a dissolve would show two pictures
 
 
 def fade_length(steps: float, crossfade: int) -> int:

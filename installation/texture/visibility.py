@@ -45,3 +45,25 @@ class Visibility:
         if flow.size == 0 or flow.sum() <= 0:
             return float("nan")
         return float(np.sum(flow * self.of(src, dst)))
+
+
+GHOST_DIFF = 0.12  # a pixel whose two sides differ by this much (of full range) can ghost
+
+
+def ghosting(thumbs: np.ndarray, steps) -> float:
+    """The share of crossfade frames' pixels that match neither side: a double exposure.
+
+    ``thumbs`` are :func:`thumbnails`; ``steps`` the played :class:`Step` s. A blended pixel
+    (1 - w) A + w B is a ghost where the two sides differ (by ``GHOST_DIFF`` in a channel:
+    something moved) and the blend lies more than half of that from both: what a viewer sees
+    there is neither picture. 0 where nothing is blended."""
+    blended = [(s.a, s.b, s.weight) for s in steps if 0.0 < s.weight < 1.0 and s.a != s.b]
+    if not blended:
+        return 0.0
+    a, b, w = (np.array(v) for v in zip(*blended))
+    total = 0.0
+    for lo in range(0, a.size, 256):  # a block of steps at a time: bounded memory
+        diff = np.abs(thumbs[a[lo:lo + 256]] - thumbs[b[lo:lo + 256]])
+        side = np.minimum(w[lo:lo + 256], 1.0 - w[lo:lo + 256])[:, None] * diff
+        total += float(np.sum((diff > GHOST_DIFF) & (side > 0.5 * GHOST_DIFF)))
+    return total / (a.size * thumbs.shape[1])
