@@ -241,6 +241,18 @@ def test_clip_names_and_log_lines_never_reach_the_page_as_markup(guarded, tmp_pa
     assert call(url + "/clips/nope/thumb.jpg", token=TOKEN)[0] == 404
 
 
+def test_a_clip_that_cannot_jump_as_asked_shows_why_in_the_clip_list(guarded, tmp_path,
+                                                                      fixture_clips):
+    board, url = guarded
+    seed_library(tmp_path / "library", {"calm": fixture_clips["pendulum"],
+                                        "slow": fixture_clips["dead_end"]})
+    note = "this clip cannot jump less than 0.6 times a second (asked 0.25): its good jumps are few"
+    board.set_info(library_root=str(tmp_path / "library"), ready=["calm", "slow"],
+                   rate_notes={"slow": note})
+    state = json.loads(call(url + "/page/state", token=TOKEN)[2])
+    assert {c["name"]: c["note"] for c in state["library"]} == {"calm": None, "slow": note}
+
+
 def test_the_preview_is_the_frame_the_loop_handed_over(guarded):
     board, url = guarded
     assert not board.preview_wanted()

@@ -50,6 +50,11 @@ class Catalog(Part):
         with self._lock:
             return list(self._ready)
 
+    def rate_notes(self) -> dict[str, str]:
+        """The ready clips that cannot jump as often as asked, and why (the page's clip list)."""
+        with self._lock:
+            return {n: c.rate_note for n, c in self._ready.items() if c.rate_note}
+
     def add(self, prepared: PreparedClip) -> None:
         """A clip prepared elsewhere (a visitor's, just recorded) joins the rotation."""
         with self._lock:
@@ -112,4 +117,6 @@ class Catalog(Part):
             self._order = [n for n in names if n in self._ready]
             self._trim()
         log.info("clip %s ready for attract mode (%d frames)", clip.name, prepared.analysis.n)
+        if prepared.rate_note:
+            log.warning("clip %s: %s", clip.name, prepared.rate_note)
         return True

@@ -8,7 +8,7 @@ def report(g, now: float) -> None:
     b, p = g.board, g.parts
     state = ("closed" if not g._open else
              "visitor" if g._visitor_active(now) else "attract")
-    b.set_info(ready=p.catalog.ready_names())
+    b.set_info(ready=p.catalog.ready_names(), rate_notes=p.catalog.rate_notes())
     b.update(frames_rendered=g.frames_drawn,
              fps=g._rate.update(now, g.frames_drawn),
              dropped_frames=getattr(p.output, "dropped", 0),

@@ -33,6 +33,7 @@ from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis, TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.incremental import DENSE_LIMIT
+from installation.texture.selection import reach_note
 from installation.texture.steering import SteeringTables, target_ranges
 from installation.texture.velocity import frame_velocities
 
@@ -78,6 +79,13 @@ class PreparedClip:
     region_tables: list[SteeringTables | None]
     still: int
     flows: dict[int, FlowPlan] = field(default_factory=dict)  # region id -> its plan (flow mode)
+
+    @property
+    def rate_note(self) -> str | None:
+        """One line where the clip cannot jump as often as asked (see
+        :func:`installation.texture.selection.reach_note`); None where it can."""
+        a = self.analysis
+        return reach_note(a.selection, a.params.jump_rate, self.fps)
 
     def show(self, settings: TextureSettings, seed: int = 0) -> Show:
         size = self.store.size

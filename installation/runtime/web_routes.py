@@ -72,9 +72,11 @@ class Routes:
         info = self.board.page_info()
         root = info.pop("library_root", None)
         pinned, ready = set(info.get("pinned") or ()), set(info.pop("ready", None) or ())
+        notes = info.pop("rate_notes", None) or {}
         clips = await self._clips(root) if root else []
         for clip in clips:
             clip["pinned"], clip["ready"] = clip["name"] in pinned, clip["name"] in ready
+            clip["note"] = notes.get(clip["name"])  # the clip cannot jump as often as asked
             del clip["video"]  # a path on the server: the thumbnail route reads it
         return json_response({"status": self.board.snapshot(), "library": clips, **info})
 

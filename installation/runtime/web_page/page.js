@@ -105,7 +105,7 @@ function showLibrary(clips, onScreen) {
     label.className = "clip-name";
     label.textContent = c.name + (c.name === onScreen ? " (on screen)" : "") + (c.pinned ? " (pinned)" : "") + (c.ready ? "" : " (preparing)");
     const about = document.createElement("span");
-    about.textContent = c.duration.toFixed(1) + " s from " + c.source;
+    about.textContent = c.duration.toFixed(1) + " s from " + c.source + (c.note ? " - " + c.note : "");
     const path = "/clips/" + encodeURIComponent(c.name);
     li.append(img, label, about,
               button("Play now", () => act(path + "/play")),
