@@ -161,3 +161,77 @@ def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
     gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
     assert gallery.run() == 0 and gallery.frames_drawn >= 20
     assert not gallery.parts.controller.connected
+
+
+# A recording that is not one: a binary file, a line cut short by a crash, a garbled line
+NOT_RECORDINGS = {
+    "binary": b"\xff\xfe\x00\x01\x89PNG\r\n\x1a\n" + bytes(range(256)),
+    "truncated": b'{"descriptor": "' + DS4.hex().encode() + b'"}\n{"t": 0.05, "repo',
+    "garbled": b'{"descriptor": "' + DS4.hex().encode() + b'"}\n{"t": 0.05, "report": "01"}}{\n',
+    "huge number": b'{"descriptor": "' + DS4.hex().encode() + b'", "vendor_id": 1e999}\n',
+}
+
+
+@pytest.mark.parametrize("kind", sorted(NOT_RECORDINGS))
+def test_a_file_that_is_not_a_recording_is_one_recording_error(tmp_path, kind):
+    path = tmp_path / "r.jsonl"
+    path.write_bytes(NOT_RECORDINGS[kind])
+    with pytest.raises(RecordingError, match=rf"^{path}:\d+: not a controller recording"):
+        Recording.load(path)
+
+
+@pytest.mark.parametrize("kind", ["binary", "truncated"])
+@pytest.mark.parametrize("command", ["synth", "motion"])
+def test_synth_and_motion_refuse_a_file_that_is_not_a_recording_in_one_line(tmp_path, kind,
+                                                                               command):
+    path = tmp_path / "r.jsonl"
+    path.write_bytes(NOT_RECORDINGS[kind])
+    if command == "synth":
+        source = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
+    else:
+        from fixtures.mocap.walker import walker
+        source = str(tmp_path / "w.bvh")
+        Path(source).write_text(walker()[0])
+    res = run_cli(command, source, "--frames", "5", "--controller", f"replay:{path}",
+                  timeout=120)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert f"{path}:" in lines[0] and "not a controller recording" in lines[0]
+
+
+def test_a_binary_recording_is_said_once_and_waited_for_until_readable(tmp_path, caplog):
+    path = tmp_path / "r.jsonl"
+    path.write_bytes(NOT_RECORDINGS["binary"])
+    clock = ManualClock()
+    ctl = open_controller(f"replay:{path}", clock=clock, wait_for_file=True)
+    for k in range(10):  # every poll past the rescan interval tries the file again
+        clock.set(k * 0.6)
+        state = ctl.poll()
+        assert not state.connected and state.axes == {}
+    said = [r.getMessage() for r in caplog.records if "not UTF-8" in r.getMessage()]
+    assert len(said) == 1 and str(path) in said[0]
+    shutil.copy(FIXTURES / "ds4_right_left.jsonl", path)
+    clock.set(10.0)
+    assert ctl.poll().connected
+
+
+@pytest.mark.parametrize("kind", ["binary", "truncated"])
+def test_run_keeps_playing_on_a_file_that_is_not_a_recording(tmp_path, fixture_clips, kind,
+                                                             caplog):
+    from runtime_helpers import gallery_config
+    from installation.runtime.gallery import Gallery
+
+    path = tmp_path / "r.jsonl"
+    path.write_bytes(NOT_RECORDINGS[kind])
+    config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
+                            controller=f'device = "replay:{path}"')
+
+    def stop_after_frames(gallery):
+        if gallery.frames_drawn >= 20:
+            gallery.stop_requested.set()
+
+    gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
+    assert gallery.run() == 0 and gallery.frames_drawn >= 20
+    assert not gallery.parts.controller.connected
+    said = [r for r in caplog.records if "not a controller recording" in r.getMessage()]
+    assert len(said) == 1 and not any(r.exc_info for r in caplog.records), caplog.text

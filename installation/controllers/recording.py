@@ -60,6 +60,11 @@ class Recording:
             lines = path.read_text(encoding="utf-8").splitlines()
         except OSError as exc:
             raise RecordingError(f"{path}: cannot read controller recording: {exc}") from exc
+        except UnicodeDecodeError as exc:  # a binary file, or another format's
+            line = exc.object[:exc.start].count(b"\n") + 1
+            raise RecordingError(f"{path}:{line}: not a controller recording (not UTF-8 text: "
+                                 f"byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                                 "record it with 'installation controllers --record'") from None
         n = 1
         try:
             head = json.loads(lines[0]) if lines else None
@@ -87,9 +92,9 @@ class Recording:
                 rec.reports.append((t, bytes.fromhex(obj["report"])))
         except RecordingError:
             raise
-        except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        except (ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
             what = (f"no {exc} key" if isinstance(exc, KeyError) else
-                    f"{exc.msg} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError)
+                    f"{exc.msg.removesuffix(' at')} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError)
                     else str(exc))
             raise RecordingError(f"{path}:{n}: not a controller recording line ({what}); see "
                                  "the format in the README (Controller specs)") from exc
