@@ -111,11 +111,11 @@ def assemble(gallery: Gallery, stack: ExitStack) -> GalleryParts:
         cfg.controller.device, mapping=cfg.controller.mapping, wait_for_file=True,
         on_event=lambda e: log.info("controller %s", e)))
     osc = stack.enter_context(OscLink(cfg.osc, gallery.board, range_zones(settings),
-                                      gallery.clock))
+                                      gallery.clock, start=False))
     actions = GalleryActions(gallery, gallery.board.controls, library.root)
     stack.callback(gallery.board.controls.detach)
     gallery.board.set_info(config=config_for_page(cfg), library_root=library.root)
-    supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts],
+    supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts],
                             stall_after=cfg.supervision.heartbeat_seconds,
                             backoff_max=cfg.supervision.restart_backoff_max,
                             on_restart=gallery.on_restart)

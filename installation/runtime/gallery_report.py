@@ -30,7 +30,7 @@ def report(g, now: float) -> None:
     b.set_device("controller", "ok" if p.controller.connected else "disconnected",
                  g.cfg.controller.device)
     b.set_device("display", "ok", g.cfg.display.output)
-    for part in (p.camera, p.catalog, p.live_part):
+    for part in (p.camera, p.catalog, p.live_part, *p.osc.parts):
         b.set_part(part.name, "running" if part.alive else
                    "paused" if part.paused else "failed")
     b.set_part("playback", "running")  # this loop; a hung one is systemd's watchdog's job

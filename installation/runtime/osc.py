@@ -4,10 +4,13 @@ In (``[osc] listen``, UDP): ``/vt/stick X Y`` (-1..1 each, the controller stick'
 x right, y down) and ``/vt/trigger V`` (0..1) and ``/vt/range K`` (0..zones-1) steer as the
 controller would and take over from it while they keep arriving (:data:`TAKEOVER_SECONDS`);
 ``/vt/next``, ``/vt/record`` and ``/vt/attract 0|1`` are actions, queued for the main loop like
-the page's. A datagram that is not OSC, an unknown address or bad arguments are counted
-(``malformed``, ``unknown``) and otherwise ignored; senders other than loopback and ``allow``
-are ``refused``; past :data:`MAX_RATE` messages a second the rest are ``dropped``, so a flood
-costs the reader thread, never the picture.
+the page's. A datagram that is not OSC (or that pythonosc cannot take apart: a bundle nested
+thousands deep), an unknown address or bad arguments are counted (``malformed``, ``unknown``)
+and otherwise ignored, each kind logged at most once a minute; senders other than loopback and
+``allow`` are ``refused``; past :data:`MAX_RATE` messages a second the rest are ``dropped``, so
+a flood costs the reader thread, never the picture. The reader is a supervised part (``osc``):
+it beats at least every :data:`READ_TIMEOUT` seconds, and the supervisor restarts it if it
+ever dies or hangs, as it does the camera; the page shows it with the other parts.
 
 Out (``[osc] send``): ``/vt/clip NAME`` when a clip starts playing, ``/vt/jump REGION FROM TO``
 on every jump of every region's player (so sound can follow the picture), ``/vt/recording 0|1``
@@ -28,6 +31,7 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 
 from installation.controllers import Steering
 from installation.runtime.config import parse_listen, toml_value
+from installation.runtime.parts import Part
 from installation.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -37,6 +41,8 @@ MAX_RATE = 500.0  # messages a second the reader takes (a burst of BURST is fine
 BURST = 200
 SEND_QUEUE = 256  # datagrams waiting for the sender thread; more are dropped and counted
 NUMBER = (int, float)
+READ_TIMEOUT = 0.2  # the reader's longest wait for a datagram, so it beats and sees stop()
+SAY_EVERY = 60.0  # seconds between two log lines about the same kind of bad packet
 
 
 def _number(value: object, lo: float, hi: float) -> float | None:
@@ -45,13 +51,18 @@ def _number(value: object, lo: float, hi: float) -> float | None:
     return float(value)
 
 
-class OscInput:
-    """The reader thread: parses, checks and turns messages into steering and actions."""
+class OscInput(Part):
+    """The reader thread (a supervised part): parses, checks and turns messages into steering
+    and actions. ``clock`` times the takeover and the rate; the heartbeat is the supervisor's
+    monotonic time. ``start=False`` leaves starting the thread to a supervisor."""
+
+    name = "osc"
 
     def __init__(self, listen: str, allow: list[str], board, zones: int,
-                 clock=time.monotonic):
+                 clock=time.monotonic, start: bool = True):
+        super().__init__()
         host, port = parse_listen(listen)
-        self.board, self.zones, self.clock = board, zones, clock
+        self.board, self.zones, self._now = board, zones, clock
         self.allow = {ipaddress.ip_address(a) for a in allow}
         self.counts = dict.fromkeys(("received", "malformed", "unknown", "refused", "dropped"), 0)
         self._stick: tuple[float, float] | None = None
@@ -59,6 +70,7 @@ class OscInput:
         self._trigger = 0.0
         self._last = -1e9
         self._tokens, self._filled = float(BURST), clock()
+        self._said: dict[str, float] = {}  # kind of bad packet -> when it was last logged
         try:
             family = socket.AF_INET6 if ":" in host else socket.AF_INET
             self.sock = socket.socket(family, socket.SOCK_DGRAM)
@@ -67,14 +79,13 @@ class OscInput:
             raise UserError(f"osc.listen = {toml_value(listen)}: cannot listen there "
                             f"({exc.strerror or exc}); pick a free port on an address of this "
                             "machine") from None
-        self.sock.settimeout(0.2)
-        self._stop = threading.Event()
+        self.sock.settimeout(READ_TIMEOUT)
         self._handlers = {"/vt/stick": self._on_stick, "/vt/trigger": self._on_trigger,
                           "/vt/range": self._on_range, "/vt/next": self._on_next,
                           "/vt/record": self._on_record, "/vt/attract": self._on_attract}
         self.board.set_info(osc=dict(self.counts))  # the page shows OSC is on, nothing yet
-        self._thread = threading.Thread(target=self._read, name="osc-in", daemon=True)
-        self._thread.start()
+        if start:
+            self.start()
         log.info("OSC in on %s:%d", *self.address)
 
     @property
@@ -82,21 +93,34 @@ class OscInput:
         return self.sock.getsockname()[:2]
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
+        self.paused = True  # closed on purpose: a supervisor still checking leaves it
+        self.stop()
         self.sock.close()
 
     # --- the reader thread ---------------------------------------------------------------------
-    def _read(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, sender = self.sock.recvfrom(65536)
-            except (TimeoutError, socket.timeout):
-                continue
-            except OSError:
-                return
+    def step(self) -> bool:
+        """One datagram, or none within :data:`READ_TIMEOUT`; a socket error ends the thread
+        (the supervisor restarts it). Whatever a datagram holds, it is counted, never fatal."""
+        try:
+            data, sender = self.sock.recvfrom(65536)
+        except (TimeoutError, socket.timeout):
+            return True  # the wait was the idle time
+        try:
             self._packet(data, sender[0])
-            self.board.set_info(osc=dict(self.counts))
+        except Exception as exc:  # noqa: BLE001 - a bug in a handler: drop it, keep reading
+            self._bad("malformed", "a datagram that could not be handled", sender[0], exc)
+        self.board.set_info(osc=dict(self.counts))
+        return True
+
+    def _bad(self, kind: str, what: str, host: str, exc: BaseException | None = None) -> None:
+        """Count one bad datagram; say so in the log at most once a minute for each kind."""
+        self.counts[kind] += 1
+        now = time.monotonic()
+        if now - self._said.get(what, -SAY_EVERY) >= SAY_EVERY:
+            self._said[what] = now
+            why = f" ({type(exc).__name__}: {str(exc)[:120]})" if exc is not None else ""
+            log.warning("OSC: dropped %s from %s%s; more are counted on the status page "
+                        "(osc.%s)", what, host, why, kind, extra={"part": self.name})
 
     def _allowed(self, host: str) -> bool:
         try:
@@ -108,7 +132,7 @@ class OscInput:
         return ip.is_loopback or ip in self.allow
 
     def _take_token(self) -> bool:
-        now = self.clock()
+        now = self._now()
         self._tokens = min(BURST, self._tokens + (now - self._filled) * MAX_RATE)
         self._filled = now
         if self._tokens < 1.0:
@@ -122,8 +146,11 @@ class OscInput:
             return
         try:
             messages = [m.message for m in osc_packet.OscPacket(data).messages]
-        except osc_packet.ParseError:
-            self.counts["malformed"] += 1
+        except Exception as exc:  # noqa: BLE001 - ParseError; a deep bundle's RecursionError;
+            # whatever else pythonosc trips on in bytes from the network
+            what = ("a datagram that is not OSC" if isinstance(exc, osc_packet.ParseError)
+                    else "an OSC datagram that cannot be parsed")
+            self._bad("malformed", what, host, exc)
             return
         for message in messages:
             if not self._take_token():
@@ -133,11 +160,17 @@ class OscInput:
             handler = self._handlers.get(message.address)
             if handler is None:
                 self.counts["unknown"] += 1
-            elif not handler(list(message.params)):
-                self.counts["malformed"] += 1
+            else:
+                try:
+                    handled = handler(list(message.params))
+                except Exception as exc:  # noqa: BLE001 - counted and dropped, never fatal
+                    self._bad("malformed", f"a {message.address} message that failed", host, exc)
+                    continue
+                if not handled:
+                    self.counts["malformed"] += 1
 
     def _steered(self) -> None:
-        self._last = self.clock()
+        self._last = self._now()
 
     def _on_stick(self, args: list) -> bool:
         xy = [_number(a, -1.0, 1.0) for a in args]
@@ -184,7 +217,7 @@ class OscInput:
     def steer(self, steering: Steering) -> Steering:
         """``steering`` (the controller's), or OSC's while its messages keep arriving (the
         controller's button events still count)."""
-        if self.clock() - self._last > TAKEOVER_SECONDS:
+        if self._now() - self._last > TAKEOVER_SECONDS:
             return steering
         stick, k = self._stick, self._range
         if k is not None:
@@ -251,10 +284,12 @@ def _resolve(target: str) -> tuple[int, tuple]:
 
 class OscLink:
     """The gallery's OSC: the input (or None) and the output (or None), and what the main loop
-    reports each frame (the clip, the jumps, recording and visitor changes)."""
+    reports each frame (the clip, the jumps, recording and visitor changes). The input's
+    reader is one of :attr:`parts`, started by whoever supervises them (``start=True``: now)."""
 
-    def __init__(self, section, board, zones: int, clock=time.monotonic):
-        self.input = (OscInput(section.listen, list(section.allow), board, zones, clock)
+    def __init__(self, section, board, zones: int, clock=time.monotonic, start: bool = True):
+        self.input = (OscInput(section.listen, list(section.allow), board, zones, clock,
+                               start=start)
                       if section.listen else None)
         try:
             self.output = OscOutput(list(section.send)) if section.send else None
@@ -263,6 +298,11 @@ class OscLink:
                 self.input.close()
             raise
         self._flags = {"/vt/recording": False, "/vt/visitor": False}
+
+    @property
+    def parts(self) -> list[Part]:
+        """The supervised reader, if OSC listens."""
+        return [self.input] if self.input is not None else []
 
     def steer(self, steering: Steering) -> Steering:
         return self.input.steer(steering) if self.input is not None else steering
