@@ -156,7 +156,7 @@ class Routes:
             return {}
         try:
             body = json.loads(raw)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):  # too deep is not JSON either
             return error(400, 'the body is not JSON; send e.g. {"on": true}')
         return body if isinstance(body, dict) else error(400, "the body must be a JSON object")
 

@@ -12,7 +12,10 @@ the board). The bounds a server on a gallery's network needs:
   body too, and a body is at most :data:`MAX_BODY` bytes;
 * with a token, every request but the page's empty shell carries ``Authorization: Bearer
   TOKEN`` (a header a page on another site cannot make the browser send; no cookie is ever
-  accepted), else 401.
+  accepted), else 401 - whatever bytes the header holds;
+* a request the server cannot take (a bad request line or header, a handler's exception) is
+  logged as one line, at most once a minute for each kind (:data:`SAY_EVERY`): a scanner on the
+  gallery's network must not fill the journal with tracebacks.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ import hmac
 import logging
 import socket
 import threading
+import time
 
 from aiohttp import web
 
@@ -31,6 +35,45 @@ log = logging.getLogger(__name__)
 
 MAX_BODY = 16 * 1024  # an action's JSON body is a few bytes
 OPEN_PATHS = frozenset({"/", "/page.js", "/page.css"})  # the shell: no state, no action
+SAY_EVERY = 60.0  # seconds between two log lines about the same kind of bad request
+
+
+class _OneLinePerKind(logging.Filter):
+    """aiohttp's "Error handling request" records, as one line per kind of error (its type) at
+    most every :data:`SAY_EVERY` seconds. A malformed request (aiohttp's HTTP errors) is a
+    warning without a traceback; anything else is a bug and keeps its first traceback."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._said: dict[str, float] = {}
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from aiohttp.http_exceptions import HttpProcessingError
+        exc = record.exc_info[1] if record.exc_info else None
+        kind = type(exc).__name__ if exc is not None else record.getMessage()[:80]
+        now = time.monotonic()
+        if now - self._said.get(kind, -SAY_EVERY) < SAY_EVERY:
+            return False
+        self._said[kind] = now
+        if exc is None or isinstance(exc, HttpProcessingError):
+            text = "" if exc is None else str(getattr(exc, "message", "") or exc)
+            what = (text.strip().splitlines() or [""])[0].rstrip(": ")[:160]
+            said = record.getMessage()
+            record.msg = "status: %s (%s%s); the same again within %.0f s is not logged"
+            record.args = (said, kind, f": {what}" if what else "", SAY_EVERY)
+            record.exc_info = record.exc_text = None
+            if record.levelno > logging.WARNING:  # a client's mistake, not the installation's
+                record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return True
+
+
+def _request_logger() -> logging.Logger:
+    """A logger of this server's own (not in the registry, so never kept after it), under this
+    module's: its filter's memory of what was said lives and dies with the server."""
+    logger = logging.Logger(f"{__name__}.requests")
+    logger.parent = log
+    logger.addFilter(_OneLinePerKind())
+    return logger
 
 
 class _Refused(asyncio.Protocol):
@@ -85,7 +128,7 @@ class StatusServer:
 
     async def _start(self, app: web.Application) -> None:
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False,
-                                     keepalive_timeout=self._deadline)
+                                     keepalive_timeout=self._deadline, logger=_request_logger())
         await self._runner.setup()
         server = self._runner.server
 
@@ -125,8 +168,7 @@ class StatusServer:
             timer.cancel()
         try:
             if self.token is not None and request.path not in OPEN_PATHS:
-                given = request.headers.get("Authorization", "")
-                if not hmac.compare_digest(given.encode(), f"Bearer {self.token}".encode()):
+                if not self._authorized(request.headers.get("Authorization", "")):
                     return web.Response(status=401, body=b'{"error": "a bearer token is '
                                         b'required"}\n', content_type="application/json",
                                         headers={"WWW-Authenticate": 'Bearer realm="installation"',
@@ -138,6 +180,15 @@ class StatusServer:
         finally:
             if protocol.transport is not None:
                 self._arm(protocol)
+
+    def _authorized(self, given: str) -> bool:
+        """``given`` is the header as aiohttp decoded it: any bytes a client sent (undecodable
+        ones as surrogates), compared in constant time with the token's."""
+        try:
+            given_bytes = given.encode("utf-8", "surrogateescape")
+        except UnicodeError:  # a surrogate no byte decodes to: not our token either
+            return False
+        return hmac.compare_digest(given_bytes, f"Bearer {self.token}".encode())
 
     # --- the caller's side ---------------------------------------------------------------------
     @property
