@@ -1,6 +1,7 @@
 """``installation demo``: its clip ships inside the package, it runs from any folder through the
-installed entry point, and it never reports success on a clip that did not open or a run that
-showed only black."""
+installed entry point, it shows a moving picture from its first frame (the bundled clip as the
+attract texture while the first recording is made), and it never reports success on a clip that
+did not open or a run that never showed a recording."""
 from __future__ import annotations
 
 import json
@@ -80,16 +81,23 @@ def test_a_run_that_shows_only_black_is_an_error(tmp_path):
     res = run_demo_on(clip, tmp_path / "out")
     assert res.returncode == 2, res.stderr
     line = one_line(res.stderr)
-    assert "showed no clip, only black" in line and "demo.log" in line
+    assert "showed no recorded clip" in line and "demo.log" in line
     assert "ran the installation" not in res.stderr
 
 
-@pytest.mark.realtime  # the camera replays and records on the wall clock
-def test_the_demo_from_another_folder_through_the_entry_point(tmp_path):
+@pytest.fixture(scope="module")
+def entry_point_run(tmp_path_factory):
+    """One 12 s demo, run from another folder through the entry point (its default --out)."""
+    where = tmp_path_factory.mktemp("demo-run")
     res = subprocess.run([str(ENTRY_POINT), "demo", "--seconds", "12", "--headless"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=180)
+                         cwd=where, capture_output=True, text=True, timeout=180)
+    return res, where / "out"
+
+
+@pytest.mark.realtime  # the camera replays and records on the wall clock
+def test_the_demo_from_another_folder_through_the_entry_point(entry_point_run):
+    res, out = entry_point_run
     assert res.returncode == 0, res.stderr
-    out = tmp_path / "out"  # the default --out, relative to where it ran
     closing = res.stderr.strip().splitlines()[-1]
     m = re.fullmatch(r"demo: ran the installation for \d+ s on the bundled clip tree\.avi; "
                      r"(\d+) frames showed (.+); output: (.+); clips recorded into (.+); "
@@ -114,3 +122,30 @@ def test_the_demo_from_another_folder_through_the_entry_point(tmp_path):
     drawn = int(next(x for x in log if x.startswith("stopping after")).split()[2])
     frames = load_clip(str(out / "demo.avi")).frames
     assert len(frames) == drawn >= int(m[1]) and np.ptp(frames[-30:]) > 0
+
+
+def moving_steps(frames: np.ndarray) -> np.ndarray:
+    """Per step (pair of consecutive frames): whether the picture moved (a mean absolute change
+    above one grey level; an unchanged frame is written as the same bytes, so still is 0)."""
+    f = frames.astype(np.int16)
+    return np.abs(np.diff(f, axis=0)).reshape(len(f) - 1, -1).mean(axis=1) > 1.0
+
+
+@pytest.mark.realtime  # the camera replays and records on the wall clock
+def test_the_demo_moves_from_its_first_frame(entry_point_run):
+    """No black start (issue 24): while the first recording is made and analysed (seconds), the
+    bundled clip plays as the attract texture, prepared before the first frame; the visitor's
+    clip then takes over as before. Measured on the written video."""
+    res, out = entry_point_run
+    assert res.returncode == 0, res.stderr
+    clip = load_clip(str(out / "demo.avi"))
+    frames = clip.frames
+    assert frames[0].mean() > 40, frames[0].mean()  # a picture, not black (the tree: ~160)
+    assert (frames.reshape(len(frames), -1).mean(axis=1) > 40).all()  # and never black later
+    first = frames[: int(round(6 * clip.fps)) + 1]  # the first 6 s: 90 steps at 15 fps
+    assert len(first) == int(round(6 * clip.fps)) + 1
+    moving = moving_steps(first)
+    assert moving.mean() >= 0.5, moving.mean()
+    log = [json.loads(line)["message"] for line in (out / "demo.log").read_text().splitlines()]
+    played = [x for x in log if x.startswith("playing ")]
+    assert played[0] == "playing opening" and "playing live-1" in played, played

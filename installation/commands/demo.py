@@ -2,9 +2,12 @@
 
 The bundled clip (package data, so it is there wherever the package is installed) is replayed as
 the camera; motion in it starts a recording, so the whole pipeline runs: record -> analyse while
-recording -> play the visitor's clip, region by region. The demo succeeds only if a clip was
-actually on screen: a clip that does not open, or a run that showed nothing but black, is an
-error, never a report of success.
+recording -> play the visitor's clip, region by region. Until the visitor's clip is playable the
+bundled clip itself plays as the attract texture (the gallery's opening clip, prepared before
+the first frame), so the picture moves from the first frame instead of starting black. The demo
+succeeds only if a recorded clip was actually on screen: a clip that does not open, or a run
+that never showed a recording (only the opening texture, or black), is an error, never a report
+of success.
 """
 from __future__ import annotations
 
@@ -81,14 +84,18 @@ def check_clip(path: Path):
 
 
 class ShownFrames:
-    """Counts the drawn frames that showed a clip (not black) and which clips they were."""
+    """Counts the drawn frames that showed a recorded clip (not black, not the opening clip)
+    and which clips they were; ``opening``: the frames that showed the opening clip."""
 
     def __init__(self):
         self.frames = 0
+        self.opening = 0
         self.clips: list[str] = []
 
     def __call__(self, gallery) -> None:
-        if gallery.show is not None:
+        if gallery.show is not None and gallery.show_clip is gallery.opening:
+            self.opening += 1
+        elif gallery.show is not None:
             self.frames += 1
             if gallery.show.clip_id not in self.clips:
                 self.clips.append(gallery.show.clip_id)
@@ -108,13 +115,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
                               "<embedded demo config>")
         shown = ShownFrames()
         started = time.monotonic()
-        code = run_gallery(config, args.seconds, on_frame=shown)
+        code = run_gallery(config, args.seconds, on_frame=shown, opening=str(clip))
         seconds = time.monotonic() - started
     if code != 0:
         return code
     if not shown.frames:
-        raise UserError(f"the demo ran {seconds:.0f} s but showed no clip, only black: no "
-                        f"recording became playable; see the log {out / 'demo.log'}")
+        before = (f"only the bundled clip's texture ({shown.opening} frames)" if shown.opening
+                  else "only black")
+        raise UserError(f"the demo ran {seconds:.0f} s but showed no recorded clip, {before}: "
+                        f"no recording became playable; see the log {out / 'demo.log'}")
     where = "a window" if output == "window" else str(out / "demo.avi")
     print(f"demo: ran the installation for {seconds:.0f} s on the bundled clip {CLIP}; "
           f"{shown.frames} frames showed {', '.join(shown.clips)}; output: {where}; clips "

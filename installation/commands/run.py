@@ -13,8 +13,9 @@ from installation.commands.texture import DEFAULTS, add_texture_options, params_
 from installation.texture.analysis import TextureParams
 from installation.errors import UserError
 
-def run_gallery(config, seconds: float | None, on_frame=None) -> int:
-    """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed)."""
+def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> int:
+    """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed);
+    ``opening``: a clip file that plays while no library clip is ready (the demo's)."""
     from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
     from installation.runtime.logs import setup_logging, shutdown_logging
@@ -35,7 +36,8 @@ def run_gallery(config, seconds: float | None, on_frame=None) -> int:
     server = StatusServer(board, config.status.listen, config.status.token)
     try:
         print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
-        return Gallery(config, seconds=seconds, board=board, on_frame=on_frame).run()
+        return Gallery(config, seconds=seconds, board=board, on_frame=on_frame,
+                       opening=opening).run()
     finally:
         server.close()
         shutdown_logging(handlers)

@@ -9,7 +9,10 @@ States, decided per tick:
 * visitor: somebody used the controller within ``attract.idle_seconds``, or a clip they started
   is recording or playing: their clip plays, steered.
 * attract: library textures play on their own, moving to the next every ``clip_seconds`` with a
-  crossfade (unless the technician turned the rotation off).
+  crossfade (unless the technician turned the rotation off). A gallery given an ``opening``
+  clip (the demo: its bundled clip) prepares it as a texture before the first frame and plays it
+  whenever no library clip is ready, so an empty library starts on a moving picture, not
+  black; the first library clip that becomes ready takes over from it at once.
 
 The technician's page and OSC act through the board's queue, drained once per tick
 (:mod:`installation.runtime.web_actions`); pausing holds the last frame. While somebody watches
@@ -38,7 +41,7 @@ from installation.runtime.frames import FrameStore
 from installation.runtime.gallery_parts import CLOSED, GalleryParts, assemble, texture_settings
 from installation.runtime.gallery_report import report
 from installation.runtime.live_clip import LiveClip
-from installation.runtime.prepare import PreparedClip
+from installation.runtime.prepare import PreparedClip, prepare_clip
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
 from installation.runtime.sprite_pond import PondLayer
@@ -46,6 +49,7 @@ from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRa
 from installation.runtime.watchdog import SystemdNotifier
 
 log = logging.getLogger(__name__)
+OPENING = "opening"  # the clip id of the opening clip (never a library clip's name: no date)
 
 
 class Gallery:
@@ -57,12 +61,16 @@ class Gallery:
                  board: StatusBoard | None = None, clock: Callable[[], float] = time.monotonic,
                  now: Callable[[], datetime] = datetime.now, pace: bool = True,
                  camera_pace: bool | None = None,
-                 controller=None, on_frame: Callable[["Gallery"], None] | None = None):
+                 controller=None, on_frame: Callable[["Gallery"], None] | None = None,
+                 opening: str | None = None):
         """``controller`` replaces the configured device (a ControllerInput, e.g. a replay with
         unplugged intervals); ``on_frame`` is called after every drawn frame (tests record the
         played sequence with it). ``pace`` paces headless output at the display rate and a
         replayed camera at its own; ``camera_pace`` overrides the latter (an accelerated soak
-        runs the camera flat out and the display at a high rate)."""
+        runs the camera flat out and the display at a high rate). ``opening`` is a clip file
+        that plays as the attract texture while the library has no clip ready (prepared when
+        the run starts, before the first frame; one that cannot be prepared is a warning, and
+        the screen is black until a clip is ready, as without one)."""
         self.cfg = config
         self.controller_override = controller
         self.on_frame = on_frame
@@ -97,6 +105,8 @@ class Gallery:
         self.stick = None  # this tick's stick: the sprite pond's newest sprite follows it
         self.pond = PondLayer(config.sprites, tuple(config.display.size), board=self.board)
         self.flows = FlowShows()  # the flow regions of the shows on screen (GL thread)
+        self.opening_path = opening
+        self.opening: PreparedClip | None = None  # prepared by run() before the first frame
 
     # --- frame pixels for the renderer -----------------------------------------------------
     def frame_for(self, clip_id: str, index: int) -> np.ndarray:
@@ -137,6 +147,8 @@ class Gallery:
 
     def _next_attract(self, now: float, avoid: str | None = None) -> None:
         ready = [c for c in self.parts.catalog.ready() if c.clip_id != avoid]
+        if not ready and self.opening is not None and avoid != OPENING:
+            ready = [self.opening]  # nothing of the library is ready yet: the opening clip
         if not ready:
             return
         self._attract_index = (self._attract_index + 1) % len(ready)
@@ -273,6 +285,8 @@ class Gallery:
         self._follow_live(now)
         if not self._visitor_active(now) and self.live is None:
             due = self.attract and now - self._show_since >= self.cfg.attract.clip_seconds
+            if self._opening_done():
+                due = True  # a library clip is ready: it takes over from the opening now
             if self.show is None or (due and self.fade is None):
                 self._next_attract(now)
         self._last_drawn = self._layers()
@@ -284,7 +298,28 @@ class Gallery:
         if self.fade is None and len(self.stores) > 1:
             self._drop_unused_stores()
 
+    def _opening_done(self) -> bool:
+        """The opening clip is on screen and a library clip is ready to replace it."""
+        return (self.opening is not None and self.show_clip is self.opening
+                and bool(self.parts.catalog.ready()))
+
     # --- the run ---------------------------------------------------------------------------
+    def _prepare_opening(self, stack: ExitStack) -> None:
+        """The opening clip as a texture, before the first frame (a few seconds at most: it
+        is a short clip, and the camera and analysis have not started yet)."""
+        if self.opening_path is None:
+            return
+        try:
+            self.opening = prepare_clip(str(self.opening_path), OPENING, self.parts.size,
+                                        self.settings)
+        except Exception as exc:  # noqa: BLE001 - the installation starts without it
+            log.warning("opening clip %s cannot play as a texture: %s (starting on black)",
+                        self.opening_path, exc)
+            return
+        stack.callback(self.opening.store.close)
+        log.info("opening clip %s ready (%d frames): it plays until a library clip is ready",
+                 self.opening_path, self.opening.analysis.n)
+
     def on_live_clip(self, live: LiveClip) -> None:
         """A visitor's recording started (camera thread): its analysis follows it."""
         self.live = live
@@ -298,6 +333,7 @@ class Gallery:
                 stack.callback(logging.getLogger().removeHandler, handler)
             stack.callback(self.notifier.close)
             self.parts = assemble(self, stack)
+            self._prepare_opening(stack)
             self.parts.supervisor.start()
             stack.callback(self.parts.supervisor.stop)
             stack.callback(self._close_stores)
