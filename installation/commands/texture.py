@@ -185,11 +185,13 @@ def summary_rate(a: Analysis) -> dict:
 def save_graph(path: str, a: Analysis) -> None:
     g = a.graph
     params = {f"param_{k}": (np.nan if v is None else v) for k, v in a.params.to_dict().items()}
-    with open(path, "wb") as fh:  # to the name given: np.savez(path) would append .npz
-        np.savez(fh, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
-                 prob=g.prob.astype(np.float32),
-                 future_cost=a.future.min_cost.astype(np.float32),
-                 sigma=np.float64(np.nan if a.sigma is None else a.sigma), sweeps=np.int32(a.future.sweeps), **params)
+    from installation.files import write_file  # whole or absent; a failure is one line
+    write_file(path, lambda fh: np.savez(  # a file object: np.savez(path) would append .npz
+        fh, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
+        prob=g.prob.astype(np.float32),
+        future_cost=a.future.min_cost.astype(np.float32),
+        sigma=np.float64(np.nan if a.sigma is None else a.sigma), sweeps=np.int32(a.future.sweeps), **params),
+        binary=True)
 
 
 def check_recording(controller: str) -> None:

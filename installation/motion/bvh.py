@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from installation.errors import UserError
+from installation.files import write_file
 from installation.motion.rotations import euler_to_matrix
 
 CHANNEL_NAMES = {f"{a}{kind}".lower(): f"{a}{kind}" for a in "XYZ"
@@ -255,14 +256,10 @@ def format_bvh(motion: Motion) -> str:
 
 
 def write_bvh(path: str | Path, motion: Motion) -> None:
-    """Write ``motion``; a write that fails (a full disk) leaves no torn file."""
-    path = Path(path)
-    try:
-        path.write_text(format_bvh(motion))
-    except OSError:
-        if path.is_file():
-            path.unlink()
-        raise
+    """Write ``motion``, whole or not at all (:func:`installation.files.write_file`: a failure
+    is one :class:`~installation.errors.CannotWrite` line)."""
+    text = format_bvh(motion)
+    write_file(path, lambda fh: fh.write(text))
 
 
 def local_transforms(motion: Motion) -> tuple[np.ndarray, np.ndarray]:

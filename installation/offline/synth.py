@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +15,7 @@ from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, Ste
 from installation.texture.steering import SteeringTables, even_ranges
 from installation.texture.velocity import frame_velocities
 from installation.errors import UserError
+from installation.files import write_file
 
 
 @dataclass(frozen=True)
@@ -89,15 +89,9 @@ def sequence_document(seq: Sequence, fps: float, **extra) -> dict:
 
 
 def write_json(path: str, doc: dict) -> None:
-    """Write ``doc`` to ``path``; a write that fails (a full disk) leaves no torn file."""
-    try:
-        with open(path, "w") as fh:
-            json.dump(doc, fh)
-            fh.write("\n")
-    except OSError:
-        if os.path.isfile(path):
-            os.remove(path)
-        raise
+    """Write ``doc`` to ``path``, whole or not at all (:func:`installation.files.write_file`:
+    a failure is one :class:`~installation.errors.CannotWrite` line)."""
+    write_file(path, lambda fh: (json.dump(doc, fh), fh.write("\n")))
 
 
 @dataclass(frozen=True)
