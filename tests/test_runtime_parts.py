@@ -117,3 +117,33 @@ def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alo
     assert cam.restarts == 1
     sup.stop()
     assert cam.closed == [1]
+
+
+def test_a_long_step_ends_at_its_next_beat_when_the_part_is_stopped(caplog):
+    """A part inside a long step (an analysis that beats between stages) stops at its next
+    beat: the supervisor's stop joins it, with no crash logged and its teardown run."""
+    import threading
+
+    from installation.runtime.parts import Part, Supervisor
+
+    started, torn = threading.Event(), threading.Event()
+
+    class Long(Part):
+        name = "long"
+
+        def step(self):
+            started.set()
+            while True:  # only a beat can end this step
+                self.beat()
+                threading.Event().wait(0.001)
+
+        def teardown(self):
+            torn.set()
+
+    part = Long()
+    sup = Supervisor([part])
+    sup.start()
+    assert started.wait(30)
+    sup.stop()
+    assert not part.alive and torn.is_set() and not part.failed
+    assert "crashed" not in caplog.text

@@ -17,6 +17,14 @@ from typing import Callable
 log = logging.getLogger(__name__)
 
 
+class PartStopped(BaseException):
+    """Raised by :meth:`Part.beat` in a part's own thread once it is asked to stop: a long step
+    (an analysis, a clip's preparation) ends at its next beat instead of running on past the
+    gallery's shutdown, a daemon thread still inside native code when the process exits. A
+    BaseException, so the ``except Exception`` that keeps one bad clip from stopping a part
+    does not swallow it."""
+
+
 class Part:
     """Subclass and implement :meth:`step`; optionally :meth:`setup` and :meth:`teardown`."""
 
@@ -46,8 +54,11 @@ class Part:
         """Release resources; also called after a crash. Must not raise."""
 
     def beat(self) -> None:
-        """Say "still working" from inside a long step (between the stages of an analysis)."""
+        """Say "still working" from inside a long step (between the stages of an analysis);
+        in the part's own thread, once it is asked to stop, end the step (:class:`PartStopped`)."""
         self.heartbeat = self.clock()
+        if self._stop.is_set() and threading.current_thread() is self._thread:
+            raise PartStopped
 
     # lifecycle
     @property
@@ -94,6 +105,8 @@ class Part:
                 self.heartbeat = self.clock()
                 if not busy:
                     self._stop.wait(self.idle_sleep)
+        except PartStopped:  # asked to stop in the middle of a long step: stopped
+            pass
         except OSError as exc:  # a device missing, lost or stalled: expected, no traceback
             self._failed = True
             self.last_error = f"{type(exc).__name__}: {exc}"
@@ -161,5 +174,9 @@ class Supervisor:
                     self.on_restart(p, reason)
 
     def stop(self) -> None:
+        """Ask every part to stop at once (a long step ends at its next beat), then join each:
+        parts stop together, not one after another's timeout."""
+        for p in self.parts:
+            p._stop.set()
         for p in self.parts:
             p.stop()
