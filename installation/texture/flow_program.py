@@ -44,6 +44,7 @@ RATE_NEAR_PRICE = 1.0  # per unit of rate missed inside the band: one frame step
 RATE_PRICE = 1000.0  # per unit of rate missed beyond the band: the rate is near hard
 VARIETY_PRICE = 20.0  # per unit of variety missed
 CAP_PRICE = 5.0  # per unit over the cap of one jump
+SIMPLEX_BELOW = 400  # frames under which the dual simplex solves faster than interior point
 DIGITS = 4  # decimals the program's data keep (weights in frame steps, shares in mean frames)
 
 
@@ -195,7 +196,7 @@ def solve_flows(jumps: Jumps, rate: float, dwell: int, variety: Variety,
     for level in range(levels):
         bounds[cy + level * n:cy + (level + 1) * n, 1] = tau_n[level]
     res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds,
-                  method="highs-ipm")
+                  method="highs-ds" if n < SIMPLEX_BELOW else "highs-ipm")
     if res.status != 0 or res.x is None:
         return None
     x = res.x
