@@ -1,6 +1,6 @@
 """Video sprites: analysis time, the per-frame control step, render rate with many sprites.
 
-    python benchmarks/sprites.py [--quick]
+    python benchmarks/sprites.py [--quick] [--playback]
 
 Analysis: the fish fixture (fixtures/sprite_clip.py) of 600 and 1800 frames, mirrored (1200
 and 3600 repertoire frames), from its true mattes: extraction, centroid-aligned features,
@@ -27,6 +27,7 @@ sys.path[0] = str(ROOT)  # this folder holds render.py, which would shadow the p
 sys.path.insert(1, str(ROOT / "fixtures"))
 
 import sprite_clip  # noqa: E402
+import sprite_runs  # noqa: E402
 from installation.sprites.extract import extract_sprites  # noqa: E402
 from installation.sprites.background_matte import BackgroundMatte  # noqa: E402
 from installation.sprites.model import analyze_sprite  # noqa: E402
@@ -110,7 +111,45 @@ def render_rows(model, rows: list, single: float, frames: int = 60) -> None:
                              step * 1e3, count * single * 1e3, "that many lone control steps"))
 
 
+def playback_rows(quick: bool) -> None:
+    from installation.sprites.measures import play_figures, step_disagreement, steering_figures
+    pictures, masks, _ = sprite_clip.make_sprite_clip(sprite_clip.SMALL)
+    clip = extract_sprites(np.array(pictures), masks, 30.0)
+    model = analyze_sprite(clip, TextureParams(feature_width=FEATURE_WIDTH))
+    base = step_disagreement(model)
+    old = dict(dwell=0, fade_rule=False)
+    print(f"{'wander 60 s':<22} {'jumps/s':>7} {'ghost/min':>9} {'turn rate':>9} "
+          f"{'turn med':>8} {'turn max':>8} {'over':>5} {'flips/min':>9} {'min dwell':>9}")
+    for size in ((320, 240),) if quick else ((320, 240), (640, 480)):
+        for label, kw, follow in (("before", old, False), ("now", {}, True)):
+            player = SpritePlayer(model, size, seed=0, **kw)
+            pilot = Pilot(player, seed=0, follow_bend=follow)
+            if label == "before":  # the old player: no wall term either
+                player._wall_ahead = lambda pos, dst: np.zeros(len(dst))
+            steps = [player.current()] + [player.advance(pilot.want(None))
+                                          for _ in range(1799)]
+            f = play_figures(model, steps, 30.0, base)
+            print(f"{label + ' ' + 'x'.join(map(str, size)):<22} {f.jumps_per_second:7.2f} "
+                  f"{f.ghost_frames_per_minute:9.0f} {f.turn_rate_deg:9.1f} "
+                  f"{f.jump_turn_median_deg:8.1f} {f.jump_turn_max_deg:8.1f} "
+                  f"{f.over_turn_rate_share:5.0%} {f.flips_per_minute:9.0f} {f.shortest_dwell:9d}")
+    print(f"{'creature':<12} {'right':>5} {'down':>5} {'left':>5} {'up':>5} {'skate':>6} "
+          f"{'wall px':>7} {'target':>6} {'jumps/s':>7}")
+    for name, spec in list(sprite_runs.CREATURES.items())[:2 if quick else None]:
+        pictures, masks, truth = sprite_runs.make_runs_clip(spec)
+        clip = extract_sprites(np.array(pictures), masks, 30.0, mirror=True)
+        m = analyze_sprite(clip, TextureParams(feature_width=FEATURE_WIDTH))
+        s = steering_figures(m, truth["velocity"])
+        w = s.within_45
+        print(f"{name:<12} {w['right']:5.0%} {w['down']:5.0%} {w['left']:5.0%} {w['up']:5.0%} "
+              f"{s.skating_median:6.2f} {s.wall_overshoot:7.1f} {s.target_ratio:6.2f} "
+              f"{s.jumps_per_second:7.2f}")
+
+
 def main() -> None:
+    if "--playback" in sys.argv:
+        playback_rows("--quick" in sys.argv)
+        return
     quick = "--quick" in sys.argv
     rows: list = []
     model = None
@@ -122,6 +161,8 @@ def main() -> None:
     print(f"{'figure':<{width}}  {'value':>9}  {'floor':>9}  {'ratio':>6}  floor is")
     for name, value, floor, what in rows:
         print(f"{name:<{width}}  {value:9.3f}  {floor:9.3f}  {value / floor:6.2f}  {what}")
+    print()
+    playback_rows(quick)
 
 
 if __name__ == "__main__":

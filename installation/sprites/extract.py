@@ -44,6 +44,8 @@ class SpriteClip:
     fps: float
     size: tuple[int, int]  # the source frame (w, h)
     mirrored: bool = False
+    noise: float = 0.0  # the camera's noise, grey levels (sigma), from the background
+
 
     @property
     def n(self) -> int:
@@ -122,6 +124,29 @@ def core_centroid(mask: np.ndarray) -> np.ndarray:
     return np.array([(weight * xs).sum() / total, (weight * ys).sum() / total])
 
 
+NOISE_PAIRS = 16  # consecutive frame pairs the noise is measured on
+
+
+def camera_noise(frames: np.ndarray, masks: list[np.ndarray]) -> float:
+    """The camera's per-pixel noise (sigma, grey levels): the median absolute difference of
+    consecutive frames where neither has the sprite (its matte dilated), over sqrt(2) and the
+    normal's 0.6745, on up to ``NOISE_PAIRS`` pairs spread over the clip."""
+    n = len(frames)
+    if n < 2:
+        return 0.0
+    kernel = np.ones((9, 9), np.uint8)
+    diffs = []
+    for i in np.unique(np.linspace(0, n - 2, min(NOISE_PAIRS, n - 1)).round().astype(int)):
+        busy = np.asarray(masks[i], np.uint8) | np.asarray(masks[i + 1], np.uint8)
+        still = cv2.dilate(busy, kernel) == 0
+        d = np.abs(frames[i + 1].astype(np.int16) - frames[i].astype(np.int16))[still]
+        if d.size:
+            diffs.append(d.reshape(-1)[::7])
+    if not diffs:
+        return 0.0
+    return float(np.median(np.concatenate(diffs)) / (0.6745 * np.sqrt(2.0)))
+
+
 def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
                     mirror: bool = False, what: str = "the clip") -> SpriteClip:
     """The sprites of ``frames`` under ``masks`` (bool, one per frame). Frames whose matte is
@@ -164,4 +189,4 @@ def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
         centroid[~present, c] = np.interp(idx[~present], idx[present], centroid[present, c])
     return SpriteClip(crops=crops, origin=origin, centroid=centroid,
                       velocity=smooth_velocity(centroid), present=present, fps=fps,
-                      size=(w, h), mirrored=mirror)
+                      size=(w, h), mirrored=mirror, noise=camera_noise(frames, masks))

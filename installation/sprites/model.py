@@ -1,19 +1,63 @@
 """A sprite clip analysed for play: its repertoire's costs, velocities, reach and tables."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
 from installation.errors import UserError
 from installation.sprites.extract import SpriteClip
-from installation.sprites.sprite_distance import SpriteCosts, aligned_features, transition_costs
+from installation.sprites.sprite_distance import (SpriteCosts, aligned_features, noise_distance,
+                                                  transition_costs)
 from installation.sprites.tables import DEFAULT_DIRECTIONS, DIRECTION_WEIGHT, SpriteTables
 from installation.texture.analysis import TextureParams
 from installation.texture.probabilities import choose_sigma
 
 Progress = Callable[[str, int, int], None]
+
+TURN_SLACK = 2.0  # a jump may turn the sprite this many times the clip's own turn rate ...
+MOVING = 0.3  # ... where both frames move faster than this share of the median speed
+TURN_COST = 6.0  # mean costs more for a jump that turns the sprite faster than that
+TURN_QUANTILE = 95  # the clip's turn rate: this percentile of its per-frame heading change
+
+
+def moving_frames(velocity: np.ndarray, present: np.ndarray) -> np.ndarray:
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    median = float(np.median(speed[present])) if present.any() else 0.0
+    return speed > MOVING * max(median, 1e-9)
+
+
+def clip_turn_rate(velocity: np.ndarray, present: np.ndarray, segments) -> float:
+    """Radians per frame: how fast the filmed subject itself turns, the ``TURN_QUANTILE``
+    percentile of the heading change between consecutive moving frames."""
+    moving = moving_frames(velocity, present)
+    h = np.arctan2(velocity[:, 1], velocity[:, 0])
+    turns = []
+    for a0, a1 in segments:
+        i = np.arange(a0, a1 - 1)
+        ok = moving[i] & moving[i + 1] & present[i] & present[i + 1]
+        turns.append(np.abs(np.angle(np.exp(1j * (h[i + 1] - h[i]))))[ok])
+    t = np.concatenate(turns) if turns else np.zeros(0)
+    return float(np.percentile(t, TURN_QUANTILE)) if t.size else float(np.pi)
+
+
+def without_sharp_turns(costs: SpriteCosts, velocity: np.ndarray, limit: float,
+                        price: float = TURN_COST) -> SpriteCosts:
+    """``costs`` with the jumps that turn the sprite more than ``limit`` radians (both frames
+    moving) priced ``price`` mean costs more: a jump that turns it at once, further than it
+    turns by itself, is a flip a visitor sees. The tables are solved with that price, so the
+    sprite plans its turns through the frames where the subject turns (and the player,
+    which takes such a jump only where nothing else will do, seldom has to)."""
+    present = np.ones(len(velocity), bool)
+    moving = moving_frames(velocity, present)
+    h = np.arctan2(velocity[:, 1], velocity[:, 0])
+    rows = np.arange(costs.frames)[:, None]
+    turn = np.abs(np.angle(np.exp(1j * (h[costs.dst] - h[rows]))))
+    sharp = (turn > limit) & moving[costs.dst] & moving[rows]
+    sharp[:, 0] = False  # the successor is the clip itself
+    return replace(costs, cost_p=np.where(sharp, costs.cost_p + price * costs.unit,
+                                          costs.cost_p))
 
 
 @dataclass
@@ -25,6 +69,7 @@ class SpriteModel:
     extents: np.ndarray  # R x 4: (left, top, right, bottom) of each frame's picture
     present: np.ndarray  # R bool
     sigma: float  # temperature of the per-frame choice, P ~ exp(-excess / sigma)
+    turn_rate: float = np.pi  # radians per frame the subject turns by itself (clip_turn_rate)
 
     @property
     def frames(self) -> int:
@@ -49,7 +94,8 @@ class SpriteModel:
 def analyze_sprite(clip: SpriteClip, params: TextureParams,
                    directions: int = DEFAULT_DIRECTIONS,
                    direction_weight: float = DIRECTION_WEIGHT,
-                   progress: Progress | None = None) -> SpriteModel:
+                   progress: Progress | None = None,
+                   turn_slack: float | None = None) -> SpriteModel:
     """Distances, costs and the 2K + 2 tables of ``clip``'s repertoire."""
     report = progress or (lambda stage, done, total: None)
     total = 2 * directions + 4
@@ -62,7 +108,7 @@ def analyze_sprite(clip: SpriteClip, params: TextureParams,
     feats = aligned_features(clip, params.feature_width)
     report("distances", 1, total)
     costs = transition_costs(feats, clip.segments(), present, params.taps, params.min_gap,
-                             params.p)
+                             params.p, noise=noise_distance(clip, feats))
     done = [2]
 
     def beat():
@@ -70,13 +116,42 @@ def analyze_sprite(clip: SpriteClip, params: TextureParams,
         report("tables", done[0], total)
 
     velocity = clip.repertoire_velocity()
+    rate = clip_turn_rate(velocity, present, clip.segments())
+    if turn_slack is not None:
+        costs = without_sharp_turns(costs, velocity, rate * turn_slack)
     tables = SpriteTables(costs, velocity, clip.segments(), params.alpha, directions,
                           direction_weight, beat=beat)
     if not np.isfinite(tables.free.min_cost[present]).any():
-        raise UserError("the sprite never comes back to a pose it had before, so it cannot "
-                        "play on; record a longer clip of the subject moving about")
+        raise UserError(no_return(clip, costs))
     sigma = params.sigma if params.sigma is not None else choose_sigma(
         costs.cost, params.sigma_multiple, params.p)
     report("done", total, total)
     return SpriteModel(clip=clip, costs=costs, tables=tables, velocity=velocity,
-                       extents=clip.extents(), present=present, sigma=sigma)
+                       extents=clip.extents(), present=present, sigma=sigma, turn_rate=rate)
+
+
+def no_return(clip: SpriteClip, costs: SpriteCosts) -> str:
+    """The one line of a sprite that never comes back to a pose: its closest return against
+    what the camera's noise alone makes of one pose."""
+    rows = np.arange(costs.frames)[:, None]
+    back = np.zeros(costs.dst.shape, bool)
+    for a0, a1 in clip.segments():
+        inside = (rows >= a0) & (rows < a1)
+        back |= inside & (costs.dst <= rows) & (costs.dst >= a0)
+    c = np.where(back & np.isfinite(costs.cost), costs.cost, np.inf)
+    head = "the sprite never comes back to a pose it had before, so it cannot play on"
+    tail = "record a longer clip of the subject moving about"
+    if not np.isfinite(c).any():
+        return f"{head}: no frame has a jump back to an earlier one; {tail}"
+    i, k = np.unravel_index(int(np.argmin(c)), c.shape)
+    best = float(c[i, k])
+    seen = int(clip.present.sum())
+    if costs.noise > 0:
+        against = (f"{best / costs.noise:.1f} times what the camera's noise alone makes of one "
+                   f"pose ({costs.noise:.3g}, noise {clip.noise:.1f} grey levels)")
+    else:
+        against = "the camera's noise could not be measured"
+    return (f"{head}: its closest return (frame {clip.source(int(i))[0]} to "
+            f"{clip.source(int(costs.dst[i, k]))[0]}) is {best:.3g}, {against}, and every "
+            f"return leads into a frame it cannot leave ({seen} of {clip.n} frames seen whole);"
+            f" {tail}")

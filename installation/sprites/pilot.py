@@ -3,6 +3,8 @@ if there is one, else a wander; then pushed away from the other sprites and bent
 (:mod:`installation.sprites.steer`)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from installation.sprites.sprite_player import SpritePlayer
@@ -16,8 +18,9 @@ SETTLE_RADIUS = 0.5  # ... and within this many it settles (asks for stillness) 
 
 
 class Pilot:
-    def __init__(self, player: SpritePlayer, seed: int = 0, target=None):
-        self.player = player
+    def __init__(self, player: SpritePlayer, seed: int = 0, target=None,
+                 follow_bend: bool = True):
+        self.player, self.follow_bend = player, follow_bend
         self.target = None if target is None else np.asarray(target, np.float64)
         self.wander = Wander(seed)
         radius = player.model.radius
@@ -31,6 +34,7 @@ class Pilot:
         y down, length at most 1) or None at rest; ``others`` as for the player."""
         p = self.player
         pos = p.pos + p.velocity  # where the next frame is shown
+        p.wandering = stick is None and self.target is None
         if stick is not None:
             want = np.array(stick, np.float64)
         elif self.target is not None:
@@ -42,4 +46,10 @@ class Pilot:
             want = self.wander()
         if others is not None and len(others[0]):
             want = want + away_from_others(pos, p.model.radius, *others)
-        return bend_at_walls(want, pos, p.model.reach, p.size, self.margin, p.velocity)
+        bent = bend_at_walls(want, pos, p.model.reach, p.size, self.margin, p.velocity)
+        if (self.follow_bend and stick is None and self.target is None
+                and np.hypot(*bent) > 1e-6):
+            # the wander takes the bend as its own: it swims on along the wall or away, and
+            # does not keep pushing into the wall (pinned there, every frame a jump)
+            self.wander.heading = math.atan2(bent[1], bent[0])
+        return bent

@@ -42,19 +42,36 @@ def aligned_features(clip: SpriteClip, feature_width: int) -> np.ndarray:
         if not clip.present[i]:
             continue
         crop = clip.crops[i].astype(np.float32) * np.float32(1 / 255)
-        ax, ay = np.round(clip.centroid[i] - clip.origin[i]).astype(int)
-        window = np.zeros((win_h, win_w, 4), np.float32)
-        x0, y0 = win_w // 2 - ax, win_h // 2 - ay
-        h, w = crop.shape[:2]
-        sx0, sy0 = max(0, -x0), max(0, -y0)
-        sx1, sy1 = min(w, win_w - x0), min(h, win_h - y0)
-        if sx1 > sx0 and sy1 > sy0:
-            window[y0 + sy0:y0 + sy1, x0 + sx0:x0 + sx1] = crop[sy0:sy1, sx0:sx1]
+        # the centroid lands on the window's centre to the sub-pixel (the crop is
+        # premultiplied, so bilinear resampling is right): a pose that comes back at another
+        # place, a fraction of a pixel off the grid, is not charged for that fraction
+        ax, ay = clip.centroid[i] - clip.origin[i]
+        shift = np.float32([[1, 0, win_w // 2 - ax], [0, 1, win_h // 2 - ay]])
+        window = cv2.warpAffine(crop, shift, (win_w, win_h), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         out[i] = cv2.resize(window, (fw, fh), interpolation=cv2.INTER_AREA).reshape(-1)
     if not clip.mirrored:
         return out
     flipped = out.reshape(clip.n, fh, fw, 4)[:, :, ::-1].reshape(clip.n, -1)
     return np.concatenate([out, flipped])
+
+
+def noise_distance(clip: SpriteClip, features: np.ndarray) -> float:
+    """The distance the camera's noise alone puts between two pictures of one pose (median
+    over the frames): each feature's colour carries the noise ``clip.noise`` (grey levels)
+    times its alpha, shrunk by the window's averaging, in both pictures. A return closer than
+    a few of these is the same pose again; the refusal and the fades measure against it."""
+    present = np.flatnonzero(clip.present)
+    if not len(present) or clip.noise <= 0:
+        return 0.0
+    x = features[present].reshape(len(present), -1, 4)
+    alpha = x[..., 3]
+    crop_px = np.array([(clip.crops[i][..., 3] > 127).sum() for i in present], np.float64)
+    feat_px = np.maximum((alpha > 0.5).sum(axis=1), 1)
+    per_feature = np.sqrt(np.maximum(feat_px / np.maximum(crop_px, 1.0), 1e-6))  # ~1 / f
+    sigma = clip.noise / 255.0 * per_feature
+    return float(np.median(np.sqrt(2 * 3 * (alpha.astype(np.float64) ** 2).sum(axis=1))
+                           * sigma))
 
 
 @dataclass(frozen=True)
@@ -70,6 +87,7 @@ class SpriteCosts:
     cost: np.ndarray  # R x K float64, C itself
     step: float
     unit: float
+    noise: float = 0.0  # what the camera's noise alone makes of one pose (noise_distance)
 
     @property
     def frames(self) -> int:
@@ -78,7 +96,8 @@ class SpriteCosts:
 
 def transition_costs(features: np.ndarray, segments: list[tuple[int, int]],
                      present: np.ndarray, taps: int, min_gap: int, p: float,
-                     candidates: int = CANDIDATES, jump_cost: float = JUMP_COST) -> SpriteCosts:
+                     candidates: int = CANDIDATES, jump_cost: float = JUMP_COST,
+                     noise: float = 0.0) -> SpriteCosts:
     """C[i -> j] = D'[i+1, j] over a repertoire made of ``segments`` (stretches of
     continuous video, [start, end)), each stretch's last frame a dead end; frames not
     ``present`` are never landed on, and a frame whose successor is absent is a dead end.
@@ -116,4 +135,4 @@ def transition_costs(features: np.ndarray, segments: list[tuple[int, int]],
     cost_p = np.power(c, p)
     unit = mean_cost(cost_p)
     cost_p[:, 1:] += jump_cost * unit
-    return SpriteCosts(dst=dst, cost_p=cost_p, cost=c, step=step, unit=unit)
+    return SpriteCosts(dst=dst, cost_p=cost_p, cost=c, step=step, unit=unit, noise=noise)

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from installation.sprites.model import SpriteModel
+from installation.sprites.model import TURN_SLACK, SpriteModel, moving_frames
 from installation.sprites.steer import split
+from installation.texture.fades import fade_length
 from installation.texture.markov import sample_next
 from installation.texture.player import Crossfader
 from installation.errors import UserError
@@ -25,6 +26,11 @@ from installation.errors import UserError
 COLLISION_WEIGHT = 20.0  # mean costs for a candidate that runs straight into another sprite
 LOOKAHEAD = 10  # frames over which a candidate's velocity is followed for the collision term
 RECOVERY_AHEAD = (1, 5, 15)  # frames ahead at which a recovery frame's motion is checked
+WALL_AHEAD = (5, 15)  # frames ahead at which a candidate's own motion is checked against the
+WALL_WEIGHT = 15.0  # walls: mean costs per sprite radius of overshoot there (it turns early:
+# a jump may turn the sprite only as fast as it turns, so it cannot wait for the wall)
+STUCK = 2  # recoveries in a row after which the sprite is pinned and must get off the walls
+DWELL = 8  # frames a sprite plays on after a jump before it may jump again (where it can)
 
 
 @dataclass(frozen=True)
@@ -42,7 +48,8 @@ class SpriteStep:
 
 class SpritePlayer:
     def __init__(self, model: SpriteModel, size: tuple[int, int], start=None, seed: int = 0,
-                 crossfade: int = 3, frame: int | None = None):
+                 crossfade: int = 3, frame: int | None = None, dwell: int = DWELL,
+                 turn_slack: float | None = None, fade_rule: bool = True):
         self.model, self.size = model, (int(size[0]), int(size[1]))
         reach = model.reach
         if reach[2] - reach[0] >= self.size[0] or reach[3] - reach[1] >= self.size[1]:
@@ -52,7 +59,18 @@ class SpritePlayer:
                             np.float64)
         self.frame = model.start_frame() if frame is None else int(frame)
         self.rng = np.random.default_rng(seed)
-        self.fader = Crossfader(crossfade, model.frames)
+        self.fader = Crossfader(crossfade, model.frames,
+                                fades=self._fade_length if fade_rule else None)
+        self.dwell, self.since = int(dwell), int(dwell)
+        self._stuck = 0  # recovery jumps in a row
+        # nobody steers (the pilot says so): a dwell after each jump and the walls seen
+        # coming, so a wandering sprite neither hops nor gets pinned at a wall flipping back
+        # and forth; a stick or a target is followed as quickly as the clip allows
+        self.wandering = False
+        self._moving = moving_frames(model.velocity, model.present)
+        self._heading = np.arctan2(model.velocity[:, 1], model.velocity[:, 0])
+        self.turn_rate = model.turn_rate
+        self.max_turn = np.inf if turn_slack is None else turn_slack * self.turn_rate
         self._segments = model.clip.segments()
         self._last = SpriteStep(self.frame, self.frame, 0.0, self.frame, tuple(self.pos))
         self.pos = self._inside(self.pos, self.frame)
@@ -60,6 +78,28 @@ class SpritePlayer:
     @property
     def velocity(self) -> np.ndarray:
         return self.model.velocity[self.frame]
+
+    def _fade_length(self, previous: int, frame: int) -> int:
+        """The crossfade of a jump: whole where the two poses match about as well as two
+        consecutive frames, shorter up to twice that, a cut beyond (a dissolve of two unlike
+        poses is a double exposure: two eyes, two tails); a jump that is not a candidate
+        (a recovery) is a cut."""
+        c = self.model.costs
+        row = np.flatnonzero(c.dst[previous] == frame)
+        if not row.size or not np.isfinite(c.cost[previous, row[0]]) or c.step <= 0:
+            return 0
+        return fade_length(float(c.cost[previous, row[0]]) / c.step, self.fader.k)
+
+    def _turns(self, i: int, dst: np.ndarray) -> np.ndarray:
+        """Whether landing on ``dst`` from frame ``i`` turns the sprite more than the subject
+        could have turned since the last jump (``turn_slack`` times its turn rate per frame
+        played since; both moving: a still frame has no heading to keep). Over any stretch
+        the sprite then turns no faster than the subject does, and it can never flip back
+        and forth: a half turn needs a long run of frames before it."""
+        h = self._heading
+        turn = np.abs(np.angle(np.exp(1j * (h[dst] - h[i]))))
+        limit = self.max_turn * (self.since + 1)
+        return (turn > limit) & self._moving[dst] & self._moving[i]
 
     def current(self) -> SpriteStep:
         return self._last
@@ -99,6 +139,25 @@ class SpritePlayer:
         return (np.maximum(0, -(p[:, 0] + e[:, 0])) + np.maximum(0, -(p[:, 1] + e[:, 1]))
                 + np.maximum(0, p[:, 0] + e[:, 2] - w) + np.maximum(0, p[:, 1] + e[:, 3] - h))
 
+    def _reach_over(self, p: np.ndarray) -> np.ndarray:
+        """How far (pixels, summed over the edges) the sprite's reach (all its frames'
+        pictures together) shown at places ``p`` (K x 2) lies past the canvas."""
+        r = self.model.reach
+        w, h = self.size
+        return (np.maximum(0, -(p[:, 0] + r[0])) + np.maximum(0, -(p[:, 1] + r[1]))
+                + np.maximum(0, p[:, 0] + r[2] - w) + np.maximum(0, p[:, 1] + r[3] - h))
+
+    def _wall_ahead(self, pos: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        """What candidates ``dst`` cost for swimming, by their own motion, further into the
+        band along the walls where the sprite could not take every pose (its reach past a
+        wall) within a few frames; those swimming out of it gain as much. A sprite turns
+        only as fast as it turns, and turning swings its tail out: one that skims a wall
+        with its own frame's picture cannot turn away from it, and is pinned there."""
+        m = self.model
+        here = float(self._reach_over(pos[None, :])[0])
+        over = sum(self._reach_over(pos + k * m.velocity[dst]) - here for k in WALL_AHEAD)
+        return WALL_WEIGHT * m.costs.unit * over / max(m.radius, 1.0)
+
     def _recover(self, pos: np.ndarray, blend) -> int:
         """The frame to jump to when no candidate will do: of the frames whose picture fits
         here (else that overshoot least), those whose own motion keeps it on the canvas for
@@ -110,7 +169,12 @@ class SpritePlayer:
         land = m.tables.landing(blend, every)
         worst = np.max(land[np.isfinite(land)]) if np.isfinite(land).any() else 0.0
         land = np.where(np.isfinite(land), land, worst + 1.0)
-        return int(every[np.lexsort((land, ahead, now))[0]])
+        turns = self._turns(self.frame, every)
+        if self._stuck < STUCK:
+            return int(every[np.lexsort((land, turns, ahead, now))[0]])
+        # pinned (in a corner, every frame a recovery): the frame whose own motion takes it
+        # off the walls soonest, kept on the canvas once (a skate, once, not a freeze)
+        return int(every[np.lexsort((land, now, ahead))[0]])
 
     def advance(self, want: np.ndarray | None, others=None) -> SpriteStep:
         """One output frame. ``want``: the wanted vector (direction times magnitude, at most 1;
@@ -124,14 +188,26 @@ class SpritePlayer:
             u, mag = split(np.asarray(want, np.float64))
             blend = m.tables.blend(u, mag) if u is not None else [(1.0, m.tables.still)]
         dst = m.costs.dst[i]
-        score = m.costs.cost_p[i] + m.tables.landing(blend, dst) + self._collision(pos, dst,
-                                                                                     others)
+        score = (m.costs.cost_p[i] + m.tables.landing(blend, dst)
+                 + self._collision(pos, dst, others))
+        if self.wandering:
+            score = score + self._wall_ahead(pos, dst)
         ok = np.isfinite(score) & m.present[dst] & self._fits(pos, dst)
+        succ = dst[0] == i + 1 and ok[0]
+        if succ and self.wandering and self.since < self.dwell:  # a jump just happened: play on for a while
+            ok[1:] = False
+        else:  # a jump never turns the sprite faster than the subject turns
+            keep = ok & ~self._turns(i, dst)
+            keep[0] |= succ  # playing on is the subject's own turn, never a sharp one
+            if keep.any():
+                ok = keep
         if ok.any():
             excess = score[ok] - score[ok].min()
             nxt = sample_next(dst[ok], np.exp(-excess / m.sigma), self.rng)
+            self._stuck = 0
         else:  # a recovery jump: nothing from here keeps the sprite on the canvas, or plays on
             nxt = self._recover(pos, blend)
+            self._stuck += 1
         for a0, a1 in self._segments:
             if a0 <= i < a1:
                 self.fader.within = (a0, a1 - 1)
@@ -140,6 +216,7 @@ class SpritePlayer:
             e = m.extents[nxt]
             pos = np.clip(pos, -e[:2], np.maximum(-e[:2], np.array(self.size) - e[2:]))
         jumped = nxt != i + 1
+        self.since = 0 if jumped else self.since + 1
         shown = self.fader.feed(nxt, jumped, i)
         self.frame, self.pos = nxt, pos
         self._last = SpriteStep(shown.a, shown.b, shown.weight, nxt, (float(pos[0]),

@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from installation.sprites.sprite_distance import SpriteCosts
-from installation.texture.future_cost import policy_iteration
+from installation.texture.future_cost import evaluate_policy, policy_iteration
 from installation.texture.steering import direction_penalty
 from installation.errors import UserError
 
@@ -83,6 +83,33 @@ def start_policy(costs: SpriteCosts, segments: list[tuple[int, int]]) -> np.ndar
     return policy
 
 
+def finite_policy(costs: SpriteCosts, policy: np.ndarray, alpha: float) -> np.ndarray:
+    """``policy`` with every row that can play on forever set to a choice that does.
+
+    Frames where the subject is cut by the picture's edge, or absent, are never landed on, so
+    a stretch of them is a dead end inside the clip; ``start_policy`` may play into it (or
+    take a loop that runs through it) from every frame, and improvement only moves a row to a
+    destination already finite, so a policy infinite everywhere would stay so. Value
+    iteration from zero until the set of rows that survive stops changing finds the rows that
+    can avoid every dead end forever; their greedy choices stay inside that set, so they are
+    finite, and the dead stretch is routed around as the method routes around its dead end.
+    """
+    rows = np.arange(costs.frames)
+    step = costs.cost_p[rows, np.argmax(costs.dst == policy[:, None], axis=1)]
+    m = evaluate_policy(step, policy, alpha)
+    if np.isfinite(m).all():
+        return policy
+    sweep, _ = sparse_sweep(costs, np.zeros(costs.frames))
+    v, alive = np.zeros(costs.frames), None
+    for _ in range(costs.frames + 1):
+        best, v, _ = sweep(alpha * v)
+        now = np.isfinite(v)
+        if alive is not None and np.array_equal(now, alive):
+            break
+        alive = now
+    return np.where(~np.isfinite(m) & alive, best, policy)
+
+
 @dataclass(frozen=True)
 class Table:
     """One solved table: ``landing[j]`` = penalty_j + alpha m_j, what choosing j adds to the
@@ -102,7 +129,7 @@ class SpriteTables:
             raise UserError(f"at least 4 directions are needed, got {directions}")
         self.costs, self.alpha, self.directions = costs, alpha, directions
         self.velocity = np.asarray(velocity, np.float64)
-        policy = start_policy(costs, segments)
+        policy = finite_policy(costs, start_policy(costs, segments), alpha)
         speed = np.hypot(self.velocity[:, 0], self.velocity[:, 1])
         moving = speed[speed > 0]
         median = float(np.median(moving)) if moving.size else 1.0
