@@ -22,7 +22,7 @@ import sprite_clip  # noqa: E402
 import sprite_runs  # noqa: E402
 
 PARAMS = TextureParams(feature_width=32)
-# five creatures, 20 to 60 px long, 0.5 to 1.6 px/frame, turns of 45 to 90 degrees, one that
+# five creatures, about 25 to 70 px long, 0.5 to 1.6 px/frame, turns of 45 to 90 degrees, one that
 # grazes the edge and one that leaves the picture (big-fast and mid-graze are left out: pushed
 # straight down they reach 64% and 77% within 45 degrees, benchmarks/sprites.py --playback)
 STEERED = ["issue", "small-slow", "mid", "leaves", "long"]
