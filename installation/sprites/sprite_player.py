@@ -194,9 +194,9 @@ class SpritePlayer:
             score = score + self._wall_ahead(pos, dst)
         ok = np.isfinite(score) & m.present[dst] & self._fits(pos, dst)
         succ = dst[0] == i + 1 and ok[0]
-        if succ and self.wandering and self.since < self.dwell:  # a jump just happened: play on for a while
-            ok[1:] = False
-        else:  # a jump never turns the sprite faster than the subject turns
+        if succ and self.wandering and self.since < self.dwell:
+            ok[1:] = False  # a jump just happened: play on for a while
+        elif self.wandering:  # a jump never turns the sprite faster than the subject turns
             keep = ok & ~self._turns(i, dst)
             keep[0] |= succ  # playing on is the subject's own turn, never a sharp one
             if keep.any():
