@@ -103,8 +103,8 @@ def test_a_dead_reader_is_shown_failed_and_restarted_by_the_supervisor():
                             on_restart=lambda part, why: restarted.append((part.name, why)))
     try:
         supervisor.start()
-        wait_for(lambda: osc_in.failed, 30, what="the reader to die")
-        assert not osc_in.alive and "simulated" in osc_in.last_error
+        wait_for(lambda: osc_in.failed and not osc_in.alive, 30, what="the reader to die")
+        assert "simulated" in osc_in.last_error
 
         def check():
             supervisor.check()
