@@ -66,3 +66,28 @@ def test_converges_in_few_sweeps_where_jacobi_needs_thousands():
     assert fut.sweeps <= 40
     # A Jacobi iteration with the same tolerance would need about log(tol)/log(alpha) sweeps.
     assert np.log(fut.tolerance) / np.log(0.995) > 3000
+
+
+def test_rows_seeded_from_an_all_infinite_start_are_solved():
+    """A start policy that plays every frame into the dead end (all values +inf): the seeding
+    sweeps find the loop, and the first improvement must start from their values, not from the
+    start's infinities (it stopped at once with everything +inf)."""
+    import numpy as np
+
+    from installation.texture.future_cost import policy_iteration
+
+    n = 12
+    cost_p = np.full((n, n), np.inf)
+    rows = np.arange(n - 1)
+    cost_p[rows, rows + 1] = 0.0
+    cost_p[8, 2] = 1.0  # the one loop: 2 .. 8
+    cost_p[n - 1] = np.inf  # the dead end
+
+    def sweep(discounted):
+        q = cost_p + discounted[None, :]
+        best = np.argmin(q, axis=1)
+        return best, q[np.arange(n), best], cost_p[np.arange(n), best]
+
+    start = np.minimum(np.arange(n) + 1, n - 1)  # plain playback: into the dead end
+    fut = policy_iteration(sweep, start, cost_p[np.arange(n), start], 0.9)
+    assert np.all(np.isfinite(fut.min_cost[:9])) and np.all(np.isinf(fut.min_cost[9:]))

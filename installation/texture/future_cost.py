@@ -142,6 +142,7 @@ def policy_iteration(sweep: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     m = evaluate_policy(step, policy, alpha)
     if not np.all(np.isfinite(m)):
         policy, step = seed_closed_groups(sweep, policy, step, m, alpha)
+        m = evaluate_policy(step, policy, alpha)  # the first sweep must see the seeded values
     for count in range(1, max_sweeps + 1):
         if count > 1:
             m = evaluate_policy(step, policy, alpha)
@@ -159,7 +160,7 @@ def policy_iteration(sweep: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
                       policy=policy)
 
 
-SEED_SWEEPS = 3  # value-iteration sweeps from zero that seed rows stuck at +inf
+SEED_SWEEPS = 3  # value-iteration sweeps from zero, at least, that seed rows stuck at +inf
 
 
 def seed_closed_groups(sweep, policy: np.ndarray, step: np.ndarray, m: np.ndarray,
@@ -168,14 +169,21 @@ def seed_closed_groups(sweep, policy: np.ndarray, step: np.ndarray, m: np.ndarra
 
     Improvement only moves a row to a destination with a finite value, so a closed group of
     frames that all start at +inf (in sparse mode, a scene whose kept jumps all stay inside it
-    while the start policy plays it into the dead end) would never leave +inf. A few
-    value-iteration sweeps from m = 0 give every row that can avoid the dead end for that many
-    steps a finite value; their greedy choices only point at finite-cost transitions into
-    finite-valued rows, so a group with a finite cycle ends on one.
+    while the start policy plays it into the dead end) would never leave +inf. Value-iteration
+    sweeps from m = 0 give every row that can avoid the dead end for that many steps a finite
+    value; they run until the set of finite rows stops shrinking (a doomed stretch of L frames
+    before the dead end takes L sweeps to be seen as doomed), so the greedy choices then only
+    point at finite-cost transitions into rows that can avoid the dead end for good, and a
+    group with a finite cycle ends on one.
     """
     v = np.zeros_like(m)
-    for _ in range(SEED_SWEEPS):
+    finite = np.isfinite(v)
+    for count in range(1, m.size + SEED_SWEEPS + 1):
         best, v, best_step = sweep(alpha * v)
+        now = np.isfinite(v)
+        if count >= SEED_SWEEPS and np.array_equal(now, finite):
+            break
+        finite = now
     stuck = ~np.isfinite(m) & np.isfinite(v)
     return np.where(stuck, best, policy), np.where(stuck, best_step, step)
 
@@ -254,12 +262,10 @@ def solve_with_dwell(cost_p: np.ndarray, alpha: float, tolerance: float, max_swe
 
     pol = np.asarray(policy, dtype=np.int64).copy()
     m = evaluate(pol)
-    if not np.all(np.isfinite(m)):  # rows stuck at +inf: a few value sweeps from zero
-        v = np.zeros(n)
-        for _ in range(SEED_SWEEPS):
-            b, v = sweep(v)
-        stuck = ~np.isfinite(m) & np.isfinite(v)
-        pol = np.where(stuck, b, pol)
+    if not np.all(np.isfinite(m)):  # rows stuck at +inf: seeded by value sweeps from zero
+        unused = np.zeros(n)  # the evaluation forms each policy's step costs itself
+        pol, _ = seed_closed_groups(lambda discounted: (*sweep(discounted / alpha), unused),
+                                    pol, unused, m, alpha)
         m = evaluate(pol)
     residual = np.inf
     for count in range(1, max_sweeps + 1):
