@@ -334,6 +334,9 @@ class Gallery:
             stack.callback(self.notifier.close)
             self.parts = assemble(self, stack)
             self._prepare_opening(stack)
+            if not self.schedule.is_open(self.now()):  # opening in closed hours: the camera
+                self._open = False  # stays off from the start, not until the first tick
+                self.parts.camera.paused = True
             self.parts.supervisor.start()
             stack.callback(self.parts.supervisor.stop)
             stack.callback(self._close_stores)

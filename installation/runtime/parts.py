@@ -138,8 +138,10 @@ class Supervisor:
         self._backoff: dict[str, float] = {}
 
     def start(self) -> None:
+        """Start every part but those paused on purpose (a gallery that opens closed)."""
         for p in self.parts:
-            p.start()
+            if not p.paused:
+                p.start()
 
     def check(self) -> None:
         now = self.clock()
