@@ -101,46 +101,14 @@ def _smooth(takes: Takes, t: Transition, k: int, limit: np.ndarray) -> bool:
 
 
 def largest_component(takes: Takes, transitions: list[Transition]) -> np.ndarray:
-    """The nodes of the largest strongly connected component (iterative Tarjan)."""
+    """The nodes of the largest strongly connected component (scipy's csgraph)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
     n = takes.nodes
-    adj: list[list[int]] = [[v + 1] if takes.has_successor(v) else [] for v in range(n)]
-    for t in transitions:
-        adj[t.src].append(t.dst)
-    index = np.full(n, -1)
-    low = np.zeros(n, np.int64)
-    on_stack = np.zeros(n, bool)
-    stack: list[int] = []
-    comp = np.full(n, -1)
-    counter = ncomp = 0
-    for root in range(n):
-        if index[root] >= 0:
-            continue
-        work = [(root, 0)]
-        while work:
-            v, e = work.pop()
-            if e == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on_stack[v] = True
-            if e < len(adj[v]):
-                work.append((v, e + 1))
-                w = adj[v][e]
-                if index[w] < 0:
-                    work.append((w, 0))
-                elif on_stack[w]:
-                    low[v] = min(low[v], index[w])
-                continue
-            if low[v] == index[v]:
-                while True:
-                    w = stack.pop()
-                    on_stack[w] = False
-                    comp[w] = ncomp
-                    if w == v:
-                        break
-                ncomp += 1
-            if work:
-                u = work[-1][0]
-                low[u] = min(low[u], low[v])
+    succ = np.array([v for v in range(n) if takes.has_successor(v)], np.int64)
+    src = np.concatenate([succ, np.array([t.src for t in transitions], np.int64)])
+    dst = np.concatenate([succ + 1, np.array([t.dst for t in transitions], np.int64)])
+    graph = sparse.csr_matrix((np.ones(src.size), (src, dst)), shape=(n, n))
+    ncomp, comp = connected_components(graph, connection="strong")
     sizes = np.bincount(comp, minlength=ncomp)
     return comp == int(np.argmax(sizes))

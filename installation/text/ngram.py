@@ -116,44 +116,15 @@ def _reaching(targets: list[bool], edges: list[np.ndarray]) -> list[bool]:
 
 
 def _components(edges: list[np.ndarray]) -> list[int]:
-    """Each context's strongly connected component (Tarjan's, iterative: the contexts of a long
-    corpus form chains far deeper than Python's recursion limit)."""
-    adj = [e.tolist() for e in edges]
-    index, low, comp = [-1] * len(adj), [0] * len(adj), [-1] * len(adj)
-    on_stack = [False] * len(adj)
-    stack: list[int] = []
-    counter = ncomp = 0
-    for root in range(len(adj)):
-        if index[root] >= 0:
-            continue
-        work = [(root, 0)]
-        while work:
-            v, e = work.pop()
-            if e == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on_stack[v] = True
-            if e < len(adj[v]):
-                work.append((v, e + 1))
-                w = adj[v][e]
-                if index[w] < 0:
-                    work.append((w, 0))
-                elif on_stack[w]:
-                    low[v] = min(low[v], index[w])
-                continue
-            if low[v] == index[v]:
-                while True:
-                    w = stack.pop()
-                    on_stack[w] = False
-                    comp[w] = ncomp
-                    if w == v:
-                        break
-                ncomp += 1
-            if work:
-                u = work[-1][0]
-                low[u] = min(low[u], low[v])
-    return comp
+    """Each context's strongly connected component (scipy's csgraph: no recursion, so the long
+    chains of contexts a corpus makes are no trouble)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+    n = len(edges)
+    src = np.repeat(np.arange(n), [len(e) for e in edges])
+    dst = np.concatenate(edges).astype(np.int64) if n else np.zeros(0, np.int64)
+    graph = sparse.csr_matrix((np.ones(src.size), (src, dst)), shape=(n, n))
+    return connected_components(graph, connection="strong")[1].tolist()
 
 
 def _spaced(model: NgramModel) -> list[bool]:
