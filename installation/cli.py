@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import importlib
+import logging
 import os
 import sys
+import threading
 
 # OpenCV's and FFmpeg's own warnings ("[mjpeg @ 0x...] overread 8") say nothing a person can act
 # on beside our one line about the clip; they are shown only when asked for by setting these.
@@ -57,5 +59,28 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The console script: :func:`main`, then an exit that native threads cannot abort.
+
+    A daemon thread still inside native code when the process exits (an analysis in the HiGHS
+    solver that the gallery's shutdown did not wait for) makes the C++ runtime's exit handlers
+    call ``std::terminate``: the process dies of SIGABRT after it has finished its work, and a
+    service manager or a test sees a crash. Everything this program writes is closed by then
+    (clips through ``with`` blocks, logs flushed below), so where such threads remain the
+    process leaves with ``os._exit``, which skips those handlers."""
+    try:
+        rc = main()
+    except SystemExit as exc:  # argparse's --help and usage errors
+        rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+    if any(t is not threading.main_thread() and t.is_alive() for t in threading.enumerate()):
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

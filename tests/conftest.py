@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from helpers import ROOT
-from skipgate import pytest_sessionfinish, pytest_terminal_summary  # noqa: F401 (hooks)
+from skipgate import (pytest_sessionfinish, pytest_terminal_summary,  # noqa: F401 (hooks)
+                      pytest_unconfigure)
 
 
 @pytest.fixture(scope="session")

@@ -22,6 +22,7 @@ def _skipped(config: pytest.Config) -> list:
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     if in_ci() and exitstatus == pytest.ExitCode.OK and _skipped(session.config):
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+    _exit_status["code"] = int(session.exitstatus)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
@@ -34,3 +35,19 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
     for report in skipped:
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
         terminalreporter.write_line(f"  {report.nodeid}: {reason}")
+
+
+_exit_status = {"code": 0}
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Leave past daemon threads still inside native code, as the console script does
+    (installation.cli.run): a gallery test's analysis thread in the middle of a HiGHS solve at
+    interpreter exit aborts the whole run with SIGABRT after every test has passed."""
+    import sys
+    import threading
+    if any(t is not threading.main_thread() and t.is_alive() for t in threading.enumerate()):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status["code"])

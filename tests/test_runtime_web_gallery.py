@@ -176,6 +176,10 @@ def test_osc_next_changes_the_clip(running):
 def test_osc_jumps_arrive_at_the_send_target_as_the_picture_jumps(running, osc_target):
     jumps = wait_for(lambda: len(osc_target.of("/vt/jump")) >= 3 and osc_target.of("/vt/jump"),
                      60, what="three /vt/jump messages")
+    # a jump is sent as its frame is stepped, before that frame is drawn and recorded here:
+    # two more recorded frames and every jump received above is in the list
+    seen = len(running.frames)
+    wait_for(lambda: len(running.frames) >= seen + 2, 30, what="two more frames drawn")
     played = list(running.frames)
     steps = {(a[1][0], b[1][0]) for a, b in zip(played, played[1:])
              if a[0] == b[0] and a[1] and b[1]}
