@@ -17,12 +17,14 @@ import cv2
 import moderngl
 import numpy as np
 
+from .blend import BlendPass, EdgeBlend
 from .blit import Blit
 from .context import GLContext, check_gl
+from .errors import RenderInputError
 from .morph_flow import FlowCache
 from .gl_owner import GLOwner
 from .frame_cache import FrameCache, FrameKey, FrameProvider
-from .geometry import place
+from .geometry import Placement, place
 from .programs import build_program, set_uniforms
 from .mask_tiles import prepare_masks
 
@@ -75,6 +77,24 @@ class RegionLayer:
         return (_MORPH if self.transition == "morph" else _CROSSFADE), self.a, self.b
 
 
+def _viewport(viewport, canvas: tuple[int, int]) -> tuple[int, int, int, int]:
+    """``viewport`` checked to lie inside ``canvas``; None is the whole canvas."""
+    if viewport is None:
+        return (0, 0, *canvas)
+    x, y, w, h = (int(v) for v in viewport)
+    if w <= 0 or h <= 0 or x < 0 or y < 0 or x + w > canvas[0] or y + h > canvas[1]:
+        raise RenderInputError(f"viewport {(x, y, w, h)} does not lie inside the "
+                               f"{canvas[0]}x{canvas[1]} canvas; give x, y >= 0 and x + w, "
+                               "y + h within it")
+    return x, y, w, h
+
+
+def _shifted(placement: Placement, viewport: tuple[int, int, int, int]) -> Placement:
+    """The canvas placement seen from the viewport's origin (GL clips what lies outside)."""
+    x, y, w, h = placement.viewport
+    return Placement((x - viewport[0], y - viewport[1], w, h), placement.uv)
+
+
 def _no_provider(clip_id: str, index: int) -> np.ndarray:
     raise KeyError(f"frame ({clip_id!r}, {index}) is not in the frame cache and the renderer "
                    "has no frame_provider")
@@ -89,19 +109,29 @@ class Renderer(GLOwner):
     context's size. Until :meth:`set_regions` is called there is one region covering everything.
     ``shader`` names the pass-1 fragment shader in render/shaders (the benchmark swaps in its
     floor); ``flow_*`` tune the morph's DIS flow (see :class:`~render.morph_flow.FlowCache`).
+
+    One picture over several projectors: ``output_size`` is then the whole canvas the source is
+    fitted into, and ``viewport`` (x, y, w, h, from the canvas's top left) the part of it this
+    renderer draws, read and presents: its output is w x h. ``blend``
+    (:class:`~render.blend.EdgeBlend`) ramps the output's edge bands for projectors that
+    overlap (:mod:`render.blend`).
     """
 
     def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
                  output_size: tuple[int, int] | None = None, fit: str = "letterbox",
                  frame_provider: FrameProvider | None = None, cache_bytes: int = 512 << 20,
                  flow_downscale: int = 2, flow_preset: str = "medium", flow_capacity: int = 8,
-                 shader: str = "composite.frag.glsl"):
+                 shader: str = "composite.frag.glsl",
+                 viewport: tuple[int, int, int, int] | None = None,
+                 blend: EdgeBlend | None = None):
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.source_size = (int(source_size[0]), int(source_size[1]))
         if output_size is None and not hasattr(context, "size"):
             raise ValueError("output_size is needed with a bare moderngl context")
-        self.output_size = tuple(int(v) for v in (output_size or context.size))
-        self.placement = place(self.source_size, self.output_size, fit)
+        self.canvas_size = tuple(int(v) for v in (output_size or context.size))
+        self.viewport = _viewport(viewport, self.canvas_size)
+        self.output_size = self.viewport[2:]
+        self.placement = _shifted(place(self.source_size, self.canvas_size, fit), self.viewport)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 4), np.uint8)
         self.provider = frame_provider or _no_provider
         GLOwner.__init__(self)
@@ -116,7 +146,11 @@ class Renderer(GLOwner):
                     u_frames=0, u_masks=1, u_flow=2, u_size=self.source_size))
                 for mode in (_CUT, _CROSSFADE, _MORPH) for opaque in (False, True)}
             self.output_texture, self._output_fbo = self._target(self.output_size)
-            if self.placement.viewport == (0, 0, *self.source_size):  # same size: no pass 2
+            self._edge = (self._own(BlendPass(self.ctx, blend, self.output_size))
+                          if blend is not None and blend.active else None)
+            # same size: no pass 2 (unless the blend would darken what source_texture shows)
+            if (self.placement.viewport == (0, 0, *self.source_size)
+                    and self.output_size == self.source_size and self._edge is None):
                 self._source, self._source_fbo = self.output_texture, self._output_fbo
             else:
                 self._source, self._source_fbo = self._target(self.source_size)
@@ -201,6 +235,8 @@ class Renderer(GLOwner):
         self.ctx.disable(moderngl.BLEND)
         if self._source is not self.output_texture:
             self._blit.draw(self._source, self._output_fbo, self.placement)
+        if self._edge is not None:
+            self._edge.apply(self._output_fbo)
 
     def read(self) -> np.ndarray:
         """The last drawn output as BGR uint8 (H, W, 3), top row first."""
