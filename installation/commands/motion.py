@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 
 import numpy as np
@@ -14,7 +13,7 @@ from installation.errors import UserError
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
-from installation.motion.synthesis import (Path, Steering, Walker, fit_path, output_motion,
+from installation.motion.synthesis import (Path, StickDriver, Walker, fit_path, output_motion,
                                            random_walk, steer_walk)
 from installation.offline.synth import write_json
 
@@ -58,15 +57,6 @@ def read_path(path: str) -> Path:
     return Path(points)
 
 
-def stick_direction(steering) -> tuple[float, float] | None:
-    """The stick (x right, y down) as a unit (right, forward), or None at rest."""
-    v = steering.vector
-    if v is None:
-        return None
-    n = math.hypot(*v)
-    return (v[0] / n, -v[1] / n)
-
-
 def stick_reader(spec: str, fps: float):
     """Output frame t reads the controller at t / fps (offline, as synth does)."""
     from installation.controllers import SteeringMapper, open_controller
@@ -76,7 +66,7 @@ def stick_reader(spec: str, fps: float):
 
     def stick(t: int):
         now[0] = t / fps
-        return stick_direction(mapper.update(ctl.poll()))
+        return mapper.update(ctl.poll()).heading
     return ctl, stick
 
 
@@ -105,7 +95,7 @@ def run_motion(args: argparse.Namespace) -> int:
     path = read_path(args.path) if args.path else None
     if args.play:
         from installation.commands.motion_play import play_live
-        play_live(walker, args.frames, Steering(walker, horizon, commit, rng), args.controller,
+        play_live(walker, args.frames, StickDriver(walker, horizon, commit, rng), args.controller,
                   fps, fullscreen=args.fullscreen, monitor=args.monitor)
     elif path is not None:
         fit_path(walker, path, args.frames, horizon, commit)

@@ -2,7 +2,7 @@
 
 The walk is searched ahead of the picture in a thread: a steered commit is a branch-and-bound
 search that can take longer than a frame, and the window must not stall on it. The thread
-keeps at most one commit of poses ready (:class:`~installation.motion.synthesis.Steering`
+keeps at most one commit of poses ready (:class:`~installation.motion.synthesis.StickDriver`
 plays at least ``commit`` frames per step), so the stick acts on what is shown about half a
 second later, and reads the controller just before each search, as the offline ``steer_walk``
 does at the same output frames. The window shows the ready poses at the take's frame rate;
@@ -19,19 +19,18 @@ import numpy as np
 
 from installation.errors import UserError
 from installation.motion.bvh import forward_kinematics
-from installation.motion.synthesis import Steering, Walker
+from installation.motion.synthesis import StickDriver, Walker
 
 _END = None
 
 
-def play_live(walker: Walker, frames: int, steering: Steering, controller: str | None,
+def play_live(walker: Walker, frames: int, driver: StickDriver, controller: str | None,
               fps: float, *, fullscreen: bool = False, monitor: int | str | None = None,
               size: tuple[int, int] = (960, 540)) -> int:
     """Show up to ``frames`` output frames in a window; returns how many were shown. The
     walker's output is cut to what was shown, so ``--sequence-out`` and ``--bvh-out`` say
     what the visitor saw."""
     import render
-    from installation.commands.motion import stick_direction
     from installation.controllers import SteeringMapper, open_controller
     from render.skeleton import SkeletonRenderer
 
@@ -45,7 +44,7 @@ def play_live(walker: Walker, frames: int, steering: Steering, controller: str |
     every = np.concatenate(takes.positions)
     ground = float(every[..., 1].min())
     height = float(np.ptp(every[..., 1], axis=1).max()) or 1.0
-    ready: queue.Queue = queue.Queue(maxsize=max(1, steering.commit))
+    ready: queue.Queue = queue.Queue(maxsize=max(1, driver.commit))
     stop = threading.Event()
     failure: list[BaseException] = []
 
@@ -62,7 +61,7 @@ def play_live(walker: Walker, frames: int, steering: Steering, controller: str |
         mapper, done = SteeringMapper(), 0
         try:
             while done < frames:
-                if not steering.step(stick_direction(mapper.update(ctl.poll()))):
+                if not driver.step(mapper.update(ctl.poll()).heading):
                     break  # a dead end of the graph: nothing more to play
                 out = walker.out
                 new = min(len(out.frames), frames)

@@ -45,6 +45,15 @@ class Steering:
     def neutral(cls, mode: str = "direction") -> "Steering":
         return cls(mode=mode)
 
+    @property
+    def heading(self) -> tuple[float, float] | None:
+        """The stick as a unit (right, forward) for a walker on the ground, or None at rest:
+        screen y points down, so pushing the stick up is forward."""
+        if self.vector is None:
+            return None
+        n = math.hypot(*self.vector)
+        return (self.vector[0] / n, -self.vector[1] / n)
+
 
 def _names(value: Any) -> tuple[str, ...]:
     if value is None:

@@ -324,7 +324,7 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
     walker.out.truncate(min(frames, walker.out.frames_within(path.length)))
 
 
-class Steering:
+class StickDriver:
     """Live steering, one commit at a time: before each commit the stick ((right, forward),
     or None at rest) turns the character: its angle off forward, taken clockwise seen from
     above (to the character's right, +y up), turns the current heading, and a straight path
@@ -361,9 +361,9 @@ class Steering:
 
 def steer_walk(walker: Walker, frames: int, stick: Callable[[int], tuple | None],
                horizon: int, commit: int, rng: np.random.Generator) -> None:
-    """Offline steering: ``stick(output frame)`` is read before each :class:`Steering` step."""
-    steering = Steering(walker, horizon, commit, rng)
-    while len(walker.out.frames) < frames and steering.step(stick(len(walker.out.frames))):
+    """Offline steering: ``stick(output frame)`` is read before each :class:`StickDriver` step."""
+    driver = StickDriver(walker, horizon, commit, rng)
+    while len(walker.out.frames) < frames and driver.step(stick(len(walker.out.frames))):
         pass
     del walker.out.frames[frames:], walker.out.trans[frames:], walker.out.rot[frames:]
 
