@@ -71,6 +71,7 @@ class OscInput(Part):
         self._last = -1e9
         self._tokens, self._filled = float(BURST), clock()
         self._said: dict[str, float] = {}  # kind of bad packet -> when it was last logged
+        self._said_refused: dict[str, float] = {}  # refused action and why -> when logged
         try:
             family = socket.AF_INET6 if ":" in host else socket.AF_INET
             self.sock = socket.socket(family, socket.SOCK_DGRAM)
@@ -199,8 +200,21 @@ class OscInput(Part):
     def _action(self, action: str, args: list, **kwargs: object) -> bool:
         if args:
             return False
-        self.board.controls.submit(action, **kwargs).add_done_callback(_log_refusal)
+        future = self.board.controls.submit(action, **kwargs)
+        future.add_done_callback(lambda done: self._refused(action, done))
         return True
+
+    def _refused(self, action: str, future) -> None:
+        """Say why the loop refused an action (no other clip is ready, a recording runs): one
+        line per action and reason at most every :data:`SAY_EVERY` seconds, so a sender
+        repeating a refused ``/vt/next`` cannot flood the log (the loop's thread calls this)."""
+        exc = future.exception()
+        if exc is None:
+            return
+        key, now = f"{action}: {exc}", time.monotonic()
+        if now - self._said_refused.get(key, -SAY_EVERY) >= SAY_EVERY:
+            self._said_refused[key] = now
+            log.info("OSC /vt/%s refused: %s", action, exc, extra={"part": self.name})
 
     def _on_next(self, args: list) -> bool:
         return self._action("next", args)
@@ -224,12 +238,6 @@ class OscInput(Part):
             return Steering("range", (-1.0 + (2 * k + 1) / self.zones, 0.0), self._trigger,
                             steering.events)
         return Steering(steering.mode, stick, self._trigger, steering.events)
-
-
-def _log_refusal(future) -> None:
-    exc = future.exception()
-    if exc is not None:
-        log.info("OSC action refused: %s", exc)
 
 
 class OscOutput:

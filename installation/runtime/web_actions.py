@@ -29,6 +29,8 @@ log = logging.getLogger(__name__)
 PREVIEW_FPS = 5.0  # output frames handed to the board a second, while somebody watches
 QUEUE_SIZE = 64  # actions waiting for the loop; one tick drains them all
 PINS_FILE = ".pinned.json"  # in the store; hidden, so the library never takes it for a clip
+NO_OTHER_CLIP = ("no other clip is ready yet; the library's next clip is still being prepared "
+                 "(or there is none): ask again once the page lists another as ready")
 
 
 class ActionError(Exception):
@@ -198,11 +200,15 @@ class GalleryActions:
         return {"clip": show.clip_id if show else None}
 
     def do_next(self, now: float) -> dict:
+        """Another clip, whatever put this one on screen; 409 where none is ready (the only
+        prepared clip is playing, or the library's clips are still being prepared), never an
+        answer of "done" for a picture that did not change."""
         self._open()
-        if not self.gallery.parts.catalog.ready():
-            raise ActionError(409, "no library clip is prepared yet; wait for the analysis")
-        show = self.gallery.show  # next means another clip, whatever put this one on screen
-        self.gallery._next_attract(now, avoid=show.clip_id if show else None)
+        g = self.gallery
+        before = g.show
+        g._next_attract(now, avoid=before.clip_id if before else None)
+        if g.show is before:
+            raise ActionError(409, NO_OTHER_CLIP)
         return self._on_screen()
 
     def do_play(self, now: float, name: object) -> dict:
