@@ -100,7 +100,8 @@ def assemble(gallery: Gallery, stack: ExitStack) -> GalleryParts:
         monitor=cfg.display.monitor, size=tuple(cfg.display.size)))
     renderer = stack.enter_context(render.Renderer(
         context, source_size=size, output_size=tuple(cfg.display.size), fit=cfg.display.fit,
-        frame_provider=gallery.frame_for, cache_bytes=cache_bytes(cfg, size)))
+        frame_provider=gallery.frame_for, cache_bytes=cache_bytes(cfg, size),
+        blend=cfg.display.blend and cfg.display.blend.edge_blend()))
     portrait = stack.enter_context(PortraitDisplay(
         context, renderer, gallery.stores, fps, enabled=cfg.display.portrait,
         fit=cfg.display.fit))

@@ -22,6 +22,8 @@ from installation.controllers.mapping import ControlMapping
 from installation.regions.region import MAX_FEATHER_PX
 from installation.runtime.config.hours import ScheduleSection
 from installation.runtime.config.network import OscSection, StatusSection
+from installation.runtime.config.show_control import (BlendSection, OutputName,
+                                                      blend_problem, main_output)
 from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
                                                 show_value, toml_value)
 from installation.texture.analysis import TextureParams
@@ -113,6 +115,45 @@ class DisplaySection(Section):
     # a clip recorded with depth plays as the 3D video portrait (a surface the stick looks
     # around); clips without depth play flat either way. Off: every clip flat
     portrait: bool = False
+    # show control: the main output and the ones beside it (["window", "ndi"]); given, it sets
+    # output. ndi_name: the NDI source's name on the LAN. blend: the soft edges
+    outputs: list[OutputName] | None = None
+    ndi_name: str = "video-texture"
+    blend: BlendSection | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _outputs(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("outputs"), list):
+            main, problem = main_output(data["outputs"])
+            if problem:
+                raise keyed_error("outputs", problem)
+            if "output" in data and data["output"] != main:
+                raise keyed_error("outputs", f"says {main} where output = "
+                                  f"{toml_value(data['output'])}; give one of the two")
+            data = {**data, "output": main}
+        return data
+
+    @field_validator("ndi_name")
+    @classmethod
+    def _ndi_name(cls, value: str) -> str:
+        if not value.strip() or len(value) > 100 or not value.isprintable():
+            raise ValueError(f"must be 1 to 100 printable characters, not {toml_value(value)}; "
+                             "write e.g. ndi_name = \"video-texture\"")
+        return value
+
+    @property
+    def ndi(self) -> bool:
+        """Whether the picture also goes out as an NDI source."""
+        return "ndi" in (self.outputs or ())
+
+    @model_validator(mode="after")
+    def _blend_fits(self) -> "DisplaySection":
+        problem = blend_problem(self.blend, self.size)
+        if problem:
+            where = f" (display.size {self.size[0]}x{self.size[1]})" if "viewport" in problem else ""
+            raise keyed_error("blend", problem + where)
+        return self
 
     @field_validator("monitor", mode="before")
     @classmethod
