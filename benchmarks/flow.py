@@ -31,9 +31,9 @@ import numpy as np  # noqa: E402
 
 import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
 import render  # noqa: E402
+from installation.flow.phases import source_picture  # noqa: E402
 from installation.flow.plan import prepare  # noqa: E402
 from installation.flow.playback import FlowRegion  # noqa: E402
-from installation.flow.phases import source_picture  # noqa: E402
 from render.flow_advect import FlowAdvect  # noqa: E402
 
 SIZE = (1920, 1080)

@@ -33,7 +33,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from analyze import DIMS, best_of, synthetic_features  # noqa: E402
-
 from installation.texture.analysis import TextureParams  # noqa: E402
 from installation.texture.incremental import MAX_BATCH, IncrementalAnalyzer  # noqa: E402
 

@@ -20,10 +20,10 @@ from walker import walker  # noqa: E402
 from installation.commands.motion import path_rms  # noqa: E402
 from installation.motion.blend import Takes  # noqa: E402
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh  # noqa: E402
-from installation.motion.window_distance import (distance_matrix,  # noqa: E402
-                                                distance_matrix_direct)
 from installation.motion.graph import build_graph  # noqa: E402
-from installation.motion.synthesis import Path as GroundPath, Walker, fit_path  # noqa: E402
+from installation.motion.synthesis import Path as GroundPath  # noqa: E402
+from installation.motion.synthesis import Walker, fit_path
+from installation.motion.window_distance import distance_matrix, distance_matrix_direct  # noqa: E402
 
 
 def main() -> None:

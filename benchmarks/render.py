@@ -22,7 +22,6 @@ from pathlib import Path
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 import cv2  # noqa: E402
-import moderngl  # noqa: E402
 import numpy as np  # noqa: E402
 
 import render  # noqa: E402

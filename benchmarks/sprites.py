@@ -28,8 +28,8 @@ sys.path.insert(1, str(ROOT / "fixtures"))
 
 import sprite_clip  # noqa: E402
 import sprite_runs  # noqa: E402
-from installation.sprites.extract import extract_sprites  # noqa: E402
 from installation.sprites.background_matte import BackgroundMatte  # noqa: E402
+from installation.sprites.extract import extract_sprites  # noqa: E402
 from installation.sprites.model import analyze_sprite  # noqa: E402
 from installation.sprites.pilot import Pilot  # noqa: E402
 from installation.sprites.pond import Pond  # noqa: E402
@@ -112,7 +112,7 @@ def render_rows(model, rows: list, single: float, frames: int = 60) -> None:
 
 
 def playback_rows(quick: bool) -> None:
-    from installation.sprites.measures import play_figures, step_disagreement, steering_figures
+    from installation.sprites.measures import play_figures, steering_figures, step_disagreement
     pictures, masks, _ = sprite_clip.make_sprite_clip(sprite_clip.SMALL)
     clip = extract_sprites(np.array(pictures), masks, 30.0)
     model = analyze_sprite(clip, TextureParams(feature_width=FEATURE_WIDTH))

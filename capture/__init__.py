@@ -10,9 +10,17 @@ recorded with depth keeps it in ``CLIP/depth/`` (:mod:`capture.depth_frames`).
 """
 from capture.clip_file import ClipError, LoadedClip, load_clip
 from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
-from capture.errors import (BackendNotInstalled, CaptureError, DeviceLost, DeviceUnavailable,
-                            DiskFull, EndOfStream, SourceNotFound, SourceStalled,
-                            UnknownBackend)
+from capture.errors import (
+                            BackendNotInstalled,
+                            CaptureError,
+                            DeviceLost,
+                            DeviceUnavailable,
+                            DiskFull,
+                            EndOfStream,
+                            SourceNotFound,
+                            SourceStalled,
+                            UnknownBackend,
+)
 from capture.frame import Frame
 from capture.library import ClipInfo, ClipLibrary, default_store
 from capture.recorder import Recorder

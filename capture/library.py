@@ -23,7 +23,8 @@ from dataclasses import dataclass, replace
 
 from capture.avi import check as check_avi
 from capture.clip_file import ClipError
-from capture.depth_frames import UNITS as DEPTH_UNITS, depth_count
+from capture.depth_frames import UNITS as DEPTH_UNITS
+from capture.depth_frames import depth_count
 from capture.durable import fsync_dir, tree_bytes
 from capture.partial import META, PREFIX, VIDEO, drop_leftovers, is_locked, recover
 

@@ -42,7 +42,6 @@ from capture.errors import DeviceLost, EndOfStream, SourceNotFound, SourceStalle
 from capture.feed import LiveFeed
 from capture.source import Source, SourceProperties
 
-
 COLOUR, DEPTH = "colour", "depth"  # the names of the paired streams in a Sync MessageGroup
 
 

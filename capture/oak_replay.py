@@ -27,8 +27,15 @@ import cv2
 from capture.clip_file import ClipError, sane_fps
 from capture.depth_frames import depth_count, read_depth
 from capture.errors import EndOfStream, SourceNotFound
-from capture.oak import _PipelineConnection, _PipelineSource, check_depth_size, dai, first_frame, \
-    frame_size, pair
+from capture.oak import (
+    _PipelineConnection,
+    _PipelineSource,
+    check_depth_size,
+    dai,
+    first_frame,
+    frame_size,
+    pair,
+)
 from capture.replay import replay_problem, replayed_files
 from capture.source import SourceProperties
 

@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import errno
 import queue
-from concurrent.futures import ThreadPoolExecutor
 import shutil
 import threading
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime
 
 import cv2

@@ -12,8 +12,8 @@ import threading
 os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
 
-from installation.commands import HelpFormatter, OneLineParser  # noqa: E402 (after the env)
 from capture.errors import CaptureError  # noqa: E402
+from installation.commands import HelpFormatter, OneLineParser  # noqa: E402 (after the env)
 from installation.errors import InstallationError  # noqa: E402
 from render.errors import RenderError  # noqa: E402
 

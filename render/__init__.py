@@ -35,9 +35,9 @@ A process uses either a headless context or windows at a time: release the headl
 """
 from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
 from .errors import RenderError, RenderInputError
-from .morph_flow import FlowCache, dense_flow
 from .frame_cache import FrameCache
 from .geometry import Placement, place
+from .morph_flow import FlowCache, dense_flow
 from .outputs import Output, OutputError, PngOutput, VideoFileOutput, WindowOutput
 from .pacing import FramePacer
 from .renderer import TRANSITIONS, RegionLayer, Renderer

@@ -21,12 +21,12 @@ from .blend import BlendPass, EdgeBlend
 from .blit import Blit
 from .context import GLContext, check_gl
 from .errors import RenderInputError
-from .morph_flow import FlowCache
-from .gl_owner import GLOwner
 from .frame_cache import FrameCache, FrameKey, FrameProvider
 from .geometry import Placement, place
-from .programs import build_program, set_uniforms
+from .gl_owner import GLOwner
 from .mask_tiles import prepare_masks
+from .morph_flow import FlowCache
+from .programs import build_program, set_uniforms
 
 TRANSITIONS = ("cut", "crossfade", "morph")
 _CUT, _CROSSFADE, _MORPH = 0, 1, 2  # the MODE each pass-1 program is compiled with

@@ -12,8 +12,8 @@ find the figure by colour. :meth:`read` gives BGR uint8, top row first, for the 
 """
 from __future__ import annotations
 
-import numpy as np
 import moderngl
+import numpy as np
 
 from .blit import Blit
 from .context import GLContext, check_gl

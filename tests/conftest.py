@@ -12,8 +12,7 @@ from pathlib import Path
 import pytest
 
 from helpers import ROOT
-from skipgate import (pytest_sessionfinish, pytest_terminal_summary,  # noqa: F401 (hooks)
-                      pytest_unconfigure)
+from skipgate import pytest_sessionfinish, pytest_terminal_summary, pytest_unconfigure  # noqa: F401 (hooks)
 
 
 @pytest.fixture(scope="session")

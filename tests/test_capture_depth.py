@@ -16,14 +16,13 @@ import time
 import numpy as np
 import pytest
 
-from capture import ClipError, ClipLibrary, DiskFull, Frame, Recorder, open_source
-from capture import depth_frames
+from capture import ClipError, ClipLibrary, DiskFull, Frame, Recorder, depth_frames, open_source
 from capture.avi import AviWriter
 from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
 from capture.partial import PartialClip
 from helpers import ROOT
-from test_capture_support import H, W, close_to, frame_image
 from test_capture_recovery import decoded, disk  # noqa: F401 (the fixture)
+from test_capture_support import H, W, close_to, frame_image
 
 
 def depth_image(i: int) -> np.ndarray:

@@ -15,7 +15,7 @@ import pytest
 from capture import ClipError, ClipLibrary, Recorder, SourceNotFound, open_source
 from capture.depth_frames import frame_path, read_depth
 from helpers import ROOT
-from test_capture_depth import depth_frame, depth_image, record
+from test_capture_depth import depth_image, record
 from test_capture_sources import best_match, lose_device, read_frames, replay_recording_connections
 from test_capture_support import H, W, frame_image
 
@@ -184,8 +184,9 @@ def test_the_camera_part_records_the_depth_its_source_delivers(deep_clip, tmp_pa
 
 def test_the_depth_fixture_is_a_library_clip_with_its_truth(tmp_path):
     sys.path.insert(0, str(ROOT / "fixtures"))
-    from depth_clip import SUBJECT_MM, WALL_MM, generate_depth_clip
     import cv2
+
+    from depth_clip import SUBJECT_MM, WALL_MM, generate_depth_clip
     folder = generate_depth_clip(tmp_path, frames=12)
     [clip] = ClipLibrary(tmp_path).clips()
     assert clip.name == "portrait" and clip.depth_frames == clip.frames == 12

@@ -7,9 +7,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from capture import (BackendNotInstalled, ClipError, DeviceLost, EndOfStream, SourceNotFound,
-                     SourceStalled, UnknownBackend, open_source, parse_spec,
-                     register_backend)
+from capture import (
+    BackendNotInstalled,
+    ClipError,
+    DeviceLost,
+    EndOfStream,
+    SourceNotFound,
+    UnknownBackend,
+    open_source,
+    parse_spec,
+    register_backend,
+)
 from fake_clock import FakeClock
 from test_capture_support import best_match, close_to, write_clip
 

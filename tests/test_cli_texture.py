@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_cli, real_clip
+from helpers import ROOT, real_clip, run_cli
 
 
 @pytest.mark.parametrize("name", ["tree.avi", "box.mp4"])

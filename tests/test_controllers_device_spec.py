@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from installation.controllers.device_spec import (ControllerSpec, ControllerSpecError,
-                                                  controller_problem, parse_controller_spec)
+from installation.controllers.device_spec import (
+    ControllerSpec,
+    ControllerSpecError,
+    controller_problem,
+    parse_controller_spec,
+)
 
 
 def test_the_command_line_form():

@@ -6,8 +6,14 @@ from types import MappingProxyType
 
 import pytest
 
-from installation.controllers import (ControlMapping, ControlState, ManualClock, Steering,
-                                      SteeringMapper, open_controller)
+from installation.controllers import (
+    ControlMapping,
+    ControlState,
+    ManualClock,
+    Steering,
+    SteeringMapper,
+    open_controller,
+)
 
 BUTTONS = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_buttons_trigger.jsonl"
 

@@ -12,11 +12,11 @@ import pytest
 import render
 from helpers import ROOT
 from installation.flow import measure
-from installation.flow.lines import parse_lines
 from installation.flow.field import extend_field
+from installation.flow.lines import parse_lines
+from installation.flow.phases import PhaseClock, make_plan
 from installation.flow.plan import PreparedFlow, prepare
 from installation.flow.playback import FlowControl, FlowRegion, render_frames
-from installation.flow.phases import PhaseClock, make_plan
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 import flow_clip  # noqa: E402  (fixtures/flow_clip.py)

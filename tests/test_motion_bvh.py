@@ -9,8 +9,13 @@ import pytest
 
 from helpers import ROOT
 from installation.motion.bvh import BvhError, format_bvh, joint_positions, parse_bvh, read_bvh
-from installation.motion.rotations import (euler_to_matrix, matrix_to_euler, matrix_to_quat,
-                                           quat_to_matrix, slerp_matrices)
+from installation.motion.rotations import (
+    euler_to_matrix,
+    matrix_to_euler,
+    matrix_to_quat,
+    quat_to_matrix,
+    slerp_matrices,
+)
 
 MOCAP = ROOT / "fixtures" / "mocap"
 sys.path.insert(0, str(MOCAP))

@@ -16,8 +16,12 @@ from installation.motion.blend import Takes
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh
 from installation.motion.graph import build_graph
 from installation.motion.synthesis import Path, Walker, fit_path, output_motion, random_walk
-from installation.motion.window_distance import (align, apply_ground, distance_matrix,
-                                                distance_matrix_direct)
+from installation.motion.window_distance import (
+    align,
+    apply_ground,
+    distance_matrix,
+    distance_matrix_direct,
+)
 
 MOCAP = ROOT / "fixtures" / "mocap"
 sys.path.insert(0, str(MOCAP))

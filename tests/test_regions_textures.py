@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from capture import load_clip
+from helpers import run_cli
 from installation.regions.detect import find_regions
 from installation.regions.mask_files import regions_from_config
 from installation.regions.textures import analyze_regions
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
-from helpers import run_cli
 
 
 @pytest.fixture(scope="module")

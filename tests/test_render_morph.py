@@ -6,7 +6,6 @@ morph warps each frame's (a, b) along it.
 """
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from installation.runtime.layers import layer_for

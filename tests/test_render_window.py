@@ -8,6 +8,7 @@ import render
 from render import RegionLayer, Renderer, WindowOutput
 from render_helpers import assert_images_close, smooth_noise
 
+
 def read_screen(context) -> np.ndarray:
     """The window's back buffer as BGR, top row first."""
     screen = context.screen()

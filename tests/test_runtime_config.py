@@ -2,18 +2,17 @@
 from __future__ import annotations
 
 import os
-import sys
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from installation.controllers.mapping import ControlMapping
 from installation.runtime.checks import check_devices
-from installation.runtime.config import (ConfigError, default_config, load_config,
-                                         parse_config)
+from installation.runtime.config import ConfigError, default_config, load_config, parse_config
 from installation.texture.analysis import TextureParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,9 +136,10 @@ def test_range_targets_are_checked():
         "[controller]\nranges = [{name = 'slow', start = 2.0, end = 1.0}]")
     assert "controller.range_count" in only_problem("[controller]\nrange_count = 0")
     config = parse_config("[controller]\nranges = [{name = 'a', start = 0, end = 1.5}]", "g")
+    import numpy as np
+
     from installation.runtime.gallery_parts import texture_settings
     from installation.texture.analysis import analyze_features
-    import numpy as np
     settings = texture_settings(config)
     assert settings.range_spans == ((0.0, 1.5),)
     rng = np.random.default_rng(0)

@@ -14,9 +14,9 @@ import pytest
 import installation.runtime.camera as camera_module
 from capture import ClipLibrary, Recorder, load_clip
 from capture.v4l2 import V4L2Source
+from helpers import run_cli
 from installation.controllers import open_controller
 from installation.runtime.gallery import Gallery
-from helpers import run_cli
 from runtime_helpers import Played, controller_recording, gallery_config
 
 # the faulty camera, the parts and the display all run on the wall clock

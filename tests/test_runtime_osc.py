@@ -12,13 +12,13 @@ import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import SimpleUDPClient
 
+from helpers import ROOT, run_cli
 from installation.controllers import Steering
 from installation.runtime import osc
 from installation.runtime.config import ConfigError, parse_config
 from installation.runtime.osc import OscInput, OscLink, OscOutput
 from installation.runtime.status import StatusBoard
 from installation.runtime.web_actions import QUEUE_SIZE
-from helpers import ROOT, run_cli
 from web_helpers import OscReceiver, wait_for
 
 

@@ -4,7 +4,6 @@ once in the log), the next good message is still handled, and the reader is a su
 the page shows it, a dead one is shown failed and restarted."""
 from __future__ import annotations
 
-import logging
 import socket
 import struct
 
@@ -122,8 +121,8 @@ def test_a_dead_reader_is_shown_failed_and_restarted_by_the_supervisor():
 
 
 def test_the_gallery_reports_the_osc_part(tmp_path, fixture_clips):
-    from runtime_helpers import gallery_config
     from installation.runtime.gallery import Gallery
+    from runtime_helpers import gallery_config
 
     config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
                             osc='listen = "127.0.0.1:0"')

@@ -12,8 +12,8 @@ from helpers import ROOT
 from installation.errors import UserError
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import analyze_sprite
-from installation.sprites.sprite_distance import aligned_features, transition_costs
 from installation.sprites.pilot import Pilot
+from installation.sprites.sprite_distance import aligned_features, transition_costs
 from installation.sprites.sprite_player import SpritePlayer
 from installation.sprites.steer import bend_at_walls
 from installation.sprites.tables import STILL_WEIGHT, SpriteTables

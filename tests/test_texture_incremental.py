@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from helpers import run_cli, real_clip
+from helpers import real_clip, run_cli
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
 from installation.texture.features import frame_features

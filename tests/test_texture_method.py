@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from capture import load_clip
 from installation.texture.analysis import TextureParams, analyze_features, with_penalty

@@ -4,19 +4,22 @@ played frames into the chosen part of the clip and keeps them there."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from capture import load_clip
+from helpers import ROOT, run_cli
 from installation.offline.synth import SynthOptions, synthesize_steered
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
-from installation.texture.steering import (SteeringTables, even_ranges, nearest_compass,
-                                          target_ranges)
+from installation.texture.steering import (
+    SteeringTables,
+    even_ranges,
+    nearest_compass,
+    target_ranges,
+)
 from installation.texture.velocity import frame_velocities
-from helpers import ROOT, run_cli
 
 RIGHT_LEFT = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 FPS = 30.0
@@ -128,6 +131,7 @@ def shuttle(period=64, cycles=7, seed=0):
     fixture's constant speed), bobbing a little, over a noisy textured ground; and the true
     direction of every frame."""
     import math
+
     import cv2
     rng = np.random.default_rng(seed)
     ground = cv2.resize(rng.normal(0, 1, (30, 80, 3)).astype(np.float32), (320, 120))

@@ -11,11 +11,11 @@ import os
 import sys
 import time
 
-from installation.commands import HelpFormatter, number, positive_seconds
 from capture import ClipLibrary, EndOfStream, Recorder, open_source
 from capture.discovery import list_devices
 from capture.library import check_name, default_store
 from capture.registry import parse_spec
+from installation.commands import HelpFormatter, number, positive_seconds
 from installation.errors import UserError
 
 

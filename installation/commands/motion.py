@@ -13,8 +13,15 @@ from installation.errors import UserError
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
-from installation.motion.synthesis import (Path, StickDriver, Walker, fit_path, output_motion,
-                                           random_walk, steer_walk)
+from installation.motion.synthesis import (
+    Path,
+    StickDriver,
+    Walker,
+    fit_path,
+    output_motion,
+    random_walk,
+    steer_walk,
+)
 from installation.offline.synth import write_json
 
 MAX_FRAMES = 1_000_000

@@ -7,9 +7,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from installation.errors import CannotWrite, UserError
 from installation.regions.region import Region
 from installation.texture.analysis import Analysis
-from installation.errors import CannotWrite, UserError
 
 PANEL = 420  # pixels per matrix panel
 MARGIN = 48

@@ -10,8 +10,9 @@ from dataclasses import replace
 
 from installation.commands import HelpFormatter, monitor_choice, positive_seconds, rng_seed
 from installation.commands.texture import DEFAULTS, add_texture_options, params_from
-from installation.texture.analysis import TextureParams
 from installation.errors import UserError
+from installation.texture.analysis import TextureParams
+
 
 def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> int:
     """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed);

@@ -7,14 +7,14 @@ import sys
 
 import numpy as np
 
+from installation.commands import HelpFormatter, number, rng_seed, setting
 from installation.commands.clip_analysis import load_and_analyze
 from installation.controllers.device_spec import parse_controller_spec
-from installation.commands import HelpFormatter, number, rng_seed, setting
+from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
 from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
-from installation.errors import UserError
 
 DEFAULTS = TextureParams()
 MAX_FRAMES = 1_000_000  # 9 hours at 30 fps: the whole sequence is held before it is written
@@ -238,8 +238,14 @@ def check_steer_region(steer, region_ids: list[int]) -> None:
 def run_synth(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from installation.offline.synth import (Steer, SynthOptions, region_document,
-                                            sequence_document, synthesize_any, write_json)
+    from installation.offline.synth import (
+        Steer,
+        SynthOptions,
+        region_document,
+        sequence_document,
+        synthesize_any,
+        write_json,
+    )
     options = SynthOptions(frames=args.frames, seed=args.seed, mode=args.mode,
                            crossfade=args.crossfade,
                            loop_range=parse_span(args.loop_range, "--loop-range", low=1)
@@ -283,8 +289,7 @@ def run_synth(args: argparse.Namespace) -> int:
     doc = sequence_document(seq, fps, mode=args.mode, seed=args.seed)
     region_steps, masks = [seq.steps], None
     if args.regions:
-        from installation.regions.textures import (analyze_regions, background_steps,
-                                                   region_masks)
+        from installation.regions.textures import analyze_regions, background_steps, region_masks
         regions = picked["regions"]
         textures = analyze_regions(frames, regions, params)
         seqs = [synthesize_any(frames, t.analysis, replace(options, seed=args.seed + t.region.id),

@@ -20,8 +20,8 @@ HID gamepads closely enough; the config may name other fields, and a list of nam
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping

@@ -9,6 +9,7 @@ holds a real share of the picture, so a few noisy near pixels never win over a v
 from __future__ import annotations
 
 import numpy as np
+
 from installation.errors import UserError
 
 MIN_MM, MAX_MM = 200, 20_000  # what the OAK's stereo reports at all

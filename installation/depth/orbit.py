@@ -8,6 +8,7 @@ views however fast they run, and a live one does not jump when a frame is late.
 from __future__ import annotations
 
 import math
+
 from installation.errors import UserError
 
 REACH_DEGREES = (25.0, 15.0)  # yaw, pitch at the stick's full travel

@@ -13,8 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.errors import UserError
-from installation.flow.field import (check_motion, extend_field, flow_scale, flow_summary,
-                                     median_field, moving_mask, reliable_cells, shrink_mask)
+from installation.flow.field import (
+    check_motion,
+    extend_field,
+    flow_scale,
+    flow_summary,
+    median_field,
+    moving_mask,
+    reliable_cells,
+    shrink_mask,
+)
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field
 from installation.flow.phases import FlowPlan, make_plan
 

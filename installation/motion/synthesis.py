@@ -24,10 +24,10 @@ from typing import Callable
 import numpy as np
 
 from installation.motion.blend import blend_window, ease
-from installation.motion.window_distance import apply_ground
-from installation.motion.graph import MotionGraph
 from installation.motion.bvh import Motion
+from installation.motion.graph import MotionGraph
 from installation.motion.rotations import axis_matrix, matrix_to_euler
+from installation.motion.window_distance import apply_ground
 from installation.texture.markov import sample_next
 
 

@@ -7,15 +7,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.controllers import ControlMapping, SteeringMapper, open_controller
-from installation.texture.analysis import Analysis
-from installation.texture.loops import best_loop, schedule
-from installation.texture.fades import jump_fades
-from installation.texture.player import (LoopPlayer, RandomPlayer, Sequence, SteeredPlayer,
-                                         synthesize)
-from installation.texture.steering import SteeringTables, even_ranges
-from installation.texture.velocity import frame_velocities
 from installation.errors import UserError
 from installation.files import write_file
+from installation.texture.analysis import Analysis
+from installation.texture.fades import jump_fades
+from installation.texture.loops import best_loop, schedule
+from installation.texture.player import (
+    LoopPlayer,
+    RandomPlayer,
+    Sequence,
+    SteeredPlayer,
+    synthesize,
+)
+from installation.texture.steering import SteeringTables, even_ranges
+from installation.texture.velocity import frame_velocities
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from installation.regions.region import MODES, Region
 from installation.errors import CannotWrite, UserError
+from installation.regions.region import MODES, Region
 
 MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
 MAX_POINTS = 10_000  # of one polygon

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.regions.region import Region
 from installation.texture.analysis import Analysis, Progress, TextureParams, analyze_features
 from installation.texture.features import frame_features
 from installation.texture.player import Sequence, Step
-from installation.errors import UserError
 
 BACKGROUNDS = ("still", "texture")
 

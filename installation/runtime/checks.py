@@ -14,8 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from capture.registry import source_problem
-from installation.controllers.device_spec import (ControllerSpecError, controller_problem,
-                                                  parse_controller_spec)
+from installation.controllers.device_spec import (
+    ControllerSpecError,
+    controller_problem,
+    parse_controller_spec,
+)
 from installation.runtime.config import GalleryConfig, toml_value
 
 

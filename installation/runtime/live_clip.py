@@ -28,8 +28,14 @@ from installation.regions.region import Region
 from installation.regions.textures import RegionTexture, still_frame
 from installation.runtime.frames import FileFrames, LiveFrames
 from installation.runtime.parts import Part
-from installation.runtime.prepare import (ANALYSIS_WIDTH, PreparedClip, TextureSettings,
-                                         analyze_small, prepare_flows, resize_mask)
+from installation.runtime.prepare import (
+    ANALYSIS_WIDTH,
+    PreparedClip,
+    TextureSettings,
+    analyze_small,
+    prepare_flows,
+    resize_mask,
+)
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis
 from installation.texture.features import frame_features

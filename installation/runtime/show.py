@@ -21,8 +21,8 @@ from installation.controllers import Steering
 from installation.regions.textures import RegionTexture, region_masks, still_frame
 from installation.runtime.layers import layer_for
 from installation.texture.analysis import Analysis
-from installation.texture.loops import best_loop, schedule
 from installation.texture.fades import jump_fades
+from installation.texture.loops import best_loop, schedule
 from installation.texture.player import LoopPlayer, RandomPlayer, SteeredPlayer, Step, Stepper
 from installation.texture.steering import SteeringTables
 

@@ -28,8 +28,8 @@ import time
 
 from aiohttp import web
 
-from installation.runtime.config import is_loopback, parse_listen, toml_value
 from installation.errors import UserError
+from installation.runtime.config import is_loopback, parse_listen, toml_value
 
 log = logging.getLogger(__name__)
 

@@ -18,10 +18,10 @@ from itertools import count
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.sprites.model import SpriteModel
 from installation.sprites.pilot import Pilot
 from installation.sprites.sprite_player import SpritePlayer, SpriteStep
-from installation.errors import UserError
 
 
 @dataclass

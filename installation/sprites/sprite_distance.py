@@ -17,9 +17,12 @@ import cv2
 import numpy as np
 
 from installation.sprites.extract import SpriteClip
-from installation.texture.distance import (apply_transition_rules, filter_dynamics,
-                                           pairwise_distances)
 from installation.texture.control import mean_cost
+from installation.texture.distance import (
+    apply_transition_rules,
+    filter_dynamics,
+    pairwise_distances,
+)
 from installation.texture.features import downsample_factor
 
 FEATURE_WIDTH = 32  # a sprite's window is a small part of a frame: this much is enough to match

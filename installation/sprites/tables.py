@@ -23,10 +23,10 @@ from typing import Callable
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.sprites.sprite_distance import SpriteCosts
 from installation.texture.future_cost import evaluate_policy, policy_iteration
 from installation.texture.steering import direction_penalty
-from installation.errors import UserError
 
 DEFAULT_DIRECTIONS = 16
 DIRECTION_WEIGHT = 6.0  # beta, in mean costs per (angle / pi)

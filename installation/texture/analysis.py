@@ -6,15 +6,20 @@ from typing import Callable
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.texture.distance import filter_dynamics, pairwise_distances, transition_cost
 from installation.texture.future_cost import DEFAULT_TOLERANCE, FutureCost, solve_future_cost
 from installation.texture.loops import CompoundLoop, PrimitiveLoop, compound_loops, primitive_loops
-from installation.texture.probabilities import (JumpOptions, TransitionGraph, choose_sigma,
-                                                dense_options, dense_probabilities)
+from installation.texture.probabilities import (
+    JumpOptions,
+    TransitionGraph,
+    choose_sigma,
+    dense_options,
+    dense_probabilities,
+)
 from installation.texture.rate import fit_sigma, jump_rate_per_frame
 from installation.texture.selection import Selection, fit_selection
 from installation.texture.settings import SETTINGS
-from installation.errors import UserError
 
 Progress = Callable[[str, int, int], None]  # (stage, done, total)
 

@@ -7,6 +7,7 @@ table is solved per control setting, so a change of control switches tables at o
 from __future__ import annotations
 
 import numpy as np
+
 from installation.errors import UserError
 
 

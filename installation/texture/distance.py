@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from installation.errors import UserError
 
+from installation.errors import UserError
 
 GRAM_BLOCK = 512  # rows per float64 block of the Gram product (a block of 9216 values: 38 MB)
 

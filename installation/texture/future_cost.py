@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+
 from installation.errors import UserError
 
 DEFAULT_TOLERANCE = 1e-7  # max relative change of m between two sweeps

@@ -28,9 +28,15 @@ from __future__ import annotations
 import numpy as np
 
 from installation.texture.analysis import TextureParams
-from installation.texture.distance import (GRAM_BLOCK, apply_transition_rules, centred,
-                                           distances_from_gram, filter_row_block,
-                                           squared_norms, valid_end)
+from installation.texture.distance import (
+    GRAM_BLOCK,
+    apply_transition_rules,
+    centred,
+    distances_from_gram,
+    filter_row_block,
+    squared_norms,
+    valid_end,
+)
 from installation.texture.loops import PrimitiveLoop
 from installation.texture.sparse import Candidates, neighbour_costs
 

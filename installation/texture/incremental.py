@@ -53,17 +53,28 @@ from typing import Callable
 
 import numpy as np
 
-from installation.texture.analysis import (NO_BACKWARD, Analysis, Progress, TextureParams,
-                                           backward_is_usable, check_clip_length,
-                                           choose_graph, clip_loops, transition_graph)
+from installation.errors import UserError
+from installation.texture.analysis import (
+    NO_BACKWARD,
+    Analysis,
+    Progress,
+    TextureParams,
+    backward_is_usable,
+    check_clip_length,
+    choose_graph,
+    clip_loops,
+    transition_graph,
+)
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.growing import GrowingCosts
 from installation.texture.loops import CompoundLoop, PrimitiveLoop
-from installation.texture.probabilities import (TransitionGraph, dense_probabilities,
-                                                sigma_from_mean)
-from installation.texture.sparse import (SparseTable, solve_sparse, sparse_initial_policy,
-                                         sparse_options)
-from installation.errors import UserError
+from installation.texture.probabilities import TransitionGraph, dense_probabilities, sigma_from_mean
+from installation.texture.sparse import (
+    SparseTable,
+    solve_sparse,
+    sparse_initial_policy,
+    sparse_options,
+)
 
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode

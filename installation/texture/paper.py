@@ -9,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from installation.texture.analysis import Analysis
-from installation.texture.probabilities import (TransitionGraph, choose_sigma, probabilities,
-                                                prune)
+from installation.texture.probabilities import TransitionGraph, choose_sigma, probabilities, prune
 from installation.texture.rate import fit_sigma
 
 

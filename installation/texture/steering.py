@@ -10,15 +10,14 @@ up front, so a change of control switches tables at once.
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import math
+from typing import Callable
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.texture.analysis import Analysis, control_sigma, with_penalty
 from installation.texture.control import mean_cost, range_penalty
-from installation.errors import UserError
 
 COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 STILL_ANGLE = math.pi / 2  # a frame that does not move counts as neither with nor against u

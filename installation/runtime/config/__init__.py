@@ -16,16 +16,22 @@ Modules, lowest first: :mod:`.values` (how values are written and shown, the bas
 (the rest and :class:`GalleryConfig`), :mod:`.load` (loading and the messages).
 """
 from installation.runtime.config.hours import DAYS, Hours, ScheduleSection, parse_days
-from installation.runtime.config.load import (ConfigError, default_config, load_config,
-                                              parse_config)
-from installation.runtime.config.network import (OscSection, StatusSection, is_loopback,
-                                                 parse_listen)
-from installation.runtime.config.sections import (AttractSection, CameraSection,
-                                                  ControllerSection, DisplaySection,
-                                                  GalleryConfig, LibrarySection, LoggingSection,
-                                                  RecordingSection, SpritesSection,
-                                                  SupervisionSection, TargetRange,
-                                                  TextureSection)
+from installation.runtime.config.load import ConfigError, default_config, load_config, parse_config
+from installation.runtime.config.network import OscSection, StatusSection, is_loopback, parse_listen
+from installation.runtime.config.sections import (
+                                              AttractSection,
+                                              CameraSection,
+                                              ControllerSection,
+                                              DisplaySection,
+                                              GalleryConfig,
+                                              LibrarySection,
+                                              LoggingSection,
+                                              RecordingSection,
+                                              SpritesSection,
+                                              SupervisionSection,
+                                              TargetRange,
+                                              TextureSection,
+)
 from installation.runtime.config.values import MAX_SIDE, FilePath, Section, toml_value
 
 __all__ = [

@@ -16,7 +16,6 @@ from pydantic import Field, field_validator, model_validator
 
 from installation.runtime.config.values import Section, keyed_error, show_value, toml_value
 
-
 DAYS = ("mon", "tue", "wed", "thu", "fri", "sat", "sun")
 
 

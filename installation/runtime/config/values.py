@@ -14,7 +14,6 @@ from typing import Annotated, Any
 from pydantic import AfterValidator, BaseModel, ConfigDict, Strict
 from pydantic_core import PydanticCustomError
 
-
 MAX_SIDE = 8192  # pixels of a picture side: 8K fits; more is a typo (and gigabytes of frame)
 
 FilePath = Annotated[Path, Strict(False), AfterValidator(lambda p: p.expanduser())]
