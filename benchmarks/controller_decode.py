@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from installation.controllers import (ManualClock, Normaliser, Recording,  # noqa: E402
-                                      ReportDescriptor, open_controller)
+                                      open_controller, parse_descriptor)
 
 FIXTURE = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 
@@ -38,7 +38,7 @@ def decode_time_per_report(recording: str | Path = FIXTURE, repeats: int = 7) ->
     """Median microseconds per report: {'decode': .., 'normalise': .., 'replay_poll': ..}."""
     rec = Recording.load(recording)
     reports = [r for _, r in rec.reports]
-    desc = ReportDescriptor.parse(rec.descriptor)
+    desc = parse_descriptor(rec.descriptor)
     norm = Normaliser(desc)
     out = {"decode": _per_report(desc.decode, reports, repeats),
            "normalise": _per_report(norm.feed, reports, repeats)}

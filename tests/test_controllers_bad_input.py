@@ -11,8 +11,8 @@ import pytest
 from helpers import ROOT, run_cli
 from installation.controllers import (ControllerInput, DeviceInfo, ManualClock, Recording,
                                       RecordingError, open_controller)
-from installation.controllers.descriptor import DescriptorError, ReportDescriptor
-from installation.controllers.parser import MAX_DESCRIPTOR_BYTES
+from installation.controllers.descriptor import DescriptorError
+from installation.controllers.parser import MAX_DESCRIPTOR_BYTES, parse_descriptor
 
 FIXTURES = ROOT / "fixtures" / "controllers"
 DS4 = bytes.fromhex((FIXTURES / "ds4_usb.rdesc").read_text())
@@ -27,33 +27,33 @@ BOMBS = {
 
 
 def test_real_descriptor_parses_within_the_bounds():
-    d = ReportDescriptor.parse(DS4)
+    d = parse_descriptor(DS4)
     assert d.input_reports[1].size == 64 and len(d.input_reports[1].fields) > 20
 
 
 @pytest.mark.parametrize("name", ["Report Count", "usage range", "Report Size"])
 def test_declared_billions_are_refused(name):
     with pytest.raises(DescriptorError, match=name):
-        ReportDescriptor.parse(bytes.fromhex(BOMBS[name]))
+        parse_descriptor(bytes.fromhex(BOMBS[name]))
 
 
 def test_a_report_longer_than_a_hid_report_is_refused():
     # 8 items of 12288 x 2 bits: each item is allowed, together they pass 16 KiB
     item = "7502" "960030" "0930" "8102"
     with pytest.raises(DescriptorError, match="longer than 16384 bytes"):
-        ReportDescriptor.parse(bytes.fromhex(GAMEPAD + item * 8 + "c0"))
+        parse_descriptor(bytes.fromhex(GAMEPAD + item * 8 + "c0"))
 
 
 def test_too_many_fields_in_all_are_refused():
     # 255 report ids of 12288 one-bit buttons each: every report is small, the sum is not
     items = "".join(f"85{rid:02x}7501960030" "0509190129ff" "8102" for rid in range(1, 256))
     with pytest.raises(DescriptorError, match="fields and usages in all"):
-        ReportDescriptor.parse(bytes.fromhex(GAMEPAD + items + "c0"))
+        parse_descriptor(bytes.fromhex(GAMEPAD + items + "c0"))
 
 
 def test_an_oversized_descriptor_is_refused():
     with pytest.raises(DescriptorError, match=f"at most {MAX_DESCRIPTOR_BYTES}"):
-        ReportDescriptor.parse(DS4 + b"\x00" * MAX_DESCRIPTOR_BYTES)
+        parse_descriptor(DS4 + b"\x00" * MAX_DESCRIPTOR_BYTES)
 
 
 class BombDevice:

@@ -10,7 +10,7 @@ import pytest
 from installation import cli
 from installation.commands import controllers as command
 from installation.controllers import (HidapiSource, ManualClock, RealTimeClock, Recording,
-                                      ReportDescriptor, ReportPlayer)
+                                      ReportPlayer, parse_descriptor)
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 
@@ -74,7 +74,7 @@ def test_record(monkeypatch, tmp_path, capsys):
     assert len(rec.reports) == len(expected) > 25
     assert [t for t, _ in rec.reports] == pytest.approx([t for t, _ in expected], abs=1e-6)
     assert [r for _, r in rec.reports] == [r for _, r in expected]
-    assert ReportDescriptor.parse(rec.descriptor).decode(rec.reports[-1][1])["X"] > 200
+    assert parse_descriptor(rec.descriptor).decode(rec.reports[-1][1])["X"] > 200
     assert f"{len(expected)} reports written to {out}" in capsys.readouterr().err
 
 

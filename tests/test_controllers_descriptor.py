@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from installation.controllers.descriptor import DescriptorError, ReportDescriptor
+from installation.controllers.descriptor import DescriptorError
+from installation.controllers.parser import parse_descriptor
 from installation.controllers.usages import full_usage_name
 
 try:
@@ -168,7 +169,7 @@ def _their_array_value(f, values):
 @pytest.mark.parametrize("name", sorted(_descriptors()))
 def test_layout_matches_hidtools(name):
     raw = _descriptors()[name]
-    ours = ReportDescriptor.parse(raw)
+    ours = parse_descriptor(raw)
     theirs = _their_reports(raw)
     assert set(ours.reports) == set(theirs)
     for key, rep in theirs.items():
@@ -196,7 +197,7 @@ def test_layout_matches_hidtools(name):
 @pytest.mark.parametrize("name", sorted(_descriptors()))
 def test_random_reports_decode_like_hidtools(name):
     raw = _descriptors()[name]
-    ours = ReportDescriptor.parse(raw)
+    ours = parse_descriptor(raw)
     theirs = _their_reports(raw)
     rng = random.Random(zlib.crc32(name.encode()))
     for (kind, rid), rep in theirs.items():
@@ -216,7 +217,7 @@ def test_random_reports_decode_like_hidtools(name):
 
 
 def test_field_names_and_attributes_ds4():
-    desc = ReportDescriptor.parse(bytes.fromhex(DS4_FILE.read_text()))
+    desc = parse_descriptor(bytes.fromhex(DS4_FILE.read_text()))
     assert desc.applications == [0x00010005]
     rep = desc.input_reports[1]
     names = [f.name for f in rep.fields]
@@ -231,13 +232,13 @@ def test_field_names_and_attributes_ds4():
 
 
 def test_built_attributes():
-    desc = ReportDescriptor.parse(PAD_16BIT)
+    desc = parse_descriptor(PAD_16BIT)
     assert not desc.numbered
     rep = desc.input_reports[None]
     assert rep.field("Rx").signed and rep.field("Z").signed and not rep.field("X").signed
     assert (rep.field("X").bit_size, rep.field("X").logical_max) == (16, 65535)
     assert rep.padding == [(rep.bit_size - 4, 4)]
-    multi = ReportDescriptor.parse(MULTI_REPORT)
+    multi = parse_descriptor(MULTI_REPORT)
     assert sorted(r for r in multi.input_reports) == [1, 2, 3]
     assert multi.input_reports[1].field("Throttle").logical_min == -100
     # Push/Pop restored the Generic Desktop page: the next usages are buttons and Rz/Z
@@ -248,22 +249,22 @@ def test_built_attributes():
 
 
 def test_array_decodes_to_active_usages():
-    rep = ReportDescriptor.parse(MULTI_REPORT).input_reports[3]
+    rep = parse_descriptor(MULTI_REPORT).input_reports[3]
     data = rep.encode({"Button array": ["Button 3", "Button 17"], "Keyboard array": ["Keyboard 0x0004"]})
-    out = ReportDescriptor.parse(MULTI_REPORT).decode(data)
+    out = parse_descriptor(MULTI_REPORT).decode(data)
     assert out["Button array"] == {"Button 3", "Button 17"}
     assert out["Keyboard array"] == {"Keyboard 0x0004"}      # index 0 ("no event") is not a usage
     assert out == rep.decode(data)
 
 
 def test_encode_decode_roundtrip_signed():
-    rep = ReportDescriptor.parse(ODD_WIDTHS).input_reports[None]
+    rep = parse_descriptor(ODD_WIDTHS).input_reports[None]
     values = {"X": 1023, "Y": 5, "Rz": -2048, "Button 7": 1, "Hat switch": 2}
     assert {k: v for k, v in rep.decode(rep.encode(values)).items() if k in values} == values
 
 
 def test_short_report_leaves_out_missing_fields_and_unknown_id_is_empty():
-    desc = ReportDescriptor.parse(MULTI_REPORT)
+    desc = parse_descriptor(MULTI_REPORT)
     assert set(desc.decode(bytes([1, 10]))) == {"X"}
     assert desc.decode(bytes([9, 1, 2, 3])) == {}
     assert desc.decode(b"") == {}
@@ -271,20 +272,20 @@ def test_short_report_leaves_out_missing_fields_and_unknown_id_is_empty():
 
 def test_long_items_and_trailing_zero_are_skipped():
     raw = PAD_16BIT[:4] + bytes([0xFE, 2, 0x10, 0xAA, 0xBB]) + PAD_16BIT[4:] + b"\x00"
-    a, b = ReportDescriptor.parse(raw), ReportDescriptor.parse(PAD_16BIT)
+    a, b = parse_descriptor(raw), parse_descriptor(PAD_16BIT)
     assert [f for f in a.input_reports[None].fields] == [f for f in b.input_reports[None].fields]
 
 
 def test_bad_descriptors_raise_descriptor_error():
     with pytest.raises(DescriptorError):
-        ReportDescriptor.parse(bytes([0x26, 0xFF]))           # truncated Logical Maximum
+        parse_descriptor(bytes([0x26, 0xFF]))           # truncated Logical Maximum
     with pytest.raises(DescriptorError):
-        ReportDescriptor.parse(pop())
+        parse_descriptor(pop())
     assert issubclass(DescriptorError, ValueError)
 
 
 def test_subset_decoder_matches_full_decode():
-    desc = ReportDescriptor.parse(MULTI_REPORT)
+    desc = parse_descriptor(MULTI_REPORT)
     rng = random.Random(3)
     for rid, rep in desc.input_reports.items():
         names = [f.name for f in rep.fields][::2]

@@ -17,7 +17,7 @@ from installation.controllers import (ControllerInput, ControllerReplaySource,
                                       ControllerSpecError, ControlState, HidapiSource, ManualClock,
                                       Recording, RecordingError, ReportPlayer, SteeringMapper,
                                       find_controllers, open_controller)
-from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.parser import parse_descriptor
 from installation.controllers.hidapi import FallbackSource
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -223,7 +223,7 @@ def test_recording_roundtrip(tmp_path):
     rec.save(tmp_path / "copy.jsonl")
     again = Recording.load(tmp_path / "copy.jsonl")
     assert again.reports == rec.reports and again.descriptor == rec.descriptor
-    desc = ReportDescriptor.parse(rec.descriptor)
+    desc = parse_descriptor(rec.descriptor)
     assert desc.decode(rec.reports[0][1])["Hat switch"] == 8
 
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.parser import parse_descriptor
 from installation.controllers.state import (ControlState, Normaliser, apply_dead_zone,
                                             hat_direction, normalise_axis)
 from test_controllers_descriptor import MULTI_REPORT, ODD_WIDTHS, PAD_16BIT
@@ -18,7 +18,7 @@ def test_neutral_state():
 
 
 def test_axis_range_and_dead_zone():
-    rep = ReportDescriptor.parse(PAD_16BIT).input_reports[None]
+    rep = parse_descriptor(PAD_16BIT).input_reports[None]
     x, rx, z = rep.field("X"), rep.field("Rx"), rep.field("Z")
     assert normalise_axis(0, x) == -1.0 and normalise_axis(65535, x) == 1.0
     assert abs(normalise_axis(32768, x)) < 1e-4
@@ -33,20 +33,20 @@ def test_axis_range_and_dead_zone():
 @pytest.mark.parametrize("raw,vec", [(0, (0, -1)), (1, (math.sqrt(.5), -math.sqrt(.5))), (2, (1, 0)),
                                      (4, (0, 1)), (6, (-1, 0)), (7, (-math.sqrt(.5), -math.sqrt(.5)))])
 def test_hat_8_positions(raw, vec):
-    hat = ReportDescriptor.parse(PAD_16BIT).input_reports[None].field("Hat switch")
+    hat = parse_descriptor(PAD_16BIT).input_reports[None].field("Hat switch")
     assert hat_direction(raw, hat) == pytest.approx(vec)
 
 
 def test_hat_4_positions_and_null():
-    hat = ReportDescriptor.parse(MULTI_REPORT).input_reports[1].field("Hat switch")
+    hat = parse_descriptor(MULTI_REPORT).input_reports[1].field("Hat switch")
     assert [hat_direction(v, hat) for v in range(4)] == [(0, -1), (1, 0), (0, 1), (-1, 0)]
     assert hat_direction(4, hat) is None and hat_direction(15, hat) is None
-    odd = ReportDescriptor.parse(ODD_WIDTHS).input_reports[None].field("Hat switch")
+    odd = parse_descriptor(ODD_WIDTHS).input_reports[None].field("Hat switch")
     assert hat_direction(1, odd) == (1, 0) and hat_direction(8, odd) is None   # no physical range
 
 
 def test_normaliser_merges_reports_and_buttons():
-    desc = ReportDescriptor.parse(MULTI_REPORT)
+    desc = parse_descriptor(MULTI_REPORT)
     n = Normaliser(desc, dead_zone=0.05)
     r1, r2, r3 = (desc.input_reports[i] for i in (1, 2, 3))
     n.feed(r1.encode({"X": 255, "Y": 128, "Hat switch": 1, "Throttle": -100}))
@@ -65,7 +65,7 @@ def test_normaliser_merges_reports_and_buttons():
 
 
 def test_unipolar_axis_has_no_centre_dead_zone():
-    desc = ReportDescriptor.parse(PAD_16BIT)
+    desc = parse_descriptor(PAD_16BIT)
     n = Normaliser(desc, dead_zone=0.2, unipolar=["Ry"])
     rep = desc.input_reports[None]
     s = n.feed(rep.encode({"Rx": 100, "Ry": 100}))

@@ -66,7 +66,7 @@ def _list(source) -> int:
 
 
 def _record(source, args) -> int:
-    from installation.controllers.descriptor import ReportDescriptor
+    from installation.controllers.parser import parse_descriptor
     from installation.controllers.hidapi import close_quietly, find_controllers
     from installation.controllers.recording import RecordingWriter
     found = find_controllers(source)
@@ -84,7 +84,7 @@ def _record(source, args) -> int:
     try:
         dev.set_nonblocking(True)
         descriptor = bytes(dev.get_report_descriptor())
-        size = ReportDescriptor.parse(descriptor).read_size
+        size = parse_descriptor(descriptor).read_size
         print(f"recording {info.product or info.path_str} ({info.path_str}) for {args.seconds:g} s "
               f"to {args.record}", file=sys.stderr)
         with RecordingWriter(args.record, descriptor, vendor_id=info.vendor_id,

@@ -3,7 +3,8 @@ its own report descriptor, with hot-plug, recording and replay, and a mapping to
 
 Layers, lowest first (each module's docstring says why it is built the way it is):
 
-* :mod:`.descriptor`, :mod:`.parser` - report descriptor model, parser, report decoder
+* :mod:`.descriptor`, :mod:`.parser` - report descriptor model and decoder, and the parser
+  (:func:`parse_descriptor`)
   (our own: hid-tools is GPL and appears only in tests).
 * :mod:`.state` - raw values to a :class:`ControlState` (axes in [-1, 1], hat, buttons).
 * :mod:`.hidapi` - hidapi discovery (``hidraw`` backend preferred, ``hid`` fallback).
@@ -28,6 +29,7 @@ from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, Hid
 from installation.controllers.input import (ControllerEvent, ControllerInput, NullSource,
                                             open_controller)
 from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
+from installation.controllers.parser import parse_descriptor
 from installation.controllers.recording import (ControllerReplaySource, ManualClock,
                                                 RealTimeClock, Recording, RecordingError,
                                                 RecordingWriter, ReportPlayer)
@@ -39,5 +41,5 @@ __all__ = [
     "DeviceInfo", "Field", "HidapiSource", "ManualClock", "Normaliser", "NullSource",
     "RealTimeClock", "Recording", "RecordingError", "RecordingWriter", "Report",
     "ReportDescriptor", "ReportPlayer", "Steering", "SteeringMapper", "find_controllers",
-    "load_backend", "open_controller", "parse_controller_spec",
+    "load_backend", "open_controller", "parse_controller_spec", "parse_descriptor",
 ]

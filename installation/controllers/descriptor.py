@@ -10,7 +10,8 @@ extended usage that carries its own page; a 1- or 2-byte one takes the current U
 when the page is changed after the Usage but before the main item), expands Usage Minimum/Maximum,
 and lays out the fields of every report id bit by bit. A numbered report starts with its
 one-byte id, so bit offsets count from the first byte that hidapi's ``read()`` returns.
-The item walk lives in parser.py; this module holds the field model and the decoder.
+The item walk lives in parser.py (``parse_descriptor``, which builds these classes and so imports
+this module, never the other way round); this module holds the field model and the decoder.
 
 Choices where parsers differ (written down so that nobody has to rediscover them):
 
@@ -186,11 +187,6 @@ class ReportDescriptor:
     reports: dict[tuple[str, int | None], Report]
     applications: list[int]          # 32-bit usages of the top-level Application collections
     raw: bytes = b""
-
-    @classmethod
-    def parse(cls, data: bytes | bytearray | Iterable[int]) -> "ReportDescriptor":
-        from installation.controllers.parser import parse_descriptor
-        return parse_descriptor(bytes(data))
 
     @functools.cached_property
     def numbered(self) -> bool:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 from installation.controllers import usages as U
-from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.parser import parse_descriptor
 from installation.errors import InstallationError
 
 log = logging.getLogger(__name__)
@@ -161,7 +161,7 @@ def probe_usage(source, info: DeviceInfo) -> DeviceInfo:
     except OSError as exc:
         return replace(info, note=f"cannot open: {exc}")
     try:
-        desc = ReportDescriptor.parse(bytes(dev.get_report_descriptor()))
+        desc = parse_descriptor(bytes(dev.get_report_descriptor()))
     except (OSError, ValueError) as exc:
         return replace(info, note=f"cannot read report descriptor: {exc}")
     finally:

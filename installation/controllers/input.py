@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.parser import parse_descriptor
 from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
 from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
                                              auto_source, close_quietly, find_controllers,
@@ -240,7 +241,7 @@ class ControllerInput:
                 continue
             try:
                 dev.set_nonblocking(True)
-                descriptor = ReportDescriptor.parse(bytes(dev.get_report_descriptor()))
+                descriptor = parse_descriptor(bytes(dev.get_report_descriptor()))
                 normaliser = Normaliser(descriptor, dead_zone=self.dead_zone, unipolar=self.unipolar)
                 if not normaliser.is_game_controller:
                     raise ValueError("its reports have no axes, hat or buttons")

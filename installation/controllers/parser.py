@@ -7,6 +7,7 @@ into fields and bit offsets, descriptor.py turns report bytes into values.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 from installation.controllers import usages as U
 from installation.controllers.descriptor import (_MAIN_KIND, DescriptorError, Field, Report,
@@ -22,7 +23,10 @@ MAX_REPORT_SIZE = 256           # bits of one element (the kernel refuses more)
 MAX_ELEMENTS = 65536            # fields and array usages of the whole descriptor
 
 
-def parse_descriptor(data: bytes) -> ReportDescriptor:
+def parse_descriptor(data: bytes | bytearray | Iterable[int]) -> ReportDescriptor:
+    """The descriptor's reports and applications; DescriptorError where it is malformed or
+    declares more than the kernel would accept."""
+    data = bytes(data)
     if len(data) > MAX_DESCRIPTOR_BYTES:
         raise DescriptorError(f"report descriptor of {len(data)} bytes; a HID descriptor has at "
                               f"most {MAX_DESCRIPTOR_BYTES}")

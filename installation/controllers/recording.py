@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from installation.controllers.descriptor import DescriptorError, ReportDescriptor
+from installation.controllers.descriptor import DescriptorError
 from installation.controllers.hidapi import DeviceInfo
+from installation.controllers.parser import parse_descriptor
 from installation.errors import UserError
 
 Clock = Callable[[], float]
@@ -74,7 +75,7 @@ class Recording:
             rec = cls(bytes.fromhex(head["descriptor"]), int(head.get("vendor_id", 0)),
                       int(head.get("product_id", 0)), str(head.get("product", "")))
             try:  # refused here, naming the file, rather than later by the controller input
-                ReportDescriptor.parse(rec.descriptor)
+                parse_descriptor(rec.descriptor)
             except DescriptorError as exc:
                 raise RecordingError(f"{path}:1: the report descriptor is refused: {exc}; "
                                      "record the controller again") from None
@@ -260,7 +261,7 @@ class ControllerReplaySource:
         self.intervals = [(float(a), float(b)) for a, b in unplug]
         self.sleep = sleep
         self.loop = loop
-        app = ReportDescriptor.parse(self.recording.descriptor).controller_application
+        app = parse_descriptor(self.recording.descriptor).controller_application
         self.info = DeviceInfo(path=path.encode(), vendor_id=self.recording.vendor_id,
                                product_id=self.recording.product_id, product=self.recording.product,
                                usage_page=app >> 16, usage=app & 0xFFFF)
