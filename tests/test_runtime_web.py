@@ -4,6 +4,7 @@ and the answers of the action routes while nothing runs the actions."""
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import cv2
@@ -12,6 +13,7 @@ import pytest
 
 from capture import load_clip
 from installation.runtime.status import StatusBoard, StatusServer
+from fake_clock import FakeClock
 from web_helpers import TOKEN, call, call_json, seed_library
 
 # What the standard-library server answered for the board below (recorded from it before the
@@ -253,25 +255,66 @@ def test_a_clip_that_cannot_jump_as_asked_shows_why_in_the_clip_list(guarded, tm
     assert {c["name"]: c["note"] for c in state["library"]} == {"calm": None, "slow": note}
 
 
-def test_the_preview_is_the_frame_the_loop_handed_over(guarded):
-    board, url = guarded
-    assert not board.preview_wanted()
-    code, answer = call_json(url + "/preview.jpg", token=TOKEN)
-    assert code == 503 and "no picture yet" in answer["error"]
-    assert board.preview_wanted()  # asking makes the loop read the output back for a while
-    picture = np.zeros((60, 80, 3), np.uint8)
-    picture[:, 40:] = (0, 0, 255)  # right half red
-    board.set_preview(picture)
-    code, headers, jpeg = call(url + "/preview.jpg", token=TOKEN)
-    assert code == 200 and headers["Content-Type"] == "image/jpeg"
-    decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
-    assert decoded.shape == (60, 80, 3)
-    assert np.abs(decoded - picture).mean() < 8
-    board.set_preview(np.repeat(np.repeat(picture, 24, axis=0), 24, axis=1))  # 1920x1440
-    code, _, jpeg = call(url + "/preview.jpg", token=TOKEN)
-    big = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
-    assert code == 200 and big.shape == (360, 480, 3)  # scaled down for a phone, same picture
-    assert np.abs(big[::6, ::6] - picture).mean() < 8
+class Loop:
+    """The main loop's side of the preview (PreviewTap's), on a thread: hands ``picture`` to
+    the board whenever the board says somebody asked and it has not handed one over since."""
+
+    def __init__(self, board: StatusBoard):
+        self.board, self.picture, self.handed = board, None, 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.01):
+            if self.picture is not None and self.board.preview_wanted() and not self.handed:
+                self.board.set_preview(self.picture)
+                self.handed += 1
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+
+def decoded(jpeg: bytes) -> np.ndarray:
+    return cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
+
+
+def test_the_preview_is_the_frame_the_loop_handed_over(monkeypatch):
+    from installation.runtime import status, web_routes
+    monkeypatch.setattr(web_routes, "PREVIEW_WAIT_SECONDS", 0.3)  # the bound, when none comes
+    clock = FakeClock()
+    board = StatusBoard(clock=clock)
+    with StatusServer(board, "127.0.0.1:0") as server:
+        url = server.url
+        assert not board.preview_wanted()
+        code, answer = call_json(url + "/preview.jpg")  # nothing hands a picture over
+        assert code == 503 and "no picture yet" in answer["error"]
+        assert board.preview_wanted()  # asking makes the loop read the output back for a while
+        red = np.zeros((60, 80, 3), np.uint8)
+        red[:, 40:] = (0, 0, 255)  # right half red
+        monkeypatch.setattr(web_routes, "PREVIEW_WAIT_SECONDS", 60.0)
+        clock.now += status.PREVIEW_WATCHED_SECONDS + 1  # nobody watched since
+        loop = Loop(board)
+        try:
+            loop.picture = red
+            # the first ask with nobody watching waits for the loop's picture: one answer
+            code, headers, jpeg = call(url + "/preview.jpg")
+            assert (code, headers["Content-Type"], loop.handed) == (200, "image/jpeg", 1)
+            assert decoded(jpeg).shape == (60, 80, 3) and np.abs(decoded(jpeg) - red).mean() < 8
+            # watched again after a lapse: the red picture still on the board is old, the
+            # answer is the loop's next one (the same picture at 1920x1440, scaled down)
+            clock.now += status.PREVIEW_WATCHED_SECONDS + 1
+            loop.picture, loop.handed = np.repeat(np.repeat(red[:, ::-1], 24, 0), 24, 1), 0
+            code, _, jpeg = call(url + "/preview.jpg")
+            big = decoded(jpeg)
+            assert code == 200 and big.shape == (360, 480, 3)  # scaled down for a phone
+            assert np.abs(big[::6, ::6] - red[:, ::-1]).mean() < 8  # the new one, not the old
+            # while somebody watches, the picture there is answered at once
+            code, _, again = call(url + "/preview.jpg")
+            assert code == 200 and again == jpeg and loop.handed == 1
+        finally:
+            loop.close()
 
 
 def test_a_full_action_queue_refuses_at_once():

@@ -24,6 +24,8 @@ LIBRARY_SECONDS = 2.0  # a library listing is reused this long (the page polls e
 THUMB_WIDTH = 160
 PREVIEW_WIDTH = 480  # pixels: enough for a phone, quick to encode and send
 PREVIEW_QUALITY = 75
+PREVIEW_WAIT_SECONDS = 2.0  # for the loop's first picture once asked (it hands one over at 5/s)
+PREVIEW_POLL_SECONDS = 0.02
 PAGE_FILES = {"/": ("index.html", "text/html"), "/page.js": ("page.js", "text/javascript"),
               "/page.css": ("page.css", "text/css")}
 ENDPOINTS = ["/", "/status", "/metrics", "/page/state", "/preview.jpg", "/control/next",
@@ -47,6 +49,7 @@ class Routes:
         self._thumbs: dict[tuple[str, str], bytes] = {}
         self._jpeg: tuple[int, bytes] | None = None
         self._jpeg_lock = asyncio.Lock()
+        self._stale = -1  # the board's picture number that is known to be old
 
     # --- as before ---------------------------------------------------------------------------
     async def status(self, request: web.Request) -> web.Response:
@@ -112,12 +115,21 @@ class Routes:
 
     async def preview(self, request: web.Request) -> web.Response:
         """The output frame the loop last handed over, as JPEG. Asking makes the loop hand
-        pictures over for a few seconds (at its bounded rate); each is encoded once."""
-        self.board.ask_preview()
+        pictures over for a few seconds (at its bounded rate); each is encoded once. Where
+        nobody watched lately, what the board holds is old or nothing: the answer waits (at
+        most :data:`PREVIEW_WAIT_SECONDS`) for the first fresh picture instead."""
         async with self._jpeg_lock:
+            if not self.board.preview_wanted():  # what the board holds was drawn before
+                self._stale = self.board.preview()[0]  # anybody looked (or is nothing)
+            self.board.ask_preview()
             seq, image = self.board.preview()
-            if image is None:
-                return error(503, "no picture yet; ask again in a moment")
+            end = time.monotonic() + PREVIEW_WAIT_SECONDS
+            while seq == self._stale and time.monotonic() < end:
+                await asyncio.sleep(PREVIEW_POLL_SECONDS)
+                seq, image = self.board.preview()
+            if seq == self._stale or image is None:
+                return error(503, "no picture yet: the installation handed none over within "
+                                  f"{PREVIEW_WAIT_SECONDS:.0f} s; ask again in a moment")
             if self._jpeg is None or self._jpeg[0] != seq:
                 jpeg = await asyncio.get_running_loop().run_in_executor(
                     None, lambda: _jpeg(_narrow(image, PREVIEW_WIDTH), PREVIEW_QUALITY))
