@@ -43,7 +43,8 @@ class RandomPlayer:
     A frame with an empty row (the dead end) jumps to its recovery frame: the picture never
     freezes, and since the future cost makes the dead end expensive, this is rare. After a jump,
     play runs on for the graph's ``dwell`` frames before it may jump again (the clip's last
-    frame aside, which has nowhere to run on to).
+    frame aside, which has nowhere to run on to). With ``beat`` set (a
+    :class:`~installation.texture.beat_play.BeatGate`) it jumps on the music's beats only.
     """
 
     JUMP_BOOST = 8.0  # at jump_rate 1 the natural successor weighs 1/(1 + 8) of its probability
@@ -56,6 +57,7 @@ class RandomPlayer:
         self.jump_rate = 0.0  # 0..1, from the controller's trigger: how much more often to jump
         self._fallback = int(np.argmin(min_cost)) if min_cost is not None else 0
         self._held = 0  # frames left to run on after the last jump
+        self.beat = None  # a BeatGate: jumps on the music's beats only
 
     def step(self) -> tuple[int, bool]:
         """Advance one frame; returns (new frame, whether it was a jump)."""
@@ -66,6 +68,8 @@ class RandomPlayer:
             self.frame = i + 1
             return i + 1, False
         dst, prob = g.row(i)
+        if self.beat is not None and dst.size:
+            dst, prob = self.beat.restrict(g, i, dst, prob)
         if dst.size:
             if self.jump_rate > 0 and dst.size > 1:
                 prob = np.where(dst == i + 1, prob / (1 + self.JUMP_BOOST * self.jump_rate), prob)
@@ -115,11 +119,11 @@ class SteeredPlayer:
         self.inner.jump_rate = jump_rate
 
     def step(self) -> tuple[int, bool]:
-        if self._left > 0:
-            self._left -= 1
-            self.inner.graph = self.tables.base.graph
-        else:
-            self.inner.graph = self.analysis.graph
+        playing = self.tables.base if self._left > 0 else self.analysis
+        self._left = max(self._left - 1, 0)
+        self.inner.graph = playing.graph
+        if self.inner.beat is not None:  # beat mode's good jumps follow the table played
+            self.inner.beat.analysis = playing
         return self.inner.step()
 
 
