@@ -141,11 +141,11 @@ def test_analyze_out_and_plot_hold_the_graph(tmp_path):
 def test_play_shows_the_clip_in_the_window(display, monkeypatch):
     """``play`` under Xvfb: every picture it presents is read back from the window just
     before the swap and must be a frame of the clip (the real tree clip), not black."""
-    import render.window
+    import render.context.window
     from installation import cli
 
     shown = []
-    swap = render.window.WindowContext.swap
+    swap = render.context.window.WindowContext.swap
 
     def reading_swap(self):
         screen = self.screen()
@@ -154,7 +154,7 @@ def test_play_shows_the_clip_in_the_window(display, monkeypatch):
         shown.append(np.ascontiguousarray(rgb[::-1, :, ::-1]))
         swap(self)
 
-    monkeypatch.setattr(render.window.WindowContext, "swap", reading_swap)
+    monkeypatch.setattr(render.context.window.WindowContext, "swap", reading_swap)
     clip = real_clip("tree.avi")
     assert cli.main(["play", str(clip), "--seconds", "1.5", "--controller", "none"]) == 0
     frames = load_clip(str(clip)).frames.astype(np.int16)

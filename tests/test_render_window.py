@@ -40,7 +40,7 @@ def test_window_draws_presents_and_reads_back(display):
 def test_fullscreen_on_a_monitor_by_index_and_name(display):
     with render.create_context(headless=False, fullscreen=True, monitor=0) as context:
         assert context.size == (1280, 720)  # Xvfb's screen mode
-        name = render.window.list_monitors()[0]
+        name = render.context.window.list_monitors()[0]
     with render.create_context(headless=False, fullscreen=True, monitor=name) as context:
         assert context.size == (1280, 720)
     with pytest.raises(ValueError, match="not found"):

@@ -1,9 +1,7 @@
-"""GL contexts: one small class per backend, so the renderer never knows which it runs on.
-
-Headless (EGL) is always available and is what tests, ``synth`` and the benchmark use; the glfw
-window lives in :mod:`render.window` and is imported only when asked for, so a machine without a
-display or glfw never touches it. Every backend carries an injectable ``clock`` (seconds, a
-float) so time-driven code (frame pacing) can be tested without waiting.
+"""What every GL context backend shares: the :class:`GLContext` base (a moderngl context with
+a size, a clock and presentation hooks), GL error checks, and the EGL probe the backends use to
+keep EGL and GLX contexts apart on one thread. Every backend carries an injectable ``clock``
+(seconds, a float) so time-driven code (frame pacing) can be tested without waiting.
 """
 from __future__ import annotations
 
@@ -14,7 +12,7 @@ from typing import Callable
 
 import moderngl
 
-from .errors import RenderError
+from ..errors import RenderError
 
 Clock = Callable[[], float]
 
@@ -111,37 +109,7 @@ def egl_current_context() -> int:
     return (_EGL.eglGetCurrentContext() or 0) if _EGL else 0
 
 
-class HeadlessContext(GLContext):
-    """An EGL context with no surface: Mesa llvmpipe on a bare machine, the GPU where one is."""
-
-    def __init__(self, size: tuple[int, int] = (1280, 720), clock: Clock | None = None):
-        super().__init__(moderngl.create_standalone_context(backend="egl"), size, clock)
-        self._egl_context = egl_current_context()
-
-    def _close(self) -> None:
-        self.ctx.release()
-        if self._egl_context and egl_current_context() == self._egl_context:
-            _EGL.eglMakeCurrent(_EGL.eglGetCurrentDisplay(), None, None, None)
-
-
-def create_context(
-    headless: bool = True,
-    *,
-    fullscreen: bool = False,
-    monitor: str | int | None = None,
-    size: tuple[int, int] = (1280, 720),
-    vsync: bool = True,
-    title: str = "installation",
-    clock: Clock | None = None,
-) -> GLContext:
-    """Open a GL context: headless EGL, or a glfw window (windowed or full-screen).
-
-    ``monitor`` picks the full-screen monitor by index or by (a part of) its name; with
-    ``fullscreen`` the window takes that monitor's current video mode and ``size`` is ignored.
-    """
-    if headless:
-        return HeadlessContext(size, clock)
-    from .window import WindowContext
-
-    return WindowContext(size=size, fullscreen=fullscreen, monitor=monitor, vsync=vsync,
-                         title=title, clock=clock)
+def egl_unbind(context: int) -> None:
+    """Unbind ``context`` where it is still current on this thread (after its release)."""
+    if context and egl_current_context() == context:
+        _EGL.eglMakeCurrent(_EGL.eglGetCurrentDisplay(), None, None, None)

@@ -1,15 +1,16 @@
 """The glfw window backend: windowed or full-screen on a chosen monitor, with vsync.
 
-Kept apart from :mod:`render.context` so that importing ``render`` never loads glfw or needs a
-display. glfw is initialised by the first window and terminated with the last one.
+Imported only when a window is asked for (:func:`render.context.create_context`), so that
+importing ``render`` never loads glfw or needs a display. glfw is initialised by the first
+window and terminated with the last one.
 """
 from __future__ import annotations
 
 import glfw
 import moderngl
 
-from .context import Clock, GLContext, egl_current_context
-from .errors import RenderError, RenderInputError
+from ..errors import RenderError, RenderInputError
+from .base import Clock, GLContext, egl_current_context
 
 _open_windows = 0
 
