@@ -10,8 +10,9 @@ import urllib.request
 
 import pytest
 
-from installation.runtime import status
-from installation.runtime.status import MAX_CONNECTIONS, StatusBoard, StatusServer
+from installation.runtime import web_server
+from installation.runtime.status import StatusBoard
+from installation.runtime.web_server import MAX_CONNECTIONS, StatusServer
 
 
 def get(url: str) -> dict:
@@ -58,7 +59,7 @@ def test_connections_beyond_the_cap_are_closed_and_threads_stay_bounded():
 
 @pytest.mark.realtime
 def test_a_client_dripping_its_headers_is_cut_off_at_the_deadline(monkeypatch):
-    monkeypatch.setattr(status, "REQUEST_SECONDS", 0.5)
+    monkeypatch.setattr(web_server, "REQUEST_SECONDS", 0.5)
     with StatusServer(StatusBoard(), "127.0.0.1:0") as server:
         sock = connect(server.address)
         sock.settimeout(0.1)

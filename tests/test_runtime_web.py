@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from capture import load_clip
-from installation.runtime.status import StatusBoard, StatusServer
+from installation.runtime.status import StatusBoard
+from installation.runtime.web_server import StatusServer
 from fake_clock import FakeClock
 from web_helpers import TOKEN, call, call_json, seed_library
 

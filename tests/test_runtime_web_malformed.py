@@ -8,7 +8,8 @@ import socket
 
 import pytest
 
-from installation.runtime.status import StatusBoard, StatusServer
+from installation.runtime.status import StatusBoard
+from installation.runtime.web_server import StatusServer
 from web_helpers import TOKEN, call
 
 

@@ -13,7 +13,8 @@ from pathlib import Path
 
 from capture import ClipLibrary, Recorder, load_clip
 from installation.runtime.gallery import Gallery
-from installation.runtime.status import StatusBoard, StatusServer
+from installation.runtime.status import StatusBoard
+from installation.runtime.web_server import StatusServer
 from runtime_helpers import gallery_config
 
 TOKEN = "0123456789abcdef-token"

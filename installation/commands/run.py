@@ -20,7 +20,8 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
     from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
     from installation.runtime.logs import setup_logging, shutdown_logging
-    from installation.runtime.status import StatusBoard, StatusServer
+    from installation.runtime.status import StatusBoard
+    from installation.runtime.web_server import StatusServer
 
     problems = check_devices(config)
     # A camera or controller that is missing at start is no reason to leave the screen dark:

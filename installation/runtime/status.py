@@ -282,11 +282,3 @@ def _number(value: object) -> str:
         if value in (float("inf"), float("-inf")):
             return "+Inf" if value > 0 else "-Inf"
     return repr(value)
-
-
-MAX_CONNECTIONS = 16  # served at once; more are closed at once (a browser and a scraper need 2)
-REQUEST_SECONDS = 5.0  # for a whole request to arrive; a client dripping headers is cut off
-
-
-# the server is its own module; it is imported here because the board and server were one module
-from installation.runtime.web_server import StatusServer  # noqa: E402,F401

@@ -5,11 +5,15 @@ open; a thread per connection lets slow clients pile up threads, while one event
 them all from one thread, and the picture's thread never waits on a client (it only writes to
 the board). The bounds a server on a gallery's network needs:
 
-* at most :data:`~installation.runtime.status.MAX_CONNECTIONS` connections at once; one more is
-  closed as soon as it is accepted;
-* a request's headers must all arrive within
-  :data:`~installation.runtime.status.REQUEST_SECONDS` (a client dripping bytes is cut off), a
-  body too, and a body is at most :data:`MAX_BODY` bytes;
+* no client locks out another (the technician's phone beside a scanner or a stuck script): one
+  address holds at most :data:`PER_CLIENT` connections (its next one is closed as soon as it is
+  accepted), and with :data:`MAX_CONNECTIONS` open, a newcomer from an address holding fewer
+  takes the place of the longest-waiting idle connection of the address holding the most (a
+  connection inside a request is never closed for it);
+* a request's head (its line and headers) must all arrive within :data:`HEAD_SECONDS` of the
+  connection or of the previous answer (a client that sends nothing or drips bytes is cut off,
+  so an idle connection holds its place briefly), a body within :data:`REQUEST_SECONDS`, and a
+  body is at most :data:`MAX_BODY` bytes;
 * with a token, every request but the page's empty shell carries ``Authorization: Bearer
   TOKEN`` (a header a page on another site cannot make the browser send; no cookie is ever
   accepted), else 401 - whatever bytes the header holds;
@@ -25,6 +29,7 @@ import logging
 import socket
 import threading
 import time
+from collections import Counter
 
 from aiohttp import web
 
@@ -33,9 +38,13 @@ from installation.runtime.config import is_loopback, parse_listen, toml_value
 
 log = logging.getLogger(__name__)
 
+MAX_CONNECTIONS = 16  # served at once; more are closed at once (a browser and a scraper need 2)
+REQUEST_SECONDS = 5.0  # for a whole request to arrive; a client dripping headers is cut off
 MAX_BODY = 16 * 1024  # an action's JSON body is a few bytes
 OPEN_PATHS = frozenset({"/", "/page.js", "/page.css"})  # the shell: no state, no action
 SAY_EVERY = 60.0  # seconds between two log lines about the same kind of bad request
+PER_CLIENT = 8  # connections one address may hold (a browser opens up to 6 to one server)
+HEAD_SECONDS = 2.0  # for a request's head to arrive (one packet from any phone on the network)
 
 
 class _OneLinePerKind(logging.Filter):
@@ -76,18 +85,26 @@ def _request_logger() -> logging.Logger:
     return logger
 
 
-class _Refused(asyncio.Protocol):
-    """A connection over the cap: closed as soon as it is accepted."""
+class _Gate(asyncio.Protocol):
+    """A connection just accepted, until its peer is known: ``admit(transport)`` answers the
+    request handler that takes the transport over, or None (the connection is closed)."""
+
+    def __init__(self, admit) -> None:
+        self._admit = admit
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        transport.close()
+        handler = self._admit(transport)
+        if handler is None:
+            transport.close()
+            return
+        transport.set_protocol(handler)
+        handler.connection_made(transport)
 
 
 class StatusServer:
     """Serves ``board`` on ``listen`` ("host:port"; port 0 picks a free one, see ``address``)."""
 
     def __init__(self, board, listen: str = "127.0.0.1:8321", token: str | None = None):
-        from installation.runtime import status as limits  # read now: tests lower them
         from installation.runtime.web_routes import add_routes
 
         host, port = parse_listen(listen)
@@ -95,10 +112,14 @@ class StatusServer:
             raise UserError(f"the status endpoint on {listen} is reachable from other machines; "
                             "give it a token (status.token)")
         self.board, self.token = board, token
-        self._max_connections, self._deadline = limits.MAX_CONNECTIONS, limits.REQUEST_SECONDS
+        # read now, from the module, so that a test can lower them
+        self._max_connections, self._deadline = MAX_CONNECTIONS, REQUEST_SECONDS
         self._sock = _bind(host, port, listen)
         self._loop = asyncio.new_event_loop()
-        self._timers: dict[object, asyncio.TimerHandle] = {}
+        self._timers: dict[object, asyncio.TimerHandle] = {}  # handler -> its head's deadline
+        self._head = min(HEAD_SECONDS, self._deadline)
+        self._clients: dict[object, tuple[str, asyncio.BaseTransport]] = {}  # handler -> peer
+        self._said: dict[str, float] = {}
         app = web.Application(middlewares=[self._guard], client_max_size=MAX_BODY)
         add_routes(app, board, self._deadline)
         self._ready = threading.Event()
@@ -130,18 +151,53 @@ class StatusServer:
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False,
                                      keepalive_timeout=self._deadline, logger=_request_logger())
         await self._runner.setup()
-        server = self._runner.server
+        self._server = await self._loop.create_server(lambda: _Gate(self._admit),
+                                                      sock=self._sock)
 
-        def protocol() -> asyncio.Protocol:
-            if len(server.connections) >= self._max_connections:
-                log.debug("status: %d connections open; refusing one", self._max_connections)
-                return _Refused()
-            handler = server()
-            # the headers of the first request must arrive in time; each request re-arms it
-            self._arm(handler)
-            return handler
+    def _admit(self, transport: asyncio.BaseTransport):
+        """The request handler of a new connection from its peer, or None to close it (the
+        module's rules: the per-client cap, then the total cap, where an idle connection of
+        the address holding the most gives way)."""
+        self._clients = {h: c for h, c in self._clients.items() if not c[1].is_closing()}
+        peer = _client(transport)
+        held = Counter(address for address, _ in self._clients.values())
+        if held[peer] >= PER_CLIENT:
+            self._say(f"cap {peer}", "status: %s holds %d connections already; closing its "
+                      "next ones", peer, held[peer])
+            return None
+        if len(self._clients) >= self._max_connections and not self._make_room(peer, held):
+            self._say("full", "status: %d connections open and none idle to give way; closing "
+                      "a new one from %s", len(self._clients), peer)
+            return None
+        handler = self._runner.server()
+        self._clients[handler] = (peer, transport)
+        self._arm(handler)  # the head of its first request must arrive in time
+        return handler
 
-        self._server = await self._loop.create_server(protocol, sock=self._sock)
+    def _make_room(self, peer: str, held: Counter) -> bool:
+        """Close the longest-waiting idle connection (between requests, or before its first
+        head) of the address holding the most, if that is more than ``peer`` holds."""
+        idle = [(-held[address], self._timers[h].when(), h)
+                for h, (address, _) in self._clients.items()
+                if h in self._timers and held[address] > held[peer]]
+        if not idle:
+            return False
+        _, _, victim = min(idle, key=lambda item: item[:2])
+        address, transport = self._clients.pop(victim)
+        self._timers.pop(victim).cancel()
+        transport.close()
+        self._say(f"room {address}", "status: %d connections open; closed an idle one of %s "
+                  "(holding %d) for a new one from %s", self._max_connections, address,
+                  held[address], peer)
+        return True
+
+    def _say(self, kind: str, message: str, *args: object) -> None:
+        """A warning about who holds the server, at most every :data:`SAY_EVERY` s per kind."""
+        now = time.monotonic()
+        if now - self._said.get(kind, -SAY_EVERY) >= SAY_EVERY:
+            self._said[kind] = now
+            log.warning(message + "; the same again within %.0f s is not logged", *args,
+                        SAY_EVERY)
 
     async def _stop(self) -> None:
         self._server.close()
@@ -151,10 +207,10 @@ class StatusServer:
         old = self._timers.pop(handler, None)
         if old is not None:
             old.cancel()
-        self._timers[handler] = self._loop.call_later(self._deadline, self._cut_off, handler)
+        self._timers[handler] = self._loop.call_later(self._head, self._cut_off, handler)
 
     def _cut_off(self, handler) -> None:
-        """No whole request arrived in time (or a kept-alive connection idled): close it."""
+        """No request head arrived in time (or a kept-alive connection idled): close it."""
         self._timers.pop(handler, None)
         transport = getattr(handler, "transport", None)
         if transport is not None:
@@ -197,6 +253,13 @@ class StatusServer:
         host, port = self._sock.getsockname()[:2]
         return host, port
 
+    def clients(self) -> dict[str, int]:
+        """Open connections by client address (from any thread)."""
+        async def count() -> dict[str, int]:
+            return dict(Counter(address for address, transport in self._clients.values()
+                                if not transport.is_closing()))
+        return asyncio.run_coroutine_threadsafe(count(), self._loop).result(timeout=5)
+
     @property
     def url(self) -> str:
         host, port = self.address
@@ -213,6 +276,13 @@ class StatusServer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _client(transport: asyncio.BaseTransport) -> str:
+    """The peer's address, IPv4 the same whether it came as itself or mapped into IPv6."""
+    peer = transport.get_extra_info("peername")
+    address = str(peer[0]) if peer else "?"
+    return address[7:] if address.startswith("::ffff:") and "." in address else address
 
 
 def _bind(host: str, port: int, listen: str) -> socket.socket:
