@@ -22,6 +22,7 @@ from installation.controllers.mapping import ControlMapping
 from installation.regions.region import MAX_FEATHER_PX
 from installation.runtime.config.hours import ScheduleSection
 from installation.runtime.config.network import OscSection, StatusSection
+from installation.runtime.config.rig import AudioSection, MidiSection, SyncSection
 from installation.runtime.config.show_control import (BlendSection, OutputName,
                                                       blend_problem, main_output)
 from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
@@ -97,6 +98,7 @@ class TextureSection(Section):
     background: Literal["still", "texture"] = "still"
     feather: float = Field(6.0, ge=0, le=MAX_FEATHER_PX)  # pixels of soft edge around each region
     steer_region: int | None = Field(None, ge=0)  # the region the controller steers; None: all
+    on_beat: bool = False  # jump on the music's beats ([audio], MIDI clock, OSC /vt/beat)
 
     @property
     def region_file(self) -> Path | None:
@@ -292,6 +294,9 @@ class GalleryConfig(Section):
     logging: LoggingSection = Field(default_factory=LoggingSection)
     supervision: SupervisionSection = Field(default_factory=SupervisionSection)
     sprites: SpritesSection = Field(default_factory=SpritesSection)
+    audio: AudioSection = Field(default_factory=AudioSection)
+    midi: MidiSection = Field(default_factory=MidiSection)
+    sync: SyncSection = Field(default_factory=SyncSection)
 
     def texture_params(self) -> TextureParams:
         """The method's parameters of the [texture] section, its crossfade among them (the
