@@ -98,11 +98,12 @@ def variety_line(v: dict) -> str:
             f"{v['top_jump_share']:.2f} of the jumps, {period}, {v['jump_rate']:.3g} jumps/s")
 
 
-def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
+def summary(a: Analysis, feature_len: int, thumbs: np.ndarray) -> dict:
+    """The analysis' figures; ``thumbs`` (the visibility thumbnails) measure its jumps."""
     from installation.texture.visibility import Visibility
     fallback = int(np.argmin(a.future.min_cost))
     return {
-        "frames": int(len(frames)),
+        "frames": int(len(thumbs)),
         "feature_size": int(feature_len),
         "sigma": a.sigma,
         "selection": None if a.selection is None else {
@@ -115,7 +116,7 @@ def summary(a: Analysis, feature_len: int, frames: np.ndarray) -> dict:
         "variety": played_variety(a),
         "jump_rate": a.params.jump_rate,
         "expected_jump_rate": a.jump_rate,
-        "expected_visibility": Visibility(frames).expected(a.graph, fallback),
+        "expected_visibility": Visibility(thumbs=thumbs).expected(a.graph, fallback),
         "sweeps": a.future.sweeps,
         "tolerance": a.future.tolerance,
         "residual": a.future.residual,
@@ -208,9 +209,10 @@ def run_analyze(args: argparse.Namespace) -> int:
         from installation.commands.plot import check_image_path
         check_image_path(args.plot)
     tex = load_and_analyze(args.clip, params_from(args), target=args.target,
-                           target_weight=args.target_weight, incremental=args.incremental)
+                           target_weight=args.target_weight, incremental=args.incremental,
+                           keep_frames=False, thumbs=True)  # no full-size frame is held
     a = tex.playing
-    s = summary(a, tex.features.shape[1], tex.clip.frames)
+    s = summary(a, tex.features.shape[1], tex.clip.thumbs)
     warn_rate(s, a)
     if not s["converged"]:
         print(f"warning: the future cost did not converge in {s['sweeps']} sweeps (residual "
@@ -271,19 +273,21 @@ def run_synth(args: argparse.Namespace) -> int:
     params = params_from(args)
     picked = {}
 
-    def check_regions(frames: np.ndarray) -> None:
+    def check_regions(clip) -> None:
         if args.regions:
-            picked["regions"] = pick_regions(args.regions, frames)
+            picked["regions"] = pick_regions(args.regions, clip.frames)
             check_steer_region(steer, [r.id for r in picked["regions"]])
 
+    # full-size frames are held only for what reads pixels (render, regions, velocities)
     tex = load_and_analyze(args.clip, params, target=args.target,
-                           target_weight=args.target_weight, before_analysis=check_regions)
+                           target_weight=args.target_weight, before_analysis=check_regions,
+                           keep_frames=bool(args.out or args.regions or steer))
     warn_rate(summary_rate(tex.playing), tex.playing)
-    frames, fps = tex.clip.frames, tex.clip.fps
+    frames, fps, n = tex.clip.frames, tex.clip.fps, len(tex.clip)
     options = replace(options, within=tex.target)
     if steer is not None and steer.ranges is None and gallery and gallery.ranges:
         steer = replace(steer, ranges=tuple(target_ranges(
-            len(frames), fps, range_count, tuple((r.start, r.end) for r in gallery.ranges))))
+            n, fps, range_count, tuple((r.start, r.end) for r in gallery.ranges))))
     analysis = tex.analysis if steer else tex.playing
     seq = synthesize_any(frames, analysis, options, fps, steer, region_id=0)
     doc = sequence_document(seq, fps, mode=args.mode, seed=args.seed)
@@ -308,7 +312,7 @@ def run_synth(args: argparse.Namespace) -> int:
                                transition=args.transition, feather_px=args.feather)
         print(f"wrote {written} frames to {args.out}", file=sys.stderr)
     from installation.texture.variety import play_variety
-    v = play_variety(seq.frames, seq.jumps, len(frames)).to_dict()
+    v = play_variety(seq.frames, seq.jumps, n).to_dict()
     v["jump_rate"] *= fps
     print(f"synthesized {len(seq.steps)} frames with {len(seq.jumps)} jumps; second half: "
           f"{variety_line(v)}", file=sys.stderr)

@@ -7,27 +7,32 @@ expected mean visibility of random play weighs each jump by how often the chain 
 """
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from installation.texture.distance import pairwise_distances
+from installation.texture.features import shrink_float
 from installation.texture.probabilities import TransitionGraph
 from installation.texture.rate import stationary_jumps
 
 THUMB = (64, 48)
 
 
+def thumbnail(frame: np.ndarray, size: tuple[int, int] = THUMB) -> np.ndarray:
+    """One frame's (w h c) float32 thumbnail (values 0..1), INTER_AREA on float pixels."""
+    return shrink_float(frame, size).reshape(-1)
+
+
 def thumbnails(frames: np.ndarray, size: tuple[int, int] = THUMB) -> np.ndarray:
-    """N x (w h c) float32 thumbnails (values 0..1), INTER_AREA on float pixels."""
-    return np.stack([cv2.resize(np.asarray(f, np.float32) * np.float32(1.0 / 255.0), size,
-                                interpolation=cv2.INTER_AREA).reshape(-1) for f in frames])
+    """N x (w h c) :func:`thumbnail` s of frames held in memory."""
+    return np.stack([thumbnail(f, size) for f in frames])
 
 
 class Visibility:
-    """Jump visibility on one clip's thumbnails."""
+    """Jump visibility on one clip's thumbnails (``thumbs``: :func:`thumbnails`, made as the
+    clip streamed; else made of ``frames``)."""
 
-    def __init__(self, frames: np.ndarray):
-        self.distance = pairwise_distances(thumbnails(frames))
+    def __init__(self, frames: np.ndarray | None = None, thumbs: np.ndarray | None = None):
+        self.distance = pairwise_distances(thumbnails(frames) if thumbs is None else thumbs)
         n = self.distance.shape[0]
         steps = np.diagonal(self.distance, 1)
         self.step = float(np.median(steps)) if n > 1 else 1.0
