@@ -38,7 +38,8 @@ from installation.runtime.config import GalleryConfig
 from installation.runtime.fade import ClipFade
 from installation.runtime.flow_layers import FlowShows
 from installation.runtime.frames import FrameStore
-from installation.runtime.gallery_parts import CLOSED, GalleryParts, assemble, texture_settings
+from installation.runtime.gallery_parts import (CLOSED, GalleryHooks, GalleryParts, assemble,
+                                               texture_settings)
 from installation.runtime.gallery_report import report
 from installation.runtime.live_clip import LiveClip
 from installation.runtime.prepare import PreparedClip, prepare_clip
@@ -47,6 +48,7 @@ from installation.runtime.show import Show
 from installation.runtime.sprite_pond import PondLayer
 from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRate, StatusBoard
 from installation.runtime.watchdog import SystemdNotifier
+from installation.runtime.web_actions import GalleryActions
 
 log = logging.getLogger(__name__)
 OPENING = "opening"  # the clip id of the opening clip (never a library clip's name: no date)
@@ -122,6 +124,8 @@ class Gallery:
         self._set_masks(show)
         if self.loop_mode:
             show.set_loop_mode(True)
+        if self.cfg.texture.on_beat:
+            show.follow_beats(p.beats.clock)
         self.show, self.show_clip, self._show_since = show, clip, now
         self.flows.start(p.renderer, show, clip.store, seed=self.frames_drawn)
         self.board.update(clip=show.clip_id, regions=show.region_ids or [0])
@@ -289,6 +293,7 @@ class Gallery:
                 due = True  # a library clip is ready: it takes over from the opening now
             if self.show is None or (due and self.fade is None):
                 self._next_attract(now)
+        p.beats.tick(self.frames_drawn, now, p.fps)
         self._last_drawn = self._layers()
         self.flows.tick(p.renderer, (self.show, self.fade and self.fade.old))
         p.renderer.draw(self._last_drawn)
@@ -332,7 +337,10 @@ class Gallery:
                 logging.getLogger().addHandler(handler)
                 stack.callback(logging.getLogger().removeHandler, handler)
             stack.callback(self.notifier.close)
-            self.parts = assemble(self, stack)
+            self.parts = assemble(self.cfg, self.settings, GalleryHooks(
+                self.board, self.stores, self.pond, self.clock, self.pace, self.camera_pace,
+                self.controller_override, self.frame_for, self.on_prepared, self.on_live_clip,
+                self.on_recorded, self.on_restart, lambda *a: GalleryActions(self, *a)), stack)
             self._prepare_opening(stack)
             if not self.schedule.is_open(self.now()):  # opening in closed hours: the camera
                 self._open = False  # stays off from the start, not until the first tick

@@ -7,6 +7,8 @@ reverse. Built here onto the run's ``ExitStack``, they come back as one frozen
 :class:`GalleryParts`: a reader finds every part and its wiring in one place, and the loop
 cannot swap a part halfway through a run. Starting them (the supervisor's threads) is the
 gallery's, once it holds the parts, so no callback from a part's thread finds them missing.
+What the parts need of the gallery comes in one :class:`GalleryHooks`, not the gallery itself,
+so this module never imports the one that imports it.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import logging
 import math
 from contextlib import ExitStack
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Callable
 
 import cv2
 
@@ -22,6 +24,7 @@ import render
 from capture import ClipLibrary
 from installation.controllers import ControllerInput, SteeringMapper, open_controller
 from installation.errors import UserError
+from installation.runtime.beats import BeatInbox, open_beats
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
@@ -32,11 +35,10 @@ from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.portrait_display import PortraitDisplay
 from installation.runtime.prepare import TextureSettings
-from installation.runtime.web_actions import GalleryActions, PreviewTap, config_for_page
+from installation.runtime.sprite_pond import PondLayer
+from installation.runtime.status import StatusBoard
+from installation.runtime.web_actions import Controls, GalleryActions, PreviewTap, config_for_page
 from installation.texture.incremental import DENSE_LIMIT
-
-if TYPE_CHECKING:
-    from installation.runtime.gallery import Gallery
 
 log = logging.getLogger(__name__)
 CLOSED = "closed"  # the store of the still shown outside gallery hours
@@ -63,6 +65,28 @@ class GalleryParts:
     actions: GalleryActions
     preview: PreviewTap
     supervisor: Supervisor
+    beats: BeatInbox
+
+
+@dataclass(frozen=True)
+class GalleryHooks:
+    """What :func:`assemble` takes of the gallery: the pieces it made first and shares with the
+    parts, and the callbacks the parts call (``on_*`` from their own threads; ``actions`` makes
+    the page's actions, which run on the gallery's loop)."""
+
+    board: StatusBoard
+    stores: dict[str, FrameStore]
+    pond: PondLayer
+    clock: Callable[[], float]
+    pace: bool                        # headless output paced at the display rate
+    camera_pace: bool                 # a replayed camera paced at its own
+    controller: ControllerInput | None  # replaces the configured device (tests, replays)
+    frame_for: Callable              # (clip_id, index) -> BGR frame, for the renderer
+    on_prepared: Callable
+    on_live_clip: Callable
+    on_recorded: Callable
+    on_restart: Callable
+    actions: Callable[[Controls, str], GalleryActions]  # (controls, library root)
 
 
 def texture_settings(cfg: GalleryConfig) -> TextureSettings:
@@ -77,10 +101,10 @@ def texture_settings(cfg: GalleryConfig) -> TextureSettings:
                                cfg.recording.seconds * cfg.camera.fps * 1.1)))
 
 
-def assemble(gallery: Gallery, stack: ExitStack) -> GalleryParts:
-    """Build ``gallery``'s parts onto ``stack`` (which releases them) and wire their callbacks
-    to it. Nothing is started: the supervisor's parts start when the gallery says so."""
-    cfg, settings = gallery.cfg, gallery.settings
+def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHooks,
+             stack: ExitStack) -> GalleryParts:
+    """Build the parts onto ``stack`` (which releases them) and wire them to ``gallery``'s
+    hooks. Nothing is started: the supervisor's parts start when the gallery says so."""
     library = ClipLibrary(str(cfg.library.store))
     for note in library.recovery_notes:
         log.warning("library recovery: %s", note)
@@ -108,13 +132,14 @@ def assemble(gallery: Gallery, stack: ExitStack) -> GalleryParts:
     stack.enter_context(gallery.pond.start(context, renderer.placement.viewport[2]))
     closed = closed_layers(cfg, size, gallery.stores)
     output = stack.enter_context(make_output(cfg, context, fps, pace=gallery.pace))
-    controller = stack.enter_context(gallery.controller_override or open_controller(
+    controller = stack.enter_context(gallery.controller or open_controller(
         cfg.controller.device, mapping=cfg.controller.mapping, wait_for_file=True,
         on_event=lambda e: log.info("controller %s", e)))
     osc = stack.enter_context(OscLink(cfg.osc, gallery.board, range_zones(settings),
                                       gallery.clock, start=False))
-    actions = GalleryActions(gallery, gallery.board.controls, library.root)
+    actions = gallery.actions(gallery.board.controls, library.root)
     stack.callback(gallery.board.controls.detach)
+    beats = open_beats(cfg, osc, stack)
     gallery.board.set_info(config=config_for_page(cfg), library_root=library.root)
     supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts],
                             stall_after=cfg.supervision.heartbeat_seconds,
@@ -126,7 +151,7 @@ def assemble(gallery: Gallery, stack: ExitStack) -> GalleryParts:
                         controller=controller, mapper=SteeringMapper(cfg.controller.mapping),
                         osc=osc, actions=actions,
                         preview=PreviewTap(gallery.board, gallery.clock),
-                        supervisor=supervisor)
+                        supervisor=supervisor, beats=beats)
 
 
 def range_zones(settings: TextureSettings) -> int:
