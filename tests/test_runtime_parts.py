@@ -147,3 +147,47 @@ def test_a_long_step_ends_at_its_next_beat_when_the_part_is_stopped(caplog):
     sup.stop()
     assert not part.alive and torn.is_set() and not part.failed
     assert "crashed" not in caplog.text
+
+
+def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(caplog):
+    """A long native stage (a HiGHS solve on a busy PC) beats neither before it ends: its
+    thread using the CPU is what tells it from a hung one, up to ``busy_limit``."""
+    import numpy as np
+
+    caplog.set_level("INFO", "installation")
+    clock = Clock()
+    release = threading.Event()
+
+    class Computing(Part):
+        name = "analysis"
+
+        def step(self):
+            x = np.random.default_rng(0).random((48, 48))
+            while not release.is_set():
+                np.linalg.svd(x)
+            return False
+
+    part = Computing(clock)
+    sup = Supervisor([part], stall_after=1, backoff_max=1, clock=clock, busy_limit=4)
+    sup.start()
+    try:
+        wait_for(lambda: (part.cpu_seconds() or 0) > 0.02, 30)
+        sup.check()  # what the thread has used so far
+        for _ in range(3):  # 1.2, 2.4, 3.6 s without a beat, computing all along
+            used = part.cpu_seconds()
+            wait_for(lambda: part.cpu_seconds() > used + 0.05, 30)  # > 2 % of 1.2 s
+            clock.t += 1.2
+            sup.check()
+            assert sup._due == {} and part.restarts == 0
+        assert caplog.text.count("slow, not stuck") == 1  # said once, not every check
+        used = part.cpu_seconds()
+        wait_for(lambda: part.cpu_seconds() > used + 0.05, 30)
+        clock.t += 1.2  # 4.8 s: past busy_limit, a step that never ends
+        sup.check()
+        assert "computing all along" in caplog.text and "analysis" in sup._due
+        clock.t = sup._due["analysis"]
+        sup.check()
+        assert part.restarts == 1
+    finally:
+        release.set()
+        sup.stop()

@@ -1,20 +1,46 @@
 """Supervised parts: each long-running job is a thread with a heartbeat, restarted on failure.
 
 A part's ``step()`` does one bounded piece of work (read a frame, analyse a batch) and returns;
-the thread beats after every step. The supervisor restarts a part whose thread died of an
-exception or whose heartbeat stopped for ``stall_after`` seconds, with exponential backoff, and
-counts restarts for the status page. A stalled thread cannot be killed in Python: it is
+the thread beats after every step, and a long step beats between its stages. The supervisor
+restarts a part whose thread died of an exception or that is stuck, with exponential backoff,
+and counts restarts for the status page. A stalled thread cannot be killed in Python: it is
 abandoned (it is a daemon) and a fresh one takes over; ``generation`` lets the old one notice
 and stop touching shared state if it ever wakes up.
+
+Stuck, not slow: on a weak or busy gallery PC one stage of an analysis (a HiGHS solve, a
+distance matrix: native calls that cannot beat from inside) can take many times
+``stall_after``, and restarting it only starts the same work again, so a visitor's clip would
+never finish. So a part that has not beaten for ``stall_after`` is stuck only if its thread has
+not used the CPU either over that time (a read that hangs, a lock never released: the kernel's
+count of the thread's CPU time, ``/proc/self/task/TID/stat``, stands still). A part that
+computes without a beat for ``busy_limit`` (a step that never ends) is stuck all the same.
+Where the kernel does not say (not Linux), the heartbeat alone judges, as before.
 """
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from typing import Callable
 
 log = logging.getLogger(__name__)
+_TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+BUSY_LIMIT_FACTOR = 12  # a part computing with no beat for this many stall_after is stuck
+MIN_CPU_SHARE = 0.02  # of a core, between two checks: a thread using less is not computing
+
+
+def thread_cpu_seconds(native_id: int | None) -> float | None:
+    """CPU time (user and system) a thread of this process has used, or None where the kernel
+    does not say (not Linux, the thread gone)."""
+    if native_id is None:
+        return None
+    try:
+        with open(f"/proc/self/task/{native_id}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()  # the name may hold spaces
+        return (int(fields[11]) + int(fields[12])) / _TICKS  # utime, stime
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 class PartStopped(BaseException):
@@ -68,6 +94,11 @@ class Part:
     @property
     def failed(self) -> bool:
         return self._failed
+
+    def cpu_seconds(self) -> float | None:
+        """The CPU time the part's thread has used (see :func:`thread_cpu_seconds`)."""
+        thread = self._thread
+        return thread_cpu_seconds(thread.native_id) if thread is not None else None
 
     def start(self) -> None:
         self._stop.clear()
@@ -128,14 +159,19 @@ class Supervisor:
 
     def __init__(self, parts: list[Part], stall_after: float = 15.0, backoff_max: float = 30.0,
                  clock: Callable[[], float] = time.monotonic,
-                 on_restart: Callable[[Part, str], None] | None = None):
+                 on_restart: Callable[[Part, str], None] | None = None,
+                 busy_limit: float | None = None):
         self.parts = parts
         self.stall_after = stall_after
+        self.busy_limit = BUSY_LIMIT_FACTOR * stall_after if busy_limit is None else busy_limit
         self.backoff_max = backoff_max
         self.clock = clock
         self.on_restart = on_restart
         self._due: dict[str, float] = {}
         self._backoff: dict[str, float] = {}
+        # part -> (its generation, CPU seconds, checked when, last seen computing when)
+        self._cpu: dict[str, tuple[int, float, float, float]] = {}
+        self._slow: set[str] = set()  # parts said to be slow, not stuck, since their last beat
 
     def start(self) -> None:
         """Start every part but those paused on purpose (a gallery that opens closed)."""
@@ -153,8 +189,8 @@ class Supervisor:
             reason = None
             if p.failed or (p._thread is not None and not p.alive):
                 reason = p.last_error or "thread ended"
-            elif now - p.heartbeat > self.stall_after:
-                reason = f"no heartbeat for {now - p.heartbeat:.1f} s"
+            else:
+                reason = self._stuck(p, now)
             if reason is None:
                 if now - p.heartbeat < 1.0:
                     self._backoff.pop(p.name, None)
@@ -174,6 +210,43 @@ class Supervisor:
                 p.start()
                 if self.on_restart:
                     self.on_restart(p, reason)
+
+    def _stuck(self, p: Part, now: float) -> str | None:
+        """Why ``p`` is stuck, or None: it beat within ``stall_after``, or its thread used the
+        CPU since the check before and it beat within ``busy_limit`` (slow, not stuck: said
+        once, not restarted)."""
+        silent = now - p.heartbeat
+        working = self._working(p, now)
+        if silent <= self.stall_after:
+            self._slow.discard(p.name)
+            return None
+        if now - working <= self.stall_after and silent <= self.busy_limit:
+            if p.name not in self._slow:
+                self._slow.add(p.name)
+                log.info("%s: no heartbeat for %.1f s, but its thread is computing: slow, not "
+                         "stuck (not restarted)", p.name, silent, extra={"part": p.name})
+            return None
+        if now - working <= self.stall_after:
+            return f"no heartbeat for {silent:.1f} s, computing all along (a step that never ends)"
+        return f"no heartbeat for {silent:.1f} s"
+
+    def _working(self, p: Part, now: float) -> float:
+        """When ``p``'s thread was last seen computing: using at least :data:`MIN_CPU_SHARE` of
+        a core between two checks (a thread blocked in a read that wakes now and then uses
+        next to nothing); its last beat where nothing says more."""
+        cpu = p.cpu_seconds()
+        seen = self._cpu.get(p.name)
+        if cpu is None:
+            self._cpu.pop(p.name, None)
+            return p.heartbeat
+        if seen is None or seen[0] != p.generation or cpu < seen[1]:
+            seen = (p.generation, cpu, now, p.heartbeat)  # a new thread: nothing known beyond
+        elif cpu - seen[1] > MIN_CPU_SHARE * (now - seen[2]):
+            seen = (p.generation, cpu, now, now)
+        else:
+            seen = (p.generation, cpu, now, seen[3])
+        self._cpu[p.name] = seen
+        return seen[3]
 
     def stop(self) -> None:
         """Ask every part to stop at once (a long step ends at its next beat), then join each:
