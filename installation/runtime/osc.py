@@ -4,7 +4,8 @@ In (``[osc] listen``, UDP): ``/vt/stick X Y`` (-1..1 each, the controller stick'
 x right, y down) and ``/vt/trigger V`` (0..1) and ``/vt/range K`` (0..zones-1) steer as the
 controller would and take over from it while they keep arriving (:data:`TAKEOVER_SECONDS`);
 ``/vt/next``, ``/vt/record`` and ``/vt/attract 0|1`` are actions, queued for the main loop like
-the page's. A datagram that is not OSC (or that pythonosc cannot take apart: a bundle nested
+the page's. ``/vt/beat`` (no arguments) marks a beat of the music, heard now
+(:mod:`installation.runtime.beats`). A datagram that is not OSC (or that pythonosc cannot take apart: a bundle nested
 thousands deep), an unknown address or bad arguments are counted (``malformed``, ``unknown``)
 and otherwise ignored, each kind logged at most once a minute; senders other than loopback and
 ``allow`` are ``refused``; past :data:`MAX_RATE` messages a second the rest are ``dropped``, so
@@ -83,7 +84,9 @@ class OscInput(Part):
         self.sock.settimeout(READ_TIMEOUT)
         self._handlers = {"/vt/stick": self._on_stick, "/vt/trigger": self._on_trigger,
                           "/vt/range": self._on_range, "/vt/next": self._on_next,
-                          "/vt/record": self._on_record, "/vt/attract": self._on_attract}
+                          "/vt/record": self._on_record, "/vt/attract": self._on_attract,
+                          "/vt/beat": self._on_beat}
+        self.on_beat = None  # called with the monotonic time of each /vt/beat
         self.board.set_info(osc=dict(self.counts))  # the page shows OSC is on, nothing yet
         if start:
             self.start()
@@ -226,6 +229,13 @@ class OscInput(Part):
         if len(args) != 1 or args[0] not in (0, 1):  # True and False are 1 and 0 too
             return False
         return self._action("attract", [], on=bool(args[0]))
+
+    def _on_beat(self, args: list) -> bool:
+        if args:
+            return False
+        if self.on_beat is not None:
+            self.on_beat(time.monotonic())
+        return True
 
     # --- the main loop's side ------------------------------------------------------------------
     def steer(self, steering: Steering) -> Steering:

@@ -21,6 +21,7 @@ from installation.controllers import Steering
 from installation.regions.textures import RegionTexture, region_masks, still_frame
 from installation.runtime.layers import layer_for
 from installation.texture.analysis import Analysis
+from installation.texture.beat_play import BeatClock, BeatGate
 from installation.texture.fades import jump_fades
 from installation.texture.loops import best_loop, schedule
 from installation.texture.player import LoopPlayer, RandomPlayer, SteeredPlayer, Step, Stepper
@@ -98,6 +99,14 @@ class Show:
             elif not on and t.free is not None:
                 t.stepper.player, t.free = t.free, None
 
+    def follow_beats(self, clock: BeatClock) -> None:
+        """Every region's random player jumps on the beats of ``clock`` from now on
+        (``[texture] on_beat``; a loop plays on as it is)."""
+        for t in self.tracks:
+            core = random_core(t.free or t.player)
+            if core is not None:
+                core.beat = BeatGate(clock, t.analysis)
+
     def replace_graph(self, region: int, analysis: Analysis,
                       tables: SteeringTables | None = None) -> None:
         """A newer analysis of the same clip (more frames): the player keeps its place."""
@@ -108,6 +117,9 @@ class Show:
                     t.player.set_tables(tables)
                 elif isinstance(t.player, RandomPlayer):
                     t.player.graph = analysis.graph
+                core = random_core(t.free or t.player)
+                if core is not None and core.beat is not None:
+                    core.beat.analysis = analysis
                 t.stepper.fader.n = analysis.n
 
     def steers(self, region: int) -> bool:
@@ -136,6 +148,12 @@ class Show:
         return [render.RegionLayer(index, self.flowing[rid]) if rid in self.flowing
                 else layer_for(s, self.transition, index, self.clip_id)
                 for index, (rid, s) in enumerate(zip(ids, self.steps()))]
+
+
+def random_core(player) -> RandomPlayer | None:
+    """The Markov chain inside a random or steered player (None for a loop)."""
+    return player.inner if isinstance(player, SteeredPlayer) else (
+        player if isinstance(player, RandomPlayer) else None)
 
 
 def build_show(clip_id: str, size: tuple[int, int], analysis: Analysis, *, seed: int = 0,
