@@ -30,7 +30,8 @@ PAGE_FILES = {"/": ("index.html", "text/html"), "/page.js": ("page.js", "text/ja
               "/page.css": ("page.css", "text/css")}
 ENDPOINTS = ["/", "/status", "/metrics", "/page/state", "/preview.jpg", "/control/next",
              "/control/record", "/control/pause", "/control/resume", "/control/attract",
-             "/clips/NAME/pin", "/clips/NAME/play", "/clips/NAME/thumb.jpg", "DELETE /clips/NAME"]
+             "/clips/NAME/pin", "/clips/NAME/play", "/clips/NAME/thumb.jpg", "DELETE /clips/NAME",
+             "/api/v1/... (docs/openapi.json)"]
 
 
 def json_response(data: object, status: int = 200) -> web.Response:
@@ -73,15 +74,24 @@ class Routes:
 
     async def page_state(self, request: web.Request) -> web.Response:
         info = self.board.page_info()
-        root = info.pop("library_root", None)
-        pinned, ready = set(info.get("pinned") or ()), set(info.pop("ready", None) or ())
-        notes = info.pop("rate_notes", None) or {}
+        clips = await self.library(info)
+        for key in ("library_root", "ready", "rate_notes"):
+            info.pop(key, None)
+        return json_response({"status": self.board.snapshot(), "library": clips, **info})
+
+    async def library(self, info: dict) -> list[dict]:
+        """The library's clips as the page and the API show them, from ``info`` (the board's
+        page info): pinned, ready (prepared to play) and a note where a clip cannot jump as
+        often as asked; no path on the server."""
+        root = info.get("library_root")
+        pinned, ready = set(info.get("pinned") or ()), set(info.get("ready") or ())
+        notes = info.get("rate_notes") or {}
         clips = await self._clips(root) if root else []
         for clip in clips:
             clip["pinned"], clip["ready"] = clip["name"] in pinned, clip["name"] in ready
-            clip["note"] = notes.get(clip["name"])  # the clip cannot jump as often as asked
-            del clip["video"]  # a path on the server: the thumbnail route reads it
-        return json_response({"status": self.board.snapshot(), "library": clips, **info})
+            clip["note"] = notes.get(clip["name"])
+            del clip["video"]  # the thumbnail route reads it
+        return clips
 
     async def _clips(self, root: str) -> list[dict]:
         now = time.monotonic()
@@ -138,24 +148,27 @@ class Routes:
 
     # --- actions -----------------------------------------------------------------------------
     async def control(self, request: web.Request) -> web.Response:
-        action = request.match_info["action"]
+        return await self.control_action(request, request.match_info["action"])
+
+    async def control_action(self, request: web.Request, action: str) -> web.Response:
+        """``action`` with the request's JSON body (attract's ``on``)."""
         body = await self._body(request)
         if isinstance(body, web.Response):
             return body
         args = {"on": body.get("on")} if action == "attract" else {}
-        return await self._act(action, **args)
+        return await self.act(action, **args)
 
     async def pin(self, request: web.Request) -> web.Response:
         body = await self._body(request)
         if isinstance(body, web.Response):
             return body
-        return await self._act("pin", name=request.match_info["name"], on=body.get("on", True))
+        return await self.act("pin", name=request.match_info["name"], on=body.get("on", True))
 
     async def play(self, request: web.Request) -> web.Response:
-        return await self._act("play", name=request.match_info["name"])
+        return await self.act("play", name=request.match_info["name"])
 
     async def delete(self, request: web.Request) -> web.Response:
-        return await self._act("delete", name=request.match_info["name"])
+        return await self.act("delete", name=request.match_info["name"])
 
     async def _body(self, request: web.Request) -> dict | web.Response:
         try:
@@ -172,7 +185,7 @@ class Routes:
             return error(400, 'the body is not JSON; send e.g. {"on": true}')
         return body if isinstance(body, dict) else error(400, "the body must be a JSON object")
 
-    async def _act(self, action: str, **args: object) -> web.Response:
+    async def act(self, action: str, **args: object) -> web.Response:
         try:
             if "name" in args:  # a bad name is refused here, running or not
                 clip_name(args["name"])
@@ -189,6 +202,7 @@ class Routes:
 
 
 def add_routes(app: web.Application, board, deadline: float) -> None:
+    from installation.runtime.web_api import add_api_routes  # it builds on this module
     r = Routes(board, deadline)
     app.router.add_get("/status", r.status)
     app.router.add_get("/metrics", r.metrics)
@@ -201,6 +215,7 @@ def add_routes(app: web.Application, board, deadline: float) -> None:
     app.router.add_post("/clips/{name}/play", r.play)
     app.router.add_get("/clips/{name}/thumb.jpg", r.thumb)
     app.router.add_delete("/clips/{name}", r.delete)
+    add_api_routes(app, r)  # /api/v1/...: the same actions for show controllers
     app.router.add_route("*", "/{tail:.*}", r.not_found)
 
 
