@@ -21,6 +21,14 @@ the depth of their farthest measured neighbours: a hole at a body's edge is back
 second camera could not see, and show the colour of the wall they were filled from. A
 crossfade between frames blends their depths as it blends their colours.
 
+That torn mesh, cut at the depth's own jumps, is what a frame without a matte gets; from the side
+its outline is sawtoothed, stereo's outliers fly off it as specks and past the picture's edges
+there is nothing. Given the frame's colour matte (:meth:`PortraitRenderer.prepare` with
+``matte`` and ``colour``), the portrait is two other layers (:mod:`render.portrait_layers`): the
+subject alone, its outliers culled against the matte, laid over by the matte's soft alpha (the
+outline is the colour matte's, anti-aliased), before the background plate, inpainted where the
+subject hid it and reaching past the picture's edges.
+
 :meth:`PortraitRenderer.draw` renders the mesh at the source's size (its picture holds no finer
 detail; at 1080p llvmpipe's fragment work would triple the frame time) with a depth buffer, then
 scales it into ``output_size`` letterboxed, like the flat renderer's two passes; :meth:`read`
@@ -39,6 +47,7 @@ from .blit import Blit
 from .context import GLContext, check_gl
 from .geometry import place
 from .gl_owner import GLOwner
+from .portrait_layers import background_plate, margin_px, subject_depth
 from .programs import set_uniforms, shader_source
 
 HFOV_DEGREES = 69.0  # the OAK colour camera's horizontal field of view
@@ -50,12 +59,22 @@ _INDEX_BITS = 2.0 ** 20  # a vertex index packed under a depth: (depth * 2^20 + 
 
 @dataclass(frozen=True)
 class MeshDepth:
-    """One frame's depth on the mesh grid, as drawn: per vertex (z mm, u, v) of the front
-    layer (holes filled from the background) and of the back layer (the subject lifted off)."""
+    """One frame's depth on the mesh grids, as drawn: per vertex (z mm, u, v) of the front
+    layer and of the back layer, and the depth image a torn cell's pixels test. Without a
+    matte the front is the whole picture (holes filled from the background) and the back the
+    picture with the subject lifted off; with one (``alpha``, the matte, and ``plate``, RGBA)
+    the front is the subject alone and the back the plate, past the picture's edges too."""
 
     front: np.ndarray  # (vertices, 3) float32
     back: np.ndarray  # (vertices, 3) float32
     image: np.ndarray  # (h, w) float32 mm, 0 = unmeasured: what a torn cell's pixels test
+    alpha: np.ndarray | None = None  # (h, w) uint8, 255 = subject
+    plate: np.ndarray | None = None  # (h + 2my, w + 2mx, 4) uint8 RGBA, see portrait_layers
+
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.front, self.back, self.image, self.alpha, self.plate)
+                   if a is not None)
 
 
 def default_step(source_size: tuple[int, int]) -> int:
@@ -96,18 +115,21 @@ def fill_from_far(z: np.ndarray, missing: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 class Grid:
-    """Mesh points every ``step`` pixels (the last row and column always included; ``xs``,
-    ``ys`` their pixels), their pixel centres and colour positions, two triangles per cell."""
+    """Mesh points every ``step`` pixels of an image of ``size`` (the last row and column
+    always included; ``xs``, ``ys`` their pixels in it), their pixel centres in the picture
+    (the image's pixel ``origin`` is the picture's (0, 0): a plate reaching past the picture's
+    edges has it at its margin), positions in the image, two triangles per cell."""
 
-    def __init__(self, size: tuple[int, int], step: int):
+    def __init__(self, size: tuple[int, int], step: int, origin: tuple[int, int] = (0, 0)):
         w, h = size
         self.step = step
         self.xs = np.unique(np.append(np.arange(0, w, step), w - 1))
         self.ys = np.unique(np.append(np.arange(0, h, step), h - 1))
         gw, gh = len(self.xs), len(self.ys)
         px, py = np.meshgrid(self.xs + 0.5, self.ys + 0.5)
-        self.pixels = np.column_stack([px.ravel(), py.ravel()]).astype("f4")
-        self.uv = self.pixels / np.array([w, h], "f4")
+        image = np.column_stack([px.ravel(), py.ravel()]).astype("f4")
+        self.uv = image / np.array([w, h], "f4")
+        self.pixels = image - np.array(origin, "f4")
         corner = (np.arange(gh - 1)[:, None] * gw + np.arange(gw - 1)[None, :]).ravel()
         self.indices = np.column_stack([corner, corner + 1, corner + gw, corner + 1,
                                         corner + gw + 1, corner + gw]).astype("i4")
@@ -146,8 +168,12 @@ class PortraitRenderer(GLOwner):
         self.focal = (fx, fx)  # square pixels
         self.placement = place(self.source_size, self.output_size, fit)
         self.step = step
-        # the back layer only shows through tears and is smooth: half as fine is enough
-        self._grids = (Grid(self.source_size, 2 * step), Grid(self.source_size, step))
+        # the back layer only shows through tears and is smooth: half as fine is enough; a
+        # matted portrait's back is the plate, which reaches past the picture's edges
+        mx, my = margin_px(self.source_size)
+        self._plate_size = (w + 2 * mx, h + 2 * my)
+        self._grids = (Grid(self.source_size, 2 * step), Grid(self.source_size, step),
+                       Grid(self._plate_size, 2 * step, origin=(mx, my)))
         self._rgba = np.empty((h, w, 4), np.uint8)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 3), np.uint8)
         GLOwner.__init__(self)
@@ -165,31 +191,37 @@ class PortraitRenderer(GLOwner):
             texture.repeat_x = texture.repeat_y = False
         for texture in self._depths:  # a pixel's own depth, never a blend across an edge
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        check_gl(ctx, f"two {w}x{h} portrait colour and depth textures")
+        self._mattes = [self._own(ctx.texture((w, h), 1)) for _ in range(2)]
+        self._plates = [self._own(ctx.texture((w, h), 4)) for _ in range(2)]
+        for texture in self._mattes + self._plates:
+            texture.repeat_x = texture.repeat_y = False
+        check_gl(ctx, f"two {w}x{h} portrait colour, depth, matte and plate textures")
 
-        def program(blend: int) -> moderngl.Program:
+        def program(blend: int, plate: int) -> moderngl.Program:
             def source(name: str) -> str:
                 version, rest = shader_source(name).split("\n", 1)
-                return f"{version}\n#define BLEND {blend}\n{rest}"
+                return f"{version}\n#define BLEND {blend}\n#define PLATE {plate}\n{rest}"
             made = ctx.program(vertex_shader=source("portrait.vert.glsl"),
                                geometry_shader=source("portrait.geom.glsl"),
                                fragment_shader=source("portrait.frag.glsl"))
             set_uniforms(made, u_colour_a=0, u_colour_b=1, u_depth_a=2, u_depth_b=3,
+                         u_matte_a=4, u_matte_b=5, u_plate_a=6, u_plate_b=7,
                          u_size=self.source_size, u_focal=self.focal, u_clip=CLIP_MM)
             return made
 
-        self._programs = [self._own(program(blend)) for blend in (0, 1)]
+        self._programs = {(blend, plate): self._own(program(blend, plate))
+                          for blend in (0, 1) for plate in (0, 1)}
         layouts = (("1f 2f 1f 8x", "in_z_a", "in_uv_a", "in_z_b"),  # b's colour unread
                    ("1f 2f 1f 2f", "in_z_a", "in_uv_a", "in_z_b", "in_uv_b"))
         self._layers, self._vaos = [], {}
-        for layer, grid in enumerate(self._grids):  # back, front
+        for layer, grid in enumerate(self._grids):  # back, front, plate
             pixels = self._own(ctx.buffer(grid.pixels.tobytes()))
             indices = self._own(ctx.buffer(grid.indices.tobytes()))
             buffer = self._own(ctx.buffer(reserve=len(grid.pixels) * 6 * 4, dynamic=True))
             self._layers.append(buffer)
             for blend in (0, 1):
                 self._vaos[layer, blend] = self._own(ctx.vertex_array(
-                    self._programs[blend], [(pixels, "2f", "in_pixel"),
+                    self._programs[blend, int(layer == 2)], [(pixels, "2f", "in_pixel"),
                                             (buffer, *layouts[blend])], index_buffer=indices))
         self._picture = self._own(ctx.texture((w, h), 4))
         self._picture.repeat_x = self._picture.repeat_y = False
@@ -206,14 +238,19 @@ class PortraitRenderer(GLOwner):
                 color_attachments=[self.output_texture]))
         self._blit = self._own(Blit(ctx))
 
-    def prepare(self, depth: np.ndarray) -> MeshDepth:
-        """One frame's depth (uint16 mm at the source size) on the grid, both layers: what
-        :meth:`draw` takes, worth keeping per source frame (a texture revisits its frames)."""
+    def prepare(self, depth: np.ndarray, matte: np.ndarray | None = None,
+                colour: np.ndarray | None = None) -> MeshDepth:
+        """One frame's depth (uint16 mm at the source size) on the grids, both layers: what
+        :meth:`draw` takes, worth keeping per source frame (a texture revisits its frames).
+        With the frame's ``matte`` (uint8 soft alpha, 255 = subject) and its BGR ``colour``,
+        the subject is cut by the matte and stands before the plate (``portrait_layers``)."""
         w, h = self.source_size
         if depth.shape != (h, w) or depth.dtype != np.uint16:
             raise ValueError(f"depth is {depth.dtype} {depth.shape}; the portrait takes uint16 "
                              f"millimetres ({h}, {w}), aligned to the colour frame")
-        back_grid, front_grid = self._grids
+        if matte is not None:
+            return self._prepare_matted(depth, matte, colour)
+        back_grid, front_grid = self._grids[:2]
         z = front_grid.sample(depth)
         measured = z > 0
         if self.pivot_mm is None and measured.any():
@@ -233,6 +270,27 @@ class PortraitRenderer(GLOwner):
         back = np.column_stack([back_z.ravel(), back_grid.uv[source.ravel()]])
         return MeshDepth(front.astype("f4"), back.astype("f4"), depth.astype(np.float32))
 
+    def _prepare_matted(self, depth: np.ndarray, matte: np.ndarray,
+                        colour: np.ndarray | None) -> MeshDepth:
+        w, h = self.source_size
+        if matte.shape != (h, w) or matte.dtype != np.uint8:
+            raise ValueError(f"matte is {matte.dtype} {matte.shape}; the portrait takes uint8 "
+                             f"alpha ({h}, {w}), 255 = subject")
+        if colour is None or colour.shape != (h, w, 3) or colour.dtype != np.uint8:
+            raise ValueError(f"a matted frame needs its BGR uint8 colour ({h}, {w}, 3) for the "
+                             "background plate")
+        # every cell the matte's soft edge touches has all its corners on the subject
+        subject = subject_depth(depth, matte, self.step + 4, self.tear)
+        if self.pivot_mm is None and subject.any():
+            self.pivot_mm = float(np.median(subject[matte >= 128]))
+        plate = background_plate(colour, depth, matte, self.tear)
+        front_grid, plate_grid = self._grids[1:]
+        front = np.column_stack([front_grid.sample(subject).ravel(), front_grid.uv])
+        # the plate's colour positions are the picture's, past its edges too (mirrored there)
+        back = np.column_stack([plate_grid.sample(plate.depth).ravel(),
+                                plate_grid.pixels / np.array(self.source_size, "f4")])
+        return MeshDepth(front.astype("f4"), back.astype("f4"), subject, matte, plate.colour)
+
     def draw(self, colour_a: np.ndarray | moderngl.Texture, depth_a: np.ndarray | MeshDepth,
              colour_b: np.ndarray | moderngl.Texture | None = None,
              depth_b: np.ndarray | MeshDepth | None = None, weight: float = 0.0,
@@ -250,31 +308,45 @@ class PortraitRenderer(GLOwner):
             if depth_b is None:
                 raise ValueError("a crossfade needs frame b's depth too")
             mesh_b = depth_b if isinstance(depth_b, MeshDepth) else self.prepare(depth_b)
+        matted = mesh_a.alpha is not None
+        if (mesh_b.alpha is not None) != matted:
+            raise ValueError("a crossfade needs both frames prepared with a matte, or neither")
         for slot, (colour, mesh) in enumerate(((colour_a, mesh_a),
                                                (colour_b, mesh_b) if blend else (None, None))):
             if colour is not None:
                 self._texture(slot, colour).use(slot)
                 self._depths[slot].write(mesh.image)
                 self._depths[slot].use(2 + slot)
-        program = self._programs[blend]
-        set_uniforms(program, u_pivot=float(self.pivot_mm or 1000.0), u_weight=float(weight),
-                     u_tear=self.tear)
-        program["u_turn"].write(orbit_matrix(*view).T.astype("f4").tobytes())
+                if matted:
+                    self._mattes[slot].write(mesh.alpha)
+                    self._mattes[slot].use(4 + slot)
+                    self._plates[slot].write(mesh.plate)
+                    self._plates[slot].use(6 + slot)
+        turn = orbit_matrix(*view).T.astype("f4").tobytes()
         self._fbo.use()
         self._fbo.viewport = (0, 0, *self.source_size)
         self._fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         self.ctx.disable(moderngl.BLEND)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.depth_func = "<="  # where the layers coincide (the wall) the front one wins
-        for layer, (a, b) in enumerate(((mesh_a.back, mesh_b.back),
-                                        (mesh_a.front, mesh_b.front))):
+        # with a matte the plate stands behind and the subject is laid over it by its alpha
+        self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
+                               moderngl.ZERO, moderngl.ONE)
+        for layer, (a, b) in (((2 if matted else 0), (mesh_a.back, mesh_b.back)),
+                              (1, (mesh_a.front, mesh_b.front))):
             self._layers[layer].write(np.concatenate([a, b], axis=1).tobytes())
+            program = self._programs[blend, int(layer == 2)]
+            program["u_turn"].write(turn)
             # the back layer is never torn: it is what shows through the front layer's tears
-            set_uniforms(program, u_tear=1e30 if layer == 0 else self.tear,
-                         u_seam=tuple(3.0 * self._grids[layer].step / v
-                                      for v in self.source_size))
-            self.ctx.polygon_offset = (1.0, 4.0) if layer == 0 else (0.0, 0.0)
+            set_uniforms(program, u_pivot=float(self.pivot_mm or 1000.0),
+                         u_weight=float(weight), u_tear=self.tear if layer == 1 else 1e30,
+                         u_matted=int(matted), u_seam=tuple(3.0 * self._grids[layer].step / v
+                                                            for v in self.source_size))
+            self.ctx.polygon_offset = (0.0, 0.0) if layer == 1 else (1.0, 4.0)
+            if layer == 1 and matted:
+                self.ctx.enable(moderngl.BLEND)
             self._vaos[layer, blend].render(moderngl.TRIANGLES)
+        self.ctx.disable(moderngl.BLEND)
         self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.depth_func = "<"
         self.ctx.disable(moderngl.DEPTH_TEST)

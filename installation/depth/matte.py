@@ -15,6 +15,8 @@ So depth makes a trimap and colour decides the rest:
    colour edges by a guided filter);
 5. each pixel's vote over three frames, counting a neighbour frame only where the picture did
    not change at that pixel: a one-frame flicker goes, a moving edge is not dragged back.
+
+:func:`soft_matte` softens a matte's edge along the colour for the 3D portrait's outline.
 """
 from __future__ import annotations
 
@@ -215,3 +217,16 @@ def temporal_vote(mattes: list[np.ndarray], colours: list[np.ndarray]) -> list[n
         subject = (2 * count > voters) | ((2 * count == voters) & here)
         out.append(np.where(subject, 255, 0).astype(np.uint8))
     return out
+
+
+def soft_matte(colour: np.ndarray, matte: np.ndarray) -> np.ndarray:
+    """A hard matte (uint8, over 127 = subject) made soft along its edge by the colour image:
+    a guided filter on the frame, kept to a band a few pixels wide around the hard edge (the
+    rest stays 0 or 255). The portrait's outline is this alpha, anti-aliased and on the
+    colour's own edge, however the depth behind it tore."""
+    hard = (matte > 127).astype(np.uint8)
+    radius = max(1, round(max(matte.shape) / 320))  # 1 px at 320 wide, 2 at 640, 4 at 1280
+    band = cv2.dilate(hard, _disc(radius + 1)) != cv2.erode(hard, _disc(radius + 1))
+    soft = cv2.ximgproc.guidedFilter(colour, hard.astype(np.float32), radius + 1, 1e-3)
+    alpha = np.where(band, np.clip(soft, 0.0, 1.0), hard.astype(np.float32))
+    return np.rint(255.0 * alpha).astype(np.uint8)

@@ -11,13 +11,14 @@ in float in_z_b;
 in vec2 in_uv_b;
 
 out vec2 v_pixel;
-out float v_z;            // the blended depth (0: none)
+out float v_z;            // the blended depth (0: neither frame has one)
 out vec2 v_uv_a;
 out vec2 v_uv_b;
 
 void main() {
     v_pixel = in_pixel;
-    v_z = (in_z_a <= 0.0 || in_z_b <= 0.0) ? 0.0 : mix(in_z_a, in_z_b, u_weight);
+    // where one frame has nothing (a matted subject's edge in a crossfade) the other's stands
+    v_z = in_z_a <= 0.0 ? in_z_b : (in_z_b <= 0.0 ? in_z_a : mix(in_z_a, in_z_b, u_weight));
     v_uv_a = in_uv_a;
     v_uv_b = in_uv_b;
 }

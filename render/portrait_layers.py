@@ -1,0 +1,136 @@
+"""What a matted portrait's two layers are made of: the subject's depth, cleaned against its
+colour matte, and the background plate behind it, filled where the subject hid it and
+extended past the picture's edges.
+
+Seen from the side, a depth mesh cut at its own depth jumps has a sawtoothed outline (stereo's
+edge is ragged and the mesh's cells are coarse), loose specks (stereo's outliers: pixels of the
+body's edge at a depth half way to the wall, speckle that lands in front of the wall) and
+nothing at all behind the subject and past the picture's border. With a matte (soft alpha from
+the colour image, 255 = subject) the portrait is two layers instead:
+
+- the **subject**: only where the matte is, at depths that agree with their neighbours on the
+  body (a pixel further than ``tear`` from the median of the body around it is an outlier and
+  takes its nearest good neighbour's depth, as do stereo's holes; then a 5x5 median); the
+  outline is the matte's alpha, anti-aliased to the pixel whatever the mesh step;
+- the **plate**: the background with the subject cut out (the matte grown by a few pixels)
+  and its own outliers dropped, inpainted in depth and colour (on a copy shrunk to
+  :data:`WORK_SIDE`, so it costs milliseconds, and smooth: no streaks), then extended past the
+  picture's edges by :data:`MARGIN` of its size on every side: the depth held at the edge's (a
+  wall goes on as a wall) and the colour mirrored (the wall's texture goes on, no smears; the
+  shader mirrors, so the colour plate stays the picture's size, one upload per frame).
+
+Pure numpy and OpenCV, so the renderer's GL part only draws what this makes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+MARGIN = 0.75  # the plate reaches past each edge by this share of the picture's side
+WORK_SIDE = 200  # inpainting runs on a copy shrunk to this longest side
+CUT_PX = 3  # the plate's hole: the matte grown by this many pixels (its soft edge and halo)
+
+
+@dataclass(frozen=True)
+class Plate:
+    """The background behind a picture of (w, h): ``depth`` float32 mm padded by (mx, my)
+    pixels on each side, (h + 2my, w + 2mx), every pixel filled; ``colour`` RGBA uint8 (h, w),
+    alpha 255 where it stands in for the live picture (the subject's hole), 0 elsewhere."""
+
+    depth: np.ndarray
+    colour: np.ndarray
+    margin: tuple[int, int]
+
+
+def margin_px(size: tuple[int, int]) -> tuple[int, int]:
+    """(mx, my): how far the plate of a (w, h) picture reaches past each of its edges."""
+    return int(round(MARGIN * size[0])), int(round(MARGIN * size[1]))
+
+
+def nearest_fill(values: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """``values`` with every pixel not ``good`` given its nearest good pixel's value (all
+    zero when none is good)."""
+    if good.all() or not good.any():
+        return np.where(good, values, 0).astype(values.dtype)
+    _, labels = cv2.distanceTransformWithLabels((~good).astype(np.uint8), cv2.DIST_L2, 5,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    lookup = np.zeros(int(labels.max()) + 1, values.dtype)
+    lookup[labels[good]] = values[good]
+    return lookup[labels]
+
+
+def consistent(depth: np.ndarray, good: np.ndarray, tear: float, rounds: int = 2) -> np.ndarray:
+    """``good`` less the pixels whose depth lies further than ``tear`` (a share) from the
+    median of their 5x5 neighbourhood, the neighbourhood read within ``good`` only (so a body's
+    edge is judged by the body, the wall's by the wall): stereo's outliers."""
+    good = good & (depth > 0)
+    z = depth.astype(np.float32)
+    for _ in range(rounds):
+        # the others in each 5x5 window: the mean of the good ones around them (every pixel in
+        # a good pixel's window has that pixel within its own 5x5)
+        weight = cv2.boxFilter(good.astype(np.float32), -1, (5, 5), normalize=False)
+        total = cv2.boxFilter(np.where(good, z, 0.0), -1, (5, 5), normalize=False)
+        filled = np.where(good, z, total / np.maximum(weight, 1.0))
+        median = cv2.medianBlur(np.rint(filled).astype(np.uint16), 5).astype(np.float32)
+        ok = np.abs(z - median) <= tear * np.maximum(median, 1.0)
+        if (good & ~ok).sum() == 0:
+            break
+        good &= ok
+    return good
+
+
+def subject_depth(depth: np.ndarray, alpha: np.ndarray, reach: int, tear: float) -> np.ndarray:
+    """The subject's depth (float32 mm): on the matte (alpha over a half) where stereo measured
+    it and it agrees with the body around it; elsewhere within ``reach`` pixels of the matte the
+    nearest such depth (the mesh's cells along the outline need all their corners); 0 beyond."""
+    core = alpha >= 128
+    good = consistent(depth, core, tear)
+    if not good.any():
+        return np.zeros(depth.shape, np.float32)
+    near = cv2.dilate(core.astype(np.uint8), np.ones((2 * reach + 1,) * 2, np.uint8)) > 0
+    # and a 5x5 median: an outlier within the tolerance still sticks out as a spike from the
+    # side (8% at 1.2 m is 50 mm across at 30 degrees), a surface's detail at that scale not
+    filled = cv2.medianBlur(np.rint(nearest_fill(depth.astype(np.float32), good)).astype(
+        np.uint16), 5).astype(np.float32)
+    return np.where(near, filled, 0.0).astype(np.float32)
+
+
+def inpaint_shrunk(image: np.ndarray, hole: np.ndarray, small: tuple[int, int]) -> np.ndarray:
+    """``image`` with its ``hole`` pixels inpainted (Telea) on a copy shrunk to ``small``: a
+    shrunk pixel that any hole pixel touches is inpainted too, so nothing of the hole seeps in."""
+    h, w = hole.shape
+    small_hole = cv2.resize(hole.astype(np.float32), small, interpolation=cv2.INTER_AREA) > 0
+    shrunk = cv2.resize(image, small, interpolation=cv2.INTER_AREA)
+    filled = cv2.inpaint(shrunk, small_hole.astype(np.uint8), 3, cv2.INPAINT_TELEA)
+    grown = cv2.resize(filled, (w, h), interpolation=cv2.INTER_LINEAR)
+    return np.where(hole[..., None] if image.ndim == 3 else hole, grown, image)
+
+
+def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray,
+                     tear: float) -> Plate:
+    """The plate behind a BGR frame with its depth (uint16 mm) and matte; see :class:`Plate`."""
+    h, w = depth.shape
+    grown = cv2.dilate((alpha > 0).astype(np.uint8),
+                       cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * CUT_PX + 1,) * 2)) > 0
+    good = consistent(depth, ~grown, tear)
+    plate_depth = depth.astype(np.float32)
+    # a pixel with good ones around it (stereo's speckle, the outliers) takes their mean;
+    # the wider holes (the subject's, its shadow) are inpainted on a shrunk copy
+    weight = cv2.boxFilter(good.astype(np.float32), -1, (5, 5), normalize=False)
+    total = cv2.boxFilter(np.where(good, plate_depth, 0.0), -1, (5, 5), normalize=False)
+    plate_depth = np.where(good, plate_depth, total / np.maximum(weight, 1.0))
+    hole = ~good & (weight < 3)
+    shrink = min(1.0, WORK_SIDE / max(h, w))
+    small = (max(1, round(w * shrink)), max(1, round(h * shrink)))
+    if hole.any() and not hole.all():
+        plate_depth = inpaint_shrunk(plate_depth, hole, small)
+    # the colour is cut where the subject is (stereo's outliers have the wall's colour)
+    rgb = cv2.cvtColor(colour, cv2.COLOR_BGR2RGB)
+    if grown.any() and not grown.all():
+        rgb = inpaint_shrunk(rgb, grown, small)
+    mx, my = margin_px((w, h))
+    padded_depth = cv2.copyMakeBorder(plate_depth, my, my, mx, mx, cv2.BORDER_REPLICATE)
+    return Plate(padded_depth, np.dstack([rgb, np.where(grown, 255, 0).astype(np.uint8)]),
+                 (mx, my))
