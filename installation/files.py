@@ -1,19 +1,26 @@
-"""Output files the commands write (``--out GRAPH.npz``, ``--sequence-out``, ``--bvh-out``):
-whole or absent, and a failure is one line.
+"""Files a person names on the command line: the outputs (``--out GRAPH.npz``,
+``--sequence-out``, ``--bvh-out``, ``--masks-out DIR``) whole or absent, the inputs (a corpus, a
+BVH, a JSON file) read or refused, and either way a failure is one line.
 
-They are written through :func:`capture.durable.atomic_file` (temporary file, fsync, rename;
-removed on failure), the one writer of whole files; what cannot be written there (a folder, a
-missing folder, a full disk, no permission) is a :class:`~installation.errors.CannotWrite`
-naming the path, which the command line prints as one line with exit code 2.
+Outputs are checked when the options are parsed (:func:`check_output`: a folder where a file
+is asked for, a folder that does not exist), so a long analysis never ends in a refusal it
+could have given at once; then written through :func:`capture.durable.atomic_file` (temporary
+file, fsync, rename; removed on failure), the one writer of whole files. What cannot be
+written there (a full disk, no permission) is a :class:`~installation.errors.CannotWrite`
+naming the path, which the command line prints as one line with exit code 2. Inputs that
+cannot be read (no permission, a folder, not UTF-8, JSON nested past what a parser can
+follow) are a :class:`~installation.errors.UserError` the same way.
 """
 from __future__ import annotations
 
 import errno
+import json
 import os
-from typing import IO, Callable
+from pathlib import Path
+from typing import IO, Callable, Iterable
 
 from capture.durable import atomic_file
-from installation.errors import CannotWrite
+from installation.errors import CannotWrite, UserError
 
 _WHY = {
     errno.ENOENT: "its folder does not exist",
@@ -24,7 +31,37 @@ _WHY = {
     errno.EACCES: "no permission to write there",
     errno.EPERM: "no permission to write there",
     errno.EROFS: "the file system is read-only",
+    errno.ENAMETOOLONG: "the name is too long",
 }
+_WHY_READ = {
+    errno.ENOENT: "it does not exist",
+    errno.EISDIR: "it is a folder",
+    errno.ENOTDIR: "a part of the path is not a folder",
+    errno.EACCES: "no permission to read it",
+    errno.EPERM: "no permission to read it",
+    errno.ENAMETOOLONG: "the name is too long",
+}
+
+
+def check_output(path: str | os.PathLike, *, folder: bool = False) -> None:
+    """Refuse, before any work, an output that cannot be made: for a file (``folder`` False)
+    a folder in its place; for a folder of outputs a file in its place; for either, a place
+    whose folder does not exist or is not one. A full disk is only found by writing."""
+    path = os.fspath(path)
+    if not path:
+        raise CannotWrite("an empty path; give a file name")
+    if folder and os.path.exists(path) and not os.path.isdir(path):
+        raise CannotWrite(f"{path}: cannot write into it (it is a file, not a folder); give a "
+                          "folder, new or existing")
+    if not folder and os.path.isdir(path):
+        raise CannotWrite(f"{path}: cannot write it (it is a folder); give a file name")
+    if folder and os.path.isdir(path) or not folder and os.path.exists(path):
+        return
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        why = "does not exist" if not os.path.exists(parent) else "is not a folder"
+        raise CannotWrite(f"{path}: cannot write it (its folder {parent} {why}); make the "
+                          "folder first or give another path")
 
 
 def write_file(path: str | os.PathLike, write: Callable[[IO], object], *,
@@ -38,7 +75,63 @@ def write_file(path: str | os.PathLike, write: Callable[[IO], object], *,
         with atomic_file(path, "wb" if binary else "w") as fh:
             write(fh)
     except OSError as exc:
-        why = _WHY.get(exc.errno) or exc.strerror or str(exc)
-        kept = "" if in_place else "; nothing was left there"
-        raise CannotWrite(f"{path}: cannot write it ({why}){kept}; give a path in a writable "
-                          "folder with space") from None
+        raise CannotWrite(f"{path}: cannot write it ({_reason(exc)})"
+                          f"{'' if in_place else '; nothing was left there'}; give a path in a "
+                          "writable folder with space") from None
+
+
+def write_folder(folder: str | os.PathLike, files: Iterable[tuple[str, bytes]],
+                 what: str = "file") -> int:
+    """Write each ``(name, data)`` of ``files`` into ``folder`` (made if missing; its parent
+    must exist); returns how many. Each write is checked (``cv2.imwrite`` says nothing of a
+    full disk: its last buffer's failure is lost), and a failure removes every file this call
+    wrote, and the folder if this call made it, before it raises :class:`CannotWrite`."""
+    folder = Path(folder)
+    check_output(folder, folder=True)
+    made = not folder.exists()
+    written: list[Path] = []
+    try:
+        folder.mkdir(exist_ok=True)
+        for name, data in files:
+            written.append(folder / name)
+            with open(written[-1], "wb") as fh:
+                fh.write(data)
+    except OSError as exc:
+        for done in written:
+            done.unlink(missing_ok=True)
+        if made:
+            folder.rmdir()
+        raise CannotWrite(f"{written[-1] if written else folder}: cannot write the {what} "
+                          f"({_reason(exc)}); removed the {max(len(written) - 1, 0)} written "
+                          "before it; give a folder on a disk with space") from None
+    return len(written)
+
+
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """The UTF-8 text of ``path``, or one :class:`UserError` saying why not and asking for
+    ``what`` ("a BVH file")."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: cannot read it (it is not UTF-8 text); give {what}") from None
+    except OSError as exc:
+        why = _WHY_READ.get(exc.errno) or exc.strerror or str(exc)
+        raise UserError(f"{path}: cannot read it ({why}); give {what}") from None
+
+
+def read_json(path: str | os.PathLike, what: str):
+    """The JSON document in ``path``, or one :class:`UserError` (unreadable, not JSON, or
+    nested deeper than Python's parser follows: a 100,000-deep list is a RecursionError)."""
+    text = read_text(path, what)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{os.fspath(path)}: not JSON ({exc}); give {what}") from None
+    except RecursionError:
+        raise UserError(f"{os.fspath(path)}: nested too deep to read; give {what}") from None
+
+
+def _reason(exc: OSError) -> str:
+    return _WHY.get(exc.errno) or exc.strerror or str(exc)

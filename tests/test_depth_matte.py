@@ -199,5 +199,5 @@ def test_mask_files_round_trip(tmp_path):
 def test_mask_write_failure_leaves_nothing(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(OSError, match="cannot make the masks folder"):
+    with pytest.raises(OSError, match="cannot write it .its folder .* is not a folder"):
         write_masks(blocker / "masks", [np.zeros((4, 4), np.uint8)])

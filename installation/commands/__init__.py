@@ -10,7 +10,10 @@ exit code 2, never a traceback. Anything else is a bug and keeps its traceback.
 
 import argparse
 import math
+import re
 
+from installation.errors import CannotWrite
+from installation.files import check_output
 from installation.texture.settings import SETTINGS, Bounds
 
 
@@ -27,7 +30,16 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 class OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line naming the command and where help is, not the
-    whole usage block: what a person (or a log) reads is the problem."""
+    whole usage block: what a person (or a log) reads is the problem.
+
+    A value that starts with a minus and a digit is a value, never an option: ``--view -12,0``
+    and ``--target -3:4`` read as written (argparse's own test only passes a lone number such
+    as ``-12``, so the natural spelling of a list with a negative first value was refused with
+    "expected one argument"). No option of ours starts with a digit, so nothing is lost."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -64,6 +76,26 @@ def bounded(bounds: Bounds):
 
     parse.__name__ = bounds.kind.__name__  # argparse names the type in its own messages
     return parse
+
+
+def output_file(text: str) -> str:
+    """An argparse ``type`` for a file an option writes (``--out``, ``--sequence-out``):
+    refused at once when a folder is in its place or its folder does not exist."""
+    return _output(text, folder=False)
+
+
+def output_folder(text: str) -> str:
+    """An argparse ``type`` for a folder an option writes files into (``--masks-out DIR``):
+    refused at once when a file is in its place or the folder above it does not exist."""
+    return _output(text, folder=True)
+
+
+def _output(text: str, folder: bool) -> str:
+    try:
+        check_output(text, folder=folder)
+    except CannotWrite as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def monitor_choice(text: str) -> int | str:

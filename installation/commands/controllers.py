@@ -11,7 +11,7 @@ import argparse
 import sys
 import time
 
-from installation.commands import HelpFormatter, positive_seconds
+from installation.commands import HelpFormatter, output_file, positive_seconds
 from installation.errors import UserError
 
 # The recording's time base; a test replaces it with the clock its fake device plays on, so
@@ -26,7 +26,8 @@ def register(subparsers) -> None:
                     "that hidapi sees, or record the reports of one to a JSON Lines file for "
                     "--controller replay:FILE.",
         formatter_class=HelpFormatter)
-    p.add_argument("--record", metavar="FILE", help="record the controller's reports to FILE")
+    p.add_argument("--record", type=output_file, metavar="FILE",
+                   help="record the controller's reports to FILE")
     p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
     p.add_argument("--device", metavar="PATH",
                    help="record this device path (e.g. /dev/hidraw3) instead of the first controller")

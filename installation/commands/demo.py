@@ -13,16 +13,18 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 
-from installation.commands import HelpFormatter, positive_seconds
+from installation.commands import HelpFormatter, output_folder, positive_seconds
 from installation.errors import UserError
 
 CLIP = "tree.avi"  # in installation/data: the tree through a window (OpenCV's sample)
+NEEDS_BYTES = 64 << 20  # free space under --out: a few 4 s recordings, their video and the log
 
 DEMO_CONFIG = """
 # The embedded default: the bundled clip replayed as the camera, no controller, headless output
@@ -101,10 +103,22 @@ class ShownFrames:
                 self.clips.append(gallery.show.clip_id)
 
 
+def check_space(out: Path) -> None:
+    """Refuse a folder on a disk without room for the demo, before anything is written there:
+    a gallery on a full disk plays on (records nothing, logs what it can), which for a demo
+    is a run that proves nothing."""
+    free = shutil.disk_usage(out if out.is_dir() else out.parent).free
+    if free < NEEDS_BYTES:
+        raise UserError(f"--out {out}: only {free / 2**20:.1f} MB free there; the demo records "
+                        f"clips, a video and a log into it and needs {NEEDS_BYTES >> 20} MB: "
+                        "free some space or give a folder on another disk")
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from installation.commands.run import run_gallery
     from installation.runtime.config import parse_config
     out = Path(args.out).resolve()
+    check_space(out)
     output = "window" if os.environ.get("DISPLAY") and not args.headless else "video"
     with bundled_clip() as clip:
         loaded = check_clip(clip)
@@ -135,6 +149,7 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="the embedded default: the bundled clip as the camera, "
                                     "headless output, no controller", formatter_class=HelpFormatter)
     p.add_argument("--seconds", type=positive_seconds, default=20.0, help="how long to run")
-    p.add_argument("--out", default="out", help="folder for the video, library and log")
+    p.add_argument("--out", type=output_folder, default="out", metavar="DIR",
+                   help="folder for the video, library and log")
     p.add_argument("--headless", action="store_true", help="render to a file even with a display")
     p.set_defaults(handler=cmd_demo)

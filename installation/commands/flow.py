@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from capture import load_clip
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, number, output_file, rng_seed
 from installation.commands.progress import StageProgress
 from installation.errors import UserError
 from installation.flow.lines import parse_lines
@@ -164,8 +164,9 @@ def register(sub) -> None:
                         "every half period (the output never loops)")
     p.add_argument("--seed", type=rng_seed, default=0, metavar="S",
                    help="random seed of the source frames")
-    p.add_argument("--out", metavar="VIDEO", help="write the output (.avi, .mp4, .mkv)")
-    p.add_argument("--sequence-out", metavar="SEQ.json",
+    p.add_argument("--out", type=output_file, metavar="VIDEO",
+                   help="write the output (.avi, .mp4, .mkv)")
+    p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write what reproduces the output: fps, frames, seed, period, the "
                         "phases' restarts and source frames, lines, field, flowing area")
     p.set_defaults(handler=run_flow)

@@ -7,9 +7,11 @@ import os
 
 import numpy as np
 
-from installation.commands import HelpFormatter, monitor_choice, number, rng_seed
+from installation.commands import (HelpFormatter, monitor_choice, number, output_file,
+                                   rng_seed)
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
+from installation.files import read_json
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
@@ -48,13 +50,10 @@ def load_takes(paths: list[str]) -> Takes:
 
 
 def read_path(path: str) -> Path:
+    doc = read_json(path, 'a PATH.json ({"points": [[x, z], ...]})')
     try:
-        with open(path) as fh:
-            doc = json.load(fh)
         points = np.asarray(doc["points"], np.float64)
-    except FileNotFoundError:
-        raise UserError(f"{path} does not exist; give a PATH.json") from None
-    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, RecursionError):
         raise UserError(f"{path} is not {{\"points\": [[x, z], ...]}}; fix the path file") \
             from None
     if points.ndim != 2 or points.shape[1] != 2 or not np.isfinite(points).all():
@@ -167,11 +166,11 @@ def register(sub) -> None:
                         "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
     p.add_argument("--window", type=number(float, 0, 10, above=True), default=1 / 3,
                    metavar="SECONDS", help="transition window (and blend) length")
-    p.add_argument("--bvh-out", metavar="OUT.bvh", help="write the motion as BVH")
-    p.add_argument("--sequence-out", metavar="SEQ.json",
+    p.add_argument("--bvh-out", type=output_file, metavar="OUT.bvh", help="write the motion as BVH")
+    p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write fps, frames [[file, frame]], root [[x, z]], transitions "
                         "[[t, [file, frame], [file, frame]]]")
-    p.add_argument("--out", metavar="VIDEO",
+    p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="render the motion as a stick figure on a ground grid, the camera "
                         "following the root (.avi, .mp4 or .mkv)")
     p.add_argument("--play", action="store_true",

@@ -11,7 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, number, output_file, output_folder, rng_seed
 from installation.commands.texture import add_texture_options, check_recording, params_from
 from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
@@ -59,7 +59,8 @@ def subject_depth(folder: str, frames: int, depth_range: tuple[int, int] | None)
     return float(np.median([(lo + hi) / 2 for lo, hi in boxes])) if boxes else None
 
 
-def write_mattes(folder: str, frames: np.ndarray, depth_range, out: str) -> None:
+def write_mattes(folder: str, frames: np.ndarray, depth_range, out: str) -> list[np.ndarray]:
+    """The clip's depth mattes (each frame voted with its neighbours), written to ``out``."""
     from installation.commands.progress import StageProgress
     from installation.depth.matte import depth_mattes
     from installation.regions.mask_files import write_masks
@@ -70,6 +71,7 @@ def write_mattes(folder: str, frames: np.ndarray, depth_range, out: str) -> None
         bar.close()
     written = write_masks(out, mattes)
     print(f"wrote {written} masks to {out}", file=sys.stderr)
+    return mattes
 
 
 def view_source(args: argparse.Namespace, fps: float, offline: bool):
@@ -119,13 +121,27 @@ def run_portrait(args: argparse.Namespace) -> int:
                         "depth frames; its depth is incomplete: record the clip again")
     tex = load_and_analyze(video, params_from(args))
     frames = tex.clip.frames
-    if args.masks_out:
-        write_mattes(folder, frames, depth_range, args.masks_out)
+    mattes = write_mattes(folder, frames, depth_range, args.masks_out) if args.masks_out else None
     pivot = subject_depth(folder, len(frames), depth_range)
     count = args.frames or (DEFAULT_FRAMES if args.out else None)
-    shown = draw_portrait(args, folder, tex, pivot, count)
+    shown = draw_portrait(args, folder, tex, pivot, count, outline(args, depth_range, mattes))
     print(f"portrait: {shown} frames of {args.clip}", file=sys.stderr)
     return 0
+
+
+def outline(args: argparse.Namespace, depth_range, mattes: list[np.ndarray] | None):
+    """``matte_of(frame, colour, depth)``: the soft matte the portrait's outline follows
+    (``--outline matte``; the clip's mattes when ``--masks-out`` made them, else the frame's
+    own, made when the frame is first shown), or None to draw the torn depth mesh."""
+    if args.outline == "depth":
+        return None
+    from installation.depth.matte import portrait_matte, soft_matte
+
+    def matte_of(i: int, colour: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        if mattes is not None:
+            return soft_matte(colour, mattes[i])
+        return portrait_matte(colour, depth, depth_range)
+    return matte_of
 
 
 def texture_layers(args: argparse.Namespace, tex, count: int | None):
@@ -175,12 +191,13 @@ def open_output(path: str, fps: float, size: tuple[int, int]):
 
 
 def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
-                  count: int | None) -> int:
+                  count: int | None, matte_of=None) -> int:
     """Play the clip's texture as a portrait into ``--out`` or a window; the frames drawn.
 
-    One region: the portrait crossfades the two frames itself (colours and depths). With
-    regions the flat renderer composites the colour picture at the source's size, the depth
-    is composited the same way, and the portrait draws the two."""
+    One region: the portrait crossfades the two frames itself (colours, depths and, with
+    ``matte_of``, mattes). With regions the flat renderer composites the colour picture at the
+    source's size, the depth is composited the same way, and the portrait draws the two as the
+    torn depth mesh (a composited picture has no matte of its own)."""
     import render
     from capture.depth_frames import read_depth
     from installation.commands.progress import StageProgress
@@ -203,7 +220,9 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
             stack.enter_context(part)
         portrait = stack.enter_context(PortraitRenderer(
             context, size, size if args.out else None, step=args.mesh_step, pivot_mm=pivot))
-        mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(depth_of(i)))
+        mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(depth_of(i)) if matte_of is None
+                                     else portrait.prepare(depth_of(i), matte_of(
+                                         i, frames[i], depth_of(i)), frames[i]))
         if masks is not None:  # the colour picture at the source's size, for the portrait
             flat = stack.enter_context(render.Renderer(
                 context, size, size, frame_provider=lambda c, i: frames[i],
@@ -255,7 +274,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=rng_seed, default=0, help="seed of the texture's random walk")
     p.add_argument("--crossfade", type=number(int, 0, 1000), default=3, metavar="K",
                    help="frames of crossfade after each jump (colour and depth; 0: cuts)")
-    p.add_argument("--out", metavar="VIDEO",
+    p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="render to a video file (.avi, .mp4, .mkv) instead of a window")
     p.add_argument("--fullscreen", action="store_true")
     p.add_argument("--monitor", default=None, type=monitor_choice,
@@ -263,7 +282,7 @@ def register(sub) -> None:
     p.add_argument("--depth-range", metavar="A:B", default=None,
                    help="the subject's depths in millimetres (default: the nearest body); the "
                         "camera orbits their middle")
-    p.add_argument("--masks-out", metavar="DIR", default=None,
+    p.add_argument("--masks-out", type=output_folder, metavar="DIR", default=None,
                    help="write the depth matte: one 8-bit PNG per source frame, NNNNNN.png, "
                         "255 = subject")
     p.add_argument("--regions", metavar="auto|MASKS", default=None,
@@ -274,6 +293,12 @@ def register(sub) -> None:
     p.add_argument("--feather", type=number(float, 0, MAX_FEATHER_PX), default=6.0,
                    metavar="PX", help="with --regions: soft edge of the region masks' colour, "
                                       "in pixels (their depth is cut hard)")
+    p.add_argument("--outline", choices=("matte", "depth"), default="matte",
+                   help="matte: the subject cut by its colour matte (anti-aliased, outliers "
+                        "culled) before the background filled in and extended past the "
+                        "picture's edges; depth: the mesh torn at the depth's own jumps "
+                        "(faster: no matte; ragged and with nothing behind from the side; "
+                        "what --regions draws)")
     p.add_argument("--mesh-step", type=number(int, 1, 64), default=None, metavar="PX",
                    help="a mesh vertex every PX pixels (default: a picture's width / 160, "
                         "from 2 to 8)")

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, number, output_file, output_folder, rng_seed
 from installation.commands.progress import StageProgress
 from installation.commands.texture import add_texture_options, check_recording, params_from
 from installation.errors import UserError
@@ -256,12 +256,12 @@ def register(sub) -> None:
                    help="direction tables (the two nearest to the wanted direction blend)")
     p.add_argument("--crossfade", type=number(int, 0, 100), default=3, metavar="K",
                    help="frames of crossfade after each jump (0: cuts)")
-    p.add_argument("--masks-out", metavar="DIR", help="write every source frame's matte as "
-                                                      "NNNNNN.png (8-bit, 255 = sprite)")
-    p.add_argument("--sequence-out", metavar="SEQ.json",
+    p.add_argument("--masks-out", type=output_folder, metavar="DIR",
+                   help="write every source frame's matte as NNNNNN.png (8-bit, 255 = sprite)")
+    p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write fps, size, frames, positions, mirrored and jumps per output frame")
-    p.add_argument("--out", metavar="VIDEO", help="render the sprite over the background plate "
-                                                  "(.avi, .mp4 or .mkv)")
+    p.add_argument("--out", type=output_file, metavar="VIDEO",
+                   help="render the sprite over the background plate (.avi, .mp4 or .mkv)")
     p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
     add_texture_options(p, target=False)
     p.set_defaults(handler=run_sprite, feature_width=FEATURE_WIDTH)

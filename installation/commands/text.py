@@ -5,25 +5,14 @@ import argparse
 
 from installation.commands import HelpFormatter, number, rng_seed
 from installation.errors import UserError
+from installation.files import read_text
 from installation.text import NgramModel, generate_text, tokenize
 
 MAX_WORDS = 1_000_000
 
 
-def read_corpus(path: str) -> str:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read()
-    except UnicodeDecodeError:
-        raise UserError(f"{path} is not UTF-8 text; give a plain text corpus") from None
-    except IsADirectoryError:
-        raise UserError(f"{path} is a folder; give a text file") from None
-    except FileNotFoundError:
-        raise UserError(f"{path} does not exist; give a text file") from None
-
-
 def run_text(args: argparse.Namespace) -> int:
-    tokens = tokenize(read_corpus(args.corpus), args.letters)
+    tokens = tokenize(read_text(args.corpus, "a UTF-8 text corpus"), args.letters)
     try:  # a corpus too short for its order, or letters that never reach a space
         model = NgramModel.build(tokens, args.order)
         text = generate_text(model, args.words, args.letters, args.seed)

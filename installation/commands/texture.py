@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, rng_seed, setting
+from installation.commands import HelpFormatter, number, output_file, rng_seed, setting
 from installation.commands.clip_analysis import load_and_analyze
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
@@ -353,8 +353,10 @@ def register(sub) -> None:
     p = sub.add_parser("analyze", help="analyse a clip: transitions, probabilities, loops",
                        formatter_class=fmt)
     p.add_argument("clip", help="video file")
-    p.add_argument("--out", metavar="GRAPH.npz", help="write the pruned graph as .npz")
-    p.add_argument("--plot", metavar="PNG", help="write D, P and the future cost as one PNG")
+    p.add_argument("--out", type=output_file, metavar="GRAPH.npz",
+                   help="write the pruned graph as .npz")
+    p.add_argument("--plot", type=output_file, metavar="PNG",
+                   help="write D, P and the future cost as one PNG")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--incremental", action="store_true",
                    help="grow the graph frame by frame as a live recording does (the result "
@@ -375,7 +377,8 @@ def register(sub) -> None:
                    help="frames of crossfade after each jump (0: cuts)")
     p.add_argument("--transition", choices=("crossfade", "morph"), default="crossfade",
                    help="how the renderer blends a jump (morph warps along optical flow)")
-    p.add_argument("--sequence-out", metavar="SEQ.json", help="write the played sequence")
+    p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
+                   help="write the played sequence")
     p.add_argument("--controller", default=None, metavar="SPEC",
                    help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
                         "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
@@ -392,7 +395,8 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="GALLERY.toml", default=None,
                    help="take the controller mapping and range targets from a gallery config's "
                         "[controller] section")
-    p.add_argument("--out", metavar="VIDEO", help="render the texture to a video file")
+    p.add_argument("--out", type=output_file, metavar="VIDEO",
+                   help="render the texture to a video file")
     p.add_argument("--steer-region", default="all", metavar="ID|all",
                    help="with --regions: which region the controller steers")
     p.add_argument("--regions", metavar="auto|MASKS", default=None,
@@ -409,5 +413,6 @@ def register(sub) -> None:
     p.add_argument("clip", help="video file")
     p.add_argument("--masks", default=None, metavar="MASKS",
                    help="PNG masks or a region file instead of finding regions from motion")
-    p.add_argument("--plot", metavar="PNG", help="draw the regions over a frame of the clip")
+    p.add_argument("--plot", type=output_file, metavar="PNG",
+                   help="draw the regions over a frame of the clip")
     p.set_defaults(handler=run_regions)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from installation.errors import UserError
-from installation.files import write_file
+from installation.files import read_text, write_file
 from installation.motion.rotations import euler_to_matrix
 
 CHANNEL_NAMES = {f"{a}{kind}".lower(): f"{a}{kind}" for a in "XYZ"
@@ -128,11 +128,35 @@ class _Tokens:
         return int(value)
 
 
-def _joint(tok: _Tokens, joints: list[Joint], name: str, parent: int) -> None:
+def _hierarchy(tok: _Tokens, joints: list[Joint]) -> None:
+    """The joints from the root's name to its closing brace, parents before children. A loop
+    over an explicit stack of open joints, not a recursion: a chain of a thousand joints is a
+    legal file, and Python's recursion limit is no limit of BVH."""
+    open_joints = [_open_joint(tok, joints, tok.next("the root's name"), -1)]
+    while open_joints:
+        index = open_joints[-1]
+        word = tok.next("JOINT, End Site or '}'")
+        if word == "}":
+            open_joints.pop()
+        elif word.upper() == "JOINT":
+            open_joints.append(_open_joint(tok, joints, tok.next("a joint name"), index))
+        elif word.upper() == "END":
+            tok.expect("Site")
+            tok.expect("{")
+            tok.expect("OFFSET")
+            end = np.array([tok.number("an OFFSET value") for _ in range(3)])
+            tok.expect("}")
+            joints.append(Joint(f"{joints[index].name}_end", index, end, end_site=True))
+        else:
+            tok.at -= 1
+            raise tok.error(f"expected JOINT, End Site or '}}', found {word!r}")
+
+
+def _open_joint(tok: _Tokens, joints: list[Joint], name: str, parent: int) -> int:
+    """Read a joint's ``{``, OFFSET and CHANNELS; append it and return its index."""
     tok.expect("{")
     tok.expect("OFFSET")
     offset = np.array([tok.number("an OFFSET value") for _ in range(3)])
-    index = len(joints)
     if len(joints) >= MAX_JOINTS:
         raise tok.error(f"more than {MAX_JOINTS} joints")
     joint = Joint(name, parent, offset)
@@ -147,22 +171,7 @@ def _joint(tok: _Tokens, joints: list[Joint], name: str, parent: int) -> None:
             joint.channels.append(CHANNEL_NAMES[ch.lower()])
         if len(set(joint.channels)) != len(joint.channels):
             raise tok.error(f"joint {name!r} lists a channel twice")
-    while True:
-        word = tok.next("JOINT, End Site or '}'")
-        if word == "}":
-            return
-        if word.upper() == "JOINT":
-            _joint(tok, joints, tok.next("a joint name"), index)
-        elif word.upper() == "END":
-            tok.expect("Site")
-            tok.expect("{")
-            tok.expect("OFFSET")
-            end = np.array([tok.number("an OFFSET value") for _ in range(3)])
-            tok.expect("}")
-            joints.append(Joint(f"{name}_end", index, end, end_site=True))
-        else:
-            tok.at -= 1
-            raise tok.error(f"expected JOINT, End Site or '}}', found {word!r}")
+    return len(joints) - 1
 
 
 def parse_bvh(text: str, name: str = "BVH") -> Motion:
@@ -170,7 +179,7 @@ def parse_bvh(text: str, name: str = "BVH") -> Motion:
     tok.expect("HIERARCHY")
     tok.expect("ROOT")
     joints: list[Joint] = []
-    _joint(tok, joints, tok.next("the root's name"), -1)
+    _hierarchy(tok, joints)
     if tok.at >= len(tok.items) or tok.items[tok.at][0].upper() != "MOTION":
         raise tok.error("no MOTION section after the hierarchy")
     tok.next("MOTION")
@@ -215,16 +224,7 @@ def _is_number(w: str) -> bool:
 
 
 def read_bvh(path: str | Path) -> Motion:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="strict")
-    except UnicodeDecodeError:
-        raise BvhError(f"{path}: not a text file; give a BVH file") from None
-    except IsADirectoryError:
-        raise BvhError(f"{path} is a folder; give a BVH file") from None
-    except FileNotFoundError:
-        raise BvhError(f"{path} does not exist; give a BVH file") from None
-    return parse_bvh(text, str(path))
+    return parse_bvh(read_text(path, "a BVH file"), str(path))
 
 
 def format_bvh(motion: Motion) -> str:
@@ -234,22 +234,23 @@ def format_bvh(motion: Motion) -> str:
     for i, j in enumerate(sk.joints):
         children.setdefault(j.parent, []).append(i)
     lines = ["HIERARCHY"]
-
-    def emit(i: int, depth: int) -> None:
+    todo: list[tuple[int, int, bool]] = [(0, 0, False)]  # (joint, depth, closing): no recursion
+    while todo:
+        i, depth, closing = todo.pop()
         j, pad = sk.joints[i], "\t" * depth
+        if closing:
+            lines.append(f"{pad}}}")
+            continue
         off = " ".join(f"{v:.6f}" for v in j.offset)
         if j.end_site:
             lines.extend([f"{pad}End Site", f"{pad}{{", f"{pad}\tOFFSET {off}", f"{pad}}}"])
-            return
+            continue
         lines.append(f"{pad}{'ROOT' if j.parent < 0 else 'JOINT'} {j.name}")
         lines.extend([f"{pad}{{", f"{pad}\tOFFSET {off}"])
         if j.channels:
             lines.append(f"{pad}\tCHANNELS {len(j.channels)} {' '.join(j.channels)}")
-        for c in children.get(i, []):
-            emit(c, depth + 1)
-        lines.append(f"{pad}}}")
-
-    emit(0, 0)
+        todo.append((i, depth, True))
+        todo.extend((c, depth + 1, False) for c in reversed(children.get(i, [])))
     lines += ["MOTION", f"Frames: {motion.frames}", f"Frame Time: {motion.frame_time:.10g}"]
     lines += [" ".join(f"{v:.6f}" for v in row) for row in motion.channels]
     return "\n".join(lines) + "\n"

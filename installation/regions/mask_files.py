@@ -10,7 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from installation.errors import CannotWrite, UserError
+from installation.errors import UserError
+from installation.files import write_folder
 from installation.regions.region import MODES, Region
 
 MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
@@ -124,21 +125,13 @@ def write_masks(folder: str | Path, masks) -> int:
     """Write one 8-bit PNG per frame into ``folder`` (created if missing): ``NNNNNN.png`` from
     000000, 255 = subject, 0 = not, the frame's size; what ``--masks`` and a region file read
     back. Returns how many were written. A write that fails (a full disk, a folder that takes
-    no files) removes the masks this call wrote and raises OSError saying where."""
-    folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CannotWrite(f"{folder}: cannot make the masks folder ({exc.strerror or exc}); give "
-                          "a path in a writable folder") from None
-    written: list[Path] = []
-    for index, mask in enumerate(masks):
-        path = folder / f"{index:06d}.png"
-        image = np.where(np.asarray(mask) > 0, 255, 0).astype(np.uint8)
-        if not cv2.imwrite(str(path), image):
-            for done in written + [path]:
-                done.unlink(missing_ok=True)
-            raise CannotWrite(f"{path}: cannot write the mask (disk full, or a folder that takes no "
-                              f"files?); removed the {len(written)} written before it")
-        written.append(path)
-    return len(written)
+    no files) removes the masks this call wrote and raises CannotWrite saying where
+    (:func:`installation.files.write_folder`)."""
+    def encoded():
+        for index, mask in enumerate(masks):
+            image = np.where(np.asarray(mask) > 0, 255, 0).astype(np.uint8)
+            ok, data = cv2.imencode(".png", image)
+            if not ok:
+                raise ValueError(f"mask {index} ({image.shape}) cannot be encoded as PNG")
+            yield f"{index:06d}.png", data.tobytes()
+    return write_folder(folder, encoded(), "mask")
