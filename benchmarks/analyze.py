@@ -1,25 +1,46 @@
-"""Batch analysis speed against the machine's own floor.
+"""Batch analysis against the machine's own floors, whole processes, in one run.
 
-    python benchmarks/analyze.py [N ...]        (default: 1000 4000)
+    python benchmarks/analyze.py [--quick]      clips: 300, 800, 3000 frames at 768x576 and
+                                                1920x1080 (--quick: 300 and 800 at 768x576)
+    python benchmarks/analyze.py --distance [N ...]   the distance stage (default: 1000 4000)
 
-For N frames of the default feature size (64x48 colour = 9216 values, what a 4:3 camera gives)
-it prints the distance stage against its floor, measured in the same run: the float64 product
-X @ X.T alone (one dsyrk on a float64 copy made before timing), the arithmetic the distance stage
-does, as it accumulates the Gram matrix in float64. Then the whole analysis, the future-cost
-sweeps and peak memory.
+For each generated clip (periodic motion over a texture with sensor noise, mp4v, 10 fps, made
+in a temporary folder) it runs three processes and prints the wall time, the CPU time (user +
+system) and the peak resident set size of each: the floor (decoding the clip alone, nothing
+kept), ``installation analyze --json`` and the paper's method written plainly in numpy
+(``paper_baseline.py``). The analysis streams the clip, so its memory should grow with N^2 and
+N x F (features), not with N x pixels; the last column says what the analysis needs by
+``installation.clip_stream.analysis_bytes``.
+
+``--distance``: for N frames of the default feature size (64x48 colour = 9216 values) the
+distance stage against its floor, measured in the same run: the float64 product X @ X.T alone
+(one dsyrk on a float64 copy made before timing), the arithmetic the distance stage does, as it
+accumulates the Gram matrix in float64. Then the whole analysis, the future-cost sweeps and
+peak memory.
 """
 from __future__ import annotations
 
+import os
 import resource
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 
+import cv2
 import numpy as np
 
-from installation.texture.analysis import TextureParams, analyze_features
-from installation.texture.distance import pairwise_distances
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[0] = ROOT  # this folder holds capture.py, which would shadow the package
 
+from capture.clip_file import open_clip  # noqa: E402
+from installation.clip_stream import analysis_bytes  # noqa: E402
+from installation.texture.analysis import TextureParams, analyze_features  # noqa: E402
+from installation.texture.distance import pairwise_distances  # noqa: E402
+from installation.texture.features import FeatureMaker  # noqa: E402
+
+DECODE = "import cv2, sys\ncap = cv2.VideoCapture(sys.argv[1])\nwhile cap.read()[0]: pass"
 DIMS = 64 * 48 * 3
 
 
@@ -68,16 +89,99 @@ def bench(n: int) -> list[tuple[str, str, str, str]]:
     ]
 
 
-def main(argv: list[str]) -> None:
-    sizes = [int(v) for v in argv] or [1000, 4000]
-    rows = [("figure", "measured", "floor", "ratio")]
-    for n in sizes:
-        rows += bench(n)
-    widths = [max(len(r[k]) for r in rows) for k in range(4)]
+def print_table(rows: list[tuple[str, ...]]) -> None:
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)), flush=True)
+
+
+def distance_main(argv: list[str]) -> None:
+    rows = [("figure", "measured", "floor", "ratio")]
+    for n in [int(v) for v in argv] or [1000, 4000]:
+        rows += bench(n)
+    print_table(rows)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"max resident set size: {rss:.0f} MiB")
+
+
+def make_clip(path: str, n: int, w: int, h: int, fps: float = 10.0, seed: int = 0) -> None:
+    """Three discs on periodic paths (37, 53 and 91 frames) over a fixed texture, with noise
+    (from a bank of eight patterns: generating fresh noise would take longer than the
+    analysis); mp4v, as a camera's export would be."""
+    rng = np.random.default_rng(seed)
+    tex = cv2.resize(rng.integers(40, 200, (h // 8, w // 8, 3), dtype=np.uint8), (w, h),
+                     interpolation=cv2.INTER_CUBIC)
+    noise = [rng.normal(0, 2, (h, w, 3)).astype(np.int16) for _ in range(8)]
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    for t in range(n):
+        img = tex.copy()
+        for k, period in enumerate((37, 53, 91)):
+            phase = 2 * np.pi * t / period
+            centre = (int(w * (0.25 + 0.25 * k + 0.1 * np.sin(phase))),
+                      int(h * (0.5 + 0.3 * np.cos(phase))))
+            cv2.circle(img, centre, int((0.06 + 0.02 * k) * h), (60 * k + 40, 200 - 50 * k, 120),
+                       -1)
+        writer.write(np.clip(img + noise[t % 8], 0, 255).astype(np.uint8))
+    writer.release()
+
+
+def measured(argv: list[str]) -> tuple[float, float, float]:
+    """(wall s, CPU s, peak RSS MiB) of one process running ``argv``, its output dropped."""
+    with tempfile.TemporaryFile() as err:  # a file, not a pipe: a full pipe would block it
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            err.seek(0)
+            last = err.read().decode(errors="replace").strip().splitlines()[-1:]
+            raise SystemExit(f"{' '.join(argv)} failed: {last}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+
+
+def needed_mib(path: str) -> float:
+    """What the analysis of ``path`` needs by the estimate the refusal uses."""
+    with open_clip(path) as reader:
+        head = reader.header
+    fw, fh = FeatureMaker(head.width, head.height).size
+    thumbs = 0 if (fw, fh) == (64, 48) else 64 * 48 * 3
+    return sum(analysis_bytes(head.declared_frames, head, fw * fh * 3, thumbs, 0).values()) / 2**20
+
+
+def clips_main(quick: bool) -> None:
+    sizes = [(768, 576)] if quick else [(768, 576), (1920, 1080)]
+    counts = [300, 800] if quick else [300, 800, 3000]
+    py = sys.executable
+    rows = [("clip", "process", "wall s", "CPU s", "peak RSS MiB", "CPU / floor",
+             "RSS / baseline")]
+    with tempfile.TemporaryDirectory() as tmp:
+        for w, h in sizes:
+            for n in counts:
+                path = os.path.join(tmp, f"{w}x{h}-{n}.mp4")
+                make_clip(path, n, w, h)
+                name = f"{n} x {w}x{h} ({os.path.getsize(path) / 2**20:.0f} MB)"
+                floor = measured([py, "-c", DECODE, path])
+                ours = measured([py, "-m", "installation.cli", "analyze", path, "--json"])
+                base = measured([py, os.path.join("benchmarks", "paper_baseline.py"), path])
+                for label, (wall, cpu, rss) in (("floor: decode alone", floor),
+                                                ("installation analyze", ours),
+                                                ("paper baseline (numpy)", base)):
+                    rows.append((name, label, f"{wall:.2f}", f"{cpu:.2f}", f"{rss:.0f}",
+                                 f"{cpu / floor[1]:.2f}x", f"{rss / base[2]:.2f}x"))
+                rows.append((name, "estimate (clip_stream)", "", "", f"{needed_mib(path):.0f}",
+                             "", ""))
+                os.remove(path)
+    print_table(rows)
+    held = counts[-1] * sizes[-1][0] * sizes[-1][1] * 3 / 2**20
+    print(f"the largest clip's full-size frames: {held:,.0f} MiB (what holding it would cost)")
+
+
+def main(argv: list[str]) -> None:
+    if argv[:1] == ["--distance"]:
+        distance_main(argv[1:])
+    else:
+        clips_main("--quick" in argv)
 
 
 if __name__ == "__main__":

@@ -89,6 +89,9 @@ class ClipReader:
             raise ClipError(f"{path}: no such file; give the path of a video clip")
         if os.path.isdir(path):
             raise ClipError(f"{path}: is a folder, not a video file")
+        self.decoded = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
         self._cap = cv2.VideoCapture(path)
         if not self._cap.isOpened():
             self._cap.release()
@@ -102,9 +105,6 @@ class ClipReader:
             self.close()
             raise ClipError(f"{path}: {self.header.width}x{self.header.height} pixels; a side "
                             f"may be at most {MAX_SIDE}: scale the clip down first")
-        self.decoded = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     def __enter__(self) -> ClipReader:
         return self
