@@ -140,7 +140,7 @@ class AudioBeats:
                                                   blocksize=HOP, callback=callback)
             self.stream.start()
             log.info("audio beats from %s at %.0f Hz", device, rate)
-        except Exception as exc:  # noqa: BLE001 - OSError, PortAudioError, ValueError: all one
+        except Exception as exc:  # noqa: BLE001 - OSError, PortAudioError, ValueError
             self.stream = None
             log.warning("audio input %r: %s; the show plays on without beats from audio",
                         device, exc, extra={"part": "audio"})

@@ -169,6 +169,9 @@ class Gallery:
     def _handle_input(self, now: float) -> None:
         p = self.parts
         steering = p.osc.steer(p.mapper.update(p.controller.poll()))  # OSC's stick, if it speaks
+        if p.midi is not None:  # and a MIDI controller's knobs, faders and pads
+            p.midi.controls.poll()
+            steering = p.midi.controls.steer(steering)
         if steering.vector is not None or steering.jump_rate > 0 or steering.events:
             self._last_input = now
         for event in steering.events:
@@ -176,6 +179,8 @@ class Gallery:
                 self._request_recording(now, "button")
             elif event == "next_clip":
                 self._next_attract(now)
+            elif event == "attract":  # a MIDI pad toggles the rotation, as the page does
+                self.attract = not self.attract
             elif event == "loop_mode":
                 self.loop_mode = not self.loop_mode
                 if self.show is not None:

@@ -31,6 +31,7 @@ from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
+from installation.runtime.midi import MidiPart, open_midi
 from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.portrait_display import PortraitDisplay
@@ -66,6 +67,7 @@ class GalleryParts:
     preview: PreviewTap
     supervisor: Supervisor
     beats: BeatInbox
+    midi: MidiPart | None  # [midi] port; None: "none"
 
 
 @dataclass(frozen=True)
@@ -140,8 +142,10 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
     actions = gallery.actions(gallery.board.controls, library.root)
     stack.callback(gallery.board.controls.detach)
     beats = open_beats(cfg, osc, stack)
+    midi = open_midi(cfg, beats)
     gallery.board.set_info(config=config_for_page(cfg), library_root=library.root)
-    supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts],
+    supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts,
+                             *([midi] if midi is not None else [])],
                             stall_after=cfg.supervision.heartbeat_seconds,
                             backoff_max=cfg.supervision.restart_backoff_max,
                             on_restart=gallery.on_restart)
@@ -151,7 +155,7 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
                         controller=controller, mapper=SteeringMapper(cfg.controller.mapping),
                         osc=osc, actions=actions,
                         preview=PreviewTap(gallery.board, gallery.clock),
-                        supervisor=supervisor, beats=beats)
+                        supervisor=supervisor, beats=beats, midi=midi)
 
 
 def range_zones(settings: TextureSettings) -> int:

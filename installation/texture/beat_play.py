@@ -117,8 +117,8 @@ class BeatGate:
 class BeatJumps:
     """The good jumps of one analysis: i -> j (j not i + 1) whose filtered cost C is at most
     :data:`GOOD_JUMP` mean frame steps and whose future cost F is no worse than playing on by
-    more than one mean frame step costs (never into a stretch that runs into the dead end). The chances
-    among a row's good jumps are the paper's, P ~ exp(-F / sigma)."""
+    more than one mean frame step costs (never into a stretch that runs into the dead end).
+    The chances among a row's good jumps are the paper's, P ~ exp(-F / sigma)."""
 
     def __init__(self, analysis: Analysis):
         a = analysis

@@ -56,7 +56,9 @@ def load_config(path: str | os.PathLike) -> GalleryConfig:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError([f"{path}: cannot be read ({exc}); check the path and that it is a "
                            "UTF-8 text file readable by this user"]) from None
-    return parse_config(text, str(path))
+    config = parse_config(text, str(path))
+    config._path = str(path)
+    return config
 
 
 def default_config() -> GalleryConfig:

@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, Strict, field_validator, model_validator
+from pydantic import Field, PrivateAttr, Strict, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from capture.errors import UnknownBackend
@@ -297,6 +297,18 @@ class GalleryConfig(Section):
     audio: AudioSection = Field(default_factory=AudioSection)
     midi: MidiSection = Field(default_factory=MidiSection)
     sync: SyncSection = Field(default_factory=SyncSection)
+    _path: str | None = PrivateAttr(None)  # the file it was loaded from (MIDI learn writes it)
+
+    @property
+    def source_path(self) -> str | None:
+        return self._path
+
+    def __eq__(self, other: object) -> bool:  # the settings, wherever they were read from
+        if not isinstance(other, GalleryConfig):
+            return NotImplemented
+        return self.__dict__ == other.__dict__
+
+    __hash__ = Section.__hash__
 
     def texture_params(self) -> TextureParams:
         """The method's parameters of the [texture] section, its crossfade among them (the
