@@ -12,7 +12,14 @@ from pathlib import Path
 import pytest
 
 from helpers import ROOT
-from skipgate import pytest_sessionfinish, pytest_terminal_summary, pytest_unconfigure  # noqa: F401 (hooks)
+from skipgate import (  # noqa: F401 (hooks pytest finds by name)
+    pytest_sessionfinish,
+    pytest_terminal_summary,
+    pytest_unconfigure,
+)
+
+# fixtures shared across test modules: the headless GL context (gl), the disk that fills (disk)
+pytest_plugins = ("render_helpers", "disk_helpers")
 
 
 @pytest.fixture(scope="session")
@@ -38,7 +45,8 @@ XVFB = shutil.which("Xvfb") or ("/usr/bin/Xvfb" if os.path.exists("/usr/bin/Xvfb
 def display():
     """A private Xvfb server (1280x720x24) on a free display number, or skip without one."""
     if XVFB is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window path needs an X server")
+        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window path needs an "
+                    "X server")
     read_fd, write_fd = os.pipe()
     server = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "1280x720x24",
                                "-nolisten", "tcp", "-noreset"], pass_fds=(write_fd,),

@@ -20,8 +20,8 @@ from capture import ClipError, ClipLibrary, DiskFull, Frame, Recorder, depth_fra
 from capture.avi import AviWriter
 from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
 from capture.partial import PartialClip
+from disk_helpers import decoded
 from helpers import ROOT
-from test_capture_recovery import decoded, disk  # noqa: F401 (the fixture)
 from test_capture_support import H, W, close_to, frame_image
 
 

@@ -8,54 +8,16 @@ import json
 import os
 import time
 
-import cv2
 import pytest
 
 import capture.avi
 import capture.durable
 import capture.partial
 from capture import ClipError, ClipLibrary, DiskFull, Recorder
+from disk_helpers import decoded
 from helpers import ROOT
 from installation.cli import main
 from test_capture_support import H, W, close_to, frame_image
-
-
-class Disk:
-    """``open()`` for the store's files: once ``full`` every write raises ENOSPC, as a real full
-    disk does, whichever of the recorder, the AVI repair or the JSON writer is writing."""
-
-    def __init__(self):
-        self.full = False
-
-    def open(self, path, mode="r", *args, **kwargs):
-        real = builtins.open(path, mode, *args, **kwargs)
-        if mode.startswith("r") and "+" not in mode:
-            return real
-        disk = self
-
-        class File:
-            def __getattr__(self, name):
-                return getattr(real, name)
-
-            def write(self, data):
-                if disk.full:
-                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), path)
-                return real.write(data)
-
-            def __enter__(self):
-                return self
-
-            def __exit__(self, *exc):
-                real.close()
-        return File()
-
-
-@pytest.fixture
-def disk(monkeypatch):
-    disk = Disk()
-    for module in (capture.avi, capture.durable, capture.partial):
-        monkeypatch.setattr(module, "open", disk.open, raising=False)
-    return disk
 
 
 def synced_lines(folder) -> int:
@@ -72,14 +34,6 @@ def record_synced(recorder: Recorder, count: int) -> None:
     while synced_lines(recorder._partial.folder) < count:
         assert time.monotonic() < deadline, "the writer never synced the frames"
         time.sleep(0.01)
-
-
-def decoded(path):
-    cap = cv2.VideoCapture(str(path))
-    images = []
-    while (image := cap.read()[1]) is not None:
-        images.append(image)
-    return images
 
 
 def assert_whole_clip(clip, frames: int) -> None:

@@ -15,7 +15,7 @@ import pytest
 import render
 from render import RegionLayer
 from render.blend import EdgeBlend
-from render_helpers import assert_images_close, gl, make_renderer, smooth_noise  # noqa: F401
+from render_helpers import assert_images_close, make_renderer, smooth_noise
 
 GAMMA = 2.2
 
@@ -46,7 +46,8 @@ def projected(gl, frame, canvas, grid, overlap, source=None):
     cols, rows = grid
     w = (canvas[0] + (cols - 1) * overlap) // cols
     h = (canvas[1] + (rows - 1) * overlap) // rows
-    assert w * cols - (cols - 1) * overlap == canvas[0] and h * rows - (rows - 1) * overlap == canvas[1]
+    assert w * cols - (cols - 1) * overlap == canvas[0]
+    assert h * rows - (rows - 1) * overlap == canvas[1]
     light = np.zeros((canvas[1], canvas[0], 3))
     cover = np.zeros(canvas[::-1], int)
     for i in range(cols):

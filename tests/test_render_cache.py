@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from render import FrameCache, GPUMemoryError, RegionLayer, Renderer
-from render_helpers import assert_images_close, gl  # noqa: F401
+from render_helpers import assert_images_close
 
 W, H = 16, 8
 

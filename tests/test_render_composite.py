@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from render import RegionLayer
-from render_helpers import assert_images_close, gl, make_renderer, smooth_noise  # noqa: F401
+from render_helpers import assert_images_close, make_renderer, smooth_noise
 
 W, H = 96, 64
 
@@ -56,8 +56,12 @@ def test_regions_composite_through_masks(renderer, frames):
                    RegionLayer(1, ("c", 1), ("c", 2), 0.5),
                    RegionLayer(2, ("c", 3))])
     out = frames["c", 0].astype(np.float32)
-    q = lambda m: (np.rint(m * 255) / 255)[..., None]  # masks are stored as 8 bits
-    out = out * (1 - q(right)) + blend(frames["c", 1].astype(np.float32), frames["c", 2], 0.5) * q(right)
+
+    def q(m):  # masks are stored as 8 bits
+        return (np.rint(m * 255) / 255)[..., None]
+
+    out = (out * (1 - q(right))
+           + blend(frames["c", 1].astype(np.float32), frames["c", 2], 0.5) * q(right))
     out = out * (1 - q(blob)) + frames["c", 3] * q(blob)
     assert_images_close(renderer.read(), np.rint(out).astype(np.uint8), 2, what="regions")
 
@@ -107,7 +111,10 @@ def test_morph_puts_the_midpoint_of_a_translation_where_it_belongs(gl, downscale
         assert renderer.flows.computed == 1  # the pair's flow is computed once
     finally:
         renderer.release()
-    grey = lambda img: cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.float32)
+
+    def grey(img):
+        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(np.float32)
+
     window = cv2.createHanningWindow((size, size), cv2.CV_32F)
     (dx, dy), _ = cv2.phaseCorrelate(grey(a), grey(mid), window)
     assert np.hypot(dx - shift[0] / 2, dy - shift[1] / 2) < 1.0, (dx, dy)

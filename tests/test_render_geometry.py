@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from render import RegionLayer, place
-from render_helpers import assert_images_close, gl, make_renderer  # noqa: F401
+from render_helpers import assert_images_close, make_renderer
 
 
 def test_letterbox_centres_the_whole_picture():

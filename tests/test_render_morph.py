@@ -10,7 +10,7 @@ import numpy as np
 
 from installation.runtime.layers import layer_for
 from installation.texture.player import LoopPlayer, synthesize
-from render_helpers import gl, make_renderer, smooth_noise  # noqa: F401
+from render_helpers import make_renderer, smooth_noise
 
 SIZE, PAN, FADE = 128, (2, 1), 3  # frame i is the picture moved by i * PAN; 3-frame fades
 
@@ -45,7 +45,10 @@ def test_a_morphing_fade_computes_one_flow_and_warps_every_frame(gl):
         renderer.release()
 
     inner = slice(24, SIZE - 24)
-    error = lambda img, ref: float(np.abs(img[inner, inner].astype(int) - ref[inner, inner]).mean())
+
+    def error(img, ref):
+        return float(np.abs(img[inner, inner].astype(int) - ref[inner, inner]).mean())
+
     for step, transition, image in shots:
         if transition != "morph" or not 0 < step.weight < 1:
             continue

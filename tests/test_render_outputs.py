@@ -7,7 +7,7 @@ import pytest
 
 from fake_clock import FakeClock
 from render import FramePacer, PngOutput, RegionLayer, VideoFileOutput
-from render_helpers import gl, make_renderer, smooth_noise  # noqa: F401
+from render_helpers import make_renderer, smooth_noise
 
 
 def test_pacer_schedules_from_t0_without_drift():
@@ -73,7 +73,8 @@ def test_png_frames_are_exact(gl, tmp_path):
     with PngOutput(tmp_path / "png") as out:
         for renderer, image in frames_rendered(gl, n=3):
             out.write(renderer)
-            assert np.array_equal(cv2.imread(str(tmp_path / "png" / f"frame_{out.frames - 1:06d}.png")), image)
+            last = tmp_path / "png" / f"frame_{out.frames - 1:06d}.png"
+            assert np.array_equal(cv2.imread(str(last)), image)
     assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
         "frame_000000.png", "frame_000001.png", "frame_000002.png"]
 

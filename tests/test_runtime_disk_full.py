@@ -16,7 +16,6 @@ from installation.runtime.gallery import Gallery
 from installation.runtime.gallery_parts import texture_settings
 from installation.runtime.live_clip import LiveClip
 from runtime_helpers import gallery_config
-from test_capture_recovery import disk  # noqa: F401 (the fixture)
 
 FPS = 30.0
 

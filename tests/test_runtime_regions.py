@@ -13,7 +13,7 @@ from installation.runtime.gallery import Gallery
 from installation.runtime.osc import OscLink
 from installation.runtime.show import Show, Track
 from installation.texture.player import LoopPlayer, Stepper
-from render_helpers import assert_images_close, gl, smooth_noise  # noqa: F401
+from render_helpers import assert_images_close, smooth_noise
 from runtime_helpers import gallery_config, some_parts
 
 
@@ -179,7 +179,7 @@ def test_a_clip_change_without_regions_is_a_plain_crossfade(tmp_path, gl):
             expected = frames["old"][old.shown[0]] * (1 - w) + frames["new"][new.shown[0]] * w
             if t >= 3:
                 assert len(layers) == 1 and gallery.parts.renderer.regions == 1
-            assert_images_close(gallery.parts.renderer.read(), np.rint(expected).astype(np.uint8), 2,
-                                what=f"frame{t}")
+            assert_images_close(gallery.parts.renderer.read(), np.rint(expected).astype(np.uint8),
+                                2, what=f"frame{t}")
     finally:
         gallery.parts.renderer.release()

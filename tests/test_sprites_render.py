@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from render.sprites import SpriteDraw, SpriteRenderer
-from render_helpers import assert_images_close, gl, smooth_noise  # noqa: F401
+from render_helpers import assert_images_close, smooth_noise
 
 W, H = 96, 64
 
