@@ -9,7 +9,6 @@ import pytest
 from helpers import ROOT
 from installation.motion.bvh import joint_positions, parse_bvh
 from render.skeleton import BONE, GRID, GROUND, JOINT, SKY, SkeletonRenderer, bgr
-from render_helpers import gl  # noqa: F401
 
 sys.path.insert(0, str(ROOT / "fixtures" / "mocap"))
 from walker import walker  # noqa: E402

@@ -19,7 +19,6 @@ from helpers import ROOT
 from installation.runtime.config import ConfigError, SpritesSection, parse_config
 from installation.runtime.gallery import Gallery
 from installation.runtime.sprite_pond import PondLayer
-from render_helpers import gl  # noqa: F401
 from runtime_helpers import controller_recording, gallery_config
 
 sys.path.insert(0, str(ROOT / "fixtures"))

@@ -14,7 +14,6 @@ from installation.sprites.model import analyze_sprite
 from installation.sprites.pond import Pond
 from installation.texture.analysis import TextureParams
 from render.sprites import SpriteRenderer
-from render_helpers import gl  # noqa: F401
 
 sys.path.insert(0, str(ROOT / "fixtures"))
 import sprite_clip  # noqa: E402
