@@ -67,6 +67,20 @@ def depth_count(clip_dir: str | os.PathLike) -> int:
     return count
 
 
+def depth_problem(clip_dir: str | os.PathLike, frames: int) -> str | None:
+    """What is wrong with the depth of a clip of ``frames`` video frames, for a person: how
+    many depth frames are there and the first one missing (or past the last video frame);
+    None when there is exactly one per video frame."""
+    present = _indices(clip_dir)
+    missing = next((i for i in range(frames) if i not in present), None)
+    extra = min((i for i in present if i >= frames), default=None)
+    if missing is None and extra is None:
+        return None
+    first = (f"{missing:06d}.png is missing" if missing is not None else
+             f"{extra:06d}.png is past the last video frame")
+    return f"{frames} depth frames declared, {len(present)} found ({first})"
+
+
 def has_depth(clip_dir: str | os.PathLike) -> bool:
     return depth_count(clip_dir) > 0
 
@@ -99,7 +113,8 @@ def read_depth(clip_dir: str | os.PathLike, index: int) -> np.ndarray:
             data = f.read()
     except FileNotFoundError:
         require_depth(clip_dir)
-        raise ClipError(f"{path}: no depth frame {index}; the clip has {depth_count(clip_dir)}")
+        raise ClipError(f"{path}: no depth frame {index}; the clip has {len(_indices(clip_dir))}"
+                        " depth frames")
     return decode_depth(data, path)
 
 

@@ -15,6 +15,7 @@ The default store is ``$VT_STORE`` or else ``~/.local/share/video-texture/clips`
 """
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
@@ -24,11 +25,21 @@ from dataclasses import dataclass, replace
 from capture.avi import check as check_avi
 from capture.clip_file import ClipError
 from capture.depth_frames import UNITS as DEPTH_UNITS
-from capture.depth_frames import depth_count
+from capture.depth_frames import depth_problem
 from capture.durable import fsync_dir, tree_bytes
 from capture.partial import META, PREFIX, VIDEO, drop_leftovers, is_locked, recover
 
 log = logging.getLogger(__name__)
+MAX_NAME_BYTES = 255 - len(PREFIX)  # a file name's limit, less the recording folder's prefix
+
+
+_CANNOT_MAKE = {errno.ENOENT: "a folder cannot be made there", errno.EACCES: "no permission",
+                errno.EPERM: "no permission", errno.EROFS: "the file system is read-only",
+                errno.ENOSPC: "the disk is full", errno.ENOTDIR: "a part of it is a file"}
+
+
+class StoreError(ClipError):
+    """The clip store cannot be made or used where it is asked for."""
 
 
 def default_store() -> str:
@@ -106,10 +117,9 @@ def _depth_frames(folder: str, declared, frames: int) -> int:
     if units != DEPTH_UNITS or count != frames:
         raise ClipError(f"{folder}: {META} declares depth in {units!r} for {count} frames; "
                         f"a clip's depth is in {DEPTH_UNITS!r}, one per video frame ({frames})")
-    found = depth_count(folder)
-    if found != count:
-        raise ClipError(f"{folder}: {count} depth frames declared, {found} found; remove the "
-                        f"clip or restore it from a backup")
+    problem = depth_problem(folder, count)
+    if problem is not None:
+        raise ClipError(f"{folder}: {problem}; remove the clip or restore it from a backup")
     return count
 
 
@@ -118,7 +128,14 @@ class ClipLibrary:
 
     def __init__(self, root: str | None = None, *, recover: bool = True):
         self.root = os.path.abspath(root or default_store())
-        os.makedirs(self.root, exist_ok=True)
+        try:
+            os.makedirs(self.root, exist_ok=True)
+        except OSError as exc:
+            why = ("it is a file, not a folder" if os.path.exists(self.root) else
+                   _CANNOT_MAKE.get(exc.errno) or exc.strerror or str(exc))
+            raise StoreError(f"{self.root}: cannot be the clip store ({why}); give a folder this "
+                             "user can create or write (--store, $VT_STORE or library.store)"
+                             ) from None
         self.recovery_notes: list[str] = []
         if recover:
             self.recover()
@@ -210,7 +227,12 @@ class ClipLibrary:
 
 def check_name(name: str) -> None:
     """Refuse a name the library would never list: a leading dot hides a folder from every
-    listing (and from retention), a slash leaves the store."""
-    if not name or name.startswith(".") or os.sep in name or "\0" in name:
-        raise ClipError(f"{name!r} is not a clip name (no slashes, no leading dot); "
-                        "choose another name")
+    listing (and from retention), a slash leaves the store, a control character (a newline)
+    splits the lines of every table and log that names the clip, and a name longer than the
+    file system takes with the recording's prefix cannot be recorded."""
+    if not name or name.startswith(".") or os.sep in name or not name.isprintable():
+        raise ClipError(f"{name!r} is not a clip name (no slashes, no leading dot, no control "
+                        "characters); choose another name")
+    if len(os.fsencode(name)) > MAX_NAME_BYTES:
+        raise ClipError(f"a clip name of {len(os.fsencode(name))} bytes is too long (at most "
+                        f"{MAX_NAME_BYTES}); choose a shorter name")

@@ -22,6 +22,7 @@ from typing import IO, Callable, Iterable
 from capture.durable import atomic_file
 from installation.errors import CannotWrite, UserError
 
+MAX_NAME_BYTES = 255 - 14  # a file name's limit, less what the atomic writer's temporary adds
 _WHY = {
     errno.ENOENT: "its folder does not exist",
     errno.ENOTDIR: "a part of the path is not a folder",
@@ -57,6 +58,10 @@ def check_output(path: str | os.PathLike, *, folder: bool = False) -> None:
         raise CannotWrite(f"{path}: cannot write it (it is a folder); give a file name")
     if folder and os.path.isdir(path) or not folder and os.path.exists(path):
         return
+    name = len(os.fsencode(os.path.basename(os.path.abspath(path))))
+    if name > MAX_NAME_BYTES:
+        raise CannotWrite(f"{path}: cannot write it (a name of {name} bytes; at most "
+                          f"{MAX_NAME_BYTES}); give a shorter name")
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         why = "does not exist" if not os.path.exists(parent) else "is not a folder"

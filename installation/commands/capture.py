@@ -78,6 +78,9 @@ def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float 
 
 def run_clips(args: argparse.Namespace) -> int:
     root = os.path.abspath(args.store or default_store())
+    if os.path.exists(root) and not os.path.isdir(root):
+        raise UserError(f"{root} is a file, not a clip store; give the store's folder (--store "
+                        "or $VT_STORE)")
     if not os.path.isdir(root):  # listing must not create it (a typo would leave a folder)
         print(f"no clips in {root} (no such folder; record one with 'installation record')")
         return 0
