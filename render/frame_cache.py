@@ -16,6 +16,7 @@ import moderngl
 import numpy as np
 
 from .context import check_gl
+from .errors import RenderInputError
 
 FrameKey = tuple[str, int]
 FrameProvider = Callable[[str, int], np.ndarray]
@@ -27,12 +28,17 @@ class FrameCache:
     ``capacity`` (layers) is ``cache_bytes // (w * h * 4)``, at most the GL limit on array
     layers. :meth:`layers` returns the layers for the frames of one draw, uploading the ones
     missing and evicting the least recently used; frames of the same call never evict each
-    other. Raises :class:`~render.context.GPUMemoryError` if the array cannot be allocated.
+    other. Raises :class:`~render.context.GPUMemoryError` if the array cannot be allocated, and
+    :class:`~render.errors.RenderInputError` for frames larger than the GL's textures.
     """
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], cache_bytes: int):
         self.size = (int(size[0]), int(size[1]))
         w, h = self.size
+        side = ctx.info["GL_MAX_TEXTURE_SIZE"]
+        if max(w, h) > side:  # refused here, before GL answers GL_INVALID_VALUE
+            raise RenderInputError(f"a {w}x{h} picture is larger than this GPU draws ({side} "
+                                   "pixels a side at most); scale the clip down first")
         limit = ctx.info["GL_MAX_ARRAY_TEXTURE_LAYERS"]
         self.capacity = min(int(cache_bytes) // (w * h * 4), limit)
         if self.capacity < 1:

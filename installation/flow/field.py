@@ -22,6 +22,7 @@ FLOW_WIDTH = 320
 MAX_PAIRS = 48          # frame pairs the median is taken over (spread across the clip)
 MIN_SPEED = 0.05        # source pixels a frame: slower than this is no stream
 MIN_AREA = 0.002        # fraction of the picture a flowing area must cover
+MIN_SIDE = 16           # pixels a side of the frames DIS sees: its patches need 12 at least
 
 
 def _grey(frame: np.ndarray, scale: float) -> np.ndarray:
@@ -41,10 +42,14 @@ def pair_flows(frames: np.ndarray, pairs: int = MAX_PAIRS) -> np.ndarray:
 
     Pairs are spread evenly over the clip; each is (i, i+1), so the flow is a frame's step.
     """
-    n, _, w = frames.shape[:3]
+    n, h, w = frames.shape[:3]
     if n < 2:
         raise UserError("the clip has one frame; flow needs at least two")
     scale = flow_scale(w)
+    if min(round(w * scale), round(h * scale)) < MIN_SIDE:
+        shrunk = f" (shrunk to {FLOW_WIDTH} px wide)" if scale < 1 else ""
+        raise UserError(f"the picture is {w}x{h} pixels{shrunk}; flow is measured on at least "
+                        f"{MIN_SIDE} pixels a side: give a larger clip or region")
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
     starts = np.unique(np.linspace(0, n - 2, min(pairs, n - 1)).round().astype(int))
     flows = [dis.calc(_grey(frames[i], scale), _grey(frames[i + 1], scale), None)
