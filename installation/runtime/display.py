@@ -1,6 +1,7 @@
 """The gallery's output and picture size, from the [display] and [camera] config."""
 from __future__ import annotations
 
+import logging
 import os
 
 import cv2
@@ -10,6 +11,8 @@ from capture import ClipError, ClipLibrary, parse_spec
 from capture.errors import SourceNotFound
 from capture.replay import replayed_files
 from installation.runtime.config import GalleryConfig
+
+log = logging.getLogger(__name__)
 
 
 class PacedOutput(render.Output):
@@ -36,7 +39,61 @@ class PacedOutput(render.Output):
             self.inner.close()
 
 
-def make_output(cfg: GalleryConfig, context, fps: float, pace: bool = True) -> render.Output:
+class ShowOutputs(render.Output):
+    """The main output and the NDI source beside it: each picture goes to both. The main
+    output is what the viewer sees (its pacing, its dropped frames, its window's close);
+    a source that stops is one line in the log and on the status page, and the show goes on."""
+
+    def __init__(self, main: render.Output, ndi, board=None):
+        self.main, self.ndi, self.board = main, ndi, board
+        self._said_failure = False
+
+    @property
+    def dropped(self) -> int:
+        return self.main.dropped
+
+    @property
+    def should_close(self) -> bool:
+        return getattr(self.main, "should_close", False)
+
+    def write(self, frame) -> None:
+        self.main.write(frame)
+        if self.ndi.failure is None:
+            self.ndi.write(frame)
+        elif not self._said_failure and self.board is not None:
+            self._said_failure = True
+            self.board.set_device("ndi", "failed", self.ndi.failure)
+
+    def close(self) -> None:
+        try:
+            self.main.close()
+        finally:
+            self.ndi.close()
+
+
+def make_output(cfg: GalleryConfig, context, fps: float, pace: bool = True,
+                board=None) -> render.Output:
+    """The output [display] names, with the NDI source beside it where ``outputs`` has
+    "ndi"; ``board`` (the status board) is told how the source is."""
+    main = _main_output(cfg, context, fps, pace)
+    if not cfg.display.ndi:
+        return main
+    from render.ndi import NdiOutput, NdiUnavailable  # loads the binding only when asked
+    try:
+        ndi = NdiOutput(context, tuple(cfg.display.size), fps, cfg.display.ndi_name)
+    except NdiUnavailable as exc:
+        log.warning("NDI output off: %s; the show goes on without it", exc,
+                    extra={"part": "ndi"})
+        if board is not None:
+            board.set_device("ndi", "missing", str(exc))
+        return main
+    log.info("NDI source %r at %dx%d", ndi.name, *cfg.display.size)
+    if board is not None:
+        board.set_device("ndi", "ok", f"sending as {ndi.name}")
+    return ShowOutputs(main, ndi, board)
+
+
+def _main_output(cfg: GalleryConfig, context, fps: float, pace: bool) -> render.Output:
     d = cfg.display
     if d.output == "window":
         return render.WindowOutput(context, fps)

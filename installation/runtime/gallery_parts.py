@@ -133,7 +133,8 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
         fit=cfg.display.fit))
     stack.enter_context(gallery.pond.start(context, renderer.placement.viewport[2]))
     closed = closed_layers(cfg, size, gallery.stores)
-    output = stack.enter_context(make_output(cfg, context, fps, pace=gallery.pace))
+    output = stack.enter_context(make_output(cfg, context, fps, pace=gallery.pace,
+                                             board=gallery.board))
     controller = stack.enter_context(gallery.controller or open_controller(
         cfg.controller.device, mapping=cfg.controller.mapping, wait_for_file=True,
         on_event=lambda e: log.info("controller %s", e)))
