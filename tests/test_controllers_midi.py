@@ -182,3 +182,26 @@ def test_a_replay_feeds_on_its_clock():
     assert replay.done and got[-1] == (bytes([0xB0, 1, 2]), 11.0)
     controls = MidiControls(MAP)
     assert controls.steer(Steering()) == Steering()
+
+
+def test_synth_takes_a_midi_performance(tmp_path, fixture_clips):
+    """``synth --controller midi:replay:FILE``: the knob turned right, then left, steers the
+    block's motion as the game controller's stick does (direction control)."""
+    import json
+
+    from helpers import run_cli
+
+    perf = tmp_path / "perf.jsonl"
+    performance().save(perf)
+    seq = tmp_path / "seq.json"
+    result = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "100",
+                     "--controller", f"midi:replay:{perf}", "--sequence-out", str(seq))
+    assert result.returncode == 0, result.stderr
+    frames = json.loads(seq.read_text())["frames"]
+    truth = json.loads(fixture_clips["back_and_forth"].with_suffix(".json").read_text())
+    direction = truth["direction"]
+    right = [direction[f] for f in frames[45:60]]  # the knob held right from 1.1 s
+    assert sum(d > 0 for d in right) >= 0.8 * len(right)
+    bad = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "10",
+                  "--controller", f"midi:replay:{tmp_path / 'none.jsonl'}")
+    assert bad.returncode == 2 and "cannot read a MIDI recording" in bad.stderr

@@ -198,10 +198,13 @@ def save_graph(path: str, a: Analysis) -> None:
 def check_recording(controller: str) -> None:
     """A ``replay:FILE`` controller is read before the clip is analysed: a bad recording is
     refused at once, not after the analysis and its progress bar."""
+    from installation.controllers.midi_recording import MidiRecording
     from installation.controllers.recording import Recording
     spec = parse_controller_spec(controller)
     if spec.kind == "replay":
         Recording.load(spec.file)
+    elif spec.kind == "midi":
+        MidiRecording.load(spec.file)
 
 
 def run_analyze(args: argparse.Namespace) -> int:
@@ -256,17 +259,18 @@ def run_synth(args: argparse.Namespace) -> int:
     if parse_controller_spec(args.controller).steers:
         if args.target:
             raise UserError("--target and --controller both steer; give one of them")
-        gallery = None
+        gallery, midi_map = None, None
         if args.config:
             from installation.runtime.config import load_config
-            gallery = load_config(args.config).controller
+            loaded = load_config(args.config)
+            gallery, midi_map = loaded.controller, loaded.midi.map or None
         mapping = gallery.mapping if gallery else None
         range_count = args.range_count or (gallery.range_count if gallery else 4)
         steer = Steer(args.controller, args.control or (mapping.mode if mapping else "direction"),
                       None if args.steer_region == "all" else int(args.steer_region),
                       ranges=tuple(parse_span(r, "--ranges") for r in args.ranges.split(","))
                       if args.ranges else None,
-                      range_count=range_count, mapping=mapping)
+                      range_count=range_count, mapping=mapping, midi_map=midi_map)
         if not args.regions:
             check_steer_region(steer, [])
         check_recording(args.controller)
@@ -381,7 +385,8 @@ def register(sub) -> None:
                    help="write the played sequence")
     p.add_argument("--controller", default=None, metavar="SPEC",
                    help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+                        "replay:FILE.jsonl, or a recorded MIDI performance: "
+                        "midi:replay:FILE.jsonl (output frame t reads the controller at t / fps)")
     p.add_argument("--control", choices=("direction", "range"), default=None,
                    help="what the first stick steers: the direction of motion or the "
                         "target range of frames (default: the --config mapping's mode, else "

@@ -1,4 +1,5 @@
-"""The controller spec, parsed in this one place: ``auto | none | hidraw:PATH | replay:FILE``.
+"""The controller spec, parsed in this one place: ``auto | none | hidraw:PATH | replay:FILE``,
+and on the command line ``midi:replay:FILE`` (a recorded MIDI performance).
 
 What the ``--controller`` option, the config's ``controller.device``, the device checks and
 :func:`~installation.controllers.input.open_controller` know about a spec comes from here:
@@ -14,8 +15,8 @@ from pathlib import Path
 
 from installation.errors import UserError
 
-KINDS = ("none", "auto", "hidraw", "replay")
-USAGE = "none, auto, hidraw:/dev/hidrawN or replay:FILE"
+KINDS = ("none", "auto", "hidraw", "replay", "midi")
+USAGE = "none, auto, hidraw:/dev/hidrawN, replay:FILE or midi:replay:FILE"
 # The config's form: exact words, a device node under /dev, a non-empty file name.
 _CONFIG_FORM = re.compile(r"auto|none|hidraw:/dev/\S+|replay:.+")
 
@@ -27,7 +28,7 @@ class ControllerSpecError(UserError):
 @dataclass(frozen=True)
 class ControllerSpec:
     kind: str  # one of KINDS
-    argument: str | None = None  # hidraw: the device path; replay: the recording file
+    argument: str | None = None  # hidraw: the device path; replay, midi: the recording file
 
     @property
     def steers(self) -> bool:
@@ -52,6 +53,8 @@ def parse_controller_spec(spec: str | None, *, strict: bool = False) -> Controll
         text = (spec or "none").strip()
     if text.lower() in ("none", "auto"):
         return ControllerSpec(text.lower())
+    if text.startswith("midi:replay:") and not strict:
+        return ControllerSpec("midi", text[len("midi:replay:"):])
     for kind in ("hidraw", "replay"):
         if text.startswith(f"{kind}:"):
             return ControllerSpec(kind, text[len(kind) + 1:])
@@ -63,7 +66,7 @@ def controller_problem(spec: ControllerSpec) -> str | None:
     if spec.kind == "hidraw" and not os.path.exists(spec.argument):
         return (f"{spec.argument} does not exist; plug the controller in, use \"auto\" to take "
                 "whichever is connected, or \"none\"")
-    if spec.kind == "replay" and not spec.file.is_file():
+    if spec.kind in ("replay", "midi") and not spec.file.is_file():
         return (f"no recording at {spec.argument}; record one with "
                 "`installation controllers --record FILE` or fix the path")
     return None

@@ -347,4 +347,8 @@ def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | N
                   else replay(Recording.load(file)))
         ctl = ControllerInput(source, clock=clock, **kw)
         return ctl.start() if threaded else ctl
+    if parsed.kind == "midi":
+        raise ControllerSpecError(f"{spec}: a MIDI performance steers synth; the installation "
+                                  f"plays one from its config: [midi] port = "
+                                  f"\"replay:{parsed.argument}\"")
     raise ControllerSpecError(f"no way to open a {parsed.kind!r} controller")

@@ -30,6 +30,10 @@ AXES = ("stick_x", "stick_y")
 ACTIONS = ("next", "record", "attract")
 DEAD_ZONE = 0.08  # of the axis' half range: a knob left near its middle is at rest
 CLOCK = frozenset((0xF8, 0xFA, 0xFB, 0xFC))
+# without a [midi] map: the first two knobs and the first fader of many controllers on channel
+# 1, and General MIDI's kick, side stick and snare pads on channel 10
+DEFAULT_MAP = {"stick_x": "cc:1:21", "stick_y": "cc:1:22", "trigger": "cc:1:7",
+               "next": "note:10:36", "record": "note:10:37", "attract": "note:10:38"}
 
 
 def control_of(data: bytes) -> tuple[str, float] | None:

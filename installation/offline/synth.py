@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import numpy as np
 
-from installation.controllers import ControlMapping, SteeringMapper, open_controller
+from installation.controllers import ControlMapping, Steering, SteeringMapper, open_controller
+from installation.controllers.midi import DEFAULT_MAP, MidiControls
+from installation.controllers.midi_recording import MidiRecording, MidiReplay, replay_file
 from installation.errors import UserError
 from installation.files import write_file
 from installation.texture.analysis import Analysis
@@ -62,8 +66,9 @@ def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOpt
                        controller: str, control: str, fps: float,
                        mapping: ControlMapping | None = None,
                        ranges: list[tuple[int, int]] | None = None,
-                       mask: np.ndarray | None = None) -> Sequence:
-    """Random play steered by a controller (a device, or ``replay:FILE``).
+                       mask: np.ndarray | None = None,
+                       midi_map: dict[str, str] | None = None) -> Sequence:
+    """Random play steered by a controller (a device, ``replay:FILE``, ``midi:replay:FILE``).
 
     Offline, output frame t meets the controller at time t / fps: the recording is read on that
     clock, not the wall clock, so the result is the same however fast it renders. ``mask``
@@ -74,16 +79,38 @@ def synthesize_steered(frames: np.ndarray, analysis: Analysis, options: SynthOpt
     tables = SteeringTables(analysis, velocity=velocity, ranges=ranges)
     player = SteeredPlayer(tables, seed=options.seed)
     now = [0.0]
-    mapper = SteeringMapper(mapping, mode=control)
-    with open_controller(controller, clock=lambda: now[0], mapping=mapping,
-                         threaded=False) as ctl:
+    with steering_source(controller, lambda: now[0], control, mapping, midi_map) as poll:
         def steer(t: int) -> None:
             now[0] = t / fps
-            s = mapper.update(ctl.poll())
+            s = poll()
             player.steer(s.mode, s.vector, s.jump_rate)
 
         return synthesize(player, options.frames, options.crossfade, analysis.n, steer,
                           fades=jump_fades(analysis.distance, options.crossfade))
+
+
+@contextmanager
+def steering_source(controller: str, clock, control: str, mapping: ControlMapping | None,
+                    midi_map: dict[str, str] | None) -> Iterator[Callable[[], Steering]]:
+    """A function giving the steering at ``clock``'s time: a game controller's (a device or
+    ``replay:FILE``) or a MIDI performance's (``midi:replay:FILE``, mapped by ``midi_map``,
+    else :data:`~installation.controllers.midi.DEFAULT_MAP`), each through the path its device
+    takes."""
+    midi_file = replay_file(controller)
+    if midi_file is not None:
+        controls = MidiControls(midi_map or DEFAULT_MAP)
+        replay = MidiReplay(MidiRecording.load(midi_file), clock)
+
+        def poll_midi() -> Steering:
+            replay.pump(controls.feed)
+            controls.poll()
+            return controls.steer(Steering.neutral(control))
+
+        yield poll_midi
+        return
+    mapper = SteeringMapper(mapping, mode=control)
+    with open_controller(controller, clock=clock, mapping=mapping, threaded=False) as ctl:
+        yield lambda: mapper.update(ctl.poll())
 
 
 def sequence_document(seq: Sequence, fps: float, **extra) -> dict:
@@ -109,6 +136,7 @@ class Steer:
     ranges: tuple[tuple[int, int], ...] | None = None  # range control's targets; None: even
     range_count: int = 4  # how many even parts without ``ranges``
     mapping: ControlMapping | None = None  # which control does what; None: the DS4 defaults
+    midi_map: dict[str, str] | None = None  # a MIDI performance's: [midi] map; None: defaults
 
 
 def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions, fps: float,
@@ -122,7 +150,8 @@ def synthesize_any(frames: np.ndarray, analysis: Analysis, options: SynthOptions
             ranges = list(steer.ranges) if steer.ranges else even_ranges(analysis.n,
                                                                           steer.range_count)
         return synthesize_steered(frames, analysis, options, steer.controller, steer.control,
-                                  fps, mapping=steer.mapping, ranges=ranges, mask=mask)
+                                  fps, mapping=steer.mapping, ranges=ranges, mask=mask,
+                                  midi_map=steer.midi_map)
     return synthesize_clip(analysis, options)
 
 

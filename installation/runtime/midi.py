@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from capture.durable import atomic_file
-from installation.controllers.midi import MidiControls
+from installation.controllers.midi import DEFAULT_MAP, MidiControls
 from installation.controllers.midi_recording import MidiRecording, MidiReplay
 from installation.runtime.parts import Part
 
@@ -39,7 +39,7 @@ class MidiPart(Part):
         super().__init__()
         self.port_spec, self.config_path, self._clock = section.port, config_path, clock
         self.controls = MidiControls(
-            section.map, on_clock=clock_beats.feed if clock_beats is not None else None,
+            section.map or DEFAULT_MAP, on_clock=clock_beats.feed if clock_beats is not None else None,
             on_learned=self._learned)
         self.port = None  # the open mido port
         self.port_name: str | None = None
