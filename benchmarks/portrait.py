@@ -1,7 +1,9 @@
-"""The 3D portrait's render rate at 1080p against the flat composite of the same texture, and
-the depth matte's time per frame, on this machine (llvmpipe here), all in the same run.
+"""The 3D portrait's render rate at 1080p against the flat composite of the same texture, the
+depth matte's time per frame, on this machine (llvmpipe here), all in the same run; and how the
+portrait holds up off-axis, the torn depth mesh (the old code path, ``--outline depth``) beside
+the matted portrait (the default).
 
-    python benchmarks/portrait.py [--frames N] [--size WxH]
+    python benchmarks/portrait.py [--frames N] [--size WxH] [--sheet PNG]
 
 The clip is the capture fixture (fixtures/depth_clip.py) at ``--size``, drawn into 1920x1080.
 The portrait's figures: a crossfade (two colour and depth frames) and a cut, with the meshes
@@ -10,6 +12,13 @@ frame each output frame, the CPU's part included); each against the project's fl
 drawing the same frames into the same output, in alternating runs, best of a few. The matte's
 floor is the same matte with the colour refinement left out (the depth trimap's own cost), so
 the ratio is what deciding the edges by colour costs.
+
+Off-axis, at yaw -30, -15, 0, 15 and 30 degrees, on the fixture as it was and with stereo's
+outliers (``outliers=0.3``: flying pixels along the edge, speckle): the outline's raggedness
+(perimeter squared over area against the matte's at the front view; 1 is the matte's own),
+detached specks and the share of hard black (``installation/depth/portrait_measures.py``), for
+the old path and the new, and the new path's mesh preparation against the old one's.
+``--sheet`` writes the contact sheet of those views: a row per path and per clip.
 """
 from __future__ import annotations
 
@@ -22,6 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "fixtures")]
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 import render  # noqa: E402
@@ -29,9 +39,13 @@ from capture import load_clip  # noqa: E402
 from capture.depth_frames import read_depth  # noqa: E402
 from depth_clip import generate_depth_clip  # noqa: E402
 from installation.depth import matte  # noqa: E402
+from installation.depth import portrait_measures as measures  # noqa: E402
+from installation.depth.box import subject_range  # noqa: E402
 from render.portrait_mesh import PortraitRenderer  # noqa: E402
 
 OUTPUT = (1920, 1080)
+YAWS = (-30, -15, 0, 15, 30)
+OUTLIERS = (0.0, 0.3)
 
 
 def best_fps(runs, frames: int, repeat: int) -> list[float]:
@@ -117,11 +131,73 @@ def matte_rows(colours, depths, repeat: int) -> list[tuple]:
              depth_only, full / depth_only)]
 
 
+def offaxis(context, size: tuple[int, int], outliers: float):
+    """(rows of measures per yaw, old and new; ms to prepare a frame, old and new; the views
+    drawn, old row and new row) on one frame of the fixture."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = generate_depth_clip(tmp, frames=6, size=size, seed=1, outliers=outliers)
+        colour = load_clip(str(folder / "video.avi")).frames[2]
+        depth = read_depth(folder, 2)
+    alpha = matte.portrait_matte(colour, depth)
+    flat = measures.painted(alpha)
+    box = subject_range(depth)
+    portrait = PortraitRenderer(context, size, size, pivot_mm=(box[0] + box[1]) / 2)
+    paths = {"old": lambda c: portrait.prepare(depth),
+             "new": lambda c: portrait.prepare(depth, alpha, c)}
+    try:
+        cost, figures, views = {}, {}, {}
+        for name, prepare in paths.items():
+            t0 = time.perf_counter()
+            mesh = prepare(colour)
+            cost[name] = 1e3 * (time.perf_counter() - t0)
+            mesh_painted = prepare(flat)
+            for yaw in YAWS:
+                portrait.draw(colour, mesh, view=(yaw, 0.0))
+                views[name, yaw] = drawn = portrait.read()
+                portrait.draw(flat, mesh_painted, view=(yaw, 0.0))
+                figures[name, yaw] = measures.view_measures(portrait.read(), drawn, alpha)
+    finally:
+        portrait.release()
+    return figures, cost, views
+
+
+def offaxis_table(context, size: tuple[int, int], sheet: str | None) -> None:
+    print(f"\noff-axis on the fixture at {size[0]}x{size[1]} (frame 2, seed 1): old = the torn "
+          "depth mesh (--outline depth), new = the matted portrait (--outline matte)")
+    print(f"{'outliers':>8} {'yaw':>4}  {'raggedness old':>14} {'new':>5}  {'specks old':>10} "
+          f"{'new':>4}  {'black old':>9} {'new':>5}")
+    rows = []
+    for outliers in OUTLIERS:
+        figures, cost, views = offaxis(context, size, outliers)
+        for yaw in YAWS:
+            old, new = figures["old", yaw], figures["new", yaw]
+            print(f"{outliers:8.1f} {yaw:4d}  {old['raggedness']:14.2f} {new['raggedness']:5.2f}"
+                  f"  {old['specks']:10d} {new['specks']:4d}  {old['black']:9.1%} "
+                  f"{new['black']:5.1%}")
+        print(f"{outliers:8.1f} mesh preparation per source frame: new {cost['new']:.1f} ms, "
+              f"floor (old) {cost['old']:.1f} ms, ratio {cost['new'] / cost['old']:.1f}")
+        for name in ("old", "new"):
+            tiles = []
+            for yaw in YAWS:
+                tile = views[name, yaw].copy()
+                cv2.putText(tile, f"{name} yaw {yaw:+d} outliers {outliers}", (8, 24),
+                            cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
+                tiles.append(tile)
+            rows.append(np.hstack(tiles))
+    if sheet:
+        cv2.imwrite(sheet, np.vstack(rows))
+        print(f"wrote the contact sheet to {sheet}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames per timed run")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per figure (best)")
     parser.add_argument("--size", default="640x360", help="the clip's size, WxH")
+    parser.add_argument("--sheet", default=None, metavar="PNG",
+                        help="write the off-axis views, old and new, as a contact sheet")
+    parser.add_argument("--offaxis-only", action="store_true",
+                        help="only the off-axis measures (no timing)")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,13 +207,15 @@ def main() -> None:
     with render.create_context(headless=True, size=OUTPUT) as context:
         print(f"GL renderer: {context.renderer_name}; clip {size[0]}x{size[1]} drawn at "
               f"{OUTPUT[0]}x{OUTPUT[1]}")
-        rows = render_rows(context, colours, depths, args.frames, args.repeat)
-    rows += matte_rows(colours, depths, args.repeat)
-    width = max(len(r[0]) for r in rows)
-    print(f"{'figure':<{width}}  {'value':>8}  {'floor':>8}  {'ratio':>5}")
-    for name, value, floor, ratio in rows:
-        tail = f"  {floor:8.1f}  {ratio:5.2f}" if floor is not None else ""
-        print(f"{name:<{width}}  {value:8.1f}{tail}")
+        if not args.offaxis_only:
+            rows = render_rows(context, colours, depths, args.frames, args.repeat)
+            rows += matte_rows(colours, depths, args.repeat)
+            width = max(len(r[0]) for r in rows)
+            print(f"{'figure':<{width}}  {'value':>8}  {'floor':>8}  {'ratio':>5}")
+            for name, value, floor, ratio in rows:
+                tail = f"  {floor:8.1f}  {ratio:5.2f}" if floor is not None else ""
+                print(f"{name:<{width}}  {value:8.1f}{tail}")
+        offaxis_table(context, size, args.sheet)
 
 
 if __name__ == "__main__":

@@ -8,10 +8,11 @@ body's edge at a depth half way to the wall, speckle that lands in front of the 
 nothing at all behind the subject and past the picture's border. With a matte (soft alpha from
 the colour image, 255 = subject) the portrait is two layers instead:
 
-- the **subject**: only where the matte is, at depths that agree with their neighbours on the
-  body (a pixel further than ``tear`` from the median of the body around it is an outlier and
-  takes its nearest good neighbour's depth, as do stereo's holes; then a 5x5 median); the
-  outline is the matte's alpha, anti-aliased to the pixel whatever the mesh step;
+- the **subject**: only where the matte is, at depths that agree with the body (one further
+  than :data:`BODY_DEPTH` behind the subject's median depth is the wall where the matte
+  overshoots; one further than ``tear`` from the median of the body around it is an outlier):
+  the others, and stereo's holes, take their nearest good neighbour's depth, then a 5x5
+  median; the outline is the matte's alpha, anti-aliased to the pixel whatever the mesh step;
 - the **plate**: the background with the subject cut out (the matte grown by a few pixels)
   and its own outliers dropped, inpainted in depth and colour (on a copy shrunk to
   :data:`WORK_SIDE`, so it costs milliseconds, and smooth: no streaks), then extended past the
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+BODY_DEPTH = 0.3  # a subject lies within this share of its median depth behind it
 MARGIN = 0.75  # the plate reaches past each edge by this share of the picture's side
 WORK_SIDE = 200  # inpainting runs on a copy shrunk to this longest side
 CUT_PX = 3  # the plate's hole: the matte grown by this many pixels (its soft edge and halo)
@@ -86,7 +88,12 @@ def subject_depth(depth: np.ndarray, alpha: np.ndarray, reach: int, tear: float)
     it and it agrees with the body around it; elsewhere within ``reach`` pixels of the matte the
     nearest such depth (the mesh's cells along the outline need all their corners); 0 beyond."""
     core = alpha >= 128
-    good = consistent(depth, core, tear)
+    measured = depth[core & (depth > 0)]
+    if measured.size == 0:
+        return np.zeros(depth.shape, np.float32)
+    # the wall seen where the matte overshoots the body is no part of it, however many agree
+    body = depth <= float(np.median(measured)) * (1.0 + BODY_DEPTH)
+    good = consistent(depth, core & body, tear)
     if not good.any():
         return np.zeros(depth.shape, np.float32)
     near = cv2.dilate(core.astype(np.uint8), np.ones((2 * reach + 1,) * 2, np.uint8)) > 0

@@ -47,12 +47,11 @@ from .blit import Blit
 from .context import GLContext, check_gl
 from .geometry import place
 from .gl_owner import GLOwner
-from .portrait_layers import background_plate, margin_px, subject_depth
+from .portrait_layers import BODY_DEPTH, background_plate, margin_px, subject_depth
 from .programs import set_uniforms, shader_source
 
 HFOV_DEGREES = 69.0  # the OAK colour camera's horizontal field of view
 TEAR = 0.08  # neighbours further apart in depth than this share of the nearer one: torn
-BODY_DEPTH = 0.3  # the back layer lifts off what is nearer than pivot * (1 + this)
 CLIP_MM = (50.0, 100_000.0)  # near and far planes
 _INDEX_BITS = 2.0 ** 20  # a vertex index packed under a depth: (depth * 2^20 + index)
 

@@ -230,3 +230,13 @@ def soft_matte(colour: np.ndarray, matte: np.ndarray) -> np.ndarray:
     soft = cv2.ximgproc.guidedFilter(colour, hard.astype(np.float32), radius + 1, 1e-3)
     alpha = np.where(band, np.clip(soft, 0.0, 1.0), hard.astype(np.float32))
     return np.rint(255.0 * alpha).astype(np.uint8)
+
+
+def portrait_matte(colour: np.ndarray, depth: np.ndarray,
+                   depth_range: tuple[int, int] | None = None) -> np.ndarray:
+    """One frame's soft matte for the 3D portrait, on its own (no neighbours to vote with): the
+    subject in ``depth_range`` or the nearest body's box, cut by :func:`matte_frame`, softened
+    by :func:`soft_matte`; all zero when nobody is there."""
+    check_pair(colour, depth)
+    box = tuple(depth_range) if depth_range is not None else subject_range(depth)
+    return soft_matte(colour, matte_frame(colour, depth, box))

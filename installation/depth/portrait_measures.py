@@ -1,7 +1,8 @@
 """What a visitor sees go wrong in a 3D portrait seen from the side, as numbers.
 
 A portrait is measured on a picture drawn with the subject painted one flat colour and the
-rest another (``silhouette`` tells them apart), and on the real picture for the void:
+rest another (:func:`painted`, by the matte's alpha; :func:`silhouette` tells them apart in
+what was drawn), and on the real picture for the void:
 
 - **raggedness**: the subject's perimeter (its outline followed to within a pixel) squared over
   its area, against the same of the matte at the front view. A sawtoothed outline is longer for the same area; a clean one seen
@@ -19,10 +20,18 @@ import cv2
 import numpy as np
 
 BLACK_LEVEL = 8  # a pixel whose every channel is below this is the void
+SUBJECT, OTHER = (0, 0, 255), (255, 0, 0)  # BGR: the subject red, the rest blue
 
 
-def silhouette(image: np.ndarray, subject: tuple[int, int, int],
-               other: tuple[int, int, int]) -> np.ndarray:
+def painted(alpha: np.ndarray) -> np.ndarray:
+    """A BGR picture of the matte: :data:`SUBJECT` blended over :data:`OTHER` by ``alpha``
+    (uint8, 255 = subject), to be drawn in place of the frame's colour."""
+    a = (alpha.astype(np.float32) / 255.0)[..., None]
+    return np.rint(a * np.array(SUBJECT) + (1.0 - a) * np.array(OTHER)).astype(np.uint8)
+
+
+def silhouette(image: np.ndarray, subject: tuple[int, int, int] = SUBJECT,
+               other: tuple[int, int, int] = OTHER) -> np.ndarray:
     """Pixels of a BGR ``image`` nearer the ``subject`` colour than the ``other`` (and not the
     void): the subject as drawn, its anti-aliased edge cut half way."""
     pixels = image.astype(np.int32)
@@ -68,3 +77,11 @@ def raggedness(mask: np.ndarray, matte: np.ndarray) -> float:
     """``mask``'s shape factor against the ``matte``'s (over 127 = subject) at the front view:
     1 is as clean an outline as the matte's."""
     return shape_factor(mask) / shape_factor(matte > 127)
+
+
+def view_measures(drawn_painted: np.ndarray, drawn: np.ndarray, matte: np.ndarray) -> dict:
+    """The three measures of one view: ``drawn_painted`` is the view drawn from
+    :func:`painted`, ``drawn`` the same view of the real picture, ``matte`` the front view's."""
+    mask = silhouette(drawn_painted)
+    return dict(raggedness=raggedness(mask, matte), specks=specks(mask),
+                black=hard_black(drawn))
