@@ -10,8 +10,9 @@ the rest:
   is processed the next frames queue up, so one frame at a time costs no more than the product.
 - *refresh* solves the future cost again (policy iteration warm-started from the previous
   policy), recomputes probabilities, pruning and loops, and publishes an immutable
-  :class:`GraphSnapshot` by one reference assignment under a lock. A player swaps to a new
-  snapshot between two frames and never sees a half-updated graph (its arrays are read-only).
+  :class:`~installation.texture.snapshot.GraphSnapshot` (built by :mod:`.snapshot`) by one
+  reference assignment under a lock. A player swaps to a new snapshot between two frames and
+  never sees a half-updated graph (its arrays are read-only).
 
 When all frames are in and the refresh has caught up, the final snapshot equals the batch analysis
 of the same frames (the same pruned transitions, probabilities and future costs);
@@ -48,7 +49,6 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -59,68 +59,16 @@ from installation.texture.analysis import (
     Analysis,
     Progress,
     TextureParams,
-    backward_is_usable,
     check_clip_length,
-    choose_graph,
-    clip_loops,
-    transition_graph,
 )
-from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
+from installation.texture.future_cost import FutureCost
 from installation.texture.growing import GrowingCosts
-from installation.texture.loops import CompoundLoop, PrimitiveLoop
-from installation.texture.probabilities import TransitionGraph, dense_probabilities, sigma_from_mean
-from installation.texture.sparse import (
-    SparseTable,
-    solve_sparse,
-    sparse_initial_policy,
-    sparse_options,
-)
+from installation.texture.probabilities import dense_probabilities, sigma_from_mean
+from installation.texture.snapshot import GraphSnapshot, build_snapshot
 
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode
 MAX_BATCH = 64  # frames per ingest batch at most
-
-
-@dataclass(frozen=True)
-class GraphSnapshot:
-    """An immutable view of the graph over the first ``frames`` frames (arrays read-only)."""
-
-    frames: int
-    graph: TransitionGraph
-    min_cost: np.ndarray  # m_i (float64), +inf for doomed frames and before playable
-    sigma: float | None  # the paper's rule's sigma (None: the selection rule chose the graph);
-    # before playable sigma's unit, nan while no transition besides plain playback exists
-    jump_rate: float  # expected jumps per second of random play (0 before playable)
-    playable: bool  # a usable loop exists: the graph can play a texture
-    created: float  # clock() when published
-    since_first: float  # seconds from the first appended frame to publication
-    sparse: bool
-    sweeps: int  # future-cost sweeps of this refresh (warm-started)
-    converged: bool
-    primitives: tuple[PrimitiveLoop, ...] = ()
-    loops: tuple[CompoundLoop, ...] = ()  # cheapest first
-    # the solution this snapshot was built from (min_cost is the snapshot's, policy read-only);
-    # None before playable
-    future: FutureCost | None = None
-    selection: tuple[float, float] | None = None  # (jump score limit, q) of the selection rule
-
-
-def _freeze(*arrays: np.ndarray) -> None:
-    for a in arrays:
-        a.flags.writeable = False
-
-
-def forward_graph(n: int) -> TransitionGraph:
-    """Plain playback: i -> i+1, the last frame back to frame 0 (before a loop exists)."""
-    src = np.arange(max(n - 1, 0), dtype=np.int32)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    ptr[1:n] = np.arange(1, n)
-    ptr[n] = max(n - 1, 0)
-    recovery = np.full(n, -1, dtype=np.int32)
-    if n:
-        recovery[n - 1] = 0
-    return TransitionGraph(n=n, src=src, dst=src + 1, prob=np.ones(src.size, np.float32),
-                           ptr=ptr, recovery=recovery)
 
 
 class IncrementalAnalyzer:
@@ -362,77 +310,8 @@ class IncrementalAnalyzer:
             view["near"] = g.near.copy(n)
         return view
 
-    def _unit(self, mean_cost: float | None) -> float:
-        """sigma's unit, (mean C)^p; nan while no transition besides plain playback exists."""
-        if mean_cost is None:
-            return float("nan")
-        return sigma_from_mean(mean_cost, 1.0, self.params.p)
-
-    def _playable(self, view: dict, sigma: float) -> bool:
-        prims = view["primitives"]
-        try:
-            check_clip_length(view["n"], self.params)
-        except ValueError:
-            return False
-        return bool(prims) and np.isfinite(sigma) and backward_is_usable(
-            prims[0].cost, view["mean_step"], self.params)
-
-    def _warm_policy(self, n: int, init: Callable[[], np.ndarray]) -> np.ndarray:
-        """The previous policy where it had a finite value, the initial policy elsewhere."""
-        policy = init()
-        prev = self._future
-        if prev is not None and prev.policy is not None:
-            k = min(prev.policy.size, n)
-            ok = np.isfinite(prev.min_cost[:k])
-            policy[:k] = np.where(ok, prev.policy[:k], policy[:k])
-        return policy
-
     def _build(self, view: dict) -> tuple[GraphSnapshot, FutureCost | None]:
-        params, n = self.params, view["n"]
-        unit = self._unit(view["mean_cost"])
-        playable = self._playable(view, unit)
-        fut, choice = None, None
-        if not playable:
-            graph, m, sweeps, converged = forward_graph(n), np.full(n, np.inf), 0, True
-            loops: tuple[CompoundLoop, ...] = ()
-        else:
-            if view["dense"]:
-                cost_p = np.power(view["cost"], params.p, dtype=np.float64)
-                policy = self._warm_policy(n, lambda: initial_policy(cost_p))
-                fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
-                choice = transition_graph(view["distance"], view["cost"], cost_p, fut, unit,
-                                          params)
-            else:
-                table = SparseTable.from_candidates(view["cand"], n, params.p)
-                dst, cp = table.with_successor()
-                policy = self._warm_policy(n, lambda: sparse_initial_policy(dst, cp))
-                fut = solve_sparse(table, params.alpha, params.tolerance, policy=policy)
-                options = sparse_options(table, fut, params.alpha, view["near"], params.p)
-                choice = choose_graph(options, unit, fut.min_cost, params, view["mean_step"])
-            graph = choice.graph
-            m, sweeps = fut.min_cost, fut.sweeps
-            converged = fut.residual <= fut.tolerance
-            found = clip_loops(view["primitives"], n, params)
-            loops = tuple(sorted(found.values(), key=lambda lp: (lp.cost, lp.length)))
-        m = np.array(m, dtype=np.float64)
-        _freeze(graph.src, graph.dst, graph.prob, graph.ptr, graph.recovery, m)
-        published = None
-        if fut is not None:
-            policy = None if fut.policy is None else np.array(fut.policy, copy=True)
-            if policy is not None:
-                _freeze(policy)
-            published = replace(fut, min_cost=m, policy=policy)
-        now = self._clock()
-        snap = GraphSnapshot(frames=n, graph=graph, min_cost=m,
-                             sigma=unit if choice is None else choice.sigma,
-                             jump_rate=0.0 if choice is None else choice.per_second,
-                             selection=None if choice is None else choice.selection,
-                             playable=playable,
-                             created=now, since_first=now - (self._first or now),
-                             sparse=not view["dense"], sweeps=sweeps, converged=converged,
-                             primitives=tuple(view["primitives"]), loops=loops,
-                             future=published)
-        return snap, fut
+        return build_snapshot(view, self.params, self._future, self._clock, self._first)
 
     # --- the whole analysis -----------------------------------------------------------------
     def snapshot_analysis(self, snap: GraphSnapshot | None = None) -> Analysis:
