@@ -13,7 +13,8 @@ drawing the same frames into the same output, in alternating runs, best of a few
 floor is the same matte with the colour refinement left out (the depth trimap's own cost), so
 the ratio is what deciding the edges by colour costs.
 
-Off-axis, at yaw -30, -15, 0, 15 and 30 degrees, on the fixture as it was and with stereo's
+Off-axis, at yaw -30, -15, 0, 15 and 30 degrees, on frame 2 of a 6-frame clip of the fixture
+(the new path's plate also takes the wall from the other 5), as it was and with stereo's
 outliers (``outliers=0.3``: flying pixels along the edge, speckle): the outline's raggedness
 (perimeter squared over area against the matte's at the front view; 1 is the matte's own),
 detached specks and the share of hard black (``installation/depth/portrait_measures.py``), for
@@ -40,6 +41,7 @@ from capture.depth_frames import read_depth  # noqa: E402
 from depth_clip import generate_depth_clip  # noqa: E402
 from installation.depth import matte  # noqa: E402
 from installation.depth import portrait_measures as measures  # noqa: E402
+from installation.depth.background import clip_background  # noqa: E402
 from installation.depth.box import subject_range  # noqa: E402
 from render.portrait_mesh import PortraitRenderer  # noqa: E402
 
@@ -136,20 +138,29 @@ def offaxis(context, size: tuple[int, int], outliers: float):
     drawn, old row and new row) on one frame of the fixture."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = generate_depth_clip(tmp, frames=6, size=size, seed=1, outliers=outliers)
-        colour = load_clip(str(folder / "video.avi")).frames[2]
-        depth = read_depth(folder, 2)
+        colours = load_clip(str(folder / "video.avi")).frames
+        depths = [read_depth(folder, i) for i in range(len(colours))]
+    colour, depth = colours[2], depths[2]
     alpha = matte.portrait_matte(colour, depth)
     flat = measures.painted(alpha)
     box = subject_range(depth)
-    portrait = PortraitRenderer(context, size, size, pivot_mm=(box[0] + box[1]) / 2)
+    pivot = (box[0] + box[1]) / 2
+    portrait = PortraitRenderer(context, size, size, pivot_mm=pivot)
+    behind = clip_background(zip(colours, depths), pivot)
     paths = {"old": lambda c: portrait.prepare(depth),
              "new": lambda c: portrait.prepare(depth, alpha, c)}
+    # the painted picture's plate must not take the real one's colour from behind: none there
+    backgrounds = {"old": (None,), "new": behind}
     try:
         cost, figures, views = {}, {}, {}
         for name, prepare in paths.items():
-            t0 = time.perf_counter()
-            mesh = prepare(colour)
-            cost[name] = 1e3 * (time.perf_counter() - t0)
+            portrait.set_behind(*backgrounds[name])
+            cost[name] = np.inf
+            for _ in range(3):  # best of three
+                t0 = time.perf_counter()
+                mesh = prepare(colour)
+                cost[name] = min(cost[name], 1e3 * (time.perf_counter() - t0))
+            portrait.set_behind(None)
             mesh_painted = prepare(flat)
             for yaw in YAWS:
                 portrait.draw(colour, mesh, view=(yaw, 0.0))

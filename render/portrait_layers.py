@@ -14,7 +14,8 @@ the colour image, 255 = subject) the portrait is two layers instead:
   the others, and stereo's holes, take their nearest good neighbour's depth, then a 5x5
   median; the outline is the matte's alpha, anti-aliased to the pixel whatever the mesh step;
 - the **plate**: the background with the subject cut out (the matte grown by a few pixels)
-  and its own outliers dropped, inpainted in depth and colour (on a copy shrunk to
+  and its own outliers dropped, taken where it can be from the background other frames saw
+  (``installation.depth.background``), the rest inpainted in depth and colour (on a copy shrunk to
   :data:`WORK_SIDE`, so it costs milliseconds, and smooth: no streaks), then extended past the
   picture's edges by :data:`MARGIN` of its size on every side: the depth held at the edge's (a
   wall goes on as a wall) and the colour mirrored (the wall's texture goes on, no smears; the
@@ -115,14 +116,25 @@ def inpaint_shrunk(image: np.ndarray, hole: np.ndarray, small: tuple[int, int]) 
     return np.where(hole[..., None] if image.ndim == 3 else hole, grown, image)
 
 
-def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray,
-                     tear: float) -> Plate:
-    """The plate behind a BGR frame with its depth (uint16 mm) and matte; see :class:`Plate`."""
+def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray, tear: float,
+                     behind: tuple[np.ndarray, np.ndarray] | None = None) -> Plate:
+    """The plate behind a BGR frame with its depth (uint16 mm) and matte; see :class:`Plate`.
+    ``behind`` (BGR, uint16 mm with 0 where unknown): the background as other frames saw it,
+    taken first where this frame's is hidden; what neither has is inpainted."""
     h, w = depth.shape
     grown = cv2.dilate((alpha > 0).astype(np.uint8),
                        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * CUT_PX + 1,) * 2)) > 0
     good = consistent(depth, ~grown, tear)
     plate_depth = depth.astype(np.float32)
+    rgb = cv2.cvtColor(colour, cv2.COLOR_BGR2RGB)
+    cut = grown
+    if behind is not None:
+        seen = (behind[1] > 0) & ~good
+        plate_depth = np.where(seen, behind[1], plate_depth).astype(np.float32)
+        good = consistent(plate_depth, good | seen, tear)  # what few frames saw may be off
+        cut = grown & (behind[1] == 0)
+        rgb = np.where((grown & ~cut)[..., None], cv2.cvtColor(behind[0], cv2.COLOR_BGR2RGB),
+                       rgb)
     # a pixel with good ones around it (stereo's speckle, the outliers) takes their mean;
     # the wider holes (the subject's, its shadow) are inpainted on a shrunk copy
     weight = cv2.boxFilter(good.astype(np.float32), -1, (5, 5), normalize=False)
@@ -134,9 +146,8 @@ def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray,
     if hole.any() and not hole.all():
         plate_depth = inpaint_shrunk(plate_depth, hole, small)
     # the colour is cut where the subject is (stereo's outliers have the wall's colour)
-    rgb = cv2.cvtColor(colour, cv2.COLOR_BGR2RGB)
-    if grown.any() and not grown.all():
-        rgb = inpaint_shrunk(rgb, grown, small)
+    if cut.any() and not cut.all():
+        rgb = inpaint_shrunk(rgb, cut, small)
     mx, my = margin_px((w, h))
     padded_depth = cv2.copyMakeBorder(plate_depth, my, my, mx, mx, cv2.BORDER_REPLICATE)
     return Plate(padded_depth, np.dstack([rgb, np.where(grown, 255, 0).astype(np.uint8)]),

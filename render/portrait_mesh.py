@@ -162,6 +162,7 @@ class PortraitRenderer(GLOwner):
         if not 0.0 < hfov < 180.0 or tear <= 0.0:
             raise ValueError(f"hfov {hfov} must lie in (0, 180) degrees and tear {tear} be > 0")
         self.tear, self.pivot_mm = float(tear), pivot_mm
+        self._behind: tuple[np.ndarray, np.ndarray] | None = None
         w, h = self.source_size
         fx = w / 2 / np.tan(np.radians(hfov) / 2)
         self.focal = (fx, fx)  # square pixels
@@ -282,13 +283,27 @@ class PortraitRenderer(GLOwner):
         subject = subject_depth(depth, matte, self.step + 4, self.tear)
         if self.pivot_mm is None and subject.any():
             self.pivot_mm = float(np.median(subject[matte >= 128]))
-        plate = background_plate(colour, depth, matte, self.tear)
+        plate = background_plate(colour, depth, matte, self.tear, self._behind)
         front_grid, plate_grid = self._grids[1:]
         front = np.column_stack([front_grid.sample(subject).ravel(), front_grid.uv])
         # the plate's colour positions are the picture's, past its edges too (mirrored there)
         back = np.column_stack([plate_grid.sample(plate.depth).ravel(),
                                 plate_grid.pixels / np.array(self.source_size, "f4")])
         return MeshDepth(front.astype("f4"), back.astype("f4"), subject, matte, plate.colour)
+
+    def set_behind(self, colour: np.ndarray | None, depth: np.ndarray | None = None) -> None:
+        """The background as the clip's other frames saw it (BGR uint8 and uint16 mm, 0 where
+        none did; ``installation.depth.background``): matted frames prepared after this take
+        their plate from it where the subject hides theirs. None forgets it."""
+        if colour is None:
+            self._behind = None
+            return
+        w, h = self.source_size
+        if colour.shape != (h, w, 3) or depth is None or depth.shape != (h, w) or \
+                depth.dtype != np.uint16:
+            raise ValueError(f"the background is BGR uint8 ({h}, {w}, 3) and uint16 mm "
+                             f"({h}, {w})")
+        self._behind = (colour, depth)
 
     def draw(self, colour_a: np.ndarray | moderngl.Texture, depth_a: np.ndarray | MeshDepth,
              colour_b: np.ndarray | moderngl.Texture | None = None,

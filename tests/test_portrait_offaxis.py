@@ -16,6 +16,7 @@ from capture import load_clip
 from capture.depth_frames import read_depth
 from helpers import ROOT, run_cli
 from installation.depth import portrait_measures as measures
+from installation.depth.background import clip_background, spread
 from installation.depth.box import subject_range
 from installation.depth.matte import portrait_matte
 from render.portrait_layers import background_plate, subject_depth
@@ -59,8 +60,12 @@ def views(scene):
     return out
 
 
+def truth_of(folder, name: str, frame: int) -> np.ndarray:
+    return cv2.imread(str(folder / name / f"{frame:06d}.png"), cv2.IMREAD_UNCHANGED)
+
+
 def truth(folder, name: str) -> np.ndarray:
-    return cv2.imread(str(folder / name / f"{FRAME:06d}.png"), cv2.IMREAD_UNCHANGED)
+    return truth_of(folder, name, FRAME)
 
 
 @pytest.mark.parametrize("yaw", YAWS)
@@ -185,3 +190,29 @@ def test_cli_outline_matte_fills_what_the_depth_outline_leaves_black(scene, tmp_
         assert ok
         black[outline] = measures.hard_black(frame)
     assert black["matte"] < 0.15 < 0.25 < black["depth"], black
+
+
+def test_the_wall_the_visitor_hid_comes_from_frames_where_it_was_seen(scene):
+    """Behind the subject of frame 2 the plate is the wall as the clip's other frames saw it
+    (the visitor sways): where a frame showed the background, the plate's depth is within 3% of
+    the truth's and its colour that frame's, not a smooth fill."""
+    folder, colour, depth, alpha = scene
+    colours = load_clip(str(folder / "video.avi")).frames
+    pairs = [(colours[i], read_depth(folder, i)) for i in spread(len(colours))]
+    behind = clip_background(pairs, subject_mm=1300.0)
+    plate = background_plate(colour, depth, alpha, tear=0.08, behind=behind)
+    mx, my = plate.margin
+    inner = plate.depth[my:my + SIZE[1], mx:mx + SIZE[0]]
+    other = 12  # half a sway later the subject stands elsewhere
+    hidden = (alpha >= 128) & (truth_of(folder, "truth", other) <= 127)
+    hidden = cv2.erode(hidden.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    assert hidden.sum() > 500
+    true_mm = truth_of(folder, "truth_depth", other).astype(np.float32)
+    assert np.percentile(np.abs(inner[hidden] - true_mm[hidden]) / true_mm[hidden], 99) < 0.03
+    seen_rgb = cv2.cvtColor(colours[other], cv2.COLOR_BGR2RGB)[hidden].astype(int)
+    error = np.abs(plate.colour[..., :3][hidden].astype(int) - seen_rgb).max(axis=1)
+    assert np.median(error) < 10, np.median(error)
+    # without the other frames the same pixels are a smooth fill, far from the wall's texture
+    alone = background_plate(colour, depth, alpha, tear=0.08)
+    error_alone = np.abs(alone.colour[..., :3][hidden].astype(int) - seen_rgb).max(axis=1)
+    assert np.median(error_alone) > 2 * np.median(error), (np.median(error_alone), np.median(error))

@@ -220,6 +220,10 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
             stack.enter_context(part)
         portrait = stack.enter_context(PortraitRenderer(
             context, size, size if args.out else None, step=args.mesh_step, pivot_mm=pivot))
+        if matte_of is not None and pivot is not None:  # the wall the visitor hid, as others saw it
+            from installation.depth.background import clip_background, spread
+            portrait.set_behind(*clip_background(((frames[i], depth_of(i))
+                                                  for i in spread(len(frames))), pivot))
         mesh = lru_cache(MESH_CACHE)(lambda i: portrait.prepare(depth_of(i)) if matte_of is None
                                      else portrait.prepare(depth_of(i), matte_of(
                                          i, frames[i], depth_of(i)), frames[i]))
