@@ -16,6 +16,7 @@ from capture.discovery import list_devices
 from capture.library import check_name, default_store
 from capture.registry import parse_spec
 from installation.commands import HelpFormatter, number, positive_seconds
+from installation.commands.options import add_store
 from installation.errors import UserError
 
 
@@ -114,8 +115,6 @@ def run_devices(args: argparse.Namespace) -> int:
 
 def register(sub) -> None:
     fmt = HelpFormatter
-    store_help = "clip library folder (default: $VT_STORE or ~/.local/share/video-texture/clips)"
-
     p = sub.add_parser("record", help="record one clip from a camera or file into the library",
                        formatter_class=fmt)
     p.add_argument("--source", required=True, metavar="SPEC",
@@ -127,7 +126,7 @@ def register(sub) -> None:
                             "Ctrl-C)")
     limit.add_argument("--frames", type=number(int, 1, 100_000_000),
                        help="stop after this many frames")
-    p.add_argument("--store", default=None, help=store_help)
+    add_store(p)
     p.add_argument("--name", default=None, help="clip name (default: the local date and time)")
     p.add_argument("--width", type=number(int, 1, 8192),
                    help="camera width to request (cameras only)")
@@ -141,7 +140,7 @@ def register(sub) -> None:
     p.set_defaults(handler=run_record)
 
     p = sub.add_parser("clips", help="list the clips in the library", formatter_class=fmt)
-    p.add_argument("--store", default=None, help=store_help)
+    add_store(p)
     p.set_defaults(handler=run_clips)
 
     p = sub.add_parser("devices", help="list V4L2 and OAK cameras", formatter_class=fmt)

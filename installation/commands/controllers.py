@@ -67,8 +67,8 @@ def _list(source) -> int:
 
 
 def _record(source, args) -> int:
-    from installation.controllers.parser import parse_descriptor
     from installation.controllers.hidapi import close_quietly, find_controllers
+    from installation.controllers.parser import parse_descriptor
     from installation.controllers.recording import RecordingWriter
     found = find_controllers(source)
     if args.device:

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 
 from capture import load_clip
-from installation.commands import HelpFormatter, number, output_file, rng_seed
+from installation.commands import HelpFormatter, number, output_file
+from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress
 from installation.errors import UserError
 from installation.flow.lines import parse_lines
@@ -162,8 +163,7 @@ def register(sub) -> None:
     p.add_argument("--period", type=number(float, 2, 600), default=2.0, metavar="SECONDS",
                    help="each phase's life: a new source frame of the clip starts flowing "
                         "every half period (the output never loops)")
-    p.add_argument("--seed", type=rng_seed, default=0, metavar="S",
-                   help="random seed of the source frames")
+    add_seed(p, "random seed of the source frames", metavar="S")
     p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="write the output (.avi, .mp4, .mkv)")
     p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",

@@ -7,8 +7,14 @@ import os
 
 import numpy as np
 
-from installation.commands import (HelpFormatter, monitor_choice, number, output_file,
-                                   rng_seed)
+from installation.commands import HelpFormatter, number, output_file
+from installation.commands.options import (
+    CONTROLLER_SPECS,
+    OFFLINE_CLOCK,
+    add_controller,
+    add_seed,
+    add_window,
+)
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
 from installation.files import read_json
@@ -158,12 +164,11 @@ def register(sub) -> None:
     p.add_argument("bvh", nargs="+", metavar="BVH", help="BVH takes of one skeleton")
     p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), required=True, metavar="N",
                    help="output frames (at most; a path may end sooner)")
-    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    add_seed(p, "random seed")
     p.add_argument("--path", metavar="PATH.json",
                    help='follow {"points": [[x, z], ...]} on the ground plane')
-    p.add_argument("--controller", metavar="SPEC",
-                   help="steer the heading with a game controller: auto, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    add_controller(p, f"steer the heading with a game controller: {CONTROLLER_SPECS} "
+                      f"{OFFLINE_CLOCK}")
     p.add_argument("--window", type=number(float, 0, 10, above=True), default=1 / 3,
                    metavar="SECONDS", help="transition window (and blend) length")
     p.add_argument("--bvh-out", type=output_file, metavar="OUT.bvh", help="write the motion as BVH")
@@ -176,8 +181,7 @@ def register(sub) -> None:
     p.add_argument("--play", action="store_true",
                    help="play the motion live in a window, steered by --controller as it "
                         "plays (stops after --frames, or when the window closes)")
-    p.add_argument("--fullscreen", action="store_true", help="with --play: full screen")
-    p.add_argument("--monitor", default=None, type=monitor_choice,
-                   help="with --play --fullscreen: the monitor, by index or name")
+    add_window(p, fullscreen="with --play: full screen",
+               monitor="with --play --fullscreen: the monitor, by index or name")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run_motion)

@@ -11,8 +11,16 @@ from functools import lru_cache
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, output_folder, rng_seed
-from installation.commands.texture import add_texture_options, check_recording, params_from
+from installation.commands import HelpFormatter, number, output_file, output_folder
+from installation.commands.options import (
+    CONTROLLER_SPECS,
+    add_controller,
+    add_seed,
+    add_texture_options,
+    add_window,
+    params_from,
+)
+from installation.commands.texture import check_recording
 from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
 
@@ -260,7 +268,6 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
 
 
 def register(sub) -> None:
-    from installation.commands.run import monitor_choice
     p = sub.add_parser("portrait", help="a clip with depth as a 3D video portrait to look "
                                         "around with a controller", formatter_class=HelpFormatter)
     p.add_argument("clip", help="a library clip folder recorded with depth (or its video.avi)")
@@ -272,17 +279,14 @@ def register(sub) -> None:
                         "with --controller, where the view drifts back to when the stick is "
                         "let go (default: 0,0, the camera's own; a negative yaw as "
                         "--view=-8,0)")
-    p.add_argument("--controller", default=None, metavar="SPEC",
-                   help="orbit with a game controller's stick: auto, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl (output frame t reads it at t / fps)")
-    p.add_argument("--seed", type=rng_seed, default=0, help="seed of the texture's random walk")
+    add_controller(p, f"orbit with a game controller's stick: {CONTROLLER_SPECS} (output frame "
+                      "t reads it at t / fps)")
+    add_seed(p, "seed of the texture's random walk")
     p.add_argument("--crossfade", type=number(int, 0, 1000), default=3, metavar="K",
                    help="frames of crossfade after each jump (colour and depth; 0: cuts)")
     p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="render to a video file (.avi, .mp4, .mkv) instead of a window")
-    p.add_argument("--fullscreen", action="store_true")
-    p.add_argument("--monitor", default=None, type=monitor_choice,
-                   help="monitor index (0, 1, ...) or name (or part of it), with --fullscreen")
+    add_window(p, monitor="monitor index (0, 1, ...) or name (or part of it), with --fullscreen")
     p.add_argument("--depth-range", metavar="A:B", default=None,
                    help="the subject's depths in millimetres (default: the nearest body); the "
                         "camera orbits their middle")

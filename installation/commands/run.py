@@ -8,8 +8,16 @@ import sys
 import time
 from dataclasses import replace
 
-from installation.commands import HelpFormatter, monitor_choice, positive_seconds, rng_seed
-from installation.commands.texture import DEFAULTS, add_texture_options, params_from
+from installation.commands import HelpFormatter, positive_seconds
+from installation.commands.options import (
+    ANY_CONTROLLER,
+    DEFAULTS,
+    add_controller,
+    add_seed,
+    add_texture_options,
+    add_window,
+    params_from,
+)
 from installation.errors import UserError
 from installation.texture.analysis import TextureParams
 
@@ -113,21 +121,16 @@ def register(sub) -> None:
                        formatter_class=fmt)
     p.add_argument("--config", required=True, metavar="gallery.toml")
     p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
-    p.add_argument("--controller", default=None, metavar="SPEC",
-                   help="override controller.device: auto, none, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl")
+    add_controller(p, f"override controller.device: {ANY_CONTROLLER}")
     p.set_defaults(handler=cmd_run)
 
     p = sub.add_parser("play", help="play one clip live as a texture in a window",
                        formatter_class=fmt)
     p.add_argument("clip", help="video file")
-    p.add_argument("--fullscreen", action="store_true")
-    p.add_argument("--monitor", default=None, type=monitor_choice,
-                   help="monitor index (0, 1, ...) or name (or part of it)")
+    add_window(p, monitor="monitor index (0, 1, ...) or name (or part of it)")
     p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
-    p.add_argument("--seed", type=rng_seed, default=0)
-    p.add_argument("--controller", default="auto", metavar="SPEC",
-                   help="auto, none, hidraw:/dev/hidrawN or replay:FILE.jsonl")
+    add_seed(p)
+    add_controller(p, ANY_CONTROLLER, default="auto")
     p.add_argument("--control", choices=("direction", "range"), default=None,
                    help="what the stick steers (default: the --config mapping's mode, else "
                         "direction)")

@@ -8,9 +8,17 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, output_folder, rng_seed
+from installation.commands import HelpFormatter, number, output_file, output_folder
+from installation.commands.options import (
+    CONTROLLER_SPECS,
+    OFFLINE_CLOCK,
+    add_controller,
+    add_seed,
+    add_texture_options,
+    params_from,
+)
 from installation.commands.progress import StageProgress
-from installation.commands.texture import add_texture_options, check_recording, params_from
+from installation.commands.texture import check_recording
 from installation.errors import UserError
 from installation.sprites.sprite_distance import FEATURE_WIDTH
 
@@ -241,9 +249,7 @@ def register(sub) -> None:
     p.add_argument("--matte", default="background", metavar="background|depth|MASKS_DIR",
                    help="the sprite's matte: from the background plate, from the clip's depth, "
                         "or a folder of NNNNNN.png masks (255 = sprite), honoured exactly")
-    p.add_argument("--controller", metavar="SPEC",
-                   help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    add_controller(p, f"steer with a game controller: {CONTROLLER_SPECS} {OFFLINE_CLOCK}")
     p.add_argument("--target", metavar="X,Y", help="steer toward this canvas point")
     p.add_argument("--size", metavar="WxH", help="the canvas (default: the clip's size)")
     p.add_argument("--start", metavar="X,Y", help="where the sprite's centroid starts "
@@ -262,6 +268,6 @@ def register(sub) -> None:
                    help="write fps, size, frames, positions, mirrored and jumps per output frame")
     p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="render the sprite over the background plate (.avi, .mp4 or .mkv)")
-    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    add_seed(p, "random seed")
     add_texture_options(p, target=False)
     p.set_defaults(handler=run_sprite, feature_width=FEATURE_WIDTH)

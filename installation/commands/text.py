@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from installation.commands import HelpFormatter, number, rng_seed
+from installation.commands import HelpFormatter, number
+from installation.commands.options import add_seed
 from installation.errors import UserError
 from installation.files import read_text
 from installation.text import NgramModel, generate_text, tokenize
@@ -32,5 +33,5 @@ def register(sub) -> None:
                    help="how many words to print")
     p.add_argument("--letters", action="store_true",
                    help="letter n-grams (drawn until K words are out) instead of word n-grams")
-    p.add_argument("--seed", type=rng_seed, default=0, help="random seed")
+    add_seed(p, "random seed")
     p.set_defaults(handler=run_text)

@@ -7,75 +7,24 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, rng_seed, setting
+from installation.commands import HelpFormatter, number, output_file
+from installation.commands.options import (
+    CONTROLLER_SPECS,
+    OFFLINE_CLOCK,
+    add_controller,
+    add_seed,
+    add_texture_options,
+    params_from,
+)
 from installation.commands.clip_analysis import load_and_analyze
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
-from installation.texture.analysis import Analysis, TextureParams
+from installation.texture.analysis import Analysis
 from installation.texture.control import parse_span
 from installation.texture.steering import target_ranges
 
-DEFAULTS = TextureParams()
 MAX_FRAMES = 1_000_000  # 9 hours at 30 fps: the whole sequence is held before it is written
-
-
-def add_texture_options(p: argparse.ArgumentParser, *, target: bool = True) -> None:
-    """The method's parameters, shared by every command that analyses a clip; ``target=False``
-    leaves out --target, for a command whose controller steers instead (play)."""
-    g = p.add_argument_group("video-texture parameters")
-    g.add_argument("--feature-width", type=setting("feature_width"),
-                   default=DEFAULTS.feature_width,
-                   help="frames are shrunk by a whole factor to about this width for matching")
-    g.add_argument("--taps", type=setting("taps"), default=DEFAULTS.taps,
-                   help="half-width m of the dynamics-preserving filter (0 turns it off)")
-    g.add_argument("--p", type=setting("p"), default=DEFAULTS.p,
-                   help="exponent on transition costs")
-    g.add_argument("--alpha", type=setting("alpha"),
-                   default=DEFAULTS.alpha,
-                   help="discount of the future cost, in (0, 1)")
-    g.add_argument("--jump-rate", type=setting("jump_rate"), default=DEFAULTS.jump_rate,
-                   metavar="R",
-                   help="mean jumps per second of random play, where the clip's good jumps "
-                        "allow it: the jump selection is fitted to it per clip and region, "
-                        "the control tables' sigma too (0: the paper's rule, sigma from "
-                        "--sigma-multiple)")
-    g.add_argument("--sigma", type=setting("sigma"), default=None,
-                   help="temperature of the paper's jump probabilities P ~ exp(-F/sigma), for "
-                        "free play too (default: the jump selection; control tables fit sigma "
-                        "to --jump-rate)")
-    g.add_argument("--sigma-multiple", type=setting("sigma_multiple"),
-                   default=DEFAULTS.sigma_multiple,
-                   help="with --jump-rate 0: sigma as a multiple of the mean finite non-zero "
-                        "cost")
-    g.add_argument("--prune", type=setting("prune_threshold"), dest="prune_threshold", metavar="PRUNE",
-                   default=DEFAULTS.prune_threshold,
-                   help="drop transitions less likely than this")
-    g.add_argument("--min-gap", type=setting("min_gap"), default=DEFAULTS.min_gap,
-                   help="forbid jumps landing within this many frames of the next frame "
-                        "(no frozen frames, no tiny loops)")
-    g.add_argument("--variety", type=setting("variety"), default=DEFAULTS.variety,
-                   metavar="SHARE",
-                   help="the share of the paper's variety (coverage, evenness at the same rate) "
-                        "free play keeps: lower for less visible jumps, higher for more variety")
-    g.add_argument("--min-dwell", type=setting("min_dwell"), default=DEFAULTS.min_dwell,
-                   metavar="SECONDS",
-                   help="plain play after each jump before the next may come (at least the "
-                        "crossfade + 2 frames): no bursts of jumps, no double exposures")
-    if not target:
-        return
-    g.add_argument("--target", metavar="A:B", default=None,
-                   help="steer playback into frames A..B and keep it there")
-    g.add_argument("--target-weight", type=number(float, 0, 1e6, above=True), default=4.0,
-                   help="strength of the --target term, in mean transition costs")
-
-
-def params_from(args: argparse.Namespace) -> TextureParams:
-    """The method's parameters of a command line; with its --crossfade, where it has one."""
-    from dataclasses import replace
-    params = DEFAULTS.with_settings(vars(args))
-    crossfade = getattr(args, "crossfade", None)
-    return params if crossfade is None else replace(params, crossfade=crossfade)
 
 
 VARIETY_FRAMES = 20000  # output frames of seeded random play the summary's variety is taken on
@@ -372,7 +321,7 @@ def register(sub) -> None:
     p.add_argument("clip", help="video file")
     p.add_argument("--frames", type=number(int, 1, MAX_FRAMES), required=True,
                    help=f"output frames to synthesize (at most {MAX_FRAMES:,})")
-    p.add_argument("--seed", type=rng_seed, default=0, help="seed of the random walk")
+    add_seed(p, "seed of the random walk")
     p.add_argument("--mode", choices=("random", "loop"), default="random",
                    help="random play, or the best video loop played forever")
     p.add_argument("--loop-range", metavar="A:B", default=None,
@@ -383,10 +332,8 @@ def register(sub) -> None:
                    help="how the renderer blends a jump (morph warps along optical flow)")
     p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write the played sequence")
-    p.add_argument("--controller", default=None, metavar="SPEC",
-                   help="steer with a game controller: auto, hidraw:/dev/hidrawN or "
-                        "replay:FILE.jsonl, or a recorded MIDI performance: "
-                        "midi:replay:FILE.jsonl (output frame t reads the controller at t / fps)")
+    add_controller(p, f"steer with a game controller: {CONTROLLER_SPECS}, or a recorded MIDI "
+                      f"performance: midi:replay:FILE.jsonl {OFFLINE_CLOCK}")
     p.add_argument("--control", choices=("direction", "range"), default=None,
                    help="what the first stick steers: the direction of motion or the "
                         "target range of frames (default: the --config mapping's mode, else "
