@@ -46,6 +46,7 @@ from installation.texture.velocity import frame_velocities
 log = logging.getLogger(__name__)
 _serial = itertools.count(1)
 MAX_BACKLOG = 2  # finished clips waiting to be prepared; older ones go to the catalog
+CLOSE_SECONDS = 60.0  # the live part beats this long at most while analyzers end their refresh
 
 
 @dataclass(frozen=True)
@@ -211,7 +212,7 @@ class LiveAnalysisPart(Part):
             # recordings outrun preparation (a soak, a slow machine): drop the oldest here;
             # the catalog prepares them from the library when it next scans
             clip.failed = "left to the catalog"
-            clip.close_analyzers()
+            self._close(clip)
         if finished:
             self._prepare(finished[-MAX_BACKLOG:][0])
             return True
@@ -295,9 +296,23 @@ class LiveAnalysisPart(Part):
             clip.velocity[key] = have
         return have[:n]
 
+    def _close(self, clip: LiveClip) -> None:
+        """Close the clip's analyzers, beating while their threads end their last refresh
+        (they compute; this thread only waits for them: on a busy PC for longer than the
+        supervisor's stall_after), for at most :data:`CLOSE_SECONDS`."""
+        closer = threading.Thread(target=clip.close_analyzers, name="live-close", daemon=True)
+        closer.start()
+        end = time.monotonic() + CLOSE_SECONDS
+        try:
+            while closer.is_alive() and time.monotonic() < end:
+                closer.join(0.1)
+                self.beat()
+        finally:
+            closer.join()  # asked to stop, too: the analyzers' threads end before the part
+
     def _prepare(self, clip: LiveClip) -> None:
         info = clip.info
-        clip.close_analyzers()  # the recording is whole: preparation works on its frames
+        self._close(clip)  # the recording is whole: preparation works on its frames
         if not os.path.exists(info.video):  # recordings outran the analysis; retention won
             log.info("clip %s left the library before it was prepared", info.name)
             clip.failed = "removed from the library"

@@ -59,7 +59,7 @@ class Part:
 
     def __init__(self, clock: Callable[[], float] = time.monotonic):
         self.clock = clock
-        self.heartbeat = clock()
+        self.heartbeat = self.started = clock()
         self.generation = 0
         self.restarts = 0
         self.last_error: str | None = None
@@ -104,7 +104,7 @@ class Part:
         self._stop.clear()
         self._failed = False
         self.generation += 1
-        self.heartbeat = self.clock()
+        self.heartbeat = self.started = self.clock()
         self._thread = threading.Thread(target=self._run, args=(self.generation,),
                                         name=self.name, daemon=True)
         self._thread.start()
@@ -240,7 +240,9 @@ class Supervisor:
             self._cpu.pop(p.name, None)
             return p.heartbeat
         if seen is None or seen[0] != p.generation or cpu < seen[1]:
-            seen = (p.generation, cpu, now, p.heartbeat)  # a new thread: nothing known beyond
+            seen = (p.generation, 0.0, p.started, p.started)  # a new thread: from its start
+            if cpu > MIN_CPU_SHARE * (now - p.started):
+                seen = (p.generation, cpu, now, now)
         elif cpu - seen[1] > MIN_CPU_SHARE * (now - seen[2]):
             seen = (p.generation, cpu, now, now)
         else:

@@ -107,10 +107,12 @@ def resize_mask(mask: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def decode_small(path: str, width: int = ANALYSIS_WIDTH, *, limit: int | None = None,
-                 at_most: bool = False) -> tuple[np.ndarray, float, tuple]:
+                 at_most: bool = False,
+                 beat: Callable[[], None] = lambda: None) -> tuple[np.ndarray, float, tuple]:
     """Every decodable frame of ``path`` (the first ``limit``) shrunk by a whole factor to about
     ``width`` (``at_most``: the least factor that makes them no wider), one frame at a time so
-    the full-size frames are never all held; its fps; its native (w, h)."""
+    the full-size frames are never all held; its fps; its native (w, h). ``beat`` after each
+    frame: the decoder's own threads do the work while this one waits for them."""
     cap = cv2.VideoCapture(path)
     if not cap.isOpened():
         raise ClipError(f"{path}: cannot be opened as video")
@@ -126,6 +128,7 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH, *, limit: int | None = 
             f = max(1, math.ceil(w / width) if at_most else round(w / width))
             frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
                                                        interpolation=cv2.INTER_AREA))
+            beat()
     finally:
         cap.release()
     if not frames:
@@ -159,8 +162,7 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
 def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: TextureSettings,
                  frames: int | None = None,
                  beat: Callable[[], None] = lambda: None) -> PreparedClip:
-    small, fps, native = decode_small(path)
-    beat()
+    small, fps, native = decode_small(path, beat=beat)
     analysis, tables, regions, region_tables = analyze_small(small, settings, native, fps,
                                                              beat=beat)
     store = FileFrames(path, size, frames=frames or len(small))
