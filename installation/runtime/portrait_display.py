@@ -183,9 +183,9 @@ class PortraitDisplay:
         mesh = self.portrait.prepare(depth)
         clip.pivot_mm = self.portrait.pivot_mm  # None: the renderer took it from this frame
         self._meshes[key] = mesh
-        self._mesh_bytes += _size(mesh)
+        self._mesh_bytes += mesh.nbytes
         while self._mesh_bytes > MESH_BYTES and len(self._meshes) > 1:
-            self._mesh_bytes -= _size(self._meshes.popitem(last=False)[1])
+            self._mesh_bytes -= self._meshes.popitem(last=False)[1].nbytes
         return mesh
 
     def _set_pivot(self, show: Show, fade: ClipFade | None,
@@ -217,7 +217,7 @@ class PortraitDisplay:
             del self._clips[cid]
         if gone:
             for key in [k for k in self._meshes if k[0] in gone]:
-                self._mesh_bytes -= _size(self._meshes.pop(key))
+                self._mesh_bytes -= self._meshes.pop(key).nbytes
 
     def _release_portrait(self) -> None:
         if self.portrait is not None:
@@ -228,6 +228,3 @@ class PortraitDisplay:
         self._mesh_bytes = 0
         self._masks = (None, None, [])
 
-
-def _size(mesh: MeshDepth) -> int:
-    return mesh.front.nbytes + mesh.back.nbytes + mesh.image.nbytes
