@@ -75,14 +75,20 @@ def write_file(path: str | os.PathLike, write: Callable[[IO], object], *,
     path = os.fspath(path)
     if os.path.isdir(path):
         raise CannotWrite(f"{path}: cannot write it (it is a folder); give a file name")
-    in_place = os.path.exists(path) and not os.path.isfile(path)  # a device, a pipe
     try:
         with atomic_file(path, "wb" if binary else "w") as fh:
             write(fh)
     except OSError as exc:
-        raise CannotWrite(f"{path}: cannot write it ({_reason(exc)})"
-                          f"{'' if in_place else '; nothing was left there'}; give a path in a "
-                          "writable folder with space") from None
+        raise cannot_write(path, exc) from None
+
+
+def cannot_write(path: str | os.PathLike, exc: OSError) -> CannotWrite:
+    """The one line for a write through :func:`~capture.durable.atomic_file` that failed."""
+    path = os.fspath(path)
+    in_place = os.path.exists(path) and not os.path.isfile(path)  # a device, a pipe
+    return CannotWrite(f"{path}: cannot write it ({_reason(exc)})"
+                       f"{'' if in_place else '; nothing was left there'}; give a path in a "
+                       "writable folder with space")
 
 
 def write_folder(folder: str | os.PathLike, files: Iterable[tuple[str, bytes]],

@@ -1,6 +1,6 @@
-"""Every ``--*-out`` file of analyze, synth and motion onto a folder, into a missing folder and
-onto /dev/full (a disk that is always full): one line, exit code 2, nothing left behind; and
-the one atomic writer behind them keeps the old file whole when a write fails."""
+"""The one atomic writer behind every output file: /dev/full (a disk that is always full)
+written in place in one line, the old file kept whole when a write fails, a device never
+renamed over."""
 from __future__ import annotations
 
 import errno
@@ -10,11 +10,9 @@ import stat
 import pytest
 
 from capture.durable import atomic_file
-from helpers import ROOT, run_cli
+from helpers import run_cli
 from installation.errors import CannotWrite
 from installation.files import write_file
-
-CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
 
 
 @pytest.fixture(scope="module")
@@ -25,36 +23,15 @@ def bvh(tmp_path_factory):
     return str(path)
 
 
-OUTPUTS = [  # (command and its input, the option)
-    ("analyze", "--out"),
-    ("synth", "--sequence-out"),
-    ("motion", "--bvh-out"),
-    ("motion", "--sequence-out"),
-]
-TARGETS = ["folder", "missing folder", "/dev/full"]
-
-
-@pytest.mark.parametrize("target", TARGETS)
-@pytest.mark.parametrize("command, option", OUTPUTS)
-def test_an_output_that_cannot_be_written_is_one_line(tmp_path, bvh, command, option, target):
-    folder = tmp_path / "out"
-    folder.mkdir()
-    path = {"folder": str(folder), "missing folder": str(tmp_path / "no" / "such" / "f.out"),
-            "/dev/full": "/dev/full"}[target]
-    source = bvh if command == "motion" else CLIP
-    extra = ["--frames", "5"] if command != "analyze" else []
-    res = run_cli(command, source, *extra, option, path, timeout=300)
-    lines = [ln for ln in res.stderr.replace("\r", "\n").splitlines()
-             if ln.strip() and not ln.startswith("analysing")]
-    assert res.returncode == 2 and len(lines) == 1, res.stderr
-    assert lines[0].startswith(f"installation {command}: error: {path}: cannot write it ("), \
-        lines[0]
-    assert "Traceback" not in res.stderr
-    why = {"folder": "it is a folder", "missing folder": "its folder does not exist",
-           "/dev/full": "the disk is full"}[target]
-    assert why in lines[0]
-    assert os.listdir(folder) == [] and not (tmp_path / "no").exists()  # nothing left behind
-    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)  # written in place, never renamed over
+def test_onto_dev_full_is_one_line_and_the_device_stays(bvh):
+    """A device is written in place, never renamed over; its full disk is one line. (Every
+    output onto a folder, a missing folder and a full tmpfs: test_cli_output_options.py.)"""
+    res = run_cli("motion", bvh, "--frames", "5", "--bvh-out", "/dev/full", timeout=300)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and lines == [
+        "installation motion: error: /dev/full: cannot write it (the disk is full); give a path "
+        "in a writable folder with space"], res.stderr
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
 
 
 def test_a_failed_write_keeps_the_old_file_whole_and_leaves_no_temporary(tmp_path):

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from installation.errors import CannotWrite, UserError
+from installation.files import write_file
 from installation.regions.region import Region
 from installation.texture.analysis import Analysis
 
@@ -67,12 +68,14 @@ def check_image_path(path: str) -> None:
 def write_image(path: str, img: np.ndarray) -> None:
     """Every ``--plot``: an image file at ``path``, or one line saying why not."""
     check_image_path(path)
-    try:
-        written = cv2.imwrite(path, img)
+    try:  # encoded here and written whole by the atomic writer: cv2.imwrite would leave a
+        # torn file on a full disk, and libpng's own complaint on stderr
+        ok, data = cv2.imencode(Path(path).suffix, img)
     except cv2.error as exc:
-        raise CannotWrite(f"{path}: cannot write the image ({exc.err})") from None
-    if not written:
-        raise CannotWrite(f"{path}: cannot write the image (check the folder exists and is writable)")
+        raise CannotWrite(f"{path}: cannot encode the image ({exc.err})") from None
+    if not ok:
+        raise CannotWrite(f"{path}: cannot encode the image as {Path(path).suffix}")
+    write_file(path, lambda fh: fh.write(data.tobytes()), binary=True)
 
 
 def regions_overlay(frame: np.ndarray, regions: list[Region]) -> np.ndarray:
