@@ -4,13 +4,14 @@ baseline ``benchmarks/analyze.py`` measures the installation against.
     python benchmarks/paper_baseline.py CLIP
 
 Frames decoded one by one and shrunk to about 64 px wide (INTER_AREA) as they come; L2
-distances from the Gram matrix; the dynamics-preserving filter (binomial weights, m = 2, eq. 4);
+distances from the Gram matrix; the dynamics-preserving filter (2m binomial weights, m = 2: 1 3 3 1 / 8, eq. 4);
 the future cost F = D'^p + alpha min_k F (p = 2, alpha = 0.995) iterated to convergence
 (section 3.3); P ~ exp(-F / sigma), sigma a tenth of the mean non-zero cost; pruned to each
 row's local maxima above 1% (section 3.4). Prints N and the kept transitions.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import cv2
@@ -35,7 +36,7 @@ def texture(x: np.ndarray, m: int = 2, p: float = 2.0, alpha: float = 0.995,
     sq = np.einsum("ij,ij->i", x, x)
     d = np.sqrt(np.maximum(sq[:, None] + sq[None, :] - 2.0 * (x @ x.T), 0.0))
     n = len(d)
-    w = np.array([1, 4, 6, 4], float) / 16 if m == 2 else np.ones(2 * m) / (2 * m)
+    w = np.array([math.comb(2 * m - 1, k) for k in range(2 * m)], float) / 2 ** (2 * m - 1)
     inner = n - 2 * m + 1  # frames with m neighbours before and m - 1 after
     dp = sum(w[k] * d[k:k + inner, k:k + inner] for k in range(2 * m))
     cost = dp[1:, :-1] ** p  # the jump i -> j shows j where i + 1 was expected

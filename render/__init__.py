@@ -33,14 +33,35 @@ for the frame's slot, presents it and counts ``out.dropped``; stop when ``out.sh
 A process uses either a headless context or windows at a time: release the headless one first
 (mixing EGL and GLX contexts on one thread is refused with a clear error).
 """
-from .context import GLContext, GPUMemoryError, HeadlessContext, check_gl, create_context
-from .errors import RenderError, RenderInputError
-from .frame_cache import FrameCache
-from .geometry import Placement, place
-from .morph_flow import FlowCache, dense_flow
-from .outputs import Output, OutputError, PngOutput, VideoFileOutput, WindowOutput
-from .pacing import FramePacer
-from .renderer import TRANSITIONS, RegionLayer, Renderer
+from importlib import import_module
+
+# Each name and its module, imported on first use (PEP 562): ``from render.errors import
+# RenderError`` must not load moderngl and OpenCV, so that ``installation --help`` answers at
+# once. A submodule's name (``render.context``) imports that submodule.
+_HOMES = {
+    "context": ("GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context"),
+    "errors": ("RenderError", "RenderInputError"),
+    "morph_flow": ("FlowCache", "dense_flow"),
+    "frame_cache": ("FrameCache",),
+    "geometry": ("Placement", "place"),
+    "outputs": ("Output", "OutputError", "PngOutput", "VideoFileOutput", "WindowOutput"),
+    "pacing": ("FramePacer",),
+    "renderer": ("TRANSITIONS", "RegionLayer", "Renderer"),
+}
+_WHERE = {name: module for module, names in _HOMES.items() for name in names}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
+    else:
+        try:
+            value = import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "RenderError", "RenderInputError", "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",

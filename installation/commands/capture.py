@@ -11,16 +11,18 @@ import os
 import sys
 import time
 
-from capture import ClipLibrary, EndOfStream, Recorder, open_source
-from capture.discovery import list_devices
-from capture.library import check_name, default_store
-from capture.registry import parse_spec
+from capture.errors import EndOfStream
 from installation.commands import HelpFormatter, number, positive_seconds
 from installation.commands.options import add_store
 from installation.errors import UserError
 
+# the library, recorder and sources load OpenCV: imported by the handlers, not for --help
+
 
 def run_record(args: argparse.Namespace) -> int:
+    from capture import ClipLibrary, Recorder, open_source
+    from capture.library import check_name
+    from capture.registry import parse_spec
     if args.name is not None:  # before the camera is opened or the store made: one line only
         check_name(args.name)
     library = ClipLibrary(args.store)
@@ -62,7 +64,7 @@ def _first_frame(source):
     raise UserError(f"{source.spec or 'the source'} gave no frame; check the camera or file")
 
 
-def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float | None) -> None:
+def _record_loop(source, recorder, frames: int | None, seconds: float | None) -> None:
     end = None if seconds is None else time.monotonic() + seconds
     try:
         while (frames is None or recorder.frames_written < frames) and \
@@ -78,6 +80,8 @@ def _record_loop(source, recorder: Recorder, frames: int | None, seconds: float 
 
 
 def run_clips(args: argparse.Namespace) -> int:
+    from capture import ClipLibrary
+    from capture.library import default_store
     root = os.path.abspath(args.store or default_store())
     if os.path.exists(root) and not os.path.isdir(root):
         raise UserError(f"{root} is a file, not a clip store; give the store's folder (--store "
@@ -103,6 +107,7 @@ def run_clips(args: argparse.Namespace) -> int:
 
 
 def run_devices(args: argparse.Namespace) -> int:
+    from capture.discovery import list_devices
     devices, notes = list_devices(oak_timeout=args.timeout)
     for d in devices:
         print(f"{d.spec:<28} {d.name}  [{d.detail}]")

@@ -5,19 +5,17 @@ import argparse
 import json
 import sys
 from contextlib import ExitStack
+from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
-from capture import load_clip
 from installation.commands import HelpFormatter, number, output_file
 from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress
 from installation.errors import UserError
-from installation.flow.lines import parse_lines
-from installation.flow.measure import acceptance
-from installation.flow.plan import PreparedFlow, check_mask, prepare
-from installation.offline.synth import write_json
+
+if TYPE_CHECKING:  # the flow's modules load OpenCV: imported where used, not for --help
+    from installation.flow.plan import PreparedFlow
 
 MAX_FRAMES = 1_000_000
 CHECK_SECONDS = 3.0  # of output the acceptance is measured on: 2 s of repeats and a margin
@@ -34,10 +32,14 @@ def read_lines(path: str, size: tuple[int, int]):
         raise UserError(f"{path}: cannot read the lines file ({exc})") from None
     except (json.JSONDecodeError, RecursionError) as exc:
         raise UserError(f"{path}: not valid JSON ({exc})") from None
+    from installation.flow.lines import parse_lines
     return parse_lines(doc, size, where=path)
 
 
 def read_mask(path: str, size: tuple[int, int]) -> np.ndarray:
+    import cv2
+
+    from installation.flow.plan import check_mask
     image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise UserError(f"{path}: not a readable mask image (a PNG, white where it flows)")
@@ -65,7 +67,10 @@ def sequence_document(prepared: PreparedFlow, restarts, fps: float, frames: int,
 
 def run_flow(args: argparse.Namespace) -> int:
     import render
+    from capture import load_clip
+    from installation.flow.plan import prepare
     from installation.flow.playback import FlowRegion, render_frames
+    from installation.offline.synth import write_json
     from render import OutputError
 
     decoding = StageProgress("decoding", enabled=True)
@@ -122,6 +127,7 @@ def report_acceptance(clip: np.ndarray, output: np.ndarray, prepared: PreparedFl
                       fps: float) -> None:
     """Print the measured acceptance of the output's first seconds, one line per figure."""
     plan = prepared.plan
+    from installation.flow.measure import acceptance
     report = acceptance(clip, output, plan.mask, plan.background, fps,
                         expected=prepared.target if prepared.edited else None)
     holds = report["holds"]

@@ -30,7 +30,6 @@ from installation.motion.synthesis import (
     random_walk,
     steer_walk,
 )
-from installation.offline.synth import write_json
 
 MAX_FRAMES = 1_000_000
 HORIZON_SECONDS = 2.0  # path search: walks this far ahead ...
@@ -122,6 +121,7 @@ def run_motion(args: argparse.Namespace) -> int:
     if args.bvh_out:
         write_bvh(args.bvh_out, output_motion(walker))
     if args.sequence_out:
+        from installation.offline.synth import write_json
         names = [str(m.name) for m in takes.motions]
         write_json(args.sequence_out, {
             "fps": fps, "frames": [[names[a], f] for a, f in out.frames], "root": root,

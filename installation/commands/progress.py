@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import sys
 
-from tqdm import tqdm
-
 
 class StageProgress:
     """Adapts the core's ``progress(stage, done, total)`` callback to one tqdm bar."""
@@ -18,6 +16,7 @@ class StageProgress:
         if not self._enabled:
             return
         if self._bar is None:
+            from tqdm import tqdm  # on first use: a command's --help need not load it
             self._bar = tqdm(total=total, desc=self._description, file=sys.stderr, delay=1.0,
                              leave=False, unit="step")
         self._bar.set_postfix_str(stage, refresh=False)

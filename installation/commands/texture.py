@@ -16,7 +16,6 @@ from installation.commands.options import (
     add_texture_options,
     params_from,
 )
-from installation.commands.clip_analysis import load_and_analyze
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
 from installation.regions.region import MAX_FEATHER_PX
@@ -157,6 +156,7 @@ def check_recording(controller: str) -> None:
 
 
 def run_analyze(args: argparse.Namespace) -> int:
+    from installation.commands.clip_analysis import load_and_analyze
     if args.plot:  # a bad path is refused before the analysis, not after it
         from installation.commands.plot import check_image_path
         check_image_path(args.plot)
@@ -192,6 +192,7 @@ def check_steer_region(steer, region_ids: list[int]) -> None:
 def run_synth(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from installation.commands.clip_analysis import load_and_analyze
     from installation.offline.synth import (
         Steer,
         SynthOptions,

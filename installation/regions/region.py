@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 MAX_FEATHER_PX = 256.0  # soft edge of a region mask; a wider Gaussian only costs time
@@ -21,5 +20,6 @@ class Region:
     @property
     def bbox(self) -> tuple[int, int, int, int]:
         """[x, y, w, h] of the mask."""
+        import cv2  # here: the CLI reads MAX_FEATHER_PX for its help, which needs no OpenCV
         x, y, w, h = cv2.boundingRect(self.mask.astype(np.uint8))
         return int(x), int(y), int(w), int(h)
