@@ -101,7 +101,7 @@ def main(argv: list[str]) -> None:
             pos = end_fast
             inc.wait()
             before = inc.delays().size
-            for k in range(paced):  # a camera: one frame every 1/30 s
+            for _ in range(paced):  # a camera: one frame every 1/30 s
                 t_next = time.perf_counter() + 1 / 30
                 inc.append(x[pos])
                 pos += 1
@@ -113,7 +113,7 @@ def main(argv: list[str]) -> None:
             xs = np.ascontiguousarray(x[:n])
             batch = xs[-MAX_BATCH:].copy()
             t_read = read_once(xs)
-            t_batch = best_of(lambda: batch @ xs.T)
+            t_batch = best_of(lambda b=batch, x=xs: b @ x.T)
             read_rate = MAX_BATCH / t_read
             product_rate = MAX_BATCH / t_batch
             gbs = xs.nbytes / t_read / 1e9

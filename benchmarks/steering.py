@@ -50,7 +50,7 @@ def delays(tables, trials, mode, reached, rng) -> np.ndarray:
             player.step()
         now = [0.0]
         mapper = SteeringMapper(mode=mode)
-        with open_controller(f"replay:{STICK}", clock=lambda: now[0], threaded=False) as ctl:
+        with open_controller(f"replay:{STICK}", clock=lambda now=now: now[0], threaded=False) as ctl:
             side, since, run = 0, None, 0
             for t in range(int(6.5 * FPS)):
                 now[0] = t / FPS

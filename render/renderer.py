@@ -218,8 +218,8 @@ class Renderer(GLOwner):
             layer_b = next(slots) if b is not None else layer_a
             if mode == _MORPH:
                 fa, fb = layer.flow_pair or (a, b)
-                self.flows.texture((fa, fb), lambda: (self.provider(*fa),
-                                                      self.provider(*fb))).use(2)
+                self.flows.texture((fa, fb), lambda fa=fa, fb=fb: (self.provider(*fa),
+                                                                   self.provider(*fb))).use(2)
             solid = layer.opacity >= 1.0
             for (first, count), opaque in ((self._tiles.opaque[layer.region], True),
                                            (self._tiles.partial[layer.region], False)):

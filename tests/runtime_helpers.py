@@ -8,11 +8,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from helpers import ROOT
-from installation.runtime.config import parse_config
+from installation.runtime.config import GalleryConfig, parse_config
 from installation.runtime.gallery_parts import GalleryParts
 
 
-def gallery_config(tmp: Path, camera: str, **sections) -> "GalleryConfig":
+def gallery_config(tmp: Path, camera: str, **sections) -> GalleryConfig:
     """A headless gallery config on ``camera``, writing everything under ``tmp``; keyword
     arguments override whole sections as TOML text (e.g. recording='seconds = 3')."""
     base = {

@@ -94,7 +94,7 @@ def test_analyze_text_finds_the_pendulum_period(tmp_path):
     assert len(jumps) == 10 and len(loops) == 10
     # every best backward jump goes back a whole number of swings: from i to j, the loop
     # j..i is a multiple of the 30-frame period
-    for frm, arrow, to, cost in jumps:
+    for frm, arrow, to, _cost in jumps:
         assert arrow == "->" and (int(frm) - int(to) + 1) % PERIOD == 0, (frm, to)
     costs = [float(c) for *_, c in jumps]
     assert costs == sorted(costs)

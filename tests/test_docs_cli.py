@@ -147,7 +147,7 @@ def write() -> list[str]:
         pattern = re.compile(rf"<!-- help: {re.escape(name)} -->\n```text\n.*?```\n"
                              r"<!-- end help -->", re.S)
         if pattern.search(text):
-            new = pattern.sub(lambda _: block, text, count=1)
+            new = pattern.sub(lambda _, block=block: block, text, count=1)
         else:
             new = text.rstrip("\n") + f"\n\n## `installation {name}`\n\n{block}\n"
         if new != text:

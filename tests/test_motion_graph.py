@@ -170,7 +170,7 @@ def test_cli_out_renders_the_figure_and_a_failed_write_leaves_no_file(tmp_path):
     cap.release()
     assert len(images) == 90 and images[0].shape == (360, 640, 3)
     for image in images[::30]:
-        b, g, r = image[..., 0], image[..., 1], image[..., 2]
+        b, r = image[..., 0], image[..., 2]
         figure = np.argwhere((r > 180) & (r - b > 90))  # orange bones and joints
         assert len(figure) > 200
         assert np.linalg.norm(figure.mean(0) - [180, 320]) < 60  # the camera follows the root

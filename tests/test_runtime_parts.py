@@ -175,7 +175,7 @@ def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(
         sup.check()  # what the thread has used so far
         for _ in range(3):  # 1.2, 2.4, 3.6 s without a beat, computing all along
             used = part.cpu_seconds()
-            wait_for(lambda: part.cpu_seconds() > used + 0.05, 30)  # > 2 % of 1.2 s
+            wait_for(lambda used=used: part.cpu_seconds() > used + 0.05, 30)  # > 2 % of 1.2 s
             clock.t += 1.2
             sup.check()
             assert sup._due == {} and part.restarts == 0

@@ -195,7 +195,7 @@ def test_parallax_near_subject_moves_against_far_wall(run):
         point = np.array([(x + 8 - SIZE[0] / 2) * z / focal, (y + 8 - SIZE[1] / 2) * z / focal,
                           z - pivot])
 
-        def image_x(view) -> float:
+        def image_x(view, point=point, pivot=pivot, focal=focal) -> float:
             q = orbit_matrix(*view) @ point + [0, 0, pivot]
             return focal * q[0] / q[2] + SIZE[0] / 2
         expected = image_x(r["view"]) - image_x((0.0, 0.0))

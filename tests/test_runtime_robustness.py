@@ -193,7 +193,7 @@ def test_an_analysis_failure_leaves_the_recording_whole(tmp_path, fixture_clips,
         tmp_path, fixture_clips, lambda fps, size: LiveClip(fps, size, size, settings))
     part.setup()
     try:
-        for clip in range(2):  # and the next recording starts as usual
+        for _recording in range(2):  # and the next recording starts as usual
             part.request_recording()
             for _ in range(int(FPS) + 1):
                 assert part.step()  # a raise here crashed the part and cut the recording

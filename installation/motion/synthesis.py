@@ -315,12 +315,13 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
             timings.append(time.perf_counter() - t0)
         if not moves:  # a dead end: nothing more can be played
             break
-        done = 0
-        for n, move in enumerate(moves):
+        done = played = 0
+        for move in moves:
             done += walker.play(move)
+            played += 1
             if done >= commit or len(walker.out.frames) >= frames or walker.s >= path.length:
                 break
-        rest = moves[n + 1:]
+        rest = moves[played:]
     walker.out.truncate(min(frames, walker.out.frames_within(path.length)))
 
 
@@ -350,12 +351,13 @@ class StickDriver:
         moves = search(w, path, 0.0, self.horizon, seed=self.rest)
         if not moves:
             return False
-        done = 0
-        for n, move in enumerate(moves):
+        done = played = 0
+        for move in moves:
             done += w.play(move)
+            played += 1
             if done >= self.commit:
                 break
-        self.rest = moves[n + 1:]
+        self.rest = moves[played:]
         return True
 
 

@@ -83,7 +83,7 @@ class ScheduleSection(Section):
                 zoneinfo.ZoneInfo(value)
             except (zoneinfo.ZoneInfoNotFoundError, ValueError):
                 raise ValueError(f"unknown time zone {toml_value(value)}; use an IANA name like "
-                                 "\"Europe/Berlin\" (see `timedatectl list-timezones`)")
+                                 "\"Europe/Berlin\" (see `timedatectl list-timezones`)") from None
         return value
 
     @property
