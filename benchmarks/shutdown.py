@@ -1,0 +1,121 @@
+"""Shutdown soak: N runs of a 5 s gallery, each must exit 0 within 3 s of its deadline.
+
+    .venv/bin/python benchmarks/shutdown.py [N]        (default 50)
+
+Issue 25 saw ``run --seconds`` end with rc 134 ("terminate called without an active
+exception": a daemon thread inside native code as the process exited) once in 9 runs and hang
+40 s once in about 20. Each run here is the real console script, ``installation run --config
+... --seconds 5``, on a gallery with every thread a show has: the replay camera recording a
+visitor clip (motion trigger) while its live analysis runs, the catalog preparing a library
+clip, the status server and OSC in. The deadline is the moment the loop says "stopping after N
+frames" (its --seconds are up); the overrun is from there to the process's exit. Floor,
+measured in the same run: the same overrun of a process that imports the same libraries, says
+the same line and exits (what any Python process of this size pays to leave).
+"""
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[0] = str(ROOT)  # benchmarks/render.py must not shadow the render package
+
+from capture import ClipLibrary, Recorder, load_clip  # noqa: E402
+
+SECONDS = 5
+ALLOWED = 3.0  # seconds past the deadline
+HANG = 60.0  # a run not gone this long after its start plus SECONDS is killed: a hang
+STOP_LINE = "stopping after"
+FLOOR = ("import cv2, moderngl, numpy, scipy.optimize, aiohttp, pythonosc; "
+         "import installation.cli; import sys; print('stopping after 0 frames', file=sys.stderr, "
+         "flush=True)")
+
+
+def gallery(folder: Path) -> Path:
+    """A config of a gallery with every kind of thread, and its library of one clip."""
+    clips = ROOT / "fixtures" / "clips"
+    frames = load_clip(str(clips / "pendulum.avi")).frames
+    rec = Recorder(ClipLibrary(str(folder / "library"))).start(
+        "calm", fps=30.0, size=(frames.shape[2], frames.shape[1]), source="fixture")
+    for f in frames:
+        rec.write(f)
+    rec.finish()
+    config = folder / "gallery.toml"
+    config.write_text(
+        f'[camera]\nsource = "replay:{clips / "back_and_forth.avi"}"\n'
+        f'[library]\nstore = "{folder / "library"}"\n'
+        '[recording]\nseconds = 3\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+        'cooldown_seconds = 1\n'
+        '[display]\noutput = "headless"\nsize = [160, 120]\n'
+        '[controller]\ndevice = "none"\n'
+        '[status]\nlisten = "127.0.0.1:0"\n'
+        '[osc]\nlisten = "127.0.0.1:0"\n'
+        f'[logging]\npath = "{folder / "log.jsonl"}"\n')
+    return config
+
+
+def timed(command: list[str]) -> tuple[int | None, float | None, float]:
+    """(exit code or None for a hang, seconds from the stop line to the exit or None without
+    one, seconds in all) of one process; its stderr is read as it comes."""
+    started = time.monotonic()
+    proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, errors="replace")
+    said: list[float] = []
+
+    def read() -> None:
+        for line in proc.stderr:
+            if STOP_LINE in line and not said:
+                said.append(time.monotonic())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        rc = proc.wait(timeout=SECONDS + HANG)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        rc = None
+    ended = time.monotonic()
+    reader.join(timeout=5)
+    return rc, (ended - said[0]) if said else None, ended - started
+
+
+def main() -> int:
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 50
+    python = sys.executable
+    script = str(Path(python).with_name("installation"))
+    floors = [timed([python, "-c", FLOOR])[1] for _ in range(3)]
+    floor = statistics.median(floors)
+    rows = []
+    print(f"{'run':>4} {'rc':>5} {'overrun s':>10} {'wall s':>7}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(runs):
+            folder = Path(tmp) / f"run{i}"
+            folder.mkdir()
+            rc, overrun, wall = timed([script, "run", "--config", str(gallery(folder)),
+                                       "--seconds", str(SECONDS)])
+            rows.append((rc, overrun))
+            shown = "-" if overrun is None else f"{overrun:.2f}"
+            print(f"{i:>4} {'hang' if rc is None else rc:>5} {shown:>10} {wall:>7.1f}",
+                  flush=True)
+    overruns = [o for _, o in rows if o is not None]
+    good = sum(rc == 0 and o is not None and o <= ALLOWED for rc, o in rows)
+    print()
+    print(f"{'figure':<34} {'value':>8} {'floor':>8} {'ratio':>7}")
+    if overruns:
+        for name, value in (("overrun median s", statistics.median(overruns)),
+                            ("overrun max s", max(overruns))):
+            print(f"{name:<34} {value:>8.2f} {floor:>8.2f} {value / floor:>7.1f}")
+    print(f"{'runs exit 0 within 3 s':<34} {f'{good}/{runs}':>8}")
+    codes = sorted({str(rc) for rc, _ in rows})
+    print(f"{'exit codes seen':<34} {', '.join(codes):>8}")
+    return 0 if good == runs else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
