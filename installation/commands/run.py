@@ -31,6 +31,8 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
     from installation.runtime.status import StatusBoard
     from installation.runtime.web_server import StatusServer
 
+    if config.sync.role == "follower":  # no camera, controller or analysis of its own
+        return run_follower_gallery(config, seconds)
     problems = check_devices(config)
     # A camera or controller that is missing at start is no reason to leave the screen dark:
     # say so, play the library, and let the camera part keep trying. Anything else is fatal.
@@ -48,6 +50,24 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
         print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
         return Gallery(config, seconds=seconds, board=board, on_frame=on_frame,
                        opening=opening).run()
+    finally:
+        server.close()
+        shutdown_logging(handlers)
+
+
+def run_follower_gallery(config, seconds: float | None) -> int:
+    """``[sync] role = "follower"``: the leader's frames in this viewport, with the log and the
+    status page as a gallery has them."""
+    from installation.runtime.logs import setup_logging, shutdown_logging
+    from installation.runtime.status import StatusBoard
+    from installation.runtime.sync_follower import run_follower
+    from installation.runtime.web_server import StatusServer
+
+    handlers = setup_logging(config.logging, console=True)
+    server = StatusServer(StatusBoard(), config.status.listen, config.status.token)
+    try:
+        print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
+        return run_follower(config, seconds)
     finally:
         server.close()
         shutdown_logging(handlers)

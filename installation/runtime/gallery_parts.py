@@ -32,6 +32,7 @@ from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.midi import MidiPart, open_midi
+from installation.runtime.sync import SyncLeader
 from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.portrait_display import PortraitDisplay
@@ -68,6 +69,7 @@ class GalleryParts:
     supervisor: Supervisor
     beats: BeatInbox
     midi: MidiPart | None  # [midi] port; None: "none"
+    sync: SyncLeader | None  # [sync] role = "leader": each frame to the followers
 
 
 @dataclass(frozen=True)
@@ -124,8 +126,9 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
     context = stack.enter_context(render.create_context(
         headless=cfg.display.output != "window", fullscreen=cfg.display.fullscreen,
         monitor=cfg.display.monitor, size=tuple(cfg.display.size)))
-    renderer = stack.enter_context(render.Renderer(
-        context, source_size=size, output_size=tuple(cfg.display.size), fit=cfg.display.fit,
+    renderer = stack.enter_context(render.Renderer(  # the canvas, or its [sync] viewport
+        context, source_size=size, output_size=tuple(cfg.sync.canvas or cfg.display.size),
+        viewport=cfg.sync.viewport, fit=cfg.display.fit,
         frame_provider=gallery.frame_for, cache_bytes=cache_bytes(cfg, size),
         blend=cfg.display.blend and cfg.display.blend.edge_blend()))
     portrait = stack.enter_context(PortraitDisplay(
@@ -144,6 +147,9 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
     stack.callback(gallery.board.controls.detach)
     beats = open_beats(cfg, osc, stack)
     midi = open_midi(cfg, beats)
+    sync = SyncLeader(cfg.sync, size) if cfg.sync.role == "leader" else None
+    if sync is not None:
+        stack.callback(sync.close)
     gallery.board.set_info(config=config_for_page(cfg), library_root=library.root)
     supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts,
                              *([midi] if midi is not None else [])],
@@ -156,7 +162,7 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
                         controller=controller, mapper=SteeringMapper(cfg.controller.mapping),
                         osc=osc, actions=actions,
                         preview=PreviewTap(gallery.board, gallery.clock),
-                        supervisor=supervisor, beats=beats, midi=midi)
+                        supervisor=supervisor, beats=beats, midi=midi, sync=sync)
 
 
 def range_zones(settings: TextureSettings) -> int:

@@ -14,7 +14,8 @@ from typing import Annotated, Literal
 from pydantic import Field, Strict, field_validator, model_validator
 
 from installation.runtime.config.network import parse_listen
-from installation.runtime.config.values import MAX_SIDE, Section, keyed_error, toml_value
+from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
+                                                toml_value)
 
 MIDI_TARGETS = ("stick_x", "stick_y", "trigger", "next", "record", "attract")
 MIDI_CONTROL = re.compile(r"(cc|note):(1[0-6]|[1-9]):(12[0-7]|1[01][0-9]|[1-9]?[0-9])")
@@ -57,6 +58,7 @@ class SyncSection(Section):
     canvas: Annotated[tuple[Side, Side], Strict(False)] | None = None  # None: display.size
     viewport: Annotated[tuple[Coordinate, Coordinate, Side, Side], Strict(False)] | None = None
     lost_seconds: float = Field(0.5, gt=0)  # no frame from the leader this long: it is lost
+    frame_log: FilePath | None = None  # one JSON line per presented frame (lockstep checks)
 
     @field_validator("peers")
     @classmethod

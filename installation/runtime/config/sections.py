@@ -310,6 +310,16 @@ class GalleryConfig(Section):
 
     __hash__ = Section.__hash__
 
+    @model_validator(mode="after")
+    def _viewport_is_the_display(self) -> "GalleryConfig":
+        if self.sync.viewport is not None and tuple(self.sync.viewport[2:]) != tuple(
+                self.display.size):
+            w, h = self.sync.viewport[2:]
+            raise PydanticCustomError("keyed", "{message}", {"key": "sync.viewport", "message": (
+                f"is {w}x{h}, the display {self.display.size[0]}x{self.display.size[1]}; "
+                f"this runtime shows its viewport: set display.size = [{w}, {h}]")})
+        return self
+
     def texture_params(self) -> TextureParams:
         """The method's parameters of the [texture] section, its crossfade among them (the
         dwell after each jump outlasts it)."""

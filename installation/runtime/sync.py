@@ -1,0 +1,169 @@
+"""Many projectors, one picture: a leader runtime and its followers in lockstep (``[sync]``).
+
+The leader owns everything that chooses: the camera, the library's clip choice, the
+controller, the players and their seeds. Each tick, after drawing, it sends one OSC/UDP
+datagram to every peer, ``/vt/sync/frame`` with one JSON string: the frame number, its time
+on the system clock (``time.time()``, which chrony or PTP keeps the same on every machine),
+the source size, the renderer's region count, the layers it drew (clip, source frames, weight,
+transition) and the events of the tick (the clip on screen, the jumps, the stick).
+
+A follower does not choose: it draws exactly the layers the leader drew, from the clip files
+in the shared store (the library folder, a network mount), in its own viewport of the canvas,
+the moment they arrive: same clip, same source frames, no analysis of its own that could
+round differently. It keeps only the newest datagram, so after a stall it catches up at once
+instead of replaying the backlog. When no frame has come for ``lost_seconds`` the leader is
+lost: the follower holds its last picture (one line in the log) and goes on at the leader's
+frame when it returns (another line). A clip the store does not hold yet (the leader's live
+recording, kept in its memory until finished) is held over the same way.
+
+Both sides may write a per-frame log (``[sync] frame_log``, JSON Lines: the leader's frame
+number, the time it was presented here, the clip and the source frame each layer shows), from
+which the lockstep is measured (tests/test_runtime_sync.py).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import socket
+import threading
+import time
+
+import render
+from installation.errors import UserError
+from installation.runtime.config import parse_listen, toml_value
+
+log = logging.getLogger(__name__)
+ADDRESS = "/vt/sync/frame"
+
+
+def layer_doc(layer: render.RegionLayer) -> list:
+    pair = layer.flow_pair
+    return [layer.region, list(layer.a), list(layer.b) if layer.b else None, layer.weight,
+            layer.transition, [list(pair[0]), list(pair[1])] if pair else None, layer.opacity]
+
+
+def layer_of(doc: list) -> render.RegionLayer:
+    region, a, b, weight, transition, pair, opacity = doc
+    return render.RegionLayer(int(region), (a[0], int(a[1])),
+                              (b[0], int(b[1])) if b else None, float(weight), str(transition),
+                              ((pair[0][0], int(pair[0][1])), (pair[1][0], int(pair[1][1])))
+                              if pair else None, float(opacity))
+
+
+class FrameLog:
+    """``[sync] frame_log``: one JSON line per presented frame (nothing without a path)."""
+
+    def __init__(self, path):
+        self._file = open(path, "w", encoding="utf-8") if path else None
+
+    def write(self, frame: int, layers: list, held: bool = False) -> None:
+        if self._file is None:
+            return
+        row = {"frame": frame, "t": time.time(), "held": held,
+               "shown": [[d[0], d[1][0], d[1][1]] for d in layers]}
+        self._file.write(json.dumps(row) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+class SyncLeader:
+    """The leader's sender: :meth:`frame` after each drawn tick (see the module)."""
+
+    def __init__(self, section, size: tuple[int, int]):
+        from installation.runtime.osc import OscOutput
+        self.size = size
+        self.output = OscOutput(list(section.peers))
+        self.log = FrameLog(section.frame_log)
+        self.session = f"{time.time():.6f}"  # a restarted leader is a new session
+        self._sent: tuple[int, list] | None = None
+
+    def frame(self, number: int, layers: list, regions: int, show, stick) -> None:
+        docs = [layer_doc(layer) for layer in layers]
+        payload = {"s": self.session, "f": number, "t": time.time(), "size": list(self.size), "regions": regions,
+                   "layers": docs, "clip": show.clip_id if show is not None else None,
+                   "jumps": [list(j) for j in show.jumps] if show is not None else [],
+                   "stick": list(stick) if stick is not None else None}
+        self.output.send(ADDRESS, json.dumps(payload, separators=(",", ":")))
+        self._sent = (number, docs)
+
+    def presented(self) -> None:
+        """The frame last sent is on this runtime's output now: its row of the frame log."""
+        if self._sent is not None:
+            self.log.write(*self._sent)
+            self._sent = None
+
+    def close(self) -> None:
+        self.output.close()
+        self.log.close()
+
+
+class FollowerInbox:
+    """A follower's reader thread: keeps the newest frame datagram from an allowed leader."""
+
+    def __init__(self, listen: str, leaders: list[str]):
+        host, port = parse_listen(listen)
+        self.allow = {parse_listen(p)[0] for p in leaders}
+        try:
+            self.sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET,
+                                      socket.SOCK_DGRAM)
+            self.sock.bind((host, port))
+        except OSError as exc:
+            raise UserError(f"sync.listen = {toml_value(listen)}: cannot listen there "
+                            f"({exc.strerror or exc}); pick a free port of this machine") from None
+        self.sock.settimeout(0.2)
+        self.newest: dict | None = None
+        self.received = self.bad = 0
+        self._cond = threading.Condition()
+        self._stop = False
+        self._thread = threading.Thread(target=self._read, name="sync-in", daemon=True)
+        self._thread.start()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.sock.getsockname()[:2]
+
+    def _read(self) -> None:
+        from pythonosc.osc_message import OscMessage
+        while not self._stop:
+            try:
+                data, sender = self.sock.recvfrom(65536)
+            except (TimeoutError, socket.timeout):
+                continue
+            except OSError:
+                return
+            if self.allow and sender[0] not in self.allow:
+                self.bad += 1
+                continue
+            try:
+                message = OscMessage(data)
+                doc = json.loads(message.params[0]) if message.address == ADDRESS else None
+                frame = int(doc["f"])
+            except Exception:  # noqa: BLE001 - whatever arrives, it is counted, never fatal
+                self.bad += 1
+                continue
+            with self._cond:
+                newest = self.newest
+                if newest is None or doc.get("s") != newest.get("s") or frame > newest["f"]:
+                    self.newest = doc
+                self.received += 1
+                self._cond.notify_all()
+
+    def wait_after(self, last: dict | None, timeout: float) -> dict | None:
+        """The newest frame after ``last`` (one of this inbox's, or None), waiting up to
+        ``timeout`` seconds; None if none came."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self.newest is None or self.newest is last:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+            return self.newest
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=2)
+        self.sock.close()

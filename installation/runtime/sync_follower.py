@@ -1,0 +1,131 @@
+"""A follower runtime (``[sync] role = "follower"``): the leader's frames in this viewport.
+
+What it does and why is :mod:`installation.runtime.sync`'s docstring; this is its loop. It
+opens no camera, no controller and no analysis: it waits for the leader's first frame (which
+gives the source size the leader composites at), builds its renderer on the canvas with its
+viewport, then draws each newest frame from the shared store's clip files as it arrives.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from contextlib import ExitStack
+
+import numpy as np
+
+import render
+from installation.runtime.display import make_output
+from installation.runtime.frames import FileFrames
+from installation.runtime.sync import FollowerInbox, FrameLog, layer_of
+
+log = logging.getLogger(__name__)
+
+
+class StoreFrames:
+    """Frames of the shared store's clips by clip id, opened on first use at ``size``."""
+
+    def __init__(self, root: str, size: tuple[int, int]):
+        self.root, self.size = root, size
+        self.open: dict[str, FileFrames] = {}
+
+    def get(self, clip_id: str, index: int) -> np.ndarray:
+        frames = self.open.get(clip_id)
+        if frames is None:
+            path = os.path.join(self.root, clip_id, "video.avi")
+            if not os.path.isfile(path):
+                raise KeyError(clip_id)
+            frames = self.open[clip_id] = FileFrames(path, self.size)
+        return frames.get(index)
+
+    def has(self, clip_id: str) -> bool:
+        return clip_id in self.open or os.path.isfile(
+            os.path.join(self.root, clip_id, "video.avi"))
+
+    def close(self) -> None:
+        for frames in self.open.values():
+            frames.close()
+
+
+def run_follower(cfg, seconds: float | None = None, board=None) -> int:
+    """Follow the leader until ``seconds`` pass (None: until stopped)."""
+    sync = cfg.sync
+    inbox = FollowerInbox(sync.listen, list(sync.peers))
+    start = time.monotonic()
+    left = (lambda: seconds - (time.monotonic() - start)) if seconds else (lambda: 3600.0)
+    log.info("following the leader on %s:%d", *inbox.address)
+    with ExitStack() as stack:
+        stack.callback(inbox.close)
+        first = inbox.wait_after(None, max(left(), 0.0))
+        if first is None:
+            log.warning("no frame from the leader in %.0f s; nothing was shown", seconds or 0)
+            return 0
+        size = (int(first["size"][0]), int(first["size"][1]))
+        canvas = tuple(sync.canvas or cfg.display.size)
+        viewport = sync.region(tuple(cfg.display.size))
+        frames = StoreFrames(str(cfg.library.store), size)
+        stack.callback(frames.close)
+        context = stack.enter_context(render.create_context(
+            headless=cfg.display.output != "window", fullscreen=cfg.display.fullscreen,
+            monitor=cfg.display.monitor, size=tuple(viewport[2:])))
+        renderer = stack.enter_context(render.Renderer(
+            context, source_size=size, output_size=canvas, fit=cfg.display.fit,
+            frame_provider=frames.get, viewport=viewport,
+            blend=cfg.display.blend and cfg.display.blend.edge_blend()))
+        output = stack.enter_context(make_output(cfg, context, cfg.display.fps or 30.0,
+                                                 pace=False))
+        frame_log = FrameLog(sync.frame_log)
+        stack.callback(frame_log.close)
+        Follower(inbox, renderer, output, frames, frame_log, sync.lost_seconds).run(first, left)
+    return 0
+
+
+class Follower:
+    """The loop: draw each newest frame; hold the last picture while the leader is lost."""
+
+    def __init__(self, inbox, renderer, output, frames: StoreFrames, frame_log: FrameLog,
+                 lost_seconds: float):
+        self.inbox, self.renderer, self.output = inbox, renderer, output
+        self.frames, self.frame_log, self.lost_seconds = frames, frame_log, lost_seconds
+        self.regions = 1
+        self.lost = False
+        self.shown = 0
+        self.last: dict | None = None  # the newest frame taken from the inbox
+        self._missing: set[str] = set()
+
+    def run(self, doc: dict | None, left) -> None:
+        """From ``doc`` (the first frame, or None) while ``left()`` seconds remain."""
+        while left() > 0 and not getattr(self.output, "should_close", False):
+            if doc is None:
+                if not self.lost:
+                    self.lost = True
+                    log.warning("sync: the leader is lost (no frame for %.1f s); holding the "
+                                "last frame", self.lost_seconds, extra={"part": "sync"})
+                if self.last is not None:
+                    self.output.write(self.renderer)  # the held picture, at the output's rate
+                    self.frame_log.write(self.last["f"], self.last["layers"], held=True)
+            else:
+                if self.lost:
+                    self.lost = False
+                    log.info("sync: the leader is back at frame %d", doc["f"],
+                             extra={"part": "sync"})
+                self.present(doc)
+            doc = self.inbox.wait_after(self.last, min(self.lost_seconds, max(left(), 0.0)))
+
+    def present(self, doc: dict) -> None:
+        self.last = doc
+        missing = {d[1][0] for d in doc["layers"] if not self.frames.has(d[1][0])}
+        if missing:
+            for clip in missing - self._missing:
+                log.warning("sync: clip %s is not in the shared store (still recording on the "
+                            "leader?); holding the last frame", clip, extra={"part": "sync"})
+            self._missing |= missing
+            return
+        if doc["regions"] != self.regions:
+            self.regions = int(doc["regions"])
+            self.renderer.set_regions([np.ones(self.renderer.source_size[::-1], np.float32)]
+                                      * self.regions)
+        self.renderer.draw([layer_of(d) for d in doc["layers"]])
+        self.output.write(self.renderer)
+        self.shown += 1
+        self.frame_log.write(doc["f"], doc["layers"])
