@@ -38,10 +38,11 @@ def register(subparsers) -> None:
 
 def _source(backend: str):
     """The device source (a seam for tests, which put a fake hidapi backend here)."""
-    from installation.controllers.hidapi import BackendUnavailable, HidapiSource, load_backend
+    from capture.errors import BackendNotInstalled
+    from installation.controllers.hidapi import HidapiSource, load_backend
     try:
         return HidapiSource(load_backend(backend))
-    except BackendUnavailable as exc:
+    except BackendNotInstalled as exc:
         raise UserError(f"{exc}") from exc
 
 

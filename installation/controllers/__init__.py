@@ -11,7 +11,8 @@ Layers, lowest first (each module's docstring says why it is built the way it is
 * :mod:`.recording` - JSON Lines recordings and a report player that replaces the hidapi device.
 * :mod:`.device_spec` - the controller spec (``auto | none | hidraw:PATH | replay:FILE``),
   parsed in this one place for the options, the config, the device checks and opening.
-* :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines) and :func:`open_controller`.
+* :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines).
+* :mod:`.opening` - :func:`open_controller`: the spec's kind picks its opener from one table.
 * :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` -> :class:`Steering`.
 
 Typical use (the render loop)::
@@ -24,11 +25,10 @@ from installation.controllers.descriptor import (DescriptorError, Field, Report,
                                                  ReportDescriptor)
 from installation.controllers.device_spec import (ControllerSpec, ControllerSpecError,
                                                   parse_controller_spec)
-from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                             find_controllers, load_backend)
-from installation.controllers.input import (ControllerEvent, ControllerInput, NullSource,
-                                            open_controller)
+from installation.controllers.hidapi import DeviceInfo, HidapiSource, find_controllers, load_backend
+from installation.controllers.input import ControllerEvent, ControllerInput
 from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
+from installation.controllers.opening import NullSource, open_controller
 from installation.controllers.parser import parse_descriptor
 from installation.controllers.recording import (ControllerReplaySource, ManualClock,
                                                 RealTimeClock, Recording, RecordingError,
@@ -36,7 +36,7 @@ from installation.controllers.recording import (ControllerReplaySource, ManualCl
 from installation.controllers.state import ControlState, Normaliser
 
 __all__ = [
-    "BackendUnavailable", "ControlMapping", "ControlState", "ControllerEvent", "ControllerInput",
+    "ControlMapping", "ControlState", "ControllerEvent", "ControllerInput",
     "ControllerReplaySource", "ControllerSpec", "ControllerSpecError", "DescriptorError",
     "DeviceInfo", "Field", "HidapiSource", "ManualClock", "Normaliser", "NullSource",
     "RealTimeClock", "Recording", "RecordingError", "RecordingWriter", "Report",

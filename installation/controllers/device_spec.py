@@ -2,7 +2,7 @@
 and on the command line ``midi:replay:FILE`` (a recorded MIDI performance).
 
 What the ``--controller`` option, the config's ``controller.device``, the device checks and
-:func:`~installation.controllers.input.open_controller` know about a spec comes from here:
+:func:`~installation.controllers.opening.open_controller` know about a spec comes from here:
 :func:`parse_controller_spec` turns the text into a :class:`ControllerSpec` (its kind and
 argument), :func:`controller_problem` says what this machine lacks for it.
 """

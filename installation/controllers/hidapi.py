@@ -17,15 +17,11 @@ import logging
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
+from capture.errors import BackendNotInstalled
 from installation.controllers import usages as U
 from installation.controllers.parser import parse_descriptor
-from installation.errors import InstallationError
 
 log = logging.getLogger(__name__)
-
-
-class BackendUnavailable(InstallationError, ImportError):
-    """No hidapi backend is installed (neither ``hidraw`` nor ``hid``)."""
 
 
 class Device(Protocol):
@@ -88,7 +84,7 @@ def load_backend(name: str = "auto"):
         if hasattr(module, "device") and hasattr(module, "enumerate"):
             return module
         errors.append(f"{n}: not the hidapi module")
-    raise BackendUnavailable("no hidapi backend (pip install hidapi): " + "; ".join(errors))
+    raise BackendNotInstalled("no hidapi backend (pip install hidapi): " + "; ".join(errors))
 
 
 class HidapiSource:
@@ -142,12 +138,13 @@ class FallbackSource:
 
 def auto_source() -> HidapiSource | FallbackSource:
     """The controller source for ``auto``: hidraw with hid (libusb) as fallback where both
-    import, else whichever does; :class:`BackendUnavailable` when neither does."""
+    import, else whichever does; :class:`~capture.errors.BackendNotInstalled` when neither
+    does."""
     sources = []
     for name in ("hidraw", "hid"):
         try:
             sources.append(HidapiSource(load_backend(name)))
-        except BackendUnavailable:
+        except BackendNotInstalled:
             continue
     if not sources:
         load_backend("auto")  # raises, naming both failures

@@ -23,18 +23,11 @@ import logging
 import threading
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Iterable
 
 from installation.controllers.descriptor import ReportDescriptor
+from installation.controllers.hidapi import DeviceInfo, close_quietly, find_controllers
 from installation.controllers.parser import parse_descriptor
-from installation.controllers.device_spec import ControllerSpecError, parse_controller_spec
-from installation.controllers.hidapi import (BackendUnavailable, DeviceInfo, HidapiSource,
-                                             auto_source, close_quietly, find_controllers,
-                                             load_backend)
-from installation.controllers.mapping import ControlMapping
-from installation.controllers.recording import (ControllerReplaySource, RealTimeClock,
-                                                Recording, RecordingError)
 from installation.controllers.state import ControlState, Normaliser
 
 log = logging.getLogger(__name__)
@@ -46,18 +39,6 @@ class ControllerEvent:
     info: DeviceInfo
     t: float             # clock time
     reason: str = ""
-
-
-class NullSource:
-    """No devices ever: the ``none`` controller, and the fallback without hidapi."""
-
-    name = "none"
-
-    def enumerate(self) -> list[DeviceInfo]:
-        return []
-
-    def open(self, info: DeviceInfo):
-        raise OSError("no controller")
 
 
 class ControllerInput:
@@ -270,85 +251,3 @@ class ControllerInput:
             close_quietly(dev)
             if emit and info is not None:
                 self._emit("disconnect", info, reason)
-
-
-class PendingReplaySource:
-    """A replay whose recording is not readable (yet): no device until it is, like a controller
-    not plugged in. The installation starts without it and picks it up once the file is there;
-    the problem is logged once per distinct message."""
-
-    name = "replay"
-
-    def __init__(self, file: Path, make: Callable[[Recording], ControllerReplaySource]) -> None:
-        self.file, self.make = file, make
-        self.source: ControllerReplaySource | None = None
-        self._said = ""
-
-    def enumerate(self) -> list[DeviceInfo]:
-        if self.source is None:
-            try:
-                self.source = self.make(Recording.load(self.file))
-            except RecordingError as exc:
-                if str(exc) != self._said:
-                    log.warning("controller: %s; waiting for it", exc)
-                    self._said = str(exc)
-                return []
-        return self.source.enumerate()
-
-    def open(self, info: DeviceInfo):
-        if self.source is None:
-            raise OSError(f"no controller recording at {self.file}")
-        return self.source.open(info)
-
-
-def open_controller(spec: str | None = "auto", *, clock: Callable[[], float] | None = None,
-                    mapping: ControlMapping | None = None, threaded: bool | None = None,
-                    unplug: Iterable[tuple[float, float]] = (), loop: bool = False,
-                    sleep: Callable[[float], None] = time.sleep, wait_for_file: bool = False,
-                    on_event: Callable[[ControllerEvent], None] | None = None) -> ControllerInput:
-    """The controller named by a ``--controller`` value.
-
-    * ``None`` / ``'none'``: no controller, always neutral.
-    * ``'auto'``: the first game controller hidapi finds, with hot-plug (neutral, and a warning
-      in the log, when hidapi is not installed).
-    * ``'hidraw:/dev/hidrawN'``: that device node only, with hot-plug.
-    * ``'replay:FILE'``: a recording played by the same decoding path. ``clock`` gives the
-      recording time (default: real time from now; ``synth`` passes ``lambda: frame / fps``);
-      ``unplug`` simulates unplugged intervals, ``loop`` repeats the recording. A missing or
-      bad file is a :class:`RecordingError`, or with ``wait_for_file`` (the installation, which
-      starts without a missing device) no controller until the file can be read.
-
-    Live controllers are read in a background thread (``threaded`` defaults to True for them,
-    False for a replay, so that a replay driven by an injected clock is deterministic).
-    """
-    mapping = mapping or ControlMapping()
-    kw = dict(dead_zone=mapping.axis_dead_zone, unipolar=mapping.unipolar_axes, on_event=on_event)
-    parsed = parse_controller_spec(spec)
-    if parsed.kind == "none":
-        return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
-    if parsed.kind in ("auto", "hidraw"):
-        path = parsed.argument if parsed.kind == "hidraw" else None
-        try:  # a named device: whichever backend imports; auto: hidraw, then libusb
-            source = HidapiSource(load_backend()) if path else auto_source()
-        except BackendUnavailable as exc:
-            log.warning("controller: %s; running without one", exc)
-            return ControllerInput(NullSource(), clock=clock or time.monotonic, **kw)
-        ctl = ControllerInput(source, path=path, clock=clock or time.monotonic, **kw)
-        return ctl.start() if threaded in (None, True) else ctl
-    if parsed.kind == "replay":
-        file = parsed.file
-        clock = clock or RealTimeClock()
-
-        def replay(recording: Recording) -> ControllerReplaySource:
-            return ControllerReplaySource(recording, clock, unplug=unplug, sleep=sleep,
-                                          loop=loop, path=f"replay:{file}")
-
-        source = (PendingReplaySource(file, replay) if wait_for_file
-                  else replay(Recording.load(file)))
-        ctl = ControllerInput(source, clock=clock, **kw)
-        return ctl.start() if threaded else ctl
-    if parsed.kind == "midi":
-        raise ControllerSpecError(f"{spec}: a MIDI performance steers synth; the installation "
-                                  f"plays one from its config: [midi] port = "
-                                  f"\"replay:{parsed.argument}\"")
-    raise ControllerSpecError(f"no way to open a {parsed.kind!r} controller")
