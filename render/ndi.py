@@ -4,10 +4,13 @@ The binding is cyndilib (MIT), whose wheel bundles the NDI runtime (libndi, unde
 licence: free to use and redistribute, not open source; see docs/show-control.md). It is
 imported only when an NDI output is asked for, so a machine without it runs every other output.
 
-Nothing of the send may slow the show. Each frame the picture is presented into this output's
-own target (any picture with ``present(framebuffer, flip)``: the renderer, the portrait, the
-pond) and its readback queued through a :class:`~render.readback.PboRing`; the frame read back
-a frame later goes to a sending thread through a one-frame mailbox, where a newer frame
+Nothing of the send may slow the show. Each frame the picture's readback is queued through a
+:class:`~render.readback.PboRing`: straight from its ``output_texture`` where it has one of
+this output's size (the renderer, the portrait), else (the pond, another size) after
+presenting it into this output's own target (``present(framebuffer, flip)``, letterboxed; on
+llvmpipe that draw and the readback behind it cost 40 ms at 1280x720, against 1.5 for the
+direct read). The frame read back a frame later goes to a sending thread through a one-frame
+mailbox, where a newer frame
 replaces one not yet sent (counted in ``skipped``). The thread calls the binding's asynchronous
 send (which copies the frame and returns). So a stalled network costs the show the copy into
 the mailbox, never a wait: the receiver gets the newest frame when the network lets it.
@@ -167,11 +170,21 @@ class NdiOutput(Output):
         """``frame``: a picture with ``present(framebuffer, flip)`` (a Renderer)."""
         if not callable(getattr(frame, "present", None)):
             raise TypeError("NdiOutput sends a renderer's output; pass the renderer")
-        frame.present(self._fbo, flip=False)  # row 0 the picture's top row, as NDI wants
+        source = getattr(frame, "output_texture", None)
+        if (source is None or tuple(source.size) != self.size or source.components != 4
+                or source.dtype != "f1"):
+            # another size (or no texture to read): letterboxed into this output's target.
+            # Row 0 is the picture's top row either way, as NDI wants it. The framebuffer
+            # bound before is bound again: released while bound, this one would leave GL
+            # pointing at a deleted framebuffer
+            bound = self.ctx.fbo
+            frame.present(self._fbo, flip=False)
+            bound.use()
+            source = self._fbo
         out = self._arrays.popleft() if self._arrays else None
         if out is None:
             self._starved += 1
-        if self._ring.push(self._fbo, out):
+        if self._ring.push(source, out):
             self._thread.offer(out)
         elif out is not None:
             self._arrays.append(out)

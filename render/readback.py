@@ -33,12 +33,17 @@ class PboRing:
         self._free = deque(self._buffers)
         self.delay = delay
 
-    def push(self, framebuffer: moderngl.Framebuffer, out: np.ndarray | None) -> bool:
-        """Queue the readback of ``framebuffer`` and, once ``delay`` frames are in flight,
-        copy the oldest into ``out`` (uint8, ``nbytes``): True when ``out`` was filled. With
-        ``out`` None nothing is handed out and the oldest readback is dropped."""
+    def push(self, source: moderngl.Framebuffer | moderngl.Texture,
+             out: np.ndarray | None) -> bool:
+        """Queue the readback of ``source`` (a framebuffer, or an RGBA8 texture of ``size``)
+        and, once ``delay`` frames are in flight, copy the oldest into ``out`` (uint8,
+        ``nbytes``): True when ``out`` was filled. With ``out`` None nothing is handed out and
+        the oldest readback is dropped."""
         buffer = self._free.popleft()
-        framebuffer.read_into(buffer, viewport=(0, 0, *self.size), components=4)
+        if isinstance(source, moderngl.Texture):
+            source.read_into(buffer)
+        else:
+            source.read_into(buffer, viewport=(0, 0, *self.size), components=4)
         self._issued.append(buffer)
         if len(self._issued) <= self.delay:
             return False

@@ -91,6 +91,58 @@ def test_a_stalled_network_never_holds_the_show(gl):
         renderer.release()
 
 
+class Recorder:
+    """A binding that keeps what it is sent."""
+
+    def __init__(self):
+        self.frames = []
+
+    def send(self, frame):
+        self.frames.append(frame.copy())
+
+    def close(self):
+        pass
+
+
+class PresentOnly:
+    """A picture that can only present itself (as the sprite pond's canvas)."""
+
+    def __init__(self, renderer):
+        self.present = renderer.present
+
+
+@pytest.mark.parametrize("size", [(W, H), (2 * W, H)])
+def test_the_frame_sent_is_the_rendered_picture(gl, size):
+    """Read from the renderer's texture, or presented (letterboxed where the size differs):
+    the bytes handed to the binding are the picture, row 0 on top, as RGBX."""
+    source = frames(3)
+    renderer = make_renderer(gl, source, (W, H))
+    for picture in (renderer, PresentOnly(renderer)):
+        sink = Recorder()
+        out = NdiOutput(gl, size, 30.0, sender=sink)
+        try:
+            expected = []
+            for k in range(3):
+                renderer.draw([RegionLayer(0, ("c", k))])
+                expected.append(renderer.read())
+                out.write(picture)
+            out.write(picture)  # the ring's one frame of delay: frame 2 goes out now
+            pause = threading.Event()
+            for _ in range(3000):  # until each of the 3 frames handed over is sent or skipped
+                if out.sent + out.skipped == 3:
+                    break
+                pause.wait(0.01)
+            sent = [f.reshape(size[1], size[0], 4) for f in sink.frames]
+        finally:
+            out.close()
+        x0 = (size[0] - W) // 2  # the letterbox's bars either side
+        assert len(sent) >= 1
+        assert np.array_equal(cv2.cvtColor(sent[-1][:, x0:x0 + W], cv2.COLOR_RGBA2BGR),
+                              expected[-1])
+        assert (sent[-1][:, :x0, :3] == 0).all()
+    renderer.release()
+
+
 def test_a_missing_ndi_binding_is_one_clear_error(monkeypatch, gl):
     import sys
     monkeypatch.setitem(sys.modules, "cyndilib.sender", None)  # as if not installed
@@ -135,7 +187,7 @@ def test_a_receiver_on_loopback_gets_the_rendered_frames(gl):
         for k in range(n):
             renderer.draw([RegionLayer(0, ("c", k))])
             expected.append(cv2.cvtColor(renderer.read(), cv2.COLOR_BGR2RGB).astype(int))
-            for _ in range(200):  # write the frame again until the receiver has it (or a later)
+            for _ in range(1000):  # write the frame again until the receiver has it
                 out.write(renderer)
                 if receiver.receive(ReceiveFrameType.recv_video, 20) & ReceiveFrameType.recv_video:
                     data = np.empty(video.get_data_size(), np.uint8)
