@@ -216,3 +216,34 @@ def test_the_wall_the_visitor_hid_comes_from_frames_where_it_was_seen(scene):
     alone = background_plate(colour, depth, alpha, tear=0.08)
     error_alone = np.abs(alone.colour[..., :3][hidden].astype(int) - seen_rgb).max(axis=1)
     assert np.median(error_alone) > 2 * np.median(error), (np.median(error_alone), np.median(error))
+
+
+def holes(mask: np.ndarray) -> int:
+    """Holes in the largest piece of ``mask``."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
+    main = (labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))).astype(np.uint8)
+    _, hierarchy = cv2.findContours(main, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    return int((hierarchy[0][:, 3] >= 0).sum())
+
+
+def test_an_eye_stereo_missed_keeps_the_face_not_the_wall(scene):
+    """Stereo measures nothing on a dark eye: matted, the hole takes the face's depth and keeps
+    its own colour, seen from any side: no hole through the face, the eye where it was."""
+    folder, colour, depth, alpha = scene
+    head = truth(folder, "truth") > 127
+    ys, xs = np.nonzero(head[: SIZE[1] // 3])
+    eye = (int(xs.mean()) - 8, int(ys.mean()))
+    holed = depth.copy()
+    cv2.circle(holed, eye, 5, 0, -1)
+    painted = measures.painted(alpha)
+    found = []
+    with render.create_context(headless=True, size=SIZE) as gl:
+        with PortraitRenderer(gl, SIZE, SIZE) as portrait:
+            mesh = portrait.prepare(holed, alpha, painted)
+            for yaw in (-30, 0, 30):
+                portrait.draw(painted, mesh, view=(yaw, 0))
+                subject = measures.silhouette(portrait.read())
+                found.append(holes(subject))
+                if yaw == 0:  # the front view puts the eye back on its own pixels
+                    assert subject[eye[1], eye[0]]
+    assert found == [0, 0, 0], found
