@@ -1,17 +1,19 @@
 """How fast the recorder records 1280x720, what CPU it takes, and how soon frames reach analysis.
 
 A synthetic camera (a moving gradient with noise, so JPEG has real work) is fed to the Recorder
-as fast as it accepts frames, with a consumer thread reading ``Recorder.feed()``: that gives the
-sustained rate and CPU. Latency is measured in a second run the way an MJPEG camera delivers:
+as fast as it accepts frames: that gives the sustained rate and CPU. Latency is measured in a
+second run the way an MJPEG camera delivers, through the gallery's own camera part:
 the same images, JPEG-compressed once up front, come from a 30 fps camera behind the real
 ``V4L2Source`` (``cv2.VideoCapture`` replaced at the lowest level, as the tests do), whose
 ``read()`` decodes the JPEG as OpenCV's V4L2 backend does. Each frame is stamped the moment its
 compressed bytes are ready, before the decode (``LiveFeed`` stamps after ``read()`` returns, so
-its own stamp would leave the decode out); the loop reads the source and writes to the recorder,
-and a consumer of ``Recorder.feed()`` notes when it gets each frame. So the figure covers MJPEG
-decode -> LiveFeed -> ``Source.read`` -> recorder -> analysis. The floor, measured in the same run,
-is the raw rate of ``cv2.imencode`` JPEG at the same size and quality on this machine: the
-recorder cannot beat it on one encoder thread, and the ratio says what the rest costs.
+its own stamp would leave the decode out); ``CameraPart.step`` reads the source, watches for
+motion, writes to the recorder and hands the frame to its live clip, which here notes when it
+gets each frame. So the figure covers MJPEG decode -> LiveFeed -> ``Source.read`` -> the camera
+part -> recorder -> the live clip's ``add``, the path every recorded frame takes. The floor,
+measured in the same run, is the raw rate of ``cv2.imencode`` JPEG at the same size and quality
+on this machine: the recorder cannot beat it on one encoder thread, and the ratio says what the
+rest costs.
 
 Depth: the same sustained run recording colour plus a depth frame per image (a 16-bit surface in
 mm with stereo-like noise and holes, as an OAK delivers aligned to 1280x720), against colour
@@ -28,7 +30,6 @@ import argparse
 import os
 import sys
 import tempfile
-import threading
 import time
 
 import cv2
@@ -38,6 +39,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from capture import ClipLibrary, Frame, Recorder  # noqa: E402
 from capture.depth_frames import encode_depth  # noqa: E402
 from capture.v4l2 import V4L2Source  # noqa: E402
+from installation.runtime.camera import CameraPart  # noqa: E402
 
 W, H = 1280, 720
 
@@ -83,15 +85,12 @@ def record(images, quality: int, store: str, depths=None) -> dict:
     recorder = Recorder(ClipLibrary(store), quality=quality)
     recorder.start("bench", fps=30.0, size=(W, H), source="benchmark",
                    depth=depths is not None)
-    consumer = threading.Thread(target=lambda: sum(1 for _ in recorder.feed()))
-    consumer.start()
     cpu, wall = time.process_time(), time.perf_counter()
     for i, image in enumerate(images):
         depth = None if depths is None else depths[i % len(depths)]
         recorder.write(Frame(i, time.monotonic(), image, depth))
     clip = recorder.finish()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    consumer.join()
     assert clip.frames == len(images)
     assert clip.depth_frames == (0 if depths is None else clip.frames)
     recorder.library.remove(clip.name)  # the next run starts from the same empty store
@@ -140,8 +139,29 @@ class PacedCapture:
         pass
 
 
+class LatencyProbe:
+    """The live clip's place in the camera part: notes how long each frame took to reach it
+    from its compressed frame being ready (the analysis itself is benchmarks/ingest.py's)."""
+
+    failed = None
+
+    def __init__(self, ready: dict[int, float]):
+        self.ready, self.latencies, self.indices = ready, [], []
+
+    def add(self, index: int, image: np.ndarray) -> None:
+        self.latencies.append(time.monotonic() - self.ready.pop(id(image)))
+        self.indices.append(index)
+
+    def finish(self, info) -> None:
+        pass
+
+    def fail(self, why: str) -> None:
+        raise AssertionError(why)
+
+
 def live_latency(images, quality: int, store: str, fps: float = 30.0) -> dict:
-    """Frames from a paced MJPEG camera through V4L2Source/LiveFeed into the recorder."""
+    """Frames from a paced MJPEG camera through V4L2Source/LiveFeed and the gallery's camera
+    part into the recorder and the live clip."""
     params = [cv2.IMWRITE_JPEG_QUALITY, quality]
     jpegs = [cv2.imencode(".jpg", image, params)[1] for image in images[:60]]
     capture = PacedCapture(jpegs, fps)
@@ -149,22 +169,21 @@ def live_latency(images, quality: int, store: str, fps: float = 30.0) -> dict:
     open(device, "w").close()  # V4L2Source checks that the device node exists
     source = V4L2Source(device, width=W, height=H, fps=fps, sysfs=store,
                         capture_factory=lambda path, api: capture)
-    recorder = Recorder(ClipLibrary(os.path.join(store, "live")), quality=quality)
-    recorder.start("bench-live", fps=fps, size=(W, H), source="benchmark camera")
-    latencies = []
-    consumer = threading.Thread(
-        target=lambda: latencies.extend(time.monotonic() - f.timestamp for f in recorder.feed()))
-    consumer.start()
+    library = ClipLibrary(os.path.join(store, "live"))
+    probe, recorded = LatencyProbe(capture.ready), []
+    part = CameraPart(f"v4l2:{device}", library, width=W, height=H, fps=fps,
+                      record_seconds=len(images) / fps, motion_threshold=1.0,
+                      on_clip=lambda live: None, on_recorded=recorded.append,
+                      make_live=lambda clip_fps, size: probe,
+                      recorder=Recorder(library, quality=quality))
     with source:
-        for _ in range(len(images)):
-            frame = source.read(timeout=2.0)
-            ready = capture.ready.pop(id(frame.image))  # restamped before the decode
-            recorder.write(Frame(frame.index, ready, frame.image))
+        part.source = source  # opened here, on the injected capture, instead of by setup()
+        part.request_recording()
+        while not recorded:
+            part.step()
         produced, dropped = capture.produced, source.feed.dropped
-    clip = recorder.finish()
-    consumer.join()
-    assert clip.frames == len(images)
-    lat = np.array(latencies) * 1000
+    assert recorded[0].frames == len(images) and probe.indices == list(range(len(images)))
+    lat = np.array(probe.latencies) * 1000
     return dict(p50=np.percentile(lat, 50), p99=np.percentile(lat, 99), max=lat.max(),
                 decode=np.median(capture.decode) * 1000, produced=produced, dropped=dropped)
 

@@ -1,7 +1,8 @@
-"""Recording frames into the clip library, and handing them on to the analyzer at once.
+"""Recording frames into the clip library.
 
-``write()`` hands the frame to the subscribers straight away (the analyzer must not wait for the
-disk), then queues it for a writer thread that encodes JPEG (OpenCV releases the GIL, so on two
+``write()`` returns the frame's index in the clip at once (the caller hands the frame to its
+analysis then: the gallery's camera part gives it to the live clip, which must not wait for the
+disk) and queues it for a writer thread that encodes JPEG (OpenCV releases the GIL, so on two
 cores encoding runs beside capture) and appends it to the partial clip, syncing every
 ``sync_interval`` seconds. The queue is short: if the disk or encoder falls behind, ``write()``
 blocks rather than losing frames or memory.
@@ -23,7 +24,7 @@ import queue
 import shutil
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime
 
@@ -36,8 +37,7 @@ from capture.frame import Frame
 from capture.library import ClipInfo, ClipLibrary, check_name
 from capture.partial import PartialClip, recover
 
-Subscriber = Callable[[Frame], None]
-_END = None
+_END = None  # the writer queue's last item
 DEPTH_ENCODERS = 2  # threads encoding depth PNGs: one per core of the machines this runs on
 
 
@@ -48,8 +48,8 @@ def _free_bytes(path: str) -> int:
 class Recorder:
     """``start(name, fps, size, source)`` -> ``write(frame)``... -> ``finish()`` or ``abort()``.
 
-    Frames passed on to subscribers carry their index within the clip (0, 1, ...), so the
-    analyzer's frame numbers are the clip's.
+    ``write()`` returns each frame's index within the clip (0, 1, ...), whatever the source
+    numbered it, so the analyzer's frame numbers are the clip's.
     """
 
     def __init__(self, library: ClipLibrary, *, quality: int = 90, sync_interval: float = 1.0,
@@ -62,34 +62,11 @@ class Recorder:
         self._disk_reserve = disk_reserve
         self._queue_frames = queue_frames
         self._open_file, self._free_bytes, self._clock = open_file, free_bytes, clock
-        self._subscribers: list[Subscriber] = []
-        self._end_callbacks: list[Callable[[], None]] = []
         self._partial: PartialClip | None = None
         self._size = (0, 0)
         self._depth = False
         self._depth_pool: ThreadPoolExecutor | None = None
         self._count = 0
-
-    # -- consumers ----------------------------------------------------------------------------
-    def subscribe(self, callback: Subscriber) -> Callable[[], None]:
-        """Call ``callback(frame)`` inside ``write()`` for every frame; returns unsubscribe."""
-        self._subscribers.append(callback)
-        return lambda: self._subscribers.remove(callback)
-
-    def feed(self) -> Iterator[Frame]:
-        """Frames as they are written, for a consumer thread; ends when the recording ends."""
-        inbox: queue.SimpleQueue = queue.SimpleQueue()
-        unsubscribe = self.subscribe(inbox.put)
-
-        def end() -> None:
-            unsubscribe()
-            inbox.put(_END)
-        self._end_callbacks.append(end)
-
-        def frames() -> Iterator[Frame]:
-            while (frame := inbox.get()) is not _END:
-                yield frame
-        return frames()
 
     # -- recording ----------------------------------------------------------------------------
     @property
@@ -146,8 +123,6 @@ class Recorder:
                              f"of its picture's size, this one has {got}")
         clip_frame = Frame(self._count, timestamp, image, depth if self._depth else None)
         self._count += 1
-        for callback in list(self._subscribers):
-            callback(clip_frame)
         png = None if self._depth_pool is None else self._depth_pool.submit(encode_depth, depth)
         self._pending.put((clip_frame, png))
         return clip_frame.index
@@ -228,9 +203,6 @@ class Recorder:
         self._writer.join()
         if self._depth_pool is not None:
             self._depth_pool.shutdown()  # the writer has taken every result it needs
-        for callback in self._end_callbacks:
-            callback()
-        self._end_callbacks = []
 
     def _raise_if_failed(self) -> None:
         if self._error is not None:

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -52,18 +51,15 @@ def test_frames_in_equal_frames_out(tmp_path):
     assert sorted(os.listdir(clip.folder)) == ["meta.json", "video.avi"]
 
 
-def test_subscribers_get_each_frame_with_its_clip_index_before_encoding(tmp_path):
+def test_write_returns_each_frames_clip_index_and_keeps_its_timestamp(tmp_path):
+    """The camera part hands each frame to the live analysis under the index write() returns:
+    the clip's (0, 1, ...), not the source's, and the clip keeps the source's timestamps."""
     library = ClipLibrary(tmp_path)
     recorder = Recorder(library).start("c", fps=30.0, size=(W, H), source="test")
-    seen, fed = [], []
-    recorder.subscribe(lambda frame: seen.append(frame.index))
-    consumer = threading.Thread(target=lambda: fed.extend(f.index for f in recorder.feed()))
-    consumer.start()
-    for i in range(20):
-        recorder.write(Frame(100 + i, float(i), frame_image(i)))  # source indices differ
-    recorder.finish()
-    consumer.join(5)
-    assert seen == fed == list(range(20))
+    seen = [recorder.write(Frame(100 + i, 0.5 * i, frame_image(i))) for i in range(20)]
+    clip = recorder.finish()
+    assert seen == list(range(20)) and clip.frames == 20
+    assert clip.timestamps == pytest.approx([0.5 * i for i in range(20)])  # from the first
 
 
 def test_unfinished_recording_is_never_listed_and_names_do_not_clash(tmp_path):
