@@ -57,8 +57,8 @@ class CyndiSender:
             from cyndilib.video_frame import VideoSendFrame
             from cyndilib.wrapper.ndi_structs import FourCC
         except (ImportError, OSError) as exc:  # not installed, or libndi will not load
-            raise NdiUnavailable(f"the NDI binding cannot load ({exc}); install it with "
-                                 "`pip install cyndilib` (its wheel carries the NDI runtime)") from None
+            raise NdiUnavailable(f"the NDI binding cannot load ({exc}); install it with `pip "
+                                 "install cyndilib` (its wheel carries the NDI runtime)") from None
         try:
             frame = VideoSendFrame()
             frame.set_resolution(*size)

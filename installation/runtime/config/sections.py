@@ -153,8 +153,8 @@ class DisplaySection(Section):
     def _blend_fits(self) -> "DisplaySection":
         problem = blend_problem(self.blend, self.size)
         if problem:
-            where = f" (display.size {self.size[0]}x{self.size[1]})" if "viewport" in problem else ""
-            raise keyed_error("blend", problem + where)
+            size = f" (display.size {self.size[0]}x{self.size[1]})"
+            raise keyed_error("blend", problem + (size if "viewport" in problem else ""))
         return self
 
     @field_validator("monitor", mode="before")
@@ -318,6 +318,19 @@ class GalleryConfig(Section):
             raise PydanticCustomError("keyed", "{message}", {"key": "sync.viewport", "message": (
                 f"is {w}x{h}, the display {self.display.size[0]}x{self.display.size[1]}; "
                 f"this runtime shows its viewport: set display.size = [{w}, {h}]")})
+        return self
+
+    @model_validator(mode="after")
+    def _blend_is_the_flat_picture(self) -> "GalleryConfig":
+        # the renderer ramps the flat picture's edges; the portrait and the pond draw their
+        # own pictures after it, whose bands would sum unevenly
+        others = [name for name, on in (("display.portrait", self.display.portrait),
+                                        ("sprites.enabled", self.sprites.enabled)) if on]
+        if self.display.blend is not None and self.display.blend.edge_blend().active and others:
+            offs = " and ".join(f"{name} = false" for name in others)
+            raise PydanticCustomError("keyed", "{message}", {"key": "display.blend", "message": (
+                f"soft edges ramp the flat picture only, and {' and '.join(others)} "
+                f"{'draws' if len(others) == 1 else 'draw'} over it; set {offs}, or remove blend")})
         return self
 
     def texture_params(self) -> TextureParams:
