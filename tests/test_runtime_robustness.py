@@ -322,8 +322,8 @@ def test_record_refuses_a_hidden_name_before_opening_the_source(tmp_path, capsys
     captured = capsys.readouterr()
     assert code == 2 and captured.out == ""
     assert captured.err.splitlines() == [
-        "installation record: error: '.hidden' is not a clip name (no slashes, no leading dot); "
-        "choose another name"]
+        "installation record: error: '.hidden' is not a clip name (no slashes, no leading dot, "
+        "no control characters); choose another name"]
     assert not store.exists()
 
 

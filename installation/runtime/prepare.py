@@ -20,7 +20,7 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from capture import ClipError
+from capture.clip_file import open_clip
 from installation.errors import UserError
 from installation.flow.phases import FlowPlan
 from installation.flow.plan import prepare as prepare_flow
@@ -113,26 +113,17 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH, *, limit: int | None = 
     ``width`` (``at_most``: the least factor that makes them no wider), one frame at a time so
     the full-size frames are never all held; its fps; its native (w, h). ``beat`` after each
     frame: the decoder's own threads do the work while this one waits for them."""
-    cap = cv2.VideoCapture(path)
-    if not cap.isOpened():
-        raise ClipError(f"{path}: cannot be opened as video")
-    fps = float(cap.get(cv2.CAP_PROP_FPS) or 30.0)
     frames = []
-    native = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-    try:
-        while limit is None or len(frames) < limit:
-            ok, img = cap.read()
-            if not ok or img is None:
-                break
+    with open_clip(path) as reader:  # refuses a missing file, a non-video, a side over 8192
+        fps, native = reader.header.fps, (reader.header.width, reader.header.height)
+        for img in reader.frames(limit):
             h, w = img.shape[:2]
             f = max(1, math.ceil(w / width) if at_most else round(w / width))
-            frames.append(img if f == 1 else cv2.resize(img, (w // f, h // f),
+            frames.append(img if f == 1 else cv2.resize(img, (max(1, w // f), max(1, h // f)),
                                                        interpolation=cv2.INTER_AREA))
             beat()
-    finally:
-        cap.release()
-    if not frames:
-        raise ClipError(f"{path}: no frame decodes")
+        if not frames:
+            raise reader.no_frame()
     return np.stack(frames), fps, native
 
 

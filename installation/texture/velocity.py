@@ -15,6 +15,7 @@ import numpy as np
 FLOW_WIDTH = 160
 CHANGE_LEVELS = 12  # grey-level change between frames that counts as motion, not noise
 MIN_MOVING_FRACTION = 0.002
+MIN_SIDE = 16  # pixels a side DIS is run on (its patches need 12)
 
 
 def _small_grey(frame: np.ndarray, scale: float) -> np.ndarray:
@@ -31,7 +32,9 @@ def frame_velocities(frames: np.ndarray, mask: np.ndarray | None = None) -> np.n
     only pixels inside it count (per-region control). Frames where almost nothing moves get 0.
     """
     n, h, w = frames.shape[:3]
-    scale = min(1.0, FLOW_WIDTH / w)
+    scale = min(1.0, max(FLOW_WIDTH / w, MIN_SIDE / h))  # a thin strip is not shrunk to nothing
+    if min(h, w) < MIN_SIDE:  # DIS cannot match its patches in so few pixels: nothing is seen
+        return np.zeros((n, 2), np.float32)  # to move, as in a clip where nothing moves
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
     area = None
     if mask is not None:
