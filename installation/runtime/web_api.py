@@ -12,15 +12,16 @@ from __future__ import annotations
 
 from aiohttp import web
 
-from installation.runtime.web_routes import Routes, json_response
+from installation.runtime.web_json import json_response
 
 API = "/api/v1"
 
 
 class Api:
-    """The handlers; ``routes`` is the page's (its library cache and action queue)."""
+    """The handlers; ``routes`` is the page's :class:`~.web_routes.Routes` (its library cache
+    and action queue), which adds these routes before its catch-all."""
 
-    def __init__(self, routes: Routes):
+    def __init__(self, routes):
         self.routes, self.board = routes, routes.board
 
     async def state(self, request: web.Request) -> web.Response:
@@ -66,7 +67,7 @@ ROUTES = [("GET", "/state", "state"), ("GET", "/clips", "clips"),
           ("PUT", "/pins/{name}", "pin"), ("DELETE", "/pins/{name}", "unpin")]
 
 
-def add_api_routes(app: web.Application, routes: Routes) -> None:
+def add_api_routes(app: web.Application, routes) -> None:
     api = Api(routes)
     for method, path, handler in ROUTES:
         app.router.add_route(method, API + path, getattr(api, handler))

@@ -18,6 +18,8 @@ from aiohttp import web
 
 from capture import ClipLibrary
 from installation.runtime.web_actions import ActionError, clip_name
+from installation.runtime.web_api import add_api_routes
+from installation.runtime.web_json import error, json_response
 
 ACTION_SECONDS = 5.0  # for the main loop to answer an action (it drains every frame)
 LIBRARY_SECONDS = 2.0  # a library listing is reused this long (the page polls every second)
@@ -32,15 +34,6 @@ ENDPOINTS = ["/", "/status", "/metrics", "/page/state", "/preview.jpg", "/contro
              "/control/record", "/control/pause", "/control/resume", "/control/attract",
              "/clips/NAME/pin", "/clips/NAME/play", "/clips/NAME/thumb.jpg", "DELETE /clips/NAME",
              "/api/v1/... (docs/openapi.json)"]
-
-
-def json_response(data: object, status: int = 200) -> web.Response:
-    body = json.dumps(data, indent=2).replace("<", "\\u003c").encode() + b"\n"
-    return web.Response(status=status, body=body, content_type="application/json")
-
-
-def error(status: int, message: str) -> web.Response:
-    return json_response({"error": message}, status)
 
 
 class Routes:
@@ -202,7 +195,6 @@ class Routes:
 
 
 def add_routes(app: web.Application, board, deadline: float) -> None:
-    from installation.runtime.web_api import add_api_routes  # it builds on this module
     r = Routes(board, deadline)
     app.router.add_get("/status", r.status)
     app.router.add_get("/metrics", r.metrics)
