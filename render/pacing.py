@@ -33,6 +33,13 @@ class FramePacer:
         """When slot ``frame`` is due, on the clock (after the first :meth:`wait`)."""
         return self.t0 + frame / self.fps
 
+    def until_due(self) -> float | None:
+        """Seconds until the next frame's slot is due (0 when it is already; None before the
+        first :meth:`wait`): when the picture being made now will be shown."""
+        if self.t0 is None:
+            return None
+        return max(0.0, self.due(self.frame) - self.lead - self._clock())
+
     def wait(self) -> int:
         """Block until the next frame is due; returns how many slots were missed before it.
 

@@ -370,14 +370,14 @@ class Gallery:
             try:
                 p.actions.run_pending(self.clock())
                 self._tick()
-                if p.sync is not None:  # the followers draw what was just drawn
-                    p.sync.frame(self.frames_drawn, self._last_drawn, p.renderer.regions,
-                                 self.show, self.stick)
                 picture = p.portrait.picture(self._last_drawn if self._open else [], self.show,
                                              self.fade)
                 if self._open:  # the sprites swim over the picture (closed: it alone)
                     picture = self.pond.frame(picture, self.stick, self.show, self.show_clip,
                                               move=not self.paused)
+                if p.sync is not None:  # the followers show it when this output does
+                    p.sync.frame(self.frames_drawn, self._last_drawn, p.renderer.regions,
+                                 self.show, self.stick, p.output)
                 p.output.write(picture)
                 if p.sync is not None:
                     p.sync.presented()

@@ -1,16 +1,17 @@
 """Many projectors, one picture: a leader runtime and its followers in lockstep (``[sync]``).
 
 The leader owns everything that chooses: the camera, the library's clip choice, the
-controller, the players and their seeds. Each tick, after drawing, it sends one OSC/UDP
-datagram to every peer, ``/vt/sync/frame`` with one JSON string: the frame number, its time
-on the system clock (``time.time()``, which chrony or PTP keeps the same on every machine),
+controller, the players and their seeds. Each tick, once its picture is drawn and before its
+output shows it, it sends one OSC/UDP datagram to every peer, ``/vt/sync/frame`` with one
+JSON string: the frame number, the time it will be shown (the display pacer's next slot) on
+the system clock (``time.time()``, which chrony or PTP keeps the same on every machine),
 the source size, the renderer's region count, the layers it drew (clip, source frames, weight,
 transition) and the events of the tick (the clip on screen, the jumps, the stick).
 
 A follower does not choose: it draws exactly the layers the leader drew, from the clip files
 in the shared store (the library folder, a network mount), in its own viewport of the canvas,
-the moment they arrive: same clip, same source frames, no analysis of its own that could
-round differently. It keeps only the newest datagram, so after a stall it catches up at once
+and shows them at the leader's time for them: same clip, same source frames, no analysis of
+its own that could round differently. It keeps only the newest datagram, so after a stall it catches up at once
 instead of replaying the backlog. When no frame has come for ``lost_seconds`` the leader is
 lost: the follower holds its last picture (one line in the log) and goes on at the leader's
 frame when it returns (another line). A clip the store does not hold yet (the leader's live
@@ -80,9 +81,15 @@ class SyncLeader:
         self.session = f"{time.time():.6f}"  # a restarted leader is a new session
         self._sent: tuple[int, list] | None = None
 
-    def frame(self, number: int, layers: list, regions: int, show, stick) -> None:
+    def frame(self, number: int, layers: list, regions: int, show, stick, output) -> None:
+        """Before ``output`` shows frame ``number``: send it, due when ``output``'s pacer will
+        show it (at once for an output that is not paced)."""
         docs = [layer_doc(layer) for layer in layers]
-        payload = {"s": self.session, "f": number, "t": time.time(), "size": list(self.size), "regions": regions,
+        pacer = getattr(output, "pacer", None) or getattr(getattr(output, "main", None),
+                                                            "pacer", None)
+        due = pacer.until_due() if pacer is not None else None
+        at = time.time() + (due or 0.0)
+        payload = {"s": self.session, "f": number, "t": at, "size": list(self.size), "regions": regions,
                    "layers": docs, "clip": show.clip_id if show is not None else None,
                    "jumps": [list(j) for j in show.jumps] if show is not None else [],
                    "stick": list(stick) if stick is not None else None}

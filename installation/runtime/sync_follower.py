@@ -20,6 +20,7 @@ from installation.runtime.frames import FileFrames
 from installation.runtime.sync import FollowerInbox, FrameLog, layer_of
 
 log = logging.getLogger(__name__)
+MAX_WAIT = 0.5  # a frame due later than this is shown at once: the two clocks disagree
 
 
 class StoreFrames:
@@ -126,6 +127,9 @@ class Follower:
             self.renderer.set_regions([np.ones(self.renderer.source_size[::-1], np.float32)]
                                       * self.regions)
         self.renderer.draw([layer_of(d) for d in doc["layers"]])
+        wait = float(doc["t"]) - time.time()  # the leader shows it then
+        if 0 < wait <= MAX_WAIT:
+            time.sleep(wait)
         self.output.write(self.renderer)
         self.shown += 1
         self.frame_log.write(doc["f"], doc["layers"])
