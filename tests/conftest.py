@@ -18,6 +18,12 @@ from skipgate import (  # noqa: F401 (hooks pytest finds by name)
     pytest_unconfigure,
 )
 
+# On the path once, for every test: fixtures/ (the clip generators, mocap/walker.py) first, and
+# benchmarks/ (whose functions some tests run) last, since benchmarks/capture.py and render.py
+# must not hide the packages of those names.
+sys.path.insert(0, str(ROOT / "fixtures"))
+sys.path.append(str(ROOT / "benchmarks"))
+
 # fixtures shared across test modules: the headless GL context (gl), the disk that fills (disk)
 pytest_plugins = ("render_helpers", "disk_helpers")
 
@@ -26,8 +32,7 @@ pytest_plugins = ("render_helpers", "disk_helpers")
 def fixture_clips(tmp_path_factory) -> dict[str, Path]:
     """The generator's clips, made afresh in a temp folder (so the test also checks the committed
     generator, not only its committed output)."""
-    sys.path.insert(0, str(ROOT / "fixtures"))
-    import generate  # noqa: E402  (fixtures/generate.py)
+    import generate  # fixtures/generate.py
 
     return generate.generate(tmp_path_factory.mktemp("fixtures"))
 

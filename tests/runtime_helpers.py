@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from helpers import ROOT
 from installation.runtime.config import GalleryConfig, parse_config
 from installation.runtime.gallery_parts import GalleryParts
 
@@ -52,7 +50,6 @@ def some_parts(**built) -> GalleryParts:
 
 def controller_recording(path: Path, seconds: float, stick_at) -> Path:
     """A DS4 recording made with the fixture generator; ``stick_at(t)`` -> {axis: 0..255}."""
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import make_controller_fixtures as mcf
 
     mcf._recording(seconds, stick_at, seed=7).save(path)

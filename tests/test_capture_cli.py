@@ -56,15 +56,12 @@ def test_missing_camera_is_one_clear_error(tmp_path):
 
 
 def test_record_with_depth_from_a_clip_folder_keeps_every_depth_frame(tmp_path):
-    import sys
-    from pathlib import Path
 
     import numpy as np
 
     from capture import ClipLibrary, read_depth
-    from installation.errors import UserError
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
     from depth_clip import generate_depth_clip
+    from installation.errors import UserError
     folder = generate_depth_clip(tmp_path / "src", frames=8)
     store = tmp_path / "store"
     assert run(["record", "--source", f"replay:{folder}", "--store", str(store),

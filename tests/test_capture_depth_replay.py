@@ -5,7 +5,6 @@ fixture is a real library clip with a known truth."""
 from __future__ import annotations
 
 import datetime
-import sys
 import threading
 import time
 
@@ -14,7 +13,6 @@ import pytest
 
 from capture import ClipError, ClipLibrary, Recorder, SourceNotFound, open_source
 from capture.depth_frames import frame_path, read_depth
-from helpers import ROOT
 from test_capture_depth import depth_image, record
 from test_capture_sources import best_match, lose_device, read_frames, replay_recording_connections
 from test_capture_support import H, W, frame_image
@@ -183,7 +181,6 @@ def test_the_camera_part_records_the_depth_its_source_delivers(deep_clip, tmp_pa
 
 
 def test_the_depth_fixture_is_a_library_clip_with_its_truth(tmp_path):
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import cv2
 
     from depth_clip import SUBJECT_MM, WALL_MM, generate_depth_clip

@@ -347,11 +347,8 @@ def test_garbled_odml_index_is_refused(tmp_path):
 def opencv_depth_clip(tmp_path_factory):
     """The depth fixture clip with its video written again by OpenCV's VideoWriter (MJPG)."""
     import shutil
-    import sys
 
     from capture import load_clip
-    from helpers import ROOT
-    sys.path.insert(0, str(ROOT / "fixtures"))
     from depth_clip import generate_depth_clip
     root = tmp_path_factory.mktemp("foreign")
     ours = Path(generate_depth_clip(root / "ours", frames=30, size=(240, 180), seed=5))

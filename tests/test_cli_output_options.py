@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from capture.clip_file import open_clip
-
 from helpers import ROOT
 from installation import cli
 from installation.commands import controllers as controllers_command
@@ -104,7 +103,6 @@ def test_into_a_missing_folder_is_one_line(capsys, tmp_path, command, option, ac
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     """A small clip of each kind the commands take (the pendulum's first 2 s at 80x60)."""
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import flow_clip
     import sprite_clip
     from depth_clip import generate_depth_clip
@@ -187,8 +185,8 @@ def test_a_controller_recording_onto_a_full_disk_is_one_line(monkeypatch, tmp_pa
     import builtins
 
     import capture.durable
-    from test_controllers_cli import _fake_source
     from installation.controllers import ManualClock
+    from test_controllers_cli import _fake_source
 
     def full_disk(fd, mode):
         os.close(fd)

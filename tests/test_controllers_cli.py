@@ -9,8 +9,14 @@ import pytest
 
 from installation import cli
 from installation.commands import controllers as command
-from installation.controllers import (HidapiSource, ManualClock, RealTimeClock, Recording,
-                                      ReportPlayer, parse_descriptor)
+from installation.controllers import (
+    HidapiSource,
+    ManualClock,
+    RealTimeClock,
+    Recording,
+    ReportPlayer,
+    parse_descriptor,
+)
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 
@@ -86,8 +92,6 @@ def test_record_without_controller_is_a_clear_error(monkeypatch, tmp_path, capsy
 
 
 def test_decode_benchmark_function_runs():
-    import sys
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import controller_decode
     r = controller_decode.decode_time_per_report(repeats=1)
     assert r["reports"] > 100 and 0 < r["decode"] < 10_000 and 0 < r["replay_poll"] < 10_000

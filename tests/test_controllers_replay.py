@@ -6,19 +6,28 @@ normalising and hot-plug code; a fake hidapi backend module also stands in for `
 from __future__ import annotations
 
 import json
-import sys
 import time
 import types
 from pathlib import Path
 
 import pytest
 
-from installation.controllers import (ControllerInput, ControllerReplaySource,
-                                      ControllerSpecError, ControlState, HidapiSource, ManualClock,
-                                      Recording, RecordingError, ReportPlayer, SteeringMapper,
-                                      find_controllers, open_controller)
-from installation.controllers.parser import parse_descriptor
+from installation.controllers import (
+    ControllerInput,
+    ControllerReplaySource,
+    ControllerSpecError,
+    ControlState,
+    HidapiSource,
+    ManualClock,
+    Recording,
+    RecordingError,
+    ReportPlayer,
+    SteeringMapper,
+    find_controllers,
+    open_controller,
+)
 from installation.controllers.hidapi import FallbackSource
+from installation.controllers.parser import parse_descriptor
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures" / "controllers"
@@ -43,7 +52,6 @@ def test_fixture_format_and_generator_is_deterministic(tmp_path):
     assert (head["vendor_id"], head["product_id"]) == (0x054C, 0x05C4)
     first = json.loads(lines[1])
     assert set(first) == {"t", "report"} and first["t"] == 0.0
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import make_controller_fixtures as gen
     gen.main(["x", str(tmp_path)])
     for name in gen.FIXTURES:

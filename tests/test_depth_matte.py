@@ -3,21 +3,16 @@ capture fixture at several seeds and sizes, and scenes of other shapes, depths a
 made here), the given range, the temporal vote, bad input, and the mask files it writes."""
 from __future__ import annotations
 
-import sys
-
 import cv2
 import numpy as np
 import pytest
 
 from capture import load_clip
 from capture.depth_frames import depth_count, read_depth
-from helpers import ROOT
+from depth_clip import generate_depth_clip
 from installation.depth.box import parse_depth_range, subject_range
 from installation.depth.matte import depth_mattes, temporal_vote
 from installation.regions.mask_files import regions_from_config, write_masks
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)
 
 
 def iou(matte: np.ndarray, truth: np.ndarray) -> float:

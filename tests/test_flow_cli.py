@@ -3,19 +3,16 @@ edited and given back (the river reversed), and bad input as one line with exit 
 from __future__ import annotations
 
 import json
-import sys
 
 import cv2
 import numpy as np
 import pytest
 
+import flow_clip
 from capture import load_clip
-from helpers import ROOT, run_cli
+from helpers import run_cli
 from installation.cli import build_parser
 from installation.flow import measure
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
 
 SPEC = flow_clip.RiverSpec(frames=60)
 

@@ -3,22 +3,18 @@ parsing and the field lines define, traced lines, the mirrored padding and the p
 from __future__ import annotations
 
 import math
-import sys
 from functools import cache
 
 import numpy as np
 import pytest
 
-from helpers import ROOT
+import flow_clip
 from installation.errors import UserError
 from installation.flow import field as F
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
 from installation.flow.measure import angle_between
 from installation.flow.phases import PhaseClock, fill_maps
 from installation.flow.plan import prepare
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
 
 SPEC = flow_clip.RiverSpec()
 

@@ -3,21 +3,16 @@ picture is copied into the renderer's frame cache on the GPU each tick and drawn
 mask, while the other region shows the clip frames a texture's jumps pick."""
 from __future__ import annotations
 
-import sys
-
 import cv2
 import numpy as np
 import pytest
 
+import flow_clip
 import render
-from helpers import ROOT
 from installation.flow.plan import prepare
 from installation.flow.playback import FlowControl, FlowRegion
 from render.flow_advect import control_matrix
 from render_helpers import assert_images_close
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
 
 SPEC = flow_clip.RiverSpec(frames=60)
 

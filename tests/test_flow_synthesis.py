@@ -2,24 +2,20 @@
 detail, pops, no repeat, still banks; the controller bending the flow per frame; edited lines."""
 from __future__ import annotations
 
-import sys
 from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
 
+import flow_clip
 import render
-from helpers import ROOT
 from installation.flow import measure
 from installation.flow.field import extend_field
 from installation.flow.lines import parse_lines
 from installation.flow.phases import PhaseClock, make_plan
 from installation.flow.plan import PreparedFlow, prepare
 from installation.flow.playback import FlowControl, FlowRegion, render_frames
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
 
 SPEC = flow_clip.RiverSpec()
 PERIOD = 60    # frames: 2 s at 30 fps

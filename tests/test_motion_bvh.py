@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import itertools
-import sys
 
 import numpy as np
 import pytest
@@ -16,10 +15,9 @@ from installation.motion.rotations import (
     quat_to_matrix,
     slerp_matrices,
 )
+from mocap.walker import walker
 
 MOCAP = ROOT / "fixtures" / "mocap"
-sys.path.insert(0, str(MOCAP))
-from walker import walker  # noqa: E402  (fixtures/mocap/walker.py)
 
 
 def test_mocapbank_reads_and_round_trips():

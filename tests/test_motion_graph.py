@@ -22,10 +22,9 @@ from installation.motion.window_distance import (
     distance_matrix,
     distance_matrix_direct,
 )
+from mocap.walker import walker
 
 MOCAP = ROOT / "fixtures" / "mocap"
-sys.path.insert(0, str(MOCAP))
-from walker import walker  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ video, its masks, a window, regions, and every way a clip without depth is refus
 from __future__ import annotations
 
 import shutil
-import sys
 
 import cv2
 import numpy as np
@@ -13,13 +12,11 @@ import pytest
 import render
 from capture import ClipLibrary, Frame, Recorder, load_clip
 from capture.depth_frames import read_depth
+from depth_clip import generate_depth_clip
 from helpers import ROOT, run_cli
 from installation.depth.composite import blend_depth, composite_depth
 from installation.depth.orbit import Orbit, parse_view
 from render.portrait_mesh import PortraitRenderer, orbit_matrix
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)
 
 SIZE = (240, 180)
 RED, BLUE, YELLOW = (0, 0, 255), (255, 0, 0), (0, 255, 255)

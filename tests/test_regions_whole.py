@@ -6,18 +6,15 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 import cv2
 import numpy as np
 import pytest
 
+import scenes
 from capture import load_clip
-from helpers import ROOT, run_cli
+from helpers import run_cli
 from installation.regions.detect import find_regions
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import scenes  # noqa: E402  (fixtures/scenes.py)
 
 W, H, FPS = 320, 240, 30.0
 FEATHER = 6.0  # synth's default --feather: the mask is blurred with sigma FEATHER / 2

@@ -1,17 +1,12 @@
 """The stick-figure renderer: the walker fixture drawn headless, found again by its colours."""
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
-from helpers import ROOT
 from installation.motion.bvh import joint_positions, parse_bvh
+from mocap.walker import walker
 from render.skeleton import BONE, GRID, GROUND, JOINT, SKY, SkeletonRenderer, bgr
-
-sys.path.insert(0, str(ROOT / "fixtures" / "mocap"))
-from walker import walker  # noqa: E402
 
 SIZE = (160, 120)
 

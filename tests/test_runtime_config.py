@@ -5,7 +5,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -260,7 +259,6 @@ def test_monitors_are_checked_on_the_display(xvfb, monkeypatch):
 @pytest.mark.parametrize("scheme", ["replay", "depthai-replay"])
 def test_a_clip_folder_is_a_replay_source_and_a_folder_that_is_no_clip_is_named(
         tmp_path, scheme):
-    sys.path.insert(0, str(ROOT / "fixtures"))
     from depth_clip import generate_depth_clip
     folder = generate_depth_clip(tmp_path, frames=4)
     ok = parse_config(headless(f'[camera]\nsource = "{scheme}:{folder}"\n'

@@ -7,15 +7,15 @@ pendulum (a motion a texture loops by jumping) on the right."""
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import replace
 
 import cv2
 import numpy as np
 import pytest
 
+import flow_clip
+import generate
 from capture import ClipLibrary, Recorder
-from helpers import ROOT
 from installation.controllers import Steering
 from installation.flow.measure import LIMITS, angle_between, eroded, motion, steps
 from installation.regions.mask_files import regions_from_config
@@ -24,10 +24,6 @@ from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.gallery import Gallery
 from installation.runtime.prepare import prepare_flows
 from runtime_helpers import gallery_config
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import flow_clip  # noqa: E402  (fixtures/flow_clip.py)
-import generate  # noqa: E402  (fixtures/generate.py)
 
 RIVER_W, PANEL_W, H, FRAMES, FPS = 160, 96, 120, 120, 30.0
 SIZE = (RIVER_W + PANEL_W, H)

@@ -4,7 +4,6 @@ is that portrait; a clip without depth plays flat; going from a portrait clip to
 releases the portrait's GL objects; with the key off every clip plays flat."""
 from __future__ import annotations
 
-import sys
 import time
 
 import cv2
@@ -13,14 +12,12 @@ import pytest
 
 from capture import ClipLibrary, Frame, Recorder, load_clip
 from capture.depth_frames import read_depth
+from depth_clip import generate_depth_clip
 from helpers import ROOT
 from installation.runtime.config import parse_config
 from installation.runtime.gallery import Gallery
 from render.portrait_mesh import orbit_matrix
 from runtime_helpers import controller_recording, gallery_config
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)
 
 # the gallery's camera, catalog and display run in their own threads on the wall clock
 pytestmark = pytest.mark.realtime

@@ -4,7 +4,6 @@ clip without a sprite stays a texture clip only."""
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -15,14 +14,11 @@ import pytest
 import render
 from capture import ClipInfo, ClipLibrary
 from capture.partial import VIDEO
-from helpers import ROOT
 from installation.runtime.config import ConfigError, SpritesSection, parse_config
 from installation.runtime.gallery import Gallery
 from installation.runtime.sprite_pond import PondLayer
 from runtime_helpers import controller_recording, gallery_config
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-from sprite_clip import FPS, SpriteClipSpec, write_sprite_clip  # noqa: E402
+from sprite_clip import FPS, SpriteClipSpec, write_sprite_clip
 
 SPEC = SpriteClipSpec(size=(240, 180), frames=150, body=(20, 7), speed=1.5, seed=3)
 CANVAS = (480, 360)

@@ -3,16 +3,13 @@ in and out, the rendered video, and bad input as one line with exit code 2."""
 from __future__ import annotations
 
 import json
-import sys
 
 import cv2
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_cli
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import sprite_clip  # noqa: E402
+import sprite_clip
+from helpers import run_cli
 
 SPEC = sprite_clip.SpriteClipSpec(frames=150, seed=33, body=(26, 10))
 

@@ -6,16 +6,13 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_cli
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import make_controller_fixtures as controller_fixtures  # noqa: E402
-import sprite_clip  # noqa: E402
+import make_controller_fixtures as controller_fixtures
+import sprite_clip
+from helpers import run_cli
 
 FPS = 30.0
 STICK = {"right": {"X": 252}, "down": {"Y": 252}, "left": {"X": 3}, "up": {"Y": 3}}

@@ -3,12 +3,11 @@ candidate tables against the dense future cost, the blend of directions, walls, 
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from helpers import ROOT
+import sprite_clip
 from installation.errors import UserError
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import analyze_sprite
@@ -20,9 +19,6 @@ from installation.sprites.tables import STILL_WEIGHT, SpriteTables
 from installation.texture.analysis import TextureParams
 from installation.texture.distance import pairwise_distances
 from installation.texture.future_cost import solve_future_cost
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import sprite_clip  # noqa: E402
 
 SPEC = sprite_clip.SpriteClipSpec(frames=120, seed=4, body=(24, 9))
 

@@ -4,22 +4,17 @@ the Python API the way tests/test_sprites_control.py steers the command; and the
 to wander: no double exposures, no hopping or flip-flops at the walls."""
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
-from helpers import ROOT
+import sprite_clip
+import sprite_runs
 from installation.sprites.extract import extract_sprites
 from installation.sprites.measures import play_figures, steering_figures
 from installation.sprites.model import analyze_sprite
 from installation.sprites.pilot import Pilot
 from installation.sprites.sprite_player import DWELL, SpritePlayer
 from installation.texture.analysis import TextureParams
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import sprite_clip  # noqa: E402
-import sprite_runs  # noqa: E402
 
 PARAMS = TextureParams(feature_width=32)
 # five creatures, about 25 to 70 px long, 0.5 to 1.6 px/frame, turns of 45 to 90 degrees, one that

@@ -3,20 +3,15 @@ all on the canvas and apart, drawn by the sprite renderer, the sheets of those w
 released."""
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
-from helpers import ROOT
+import sprite_clip
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import analyze_sprite
 from installation.sprites.pond import Pond
 from installation.texture.analysis import TextureParams
 from render.sprites import SpriteRenderer
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import sprite_clip  # noqa: E402
 
 SIZE = (480, 360)
 

@@ -6,20 +6,16 @@ can play on; the distances between centroid-aligned crops find the repeats at an
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from helpers import ROOT
+import sprite_runs
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import analyze_sprite, no_return
 from installation.sprites.pilot import Pilot
 from installation.sprites.sprite_player import SpritePlayer
 from installation.texture.analysis import TextureParams
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-import sprite_runs  # noqa: E402
 
 PARAMS = TextureParams(feature_width=32)  # the sprite command's default
 

@@ -176,8 +176,6 @@ def test_with_many_good_jumps_the_texture_takes_the_best(fixture_clips, rate):
 def lamps():
     """Four lamps of unrelated periods (fixtures/scenes.py), 400 frames: a clip unlike the
     fixtures, where every whole-frame jump trades one motion against another."""
-    import sys
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import scenes
     frames = np.stack(scenes.oscillators(400))
     return frames, frame_features(frames)
@@ -227,8 +225,6 @@ def test_unlike_jumps_fade_shorter_so_fewer_pixels_are_double_exposed():
     """Walkers crossing a street (fixtures/scenes.py): a dissolve between frames with a walker
     in different places shows two half-transparent walkers. Fades shortened by how unlike the
     two sides are (a cut from 2 frame steps) show clearly fewer such pixels than whole ones."""
-    import sys
-    sys.path.insert(0, str(ROOT / "fixtures"))
     import scenes
     from installation.texture.fades import fade_length, jump_fades
     from installation.texture.visibility import ghosting, thumbnails
