@@ -5,8 +5,6 @@ the outline is the matte's, nothing flies off it and the void is filled; the tor
 themselves on shapes whose answer is known."""
 from __future__ import annotations
 
-import sys
-
 import cv2
 import numpy as np
 import pytest
@@ -14,16 +12,14 @@ import pytest
 import render
 from capture import load_clip
 from capture.depth_frames import read_depth
-from helpers import ROOT, run_cli
+from depth_clip import generate_depth_clip
+from helpers import run_cli
 from installation.depth import portrait_measures as measures
 from installation.depth.background import clip_background, spread
 from installation.depth.box import subject_range
 from installation.depth.matte import portrait_matte
 from render.portrait_layers import background_plate, subject_depth
 from render.portrait_mesh import PortraitRenderer
-
-sys.path.insert(0, str(ROOT / "fixtures"))
-from depth_clip import generate_depth_clip  # noqa: E402  (fixtures/depth_clip.py)
 
 SIZE = (320, 180)
 YAWS = (-30, -15, 0, 15, 30)
