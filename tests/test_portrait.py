@@ -314,5 +314,6 @@ def test_cli_unwritable_out(clip, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     done = run_cli("portrait", str(clip), "--frames", "2", "--out", str(blocker / "x.avi"))
-    assert done.returncode == 2 and "cannot write there" in done.stderr, done.stderr
+    assert done.returncode == 2 and f"its folder {blocker} is not a folder" in done.stderr, \
+        done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
