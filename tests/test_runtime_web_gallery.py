@@ -79,6 +79,15 @@ def browser():
     driver.quit()
 
 
+def page_wait(driver):
+    """A wait on the page that reads again where an element it read was replaced meanwhile
+    (the page rebuilds its clip list with every poll)."""
+    from selenium.common.exceptions import StaleElementReferenceException
+    from selenium.webdriver.support.ui import WebDriverWait
+    return WebDriverWait(driver, 60, poll_frequency=0.2,
+                         ignored_exceptions=(StaleElementReferenceException,))
+
+
 def element_text(driver, element_id: str) -> str:
     return driver.find_element("id", element_id).text
 
@@ -94,9 +103,8 @@ def positive(text: str) -> float | None:
 # --- must show: the page in headless Chromium ---------------------------------------------------
 
 def test_the_page_asks_for_the_token_then_shows_the_clip_on_screen(running, browser):
-    from selenium.webdriver.support.ui import WebDriverWait
     browser.get(running.url + "/")
-    wait = WebDriverWait(browser, 60, poll_frequency=0.2)
+    wait = page_wait(browser)
     form = wait.until(lambda d: d.find_element("id", "token-form").is_displayed()
                       and d.find_element("id", "token-form"))
     assert not browser.find_element("id", "main").is_displayed()  # nothing shown without it
@@ -110,8 +118,10 @@ def test_the_page_asks_for_the_token_then_shows_the_clip_on_screen(running, brow
     names = wait.until(lambda d: [e.get_attribute("data-clip") for e in
                                   d.find_elements("css selector", "#library li")] or None)
     assert sorted(names) == sorted(CLIPS)
-    # a clip named <script> is text on the page, never markup
-    labels = [e.text for e in browser.find_elements("css selector", "#library .clip-name")]
+    # a clip named <script> is text on the page, never markup (read in a wait: the page
+    # rebuilds the list every second, and an element read as it goes is stale)
+    labels = wait.until(lambda d: [e.text for e in
+                                   d.find_elements("css selector", "#library .clip-name")])
     assert any(label.startswith("<script>") for label in labels)
     assert browser.execute_script("return document.querySelectorAll('main script').length") == 0
     wait.until(lambda d: "part capture" in element_text(d, "parts"))
@@ -121,8 +131,7 @@ def test_the_page_asks_for_the_token_then_shows_the_clip_on_screen(running, brow
 
 
 def test_the_preview_on_the_page_updates(running, browser):
-    from selenium.webdriver.support.ui import WebDriverWait
-    wait = WebDriverWait(browser, 60, poll_frequency=0.2)
+    wait = page_wait(browser)
     img = browser.find_element("id", "preview")
     first = wait.until(lambda d: img.get_attribute("data-count") and
                        img.get_property("naturalWidth") > 0 and img.get_attribute("src"))
@@ -133,8 +142,7 @@ def test_the_preview_on_the_page_updates(running, browser):
 
 
 def test_a_button_on_the_page_changes_the_clip_on_screen(running, browser):
-    from selenium.webdriver.support.ui import WebDriverWait
-    wait = WebDriverWait(browser, 60, poll_frequency=0.2)
+    wait = page_wait(browser)
     before = running.status()["clip"]
     browser.find_element("css selector", 'button[data-action="next"]').click()
     wait.until(lambda d: running.status()["clip"] != before)
