@@ -156,6 +156,11 @@ class NdiOutput(Output):
     def sent(self) -> int:
         return self._thread.sent
 
+    def receivers(self) -> int | None:
+        """How many receivers take the source now (None: the binding cannot say)."""
+        count = getattr(self._sender, "connections", None)
+        return count() if count is not None else None
+
     @property
     def skipped(self) -> int:
         """Frames read back but replaced by a newer one before the network took them."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -44,6 +45,8 @@ def test_the_ndi_source_runs_beside_the_main_output(tmp_path, fixture_clips):
     assert isinstance(output, ShowOutputs) and len(pngs) == 45
     device = board.snapshot()["devices"]["ndi"]
     assert device["state"] == "ok" and "vt-gallery-test" in device["detail"]
+    assert re.fullmatch(r"sending as .+ \(vt-gallery-test\); 0 receivers; \d+ frames skipped "
+                        r"for the network", device["detail"]), device["detail"]
     assert output.ndi.frames == 45 and output.ndi.sent >= 1 and output.ndi.failure is None
 
 

@@ -39,6 +39,16 @@ class PacedOutput(render.Output):
             self.inner.close()
 
 
+REPORT_EVERY = 30  # frames between two updates of the NDI source's line on the status page
+
+
+def ndi_detail(ndi) -> str:
+    """The NDI source's line on the status page: its name, its receivers, what it skipped."""
+    receivers = ndi.receivers()
+    taken = "" if receivers is None else f"; {receivers} receiver{'s' * (receivers != 1)}"
+    return f"sending as {ndi.name}{taken}; {ndi.skipped} frames skipped for the network"
+
+
 class ShowOutputs(render.Output):
     """The main output and the NDI source beside it: each picture goes to both. The main
     output is what the viewer sees (its pacing, its dropped frames, its window's close);
@@ -60,6 +70,8 @@ class ShowOutputs(render.Output):
         self.main.write(frame)
         if self.ndi.failure is None:
             self.ndi.write(frame)
+            if self.board is not None and self.ndi.frames % REPORT_EVERY == 1:
+                self.board.set_device("ndi", "ok", ndi_detail(self.ndi))
         elif not self._said_failure and self.board is not None:
             self._said_failure = True
             self.board.set_device("ndi", "failed", self.ndi.failure)
@@ -89,7 +101,7 @@ def make_output(cfg: GalleryConfig, context, fps: float, pace: bool = True,
         return main
     log.info("NDI source %r at %dx%d", ndi.name, *cfg.display.size)
     if board is not None:
-        board.set_device("ndi", "ok", f"sending as {ndi.name}")
+        board.set_device("ndi", "ok", ndi_detail(ndi))
     return ShowOutputs(main, ndi, board)
 
 
