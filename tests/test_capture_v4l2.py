@@ -11,6 +11,7 @@ import pytest
 
 from capture import DeviceLost, DeviceUnavailable, SourceNotFound, SourceStalled
 from capture.v4l2 import V4L2Source, list_v4l2_devices, resolve_device
+from helpers import wait_for
 
 W, H = 64, 48
 
@@ -23,6 +24,7 @@ class Camera:
         self.mode = "ok"  # ok | stall | fail | nonsense
         self.counter = 0
         self.opens = 0
+        self.failed_reads = 0  # reads answered "no frame" (unplugged or failing)
         self.release = threading.Event()  # ends a stall
         self.requested = {}
 
@@ -50,8 +52,9 @@ class FakeCapture:
 
     def read(self):
         camera = self.camera
-        time.sleep(0.005)
+        time.sleep(0.005)  # the camera's frame period (200 fps): the stimulus, not a wait
         if not camera.plugged or camera.mode == "fail":
+            camera.failed_reads += 1
             return False, None
         if camera.mode == "stall":
             camera.release.wait(5.0)  # like an unplugged UVC camera: read() just hangs
@@ -114,14 +117,6 @@ def test_negotiates_mjpg_one_buffer_and_reports_properties(camera, tmp_path):
     assert frame.index == 0 and frame.image.shape == (H, W, 3)
 
 
-def wait_for(condition, seconds=10.0):
-    """Poll ``condition`` (a generous bound: it only catches a hang)."""
-    end = time.monotonic() + seconds
-    while not condition():
-        assert time.monotonic() < end, "condition not reached"
-        time.sleep(0.005)
-
-
 def test_keeps_only_the_newest_frame(camera, tmp_path):
     with make_source(camera, tmp_path) as source:
         first = int(source.read(timeout=1.0).image[0, 0, 0])
@@ -137,14 +132,15 @@ def test_keeps_only_the_newest_frame(camera, tmp_path):
 def test_stall_is_a_timeout_then_reconnects(camera, tmp_path):
     with make_source(camera, tmp_path) as source:
         before, _ = read_until(source, lambda f: True)
+        opens = camera.opens
         camera.mode = "stall"
         with pytest.raises(SourceStalled):
             source.read(timeout=0.1)
             source.read(timeout=0.1)
-        time.sleep(0.4)  # past the stall timeout: the supervisor abandons the hung read
-        camera.mode = "ok"
-        opens = camera.opens
-        after, errors = read_until(source, lambda f: camera.opens > opens)
+        # past the stall timeout the supervisor abandons the hung read and opens the camera again
+        wait_for(lambda: camera.opens > opens, seconds=10, every=0.005, what="a reopen")
+        camera.mode = "ok"  # the new connection reads frames again (or stalls once more first)
+        after, errors = read_until(source, lambda f: True)
         camera.release.set()
     assert source.feed is None  # closed
     assert_monotonic(before + after)
@@ -153,8 +149,10 @@ def test_stall_is_a_timeout_then_reconnects(camera, tmp_path):
 def test_unplug_is_a_lost_device_until_it_comes_back(camera, tmp_path):
     with make_source(camera, tmp_path) as source:
         before, _ = read_until(source, lambda f: f.index >= 5)
+        opens = camera.opens
         camera.plugged = False
-        time.sleep(0.3)
+        # the failed reads make the supervisor give the connection up and try to reopen it
+        wait_for(lambda: camera.opens > opens, seconds=10, every=0.005, what="a reopen")
         with pytest.raises(DeviceLost, match="reconnecting"):
             source.read(timeout=0.2)
         with pytest.raises(ConnectionResetError):  # the builtin callers catch
@@ -173,9 +171,9 @@ def test_failures_and_nonsense_frames_cause_a_reconnect(camera, tmp_path, mode):
         before, _ = read_until(source, lambda f: True)
         opens = camera.opens
         camera.mode = mode
-        time.sleep(0.2)
+        wait_for(lambda: camera.opens > opens, seconds=10, every=0.005, what="a reconnect")
         camera.mode = "ok"
-        after, _ = read_until(source, lambda f: camera.opens > opens)
+        after, _ = read_until(source, lambda f: True)
         frames = before + after
     assert all(f.image.shape == (H, W, 3) and f.image.dtype == np.uint8 for f in frames)
     assert_monotonic(frames)

@@ -6,12 +6,12 @@ from __future__ import annotations
 import json
 import socket
 import threading
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
 
 from capture import ClipLibrary, Recorder, load_clip
+from helpers import next_millisecond, wait_for
 from installation.runtime.gallery import Gallery
 from installation.runtime.status import StatusBoard
 from installation.runtime.web_server import StatusServer
@@ -44,19 +44,6 @@ def call_json(url: str, method: str = "GET", body: object = None,
     return code, json.loads(data)
 
 
-def wait_for(predicate, seconds: float = 60.0, every: float = 0.1, what: str = "a condition"):
-    """Poll ``predicate`` until it returns something true (returned); fail after ``seconds``
-    (generous: a loaded two-core machine)."""
-    end = time.monotonic() + seconds
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > end:
-            raise AssertionError(f"waited {seconds:.0f} s for {what}")
-        time.sleep(every)
-
-
 def seed_library(root: Path, clips: dict[str, Path]) -> ClipLibrary:
     """A library holding each fixture clip under its name (the name may be markup)."""
     lib = ClipLibrary(str(root))
@@ -67,7 +54,7 @@ def seed_library(root: Path, clips: dict[str, Path]) -> ClipLibrary:
         for f in frames:
             rec.write(f)
         rec.finish()
-        time.sleep(0.01)  # distinct creation times: a stable library order
+        next_millisecond()  # distinct creation times: a stable library order
     return lib
 
 
