@@ -39,6 +39,13 @@ class ClipHeader:
     height: int
     fps: float
     declared_frames: int  # what the container header claims (0 when it does not say)
+    codec: str = "?"  # the FOURCC ("MJPG", "avc1")
+
+    @property
+    def intra_only(self) -> bool:
+        """Every frame a key frame (MJPEG, as the library records): a seek to any frame costs
+        one frame's decode, so frames can be read on demand instead of held."""
+        return self.codec == "MJPG"
 
     @property
     def frame_bytes(self) -> int:
@@ -100,7 +107,8 @@ class ClipReader:
         self.header = ClipHeader(path, int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)),
                                  int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)),
                                  sane_fps(float(cap.get(cv2.CAP_PROP_FPS) or 0.0)),
-                                 max(0, int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)))
+                                 max(0, int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)),
+                                 fourcc_text(cap.get(cv2.CAP_PROP_FOURCC)))
         if max(self.header.width, self.header.height) > MAX_SIDE:
             self.close()
             raise ClipError(f"{path}: {self.header.width}x{self.header.height} pixels; a side "

@@ -232,10 +232,14 @@ def run_synth(args: argparse.Namespace) -> int:
             picked["regions"] = pick_regions(args.regions, clip.frames)
             check_steer_region(steer, [r.id for r in picked["regions"]])
 
-    # full-size frames are held only for what reads pixels (render, regions, velocities)
+    # full-size frames are held only for what reads every pixel (regions, velocities), or to
+    # render a clip whose frames cannot be read on demand (not intra-only)
+    from capture.clip_file import open_clip
+    with open_clip(args.clip) as reader:
+        on_demand = reader.header.intra_only and not (args.regions or steer)
     tex = load_and_analyze(args.clip, params, target=args.target,
                            target_weight=args.target_weight, before_analysis=check_regions,
-                           keep_frames=bool(args.out or args.regions or steer))
+                           keep_frames=bool(args.regions or steer or (args.out and not on_demand)))
     warn_rate(summary_rate(tex.playing), tex.playing)
     frames, fps, n = tex.clip.frames, tex.clip.fps, len(tex.clip)
     options = replace(options, within=tex.target)
@@ -262,8 +266,15 @@ def run_synth(args: argparse.Namespace) -> int:
         write_json(args.sequence_out, doc)
     if args.out:
         from installation.offline.render_video import render_steps
-        written = render_steps(frames, region_steps, args.out, fps, masks=masks,
-                               transition=args.transition, feather_px=args.feather)
+        if on_demand:
+            from installation.runtime.frames import FileFrames
+            frames = FileFrames(args.clip, frames=n)
+        try:
+            written = render_steps(frames, region_steps, args.out, fps, masks=masks,
+                                   transition=args.transition, feather_px=args.feather)
+        finally:
+            if on_demand:
+                frames.close()
         print(f"wrote {written} frames to {args.out}", file=sys.stderr)
     from installation.texture.variety import play_variety
     v = play_variety(seq.frames, seq.jumps, n).to_dict()

@@ -5,23 +5,29 @@ from __future__ import annotations
 import numpy as np
 
 import render
+from installation.runtime.frames import FrameStore
 from installation.runtime.layers import layer_for
 from installation.texture.player import Step
 
 
-def render_steps(frames: np.ndarray, region_steps: list[list[Step]], path: str, fps: float,
-                 masks: list[np.ndarray] | None = None, transition: str = "crossfade",
-                 output_size: tuple[int, int] | None = None, feather_px: float = 0.0) -> int:
-    """Draw ``region_steps[r][t]`` for every region r and output frame t into ``path``.
+def render_steps(frames: np.ndarray | FrameStore, region_steps: list[list[Step]], path: str,
+                 fps: float, masks: list[np.ndarray] | None = None,
+                 transition: str = "crossfade", output_size: tuple[int, int] | None = None,
+                 feather_px: float = 0.0) -> int:
+    """Draw ``region_steps[r][t]`` for every region r and output frame t into ``path``, from
+    ``frames`` held (N x H x W x 3) or read on demand from a store (the clip file).
 
     One region with no mask covers the whole picture. Returns the number of frames written.
     """
-    h, w = frames.shape[1:3]
+    if isinstance(frames, FrameStore):
+        (w, h), frame = frames.size, frames.get
+    else:
+        (h, w), frame = frames.shape[1:3], frames.__getitem__
     size = output_size or (w, h)
     count = len(region_steps[0])
     with render.create_context(headless=True) as context:
         with render.Renderer(context, source_size=(w, h), output_size=size,
-                             frame_provider=lambda clip, i: frames[i]) as renderer:
+                             frame_provider=lambda clip, i: frame(i)) as renderer:
             if masks is not None:
                 renderer.set_regions(masks, feather_px=feather_px)
             with render.VideoFileOutput(path, fps=fps, size=size) as out:
