@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from installation.controllers.midi import MidiControls, control_of
+from installation.controllers.midi import DEFAULT_MAP, MidiControls, control_of
 from installation.controllers.midi_recording import (MidiRecording, MidiRecordingError,
                                                      MidiReplay)
 from installation.runtime.beats import BeatInbox, MidiClockBeats
@@ -205,3 +205,48 @@ def test_synth_takes_a_midi_performance(tmp_path, fixture_clips):
     bad = run_cli("synth", str(fixture_clips["back_and_forth"]), "--frames", "10",
                   "--controller", f"midi:replay:{tmp_path / 'none.jsonl'}")
     assert bad.returncode == 2 and "cannot read a MIDI recording" in bad.stderr
+
+
+def test_midi_learn_from_the_technicians_page(tmp_path):
+    """POST /control/midi-learn/TARGET on the status server, carried out by the loop's
+    actions: the next knob moved steers, and the config file holds it."""
+    import threading
+
+    from installation.runtime.status import StatusBoard
+    from installation.runtime.web_actions import GalleryActions
+    from installation.runtime.web_server import StatusServer
+    from web_helpers import call_json
+
+    config = tmp_path / "gallery.toml"
+    config.write_text('[midi]\nport = "auto"\n')
+    part = MidiPart(load_config(config).midi, config_path=str(config))
+    board = StatusBoard()
+    gallery = SimpleNamespace(board=board, paused=False, attract=True,
+                              parts=SimpleNamespace(midi=part))
+    actions = GalleryActions(gallery, board.controls, str(tmp_path))
+    done = threading.Event()
+
+    def loop():  # the gallery's loop, draining the page's actions
+        while not done.is_set():
+            actions.run_pending(0.0)
+            done.wait(0.01)
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    try:
+        with StatusServer(board, "127.0.0.1:0") as server:
+            code, answer = call_json(server.url + "/control/midi-learn/trigger", "POST", {})
+            assert code == 200 and answer["learning"] == "trigger"
+            code, answer = call_json(server.url + "/control/midi-learn/volume", "POST", {})
+            assert code == 400 and "unknown target" in answer["error"]
+            gallery.parts.midi = None
+            code, answer = call_json(server.url + "/control/midi-learn/next", "POST", {})
+            assert code == 409 and '[midi] port is "none"' in answer["error"]
+    finally:
+        done.set()
+        thread.join()
+    for value in (10, 40):
+        part.controls.feed(bytes([0xB2, 7, value]), 0.0)
+    part.controls.poll()
+    assert part.controls.mapping["trigger"] == "cc:3:7"
+    assert load_config(config).midi.map == {**DEFAULT_MAP, "trigger": "cc:3:7"}

@@ -258,6 +258,19 @@ class GalleryActions:
         log.info("attract rotation %s", "on" if on else "off")
         return {"attract": on}
 
+    def do_midi_learn(self, now: float, target: object) -> dict:
+        """The next control moved on the MIDI controller is mapped to ``target`` and stored
+        in the config file's ``[midi.map]``."""
+        midi = self.gallery.parts.midi
+        if midi is None:
+            raise ActionError(409, 'no MIDI controller: [midi] port is "none"; set it to '
+                                   '"auto" or a port\'s name')
+        try:
+            midi.learn(str(target))
+        except ValueError as exc:
+            raise ActionError(400, str(exc)) from None
+        return {"learning": target, "then": "move the control on the MIDI controller"}
+
     # --- the library -------------------------------------------------------------------------
     def _library_names(self) -> set[str]:
         return self.gallery.parts.library.names()

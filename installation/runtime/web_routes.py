@@ -151,6 +151,10 @@ class Routes:
         args = {"on": body.get("on")} if action == "attract" else {}
         return await self.act(action, **args)
 
+    async def midi_learn(self, request: web.Request) -> web.Response:
+        """MIDI learn: the next control moved on the MIDI controller is mapped to ``target``."""
+        return await self.act("midi_learn", target=request.match_info["target"])
+
     async def pin(self, request: web.Request) -> web.Response:
         body = await self._body(request)
         if isinstance(body, web.Response):
@@ -203,6 +207,7 @@ def add_routes(app: web.Application, board, deadline: float) -> None:
     app.router.add_get("/page/state", r.page_state)
     app.router.add_get("/preview.jpg", r.preview)
     app.router.add_post("/control/{action:next|record|pause|resume|attract}", r.control)
+    app.router.add_post("/control/midi-learn/{target}", r.midi_learn)
     app.router.add_post("/clips/{name}/pin", r.pin)
     app.router.add_post("/clips/{name}/play", r.play)
     app.router.add_get("/clips/{name}/thumb.jpg", r.thumb)

@@ -158,6 +158,9 @@ for (const b of document.querySelectorAll("button[data-action]")) {
                                         b.dataset.on === undefined ? undefined : {on: b.dataset.on === "true"}));
 }
 
+$("midi-learn").addEventListener("click",
+                              () => act("/control/midi-learn/" + $("midi-target").value));
+
 let polling = false;
 async function poll() {
   if (polling) return;
