@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -21,7 +20,7 @@ from capture.avi import AviWriter
 from capture.depth_frames import NoDepth, depth_count, has_depth, read_depth, require_depth
 from capture.partial import PartialClip
 from disk_helpers import decoded
-from helpers import ROOT
+from helpers import ROOT, wait_for
 from test_capture_support import H, W, close_to, frame_image
 
 
@@ -238,7 +237,7 @@ CHILD = textwrap.dedent("""
     while True:
         recorder.write(depth_frame(i))
         i += 1
-        time.sleep(0.002)
+        time.sleep(0.002)  # a pace, so that the kill lands between and inside writes: the stimulus
 """)
 
 
@@ -257,11 +256,10 @@ def test_a_recording_killed_with_sigkill_recovers_equal_counts(tmp_path, after):
     script = CHILD.format(root=str(ROOT), tests=str(ROOT / "tests"))
     child = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)])
     try:
-        deadline = time.monotonic() + 60
-        while synced_frames(tmp_path) < after:
+        def synced() -> bool:
             assert child.poll() is None, "the recorder process died by itself"
-            assert time.monotonic() < deadline, "the recorder never synced"
-            time.sleep(0.005)
+            return synced_frames(tmp_path) >= after
+        wait_for(synced, seconds=60, every=0.005, what=f"{after} synced frames")
         child.send_signal(signal.SIGKILL)
     finally:
         child.kill()
@@ -281,8 +279,7 @@ def test_a_full_disk_stops_video_and_depth_together(tmp_path, disk):
         for i in range(1000):
             if i == 9:
                 disk.full = True
-            recorder.write(depth_frame(i))
-            time.sleep(0.002)
+            recorder.write(depth_frame(i))  # blocks while the writer's queue is full
     assert caught.value.errno == errno.ENOSPC and not recorder.recording
     disk.full = False
     [clip] = ClipLibrary(tmp_path).clips()  # finished now, or already by the recorder
@@ -309,8 +306,7 @@ def test_a_disk_that_fills_on_a_depth_file_stops_the_video_too(tmp_path, monkeyp
     recorder.start("filled", fps=30.0, size=(W, H), source="test", depth=True)
     with pytest.raises(DiskFull, match="recovered interrupted recording"):
         for i in range(100):
-            recorder.write(depth_frame(i))
-            time.sleep(0.002)
+            recorder.write(depth_frame(i))  # blocks while the writer's queue is full
     [clip] = library.clips()
     assert_same_length_and_content(clip, 5)
     assert not any(name.endswith(".tmp") for name in os.listdir(os.path.join(clip.folder, "depth")))

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 
 from capture import ClipError, ClipLibrary, DiskFull, Frame, Recorder, load_clip
+from helpers import next_millisecond, wait_for
 from test_capture_support import H, W, close_to, frame_image
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +101,7 @@ while True:
     i += 1
     if i == 45:
         print("recording", flush=True)
-    time.sleep(1 / 60)
+    time.sleep(1 / 60)  # a camera's pace, so that the kill lands while it writes: the stimulus
 """
 
 
@@ -112,7 +112,9 @@ def test_killed_recording_is_recovered_as_a_shorter_whole_clip(tmp_path):
                                stdout=subprocess.PIPE, text=True)
     try:
         assert process.stdout.readline().strip() == "recording"
-        time.sleep(0.5)
+        timestamps = store / ".recording-killed" / "timestamps.txt"
+        wait_for(lambda: len(timestamps.read_text().splitlines()) >= 45, seconds=30,
+                 every=0.02, what="45 synced frames")  # then kill it, still writing
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
@@ -192,8 +194,7 @@ def test_full_disk_stops_cleanly_and_keeps_the_library_valid(tmp_path):
     recorder.start("full", fps=30.0, size=(W, H), source="test")
     with pytest.raises(DiskFull, match="disk full") as caught:
         for i in range(1000):
-            recorder.write(frame_image(i))
-            time.sleep(0.002)
+            recorder.write(frame_image(i))  # blocks while the writer's queue is full
     assert isinstance(caught.value, OSError) and caught.value.errno == errno.ENOSPC
     assert not recorder.recording
     clips = {c.name: c for c in ClipLibrary(tmp_path).clips()}
@@ -210,8 +211,7 @@ def test_low_free_space_stops_before_the_disk_is_full(tmp_path):
     recorder.start("low", fps=30.0, size=(W, H), source="test")
     with pytest.raises(DiskFull, match="reserve"):
         for i in range(200):
-            recorder.write(frame_image(i))
-            time.sleep(0.002)
+            recorder.write(frame_image(i))  # blocks while the writer's queue is full
     clip = ClipLibrary(tmp_path).get("low")
     assert clip.frames >= 1 and len(decoded(clip.video)) == clip.frames
 
@@ -273,8 +273,7 @@ def test_recovered_and_recorded_clips_pass_the_structure_check(tmp_path):
                                                           source="t")
     for i in range(12):
         recorder.write(frame_image(i))
-        time.sleep(0.002)
-    recorder._stop_writer()
+    recorder._stop_writer()  # the writer takes every queued frame before it stops
     recorder._partial.sync()
     with open(Path(recorder._partial.folder) / "video.avi", "ab") as f:
         f.write(b"00dc\x00\x10\x00\x00\xff\xd8 half a frame")  # the tail a crash cuts off
@@ -291,7 +290,7 @@ def test_retention_removes_oldest_first(tmp_path):
     library = ClipLibrary(tmp_path)
     for name in ("a", "b", "c", "d"):
         record(library, 4, name=name)
-        time.sleep(0.002)  # distinct creation times
+        next_millisecond()  # distinct creation times
     assert library.enforce_retention(max_clips=3) == ["a"]
     size = library.get("d").size_bytes
     assert library.enforce_retention(max_bytes=int(size * 2.5), keep=("b",)) == ["c"]

@@ -6,7 +6,6 @@ import builtins
 import errno
 import json
 import os
-import time
 
 import pytest
 
@@ -15,7 +14,7 @@ import capture.durable
 import capture.partial
 from capture import ClipError, ClipLibrary, DiskFull, Recorder
 from disk_helpers import decoded
-from helpers import ROOT
+from helpers import ROOT, wait_for
 from installation.cli import main
 from test_capture_support import H, W, close_to, frame_image
 
@@ -30,10 +29,8 @@ def record_synced(recorder: Recorder, count: int) -> None:
     """Write ``count`` frames and wait until the writer thread has synced them all."""
     for i in range(count):
         recorder.write(frame_image(i))
-    deadline = time.monotonic() + 30
-    while synced_lines(recorder._partial.folder) < count:
-        assert time.monotonic() < deadline, "the writer never synced the frames"
-        time.sleep(0.01)
+    wait_for(lambda: synced_lines(recorder._partial.folder) >= count, seconds=30, every=0.01,
+             what="the writer to sync the frames")
 
 
 def assert_whole_clip(clip, frames: int) -> None:
@@ -50,8 +47,7 @@ def test_a_disk_that_fills_while_recording_keeps_the_synced_frames_for_later(tmp
     disk.full = True  # from now on not even the index of the recovery fits
     with pytest.raises(DiskFull, match="kept partial recording") as caught:
         for i in range(12, 1000):
-            recorder.write(frame_image(i))
-            time.sleep(0.002)
+            recorder.write(frame_image(i))  # blocks while the writer's queue is full
     assert caught.value.errno == errno.ENOSPC and not recorder.recording
     assert library.clips() == []
     assert os.listdir(tmp_path) == [".recording-filled"]  # left for later, not deleted
