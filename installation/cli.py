@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "installation.commands.run",
     "installation.commands.demo",
     "installation.commands.controllers",
+    "installation.commands.midi",
     "installation.commands.capture",
     "installation.commands.text",
     "installation.commands.motion",

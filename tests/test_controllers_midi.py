@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import logging
 import sys
+from contextlib import nullcontext
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from installation.controllers.midi import DEFAULT_MAP, MidiControls, control_of
@@ -250,3 +252,40 @@ def test_midi_learn_from_the_technicians_page(tmp_path):
     part.controls.poll()
     assert part.controls.mapping["trigger"] == "cc:3:7"
     assert load_config(config).midi.map == {**DEFAULT_MAP, "trigger": "cc:3:7"}
+
+
+class PlayingPort(FakeMido):
+    """A port that plays messages into its callback as soon as it is opened, on the command's
+    clock (a list of times the test advances)."""
+
+    def __init__(self, now: list[float], messages):
+        super().__init__()
+        self.now, self.messages = now, messages
+
+    def open_input(self, name, callback):
+        for t, data in self.messages:
+            self.now[0] = t
+            callback(SimpleNamespace(bytes=lambda data=data: list(data)))
+        self.now[0] = 100.0  # the recording's time is up
+        return nullcontext()
+
+
+def test_installation_midi_records_what_replays(tmp_path, monkeypatch, capsys):
+    from installation import cli
+    from installation.commands import midi as midi_command
+
+    now = [0.0]
+    perf = performance()
+    fake = PlayingPort(now, perf.messages)
+    fake.names = ["nanoKONTROL2 1"]
+    monkeypatch.setitem(sys.modules, "mido", fake)
+    monkeypatch.setattr(midi_command, "clock", lambda: now[0])
+    assert cli.main(["midi"]) == 0 and "nanoKONTROL2 1" in capsys.readouterr().out
+    out = tmp_path / "perf.jsonl"
+    assert cli.main(["midi", "--record", str(out), "--seconds", "30"]) == 0
+    got = MidiRecording.load(out).messages  # times to the microsecond
+    assert [d for _, d in got] == [d for _, d in perf.messages]
+    assert np.allclose([t for t, _ in got], [t for t, _ in perf.messages], atol=1e-6)
+    assert MidiRecording.load(out).port == "nanoKONTROL2 1"
+    assert cli.main(["midi", "--record", str(out), "--port", "Launchpad"]) == 2
+    assert "no MIDI input port named 'Launchpad'" in capsys.readouterr().err
