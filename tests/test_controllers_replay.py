@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import wait_for
 from installation.controllers import (
     ControllerInput,
     ControllerReplaySource,
@@ -172,12 +173,11 @@ def test_threaded_replay_in_real_time(tmp_path):
     ctl = open_controller(f"replay:{path}", threaded=True, unplug=[(0.3, 0.45)])
     try:
         seen = []
-        deadline = time.monotonic() + 10.0  # about 0.5 s of recording; the bound only stops a hang
-        while time.monotonic() < deadline:
-            seen += [e.kind for e in ctl.drain_events()]
-            if seen == ["connect", "disconnect", "connect"] and ctl.state.axis("X") > 0.9:
-                break
-            time.sleep(0.01)
+
+        def replugged_and_pushed() -> bool:  # about 0.5 s of recording
+            seen.extend(e.kind for e in ctl.drain_events())
+            return seen == ["connect", "disconnect", "connect"] and ctl.state.axis("X") > 0.9
+        wait_for(replugged_and_pushed, seconds=10, every=0.01, what="the replug and the push")
         assert seen == ["connect", "disconnect", "connect"]
         assert ctl.poll().axis("X") > 0.9
     finally:
@@ -293,15 +293,10 @@ def test_a_hung_reader_thread_is_noticed_and_replaced():
                                                 enumerate=lambda vid=0, pid=0: [pad]))
     ctl = ControllerInput(source).start()
     try:
-        deadline = time.monotonic() + 10.0
-        while not ctl.stalled(0.3):
-            assert time.monotonic() < deadline, "the hung read was never noticed"
-            time.sleep(0.05)
+        wait_for(lambda: ctl.stalled(0.3), seconds=10, every=0.05, what="the hung read noticed")
         ctl.restart()
-        deadline = time.monotonic() + 10.0
-        while not (len(opened) == 2 and ctl.reports_read > 10):
-            assert time.monotonic() < deadline, "the new reader never read"
-            time.sleep(0.05)
+        wait_for(lambda: len(opened) == 2 and ctl.reports_read > 10, seconds=10, every=0.05,
+                 what="the new reader to read")
         assert not ctl.stalled(0.3) and ctl.connected is not None
     finally:
         release.set()

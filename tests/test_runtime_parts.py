@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import threading
-import time
 
+import helpers
 from installation.runtime.parts import Part, Supervisor
 
 
@@ -15,11 +15,9 @@ class Clock:
         return self.t
 
 
-def wait_for(condition, seconds=3.0):
-    end = time.monotonic() + seconds
-    while not condition():
-        assert time.monotonic() < end, "condition not reached"
-        time.sleep(0.005)
+def wait_for(condition):
+    """The helpers' wait, polled often: these parts are fast fakes."""
+    helpers.wait_for(condition, seconds=30, every=0.005)
 
 
 class Camera(Part):
@@ -106,13 +104,15 @@ def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alo
     sup = Supervisor([cam], stall_after=5, backoff_max=1, clock=clock)
     sup.start()
     wait_for(lambda: cam.opened == [0])
+    hung = cam._thread
     clock.t = 6.0
     sup.check()  # no heartbeat for 6 s: restart scheduled
     clock.t = sup._due["camera"]
     sup.check()
     wait_for(lambda: cam.opened == [0, 1])
     release.set()  # the old thread wakes up after its replacement started
-    time.sleep(0.1)
+    hung.join(30)  # and leaves
+    assert not hung.is_alive()
     assert cam.device == 1 and cam.closed == []  # the new device is still open
     assert cam.restarts == 1
     sup.stop()
@@ -171,17 +171,17 @@ def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(
     sup = Supervisor([part], stall_after=1, backoff_max=1, clock=clock, busy_limit=4)
     sup.start()
     try:
-        wait_for(lambda: (part.cpu_seconds() or 0) > 0.02, 30)
+        wait_for(lambda: (part.cpu_seconds() or 0) > 0.02)
         sup.check()  # what the thread has used so far
         for _ in range(3):  # 1.2, 2.4, 3.6 s without a beat, computing all along
             used = part.cpu_seconds()
-            wait_for(lambda used=used: part.cpu_seconds() > used + 0.05, 30)  # > 2 % of 1.2 s
+            wait_for(lambda used=used: part.cpu_seconds() > used + 0.05)  # > 2 % of 1.2 s
             clock.t += 1.2
             sup.check()
             assert sup._due == {} and part.restarts == 0
         assert caplog.text.count("slow, not stuck") == 1  # said once, not every check
         used = part.cpu_seconds()
-        wait_for(lambda: part.cpu_seconds() > used + 0.05, 30)
+        wait_for(lambda: part.cpu_seconds() > used + 0.05)
         clock.t += 1.2  # 4.8 s: past busy_limit, a step that never ends
         sup.check()
         assert "computing all along" in caplog.text and "analysis" in sup._due

@@ -10,9 +10,10 @@ import urllib.request
 
 import pytest
 
+from helpers import wait_for
 from installation.runtime import web_server
 from installation.runtime.status import StatusBoard
-from installation.runtime.web_server import MAX_CONNECTIONS, StatusServer
+from installation.runtime.web_server import MAX_CONNECTIONS, PER_CLIENT, StatusServer
 
 
 def get(url: str) -> dict:
@@ -38,23 +39,20 @@ def test_connections_beyond_the_cap_are_closed_and_threads_stay_bounded():
     with StatusServer(StatusBoard(), "127.0.0.1:0") as server:
         before = threading.active_count()
         slow = [connect(server.address) for _ in range(MAX_CONNECTIONS)]
-        for _ in range(200):  # until the server has taken all of them (each gets a thread)
-            if threading.active_count() >= before + MAX_CONNECTIONS:
-                break
-            time.sleep(0.02)
+        # until the server holds what one address may (the rest it closed at once)
+        wait_for(lambda: sum(server.clients().values()) >= min(MAX_CONNECTIONS, PER_CLIENT),
+                 seconds=10, every=0.02, what="the slow clients taken")
         extra = [connect(server.address) for _ in range(3 * MAX_CONNECTIONS)]
         assert all(closed_by_server(s) for s in extra)
         assert threading.active_count() <= before + MAX_CONNECTIONS
         for s in slow + extra:
             s.close()
-        for _ in range(200):  # the slots come back as the slow clients go
+        def serves() -> bool:  # the slots come back as the slow clients go
             try:
-                assert get(server.url)["state"] == "starting"
-                break
+                return get(server.url)["state"] == "starting"
             except OSError:
-                time.sleep(0.05)
-        else:
-            pytest.fail("the status endpoint did not serve again after the slow clients left")
+                return False
+        wait_for(serves, seconds=10, every=0.05, what="the endpoint to serve again")
 
 
 @pytest.mark.realtime
