@@ -9,11 +9,12 @@ exception": a daemon thread inside native code as the process exited) once in 9 
 visitor clip (motion trigger) while its live analysis runs, the catalog preparing a library
 clip, the status server and OSC in. The deadline is SECONDS after the camera says it is open
 (its part starts just before the loop and says so once the file is open: a little after the
-loop's start, so ``late`` is if anything counted short by that); the overrun is from there to the process's exit, in two parts: ``late``, the loop's own end
-(its "stopping after N frames") past the deadline, a tick in progress finishing, and
-``exit``, from that line to the exit (parts joined, the recording made whole, GL and the
-server closed). Floor of ``exit``, measured in the same run: a process that imports the same
-libraries, says the same line and exits (what any Python process of this size pays to leave).
+loop's start, so ``late`` is if anything counted short by that). The overrun is from there to
+the process's exit, in two parts: ``late``, the loop's own end (its "stopping after N frames")
+past the deadline, a tick in progress finishing, and ``exit``, from that line to the exit
+(parts joined, the recording made whole, GL and the server closed). Floor of ``exit``,
+measured in the same run: a process that imports the same libraries, says the same line and
+exits (what any Python process of this size pays to leave).
 """
 from __future__ import annotations
 
