@@ -19,6 +19,7 @@ from capture import (
     register_backend,
 )
 from fake_clock import FakeClock
+from helpers import wait_for
 from test_capture_support import best_match, close_to, write_clip
 
 TREE = Path(__file__).resolve().parents[1] / "fixtures" / "real" / "tree.avi"
@@ -189,7 +190,8 @@ def test_depthai_replay_that_never_comes_back_is_a_lost_device_with_backoff(clip
         before = read_frames(source, 5)
         path.rename(gone)  # the device will not come back
         lose_device(connections[-1])
-        time.sleep(1.3)
+        # three failed attempts: the backoff's growth shows (0.05, 0.1, 0.2 s...)
+        wait_for(lambda: len(attempts) >= 4, seconds=30, every=0.01, what="3 failed attempts")
         with pytest.raises(DeviceLost, match=r"cannot reconnect .*no such file.*reconnecting"):
             source.read(timeout=0.2)
         with pytest.raises(ConnectionResetError):  # the builtin callers catch
@@ -200,8 +202,9 @@ def test_depthai_replay_that_never_comes_back_is_a_lost_device_with_backoff(clip
         reconnects = source.feed.reconnects
     assert len(connections) == 2 and reconnects == 1
     gaps = [b - a for a, b in zip(failed, failed[1:])]
-    # 0.05, 0.1, 0.2, 0.4, 0.4 s... in 1.3 s: about 6 attempts; a busy machine makes fewer
-    assert 2 <= len(failed) <= 9, failed  # backing off, not spinning
+    # 0.05, 0.1, 0.2, 0.4, 0.4 s...: a sleep is never shorter than asked, so no gap is under
+    # the first backoff (a busy machine only makes them longer)
+    assert len(failed) >= 3 and min(gaps) >= 0.05 * 0.9, gaps  # backing off, not spinning
     assert all(b >= 0.5 * a for a, b in zip(gaps, gaps[1:])), gaps  # growing...
     assert max(gaps) < 0.4 + 1.0, gaps  # ...up to the maximum, not beyond
     frames = before + after
@@ -239,7 +242,7 @@ class FakeOak:
             except dai.MessageQueue.QueueException:
                 return  # closed
             n += 1
-            time.sleep(self.every)
+            time.sleep(self.every)  # the OAK's frame period: the stimulus, not a wait
 
     def stop(self):
         self.stopped.set()

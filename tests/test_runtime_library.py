@@ -2,13 +2,13 @@
 while they are listed, prepared or shown."""
 from __future__ import annotations
 
-import time
 from types import SimpleNamespace
 
 import numpy as np
 
 import capture.library as library_module
 from capture import ClipLibrary, Recorder, load_clip
+from helpers import next_millisecond
 from installation.runtime.catalog import Catalog
 from installation.runtime.frames import FileFrames
 from installation.runtime.gallery import Gallery
@@ -23,7 +23,7 @@ def record(lib: ClipLibrary, clip_path, name: str):
                               source="test")
     for f in frames:
         rec.write(f)
-    time.sleep(0.002)  # distinct creation times
+    next_millisecond()  # distinct creation times
     return rec.finish()
 
 

@@ -17,7 +17,7 @@ import pytest
 import capture.partial
 import installation.runtime.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
-from helpers import ROOT, run_cli
+from helpers import ROOT, run_cli, wait_for
 from installation.cli import main
 from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
@@ -81,9 +81,8 @@ def test_the_status_page_shows_the_library_size(tmp_path, fixture_clips):
     expected = bytes_on_disk(library.root)
 
     def wait_for_the_scan(gallery):  # the catalog scans in its own thread
-        deadline = time.monotonic() + 60  # a hang bound, not a speed
-        while gallery.parts.catalog.library_totals is None and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_for(lambda: gallery.parts.catalog.library_totals is not None, seconds=60,
+                 every=0.01, what="the catalog's scan")
 
     holder = []
     gallery = Gallery(cfg, seconds=1.0, pace=False, on_frame=wait_for_the_scan,
@@ -298,12 +297,12 @@ path = "{log}"
                              str(config)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        deadline, refused = time.monotonic() + 60, []
-        while not refused and time.monotonic() < deadline and proc.poll() is None:
+        def refused() -> list:
+            assert proc.poll() is None, "the gallery exited by itself"
             lines = log.read_text().splitlines() if log.exists() else []
-            refused = [json.loads(x) for x in lines if "report descriptor is refused" in x]
-            time.sleep(0.2)
-        assert refused and "Report Count 2147483648" in refused[0]["message"]
+            return [json.loads(x) for x in lines if "report descriptor is refused" in x]
+        found = wait_for(refused, seconds=60, every=0.2, what="the refused descriptor logged")
+        assert "Report Count 2147483648" in found[0]["message"]
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=30)  # it spun forever and ignored the signal
     finally:

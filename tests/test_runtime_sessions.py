@@ -2,18 +2,16 @@
 crossfade between library clips, SIGTERM in the middle of a recording (the demo: test_cli_demo.py)."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 from capture import ClipLibrary, Recorder, load_clip
-from helpers import ROOT
+from helpers import ROOT, next_millisecond, wait_for
 from installation.runtime.gallery import Gallery
 from runtime_helpers import Played, gallery_config
 
@@ -30,7 +28,7 @@ def seed(store, clips) -> list[str]:
         for f in frames:
             rec.write(f)
         names.append(rec.finish().name)
-        time.sleep(0.01)
+        next_millisecond()  # distinct creation times: a stable library order
     return names
 
 
@@ -103,15 +101,13 @@ path = "{tmp_path / 'log.jsonl'}"
                              str(config)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     log = tmp_path / "log.jsonl"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # wait until a recording has been going for 2 s
-        lines = log.read_text().splitlines() if log.exists() else []
-        started = [json.loads(x) for x in lines if "recording" in x and "frames from" in x]
-        if started:
-            break
-        time.sleep(0.2)
-    assert started, "no recording started"
-    time.sleep(2.0)
+
+    def recorded(frames: int) -> bool:  # synced to the recording's timestamps, once a second
+        return any(len(t.read_text().splitlines()) >= frames
+                   for t in store.glob(".recording-*/timestamps.txt"))
+    wait_for(lambda: log.exists() and "frames from" in log.read_text(), seconds=60, every=0.2,
+             what="a recording to start")
+    wait_for(lambda: recorded(30), seconds=60, every=0.1, what="30 recorded frames")
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
