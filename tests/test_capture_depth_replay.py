@@ -118,7 +118,7 @@ class FakeDepthOak:
             except dai.MessageQueue.QueueException:
                 return
             n += 1
-            time.sleep(0.005)
+            time.sleep(0.005)  # the device's frame period: the stimulus, not a wait
 
     def stop(self):
         self.stopped.set()

@@ -29,7 +29,7 @@ def solve_forever(started):
 started = threading.Event()
 threading.Thread(target=solve_forever, args=(started,), daemon=True).start()
 started.wait()
-time.sleep(0.3)
+time.sleep(0.3)  # the stimulus: the exit must come while the thread is inside a HiGHS solve
 sys.argv = ["installation", "text", "--help"]
 {exit}
 """

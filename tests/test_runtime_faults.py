@@ -63,7 +63,7 @@ class FaultyCamera:
                 if t >= STALL_AT:
                     time.sleep(VANISH_AT - t + 0.5)  # a hung read, as V4L2 does on unplug
                     return False, None
-                time.sleep(1 / 30)
+                time.sleep(1 / 30)  # a 30 fps camera's frame period: the stimulus
                 camera.k += 1
                 return True, camera.frames[camera.k % len(camera.frames)].copy()
 
