@@ -10,7 +10,8 @@ the colour image, 255 = subject) the portrait is two layers instead:
 
 - the **subject**: only where the matte is, at depths that agree with the body (one further
   than :data:`BODY_DEPTH` behind the subject's median depth is the wall where the matte
-  overshoots; one further than ``tear`` from the median of the body around it is an outlier):
+  overshoots; one further than :data:`OUTLIER` from the median of the body around it is an
+  outlier):
   the others, and stereo's holes, take their nearest good neighbour's depth, then a 5x5
   median; the outline is the matte's alpha, anti-aliased to the pixel whatever the mesh step;
 - the **plate**: the background with the subject cut out (the matte grown by a few pixels)
@@ -30,6 +31,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+OUTLIER = 0.04  # off the median of its 5x5 neighbours by this share: an outlier (at 1.2 m,
+# 50 mm: stereo's noise is a tenth of that, a surface's slope over 2 pixels less still)
+BLOT = 0.15  # off the median around it over 20x20 pixels by this share: an outlier's blot
 BODY_DEPTH = 0.3  # a subject lies within this share of its median depth behind it
 MARGIN = 0.75  # the plate reaches past each edge by this share of the picture's side
 WORK_SIDE = 200  # inpainting runs on a copy shrunk to this longest side
@@ -64,27 +68,38 @@ def nearest_fill(values: np.ndarray, good: np.ndarray) -> np.ndarray:
     return lookup[labels]
 
 
-def consistent(depth: np.ndarray, good: np.ndarray, tear: float, rounds: int = 2) -> np.ndarray:
-    """``good`` less the pixels whose depth lies further than ``tear`` (a share) from the
-    median of their 5x5 neighbourhood, the neighbourhood read within ``good`` only (so a body's
-    edge is judged by the body, the wall's by the wall): stereo's outliers."""
+def _median5(depth: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """The median of the ``good`` pixels in each one's 5x5 window, the others filled alternately
+    with the least and the most depth there is (a checkerboard), so they cancel instead of
+    voting for whatever they were filled with; 0 or 65535 where a window has none."""
+    h, w = depth.shape
+    board = (np.add.outer(np.arange(h), np.arange(w)) % 2).astype(bool)
+    filled = np.where(good, depth, np.where(board, 65535, 0)).astype(np.uint16)
+    return cv2.medianBlur(filled, 5).astype(np.float32)
+
+
+def consistent(depth: np.ndarray, good: np.ndarray, rounds: int = 2) -> np.ndarray:
+    """``good`` less stereo's outliers: pixels off by more than :data:`OUTLIER` from the median
+    of the good ones in their 5x5 window (so a body's edge is judged by the body, the wall's by
+    the wall), or by more than :data:`BLOT` from that median over every 4th pixel of a 20x20
+    one (a blot of speckle at an edge, where the good pixels of a 5x5 window are the blot's)."""
     good = good & (depth > 0)
     z = depth.astype(np.float32)
+    h, w = depth.shape
     for _ in range(rounds):
-        # the others in each 5x5 window: the mean of the good ones around them (every pixel in
-        # a good pixel's window has that pixel within its own 5x5)
-        weight = cv2.boxFilter(good.astype(np.float32), -1, (5, 5), normalize=False)
-        total = cv2.boxFilter(np.where(good, z, 0.0), -1, (5, 5), normalize=False)
-        filled = np.where(good, z, total / np.maximum(weight, 1.0))
-        median = cv2.medianBlur(np.rint(filled).astype(np.uint16), 5).astype(np.float32)
-        ok = np.abs(z - median) <= tear * np.maximum(median, 1.0)
+        fine = _median5(depth, good)
+        coarse = _median5(depth[::4, ::4], good[::4, ::4])
+        coarse = np.repeat(np.repeat(coarse, 4, axis=0), 4, axis=1)[:h, :w]
+        ok = np.abs(z - fine) <= OUTLIER * np.maximum(fine, 1.0)
+        known = (coarse > 0) & (coarse < 65535)
+        ok &= ~known | (np.abs(z - coarse) <= BLOT * coarse)
         if (good & ~ok).sum() == 0:
             break
         good &= ok
     return good
 
 
-def subject_depth(depth: np.ndarray, alpha: np.ndarray, reach: int, tear: float) -> np.ndarray:
+def subject_depth(depth: np.ndarray, alpha: np.ndarray, reach: int) -> np.ndarray:
     """The subject's depth (float32 mm): on the matte (alpha over a half) where stereo measured
     it and it agrees with the body around it; elsewhere within ``reach`` pixels of the matte the
     nearest such depth (the mesh's cells along the outline need all their corners); 0 beyond."""
@@ -94,7 +109,7 @@ def subject_depth(depth: np.ndarray, alpha: np.ndarray, reach: int, tear: float)
         return np.zeros(depth.shape, np.float32)
     # the wall seen where the matte overshoots the body is no part of it, however many agree
     body = depth <= float(np.median(measured)) * (1.0 + BODY_DEPTH)
-    good = consistent(depth, core & body, tear)
+    good = consistent(depth, core & body)
     if not good.any():
         return np.zeros(depth.shape, np.float32)
     near = cv2.dilate(core.astype(np.uint8), np.ones((2 * reach + 1,) * 2, np.uint8)) > 0
@@ -116,7 +131,7 @@ def inpaint_shrunk(image: np.ndarray, hole: np.ndarray, small: tuple[int, int]) 
     return np.where(hole[..., None] if image.ndim == 3 else hole, grown, image)
 
 
-def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray, tear: float,
+def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray,
                      behind: tuple[np.ndarray, np.ndarray] | None = None) -> Plate:
     """The plate behind a BGR frame with its depth (uint16 mm) and matte; see :class:`Plate`.
     ``behind`` (BGR, uint16 mm with 0 where unknown): the background as other frames saw it,
@@ -124,14 +139,14 @@ def background_plate(colour: np.ndarray, depth: np.ndarray, alpha: np.ndarray, t
     h, w = depth.shape
     grown = cv2.dilate((alpha > 0).astype(np.uint8),
                        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * CUT_PX + 1,) * 2)) > 0
-    good = consistent(depth, ~grown, tear)
+    good = consistent(depth, ~grown)
     plate_depth = depth.astype(np.float32)
     rgb = cv2.cvtColor(colour, cv2.COLOR_BGR2RGB)
     cut = grown
     if behind is not None:
         seen = (behind[1] > 0) & ~good
         plate_depth = np.where(seen, behind[1], plate_depth).astype(np.float32)
-        good = consistent(plate_depth, good | seen, tear)  # what few frames saw may be off
+        good = consistent(plate_depth, good | seen)  # what few frames saw may be off
         cut = grown & (behind[1] == 0)
         rgb = np.where((grown & ~cut)[..., None], cv2.cvtColor(behind[0], cv2.COLOR_BGR2RGB),
                        rgb)

@@ -280,10 +280,10 @@ class PortraitRenderer(GLOwner):
             raise ValueError(f"a matted frame needs its BGR uint8 colour ({h}, {w}, 3) for the "
                              "background plate")
         # every cell the matte's soft edge touches has all its corners on the subject
-        subject = subject_depth(depth, matte, self.step + 4, self.tear)
+        subject = subject_depth(depth, matte, self.step + 4)
         if self.pivot_mm is None and subject.any():
             self.pivot_mm = float(np.median(subject[matte >= 128]))
-        plate = background_plate(colour, depth, matte, self.tear, self._behind)
+        plate = background_plate(colour, depth, matte, self._behind)
         front_grid, plate_grid = self._grids[1:]
         front = np.column_stack([front_grid.sample(subject).ravel(), front_grid.uv])
         # the plate's colour positions are the picture's, past its edges too (mirrored there)
@@ -351,9 +351,12 @@ class PortraitRenderer(GLOwner):
             self._layers[layer].write(np.concatenate([a, b], axis=1).tobytes())
             program = self._programs[blend, int(layer == 2)]
             program["u_turn"].write(turn)
-            # the back layer is never torn: it is what shows through the front layer's tears
+            # the back layer is never torn: it is what shows through the front layer's tears;
+            # nor is a matted subject: its outline is the matte's, and a tear inside it would
+            # show the wall through the body and cut slivers off its edge
+            torn = layer == 1 and not matted
             set_uniforms(program, u_pivot=float(self.pivot_mm or 1000.0),
-                         u_weight=float(weight), u_tear=self.tear if layer == 1 else 1e30,
+                         u_weight=float(weight), u_tear=self.tear if torn else 1e30,
                          u_matted=int(matted), u_seam=tuple(3.0 * self._grids[layer].step / v
                                                             for v in self.source_size))
             self.ctx.polygon_offset = (0.0, 0.0) if layer == 1 else (1.0, 4.0)

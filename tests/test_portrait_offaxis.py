@@ -29,7 +29,7 @@ FRAME = 2
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     """(folder, colour, depth, matte) of one frame of the fixture with outliers."""
-    folder = generate_depth_clip(tmp_path_factory.mktemp("offaxis"), frames=24, size=SIZE, seed=3,
+    folder = generate_depth_clip(tmp_path_factory.mktemp("offaxis"), frames=16, size=SIZE, seed=3,
                                  outliers=0.3)
     colour = load_clip(str(folder / "video.avi")).frames[FRAME]
     depth = read_depth(folder, FRAME)
@@ -103,7 +103,7 @@ def test_subject_depth_culls_outliers_against_the_matte(scene):
     it, nothing beyond the reach the mesh's outline cells need."""
     folder, _, depth, alpha = scene
     true_mm = truth(folder, "truth_depth").astype(np.float32)
-    subject = subject_depth(depth, alpha, reach=4, tear=0.08)
+    subject = subject_depth(depth, alpha, reach=4)
     on = (alpha >= 128) & (truth(folder, "truth") > 127)
     error = np.abs(subject[on] - true_mm[on]) / true_mm[on]
     raw = np.abs(depth[on].astype(np.float32) - true_mm[on]) / true_mm[on]
@@ -117,7 +117,7 @@ def test_the_plate_is_the_wall_behind_and_past_the_edges(scene):
     """Behind the subject the plate's depth is the wall's and floor's within 3%; its colour
     there is the wall's (no subject colour), and it reaches past the picture."""
     folder, colour, depth, alpha = scene
-    plate = background_plate(colour, depth, alpha, tear=0.08)
+    plate = background_plate(colour, depth, alpha)
     mx, my = plate.margin
     assert plate.depth.shape == (SIZE[1] + 2 * my, SIZE[0] + 2 * mx) and mx >= SIZE[0] // 2
     inner = plate.depth[my:my + SIZE[1], mx:mx + SIZE[0]]
@@ -172,8 +172,8 @@ def test_measures_on_known_shapes():
         measures.shape_factor(np.zeros((5, 5), bool))
 
 
-def test_cli_outline_matte_fills_what_the_depth_outline_leaves_black(scene, tmp_path):
-    folder = scene[0]
+def test_cli_outline_matte_fills_what_the_depth_outline_leaves_black(tmp_path):
+    folder = generate_depth_clip(tmp_path, frames=24, size=(160, 120), seed=4, outliers=0.3)
     black = {}
     for outline in ("matte", "depth"):
         out = tmp_path / f"{outline}.avi"
@@ -196,7 +196,7 @@ def test_the_wall_the_visitor_hid_comes_from_frames_where_it_was_seen(scene):
     colours = load_clip(str(folder / "video.avi")).frames
     pairs = [(colours[i], read_depth(folder, i)) for i in spread(len(colours))]
     behind = clip_background(pairs, subject_mm=1300.0)
-    plate = background_plate(colour, depth, alpha, tear=0.08, behind=behind)
+    plate = background_plate(colour, depth, alpha, behind=behind)
     mx, my = plate.margin
     inner = plate.depth[my:my + SIZE[1], mx:mx + SIZE[0]]
     other = 12  # half a sway later the subject stands elsewhere
@@ -209,7 +209,7 @@ def test_the_wall_the_visitor_hid_comes_from_frames_where_it_was_seen(scene):
     error = np.abs(plate.colour[..., :3][hidden].astype(int) - seen_rgb).max(axis=1)
     assert np.median(error) < 10, np.median(error)
     # without the other frames the same pixels are a smooth fill, far from the wall's texture
-    alone = background_plate(colour, depth, alpha, tear=0.08)
+    alone = background_plate(colour, depth, alpha)
     error_alone = np.abs(alone.colour[..., :3][hidden].astype(int) - seen_rgb).max(axis=1)
     assert np.median(error_alone) > 2 * np.median(error), (np.median(error_alone), np.median(error))
 

@@ -9,7 +9,8 @@ what was drawn), and on the real picture for the void:
   from 30 degrees stays within a few percent of the front view's (a shape turned away only
   narrows, which changes perimeter squared over area little);
 - **specks**: pieces of the subject detached from its main body (8-connected components apart
-  from the largest, of any size): stereo's outliers drawn where they measured;
+  from the largest, of any size, more than a pixel away): stereo's outliers drawn where they
+  measured;
 - **hard black**: the share of the frame left at the clear colour, where nothing was drawn.
 
 Pure numpy and OpenCV, no GL: the benchmark and the tests read pictures the renderer made.
@@ -56,8 +57,10 @@ def _components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
 
 
 def specks(mask: np.ndarray) -> int:
-    """Pieces of ``mask`` apart from its largest."""
-    return max(0, _components(mask)[0] - 2)
+    """Pieces of ``mask`` more than a pixel away from its largest and from each other (a
+    half-tone pixel of an anti-aliased edge, cut by the threshold, is no speck)."""
+    grown = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8))
+    return max(0, _components(grown)[0] - 2)
 
 
 def shape_factor(mask: np.ndarray) -> float:
