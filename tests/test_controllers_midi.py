@@ -56,8 +56,7 @@ def test_a_replayed_performance_steers_as_the_device_would(tmp_path):
     seen = {}
     for frame in range(int(5.0 * 30)):
         now[0] = frame / 30.0
-        part.step()
-        part.controls.poll()
+        part.poll()  # the main loop's, once a frame
         seen[frame] = part.controls.steer(Steering("direction", None, 0.2, ("record",)))
     assert seen[10].vector is None and seen[10].jump_rate == 0.2  # knob in the middle
     assert seen[60].vector[0] > 0.9 and seen[60].vector[1] == 0.0  # turned right, held

@@ -151,12 +151,13 @@ class AudioBeats:
             self.stream.close()
 
 
-def open_beats(cfg, osc, stack) -> BeatInbox:
+def open_beats(cfg, osc, stack, clock=time.monotonic) -> BeatInbox:
     """The run's beats: OSC's ``/vt/beat`` (where OSC listens) and ``[audio] input`` (closed
-    by ``stack``) feed one inbox; MIDI clock joins it where ``[midi]`` opens a port."""
+    by ``stack``) feed one inbox, stamped on ``clock`` (the gallery's); MIDI clock joins it
+    where ``[midi]`` opens a port."""
     beats = BeatInbox()
     if osc.input is not None:
         osc.input.on_beat = lambda t: beats.beat(t, "osc")
     if cfg.audio.input != "none":
-        stack.callback(AudioBeats(cfg.audio.input, beats).close)
+        stack.callback(AudioBeats(cfg.audio.input, beats, clock).close)
     return beats

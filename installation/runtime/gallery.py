@@ -170,7 +170,7 @@ class Gallery:
         p = self.parts
         steering = p.osc.steer(p.mapper.update(p.controller.poll()))  # OSC's stick, if it speaks
         if p.midi is not None:  # and a MIDI controller's knobs, faders and pads
-            p.midi.controls.poll()
+            p.midi.poll()
             steering = p.midi.controls.steer(steering)
         if steering.vector is not None or steering.jump_rate > 0 or steering.events:
             self._last_input = now

@@ -145,8 +145,8 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
                                       gallery.clock, start=False))
     actions = gallery.actions(gallery.board.controls, library.root)
     stack.callback(gallery.board.controls.detach)
-    beats = open_beats(cfg, osc, stack)
-    midi = open_midi(cfg, beats)
+    beats = open_beats(cfg, osc, stack, gallery.clock)
+    midi = open_midi(cfg, beats, gallery.clock)
     sync = SyncLeader(cfg.sync, size) if cfg.sync.role == "leader" else None
     if sync is not None:
         stack.callback(sync.close)

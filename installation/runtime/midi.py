@@ -49,10 +49,16 @@ class MidiPart(Part):
         if section.port.startswith("replay:"):
             self.replay = MidiReplay(MidiRecording.load(section.port[len("replay:"):]), clock)
 
-    def step(self) -> bool:
+    def poll(self) -> None:
+        """On the main loop, once per frame: a replay's messages up to now (on the gallery's
+        clock, so a replay is the same whatever the machine's speed), then what came."""
         if self.replay is not None:
             self.replay.pump(self.controls.feed)
-            return False
+        self.controls.poll()
+
+    def step(self) -> bool:
+        if self.replay is not None:
+            return False  # poll() plays it
         now = self._clock()
         if now >= self._next_scan:
             self._next_scan = now + SCAN_SECONDS
@@ -138,9 +144,10 @@ def store_map(path: str | Path, mapping: dict[str, str]) -> None:
         f.write("\n".join(out) + "\n")
 
 
-def open_midi(cfg, beats) -> MidiPart | None:
-    """The ``[midi]`` part of a run (None for port "none"); its clock marks ``beats``."""
+def open_midi(cfg, beats, clock=time.monotonic) -> MidiPart | None:
+    """The ``[midi]`` part of a run (None for port "none") on the gallery's ``clock``; its
+    MIDI clock marks ``beats``."""
     if cfg.midi.port == "none":
         return None
     from installation.runtime.beats import MidiClockBeats
-    return MidiPart(cfg.midi, MidiClockBeats(beats), cfg.source_path)
+    return MidiPart(cfg.midi, MidiClockBeats(beats), cfg.source_path, clock)

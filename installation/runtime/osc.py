@@ -86,7 +86,7 @@ class OscInput(Part):
                           "/vt/range": self._on_range, "/vt/next": self._on_next,
                           "/vt/record": self._on_record, "/vt/attract": self._on_attract,
                           "/vt/beat": self._on_beat}
-        self.on_beat = None  # called with the monotonic time of each /vt/beat
+        self.on_beat = None  # called with the time (on ``clock``) of each /vt/beat
         self.board.set_info(osc=dict(self.counts))  # the page shows OSC is on, nothing yet
         if start:
             self.start()
@@ -234,7 +234,7 @@ class OscInput(Part):
         if args:
             return False
         if self.on_beat is not None:
-            self.on_beat(time.monotonic())
+            self.on_beat(self._now())
         return True
 
     # --- the main loop's side ------------------------------------------------------------------
