@@ -5,9 +5,9 @@ rest another (:func:`painted`, by the matte's alpha; :func:`silhouette` tells th
 what was drawn), and on the real picture for the void:
 
 - **raggedness**: the subject's perimeter (its outline followed to within a pixel) squared over
-  its area, against the same of the matte at the front view. A sawtoothed outline is longer for the same area; a clean one seen
-  from 30 degrees stays within a few percent of the front view's (a shape turned away only
-  narrows, which changes perimeter squared over area little);
+  its area, against the same of the matte at the front view. A sawtoothed outline is longer
+  for the same area; a clean one seen from 30 degrees stays within a few percent of the front
+  view's (a shape turned away only narrows, which changes perimeter squared over area little);
 - **specks**: pieces of the subject detached from its main body (8-connected components apart
   from the largest, of any size, more than a pixel away): stereo's outliers drawn where they
   measured;
