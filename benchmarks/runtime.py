@@ -15,6 +15,8 @@ recording starts at once (motion trigger) and plays while it records. Measured:
   the same pacer with no work between frames, measured in the same run.
 * CPU of the whole process (all threads) per second of wall time; floor: decoding the camera
   stream alone at its rate (the work no design can avoid).
+* the output's frame rate and the visitor clip's time to playable: the speeds that
+  tests/test_runtime_e2e.py does not assert (they depend on the machine).
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ sys.path[0] = str(ROOT)
 
 import render  # noqa: E402
 from capture import load_clip  # noqa: E402
-from installation.runtime import live as live_module  # noqa: E402
+from installation.runtime import live_clip as live_module  # noqa: E402
 from installation.runtime.camera import CameraPart  # noqa: E402
 from installation.runtime.config import parse_config  # noqa: E402
 from installation.runtime.gallery import Gallery  # noqa: E402

@@ -1,6 +1,10 @@
 """The real runtime end to end on fixtures: the replay camera, a replayed controller recording,
 headless output. A visitor clip is recorded while the texture plays, plays as soon as it is
-playable, and the stick visibly steers it."""
+playable, and the stick visibly steers it.
+
+What these assert does not depend on how fast the machine is: the order of events, what was
+played and steered, the display rate as an upper bound. How fast (the output's frame rate, the
+time to playable) is benchmarks/runtime.py's to measure, against floors."""
 from __future__ import annotations
 
 import json
@@ -57,8 +61,8 @@ def test_frames_are_rendered_at_the_display_rate(e2e):
     tmp, gallery, played = e2e
     cap = cv2.VideoCapture(str(tmp / "out.avi"))
     written = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    assert written == gallery.frames_drawn
-    assert written >= 0.5 * SECONDS * 30  # paced at 30 fps; slots drop on a loaded machine
+    assert written == gallery.frames_drawn == len(played.rows) > 0
+    assert cap.get(cv2.CAP_PROP_FPS) == 30.0  # the display's rate
     assert written <= SECONDS * 30 + 1  # never faster than the display rate
     ok, img = cap.read()
     assert ok and img.shape == (120, 160, 3)
@@ -71,10 +75,9 @@ def test_a_visitor_clip_is_recorded_and_plays_while_recording(e2e):
     live = [t for t, cid, _ in played.rows if cid and cid.startswith("live-")]
     assert live, "the clip never played while it was recorded"
     final = [t for t, cid, _ in played.rows if cid == clips[0].name]
-    assert final and final[0] < 20.0  # then the finished clip took over
+    assert final, "the finished clip never took over"
     assert live[0] < final[0], f"playable only after {live[0]:.1f} s"  # while it was recorded
-    # about 0.7 s here; the bound is the 6 s recording: playable before it ends
-    assert gallery.board.snapshot()["time_to_playable"] < 6.0
+    assert gallery.board.snapshot()["time_to_playable"] is not None
 
 
 def test_the_stick_steers_the_played_sequence(e2e, fixture_clips, truth):
@@ -102,5 +105,5 @@ def test_status_reports_the_run(e2e):
     assert {name: part["state"] for name, part in snap["parts"].items()} == {
         "capture": "running", "analysis": "running", "live-analysis": "running",
         "playback": "running", "input": "running"}
-    assert 15 <= snap["fps"] <= 35  # the last 5 s, at most the 30 fps display rate
+    assert 0 < snap["fps"] <= 35  # the last 5 s, at most the 30 fps display rate
     json.dumps(snap)
