@@ -11,13 +11,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from installation.controllers.mapping import Steering
 from installation.controllers.midi import DEFAULT_MAP, MidiControls, control_of
-from installation.controllers.midi_recording import (MidiRecording, MidiRecordingError,
-                                                     MidiReplay)
+from installation.controllers.midi_recording import MidiRecording, MidiRecordingError, MidiReplay
 from installation.runtime.beats import BeatInbox, MidiClockBeats
 from installation.runtime.config import load_config, parse_config
 from installation.runtime.midi import MidiPart, store_map
-from installation.controllers.mapping import Steering
 
 MAP = {"stick_x": "cc:1:21", "stick_y": "cc:1:22", "trigger": "cc:1:7", "next": "note:10:36",
        "attract": "note:10:37"}

@@ -10,8 +10,13 @@ import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
 from capture import load_clip
-from installation.runtime.beats import (AudioBeats, BeatInbox, MidiClockBeats, OnsetTracker,
-                                        open_beats)
+from installation.runtime.beats import (
+    AudioBeats,
+    BeatInbox,
+    MidiClockBeats,
+    OnsetTracker,
+    open_beats,
+)
 from installation.runtime.osc import OscLink
 from installation.runtime.show import build_show
 from installation.runtime.status import StatusBoard

@@ -14,15 +14,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import ROOT
-from web_helpers import wait_for
 from installation.runtime.config import parse_config
 from installation.runtime.sync import ADDRESS, FollowerInbox, FrameLog
 from installation.runtime.sync_follower import Follower
+from web_helpers import wait_for
 
 FPS = 30.0
 

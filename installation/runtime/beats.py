@@ -77,8 +77,8 @@ class MidiClockBeats:
 class OnsetTracker:
     """Onset strength (half-wave rectified spectral flux of log magnitudes) on a ring buffer of
     samples, peak-picked against the recent median plus ``THRESHOLD`` median deviations and a
-    share of the recent strongest: a beat where a kick or a snare starts. ``on_onset(t)`` gets each onset's time (the hop's, on the
-    clock of the samples fed: ``feed(samples, t_end)``)."""
+    share of the recent strongest: a beat where a kick or a snare starts. ``on_onset(t)`` gets
+    each onset's time (the hop's, on the clock of the samples fed: ``feed(samples, t_end)``)."""
 
     def __init__(self, rate: float, on_onset):
         self.rate, self.on_onset = float(rate), on_onset

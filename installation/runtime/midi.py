@@ -39,7 +39,8 @@ class MidiPart(Part):
         super().__init__()
         self.port_spec, self.config_path, self._clock = section.port, config_path, clock
         self.controls = MidiControls(
-            section.map or DEFAULT_MAP, on_clock=clock_beats.feed if clock_beats is not None else None,
+            section.map or DEFAULT_MAP,
+            on_clock=clock_beats.feed if clock_beats is not None else None,
             on_learned=self._learned)
         self.port = None  # the open mido port
         self.port_name: str | None = None

@@ -11,11 +11,12 @@ transition) and the events of the tick (the clip on screen, the jumps, the stick
 A follower does not choose: it draws exactly the layers the leader drew, from the clip files
 in the shared store (the library folder, a network mount), in its own viewport of the canvas,
 and shows them at the leader's time for them: same clip, same source frames, no analysis of
-its own that could round differently. It keeps only the newest datagram, so after a stall it catches up at once
-instead of replaying the backlog. When no frame has come for ``lost_seconds`` the leader is
-lost: the follower holds its last picture (one line in the log) and goes on at the leader's
-frame when it returns (another line). A clip the store does not hold yet (the leader's live
-recording, kept in its memory until finished) is held over the same way.
+its own that could round differently. It keeps only the newest datagram, so after a stall it
+catches up at once instead of replaying the backlog. When no frame has come for
+``lost_seconds`` the leader is lost: the follower holds its last picture (one line in the log)
+and goes on at the leader's frame when it returns (another line). A clip the store does not
+hold yet (the leader's live recording, kept in its memory until finished) is held over the
+same way.
 
 Both sides may write a per-frame log (``[sync] frame_log``, JSON Lines: the leader's frame
 number, the time it was presented here, the clip and the source frame each layer shows), from
@@ -89,7 +90,8 @@ class SyncLeader:
                                                             "pacer", None)
         due = pacer.until_due() if pacer is not None else None
         at = time.time() + (due or 0.0)
-        payload = {"s": self.session, "f": number, "t": at, "size": list(self.size), "regions": regions,
+        payload = {"s": self.session, "f": number, "t": at, "size": list(self.size),
+                   "regions": regions,
                    "layers": docs, "clip": show.clip_id if show is not None else None,
                    "jumps": [list(j) for j in show.jumps] if show is not None else [],
                    "stick": list(stick) if stick is not None else None}
