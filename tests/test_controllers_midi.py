@@ -17,6 +17,7 @@ from installation.controllers.midi_recording import MidiRecording, MidiRecording
 from installation.runtime.beats import BeatInbox, MidiClockBeats
 from installation.runtime.config import load_config, parse_config
 from installation.runtime.midi import MidiPart, store_map
+from installation.runtime.status import StatusBoard
 
 MAP = {"stick_x": "cc:1:21", "stick_y": "cc:1:22", "trigger": "cc:1:7", "next": "note:10:36",
        "attract": "note:10:37"}
@@ -135,13 +136,17 @@ def test_hot_plug_is_logged_and_the_part_goes_on(monkeypatch, caplog):
     fake = FakeMido()
     monkeypatch.setitem(sys.modules, "mido", fake)
     now = [0.0]
-    part = MidiPart(SimpleNamespace(port="KONTROL", map=MAP), clock=lambda: now[0])
+    board = StatusBoard()
+    part = MidiPart(SimpleNamespace(port="KONTROL", map=MAP), clock=lambda: now[0], board=board)
+    states = []
     with caplog.at_level(logging.INFO):
         for names in ([], ["Midi Through"], ["Midi Through", "nanoKONTROL2 1"], ["Midi Through"],
                       ["nanoKONTROL2 1"]):
             fake.names = names
             now[0] += 1.5
             part.step()
+            states.append(board.snapshot()["devices"]["midi"]["state"])
+    assert states == ["missing", "missing", "ok", "missing", "ok"]  # the page's device list
     assert fake.opened == ["nanoKONTROL2 1", "nanoKONTROL2 1"]
     said = [r.getMessage() for r in caplog.records if r.name == "installation.runtime.midi"]
     assert said == ["MIDI port 'nanoKONTROL2 1' connected",

@@ -146,7 +146,7 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
     actions = gallery.actions(gallery.board.controls, library.root)
     stack.callback(gallery.board.controls.detach)
     beats = open_beats(cfg, osc, stack, gallery.clock)
-    midi = open_midi(cfg, beats, gallery.clock)
+    midi = open_midi(cfg, beats, gallery.clock, gallery.board)
     sync = SyncLeader(cfg.sync, size) if cfg.sync.role == "leader" else None
     if sync is not None:
         stack.callback(sync.close)

@@ -35,8 +35,9 @@ class MidiPart(Part):
     idle_sleep = 0.05
 
     def __init__(self, section, clock_beats=None, config_path: str | None = None,
-                 clock=time.monotonic):
+                 clock=time.monotonic, board=None):
         super().__init__()
+        self.board = board  # the status page's device list says how the port is
         self.port_spec, self.config_path, self._clock = section.port, config_path, clock
         self.controls = MidiControls(
             section.map or DEFAULT_MAP,
@@ -73,12 +74,14 @@ class MidiPart(Part):
         except Exception as exc:  # noqa: BLE001 - no rtmidi, no ALSA sequencer: the same
             if not self._said_none:
                 self._said_none = True
+                self._device("missing", "no MIDI system on this machine")
                 log.warning("MIDI: no MIDI system here (%s); the show goes on without MIDI",
                             str(exc).splitlines()[0][:160], extra={"part": self.name})
             return
         if self.port_name is not None and self.port_name not in names:
             log.warning("MIDI port %r disconnected; the show goes on", self.port_name,
                         extra={"part": self.name})
+            self._device("missing", f"{self.port_name} disconnected")
             self._close()
         if self.port is None:
             wanted = [n for n in names if self.port_spec == "auto" or self.port_spec in n]
@@ -86,6 +89,13 @@ class MidiPart(Part):
                 self.port = mido.open_input(wanted[0], callback=self._message)
                 self.port_name = wanted[0]
                 log.info("MIDI port %r connected", wanted[0], extra={"part": self.name})
+                self._device("ok", wanted[0])
+            elif not self._said_none:
+                self._device("missing", f"no port matches {self.port_spec!r}")
+
+    def _device(self, state: str, detail: str) -> None:
+        if self.board is not None:
+            self.board.set_device("midi", state, detail)
 
     def _message(self, message) -> None:
         self.controls.feed(bytes(message.bytes()), self._clock())
@@ -145,10 +155,10 @@ def store_map(path: str | Path, mapping: dict[str, str]) -> None:
         f.write("\n".join(out) + "\n")
 
 
-def open_midi(cfg, beats, clock=time.monotonic) -> MidiPart | None:
+def open_midi(cfg, beats, clock=time.monotonic, board=None) -> MidiPart | None:
     """The ``[midi]`` part of a run (None for port "none") on the gallery's ``clock``; its
     MIDI clock marks ``beats``."""
     if cfg.midi.port == "none":
         return None
     from installation.runtime.beats import MidiClockBeats
-    return MidiPart(cfg.midi, MidiClockBeats(beats), cfg.source_path, clock)
+    return MidiPart(cfg.midi, MidiClockBeats(beats), cfg.source_path, clock, board)
