@@ -3,7 +3,6 @@ tests do not depend on the other command groups)."""
 from __future__ import annotations
 
 import argparse
-import time
 
 import pytest
 
@@ -42,12 +41,20 @@ def test_store_defaults_to_vt_store(tmp_path, monkeypatch, capsys):
     assert str(tmp_path / "env-store") in capsys.readouterr().out
 
 
-@pytest.mark.realtime  # the OAK search is bounded on the wall clock
-def test_devices_answers_quickly_with_no_cameras(capsys):
-    start = time.monotonic()
-    assert run(["devices", "--timeout", "3"]) == 0
-    assert time.monotonic() - start < 8.0  # the 3 s search bound and start-up, never hanging
-    assert capsys.readouterr().out.strip()
+def test_devices_answers_when_the_oak_search_hangs(capsys, monkeypatch):
+    """A depthai search that never answers (a misbehaving USB stack) costs the command its
+    --timeout, then a note; the cameras it did find are still listed."""
+    import threading
+
+    from capture import discovery
+    hung = threading.Event()
+    monkeypatch.setattr(discovery, "_oak_devices", lambda: hung.wait() and [])
+    try:
+        assert run(["devices", "--timeout", "0.2"]) == 0
+    finally:
+        hung.set()
+    out, err = capsys.readouterr()
+    assert out.strip() and "the depthai search did not answer within 0.2 s" in err
 
 
 def test_missing_camera_is_one_clear_error(tmp_path):

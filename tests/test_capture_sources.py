@@ -1,6 +1,7 @@
 """Every source path on fixtures: file replay, depthai's real ReplayVideo, spec parsing."""
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -108,7 +109,9 @@ def test_depthai_replay_paced_reads_with_a_deadline(clip):
         start = time.monotonic()
         frames = [source.read(timeout=2.0) for _ in range(15)]
         elapsed = time.monotonic() - start
-    assert 0.3 < elapsed < 10.0  # about 0.5 s for 15 frames at 30 fps, not as fast as possible
+    # paced: 15 frames at 30 fps take 0.47 s (as fast as possible, a few ms); a sleep is never
+    # shorter than asked, so this bound holds however busy the machine is
+    assert elapsed > 0.3
     assert all(b.timestamp > a.timestamp for a, b in zip(frames, frames[1:]))
 
 
@@ -333,9 +336,13 @@ def test_backend_not_installed_differs_from_unknown():
 
 
 @pytest.mark.realtime  # depthai's device search runs on the wall clock
-def test_depthai_without_a_device_fails_fast_and_clearly():
+def test_depthai_without_a_device_fails_fast_and_clearly(monkeypatch):
+    """The search is bounded by search_timeout, handed to depthai as DEPTHAI_SEARCH_TIMEOUT
+    (ms), never depthai's default 11 s; the message names the bound."""
     pytest.importorskip("depthai")
-    start = time.monotonic()
-    with pytest.raises(SourceNotFound, match="OAK"):
+    import capture.oak
+    monkeypatch.setattr(capture.oak, "_USER_SEARCH_TIMEOUT", False)
+    monkeypatch.delenv("DEPTHAI_SEARCH_TIMEOUT", raising=False)
+    with pytest.raises(SourceNotFound, match=r"OAK device '0000000000000000' within 0.3 s"):
         open_source("depthai:0000000000000000", search_timeout=0.3)
-    assert time.monotonic() - start < 8.0  # never depthai's default 11 s search
+    assert os.environ["DEPTHAI_SEARCH_TIMEOUT"] == "300"
