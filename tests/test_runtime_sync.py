@@ -19,6 +19,7 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import ROOT
 from installation.runtime.config import parse_config
+from installation.runtime.status import StatusBoard
 from installation.runtime.sync import ADDRESS, FollowerInbox, FrameLog
 from installation.runtime.sync_follower import Follower
 from web_helpers import wait_for
@@ -158,8 +159,9 @@ def test_a_lost_leader_is_held_over_and_caught_up_with(tmp_path, caplog):
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     pictures = Pictures()
     store = type("Store", (), {"has": lambda self, clip: True})()
+    board = StatusBoard()
     follower = Follower(inbox, pictures, pictures, store, FrameLog(tmp_path / "f.jsonl"),
-                        lost_seconds=0.2)
+                        lost_seconds=0.2, board=board)
     try:
         for f in range(5):
             sender.sendto(frame_datagram("a", f), inbox.address)
@@ -170,10 +172,12 @@ def test_a_lost_leader_is_held_over_and_caught_up_with(tmp_path, caplog):
         # the leader goes quiet: three turns of holding the last picture, said once
         follower.run(None, lambda: 1.0 if pictures.written < 4 else 0.0)
         assert follower.lost and pictures.written == 1 + 3 and len(pictures.drawn) == 1
+        assert board.snapshot()["devices"]["sync"]["state"] == "missing"  # the page says so
         sender.sendto(frame_datagram("a", 44), inbox.address)  # back, 40 frames on
         back = inbox.wait_after(doc, 5.0)
         follower.run(back, lambda: 1.0 if len(pictures.drawn) < 2 else 0.0)
         assert not follower.lost and pictures.drawn[-1] == [(("c", 44), None)]
+        assert board.snapshot()["devices"]["sync"]["state"] == "ok"
         sender.sendto(frame_datagram("b", 0), inbox.address)  # a restarted leader: frame 0
         assert inbox.wait_after(back, 5.0)["s"] == "b"
     finally:

@@ -64,10 +64,11 @@ def run_follower_gallery(config, seconds: float | None) -> int:
     from installation.runtime.web_server import StatusServer
 
     handlers = setup_logging(config.logging, console=True)
-    server = StatusServer(StatusBoard(), config.status.listen, config.status.token)
+    board = StatusBoard()
+    server = StatusServer(board, config.status.listen, config.status.token)
     try:
         print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
-        return run_follower(config, seconds)
+        return run_follower(config, seconds, board)
     finally:
         server.close()
         shutdown_logging(handlers)

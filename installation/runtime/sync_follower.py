@@ -49,7 +49,8 @@ class StoreFrames:
 
 
 def run_follower(cfg, seconds: float | None = None, board=None) -> int:
-    """Follow the leader until ``seconds`` pass (None: until stopped)."""
+    """Follow the leader until ``seconds`` pass (None: until stopped); ``board`` (the status
+    page's) shows the leader as the device ``sync``."""
     sync = cfg.sync
     inbox = FollowerInbox(sync.listen, list(sync.peers))
     start = time.monotonic()
@@ -77,7 +78,8 @@ def run_follower(cfg, seconds: float | None = None, board=None) -> int:
                                                  pace=False))
         frame_log = FrameLog(sync.frame_log)
         stack.callback(frame_log.close)
-        Follower(inbox, renderer, output, frames, frame_log, sync.lost_seconds).run(first, left)
+        Follower(inbox, renderer, output, frames, frame_log, sync.lost_seconds,
+                 board).run(first, left)
     return 0
 
 
@@ -85,7 +87,8 @@ class Follower:
     """The loop: draw each newest frame; hold the last picture while the leader is lost."""
 
     def __init__(self, inbox, renderer, output, frames: StoreFrames, frame_log: FrameLog,
-                 lost_seconds: float):
+                 lost_seconds: float, board=None):
+        self.board = board
         self.inbox, self.renderer, self.output = inbox, renderer, output
         self.frames, self.frame_log, self.lost_seconds = frames, frame_log, lost_seconds
         self.regions = 1
@@ -102,16 +105,23 @@ class Follower:
                     self.lost = True
                     log.warning("sync: the leader is lost (no frame for %.1f s); holding the "
                                 "last frame", self.lost_seconds, extra={"part": "sync"})
+                    self._device("missing", "the leader is lost; holding the last frame")
                 if self.last is not None:
                     self.output.write(self.renderer)  # the held picture, at the output's rate
                     self.frame_log.write(self.last["f"], self.last["layers"], held=True)
             else:
+                if self.lost or self.shown == 0:
+                    self._device("ok", f"following the leader from frame {doc['f']}")
                 if self.lost:
                     self.lost = False
                     log.info("sync: the leader is back at frame %d", doc["f"],
                              extra={"part": "sync"})
                 self.present(doc)
             doc = self.inbox.wait_after(self.last, min(self.lost_seconds, max(left(), 0.0)))
+
+    def _device(self, state: str, detail: str) -> None:
+        if self.board is not None:
+            self.board.set_device("sync", state, detail)
 
     def present(self, doc: dict) -> None:
         self.last = doc
