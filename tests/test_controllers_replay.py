@@ -6,7 +6,6 @@ normalising and hot-plug code; a fake hidapi backend module also stands in for `
 from __future__ import annotations
 
 import json
-import time
 import types
 from pathlib import Path
 
@@ -200,13 +199,11 @@ def test_none_auto_and_bad_specs():
     for spec in (None, "none", "NONE"):
         ctl = open_controller(spec)
         assert ctl.poll() == ControlState.neutral()
-    t0 = time.monotonic()
-    ctl = open_controller("auto")            # no controller on a test machine: neutral, quick
+    ctl = open_controller("auto")            # no controller on a test machine: neutral
     try:
         assert isinstance(ctl.poll(), ControlState)
     finally:
         ctl.close()
-    assert time.monotonic() - t0 < 5.0  # a scan, never a wait for a device to appear
     with pytest.raises(ControllerSpecError):
         open_controller("joystick9")
     with pytest.raises(ValueError):
@@ -298,6 +295,32 @@ def test_a_hung_reader_thread_is_noticed_and_replaced():
         wait_for(lambda: len(opened) == 2 and ctl.reports_read > 10, seconds=10, every=0.05,
                  what="the new reader to read")
         assert not ctl.stalled(0.3) and ctl.connected is not None
+    finally:
+        release.set()
+        ctl.close()
+
+
+def test_auto_returns_while_the_device_scan_is_still_running(monkeypatch):
+    """``auto`` scans in the input's own thread: opening never waits for a device to appear,
+    even when listing the devices hangs (a busy USB stack)."""
+    import threading
+
+    from installation.controllers import opening
+    listing, release = threading.Event(), threading.Event()
+
+    class HangingScan:
+        name = "hidraw"
+
+        def enumerate(self):
+            listing.set()
+            release.wait()
+            return []
+
+    monkeypatch.setattr(opening, "auto_source", HangingScan)
+    ctl = open_controller("auto")
+    try:
+        assert ctl.poll() == ControlState.neutral()
+        assert listing.wait(30)  # the scan has started, and open_controller has returned
     finally:
         release.set()
         ctl.close()
