@@ -117,8 +117,8 @@ def inputs(tmp_path_factory):
     sprite = sprite_clip.write_sprite_clip(folder / "sprite", sprite_clip.SpriteClipSpec(
         frames=60, seed=33, body=(26, 10)))
     portrait = generate_depth_clip(folder, frames=40, size=(160, 120), seed=5)
-    return {"clip": str(folder / "small.mkv"), "bvh": str(folder / "w.bvh"), "river": str(folder / "river.mkv"),
-            "sprite": str(sprite), "portrait": str(portrait)}
+    return {"clip": str(folder / "small.mkv"), "bvh": str(folder / "w.bvh"),
+            "river": str(folder / "river.mkv"), "sprite": str(sprite), "portrait": str(portrait)}
 
 
 RUNS = {  # each command as it runs with the output asked for; its output's file name
