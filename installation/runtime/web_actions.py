@@ -178,17 +178,21 @@ class GalleryActions:
             if not future.set_running_or_notify_cancel():
                 continue
             self._current = future  # for an action that answers from another thread
+            answer, error = None, None
             try:
                 answer = getattr(self, f"do_{action}")(now, **args)
             except ActionError as exc:
-                future.set_exception(exc)
+                error = exc
             except Exception as exc:  # noqa: BLE001 - a failed action must not stop the picture
                 log.exception("action %s failed: %s", action, exc, extra={"part": "web"})
-                future.set_exception(ActionError(500, f"{action} failed: {exc}"))
-            else:
-                if answer is not None:  # None: a worker thread answers (a deletion)
-                    future.set_result(answer)
+                error = ActionError(500, f"{action} failed: {exc}")
+            # the board shows the action's effect before its answer goes out: a client that
+            # reads the state right after an answer never sees the state from before it
             self.publish()
+            if error is not None:
+                future.set_exception(error)
+            elif answer is not None:  # None: a worker thread answers (a deletion)
+                future.set_result(answer)
 
     # --- playback ----------------------------------------------------------------------------
     def _open(self) -> None:
