@@ -140,7 +140,10 @@ RUNS = {  # each command as it runs with the output asked for; its output's file
                                    "{elsewhere}/v.avi"], "masks"),
     ("demo", "--out"): (["demo", "--seconds", "1", "--headless"], "demo"),
 }
-NOT_RUN = {("controllers", "--record")}  # needs a controller: in-process below
+NOT_RUN = {  # need a device, so not run in a subprocess
+    ("controllers", "--record"),  # a HID controller: in-process below
+    ("midi", "--record"),  # a MIDI port (test_controllers_midi.py fakes mido in-process)
+}
 
 
 def test_every_output_has_a_full_disk_run():
