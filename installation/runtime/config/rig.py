@@ -14,8 +14,7 @@ from typing import Annotated, Literal
 from pydantic import Field, Strict, field_validator, model_validator
 
 from installation.runtime.config.network import parse_listen
-from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
-                                                toml_value)
+from installation.runtime.config.values import MAX_SIDE, FilePath, Section, keyed_error, toml_value
 
 MIDI_TARGETS = ("stick_x", "stick_y", "trigger", "next", "record", "attract")
 MIDI_CONTROL = re.compile(r"(cc|note):(1[0-6]|[1-9]):(12[0-7]|1[01][0-9]|[1-9]?[0-9])")
