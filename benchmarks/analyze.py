@@ -153,8 +153,13 @@ def clips_main(quick: bool) -> None:
     sizes = [(768, 576)] if quick else [(768, 576), (1920, 1080)]
     counts = [300, 800] if quick else [300, 800, 3000]
     py = sys.executable
-    rows = [("clip", "process", "wall s", "CPU s", "peak RSS MiB", "CPU / floor",
-             "RSS / baseline")]
+    widths = (26, 24, 8, 8, 13, 12, 14)  # rows print as they are measured: a long run shows
+    # its first clips at once
+
+    def show(*row: str) -> None:
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths)), flush=True)
+
+    show("clip", "process", "wall s", "CPU s", "peak RSS MiB", "CPU / floor", "RSS / baseline")
     with tempfile.TemporaryDirectory() as tmp:
         for w, h in sizes:
             for n in counts:
@@ -167,12 +172,10 @@ def clips_main(quick: bool) -> None:
                 for label, (wall, cpu, rss) in (("floor: decode alone", floor),
                                                 ("installation analyze", ours),
                                                 ("paper baseline (numpy)", base)):
-                    rows.append((name, label, f"{wall:.2f}", f"{cpu:.2f}", f"{rss:.0f}",
-                                 f"{cpu / floor[1]:.2f}x", f"{rss / base[2]:.2f}x"))
-                rows.append((name, "estimate (clip_stream)", "", "", f"{needed_mib(path):.0f}",
-                             "", ""))
+                    show(name, label, f"{wall:.2f}", f"{cpu:.2f}", f"{rss:.0f}",
+                         f"{cpu / floor[1]:.2f}x", f"{rss / base[2]:.2f}x")
+                show(name, "estimate (clip_stream)", "", "", f"{needed_mib(path):.0f}", "", "")
                 os.remove(path)
-    print_table(rows)
     held = counts[-1] * sizes[-1][0] * sizes[-1][1] * 3 / 2**20
     print(f"the largest clip's full-size frames: {held:,.0f} MiB (what holding it would cost)")
 

@@ -114,3 +114,25 @@ def test_a_reader_left_early_stops_its_decoder(tmp_path):
             if k == 2:
                 break
     assert reader._thread is None  # joined by close(), not left blocked on a full window
+
+
+def test_the_catalog_streams_a_clip_to_the_analysis_and_velocities_it_held():
+    """Without regions a library clip is prepared from its small frames as they are decoded
+    (none kept): the same graph, and the same velocities, as from the held small frames."""
+    from installation.runtime import prepare
+    from installation.texture.analysis import TextureParams
+    from installation.texture.velocity import VelocityMaker, frame_velocities
+    path = str(real_clip("tree.avi"))
+    settings = prepare.TextureSettings(TextureParams())
+    streamed = prepare.prepare_clip(path, "tree", (160, 120), settings)
+    small, fps, native = prepare.decode_small(path)
+    held, _, _, _ = prepare.analyze_small(small, settings, native, fps)
+    for name in ("src", "dst", "prob"):
+        np.testing.assert_array_equal(getattr(streamed.analysis.graph, name),
+                                      getattr(held.graph, name))
+    make = VelocityMaker(small.shape[2], small.shape[1], capacity=1)  # grown as frames come
+    for frame in small:
+        make.add(frame)
+    np.testing.assert_array_equal(make.result(), frame_velocities(small))
+    assert np.abs(make.result()).max() > 0  # the leaves move: not a trivially equal zero
+    streamed.store.close()

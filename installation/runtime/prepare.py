@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from capture.clip_file import open_clip
+from installation.clip_stream import Rows
 from installation.errors import UserError
 from installation.flow.phases import FlowPlan
 from installation.flow.plan import prepare as prepare_flow
@@ -31,11 +32,11 @@ from installation.regions.textures import RegionTexture, analyze_regions, still_
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis, TextureParams, analyze_features
-from installation.texture.features import frame_features
+from installation.texture.features import FeatureMaker, frame_features
 from installation.texture.incremental import DENSE_LIMIT
 from installation.texture.selection import reach_note
 from installation.texture.steering import SteeringTables, target_ranges
-from installation.texture.velocity import frame_velocities
+from installation.texture.velocity import VelocityMaker, frame_velocities
 
 log = logging.getLogger(__name__)
 ANALYSIS_WIDTH = 320
@@ -114,17 +115,27 @@ def decode_small(path: str, width: int = ANALYSIS_WIDTH, *, limit: int | None = 
     the full-size frames are never all held; its fps; its native (w, h). ``beat`` after each
     frame: the decoder's own threads do the work while this one waits for them."""
     frames = []
+    fps, native = stream_small(path, frames.append, width, limit=limit, at_most=at_most,
+                               beat=beat)
+    return np.stack(frames), fps, native
+
+
+def stream_small(path: str, each: Callable[[np.ndarray], None], width: int = ANALYSIS_WIDTH,
+                 *, limit: int | None = None, at_most: bool = False,
+                 beat: Callable[[], None] = lambda: None) -> tuple[float, tuple]:
+    """:func:`decode_small`, handing each small frame to ``each`` as it is decoded instead of
+    keeping it; its fps and native (w, h)."""
     with open_clip(path) as reader:  # refuses a missing file, a non-video, a side over 8192
         fps, native = reader.header.fps, (reader.header.width, reader.header.height)
         for img in reader.frames(limit):
             h, w = img.shape[:2]
             f = max(1, math.ceil(w / width) if at_most else round(w / width))
-            frames.append(img if f == 1 else cv2.resize(img, (max(1, w // f), max(1, h // f)),
-                                                       interpolation=cv2.INTER_AREA))
+            each(img if f == 1 else cv2.resize(img, (max(1, w // f), max(1, h // f)),
+                                               interpolation=cv2.INTER_AREA))
             beat()
-        if not frames:
+        if reader.decoded == 0:
             raise reader.no_frame()
-    return np.stack(frames), fps, native
+    return fps, native
 
 
 def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[int, int],
@@ -153,6 +164,11 @@ def analyze_small(small: np.ndarray, settings: TextureSettings, native: tuple[in
 def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: TextureSettings,
                  frames: int | None = None,
                  beat: Callable[[], None] = lambda: None) -> PreparedClip:
+    """A library clip as a show. Without regions it streams: each small frame's features and
+    velocity are made as it is decoded and no frame is kept (with regions, the small frames
+    are held: regions are found on all of them)."""
+    if settings.regions == "none":
+        return _prepare_streamed(path, clip_id, size, settings, frames, beat)
     small, fps, native = decode_small(path, beat=beat)
     analysis, tables, regions, region_tables = analyze_small(small, settings, native, fps,
                                                              beat=beat)
@@ -160,6 +176,29 @@ def prepare_clip(path: str, clip_id: str, size: tuple[int, int], settings: Textu
     flows = prepare_flows(store, [rt.region for rt in regions], fps, clip_id, beat)
     return PreparedClip(clip_id, store, fps, analysis, tables, regions, region_tables,
                         still_frame(small), flows)
+
+
+def _prepare_streamed(path: str, clip_id: str, size: tuple[int, int],
+                      settings: TextureSettings, frames: int | None,
+                      beat: Callable[[], None]) -> PreparedClip:
+    made = {}
+
+    def each(small: np.ndarray) -> None:
+        if not made:
+            h, w = small.shape[:2]
+            made["features"] = FeatureMaker(w, h, settings.params.feature_width)
+            made["rows"] = Rows(frames or 1, lambda n: None)
+            made["velocity"] = VelocityMaker(w, h, capacity=frames or 1)
+        made["rows"].add(made["features"](small))
+        made["velocity"].add(small)
+
+    fps, _ = stream_small(path, each, beat=beat)
+    params = replace(settings.params, fps=fps)  # the jump rate is per second of this clip
+    feats = made["rows"].result()
+    analysis = analyze_features(feats, params, progress=lambda *_: beat())
+    tables = settings.steering_tables(analysis, made["velocity"].result(), fps, beat)
+    store = FileFrames(path, size, frames=frames or len(feats))
+    return PreparedClip(clip_id, store, fps, analysis, tables, [], [], 0, {})
 
 
 def prepare_flows(store: FrameStore, regions: list[Region], fps: float, clip_id: str,

@@ -32,25 +32,52 @@ def frame_velocities(frames: np.ndarray, mask: np.ndarray | None = None) -> np.n
     only pixels inside it count (per-region control). Frames where almost nothing moves get 0.
     """
     n, h, w = frames.shape[:3]
-    scale = min(1.0, max(FLOW_WIDTH / w, MIN_SIDE / h))  # a thin strip is not shrunk to nothing
-    if min(h, w) < MIN_SIDE:  # DIS cannot match its patches in so few pixels: nothing is seen
-        return np.zeros((n, 2), np.float32)  # to move, as in a clip where nothing moves
-    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
-    area = None
-    if mask is not None:
-        area = _small_grey((np.asarray(mask, np.float32) > 0.5).astype(np.uint8) * 255,
-                           scale) > 127
-    vel = np.zeros((n, 2), np.float32)
-    prev = _small_grey(frames[0], scale)
-    for j in range(n - 1):
-        cur = _small_grey(frames[j + 1], scale)
-        flow = dis.calc(prev, cur, None)
-        moving = cv2.absdiff(prev, cur) > CHANGE_LEVELS
-        if area is not None:
-            moving &= area
-        if moving.mean() >= MIN_MOVING_FRACTION:
-            vel[j] = flow[moving].mean(axis=0) / scale
-        prev = cur
-    if n > 1:
-        vel[-1] = vel[-2]
-    return vel
+    make = VelocityMaker(w, h, mask, capacity=n)
+    for frame in frames:
+        make.add(frame)
+    return make.result()
+
+
+class VelocityMaker:
+    """:func:`frame_velocities` one frame at a time, as a clip is decoded: it keeps only the
+    previous frame's small grey picture (``capacity``: the frames expected, grown if more)."""
+
+    def __init__(self, width: int, height: int, mask: np.ndarray | None = None,
+                 capacity: int = 0):
+        h, w = height, width
+        self.scale = min(1.0, max(FLOW_WIDTH / w, MIN_SIDE / h))  # a thin strip is not
+        # shrunk to nothing
+        self.blind = min(h, w) < MIN_SIDE  # DIS cannot match its patches in so few pixels:
+        # nothing is seen to move, as in a clip where nothing moves
+        self.dis = None if self.blind else cv2.DISOpticalFlow_create(
+            cv2.DISOPTICAL_FLOW_PRESET_FAST)
+        self.area = None
+        if mask is not None and not self.blind:
+            self.area = _small_grey((np.asarray(mask, np.float32) > 0.5).astype(np.uint8) * 255,
+                                    self.scale) > 127
+        self.vel = np.zeros((max(1, capacity), 2), np.float32)
+        self.count = 0
+        self.prev = None
+
+    def add(self, frame: np.ndarray) -> None:
+        if self.count == len(self.vel):
+            self.vel = np.concatenate([self.vel, np.zeros_like(self.vel)])
+        self.count += 1
+        if self.blind:
+            return
+        cur = _small_grey(frame, self.scale)
+        if self.prev is not None:
+            flow = self.dis.calc(self.prev, cur, None)
+            moving = cv2.absdiff(self.prev, cur) > CHANGE_LEVELS
+            if self.area is not None:
+                moving &= self.area
+            if moving.mean() >= MIN_MOVING_FRACTION:
+                self.vel[self.count - 2] = flow[moving].mean(axis=0) / self.scale
+        self.prev = cur
+
+    def result(self) -> np.ndarray:
+        """N x 2 velocities of the frames added (the last repeats the one before)."""
+        vel = self.vel[:self.count].copy()
+        if self.count > 1:
+            vel[-1] = vel[-2]
+        return vel
