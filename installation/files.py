@@ -47,19 +47,21 @@ _WHY_READ = {
 def check_output(path: str | os.PathLike, *, folder: bool = False) -> None:
     """Refuse, before any work, an output that cannot be made: for a file (``folder`` False)
     a folder in its place; for a folder of outputs a file in its place; for either, a place
-    whose folder does not exist or is not one. A full disk is only found by writing."""
+    whose folder does not exist, is not one or takes no files from this user. A device or a
+    pipe (``/dev/stdout``) is written in place and passes. A full disk is only found by
+    writing."""
     path = os.fspath(path)
     if not path:
         raise CannotWrite("an empty path; give a file name")
+    if os.path.exists(path) and not os.path.isfile(path) and not os.path.isdir(path):
+        return
     if folder and os.path.exists(path) and not os.path.isdir(path):
         raise CannotWrite(f"{path}: cannot write into it (it is a file, not a folder); give a "
                           "folder, new or existing")
     if not folder and os.path.isdir(path):
         raise CannotWrite(f"{path}: cannot write it (it is a folder); give a file name")
-    if folder and os.path.isdir(path) or not folder and os.path.exists(path):
-        return
     name = len(os.fsencode(os.path.basename(os.path.abspath(path))))
-    if name > MAX_NAME_BYTES:
+    if name > MAX_NAME_BYTES and not os.path.exists(path):
         raise CannotWrite(f"{path}: cannot write it (a name of {name} bytes; at most "
                           f"{MAX_NAME_BYTES}); give a shorter name")
     parent = os.path.dirname(os.path.abspath(path))
@@ -67,6 +69,10 @@ def check_output(path: str | os.PathLike, *, folder: bool = False) -> None:
         why = "does not exist" if not os.path.exists(parent) else "is not a folder"
         raise CannotWrite(f"{path}: cannot write it (its folder {parent} {why}); make the "
                           "folder first or give another path")
+    where = path if folder and os.path.isdir(path) else parent  # the temporary goes there
+    if not os.access(where, os.W_OK | os.X_OK):
+        raise CannotWrite(f"{path}: cannot write it (no permission to write in {where}); give "
+                          "a path in a folder this user can write")
 
 
 def write_file(path: str | os.PathLike, write: Callable[[IO], object], *,
