@@ -98,6 +98,16 @@ def test_into_a_missing_folder_is_one_line(capsys, tmp_path, command, option, ac
     assert os.listdir(tmp_path) == []
 
 
+def test_a_folder_this_user_cannot_write_in_is_one_line(capsys, tmp_path, monkeypatch):
+    """As the kernel answers a user without write permission there (root is never refused)."""
+    monkeypatch.setattr(os, "access", lambda where, mode: os.fspath(where) != str(tmp_path))
+    line = refused(capsys, ["analyze", CLIP, "--out", str(tmp_path / "g.npz")])
+    assert line.endswith(f"(no permission to write in {tmp_path}); give a path in a folder this "
+                         "user can write (see installation analyze --help)"), line
+    line = refused(capsys, ["sprite", CLIP, "--frames", "5", "--masks-out", str(tmp_path)])
+    assert f"(no permission to write in {tmp_path})" in line
+
+
 # -- a full disk: the command runs, and its write fails -------------------------------------
 
 @pytest.fixture(scope="module")
