@@ -8,10 +8,17 @@ Analysis runs on the two-pendulum fixture (2 regions) and on the real tree clip
 comparison (it has no floor: nothing bounds what analysing regions must cost from below). Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source,
 each crossfading, as the runtime does, without readback; the floor is one full-picture region
 (the cost of drawing the picture once at all).
+
+Live regions: the gallery records a 12 s visitor clip of the two-pendulum fixture with
+``texture.regions = "auto"``, and the figure is the time from the recording's start to the first
+frame that plays it region by region (tests/test_runtime_regions.py asserts that it does, not
+how soon: that depends on the machine). Floor: ``LiveClip.REGION_SECONDS``, the video the
+region search waits for; a figure past the 12 s means the regions only came after the recording.
 """
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -81,8 +88,54 @@ def render_fps(count: int, seconds: float = 3.0) -> float:
         return n / (time.perf_counter() - t0)
 
 
+def live_region_delay(seconds: float = 12.0) -> float | None:
+    """Seconds from a recording's start to its first frame played region by region."""
+    from installation.runtime.config import parse_config
+    from installation.runtime.gallery import Gallery
+    clip = ROOT / "fixtures" / "clips" / "two_pendulums.avi"
+    started: list[float] = []
+    first: list[float] = []
+
+    def on_frame(g):
+        now = time.monotonic()
+        if g.parts.camera.recording and not started:
+            started.append(now)
+        show = g.show
+        if (show is not None and show.clip_id.startswith("live-") and show.region_ids
+                and started and not first):
+            first.append(now)
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = parse_config(f"""
+[camera]
+source = "replay:{clip}"
+[library]
+store = "{Path(tmp) / 'library'}"
+[recording]
+seconds = {seconds}
+trigger = "motion"
+motion_threshold = 0.005
+cooldown_seconds = 600
+[texture]
+regions = "auto"
+[display]
+output = "headless"
+size = [160, 120]
+[controller]
+device = "none"
+[status]
+listen = "127.0.0.1:0"
+""", "<benchmark>")
+        Gallery(cfg, seconds=seconds + 2.0, on_frame=on_frame).run()
+    return first[0] - started[0] if first else None
+
+
 def main() -> None:
     rows = [("figure", "measured", "floor", "ratio")]
+    from installation.runtime.live_clip import LiveClip
+    delay, floor = live_region_delay(), LiveClip.REGION_SECONDS
+    rows.append(("live regions: recording start to first region frame",
+                 f"{delay:.1f} s" if delay is not None else "never", f"{floor:.1f} s",
+                 f"{delay / floor:.1f}x" if delay is not None else ""))
     rows += analysis_rows(ROOT / "fixtures" / "clips" / "two_pendulums.avi")
     rows += analysis_rows(ROOT / "fixtures" / "real" / "tree.avi")
     floor = render_fps(0)
