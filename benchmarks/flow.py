@@ -34,7 +34,7 @@ import render  # noqa: E402
 from installation.flow.phases import source_picture  # noqa: E402
 from installation.flow.plan import prepare  # noqa: E402
 from installation.flow.playback import FlowRegion  # noqa: E402
-from render.flow_advect import FlowAdvect  # noqa: E402
+from render.flow_advect import PHASES, FlowAdvect  # noqa: E402
 
 SIZE = (1920, 1080)
 FLOOR = (("flow_reads.frag.glsl", {"PASS": 0}), ("flow_reads.frag.glsl", {"PASS": 1}))
@@ -49,7 +49,7 @@ def river() -> np.ndarray:
 def frame_rate(gl: FlowAdvect, frames: int, readback: bool) -> float:
     t0 = time.perf_counter()
     for _ in range(frames):
-        gl.draw((0.5, 0.5))
+        gl.draw((1.0 / PHASES,) * PHASES)
         gl.advect()
         gl.read() if readback else gl.ctx.finish()
     return frames / (time.perf_counter() - t0)
@@ -104,8 +104,8 @@ def main() -> None:
                     for shaders in (FlowAdvect.SHADERS, FLOOR)]
             try:
                 for gl in pair:  # an empty source is an incomplete texture: reads skipped
-                    for phase in (0, 1):
-                        gl.set_source(phase, source_picture(plan, frames[phase]))
+                    for phase in range(PHASES):
+                        gl.set_source(phase, source_picture(plan, frames, phase))
                 for readback in (False, True):
                     real, floor = best_of(pair, args.frames, args.repeat, readback)
                     rows.append((f"1920x1080 flow region, {label}"

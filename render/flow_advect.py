@@ -1,10 +1,10 @@
 """Flow-map synthesis on the GPU: a picture that streams along a dense field, forever.
 
-Two phases, half a period apart, each show a source picture read through a map of source
-positions; every frame each map is carried one step along the field (``flow_advect``), and the
-phases are blended with triangle weights that keep the detail (``flow_blend``). The caller
-decides when a phase restarts and with which source (it restarts at weight 0, so it is never
-seen jumping), and passes the controller's rotation and speed per frame: the field is bent live
+:data:`PHASES` phases with staggered restarts each show a source picture read through a map
+of source positions; every frame each map is carried one step along the field
+(``flow_advect``), and the phases are blended with the caller's weights in a way that keeps the
+detail (``flow_blend``). The caller decides when a phase restarts and with which source (it
+restarts at weight 0, so it is never seen jumping), and passes the controller's rotation and speed per frame: the field is bent live
 without being uploaded again. Everything here is plain data in, pixels out (a leaf of the
 project); :meth:`FlowAdvect.publish` puts the result in a :class:`~render.frame_cache.FrameCache`
 layer on the GPU, so the region renderer composes a flow region like any other frame.
@@ -23,6 +23,7 @@ from .gl_owner import GLOwner
 from .programs import build_program, set_uniforms
 
 MEAN_SHRINK = 8  # the local mean the blend keeps detail around: 8 x 8 pixel boxes
+PHASES = 4       # phases blended: two maps of two phases each (RGBA32F), four sources
 
 
 def control_matrix(speed: float = 1.0, rotation_deg: float = 0.0) -> tuple[float, ...]:
@@ -34,7 +35,7 @@ def control_matrix(speed: float = 1.0, rotation_deg: float = 0.0) -> tuple[float
 
 
 class FlowAdvect(GLOwner):
-    """The two-phase flow-map renderer for one picture of ``size`` (w, h).
+    """The :data:`PHASES`-phase flow-map renderer for one picture of ``size`` (w, h).
 
     ``field`` (rows, cols, 2) float32 source pixels a frame, on any grid over the picture;
     ``mask`` (h, w) float in [0, 1], 1 where it flows; ``background`` (h, w, 3) BGR uint8, what
@@ -66,17 +67,21 @@ class FlowAdvect(GLOwner):
             self._background = self._texture((w, h), 4, cv2.cvtColor(background,
                                                                       cv2.COLOR_BGR2RGBA), "f1")
             padded = (w + 2 * self.margin, h + 2 * self.margin)
-            self._sources = [self._texture(padded, 4, None, "f1") for _ in range(2)]
+            self._sources = [self._texture(padded, 4, None, "f1") for _ in range(PHASES)]
             self._mean_size = tuple(-(-side // MEAN_SHRINK) for side in padded)
-            self._means = [self._texture(self._mean_size, 4, None, "f1") for _ in range(2)]
-            self._maps = [self._texture((w, h), 4, None, "f4") for _ in range(2)]
-            self._map_fbos = [self._own(ctx.framebuffer(color_attachments=[m]))
-                              for m in self._maps]
+            self._means = [self._texture(self._mean_size, 4, None, "f1")
+                           for _ in range(PHASES)]
+            # two generations (ping-pong) of the two map textures (two phases each)
+            self._maps = [[self._texture((w, h), 4, None, "f4") for _ in range(2)]
+                          for _ in range(2)]
+            self._map_fbos = [self._own(ctx.framebuffer(color_attachments=pair))
+                              for pair in self._maps]
             self.output = self._texture((w, h), 4, None, "f1")
             self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output]))
             self._pbo = self._own(ctx.buffer(reserve=w * h * 4))
-            units = dict(u_maps=0, u_field=1, u_source0=2, u_source1=3, u_mask=4,
-                         u_background=5, u_mean0=6, u_mean1=7, u_size=(float(w), float(h)))
+            units = dict(u_maps0=0, u_maps1=1, u_field=2, u_source=(3, 4, 5, 6),
+                         u_mean=(7, 8, 9, 10), u_mask=11, u_background=12,
+                         u_size=(float(w), float(h)))
             self._advect = self._program(*shaders[0], units)
             self._blend = self._program(*shaders[1], units)
             self._readback = np.empty((h, w, 4), np.uint8)
@@ -88,7 +93,7 @@ class FlowAdvect(GLOwner):
             x, y, bw, bh = self.box
             set_uniforms(self._advect[0], u_box=(x + 0.5, y + 0.5, x + bw - 0.5, y + bh - 0.5))
             self._current = 0
-            self.restart((True, True))
+            self.restart((True,) * PHASES)
         except BaseException:
             self.release()
             raise
@@ -105,29 +110,32 @@ class FlowAdvect(GLOwner):
         return program, self._own(self.ctx.vertex_array(program, []))
 
     def set_source(self, phase: int, picture: np.ndarray) -> None:
-        """The BGR uint8 source picture of ``phase`` (0 or 1), padded by :attr:`margin`."""
+        """The source picture of ``phase`` (0 .. PHASES - 1), padded by :attr:`margin`: BGRA
+        uint8, the alpha the luma's sharpening delta around 128 (see ``flow_blend``)."""
         w, h = self.size
-        expected = (h + 2 * self.margin, w + 2 * self.margin, 3)
+        expected = (h + 2 * self.margin, w + 2 * self.margin, 4)
         if picture.shape != expected or picture.dtype != np.uint8:
             raise ValueError(f"a flow source is {picture.dtype} {picture.shape}; expected uint8 "
                              f"{expected}")
-        rgba = cv2.cvtColor(picture, cv2.COLOR_BGR2RGBA)
+        rgba = cv2.cvtColor(picture, cv2.COLOR_BGRA2RGBA)
         self._sources[phase].write(rgba)
         # box means, read linearly: a mip level's trilinear mean for a fraction of its cost
         # (no mipmaps to build at each restart, one bilinear read of a small texture)
         self._means[phase].write(cv2.resize(rgba, self._mean_size, interpolation=cv2.INTER_AREA))
 
-    def restart(self, phases: tuple[bool, bool]) -> None:
+    def restart(self, phases: tuple[bool, ...]) -> None:
         """Give the chosen phases the identity map now (each pixel reads its own place)."""
         w, h = self.size
         ys, xs = np.mgrid[0:h, 0:w].astype(np.float32) + 0.5
         identity = np.stack([xs, ys, xs, ys], -1)
-        current = np.frombuffer(self._maps[self._current].read(), np.float32).reshape(h, w, 4)
-        keep = np.repeat(~np.array(phases, bool), 2)
-        self._maps[self._current].write(np.where(keep, current, identity).astype(np.float32))
+        for k, texture in enumerate(self._maps[self._current]):
+            current = np.frombuffer(texture.read(), np.float32).reshape(h, w, 4)
+            keep = np.repeat(~np.array(phases[2 * k:2 * k + 2], bool), 2)
+            texture.write(np.where(keep, current, identity).astype(np.float32))
 
-    def draw(self, weights: tuple[float, float]) -> None:
-        """Blend the phases into :attr:`output` with their current maps."""
+    def draw(self, weights: tuple[float, ...]) -> None:
+        """Blend the phases into :attr:`output` with their current maps (``weights``: one a
+        phase, summing to 1)."""
         program, vao = self._blend
         set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)))
         self._bind()
@@ -137,9 +145,9 @@ class FlowAdvect(GLOwner):
         vao.render(moderngl.TRIANGLES, vertices=3)
 
     def advect(self, speed: float = 1.0, rotation_deg: float = 0.0,
-               restart: tuple[bool, bool] = (False, False)) -> None:
-        """Carry both maps one frame along the field turned by ``rotation_deg`` and scaled by
-        ``speed``; a phase in ``restart`` gets the identity map instead."""
+               restart: tuple[bool, ...] = (False,) * PHASES) -> None:
+        """Carry every phase's map one frame along the field turned by ``rotation_deg`` and
+        scaled by ``speed``; a phase in ``restart`` gets the identity map instead."""
         program, vao = self._advect
         set_uniforms(program, u_control=control_matrix(speed, rotation_deg),
                      u_restart=tuple(float(r) for r in restart))
@@ -152,8 +160,9 @@ class FlowAdvect(GLOwner):
         self._current = target
 
     def _bind(self) -> None:
-        for unit, texture in enumerate((self._maps[self._current], self._field, *self._sources,
-                                        self._mask, self._background, *self._means)):
+        for unit, texture in enumerate((*self._maps[self._current], self._field,
+                                        *self._sources, *self._means, self._mask,
+                                        self._background)):
             texture.use(unit)
 
     def read(self) -> np.ndarray:

@@ -41,7 +41,9 @@ def test_writes_the_video_and_what_reproduces_it(run):
     seq = json.loads((folder / "seq.json").read_text())
     assert seq["frames"] == 45 and seq["seed"] == 4 and seq["fps"] == SPEC.fps
     assert seq["period"] == 60 and seq["method"] == "flow-maps"
-    assert [(p["start"], p["phase"]) for p in seq["phases"]] == [(-30, 1), (0, 0), (30, 1)]
+    starts = [p["start"] for p in seq["phases"]]
+    assert starts[0] == -45 and all(b > a for a, b in zip(starts, starts[1:]))
+    assert [p["phase"] for p in seq["phases"]] == [k % 4 for k in range(len(starts))]
     assert len(seq["field"]["vectors"]) == seq["field"]["rows"] * seq["field"]["cols"] * 2
     runs = np.array(seq["mask_runs"]).reshape(-1, 2)
     area = runs[:, 1].sum() / (SPEC.width * SPEC.height)

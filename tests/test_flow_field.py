@@ -12,8 +12,9 @@ import flow_clip
 from installation.errors import UserError
 from installation.flow import field as F
 from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
+from installation.flow.field import extend_field
 from installation.flow.measure import angle_between
-from installation.flow.phases import PhaseClock, fill_maps
+from installation.flow.phases import PhaseClock, inflow_maps
 from installation.flow.plan import prepare
 
 SPEC = flow_clip.RiverSpec()
@@ -108,31 +109,41 @@ def test_traced_lines_follow_the_field():
         assert isinstance(doc[0], FlowLine)  # what is written can be given back
 
 
-def test_padding_reads_only_flowing_pixels():
+def test_padding_reads_the_water_that_flows_in_later():
+    """Left of the picture the river's padding is what enters it k frames later, k the
+    distance over the speed; everything is read from flowing pixels."""
     inside = flow_clip.river_mask(SPEC)
     margin = 40
-    mx, my = fill_maps(inside, margin)
-    assert mx.shape == (SPEC.height + 2 * margin, SPEC.width + 2 * margin)
-    cols, rows = np.rint(mx).astype(int), np.rint(my).astype(int)
-    assert inside[rows, cols].all()
+    field = extend_field(flow_clip.true_flow(SPEC), inside)
+    ahead, qx, qy = inflow_maps(inside, field, margin, steps=60)
+    assert ahead.shape == (SPEC.height + 2 * margin, SPEC.width + 2 * margin)
+    assert inside[qy, qx].all()
     core = np.pad(inside, margin)
     grid_y, grid_x = np.mgrid[0:core.shape[0], 0:core.shape[1]] - margin
-    assert np.array_equal(mx[core], grid_x[core]) and np.array_equal(my[core], grid_y[core])
+    assert np.array_equal(qx[core], grid_x[core]) and np.array_equal(qy[core], grid_y[core])
+    assert (ahead[core] == 0).all()
+    row = margin + SPEC.height // 2
+    for x in (-30, -20, -10):  # upstream of the inflow edge, on the river's centre line
+        expected = -x / (SPEC.speed / np.hypot(1, SPEC.slope(np.array([0.0]))[0]))
+        assert abs(ahead[row, margin + x] - expected) <= 2, (x, ahead[row, margin + x])
+        assert qx[row, margin + x] <= 8  # it enters at the edge, not mirrored deep inside
 
 
-def test_phase_clock_restarts_at_weight_zero_with_fresh_sources():
-    clock = PhaseClock(period=60, sources=10, seed=3)
-    restarts = [clock.restart(k) for k in range(21)]
-    assert [(t, phase) for t, phase, _ in restarts[:3]] == [(-30, 1), (0, 0), (30, 1)]
-    for k, (t, phase, source) in enumerate(restarts):
-        assert t == -30 + 30 * k and phase == (k + 1) % 2
-        assert clock.weights(t)[phase] == 0.0  # a phase restarts unseen
-        assert source not in [s for _, _, s in restarts[max(0, k - 4):k]]
-    for t in range(-30, 600):
-        assert sum(clock.weights(t)) == pytest.approx(1.0)
-    assert len({s for _, _, s in restarts}) > 5
-    ahead = PhaseClock(period=60, sources=10, seed=3)
-    ahead.restart(20)  # asking ahead draws the same sources in the same order
+def test_phase_clock_staggers_restarts_at_weight_zero():
+    clock = PhaseClock(period=60, sources=200, seed=3)
+    restarts = [clock.restart(k) for k in range(40)]
+    assert restarts[0][0] == clock.start == -45
+    gaps = np.diff([t for t, _, _ in restarts])
+    assert gaps.min() >= 7 and gaps.max() <= 23 and len(set(gaps)) > 3  # jittered quarters
+    for k, (t, phase, _) in enumerate(restarts):
+        assert phase == k % 4
+        if t >= 0:
+            assert clock.weights(t)[phase] == 0.0  # a phase restarts unseen
+    weights = np.array([clock.weights(t) for t in range(0, 500)])
+    assert np.allclose(weights.sum(axis=1), 1.0)
+    assert (np.sort(weights, axis=1)[:, -2] > 0.1).all()  # never one phase alone
+    ahead = PhaseClock(period=60, sources=200, seed=3)
+    ahead.restart(39)  # asking ahead draws the same sources in the same order
     assert ahead.restarts == restarts
 
 

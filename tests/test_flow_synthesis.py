@@ -14,7 +14,7 @@ from installation.flow import measure
 from installation.flow.field import extend_field
 from installation.flow.lines import parse_lines
 from installation.flow.phases import PhaseClock, make_plan
-from installation.flow.plan import PreparedFlow, prepare
+from installation.flow.plan import prepare
 from installation.flow.playback import FlowControl, FlowRegion, render_frames
 
 SPEC = flow_clip.RiverSpec()
@@ -100,23 +100,23 @@ def test_no_repeat_within_two_seconds_and_seeds_differ(context, river, prepared,
     assert np.array_equal(again, other) and restarts == restarts_again  # seeded: reproducible
 
 
-def test_first_frame_is_the_phase_source_carried_half_a_period(context, river, prepared):
-    """At frame 0 only phase 1 shows, half a period old: its source frame carried PERIOD/2
-    frames along the field, which is what the clip itself shows PERIOD/2 frames later."""
+def test_a_phase_shows_its_source_carried_along_the_field(context, river):
+    """Phase 0 restarts first, at frame -45: at frame 0 it shows its source frame carried 45
+    frames along the field, which is what the clip itself shows 45 frames later (upstream
+    texture included: it came in from the clip's later frames)."""
     seed = next(s for s in range(100)
-                if PhaseClock(PERIOD, SPEC.frames, s).restart(0)[2] + PERIOD // 2
-                < SPEC.frames)
+                if PhaseClock(PERIOD, SPEC.frames, s).restart(0)[2] + 45 < SPEC.frames)
     inside = flow_clip.river_mask(SPEC)
-    exact = PreparedFlow(make_plan(river, inside, extend_field(flow_clip.true_flow(SPEC), inside),
-                                   PERIOD), [], {}, True)
-    frames, restarts = play(context, river, exact, count=1, seed=seed)
-    (start, phase, source), = [r for r in restarts if r[0] < 0]
-    assert phase == 1 and start == -PERIOD // 2
-    core = measure.eroded(flow_clip.river_mask(SPEC), 4)
-    core[:, :80] = False  # upstream of here the water came in through the mirrored padding
-    later = river[source + PERIOD // 2][core].astype(np.int16)
-    diff = np.abs(frames[0][core] - later).mean()
-    unrelated = np.abs(frames[0][core] - river[source][core].astype(np.int16)).mean()
+    exact = make_plan(river, inside, extend_field(flow_clip.true_flow(SPEC), inside), PERIOD)
+    with FlowRegion(context.ctx, river, exact, seed) as region:
+        start, phase, source = region.clock.restart(0)
+        assert (start, phase) == (-45, 0)
+        region.gl.draw((1.0, 0.0, 0.0, 0.0))
+        frame = region.read()
+    core = measure.eroded(inside, 4)
+    later = river[source + 45][core].astype(np.int16)
+    diff = np.abs(frame[core] - later).mean()
+    unrelated = np.abs(frame[core] - river[source][core].astype(np.int16)).mean()
     assert diff < 0.2 * unrelated, (diff, unrelated)
 
 

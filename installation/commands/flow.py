@@ -92,7 +92,8 @@ def run_flow(args: argparse.Namespace) -> int:
     try:
         with ExitStack() as stack:
             context = stack.enter_context(render.create_context(headless=True, size=size))
-            region = stack.enter_context(FlowRegion(context.ctx, frames, plan, args.seed))
+            region = stack.enter_context(FlowRegion(context.ctx, frames, plan, args.seed,
+                                                               clip.fps))
             output = stack.enter_context(render.VideoFileOutput(args.out, fps=clip.fps,
                                                                 size=size)) if args.out else None
             for t, picture in enumerate(render_frames(region, args.frames)):

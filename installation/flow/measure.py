@@ -110,3 +110,40 @@ def acceptance(clip: np.ndarray, output: np.ndarray, mask: np.ndarray,
         "banks": report["banks"]["largest_change"] <= LIMITS["bank_levels"],
     }
     return report
+
+
+def contrast_series(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each frame's Laplacian contrast (mean absolute Laplacian of grey) inside ``mask``
+    (eroded): what breathes when the phases' ages come round together."""
+    inside = eroded(mask)
+    return np.array([np.abs(cv2.Laplacian(g, cv2.CV_32F))[inside].mean() for g in _grey(frames)])
+
+
+def modulation_peak(series: np.ndarray, period: float) -> float:
+    """Power of ``series``' spectrum at ``period`` frames (the bins next to it included, the
+    largest taken) over the median power of the bins around it (2 to 8 away), the mean
+    removed: about 1 for noise or a slow drift, far above for a rhythm of that period."""
+    power = np.abs(np.fft.rfft(series - series.mean()))[1:] ** 2
+    distance = np.abs(np.arange(1, len(power) + 1) - len(series) / period)
+    around = power[(distance >= 2) & (distance <= 8)]
+    return float(power[distance <= 1].max() / max(float(np.median(around)), 1e-12))
+
+
+def mirror_correlation(frames: np.ndarray, mask: np.ndarray, columns: slice,
+                       reach: int = 8) -> float:
+    """How much the band ``columns`` looks like its own mirror image: the largest correlation,
+    over fold columns, of the high frequencies ``reach`` pixels either side of the fold read
+    outwards, inside ``mask`` (eroded); averaged over frames. A reflection at the fold gives 1."""
+    inside = eroded(mask)[:, columns]
+    found = []
+    for grey in _grey(frames):
+        band = (grey - cv2.GaussianBlur(grey, (0, 0), DETAIL_SIGMA))[:, columns]
+        best = 0.0
+        for fold in range(reach, band.shape[1] - reach):
+            left = band[:, fold - reach:fold][:, ::-1]
+            right = band[:, fold + 1:fold + 1 + reach]
+            both = inside[:, fold - reach:fold][:, ::-1] & inside[:, fold + 1:fold + 1 + reach]
+            if both.sum() > 16:
+                best = max(best, float(np.corrcoef(left[both], right[both])[0, 1]))
+        found.append(best)
+    return float(np.mean(found))

@@ -1,20 +1,29 @@
 """Flow-map synthesis, the part that is not GL: the plan of a flow region and its phase clock.
 
-Two phases half a period apart each carry a source picture along the field for one period;
-their triangle weights sum to 1 and a phase restarts (identity map, a new source) exactly when
-its weight is 0, so the output never pops and loops only if the same sources came back. Each
-restart draws a new source frame of the clip (seeded), never one of the last few, so the output
-does not repeat: with a period of at least 2 s, no picture comes back within 2 s. A source is
-a real frame of the clip, so its detail is the input's; the blend keeps that detail (see
-``render/shaders/flow_blend.frag.glsl``).
+:data:`PHASES` phases each carry a source picture along the field for about a period; a phase
+restarts (identity map, a new source) exactly when its weight is 0, so the output never pops.
+Two phases restarting half a period apart made the picture breathe: a phase's detail changes
+with its age (the map squeezes the texture, bilinear reads soften it by their sub-pixel
+fraction), and with two phases every restart put the blend back at the same ages. Four phases
+restart in turn at jittered intervals (a quarter period, +-:data:`JITTER`), so the blend always
+mixes phases of spread ages and no restart rhythm is left to see; the blend also corrects each
+phase's detail for its squeeze and fraction (``render/shaders/flow_blend.frag.glsl``).
+
+A source is a real frame of the clip, so its detail is the input's. Each restart draws one
+(seeded) that was not drawn within :attr:`PhaseClock.reuse` output frames (10 s, or the clip's
+length if shorter) and whose offset in time (source frame minus output frame: a phase shows
+about the clip's frame ``t + offset`` at output frame t) is at least :data:`OFFSET_GAP` frames
+from every other restart's: no two phases ever show the same moment of the clip, so no output
+frame repeats another.
 
 A source picture is padded on every side by ``margin`` pixels, and everything outside the
-flowing area is replaced by the flowing texture mirrored in through the nearest flowing pixel:
-a map that has travelled upstream beyond the area (the inflow at a picture edge, or a trace
-that crosses a bank) still reads water, moving the right way.
+flowing area is the water that will flow in from there, taken from later frames of the clip
+(:func:`inflow_maps`): a map that has travelled upstream beyond the area (the inflow at a
+picture edge) reads the texture that really came in, never a mirror image of what is inside.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
@@ -23,16 +32,20 @@ import cv2
 import numpy as np
 
 MAX_SPEED_GAIN = 2.0   # the controller may speed the flow up this much; the padding covers it
-REFLECTIONS = 16       # mirror steps to bring a padded pixel into a narrow flowing area
-AVOID_RECENT = 4       # restarts before a source frame may be drawn again
+TRACE_STRIDE = 4       # pixels between the inflow traces (a block moves with its trace)
+LATERAL_DEPTH = 8      # pixels: beside a bank the padding repeats the water this deep
+PHASES = 4             # blended at once (render.flow_advect.PHASES)
+JITTER = 0.5           # restart intervals: a quarter period times 1 +- this, uniformly
+OFFSET_GAP = 3         # frames between any two restarts' offsets in time (no same moment twice)
+REUSE_SECONDS = 10.0   # of output before a source frame may be drawn again
 # The shader reads a source bilinearly at the map's sub-pixel positions: at a fraction t of a
-# pixel that scales a frequency w by |1 - t + t e^(-iw)|, on average (t uniform) an energy of
-# 1 - (1 - cos w) / 3 per axis, a third at the Nyquist frequency: sharp detail would fade. Each
-# source is pre-sharpened per axis by [-a, 1 + 2a, -a] (gain 1 + 2a (1 - cos w)), which gives
-# back that average: a = 0.15 matches it within 6% up to half the Nyquist frequency and gives
-# 1.6 of the 1.7 asked at the Nyquist frequency.
-PRESHARPEN = 0.15
-_PRESHARPEN = np.array([-PRESHARPEN, 1 + 2 * PRESHARPEN, -PRESHARPEN], np.float32)
+# pixel that scales a frequency w by |1 - t + t e^(-iw)|, a loss that depends on the clip's
+# spectrum. Each source carries its luma's change by a per-axis sharpening [-a, 1 + 2a, -a]
+# (gain 1 + 2a (1 - cos w)), added by the blend in proportion to each read's t (1 - t); a is
+# calibrated per clip (:func:`calibrate_sharpen`): the one of SHARPEN_STEPS whose reads at
+# spread fractions keep the clip's own Laplacian contrast.
+SHARPEN_STEPS = np.linspace(0.0, 0.5, 21)
+CALIBRATION_SIDE = 256  # pixels: the crop of the flowing area the calibration reads
 
 
 @dataclass(frozen=True)
@@ -46,7 +59,8 @@ class FlowPlan:
     period: int              # frames, even
     speed: float             # the base factor on the field (``--speed``)
     margin: int              # padding of each source picture, pixels
-    fill: tuple[np.ndarray, np.ndarray] = dataclass_field(repr=False)  # cv2.remap maps
+    sharpen: float           # the per-axis sharpening a the blend adds by fraction
+    fill: tuple[np.ndarray, ...] = dataclass_field(repr=False)  # inflow_maps: (k, x, y)
 
 
 def still_background(frames: np.ndarray, samples: int = 25) -> np.ndarray:
@@ -56,31 +70,90 @@ def still_background(frames: np.ndarray, samples: int = 25) -> np.ndarray:
     return np.median(frames[picks], axis=0).astype(np.uint8)
 
 
-def fill_maps(mask: np.ndarray, margin: int) -> tuple[np.ndarray, np.ndarray]:
-    """``cv2.remap`` maps from the padded picture into the flowing area.
+def inflow_maps(mask: np.ndarray, field: np.ndarray, margin: int, steps: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each pixel of the padded picture reads water: (frames later, x, y), int arrays of
+    the padded picture's shape, picture coordinates.
 
-    A padded pixel p outside the area reads q = 2 b - p, b its nearest flowing pixel (a mirror
-    through the edge), repeated while q is still outside; what is left outside reads b.
+    A flowing pixel reads itself now. A pixel outside the flowing area reads the water that
+    will be there: its place carried downstream along ``field`` (the clip's own motion) until
+    it enters the area's interior, k frames later, read from the clip's frame k later (what
+    enters at the inflow edge is upstream texture, in the order it arrives). The trace runs on
+    every :data:`TRACE_STRIDE`-th pixel and a block of pixels moves with its traced one (the
+    field is smooth; the interior is eroded by a stride so the block lands inside). A pixel
+    whose trace does not enter within ``steps`` frames (beside a bank, downstream) reads the
+    water now, moved straight towards its nearest flowing pixel b by a multiple of
+    :data:`LATERAL_DEPTH` (a translation in bands, never a mirror image), or b itself where the
+    area is not that deep: maps reach there only where a bank curves across the flow.
     """
     h, w = mask.shape
+    interior = cv2.erode(mask.astype(np.uint8), np.ones((2 * TRACE_STRIDE + 1,) * 2, np.uint8))
+    interior = interior.astype(bool) if interior.any() else mask
+    ys, xs = np.mgrid[-margin:h + margin:TRACE_STRIDE, -margin:w + margin:TRACE_STRIDE]
+    px, py = xs.astype(np.float32).ravel(), ys.astype(np.float32).ravel()
+    ahead = np.zeros(px.shape, np.int32)
+    rows, cols = field.shape[:2]
+    active = ~_inside(interior, px, py)
+    for _ in range(steps):
+        if not active.any():
+            break
+        v = _bilinear(field, (px[active] + 0.5) * (cols / w) - 0.5,
+                      (py[active] + 0.5) * (rows / h) - 0.5)
+        px[active] += v[:, 0]
+        py[active] += v[:, 1]
+        ahead[active] += 1
+        active[active] = ~_inside(interior, px[active], py[active])
+    shape = (h + 2 * margin, w + 2 * margin)
+    grid = ys.shape
+    full = np.mgrid[0:shape[0], 0:shape[1]]
+    by, bx = full[0] // TRACE_STRIDE, full[1] // TRACE_STRIDE
+    dy, dx = full[0] - margin - ys[by, bx], full[1] - margin - xs[by, bx]
+    k = ahead.reshape(grid)[by, bx]
+    qx = np.rint(px.reshape(grid)[by, bx] + dx).astype(np.int32)
+    qy = np.rint(py.reshape(grid)[by, bx] + dy).astype(np.int32)
+    lost = active.reshape(grid)[by, bx] | ~_inside(mask, qx, qy)
     inside = np.pad(mask, margin, constant_values=False)
+    lost &= ~inside
+    k[inside] = 0
+    qx[inside], qy[inside] = full[1][inside] - margin, full[0][inside] - margin
     _, labels = cv2.distanceTransformWithLabels((~inside).astype(np.uint8), cv2.DIST_L2, 5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
-    rows, cols = np.nonzero(inside)  # label k is the k-th inside pixel in scan order
-    ys, xs = np.mgrid[0:inside.shape[0], 0:inside.shape[1]]
-    qx, qy = xs.astype(np.int64), ys.astype(np.int64)
-    for _ in range(REFLECTIONS):
-        out = ~inside[qy, qx]
-        if not out.any():
-            break
-        nearest = labels[qy[out], qx[out]] - 1
-        bx, by = cols[nearest], rows[nearest]
-        qx[out] = np.clip(2 * bx - qx[out], 0, inside.shape[1] - 1)
-        qy[out] = np.clip(2 * by - qy[out], 0, inside.shape[0] - 1)
-    out = ~inside[qy, qx]
-    nearest = labels[qy[out], qx[out]] - 1
-    qx[out], qy[out] = cols[nearest], rows[nearest]
-    return (qx - margin).astype(np.float32), (qy - margin).astype(np.float32)
+    rows_in, cols_in = np.nonzero(inside)  # label n is the n-th inside pixel in scan order
+    nearest = labels[lost] - 1
+    bx, by = cols_in[nearest] - margin, rows_in[nearest] - margin
+    ox, oy = full[1][lost] - margin, full[0][lost] - margin
+    distance = np.maximum(np.hypot(bx - ox, by - oy), 1e-6)
+    shift = np.ceil(distance / LATERAL_DEPTH) * LATERAL_DEPTH / distance
+    tx = np.rint(ox + (bx - ox) * shift).astype(np.int32)
+    ty = np.rint(oy + (by - oy) * shift).astype(np.int32)
+    deep = _inside(mask, tx, ty)
+    k[lost] = 0
+    qx[lost], qy[lost] = np.where(deep, tx, bx), np.where(deep, ty, by)
+    return k.astype(np.int32), qx, qy
+
+
+def _bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``grid`` (rows, cols, c) read linearly at cell coordinates (x, y), clamped to its edge
+    as the shader's field texture is."""
+    rows, cols = grid.shape[:2]
+    x, y = np.clip(x, 0, cols - 1), np.clip(y, 0, rows - 1)
+    x0, y0 = np.minimum(x.astype(np.int64), cols - 2), np.minimum(y.astype(np.int64), rows - 2)
+    x0, y0 = np.maximum(x0, 0), np.maximum(y0, 0)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x1, y1 = np.minimum(x0 + 1, cols - 1), np.minimum(y0 + 1, rows - 1)
+    top = grid[y0, x0] * (1 - fx) + grid[y0, x1] * fx
+    bottom = grid[y1, x0] * (1 - fx) + grid[y1, x1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def _inside(mask: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Whether the pixels nearest (x, y) are in the picture and in ``mask``."""
+    h, w = mask.shape
+    cx, cy = np.rint(x).astype(np.int64), np.rint(y).astype(np.int64)
+    ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+    out = np.zeros(cx.shape, bool)
+    out[ok] = mask[cy[ok], cx[ok]]
+    return out
 
 
 def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: int,
@@ -92,61 +165,153 @@ def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: i
     top = float(np.hypot(field[..., 0], field[..., 1]).max())
     margin = int(math.ceil(top * speed * MAX_SPEED_GAIN * period)) + 2
     margin = min(margin, max(w, h))  # farther reads clamp to the padding's edge
-    return FlowPlan(size=(w, h), field=field.astype(np.float32), mask=mask.astype(bool),
+    field = field.astype(np.float32)
+    steps = int(math.ceil(MAX_SPEED_GAIN * speed * period)) + 2
+    return FlowPlan(size=(w, h), field=field, mask=mask.astype(bool),
                     background=still_background(frames), period=period, speed=float(speed),
-                    margin=margin,
-                    fill=fill_maps(mask.astype(bool), margin))
+                    margin=margin, sharpen=calibrate_sharpen(frames, mask.astype(bool)),
+                    fill=inflow_maps(mask.astype(bool), field, margin, steps))
 
 
-def source_picture(plan: FlowPlan, frame: np.ndarray) -> np.ndarray:
-    """A clip frame as a phase's source: padded, with the flowing texture mirrored outward,
-    and pre-sharpened by :data:`PRESHARPEN` (see there)."""
-    padded = cv2.remap(frame, *plan.fill, cv2.INTER_NEAREST)
-    return cv2.sepFilter2D(padded, -1, _PRESHARPEN, _PRESHARPEN, borderType=cv2.BORDER_REFLECT)
+def contrast(grey: np.ndarray, mask: np.ndarray) -> float:
+    """The Laplacian contrast: mean absolute Laplacian of a grey picture inside ``mask``."""
+    return float(np.abs(cv2.Laplacian(grey.astype(np.float32), cv2.CV_32F))[mask].mean())
 
 
-def phase_age(t: int, phase: int, period: int) -> int:
-    """Frames since ``phase`` last restarted at output frame ``t`` (phase 1 runs half a
-    period ahead)."""
-    return (t + phase * (period // 2)) % period
+def sharpening_delta(grey: np.ndarray, sharpen: float) -> np.ndarray:
+    """What the per-axis sharpening by ``sharpen`` adds to a grey picture (float32)."""
+    taps = np.array([-sharpen, 1 + 2 * sharpen, -sharpen], np.float32)
+    grey = grey.astype(np.float32)
+    return cv2.sepFilter2D(grey, -1, taps, taps, borderType=cv2.BORDER_REFLECT) - grey
 
 
-def triangle(age: int, period: int) -> float:
-    """0 at a restart, 1 half a period later."""
-    return 1.0 - abs(2.0 * age / period - 1.0)
+def calibrate_sharpen(frames: np.ndarray, mask: np.ndarray) -> float:
+    """The sharpening that gives bilinear reads back the clip's detail, measured on the clip:
+    a crop of the flowing area in two frames, read as the blend reads (the delta scaled by
+    3 (tx (1 - tx) + ty (1 - ty))) at fractions 0, 1/4, 1/2, 3/4 on each axis."""
+    ys, xs = np.nonzero(mask)
+    cy, cx = int(np.median(ys)), int(np.median(xs))
+    half = CALIBRATION_SIDE // 2
+    y0, x0 = max(0, cy - half), max(0, cx - half)
+    crop = (slice(y0, y0 + CALIBRATION_SIDE), slice(x0, x0 + CALIBRATION_SIDE))
+    inside = measure_area(mask[crop])
+    picks = np.unique([0, len(frames) // 2])
+    greys = [cv2.cvtColor(frames[i][crop], cv2.COLOR_BGR2GRAY).astype(np.float32) for i in picks]
+    want = np.mean([contrast(g, inside) for g in greys])
+    h, w = greys[0].shape
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    fractions = (0.0, 0.25, 0.5, 0.75)
+    best, best_error = 0.0, math.inf
+    for sharpen in SHARPEN_STEPS:
+        got = []
+        for g in greys:
+            delta = sharpening_delta(g, float(sharpen))
+            for tx in fractions:
+                for ty in fractions:
+                    weight = 3 * (tx * (1 - tx) + ty * (1 - ty))
+                    read = cv2.remap(g + weight * delta, xx + tx, yy + ty, cv2.INTER_LINEAR,
+                                     borderMode=cv2.BORDER_REFLECT)
+                    got.append(contrast(read, inside))
+        error = abs(float(np.mean(got)) - want)
+        if error < best_error:
+            best, best_error = float(sharpen), error
+    return best
+
+
+def measure_area(mask: np.ndarray) -> np.ndarray:
+    """``mask`` eroded by 3 pixels (the area's edge mixes in the banks), or all of it."""
+    core = cv2.erode(mask.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    return core if core.any() else mask
+
+
+def source_picture(plan: FlowPlan, frames: np.ndarray, index: int) -> np.ndarray:
+    """Clip frame ``index`` as a phase's source, BGRA: padded with the water that flows in
+    (:func:`inflow_maps`; from frames later in the clip, wrapping round at its end); the alpha
+    is 128 plus the luma's change by the plan's sharpening (see :data:`SHARPEN_STEPS`), which
+    the blend adds as much as each read's sub-pixel fraction needs."""
+    ahead, qx, qy = plan.fill
+    padded = frames[(index + ahead) % len(frames), qy, qx]
+    delta = sharpening_delta(cv2.cvtColor(padded, cv2.COLOR_BGR2GRAY), plan.sharpen)
+    delta = np.clip(np.rint(delta + 128.0), 0, 255).astype(np.uint8)
+    return np.dstack([padded, delta])
+
+
+def window(age: int, life: int) -> float:
+    """A phase's weight before normalising: 0 at its restarts, 1 half its life later, smooth."""
+    return math.sin(math.pi * age / life) ** 2
 
 
 class PhaseClock:
-    """Which source each phase shows when: seeded, never a source of the last few restarts.
+    """When each phase restarts and with which source: seeded, reproducible.
 
-    Restarts come every half period, alternating phases: restart k is at frame
-    ``start + k * period / 2``. Output starts at frame 0; phase 1 (half a period old then)
-    restarted at frame :attr:`start` = -period/2, so a player warms it up by advecting that many
-    frames first. Sources are drawn in restart order, when a restart is first asked for, so a
-    player may ask ahead (to prepare the picture in time) without changing what is drawn.
+    Restart j is at frame ``T_j``, phase ``j % PHASES``; ``T_0`` = :attr:`start` (before output
+    frame 0, so a player warms up by advecting from there) and each interval is a quarter
+    period times 1 +- :data:`JITTER`. A phase lives from one of its restarts to its next, four
+    restarts later. Restarts and sources are drawn in order when first asked for, so a player
+    may ask ahead (to prepare a picture in time) without changing what is drawn. ``reuse`` is
+    the number of output frames before a source may be drawn again (10 s at ``fps``, or the
+    clip's length if that is shorter).
     """
 
-    def __init__(self, period: int, sources: int, seed: int = 0):
+    def __init__(self, period: int, sources: int, seed: int = 0, fps: float = 30.0):
         self.period = period
         self.sources = sources
+        self.reuse = min(int(round(REUSE_SECONDS * fps)), sources)
         self._rng = np.random.default_rng(seed)
+        self._times = [self.start]
         self.restarts: list[tuple[int, int, int]] = []  # (frame, phase, source), drawn so far
 
     @property
     def start(self) -> int:
-        return -(self.period // 2)
+        return -int(round(0.75 * self.period))
 
-    def restart(self, k: int) -> tuple[int, int, int]:
-        """Restart ``k``: (frame, phase, source frame)."""
-        while len(self.restarts) <= k:
-            j = len(self.restarts)
-            recent = {s for _, _, s in self.restarts[-min(AVOID_RECENT, self.sources - 1):]} \
-                if self.sources > 1 else set()
-            choices = [i for i in range(self.sources) if i not in recent]
-            source = int(choices[int(self._rng.integers(len(choices)))])
-            self.restarts.append((self.start + j * (self.period // 2), (j + 1) % 2, source))
-        return self.restarts[k]
+    def _time(self, j: int) -> int:
+        while len(self._times) <= j:
+            quarter = self.period / PHASES
+            step = quarter * (1.0 + JITTER * (2.0 * float(self._rng.random()) - 1.0))
+            self._times.append(self._times[-1] + max(2, int(round(step))))
+        return self._times[j]
 
-    def weights(self, t: int) -> tuple[float, float]:
-        """Each phase's weight at output frame ``t``; they sum to 1."""
-        return tuple(triangle(phase_age(t, k, self.period), self.period) for k in (0, 1))
+    def restart(self, j: int) -> tuple[int, int, int]:
+        """Restart ``j``: (frame, phase, source frame)."""
+        while len(self.restarts) <= j:
+            k = len(self.restarts)
+            t = self._time(k)
+            self.restarts.append((t, k % PHASES, self._draw(t)))
+        return self.restarts[j]
+
+    def _draw(self, t: int) -> int:
+        """A source for a restart at frame ``t``: none drawn within :attr:`reuse` frames, and
+        an offset in time :data:`OFFSET_GAP` from every restart whose offsets could meet it
+        (within the clip's length); the first rule gives way only if it leaves nothing (a
+        clip shorter than the restarts it must cover), the second before it."""
+        recent = [(tr, s) for tr, _, s in self.restarts if t - tr < self.sources]
+        candidates = np.arange(self.sources)
+        fresh = ~np.isin(candidates, [s for tr, s in recent if t - tr < self.reuse])
+        offsets = np.array([s - tr for tr, s in recent], np.int64)
+        apart = np.ones(self.sources, bool)
+        if len(offsets):
+            gap = np.abs((candidates - t)[:, None] - offsets[None, :]).min(axis=1)
+            apart = gap >= OFFSET_GAP
+        for allowed in (fresh & apart, fresh):
+            if allowed.any():
+                choices = candidates[allowed]
+                return int(choices[int(self._rng.integers(len(choices)))])
+        last = {s: tr for tr, s in recent}  # nothing fresh: the least recently drawn
+        return min(range(self.sources), key=lambda s: last.get(s, self.start - self.sources))
+
+    def weights(self, t: int) -> tuple[float, ...]:
+        """Each phase's weight at output frame ``t`` (at or after frame 0); they sum to 1."""
+        raw = []
+        for phase in range(PHASES):
+            j = self._current(phase, t)
+            raw.append(window(t - self._time(j), self._time(j + PHASES) - self._time(j)))
+        total = sum(raw)
+        return tuple(w / total for w in raw)
+
+    def _current(self, phase: int, t: int) -> int:
+        """The index of ``phase``'s last restart at or before frame ``t``."""
+        while self._times[-1] <= t:
+            self._time(len(self._times))
+        j = bisect.bisect_right(self._times, t) - 1
+        return j - (j - phase) % PHASES

@@ -18,7 +18,13 @@ import moderngl
 import numpy as np
 
 from installation.flow.field import flow_summary, shrink_mask
-from installation.flow.phases import MAX_SPEED_GAIN, FlowPlan, PhaseClock, source_picture
+from installation.flow.phases import (
+    MAX_SPEED_GAIN,
+    PHASES,
+    FlowPlan,
+    PhaseClock,
+    source_picture,
+)
 from installation.flow.plan import prepare
 from render.flow_advect import FlowAdvect
 
@@ -56,15 +62,15 @@ class FlowRegion:
     The plan's base speed (``--speed``) is multiplied by each tick's :class:`FlowControl`, up
     to the headroom the plan's padding was made for. Call :meth:`tick` once per output frame.
     The next restart's source picture (padding and pre-sharpening: about 150 ms of CPU at
-    1080p) is made on a worker thread half a period ahead, so a restart costs the render loop
-    only its upload.
+    1080p) is made on a worker thread a restart ahead, so a restart costs the render loop only
+    its upload. ``fps`` is the clip's: a source is not drawn again within 10 s of output.
     """
 
     def __init__(self, ctx: moderngl.Context, frames: np.ndarray, plan: FlowPlan,
-                 seed: int = 0):
+                 seed: int = 0, fps: float = 30.0):
         self.plan = plan
         self._frames = frames
-        self.clock = PhaseClock(plan.period, len(frames), seed)
+        self.clock = PhaseClock(plan.period, len(frames), seed, fps)
         inside = shrink_mask(plan.mask, plan.field.shape[:2])
         self.direction_deg = flow_summary(plan.field[inside])["direction_deg"]  # the stick's 0
         self.gl = FlowAdvect(ctx, plan.size, plan.field, plan.mask.astype(np.float32),
@@ -75,7 +81,7 @@ class FlowRegion:
             self._next = 0  # the restart to come
             self._pending = self._prepare(0)
             self._apply_restart()
-            while self._t < 0:  # phase 1 is half a period old at frame 0
+            while self._t < 0:  # the phases are of spread ages at frame 0
                 self._advance(FlowControl())
         except BaseException:
             self.release()
@@ -90,7 +96,8 @@ class FlowRegion:
         of the region shows the clip's still picture. Raises :class:`UserError` where nothing
         streams in the region."""
         period = max(int(round(2.0 * fps)), int(round(period_seconds * fps)))
-        return cls(ctx, frames, prepare(frames, period, speed, within=region_mask).plan, seed)
+        return cls(ctx, frames, prepare(frames, period, speed, within=region_mask).plan, seed,
+                   fps)
 
     @property
     def frame_index(self) -> int:
@@ -99,7 +106,7 @@ class FlowRegion:
 
     def _prepare(self, k: int) -> Future:
         source = self.clock.restart(k)[2]
-        return self._worker.submit(source_picture, self.plan, self._frames[source])
+        return self._worker.submit(source_picture, self.plan, self._frames, source)
 
     def _apply_restart(self) -> None:
         """Load the pending restart's source and start preparing the one after it."""
@@ -113,7 +120,7 @@ class FlowRegion:
         restarting = t == self._t + 1
         gain = min(max(control.speed, 0.0), MAX_SPEED_GAIN)
         self.gl.advect(self.plan.speed * gain, control.rotation_deg,
-                       restart=(restarting and phase == 0, restarting and phase == 1))
+                       restart=tuple(restarting and phase == k for k in range(PHASES)))
         if restarting:
             self._apply_restart()
         self._t += 1

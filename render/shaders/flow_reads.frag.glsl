@@ -3,30 +3,37 @@
 // and flow_blend.frag.glsl (PASS 1) where identity maps read, drawn through the same
 // pipeline, with nothing computed beyond adding what was read: what the flow costs above its
 // memory traffic.
-uniform sampler2D u_maps;
+uniform sampler2D u_maps0;
+uniform sampler2D u_maps1;
 uniform sampler2D u_field;
-uniform sampler2D u_source0;
-uniform sampler2D u_source1;
+uniform sampler2D u_source[4];
+uniform sampler2D u_mean[4];
 uniform sampler2D u_mask;
 uniform sampler2D u_background;
-uniform sampler2D u_mean0;
-uniform sampler2D u_mean1;
 uniform vec2 u_size;
 uniform float u_margin;
 
-out vec4 f_color;
+layout(location = 0) out vec4 f_color;
+#if PASS == 0
+layout(location = 1) out vec4 f_color1;
+#endif
 
 void main() {
     vec2 uv = gl_FragCoord.xy / u_size;
     ivec2 px = ivec2(gl_FragCoord.xy);
 #if PASS == 0
-    f_color = texture(u_maps, uv) + texture(u_field, uv).xyxy;
+    f_color = texture(u_maps0, uv) + texture(u_field, uv).xyxy;
+    f_color1 = texture(u_maps1, uv);
 #else
-    vec4 map = texelFetch(u_maps, px, 0);
+    ivec2 right = min(px + ivec2(1, 0), ivec2(u_size) - 1);
+    ivec2 up = min(px + ivec2(0, 1), ivec2(u_size) - 1);
+    vec4 maps = texelFetch(u_maps0, px, 0) + texelFetch(u_maps1, px, 0)
+              + texelFetch(u_maps0, right, 0) + texelFetch(u_maps1, right, 0)
+              + texelFetch(u_maps0, up, 0) + texelFetch(u_maps1, up, 0);
     vec2 at = (gl_FragCoord.xy + u_margin) / (u_size + 2.0 * u_margin);  // identity maps' reads
-    vec3 sum = map.rgb + texture(u_source0, at).rgb + texture(u_source1, at).rgb
-             + texture(u_mean0, at).rgb + texture(u_mean1, at).rgb
-             + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0).rgb;
-    f_color = vec4(sum, 1.0);
+    vec4 sum = maps + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0);
+    for (int k = 0; k < 4; ++k)
+        sum += texture(u_source[k], at) + texture(u_mean[k], at);
+    f_color = vec4(sum.rgb, 1.0);
 #endif
 }
