@@ -1,7 +1,7 @@
 """Texture quality: what a viewer sees, the texture against the paper at the same rate.
 
     python benchmarks/quality.py [--frames 20000] [--rates 0.25,0.5,1,2] [--clips a,b]
-                                 [--curve CLIP@RATE]
+                                 [--curve CLIP@RATE] [--min-dwell SECONDS]
 
 Clips: the real ones (fixtures/real), the synthetic fixtures (fixtures/generate.py) and the
 held-out scenes (fixtures/scenes.py: a street with walkers, four unrelated lamps, a flame),
@@ -23,7 +23,8 @@ The floor each figure is held against is the paper's own figure in the same run:
 paper is not, visibility <= 0.85x on average; "!" marks a row that misses one.
 
 --curve CLIP@RATE: the visibility-variety trade of one clip at one rate, the texture's
---variety setting swept against the paper's one point.
+--variety setting swept against the paper's one point. --min-dwell: the texture's dwell after
+each landing (default 0.3 s, the installation's): what the dwell costs in visibility.
 """
 from __future__ import annotations
 
@@ -121,12 +122,14 @@ def table(args) -> int:
         thumbs = thumbnails(clip.frames)
         feats = frame_features(clip.frames)
         for rate in rates:
-            a = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps))
+            a = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps,
+                                                      min_dwell=args.min_dwell))
             tex, tv = played(a.graph, a, args.frames, vis)
             pg = paper_graph(a, tex.jump_rate)
             paper, pv = played(pg, a, args.frames, vis)
             faded = analyze_features(feats, TextureParams(jump_rate=rate, fps=clip.fps,
-                                                          crossfade=GHOST_FADE))
+                                                          crossfade=GHOST_FADE,
+                                                          min_dwell=args.min_dwell))
             ghost = (ghosts(faded.graph, faded, thumbs, jump_fades(a.distance, GHOST_FADE)),
                      ghosts(pg, a, thumbs, None))
             print(row(name, rate, a, tex, tv, paper, pv, clip.fps, ghost), flush=True)
@@ -150,7 +153,7 @@ def curve(args) -> int:
     paper = None
     for share in (0.3, 0.5, 0.7, 0.9, 1.1):
         a = analyze_features(feats, TextureParams(jump_rate=float(rate), fps=clip.fps,
-                                                  variety=share))
+                                                  variety=share, min_dwell=args.min_dwell))
         tex, tv = played(a.graph, a, args.frames, vis)
         print(f"{share:7.2f} | {tex.jump_rate * clip.fps:5.2f} {tex.coverage:5.2f} "
               f"{tex.evenness:5.2f} {tv:5.2f}", flush=True)
@@ -168,6 +171,8 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=20000, help="output frames played per row")
     ap.add_argument("--rates", default="0.25,0.5,1,2", help="asked jump rates, jumps per second")
     ap.add_argument("--clips", default="", help="comma-separated clip names (default: all)")
+    ap.add_argument("--min-dwell", type=float, default=0.3, metavar="SECONDS",
+                    help="the texture's dwell after each landing")
     ap.add_argument("--curve", default="", metavar="CLIP@RATE",
                     help="the visibility-variety trade of one clip at one rate")
     args = ap.parse_args()
