@@ -124,6 +124,50 @@ def write_folder(folder: str | os.PathLike, files: Iterable[tuple[str, bytes]],
     return len(written)
 
 
+class JsonLines:
+    """A JSON Lines file written one object a line (a controller's or a MIDI port's
+    recording) through :func:`~capture.durable.atomic_file`: it appears whole when closed, and
+    a failed write (a full disk) removes it and is one :class:`CannotWrite` line. Leaving the
+    ``with`` block on an exception other than Ctrl-C discards it; Ctrl-C keeps what was
+    written (the recording a person stopped)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = os.fspath(path)
+        self._writer = atomic_file(self.path, "w")
+        try:
+            self._file = self._writer.__enter__()
+        except OSError as exc:
+            raise cannot_write(self.path, exc) from None
+
+    def write(self, obj: dict) -> None:
+        try:
+            self._file.write(json.dumps(obj) + "\n")
+        except OSError as exc:
+            self._finish(exc)
+            raise cannot_write(self.path, exc) from None
+
+    def close(self) -> None:
+        """Finish the file (fsync, rename into place); safe to call twice."""
+        try:
+            self._finish(None)
+        except OSError as exc:
+            raise cannot_write(self.path, exc) from None
+
+    def _finish(self, exc: BaseException | None) -> None:
+        file, self._file = self._file, None
+        if file is not None:
+            self._writer.__exit__(*((type(exc), exc, exc.__traceback__) if exc else (None,) * 3))
+
+    def __enter__(self) -> JsonLines:
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None or issubclass(kind, KeyboardInterrupt):
+            self.close()
+        else:
+            self._finish(value)
+
+
 def read_text(path: str | os.PathLike, what: str) -> str:
     """The UTF-8 text of ``path``, or one :class:`UserError` saying why not and asking for
     ``what`` ("a BVH file")."""

@@ -152,7 +152,7 @@ RUNS = {  # each command as it runs with the output asked for; its output's file
 }
 NOT_RUN = {  # need a device, so not run in a subprocess
     ("controllers", "--record"),  # a HID controller: in-process below
-    ("midi", "--record"),  # a MIDI port (test_controllers_midi.py fakes mido in-process)
+    ("midi", "--record"),  # a MIDI port: in-process below
 }
 
 
@@ -192,25 +192,47 @@ def test_onto_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, inputs, comma
     assert (tmp_path / "left").read_text().split() == [".fill"]  # nothing torn left behind
 
 
-def test_a_controller_recording_onto_a_full_disk_is_one_line(monkeypatch, tmp_path, capsys):
-    """The recording's writes land on /dev/full (the atomic writer's file stands in for its
-    temporary): one line, and neither the recording nor its temporary is left."""
+@pytest.fixture
+def full_disk(monkeypatch):
+    """The atomic writer's temporary files written to /dev/full instead (a disk with no byte
+    left): the kernel's own ENOSPC, on the writes of a recording run in-process."""
     import builtins
 
     import capture.durable
-    from installation.controllers import ManualClock
-    from test_controllers_cli import _fake_source
 
-    def full_disk(fd, mode):
+    def on_dev_full(fd, mode):
         os.close(fd)
         return builtins.open("/dev/full", mode)
+    monkeypatch.setattr(capture.durable, "open", on_dev_full, raising=False)
+
+
+def test_a_controller_recording_onto_a_full_disk_is_one_line(monkeypatch, tmp_path, capsys,
+                                                             full_disk):
+    from installation.controllers import ManualClock
+    from test_controllers_cli import _fake_source
     clock = ManualClock()
     monkeypatch.setattr(controllers_command, "_source", lambda backend: _fake_source(clock=clock))
     monkeypatch.setattr(controllers_command, "clock", clock)
-    monkeypatch.setattr(capture.durable, "open", full_disk, raising=False)
     out = tmp_path / "rec.jsonl"
     assert cli.main(["controllers", "--record", str(out), "--seconds", "0.7"]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("installation")]
     assert err == [f"installation controllers: error: {out}: cannot write it (the disk is "
                    "full); nothing was left there; give a path in a writable folder with space"]
+    assert os.listdir(tmp_path) == []  # neither the recording nor its temporary
+
+
+def test_a_midi_recording_onto_a_full_disk_is_one_line(monkeypatch, tmp_path, capsys,
+                                                       full_disk):
+    from installation.commands import midi as midi_command
+    from test_controllers_midi import PlayingPort, performance
+    now = [0.0]
+    port = PlayingPort(now, performance().messages)
+    port.names = ["nanoKONTROL2 1"]
+    monkeypatch.setitem(sys.modules, "mido", port)
+    monkeypatch.setattr(midi_command, "clock", lambda: now[0])
+    out = tmp_path / "perf.jsonl"
+    assert cli.main(["midi", "--record", str(out), "--seconds", "30"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("installation")]
+    assert err == [f"installation midi: error: {out}: cannot write it (the disk is full); "
+                   "nothing was left there; give a path in a writable folder with space"]
     assert os.listdir(tmp_path) == []

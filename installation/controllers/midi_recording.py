@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Callable
 
 from installation.errors import UserError
+from installation.files import JsonLines
 
 PREFIX = "midi:replay:"
 
@@ -76,25 +77,25 @@ class MidiRecording:
 
 
 class MidiRecordingWriter:
-    """Writes a recording line by line (flushed), for ``installation midi --record``."""
+    """Writes a recording line by line, for ``installation midi --record``: whole when closed,
+    nothing left by a failed write (a full disk), Ctrl-C keeps what was played
+    (:class:`installation.files.JsonLines`)."""
 
     def __init__(self, path: str | Path, port: str):
-        self._file = open(Path(path).expanduser(), "w", encoding="utf-8")
-        self._file.write(json.dumps({"midi": 1, "port": port}) + "\n")
-        self._file.flush()
+        self._lines = JsonLines(Path(path).expanduser())
+        self._lines.write({"midi": 1, "port": port})
 
     def write(self, t: float, data: bytes) -> None:
-        self._file.write(json.dumps({"t": round(t, 6), "data": bytes(data).hex()}) + "\n")
-        self._file.flush()
+        self._lines.write({"t": round(t, 6), "data": bytes(data).hex()})
 
     def close(self) -> None:
-        self._file.close()
+        self._lines.close()
 
     def __enter__(self) -> "MidiRecordingWriter":
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        self._lines.__exit__(*exc)
 
 
 class MidiReplay:

@@ -27,9 +27,8 @@ from typing import Callable, Iterable, Sequence
 from installation.controllers.descriptor import DescriptorError
 from installation.controllers.hidapi import DeviceInfo
 from installation.controllers.parser import parse_descriptor
-from capture.durable import atomic_file
 from installation.errors import UserError
-from installation.files import cannot_write
+from installation.files import JsonLines
 
 Clock = Callable[[], float]
 
@@ -105,60 +104,30 @@ class Recording:
 
 
 class RecordingWriter:
-    """Writes a recording line by line, for ``installation controllers --record``, through the
-    atomic writer (:func:`capture.durable.atomic_file`): the file appears whole when the
-    recording is closed, and a failed write (a full disk) leaves nothing and is one
-    :class:`~installation.errors.CannotWrite` line. Leaving the ``with`` block on an exception
-    other than Ctrl-C discards the recording; Ctrl-C ends it and keeps what was recorded."""
+    """Writes a recording line by line, for ``installation controllers --record``: whole when
+    closed, nothing left by a failed write, Ctrl-C keeps it (:class:`installation.files.
+    JsonLines`)."""
 
     def __init__(self, path: str | Path, descriptor: bytes, *, vendor_id: int = 0,
                  product_id: int = 0, product: str = "") -> None:
         self.path = Path(path)
-        self._file = None
-        self._writer = atomic_file(self.path, "w")
-        try:
-            self._file = self._writer.__enter__()
-        except OSError as exc:
-            raise cannot_write(self.path, exc) from None
+        self._lines = JsonLines(self.path)
         self.count = 0
-        self._line({"descriptor": bytes(descriptor).hex(), "vendor_id": vendor_id,
-                    "product_id": product_id, "product": product})
-
-    def _line(self, obj: dict) -> None:
-        try:
-            self._file.write(json.dumps(obj, separators=(", ", ": ")) + "\n")
-        except OSError as exc:
-            self._finish(exc)
-            raise cannot_write(self.path, exc) from None
+        self._lines.write({"descriptor": bytes(descriptor).hex(), "vendor_id": vendor_id,
+                           "product_id": product_id, "product": product})
 
     def write(self, t: float, report: bytes | Sequence[int]) -> None:
-        self._line({"t": round(float(t), 6), "report": bytes(report).hex()})
+        self._lines.write({"t": round(float(t), 6), "report": bytes(report).hex()})
         self.count += 1
 
     def close(self) -> None:
-        """Finish the file (fsync, rename into place); safe to call twice."""
-        try:
-            self._finish(None)
-        except OSError as exc:
-            raise cannot_write(self.path, exc) from None
-
-    def _finish(self, exc: BaseException | None) -> None:
-        file, self._file = self._file, None
-        if file is None:
-            return
-        if exc is None:
-            self._writer.__exit__(None, None, None)
-        else:
-            self._writer.__exit__(type(exc), exc, exc.__traceback__)
+        self._lines.close()
 
     def __enter__(self) -> "RecordingWriter":
         return self
 
-    def __exit__(self, kind, value, traceback) -> None:
-        if kind is None or issubclass(kind, KeyboardInterrupt):
-            self.close()
-        else:
-            self._finish(value)
+    def __exit__(self, *exc) -> None:
+        self._lines.__exit__(*exc)
 
 
 class RealTimeClock:
