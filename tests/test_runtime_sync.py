@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 
 from capture import ClipLibrary, Recorder, load_clip
@@ -200,3 +201,17 @@ def test_an_impossible_viewport_is_one_line(tmp_path):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "sync.viewport" in lines[0] and "reaches past the canvas" in lines[0]
     assert parse_config("", "g").sync.region((160, 120)) == (0, 0, 160, 120)
+
+
+def test_the_store_takes_only_clip_names(tmp_path):
+    from installation.runtime.sync_follower import StoreFrames
+
+    (tmp_path / "store" / "a").mkdir(parents=True)
+    (tmp_path / "store" / "a" / "video.avi").write_bytes(b"")
+    (tmp_path / "outside").mkdir()
+    (tmp_path / "outside" / "video.avi").write_bytes(b"")
+    store = StoreFrames(str(tmp_path / "store"), (8, 6))
+    assert store.has("a") and not store.has("b")
+    assert not store.has("../outside") and not store.has(".recording-a") and not store.has(7)
+    with pytest.raises(KeyError):
+        store.get("../outside", 0)

@@ -15,6 +15,8 @@ from contextlib import ExitStack
 import numpy as np
 
 import render
+from capture import ClipError
+from capture.library import check_name
 from installation.runtime.display import make_output
 from installation.runtime.frames import FileFrames
 from installation.runtime.sync import FollowerInbox, FrameLog, layer_of
@@ -24,7 +26,8 @@ MAX_WAIT = 0.5  # a frame due later than this is shown at once: the two clocks d
 
 
 class StoreFrames:
-    """Frames of the shared store's clips by clip id, opened on first use at ``size``."""
+    """Frames of the shared store's clips by clip id, opened on first use at ``size``. Only a
+    name the library could list is looked up: a datagram cannot send it outside the store."""
 
     def __init__(self, root: str, size: tuple[int, int]):
         self.root, self.size = root, size
@@ -33,13 +36,17 @@ class StoreFrames:
     def get(self, clip_id: str, index: int) -> np.ndarray:
         frames = self.open.get(clip_id)
         if frames is None:
-            path = os.path.join(self.root, clip_id, "video.avi")
-            if not os.path.isfile(path):
+            if not self.has(clip_id):
                 raise KeyError(clip_id)
+            path = os.path.join(self.root, clip_id, "video.avi")
             frames = self.open[clip_id] = FileFrames(path, self.size)
         return frames.get(index)
 
     def has(self, clip_id: str) -> bool:
+        try:
+            check_name(clip_id)
+        except (ClipError, TypeError, AttributeError):
+            return False
         return clip_id in self.open or os.path.isfile(
             os.path.join(self.root, clip_id, "video.avi"))
 
