@@ -1,8 +1,9 @@
 """``installation midi``: list MIDI input ports, or record a performance to a JSON Lines file.
 
 The recording is what ``[midi] port = "replay:FILE"`` and ``synth --controller
-midi:replay:FILE`` play back (installation/controllers/midi_recording.py); each message is
-flushed as it comes, so Ctrl-C keeps what was played. MIDI clock is recorded too (a replay
+midi:replay:FILE`` play back (installation/controllers/midi_recording.py); the file appears
+whole when the recording ends, Ctrl-C ends it keeping what was played, and a full disk leaves
+nothing (the atomic writer). MIDI clock is recorded too (a replay
 marks its beats). A machine with no MIDI system, or no port, is one line and exit 2.
 """
 from __future__ import annotations
