@@ -21,8 +21,9 @@ from installation.commands.motion import path_rms  # noqa: E402
 from installation.motion.blend import Takes  # noqa: E402
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh  # noqa: E402
 from installation.motion.graph import build_graph  # noqa: E402
-from installation.motion.synthesis import Path as GroundPath  # noqa: E402
-from installation.motion.synthesis import Walker, fit_path
+from installation.motion.path import Path as GroundPath  # noqa: E402
+from installation.motion.path import fit_path  # noqa: E402
+from installation.motion.synthesis import Walker  # noqa: E402
 from installation.motion.window_distance import distance_matrix, distance_matrix_direct  # noqa: E402
 
 

@@ -15,7 +15,8 @@ from helpers import ROOT, run_cli
 from installation.motion.blend import Takes
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh
 from installation.motion.graph import build_graph
-from installation.motion.synthesis import Path, Walker, fit_path, output_motion, random_walk
+from installation.motion.path import Path, fit_path
+from installation.motion.synthesis import Walker, output_motion, random_walk
 from installation.motion.window_distance import (
     align,
     apply_ground,

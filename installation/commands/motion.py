@@ -21,15 +21,8 @@ from installation.files import read_json
 from installation.motion.blend import Takes
 from installation.motion.bvh import forward_kinematics, read_bvh, write_bvh
 from installation.motion.graph import build_graph
-from installation.motion.synthesis import (
-    Path,
-    StickDriver,
-    Walker,
-    fit_path,
-    output_motion,
-    random_walk,
-    steer_walk,
-)
+from installation.motion.path import Path, StickDriver, fit_path, steer_walk
+from installation.motion.synthesis import Walker, output_motion, random_walk
 
 MAX_FRAMES = 1_000_000
 HORIZON_SECONDS = 2.0  # path search: walks this far ahead ...

@@ -2,7 +2,7 @@
 
 The walk is searched ahead of the picture in a thread: a steered commit is a branch-and-bound
 search that can take longer than a frame, and the window must not stall on it. The thread
-keeps at most one commit of poses ready (:class:`~installation.motion.synthesis.StickDriver`
+keeps at most one commit of poses ready (:class:`~installation.motion.path.StickDriver`
 plays at least ``commit`` frames per step), so the stick acts on what is shown about half a
 second later, and reads the controller just before each search, as the offline ``steer_walk``
 does at the same output frames. The window shows the ready poses at the take's frame rate;
@@ -19,7 +19,8 @@ import numpy as np
 
 from installation.errors import UserError
 from installation.motion.bvh import forward_kinematics
-from installation.motion.synthesis import StickDriver, Walker
+from installation.motion.path import StickDriver
+from installation.motion.synthesis import Walker
 
 _END = None
 
