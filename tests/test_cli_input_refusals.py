@@ -184,9 +184,8 @@ def test_a_store_that_is_a_file_or_cannot_be_made_is_one_line(tmp_path):
 
 
 def test_a_missing_depth_frame_is_counted_and_named(tmp_path):
-    sys.path.insert(0, str(ROOT / "fixtures"))
-    from depth_clip import generate_depth_clip
     from capture import depth_frames
+    from depth_clip import generate_depth_clip  # fixtures/, on the path from conftest.py
     folder = generate_depth_clip(tmp_path, frames=12, size=(64, 48), seed=2)
     os.remove(depth_frames.frame_path(folder, 5))
     clips, problems = ClipLibrary(str(tmp_path)).scan()
