@@ -18,8 +18,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from installation.controllers import (ManualClock, Normaliser, Recording,  # noqa: E402
-                                      open_controller, parse_descriptor)
+from installation.controllers import (  # noqa: E402
+    ManualClock,
+    Normaliser,
+    Recording,
+    open_controller,
+    parse_descriptor,
+)
 
 FIXTURE = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 

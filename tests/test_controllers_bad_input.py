@@ -9,8 +9,14 @@ from pathlib import Path
 import pytest
 
 from helpers import ROOT, run_cli
-from installation.controllers import (ControllerInput, DeviceInfo, ManualClock, Recording,
-                                      RecordingError, open_controller)
+from installation.controllers import (
+    ControllerInput,
+    DeviceInfo,
+    ManualClock,
+    Recording,
+    RecordingError,
+    open_controller,
+)
 from installation.controllers.descriptor import DescriptorError
 from installation.controllers.parser import MAX_DESCRIPTOR_BYTES, parse_descriptor
 
@@ -148,8 +154,8 @@ def test_a_missing_recording_is_waited_for(tmp_path):
 
 
 def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
-    from runtime_helpers import gallery_config
     from installation.runtime.gallery import Gallery
+    from runtime_helpers import gallery_config
 
     config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
                             controller=f'device = "replay:{tmp_path / "missing.jsonl"}"')
@@ -218,8 +224,8 @@ def test_a_binary_recording_is_said_once_and_waited_for_until_readable(tmp_path,
 @pytest.mark.parametrize("kind", ["binary", "truncated"])
 def test_run_keeps_playing_on_a_file_that_is_not_a_recording(tmp_path, fixture_clips, kind,
                                                              caplog):
-    from runtime_helpers import gallery_config
     from installation.runtime.gallery import Gallery
+    from runtime_helpers import gallery_config
 
     path = tmp_path / "r.jsonl"
     path.write_bytes(NOT_RECORDINGS[kind])

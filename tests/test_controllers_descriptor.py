@@ -16,7 +16,7 @@ from installation.controllers.parser import parse_descriptor
 from installation.controllers.usages import full_usage_name
 
 try:
-    import hidtools.hid as hidtools_hid       # GPL: only ever imported by tests
+    import hidtools.hid as hidtools_hid  # GPL: only ever imported by tests
 except ImportError:                           # the builders below still serve other tests
     hidtools_hid = None
 needs_hidtools = pytest.mark.skipif(hidtools_hid is None,

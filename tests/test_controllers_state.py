@@ -6,8 +6,13 @@ import math
 import pytest
 
 from installation.controllers.parser import parse_descriptor
-from installation.controllers.state import (ControlState, Normaliser, apply_dead_zone,
-                                            hat_direction, normalise_axis)
+from installation.controllers.state import (
+    ControlState,
+    Normaliser,
+    apply_dead_zone,
+    hat_direction,
+    normalise_axis,
+)
 from test_controllers_descriptor import MULTI_REPORT, ODD_WIDTHS, PAD_16BIT
 
 

@@ -11,8 +11,8 @@ import pytest
 import flow_clip
 from installation.errors import UserError
 from installation.flow import field as F
-from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
 from installation.flow.field import extend_field
+from installation.flow.lines import FlowLine, field_from_lines, lines_from_field, parse_lines
 from installation.flow.measure import angle_between
 from installation.flow.phases import PhaseClock, inflow_maps
 from installation.flow.plan import prepare

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from capture import load_clip
+from fake_clock import FakeClock
 from installation.runtime.status import StatusBoard
 from installation.runtime.web_server import StatusServer
-from fake_clock import FakeClock
 from web_helpers import TOKEN, call, call_json, seed_library
 
 # What the standard-library server answered for the board below (recorded from it before the

@@ -21,18 +21,26 @@ Typical use (the render loop)::
     mapper = SteeringMapper(ControlMapping.from_dict(config.get("controller")), mode=args.control)
     steering = mapper.update(ctl.poll())     # once per output frame
 """
-from installation.controllers.descriptor import (DescriptorError, Field, Report,
-                                                 ReportDescriptor)
-from installation.controllers.device_spec import (ControllerSpec, ControllerSpecError,
-                                                  parse_controller_spec)
+from installation.controllers.descriptor import DescriptorError, Field, Report, ReportDescriptor
+from installation.controllers.device_spec import (
+                                                 ControllerSpec,
+                                                 ControllerSpecError,
+                                                 parse_controller_spec,
+)
 from installation.controllers.hidapi import DeviceInfo, HidapiSource, find_controllers, load_backend
 from installation.controllers.input import ControllerEvent, ControllerInput
 from installation.controllers.mapping import ControlMapping, Steering, SteeringMapper
 from installation.controllers.opening import NullSource, open_controller
 from installation.controllers.parser import parse_descriptor
-from installation.controllers.recording import (ControllerReplaySource, ManualClock,
-                                                RealTimeClock, Recording, RecordingError,
-                                                RecordingWriter, ReportPlayer)
+from installation.controllers.recording import (
+                                                 ControllerReplaySource,
+                                                 ManualClock,
+                                                 RealTimeClock,
+                                                 Recording,
+                                                 RecordingError,
+                                                 RecordingWriter,
+                                                 ReportPlayer,
+)
 from installation.controllers.state import ControlState, Normaliser
 
 __all__ = [

@@ -10,9 +10,13 @@ from dataclasses import dataclass
 from typing import Iterable
 
 from installation.controllers import usages as U
-from installation.controllers.descriptor import (_MAIN_KIND, DescriptorError, Field, Report,
-                                                 ReportDescriptor)
-
+from installation.controllers.descriptor import (
+    _MAIN_KIND,
+    DescriptorError,
+    Field,
+    Report,
+    ReportDescriptor,
+)
 
 # What a descriptor may declare, as the Linux kernel bounds it (hid-core.c): a device can send
 # any bytes, and a Report Count or usage range in the billions must be refused, not expanded.
