@@ -171,20 +171,20 @@ def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(
     sup = Supervisor([part], stall_after=1, backoff_max=1, clock=clock, busy_limit=4)
     sup.start()
     try:
-        wait_for(lambda: (part.cpu_seconds() or 0) > 0.02)
+        wait_for(lambda: (part.activity() or (0, 0))[0] > 0.02)
         sup.check()  # what the thread has used so far
         for _ in range(3):  # 1.2, 2.4, 3.6 s without a beat, computing all along
-            used = part.cpu_seconds()
-            wait_for(lambda used=used: part.cpu_seconds() > used + 0.05)  # > 2 % of 1.2 s
+            used = part.activity()[0]
+            wait_for(lambda used=used: part.activity()[0] > used + 0.05)  # > 2 % of 1.2 s
             clock.t += 1.2
             sup.check()
             assert sup._due == {} and part.restarts == 0
         assert caplog.text.count("slow, not stuck") == 1  # said once, not every check
-        used = part.cpu_seconds()
-        wait_for(lambda: part.cpu_seconds() > used + 0.05)
+        used = part.activity()[0]
+        wait_for(lambda: part.activity()[0] > used + 0.05)
         clock.t += 1.2  # 4.8 s: past busy_limit, a step that never ends
         sup.check()
-        assert "computing all along" in caplog.text and "analysis" in sup._due
+        assert "active all along" in caplog.text and "analysis" in sup._due
         clock.t = sup._due["analysis"]
         sup.check()
         assert part.restarts == 1

@@ -10,11 +10,16 @@ and stop touching shared state if it ever wakes up.
 Stuck, not slow: on a weak or busy gallery PC one stage of an analysis (a HiGHS solve, a
 distance matrix: native calls that cannot beat from inside) can take many times
 ``stall_after``, and restarting it only starts the same work again, so a visitor's clip would
-never finish. So a part that has not beaten for ``stall_after`` is stuck only if its thread has
-not used the CPU either over that time (a read that hangs, a lock never released: the kernel's
-count of the thread's CPU time, ``/proc/self/task/TID/stat``, stands still). A part that
-computes without a beat for ``busy_limit`` (a step that never ends) is stuck all the same.
-Where the kernel does not say (not Linux), the heartbeat alone judges, as before.
+never finish. So a part that has not beaten for ``stall_after`` is stuck only if its thread
+has not been active either over that time: not run on a CPU nor waited for one, and not woken
+again and again as a thread waiting for the interpreter's lock is (the kernel's
+``/proc/self/task/TID/schedstat`` stands still for a read that hangs or a lock never
+released). A thread inside a native call that hands its work to a library's pool (OpenBLAS,
+OpenCV, HiGHS) waits for it unseen, so the pools' threads (the process's threads that are not
+Python's) being active counts for any part too; a part truly stuck while the pools work
+elsewhere is then found at ``busy_limit``, where a part active without a beat (a step that
+never ends) is stuck all the same. Where the kernel does not say (not Linux), the heartbeat
+alone judges, as before.
 """
 from __future__ import annotations
 
@@ -25,22 +30,35 @@ import time
 from typing import Callable
 
 log = logging.getLogger(__name__)
-_TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-BUSY_LIMIT_FACTOR = 12  # a part computing with no beat for this many stall_after is stuck
-MIN_CPU_SHARE = 0.02  # of a core, between two checks: a thread using less is not computing
+BUSY_LIMIT_FACTOR = 12  # a part active with no beat for this many stall_after is stuck
+MIN_SHARE = 0.02  # of a core, run or waited for, between two checks: less is not computing
+MIN_WAKEUPS = 20.0  # a second: a thread put on a CPU less often is not contending for the GIL
 
 
-def thread_cpu_seconds(native_id: int | None) -> float | None:
-    """CPU time (user and system) a thread of this process has used, or None where the kernel
-    does not say (not Linux, the thread gone)."""
+def pool_activity() -> float | None:
+    """The seconds the process's threads that are not Python's (native libraries' pools) have
+    run on a CPU or waited for one, or None where the kernel does not say."""
+    python = {t.native_id for t in threading.enumerate()}
+    try:
+        tasks = [int(t) for t in os.listdir("/proc/self/task")]
+    except (OSError, ValueError):
+        return None
+    return sum(a[0] for t in tasks if t not in python and (a := thread_activity(t)) is not None)
+
+
+def thread_activity(native_id: int | None) -> tuple[float, int] | None:
+    """(seconds a thread of this process has run on a CPU or waited in the run queue for one,
+    the times it was put on a CPU), or None where the kernel does not say (not Linux, the
+    thread gone). A thread starved of the interpreter's lock wakes every 5 ms to ask for it:
+    it barely runs, but is put on a CPU 200 times a second."""
     if native_id is None:
         return None
     try:
-        with open(f"/proc/self/task/{native_id}/stat", "rb") as f:
-            fields = f.read().rsplit(b")", 1)[1].split()  # the name may hold spaces
-        return (int(fields[11]) + int(fields[12])) / _TICKS  # utime, stime
-    except (OSError, IndexError, ValueError):
+        with open(f"/proc/self/task/{native_id}/schedstat", "rb") as f:
+            run, wait, slices = (int(v) for v in f.read().split()[:3])
+    except (OSError, ValueError):
         return None
+    return (run + wait) / 1e9, slices
 
 
 class PartStopped(BaseException):
@@ -95,10 +113,10 @@ class Part:
     def failed(self) -> bool:
         return self._failed
 
-    def cpu_seconds(self) -> float | None:
-        """The CPU time the part's thread has used (see :func:`thread_cpu_seconds`)."""
+    def activity(self) -> tuple[float, int] | None:
+        """How active the part's thread has been (see :func:`thread_activity`)."""
         thread = self._thread
-        return thread_cpu_seconds(thread.native_id) if thread is not None else None
+        return thread_activity(thread.native_id) if thread is not None else None
 
     def start(self) -> None:
         self._stop.clear()
@@ -169,9 +187,10 @@ class Supervisor:
         self.on_restart = on_restart
         self._due: dict[str, float] = {}
         self._backoff: dict[str, float] = {}
-        # part -> (its generation, CPU seconds, checked when, last seen computing when)
-        self._cpu: dict[str, tuple[int, float, float, float]] = {}
+        # part -> (its generation, activity, checked when, last seen active when)
+        self._seen: dict[str, tuple[int, tuple[float, int], float, float]] = {}
         self._slow: set[str] = set()  # parts said to be slow, not stuck, since their last beat
+        self._pools: tuple[float, float, float] | None = None  # activity, checked, active when
 
     def start(self) -> None:
         """Start every part but those paused on purpose (a gallery that opens closed)."""
@@ -181,6 +200,7 @@ class Supervisor:
 
     def check(self) -> None:
         now = self.clock()
+        self._check_pools(now)
         for p in self.parts:
             if p.paused:  # stopped on purpose (gallery closed): no restart, none pending
                 self._due.pop(p.name, None)
@@ -212,9 +232,9 @@ class Supervisor:
                     self.on_restart(p, reason)
 
     def _stuck(self, p: Part, now: float) -> str | None:
-        """Why ``p`` is stuck, or None: it beat within ``stall_after``, or its thread used the
-        CPU since the check before and it beat within ``busy_limit`` (slow, not stuck: said
-        once, not restarted)."""
+        """Why ``p`` is stuck, or None: it beat within ``stall_after``, or its thread was
+        active lately and it beat within ``busy_limit`` (slow, not stuck: said once, not
+        restarted)."""
         silent = now - p.heartbeat
         working = self._working(p, now)
         if silent <= self.stall_after:
@@ -223,32 +243,39 @@ class Supervisor:
         if now - working <= self.stall_after and silent <= self.busy_limit:
             if p.name not in self._slow:
                 self._slow.add(p.name)
-                log.info("%s: no heartbeat for %.1f s, but its thread is computing: slow, not "
+                log.info("%s: no heartbeat for %.1f s, but its thread is active: slow, not "
                          "stuck (not restarted)", p.name, silent, extra={"part": p.name})
             return None
         if now - working <= self.stall_after:
-            return f"no heartbeat for {silent:.1f} s, computing all along (a step that never ends)"
+            return f"no heartbeat for {silent:.1f} s, active all along (a step that never ends)"
         return f"no heartbeat for {silent:.1f} s"
 
     def _working(self, p: Part, now: float) -> float:
-        """When ``p``'s thread was last seen computing: using at least :data:`MIN_CPU_SHARE` of
-        a core between two checks (a thread blocked in a read that wakes now and then uses
-        next to nothing); its last beat where nothing says more."""
-        cpu = p.cpu_seconds()
-        seen = self._cpu.get(p.name)
-        if cpu is None:
-            self._cpu.pop(p.name, None)
+        """When ``p``'s thread was last seen active between two checks (run or waited for at
+        least :data:`MIN_SHARE` of a core, or put on a CPU :data:`MIN_WAKEUPS` times a
+        second: a thread blocked in a read that wakes now and then does neither); its last
+        beat where nothing says more."""
+        active = p.activity()
+        seen = self._seen.get(p.name)
+        if active is None:
+            self._seen.pop(p.name, None)
             return p.heartbeat
-        if seen is None or seen[0] != p.generation or cpu < seen[1]:
-            seen = (p.generation, 0.0, p.started, p.started)  # a new thread: from its start
-            if cpu > MIN_CPU_SHARE * (now - p.started):
-                seen = (p.generation, cpu, now, now)
-        elif cpu - seen[1] > MIN_CPU_SHARE * (now - seen[2]):
-            seen = (p.generation, cpu, now, now)
-        else:
-            seen = (p.generation, cpu, now, seen[3])
-        self._cpu[p.name] = seen
-        return seen[3]
+        if seen is None or seen[0] != p.generation or active[1] < seen[1][1]:
+            seen = (p.generation, (0.0, 0), p.started, p.started)  # a new thread: from its start
+        grew = (active[0] - seen[1][0] > MIN_SHARE * (now - seen[2])
+                or active[1] - seen[1][1] > MIN_WAKEUPS * (now - seen[2]))
+        self._seen[p.name] = (p.generation, active, now, now if grew else seen[3])
+        return max(self._seen[p.name][3], self._pools[2] if self._pools else -1e18)
+
+    def _check_pools(self, now: float) -> None:
+        """Note whether the native pools were active since the check before."""
+        active = pool_activity()
+        if active is None:
+            self._pools = None
+            return
+        last = self._pools or (active, now, -1e18)
+        grew = active - last[0] > MIN_SHARE * (now - last[1])
+        self._pools = (active, now, now if grew else last[2])
 
     def stop(self) -> None:
         """Ask every part to stop at once (a long step ends at its next beat), then join each:
