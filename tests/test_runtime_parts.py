@@ -90,7 +90,9 @@ def test_a_failed_part_stays_down_while_paused():
     sup.stop()
 
 
-def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alone():
+def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alone(monkeypatch):
+    from installation.runtime import parts
+    monkeypatch.setattr(parts, "pool_activity", lambda: 0.0)  # no native pool works meanwhile
     clock = Clock()
     release = threading.Event()
 
