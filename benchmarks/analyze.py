@@ -1,7 +1,8 @@
 """Batch analysis against the machine's own floors, whole processes, in one run.
 
-    python benchmarks/analyze.py [--quick]      clips: 300, 800, 3000 frames at 768x576 and
-                                                1920x1080 (--quick: 300 and 800 at 768x576)
+    python benchmarks/analyze.py [--quick] [--frames N,N] [--sizes WxH,WxH]
+        clips: 300, 800, 3000 frames at 768x576 and 1920x1080 (--quick: 300 and 800 at
+        768x576; --frames and --sizes choose others)
     python benchmarks/analyze.py --distance [N ...]   the distance stage (default: 1000 4000)
 
 For each generated clip (periodic motion over a texture with sensor noise, mp4v, 10 fps, made
@@ -125,19 +126,29 @@ def make_clip(path: str, n: int, w: int, h: int, fps: float = 10.0, seed: int = 
     writer.release()
 
 
+# A child's peak RSS counts its parent's at the fork (Linux keeps the larger of the two across
+# exec), so each process is started by this small launcher, not by the benchmark itself (which
+# holds clips and OpenCV): it forks, execs, and prints the child's wall, CPU and peak RSS.
+LAUNCH = """import os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.execv(sys.argv[1], sys.argv[1:])
+_, status, use = os.wait4(pid, 0)
+print(time.perf_counter() - t0, use.ru_utime + use.ru_stime, use.ru_maxrss,
+      os.waitstatus_to_exitcode(status))"""
+
+
 def measured(argv: list[str]) -> tuple[float, float, float]:
     """(wall s, CPU s, peak RSS MiB) of one process running ``argv``, its output dropped."""
-    with tempfile.TemporaryFile() as err:  # a file, not a pipe: a full pipe would block it
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
-        _, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        if proc.returncode != 0:
-            err.seek(0)
-            last = err.read().decode(errors="replace").strip().splitlines()[-1:]
-            raise SystemExit(f"{' '.join(argv)} failed: {last}")
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+    res = subprocess.run([sys.executable, "-c", LAUNCH, *argv], cwd=ROOT, capture_output=True,
+                         text=True)
+    wall, cpu, rss, rc = res.stdout.split()
+    if int(rc) != 0:
+        raise SystemExit(f"{' '.join(argv)} failed: {res.stderr.strip().splitlines()[-1:]}")
+    return float(wall), float(cpu), int(rss) / 1024
 
 
 def needed_mib(path: str) -> float:
@@ -149,9 +160,18 @@ def needed_mib(path: str) -> float:
     return sum(analysis_bytes(head.declared_frames, head, fw * fh * 3, thumbs, 0).values()) / 2**20
 
 
-def clips_main(quick: bool) -> None:
+def option(argv: list[str], name: str) -> str | None:
+    return argv[argv.index(name) + 1] if name in argv[:-1] else None
+
+
+def clips_main(argv: list[str]) -> None:
+    quick = "--quick" in argv
     sizes = [(768, 576)] if quick else [(768, 576), (1920, 1080)]
     counts = [300, 800] if quick else [300, 800, 3000]
+    if option(argv, "--sizes"):
+        sizes = [tuple(int(v) for v in s.split("x")) for s in option(argv, "--sizes").split(",")]
+    if option(argv, "--frames"):
+        counts = [int(v) for v in option(argv, "--frames").split(",")]
     py = sys.executable
     widths = (26, 24, 8, 8, 13, 12, 14)  # rows print as they are measured: a long run shows
     # its first clips at once
@@ -184,7 +204,7 @@ def main(argv: list[str]) -> None:
     if argv[:1] == ["--distance"]:
         distance_main(argv[1:])
     else:
-        clips_main("--quick" in argv)
+        clips_main(argv)
 
 
 if __name__ == "__main__":

@@ -12,11 +12,10 @@ instead of all, which is what makes 3,600 frames and 34 tables quick).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
-from installation.sprites.extract import SpriteClip
 from installation.texture.control import mean_cost
 from installation.texture.distance import (
     apply_transition_rules,
@@ -24,6 +23,9 @@ from installation.texture.distance import (
     pairwise_distances,
 )
 from installation.texture.features import downsample_factor
+
+if TYPE_CHECKING:  # the CLI reads FEATURE_WIDTH for its help, which needs no OpenCV
+    from installation.sprites.extract import SpriteClip
 
 FEATURE_WIDTH = 32  # a sprite's window is a small part of a frame: this much is enough to match
 CANDIDATES = 48  # cheapest jumps kept per frame, besides the natural successor
@@ -33,6 +35,7 @@ JUMP_COST = 2.0  # what any jump adds to its C^p, in mean costs (see transition_
 def aligned_features(clip: SpriteClip, feature_width: int) -> np.ndarray:
     """R x d float32: each repertoire frame's crop centred on its centroid in a common window,
     premultiplied BGR and alpha in 0..1, shrunk by a whole factor to about ``feature_width``."""
+    import cv2
     ext = clip.extents()[clip.repertoire_present()] if clip.present.any() else clip.extents()
     half_w = int(np.ceil(max(-ext[:, 0].min(), ext[:, 2].max())))
     half_h = int(np.ceil(max(-ext[:, 1].min(), ext[:, 3].max())))

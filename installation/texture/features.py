@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
+
 from installation.errors import UserError
 
 STRIP_BYTES = 4 << 20  # float pixels converted at a time
@@ -33,6 +33,7 @@ def shrink_float(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     of rows at a time where the rows split evenly: a strip covers a whole group of output rows
     whose source rows start and end on pixel boundaries, so each output pixel sums the same
     source pixels with the same weights as in one resize of the whole picture."""
+    import cv2  # where used: the CLI loads this module for its --help, which needs no OpenCV
     h, w = image.shape[:2]
     tw, th = size
     group = th // math.gcd(h, th)  # output rows per group: g * h / th source rows, a whole number
@@ -62,6 +63,7 @@ class FeatureMaker:
 
     def __init__(self, width: int, height: int, feature_width: int = 64,
                  mask: np.ndarray | None = None):
+        import cv2
         f = downsample_factor(width, height, feature_width)
         self.factor = f
         self.size = (width // f, height // f)
