@@ -30,7 +30,7 @@ import sprite_clip  # noqa: E402
 import sprite_runs  # noqa: E402
 from installation.sprites.background_matte import BackgroundMatte  # noqa: E402
 from installation.sprites.extract import extract_sprites  # noqa: E402
-from installation.sprites.model import analyze_sprite  # noqa: E402
+from installation.sprites.model import TURN_SLACK, analyze_sprite  # noqa: E402
 from installation.sprites.pilot import Pilot  # noqa: E402
 from installation.sprites.pond import Pond  # noqa: E402
 from installation.sprites.sprite_distance import FEATURE_WIDTH, aligned_features  # noqa: E402
@@ -111,39 +111,59 @@ def render_rows(model, rows: list, single: float, frames: int = 60) -> None:
                              step * 1e3, count * single * 1e3, "that many lone control steps"))
 
 
+OLD_PLAYER = dict(dwell=0, fade_strictness=None)  # before issue 24
+OLD_STEERED = dict(fade_strictness=1.0)  # before its heading continuity
+
+
 def playback_rows(quick: bool) -> None:
+    """Issue 24's figures, before and now: the fish left to wander (ghost frames a minute,
+    turns per jump against the clip's turn rate, flips, the shortest dwell), and the
+    straight-run creatures steered (the sprite measures, and the same figures of the stick
+    run). Before: the players and tables as they were (no dwell, walls, fade rule or turn
+    price for the wander; the fade rule of the core's steps and no turn price steered)."""
     from installation.sprites.measures import play_figures, steering_figures, step_disagreement
+    params = TextureParams(feature_width=FEATURE_WIDTH)
     pictures, masks, _ = sprite_clip.make_sprite_clip(sprite_clip.SMALL)
     clip = extract_sprites(np.array(pictures), masks, 30.0)
-    model = analyze_sprite(clip, TextureParams(feature_width=FEATURE_WIDTH))
-    base = step_disagreement(model)
-    old = dict(dwell=0, fade_rule=False)
+    models = {"before": analyze_sprite(clip, params, turn_slack=None),
+              "now": analyze_sprite(clip, params)}
+    base = step_disagreement(models["now"])
     print(f"{'wander 60 s':<22} {'jumps/s':>7} {'ghost/min':>9} {'turn rate':>9} "
           f"{'turn med':>8} {'turn max':>8} {'over':>5} {'flips/min':>9} {'min dwell':>9}")
     for size in ((320, 240),) if quick else ((320, 240), (640, 480)):
-        for label, kw, follow in (("before", old, False), ("now", {}, True)):
-            player = SpritePlayer(model, size, seed=0, **kw)
+        for label, kw, follow in (("before", OLD_PLAYER, False), ("now", {}, True)):
+            player = SpritePlayer(models[label], size, seed=0, **kw)
             pilot = Pilot(player, seed=0, follow_bend=follow)
             if label == "before":  # the old player: no wall term either
                 player._wall_ahead = lambda pos, dst: np.zeros(len(dst))
             steps = [player.current()] + [player.advance(pilot.want(None))
                                           for _ in range(1799)]
-            f = play_figures(model, steps, 30.0, base)
+            f = play_figures(models[label], steps, 30.0, base)
             print(f"{label + ' ' + 'x'.join(map(str, size)):<22} {f.jumps_per_second:7.2f} "
                   f"{f.ghost_frames_per_minute:9.0f} {f.turn_rate_deg:9.1f} "
                   f"{f.jump_turn_median_deg:8.1f} {f.jump_turn_max_deg:8.1f} "
                   f"{f.over_turn_rate_share:5.0%} {f.flips_per_minute:9.0f} {f.shortest_dwell:9d}")
-    print(f"{'creature':<12} {'right':>5} {'down':>5} {'left':>5} {'up':>5} {'skate':>6} "
-          f"{'wall px':>7} {'target':>6} {'jumps/s':>7}")
+    print("steered: right/down/left/up within 45 deg after 1.5 s; skating px/frame; walls px "
+          "past and share at the right; target (max after a quarter, over the start; final in "
+          "radii); the stick run's ghost frames a minute, turn rate deg/frame, turn per jump "
+          "median and max (deg), share of jumps over 2x the turn rate, flips a minute")
+    print(f"{'creature':<19} {'right':>5} {'down':>5} {'left':>5} {'up':>5} {'skate':>5} "
+          f"{'wall':>4} {'right':>5} {'tgt':>4} {'final':>5} {'j/s':>4} {'ghost':>5} "
+          f"{'rate':>4} {'med':>5} {'max':>5} {'over':>4} {'flips':>5}")
     for name, spec in list(sprite_runs.CREATURES.items())[:2 if quick else None]:
         pictures, masks, truth = sprite_runs.make_runs_clip(spec)
         clip = extract_sprites(np.array(pictures), masks, 30.0, mirror=True)
-        m = analyze_sprite(clip, TextureParams(feature_width=FEATURE_WIDTH))
-        s = steering_figures(m, truth["velocity"])
-        w = s.within_45
-        print(f"{name:<12} {w['right']:5.0%} {w['down']:5.0%} {w['left']:5.0%} {w['up']:5.0%} "
-              f"{s.skating_median:6.2f} {s.wall_overshoot:7.1f} {s.target_ratio:6.2f} "
-              f"{s.jumps_per_second:7.2f}")
+        for label, kw, slack in (("before", OLD_STEERED, None), ("now", {}, TURN_SLACK)):
+            m = analyze_sprite(clip, params, turn_slack=slack)
+            s = steering_figures(m, truth["velocity"], **kw)
+            w, f = s.within_45, s.stick_play
+            print(f"{name + ' ' + label:<19} {w['right']:5.0%} {w['down']:5.0%} "
+                  f"{w['left']:5.0%} {w['up']:5.0%} {s.skating_median:5.2f} "
+                  f"{s.wall_overshoot:4.1f} {s.wall_right_share:5.0%} {s.target_ratio:4.2f} "
+                  f"{s.target_final:5.2f} {s.jumps_per_second:4.2f} "
+                  f"{f.ghost_frames_per_minute:5.1f} {f.turn_rate_deg:4.1f} "
+                  f"{f.jump_turn_median_deg:5.1f} {f.jump_turn_max_deg:5.1f} "
+                  f"{f.over_turn_rate_share:4.0%} {f.flips_per_minute:5.1f}")
 
 
 def main() -> None:

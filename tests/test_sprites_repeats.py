@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import sprite_runs
+from installation.errors import UserError
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import analyze_sprite, no_return
 from installation.sprites.pilot import Pilot
@@ -110,3 +111,22 @@ def test_no_return_names_the_numbers(clips):
     line = no_return(clip, model.costs)
     assert "\n" not in line and "closest return" in line and "noise" in line
     assert "grey levels" in line
+
+
+def test_a_creature_that_never_comes_back_is_refused_with_its_numbers():
+    """A creature that turns slowly one way all through the clip, its tail still: no pose
+    comes back, every return is a visible pop (over the core's usable jump of 3 frame
+    steps). The refusal is one line with the closest return in frame steps and against the
+    camera's noise."""
+    spec = sprite_runs.RunsSpec(body=(15, 6), speed=1.0, run=1, turn=400, turn_angle=math.pi,
+                                tail_period=100000, frames=150, seed=9)
+    frames, masks, _ = sprite_runs.make_runs_clip(spec)
+    clip = extract_sprites(np.array(frames), masks, 30.0)
+    with pytest.raises(UserError) as refused:
+        analyze_sprite(clip, PARAMS)
+    line = str(refused.value)
+    assert "\n" not in line and "never comes back" in line and "closest return" in line
+    steps = float(line.split(" frame steps")[0].rsplit(" ", 1)[1])
+    noise = float(line.split(" times what the camera's noise")[0].rsplit(" ", 1)[1])
+    assert steps > PARAMS.max_jump_factor and noise > 10
+    assert f"at most {PARAMS.max_jump_factor:g}" in line

@@ -98,18 +98,26 @@ class SpriteClip:
         return self.crops[i][:, ::-1] if flip else self.crops[i]
 
 
-def smooth_velocity(centroid: np.ndarray, sigma: float = VELOCITY_SIGMA) -> np.ndarray:
+def smooth_velocity(centroid: np.ndarray, present: np.ndarray | None = None,
+                    sigma: float = VELOCITY_SIGMA) -> np.ndarray:
     """v_i = c_{i+1} - c_i smoothed by a Gaussian of ``sigma`` frames (the matte's outline
-    jitters and a wagging tail moves the centroid to and fro); the last repeats the one before."""
+    jitters and a wagging tail moves the centroid to and fro), over the steps between two
+    ``present`` frames only: a frame beside a stretch where the subject is cut by the edge or
+    gone would otherwise take in the interpolated or cut centroids there, and its heading
+    would swing by tens of degrees (a frame with no such step near keeps its own step)."""
     n = len(centroid)
     if n < 2:
         return np.zeros((n, 2))
     step = np.diff(centroid, axis=0)
+    ok = np.ones(n - 1) if present is None else (present[1:] & present[:-1]).astype(float)
     radius = int(np.ceil(3 * sigma))
     k = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
-    k /= k.sum()
-    padded = np.pad(step, ((radius, radius), (0, 0)), mode="edge")
-    out = np.stack([np.convolve(padded[:, c], k, mode="valid") for c in range(2)], axis=1)
+
+    def smooth(x):
+        return np.convolve(x, k)[radius:radius + len(x)]
+    weight = smooth(ok)
+    out = np.stack([smooth(step[:, c] * ok) for c in range(2)], axis=1)
+    out = np.where(weight[:, None] > 1e-9, out / np.maximum(weight, 1e-9)[:, None], step)
     return np.concatenate([out, out[-1:]])
 
 
@@ -188,5 +196,5 @@ def extract_sprites(frames: np.ndarray, masks: list[np.ndarray], fps: float,
     for c in range(2):
         centroid[~present, c] = np.interp(idx[~present], idx[present], centroid[present, c])
     return SpriteClip(crops=crops, origin=origin, centroid=centroid,
-                      velocity=smooth_velocity(centroid), present=present, fps=fps,
+                      velocity=smooth_velocity(centroid, present), present=present, fps=fps,
                       size=(w, h), mirrored=mirror, noise=camera_noise(frames, masks))

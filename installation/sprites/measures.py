@@ -8,7 +8,8 @@ disagree (one covers a pixel the other does not, or both cover it in colours mor
 frames of the clip (the clip's median): the fades' own rule (a cut from two frame steps), in
 pixels. A jump's *turn* is the angle between the velocity of the frame it leaves and the one
 it lands on; the clip's own turn rate (``model.clip_turn_rate``) says how fast the subject
-turns by itself.
+turns by itself in a frame, and a jump turning more than ``TURN_SLACK`` times that at once is
+over the rate (heading continuity: a visitor sees the creature snap round).
 """
 from __future__ import annotations
 
@@ -17,8 +18,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from installation.sprites.model import SpriteModel
-from installation.sprites.model import TURN_SLACK, moving_frames
+from installation.sprites.model import TURN_SLACK, SpriteModel, headings
 
 COLOUR = 40.0  # grey levels: two covered pixels this far apart disagree
 GHOST = 2.0  # a blend disagreeing on this many times a frame step's share is a ghost
@@ -73,7 +73,6 @@ class PlayFigures:
     jump_turn_median_deg: float
     jump_turn_max_deg: float
     over_turn_rate_share: float  # jumps turning more than TURN_SLACK x the clip's turn rate
-    # x the frames played since the jump before (what the subject could have turned)
     flips_per_minute: float  # jumps turning more than 135 degrees
     shortest_dwell: int  # fewest frames between two jumps
 
@@ -86,18 +85,14 @@ def play_figures(model: SpriteModel, steps, fps: float, baseline: float | None =
     seconds = len(steps) / fps
     blended = [s for s in steps if s.weight > 0 and s.a != s.b]
     ghosts = sum(disagreement(model, s.a, s.b) > GHOST * max(base, 1e-3) for s in blended)
-    v = model.velocity
-    moving = moving_frames(v, model.present)
-    h = np.arctan2(v[:, 1], v[:, 0])
-    turns, times, allowed = [], [], []
+    h, moving = headings(model.velocity, model.present)
+    turns, times = [], []
     for t in range(1, len(steps)):
         if steps[t].jumped:
             i, j = steps[t - 1].frame, steps[t].frame
-            since = t - times[-1] if times else t
             times.append(t)
             if moving[i] and moving[j]:
                 turns.append(abs(float(np.angle(np.exp(1j * (h[j] - h[i]))))))
-                allowed.append(TURN_SLACK * model.turn_rate * since)
     rate = model.turn_rate
     turns_d = np.degrees(turns) if turns else np.zeros(1)
     minutes = seconds / 60.0
@@ -108,7 +103,7 @@ def play_figures(model: SpriteModel, steps, fps: float, baseline: float | None =
         turn_rate_deg=float(np.degrees(rate)),
         jump_turn_median_deg=float(np.median(turns_d)),
         jump_turn_max_deg=float(np.max(turns_d)),
-        over_turn_rate_share=(float(np.mean(np.array(turns) > np.array(allowed) + 1e-9))
+        over_turn_rate_share=(float(np.mean(np.array(turns) > TURN_SLACK * rate + 1e-9))
                               if turns else 0.0),
         flips_per_minute=float(np.sum(turns_d > 135)) / minutes,
         shortest_dwell=int(np.min(np.diff(times))) if len(times) > 1 else len(steps))
@@ -125,7 +120,10 @@ class SteeringFigures:
     wall_right_share: float  # share of the late frames in the right 40% of the canvas
     target_ratio: float  # the largest distance to the target after first reaching a quarter
     # of the start distance, over the start distance (inf: never reached)
+    target_final: float  # the median distance to the target over the last 5 s, sprite radii
     jumps_per_second: float
+    stick_size: tuple[int, int]  # the canvas of the stick run
+    stick_play: PlayFigures  # the stick run's ghosts and turns per jump
 
 
 def _angle(d: np.ndarray, u) -> np.ndarray:
@@ -136,11 +134,14 @@ def _angle(d: np.ndarray, u) -> np.ndarray:
 def steering_figures(model: SpriteModel, true_velocity: np.ndarray, fps: float = 30.0,
                      hold: float = 8.0, seed: int = 0, **player) -> SteeringFigures:
     """The sprite measures of ``docs/sprites.md`` by the Python API: the stick right, down,
-    left and up for ``hold`` seconds each on 1600x1200 (motion over a third of a second
-    within 45 degrees of the stick after the first 1.5 s of each; skating against
-    ``true_velocity``, per source frame, x negated for flipped frames); pushed right for 20 s
-    on 640x480 (walls); a target on 1600x1200 for 25 s (a slow sprite: the time to swim 1.5
-    times the distance at its median speed)."""
+    left and up for ``hold`` seconds each from the middle of a canvas that holds them (at
+    least 1600x1200; each half as wide and high as two legs at the clip's fast pace and the
+    sprite's reach: a leg heading 45 degrees off the stick drifts sideways, and a fast
+    sprite's next leg would otherwise end at a wall, where the wall bends it); motion over
+    a third of a second within 45 degrees of the stick after the first 1.5 s of each;
+    skating against ``true_velocity``, per source frame, x negated for flipped frames);
+    pushed right for 20 s on 640x480 (walls); a target on 1600x1200 for 25 s (a slow
+    sprite: the time to swim 1.5 times the distance at its median speed)."""
     from installation.sprites.pilot import Pilot
     from installation.sprites.sprite_player import SpritePlayer
 
@@ -154,7 +155,11 @@ def steering_figures(model: SpriteModel, true_velocity: np.ndarray, fps: float =
 
     names = list(STICK)
     per = int(hold * fps)
-    steps = run((1600, 1200), per * len(names), stick=lambda t: STICK[names[min(t // per, 3)]])
+    speeds = np.hypot(*model.velocity[model.present].T)
+    half = 2 * per * float(np.percentile(speeds, 95)) + model.radius
+    size = (max(1600, int(np.ceil(2 * half))), max(1200, int(np.ceil(2 * half))))
+    steps = run(size, per * len(names), stick=lambda t: STICK[names[min(t // per, 3)]])
+    play = play_figures(model, steps, fps)
     pos = np.array([s.pos for s in steps])
     third = int(fps / 3)
     within = {}
@@ -183,6 +188,9 @@ def steering_figures(model: SpriteModel, true_velocity: np.ndarray, fps: float =
     dist = np.linalg.norm(np.array([s.pos for s in steps]) - target, axis=1)
     near = np.flatnonzero(dist <= dist[0] / 4)
     ratio = float(dist[near[0]:].max() / dist[0]) if near.size else float("inf")
+    final = float(np.median(dist[-int(5 * fps):])) / max(model.radius, 1e-9)
     return SteeringFigures(within_45=within, skating_median=skate,
                            wall_overshoot=float(max(over.max(), 0.0)), wall_right_share=right,
-                           target_ratio=ratio, jumps_per_second=jumps)
+                           target_ratio=ratio, target_final=final,
+                           jumps_per_second=jumps, stick_size=size,
+                           stick_play=play)

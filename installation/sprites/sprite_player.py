@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from installation.sprites.model import TURN_SLACK, SpriteModel, moving_frames
+from installation.errors import UserError
+from installation.sprites.model import SpriteModel, headings, sharp_turns
 from installation.sprites.steer import split
 from installation.texture.fades import fade_length
 from installation.texture.markov import sample_next
 from installation.texture.player import Crossfader
-from installation.errors import UserError
 
 COLLISION_WEIGHT = 20.0  # mean costs for a candidate that runs straight into another sprite
 LOOKAHEAD = 10  # frames over which a candidate's velocity is followed for the collision term
@@ -31,6 +31,9 @@ WALL_WEIGHT = 15.0  # walls: mean costs per sprite radius of overshoot there (it
 # a jump may turn the sprite only as fast as it turns, so it cannot wait for the wall)
 STUCK = 2  # recoveries in a row after which the sprite is pinned and must get off the walls
 DWELL = 8  # frames a sprite plays on after a jump before it may jump again (where it can)
+FADE_STRICTNESS = 2.0  # a jump's distance in frame steps is this many times its core's: whole
+# fades up to half a step, a cut from one (between sprite poses one and a half steps apart a
+# one-frame dissolve already shows two tails: 2.1 times a frame step's disagreeing pixels)
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ class SpriteStep:
 class SpritePlayer:
     def __init__(self, model: SpriteModel, size: tuple[int, int], start=None, seed: int = 0,
                  crossfade: int = 3, frame: int | None = None, dwell: int = DWELL,
-                 turn_slack: float | None = None, fade_rule: bool = True):
+                 fade_strictness: float | None = FADE_STRICTNESS):
         self.model, self.size = model, (int(size[0]), int(size[1]))
         reach = model.reach
         if reach[2] - reach[0] >= self.size[0] or reach[3] - reach[1] >= self.size[1]:
@@ -60,17 +63,21 @@ class SpritePlayer:
         self.frame = model.start_frame() if frame is None else int(frame)
         self.rng = np.random.default_rng(seed)
         self.fader = Crossfader(crossfade, model.frames,
-                                fades=self._fade_length if fade_rule else None)
+                                fades=None if fade_strictness is None else self._fade_length)
+        self.fade_strictness = fade_strictness
         self.dwell, self.since = int(dwell), int(dwell)
         self._stuck = 0  # recovery jumps in a row
         # nobody steers (the pilot says so): a dwell after each jump and the walls seen
         # coming, so a wandering sprite neither hops nor gets pinned at a wall flipping back
         # and forth; a stick or a target is followed as quickly as the clip allows
         self.wandering = False
-        self._moving = moving_frames(model.velocity, model.present)
-        self._heading = np.arctan2(model.velocity[:, 1], model.velocity[:, 0])
-        self.turn_rate = model.turn_rate
-        self.max_turn = np.inf if turn_slack is None else turn_slack * self.turn_rate
+        # heading continuity: a jump turning the sprite further at once than the subject
+        # turns in TURN_SLACK frames (the model's turn_limit) is priced in the tables, so the
+        # sprite takes one only where the clip has no other way to obey (refused outright,
+        # a wandering fish was pinned at the walls of a small canvas: 8 jumps a second); a
+        # recovery avoids one where it can
+        self.max_turn = model.turn_limit
+        self._headings = headings(model.velocity, model.present)
         self._segments = model.clip.segments()
         self._last = SpriteStep(self.frame, self.frame, 0.0, self.frame, tuple(self.pos))
         self.pos = self._inside(self.pos, self.frame)
@@ -80,26 +87,22 @@ class SpritePlayer:
         return self.model.velocity[self.frame]
 
     def _fade_length(self, previous: int, frame: int) -> int:
-        """The crossfade of a jump: whole where the two poses match about as well as two
-        consecutive frames, shorter up to twice that, a cut beyond (a dissolve of two unlike
-        poses is a double exposure: two eyes, two tails); a jump that is not a candidate
-        (a recovery) is a cut."""
+        """The crossfade of a jump: whole where the two poses match within half a frame step,
+        shorter up to one, a cut beyond (a dissolve of two unlike poses is a double exposure:
+        two eyes, two tails; a cut between poses one step apart is a frame played ahead); a
+        jump that is not a candidate (a recovery) is a cut."""
         c = self.model.costs
         row = np.flatnonzero(c.dst[previous] == frame)
         if not row.size or not np.isfinite(c.cost[previous, row[0]]) or c.step <= 0:
             return 0
-        return fade_length(float(c.cost[previous, row[0]]) / c.step, self.fader.k)
+        return fade_length(self.fade_strictness * float(c.cost[previous, row[0]]) / c.step,
+                           self.fader.k)
 
     def _turns(self, i: int, dst: np.ndarray) -> np.ndarray:
-        """Whether landing on ``dst`` from frame ``i`` turns the sprite more than the subject
-        could have turned since the last jump (``turn_slack`` times its turn rate per frame
-        played since; both moving: a still frame has no heading to keep). Over any stretch
-        the sprite then turns no faster than the subject does, and it can never flip back
-        and forth: a half turn needs a long run of frames before it."""
-        h = self._heading
-        turn = np.abs(np.angle(np.exp(1j * (h[dst] - h[i]))))
-        limit = self.max_turn * (self.since + 1)
-        return (turn > limit) & self._moving[dst] & self._moving[i]
+        """Whether landing on ``dst`` from frame ``i`` turns the sprite further at once than
+        the subject itself turns in ``TURN_SLACK`` frames (both moving: a still frame has no
+        heading to keep): a recovery takes such a frame last."""
+        return sharp_turns(self._headings, i, dst, self.max_turn)
 
     def current(self) -> SpriteStep:
         return self._last
@@ -196,11 +199,6 @@ class SpritePlayer:
         succ = dst[0] == i + 1 and ok[0]
         if succ and self.wandering and self.since < self.dwell:
             ok[1:] = False  # a jump just happened: play on for a while
-        elif self.wandering:  # a jump never turns the sprite faster than the subject turns
-            keep = ok & ~self._turns(i, dst)
-            keep[0] |= succ  # playing on is the subject's own turn, never a sharp one
-            if keep.any():
-                ok = keep
         if ok.any():
             excess = score[ok] - score[ok].min()
             nxt = sample_next(dst[ok], np.exp(-excess / m.sigma), self.rng)
