@@ -1,14 +1,15 @@
 """The gallery's parts, built once per run by :func:`assemble`, in the order they need each other.
 
 The parts have an order: the library before the picture size (a replayed camera's size, else
-the newest clip's), the size before the renderer, the renderer before the 3D portrait and the
-sprite pond, the library before the page's actions. Each also has a release that must run in
-reverse. Built here onto the run's ``ExitStack``, they come back as one frozen
-:class:`GalleryParts`: a reader finds every part and its wiring in one place, and the loop
-cannot swap a part halfway through a run. Starting them (the supervisor's threads) is the
-gallery's, once it holds the parts, so no callback from a part's thread finds them missing.
-What the parts need of the gallery comes in one :class:`GalleryHooks`, not the gallery itself,
-so this module never imports the one that imports it.
+the newest clip's), the size before the renderer, the renderer before the 3D portrait (its
+matte part beside it) and the sprite pond, the library before the page's actions. Each also
+has a release that must run in reverse. Built here onto the run's ``ExitStack``, they come
+back as one frozen :class:`GalleryParts`: a reader finds every part and its wiring in one
+place, and the loop cannot swap a part halfway through a run. Starting them (the
+supervisor's threads) is the gallery's, once it holds the parts, so no callback from a part's
+thread finds them missing. What the parts need of the gallery comes in one
+:class:`GalleryHooks`, not the gallery itself, so this module never imports the one that
+imports it.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ from installation.runtime.sync import SyncLeader
 from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.portrait_display import PortraitDisplay
+from installation.runtime.portrait_mattes import PortraitMattes
 from installation.runtime.prepare import TextureSettings
 from installation.runtime.sprite_pond import PondLayer
 from installation.runtime.status import StatusBoard
@@ -131,9 +133,11 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
         viewport=cfg.sync.viewport, fit=cfg.display.fit,
         frame_provider=gallery.frame_for, cache_bytes=cache_bytes(cfg, size),
         blend=cfg.display.blend and cfg.display.blend.edge_blend()))
+    # the portrait's matted frames are prepared in a part, ahead of the drawing
+    mattes = PortraitMattes(gallery.stores, size) if cfg.display.portrait else None
     portrait = stack.enter_context(PortraitDisplay(
         context, renderer, gallery.stores, fps, enabled=cfg.display.portrait,
-        fit=cfg.display.fit))
+        fit=cfg.display.fit, mattes=mattes))
     stack.enter_context(gallery.pond.start(context, renderer.placement.viewport[2]))
     closed = closed_layers(cfg, size, gallery.stores)
     output = stack.enter_context(make_output(cfg, context, fps, pace=gallery.pace,
@@ -152,7 +156,8 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
         stack.callback(sync.close)
     gallery.board.set_info(config=config_for_page(cfg), library_root=library.root)
     supervisor = Supervisor([camera, catalog, live_part, *gallery.pond.parts, *osc.parts,
-                             *([midi] if midi is not None else [])],
+                             *([midi] if midi is not None else []),
+                             *([mattes] if mattes is not None else [])],
                             stall_after=cfg.supervision.heartbeat_seconds,
                             backoff_max=cfg.supervision.restart_backoff_max,
                             on_restart=gallery.on_restart)

@@ -18,6 +18,12 @@ A clip's depth is found through its frame store: a library clip's folder (a clip
 recorded plays flat until the show moves onto its library file). Depth frames are read and
 turned into meshes on demand, kept in a bounded cache, and a clip's entries go with its store.
 
+A frame shown alone (one layer, or the two frames it crossfades) is drawn matted, the subject
+cut by its colour matte over the background plate, once the portrait matte part
+(:mod:`installation.runtime.portrait_mattes`) has prepared it; until then, and for several
+layers composited, it is the torn depth mesh. The drawing only looks for a matted frame, it
+never waits for one.
+
 The view eases after the stick every drawn frame (:class:`installation.depth.orbit.Orbit`),
 flat or not, so a portrait that comes on screen continues the view the visitor is holding.
 """
@@ -28,6 +34,7 @@ import os
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -39,6 +46,9 @@ from installation.runtime.fade import ClipFade
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.show import Show
 from render.portrait_mesh import MeshDepth, PortraitRenderer
+
+if TYPE_CHECKING:
+    from installation.runtime.portrait_mattes import PortraitMattes
 
 log = logging.getLogger(__name__)
 MESH_BYTES = 256 << 20  # the mesh cache: ~65 frames of 720p, ~230 of 360p
@@ -74,11 +84,14 @@ class PortraitDisplay:
 
     ``renderer`` is the gallery's flat renderer, ``stores`` its frame stores by clip id (the
     gallery's own dict: a clip leaving it leaves the cache too). ``enabled`` False: always the
-    flat renderer (the orbit still follows the stick)."""
+    flat renderer (the orbit still follows the stick). ``mattes``: the part preparing matted
+    frames (None: always the torn mesh); ``matted`` says whether the last portrait was."""
 
     def __init__(self, context, renderer: render.Renderer, stores: Mapping[str, FrameStore],
-                 fps: float, *, enabled: bool = True, fit: str = "letterbox"):
+                 fps: float, *, enabled: bool = True, fit: str = "letterbox",
+                 mattes: PortraitMattes | None = None):
         self.context, self.renderer, self.stores = context, renderer, stores
+        self.mattes, self.matted = mattes, False
         self.enabled, self.fit = enabled, fit
         self.size = renderer.source_size
         self.orbit = Orbit(fps)
@@ -109,6 +122,8 @@ class PortraitDisplay:
         layers = [layer for layer in layers if layer.a[0] in self.stores]
         keys = [key for layer in layers for key in layer.plan()[1:] if key is not None]
         clips = {cid: self._clip(cid) for cid, _ in keys}
+        if self.mattes is not None:
+            self.mattes.show(clips if show is not None and None not in clips.values() else ())
         if show is None or not keys or None in clips.values():
             self._release_portrait()
             return self.renderer
@@ -120,8 +135,11 @@ class PortraitDisplay:
         colour = self.renderer.source_texture  # the flat picture at the source size
         if len(layers) == 1:
             _, a, b = layers[0].plan()
-            mesh_a = self._mesh(a)
-            mesh_b = self._mesh(b) if b is not None else None
+            mesh_a, mesh_b = self._matted(a, b)
+            self.matted = mesh_a is not None
+            if not self.matted:
+                mesh_a = self._mesh(a)
+                mesh_b = self._mesh(b) if b is not None else None
             self._set_pivot(show, fade, clips)
             self.portrait.draw(colour, mesh_a, colour if b else None, mesh_b,
                                layers[0].weight if b else 0.0, self.view)
@@ -134,6 +152,7 @@ class PortraitDisplay:
                 parts.append((mask if layer.opacity >= 1.0 else mask * layer.opacity, a, b,
                               layer.weight))
             depth = composite_depth(parts, self._depth)
+            self.matted = False  # a composited picture has no matte of its own
             self._set_pivot(show, fade, clips)
             self.portrait.draw(colour, depth, view=self.view)
         return self.portrait
@@ -170,6 +189,19 @@ class PortraitDisplay:
             if box is not None:
                 clip.pivot_mm = (box[0] + box[1]) / 2
         return depth
+
+    def _matted(self, a: tuple[str, int], b: tuple[str, int] | None):
+        """Frames a and b (None: a alone) matted, if the part has them both ready; else
+        (None, None). A clip's pivot is still looked for in its first depth read here."""
+        if self.mattes is None:
+            return None, None
+        mesh_a = self.mattes.ready(a)
+        mesh_b = self.mattes.ready(b) if b is not None else None
+        if mesh_a is None or (b is not None and mesh_b is None):
+            return None, None
+        if not self._clips[a[0]].looked:
+            self._depth(a)
+        return mesh_a, mesh_b
 
     def _mesh(self, key: tuple[str, int]) -> MeshDepth:
         """A source frame's mesh depth, prepared with its own clip's pivot, cached."""
