@@ -84,7 +84,7 @@ def test_caught_up_the_off_axis_portrait_is_matted(clip):
         beats = []
         while stage.mattes.step():  # the part's steps, here: one frame each
             beats.append(stage.mattes.heartbeat)
-        assert stage.mattes.prepared == FRAMES and stage.mattes.cached()[0] == FRAMES
+        assert stage.mattes.prepared == FRAMES and len(stage.mattes.cached()[0]) == FRAMES
         assert all(b > a for a, b in zip(beats, beats[1:]))  # it beat within every frame
         for index, yaw in itertools.product(range(FRAMES), (-30.0, 30.0)):
             image = stage.draw(index, yaw)
@@ -146,3 +146,33 @@ def test_the_gallery_draws_the_parts_matted_frames(tmp_path):
     assert sum(matted) >= 10 and part.prepared >= 1
     first = next(i for i, r in enumerate(recorded.rows) if r["portrait"] is not None)
     assert not matted[first]  # the first portrait frame was drawn before any matte was made
+
+
+def test_the_cache_is_bounded_and_does_not_churn(clip):
+    """A budget of three frames for a six-frame clip: ahead of the drawing the part stops at
+    three (it does not make frames it could not keep); a miss is made and evicts the
+    least recently drawn; a clip that leaves the stores leaves the cache."""
+    store = FileFrames(str(clip / "video.avi"))
+    stores = {"portrait": store}
+    one = PortraitMattes(stores, SIZE)
+    one.show({"portrait"})
+    one.step()
+    size = one.cached()[1]
+    one.teardown()
+    mattes = PortraitMattes(stores, SIZE, budget=3 * size)
+    mattes.show({"portrait"})
+    steps = 0
+    while mattes.step():
+        steps += 1
+        assert steps <= FRAMES, "the part goes on making frames it cannot keep"
+    assert mattes.cached() == ([("portrait", i) for i in range(3)], 3 * size)
+    assert mattes.prepared == 3
+    for i in (1, 0, 2):  # drawn in this order: 1 is now the least recently drawn
+        assert mattes.ready(("portrait", i)) is not None
+    assert mattes.ready(("portrait", 5)) is None  # a miss
+    assert mattes.step() and not mattes.step()
+    assert mattes.cached() == ([("portrait", i) for i in (0, 2, 5)], 3 * size)
+    del stores["portrait"]
+    assert not mattes.step() and mattes.cached() == ([], 0)
+    mattes.teardown()
+    store.close()

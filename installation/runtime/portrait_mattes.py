@@ -96,10 +96,10 @@ class PortraitMattes(Part):
         """The clips the drawing shows now: their frames are prepared ahead, and kept."""
         self._shown = frozenset(clip_ids)
 
-    def cached(self) -> tuple[int, int]:
-        """(frames, bytes) held."""
+    def cached(self) -> tuple[list[Key], int]:
+        """(the frames held, least recently drawn first; their bytes)."""
         with self._lock:
-            return len(self._ready), self._bytes
+            return list(self._ready), self._bytes
 
     # --- the part's thread ---------------------------------------------------------------------
     def step(self) -> bool:
