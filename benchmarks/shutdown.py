@@ -14,7 +14,8 @@ the process's exit, in two parts: ``late``, the loop's own end (its "stopping af
 past the deadline, a tick in progress finishing, and ``exit``, from that line to the exit
 (parts joined, the recording made whole, GL and the server closed). Floor of ``exit``,
 measured in the same run: a process that imports the same libraries, says the same line and
-exits (what any Python process of this size pays to leave).
+leaves at once (``os._exit``, as the console script does past native threads): the pipe and
+the reaping of a process this size, no shutdown work at all.
 """
 from __future__ import annotations
 
@@ -37,8 +38,8 @@ HANG = 60.0  # a run not gone this long after its start plus SECONDS is killed: 
 STOP_LINE = "stopping after"
 OPEN_LINE = " open: "  # the camera part's first line: "camera SPEC open: WxH at F fps"
 FLOOR = ("import cv2, moderngl, numpy, scipy.optimize, aiohttp, pythonosc; "
-         "import installation.cli; import sys; print('stopping after 0 frames', file=sys.stderr, "
-         "flush=True)")
+         "import installation.cli; import os, sys; print('stopping after 0 frames', "
+         "file=sys.stderr, flush=True); os._exit(0)")
 
 
 def gallery(folder: Path) -> Path:
