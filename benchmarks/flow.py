@@ -1,6 +1,8 @@
 """Flow synthesis speed on this machine's GL (llvmpipe here) against a floor of the same run.
 
-    python benchmarks/flow.py [--frames N] [--repeat R]
+    python benchmarks/flow.py [--frames N] [--repeat R] [--quality-only]
+
+First the steadiness figures beside the input's (benchmarks/flow_quality.py), then speed.
 
 A synthetic 1920x1080 river (fixtures/flow_clip.py at full HD: a curved band a little under half
 the picture, 4 pixels a frame) is planned as ``installation flow`` plans it, then:
@@ -18,6 +20,7 @@ the picture, 4 pixels a frame) is planned as ``installation flow`` plans it, the
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -35,6 +38,11 @@ from installation.flow.phases import source_picture  # noqa: E402
 from installation.flow.plan import prepare  # noqa: E402
 from installation.flow.playback import FlowRegion  # noqa: E402
 from render.flow_advect import PHASES, FlowAdvect  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location("flow_quality",
+                                               ROOT / "benchmarks" / "flow_quality.py")
+flow_quality = importlib.util.module_from_spec(_spec)  # beside this file, which is off the path
+_spec.loader.exec_module(flow_quality)
 
 SIZE = (1920, 1080)
 FLOOR = (("flow_reads.frag.glsl", {"PASS": 0}), ("flow_reads.frag.glsl", {"PASS": 1}))
@@ -85,7 +93,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames per timed run")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per figure (best)")
+    parser.add_argument("--quality-only", action="store_true",
+                        help="print the steadiness figures, not the speed")
     args = parser.parse_args()
+    flow_quality.main()
+    if args.quality_only:
+        return
     frames = river()
     t0 = time.perf_counter()
     prepared = prepare(frames, period=60)

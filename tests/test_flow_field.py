@@ -117,7 +117,7 @@ def test_padding_reads_the_water_that_flows_in_later():
     field = extend_field(flow_clip.true_flow(SPEC), inside)
     ahead, qx, qy = inflow_maps(inside, field, margin, steps=60)
     assert ahead.shape == (SPEC.height + 2 * margin, SPEC.width + 2 * margin)
-    assert inside[qy, qx].all()
+    assert inside[np.rint(qy).astype(int), np.rint(qx).astype(int)].all()
     core = np.pad(inside, margin)
     grid_y, grid_x = np.mgrid[0:core.shape[0], 0:core.shape[1]] - margin
     assert np.array_equal(qx[core], grid_x[core]) and np.array_equal(qy[core], grid_y[core])

@@ -109,8 +109,8 @@ def inflow_maps(mask: np.ndarray, field: np.ndarray, margin: int, steps: int
     by, bx = full[0] // TRACE_STRIDE, full[1] // TRACE_STRIDE
     dy, dx = full[0] - margin - ys[by, bx], full[1] - margin - xs[by, bx]
     k = ahead.reshape(grid)[by, bx]
-    qx = np.rint(px.reshape(grid)[by, bx] + dx).astype(np.int32)
-    qy = np.rint(py.reshape(grid)[by, bx] + dy).astype(np.int32)
+    qx = (px.reshape(grid)[by, bx] + dx).astype(np.float32)
+    qy = (py.reshape(grid)[by, bx] + dy).astype(np.float32)
     lost = active.reshape(grid)[by, bx] | ~_inside(mask, qx, qy)
     inside = np.pad(mask, margin, constant_values=False)
     lost &= ~inside
@@ -124,11 +124,14 @@ def inflow_maps(mask: np.ndarray, field: np.ndarray, margin: int, steps: int
     ox, oy = full[1][lost] - margin, full[0][lost] - margin
     distance = np.maximum(np.hypot(bx - ox, by - oy), 1e-6)
     shift = np.ceil(distance / LATERAL_DEPTH) * LATERAL_DEPTH / distance
-    tx = np.rint(ox + (bx - ox) * shift).astype(np.int32)
-    ty = np.rint(oy + (by - oy) * shift).astype(np.int32)
+    tx = np.rint(ox + (bx - ox) * shift)
+    ty = np.rint(oy + (by - oy) * shift)
     deep = _inside(mask, tx, ty)
     k[lost] = 0
     qx[lost], qy[lost] = np.where(deep, tx, bx), np.where(deep, ty, by)
+    # a read between pixels stays there (bilinear): rounding it would jitter the texture
+    qx = np.clip(qx, 0, w - 1)
+    qy = np.clip(qy, 0, h - 1)
     return k.astype(np.int32), qx, qy
 
 
@@ -144,6 +147,19 @@ def _bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     top = grid[y0, x0] * (1 - fx) + grid[y0, x1] * fx
     bottom = grid[y1, x0] * (1 - fx) + grid[y1, x1] * fx
     return top * (1 - fy) + bottom * fy
+
+
+def _read_linear(frames: np.ndarray, index: np.ndarray, x: np.ndarray, y: np.ndarray
+                 ) -> np.ndarray:
+    """Each pixel of ``frames[index]`` at (x, y), read linearly (x, y within the picture)."""
+    h, w = frames.shape[1:3]
+    x0 = np.minimum(x.astype(np.int64), w - 2) if w > 1 else np.zeros(x.shape, np.int64)
+    y0 = np.minimum(y.astype(np.int64), h - 2) if h > 1 else np.zeros(y.shape, np.int64)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    top = frames[index, y0, x0] * (1 - fx) + frames[index, y0, x1] * fx
+    bottom = frames[index, y1, x0] * (1 - fx) + frames[index, y1, x1] * fx
+    return np.clip(np.rint(top * (1 - fy) + bottom * fy), 0, 255).astype(np.uint8)
 
 
 def _inside(mask: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -163,10 +179,11 @@ def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: i
     h, w = mask.shape
     period = max(2, int(period) + int(period) % 2)
     top = float(np.hypot(field[..., 0], field[..., 1]).max())
-    margin = int(math.ceil(top * speed * MAX_SPEED_GAIN * period)) + 2
+    life = period * (1 + JITTER)  # the longest a phase lives
+    margin = int(math.ceil(top * speed * MAX_SPEED_GAIN * life)) + 2
     margin = min(margin, max(w, h))  # farther reads clamp to the padding's edge
     field = field.astype(np.float32)
-    steps = int(math.ceil(MAX_SPEED_GAIN * speed * period)) + 2
+    steps = int(math.ceil(MAX_SPEED_GAIN * speed * life)) + 2
     return FlowPlan(size=(w, h), field=field, mask=mask.astype(bool),
                     background=still_background(frames), period=period, speed=float(speed),
                     margin=margin, sharpen=calibrate_sharpen(frames, mask.astype(bool)),
@@ -230,7 +247,7 @@ def source_picture(plan: FlowPlan, frames: np.ndarray, index: int) -> np.ndarray
     is 128 plus the luma's change by the plan's sharpening (see :data:`SHARPEN_STEPS`), which
     the blend adds as much as each read's sub-pixel fraction needs."""
     ahead, qx, qy = plan.fill
-    padded = frames[(index + ahead) % len(frames), qy, qx]
+    padded = _read_linear(frames, (index + ahead) % len(frames), qx, qy)
     delta = sharpening_delta(cv2.cvtColor(padded, cv2.COLOR_BGR2GRAY), plan.sharpen)
     delta = np.clip(np.rint(delta + 128.0), 0, 255).astype(np.uint8)
     return np.dstack([padded, delta])

@@ -6,15 +6,11 @@
 // read linearly) is mixed with weights renormalised to unit energy, and only the local means
 // mix linearly. Outside the flowing area (u_mask) the clip's still background shows.
 //
-// Each phase's detail is held at its source's contrast as the phase ages:
-// - a bilinear read at sub-pixel fraction t keeps 1 - 2 t (1 - t) (1 - cos w) of a frequency's
-//   energy per axis: nothing at t = 0 (a fresh map), most at t = 1/2. A source's alpha holds
-//   its luma's sharpening delta (0.5 = none), made for the average fraction (1/6 of t (1 - t)
-//   per axis, see installation/flow/phases.py); it is added scaled by the fraction's own
-//   t (1 - t) against that average, so no fraction is left soft or over-sharpened;
-// - the map stretches and squeezes the texture where the field is not uniform (more with age):
-//   squeezed by J (the map's Jacobian, from the neighbouring pixels' maps), an isotropic
-//   texture's gradients grow by sqrt(|J|^2 / 2); the detail is divided by that, clamped.
+// A bilinear read at sub-pixel fraction t keeps 1 - 2 t (1 - t) (1 - cos w) of a frequency's
+// energy per axis: nothing at t = 0 (a fresh map), most at t = 1/2. A source's alpha holds its
+// luma's sharpening delta (0.5 = none), calibrated for the average fraction (1/6 of t (1 - t)
+// per axis, see installation/flow/phases.py); it is added scaled by the fraction's own
+// t (1 - t) against that average, so no fraction is left soft or over-sharpened.
 //
 // Source pictures are the phase's clip frame padded by u_margin pixels on every side, the
 // padding filled with water that flows in from upstream (installation/flow/phases.py), so a
@@ -31,42 +27,24 @@ uniform vec4 u_weight;
 
 out vec4 f_color;
 
-const float MAX_GAIN = 2.0;       // of the squeeze correction, either way
-
-float squeeze(vec2 map, vec2 right, vec2 up) {
-    vec2 dx = right - map, dy = up - map;
-    return clamp(inversesqrt(max(0.5 * (dot(dx, dx) + dot(dy, dy)), 1e-6)),
-                 1.0 / MAX_GAIN, MAX_GAIN);
-}
-
-vec3 detail(sampler2D source, sampler2D mean, vec2 map, vec2 right, vec2 up, vec2 padded,
-            out vec3 local) {
+vec3 detail(sampler2D source, sampler2D mean, vec2 map, vec2 padded, out vec3 local) {
     vec2 uv = (map + u_margin) / padded;
     vec4 texel = texture(source, uv);
     local = texture(mean, uv).rgb;
     vec2 t = fract(map - 0.5);
     float fraction = 3.0 * (t.x * (1.0 - t.x) + t.y * (1.0 - t.y));  // 1 on average
-    return (texel.rgb + fraction * (texel.a - 128.0 / 255.0) - local)
-           * squeeze(map, right, up);
+    return texel.rgb + fraction * (texel.a - 128.0 / 255.0) - local;
 }
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    ivec2 right = min(px + ivec2(1, 0), ivec2(u_size) - 1);
-    ivec2 up = min(px + ivec2(0, 1), ivec2(u_size) - 1);
     vec4 m0 = texelFetch(u_maps0, px, 0), m1 = texelFetch(u_maps1, px, 0);
-    vec4 r0 = texelFetch(u_maps0, right, 0), r1 = texelFetch(u_maps1, right, 0);
-    vec4 u0 = texelFetch(u_maps0, up, 0), u1 = texelFetch(u_maps1, up, 0);
-    // at the picture's last column or row the neighbour is the pixel itself: one pixel apart
-    vec2 step = vec2(px + ivec2(1) == ivec2(u_size));
-    r0 += step.x * vec4(1.0, 0.0, 1.0, 0.0); r1 += step.x * vec4(1.0, 0.0, 1.0, 0.0);
-    u0 += step.y * vec4(0.0, 1.0, 0.0, 1.0); u1 += step.y * vec4(0.0, 1.0, 0.0, 1.0);
     vec2 padded = u_size + 2.0 * u_margin;
     vec3 mean0, mean1, mean2, mean3;
-    vec3 d0 = detail(u_source[0], u_mean[0], m0.xy, r0.xy, u0.xy, padded, mean0);
-    vec3 d1 = detail(u_source[1], u_mean[1], m0.zw, r0.zw, u0.zw, padded, mean1);
-    vec3 d2 = detail(u_source[2], u_mean[2], m1.xy, r1.xy, u1.xy, padded, mean2);
-    vec3 d3 = detail(u_source[3], u_mean[3], m1.zw, r1.zw, u1.zw, padded, mean3);
+    vec3 d0 = detail(u_source[0], u_mean[0], m0.xy, padded, mean0);
+    vec3 d1 = detail(u_source[1], u_mean[1], m0.zw, padded, mean1);
+    vec3 d2 = detail(u_source[2], u_mean[2], m1.xy, padded, mean2);
+    vec3 d3 = detail(u_source[3], u_mean[3], m1.zw, padded, mean3);
     vec4 w = u_weight;
     vec3 mean = w.x * mean0 + w.y * mean1 + w.z * mean2 + w.w * mean3;
     vec3 sharp = (w.x * d0 + w.y * d1 + w.z * d2 + w.w * d3) / length(w);

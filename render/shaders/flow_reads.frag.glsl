@@ -25,11 +25,7 @@ void main() {
     f_color = texture(u_maps0, uv) + texture(u_field, uv).xyxy;
     f_color1 = texture(u_maps1, uv);
 #else
-    ivec2 right = min(px + ivec2(1, 0), ivec2(u_size) - 1);
-    ivec2 up = min(px + ivec2(0, 1), ivec2(u_size) - 1);
-    vec4 maps = texelFetch(u_maps0, px, 0) + texelFetch(u_maps1, px, 0)
-              + texelFetch(u_maps0, right, 0) + texelFetch(u_maps1, right, 0)
-              + texelFetch(u_maps0, up, 0) + texelFetch(u_maps1, up, 0);
+    vec4 maps = texelFetch(u_maps0, px, 0) + texelFetch(u_maps1, px, 0);
     vec2 at = (gl_FragCoord.xy + u_margin) / (u_size + 2.0 * u_margin);  // identity maps' reads
     vec4 sum = maps + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0);
     for (int k = 0; k < 4; ++k)

@@ -1,0 +1,80 @@
+"""The flow synthesis' steadiness on river fixtures, each figure beside the input's (issue 29):
+run by ``benchmarks/flow.py`` before its speed table (``--quality-only`` for this alone).
+
+- Laplacian contrast (mean absolute Laplacian of grey in the flowing area) per frame: lowest,
+  highest, and the output's extremes over the input's mean;
+- the contrast spectrum's peak at the restart period (a quarter period) and at half a period
+  (the old two-phase rhythm) over the bins around it: about 1 for no rhythm;
+- the inflow band (40 px where the water enters) against its own mirror image: the largest
+  correlation over fold columns, averaged over frames;
+- repeats: the least difference between any two output frames against the input's median step
+  (a repeat would be sensor noise, a few grey levels), and how soon a source frame came back
+  against 10 s or the clip's length.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import flow_clip
+import render
+from installation.flow import measure
+from installation.flow.plan import prepare
+from installation.flow.playback import FlowRegion, render_frames
+
+PERIOD = 60
+OUTPUT = 450   # frames: 15 s at 30 fps, 2.5 times the clip
+RIVERS = {
+    "river (fixture, 180 frames)": flow_clip.RiverSpec(frames=180),
+    "coarse river (grain 2 px, 3.3 px/frame)": flow_clip.RiverSpec(frames=180, grain=2.0,
+                                                                   speed=3.3),
+}
+
+
+def figures(spec: flow_clip.RiverSpec) -> list[tuple[str, str, str]]:
+    river = flow_clip.make_river(spec)
+    plan = prepare(river, PERIOD).plan
+    with render.create_context(headless=True, size=(spec.width, spec.height)) as context:
+        with FlowRegion(context.ctx, river, plan, seed=0, fps=spec.fps) as region:
+            out = np.stack(list(render_frames(region, OUTPUT)))
+            restarts = [r for r in region.clock.restarts if r[0] < OUTPUT]
+    given, got = (measure.contrast_series(f, plan.mask) for f in (river, out))
+    level = given.mean()
+    rows = [("contrast lowest .. highest", f"{given.min():.2f} .. {given.max():.2f}",
+             f"{got.min():.2f} .. {got.max():.2f}"),
+            ("contrast extremes / input mean", "1.00",
+             f"{got.min() / level:.3f} .. {got.max() / level:.3f}")]
+    for name, period in (("restart period", PERIOD / 4), ("half period", PERIOD / 2)):
+        rows.append((f"contrast spectrum peak at the {name} ({period:.0f} frames)",
+                     f"{measure.modulation_peak(given, period):.1f}",
+                     f"{measure.modulation_peak(got, period):.1f}"))
+    band = slice(0, 40)
+    rows.append(("inflow band: correlation with its mirror image",
+                 f"{measure.mirror_correlation(river[::6], plan.mask, band):.3f}",
+                 f"{measure.mirror_correlation(out[::15], plan.mask, band):.3f}"))
+    step = float(np.median(measure.steps(river, plan.mask)))
+    rows.append(("least difference of two frames (grey levels)", f"median step {step:.2f}",
+                 f"{measure.least_difference(out, plan.mask, OUTPUT - 1):.2f}"))
+    soonest = min((t - t0 for k, (t, _, s) in enumerate(restarts)
+                   for t0, _, s0 in restarts[:k] if s0 == s), default=None)
+    rows.append(("soonest a source frame came back (frames)",
+                 f"limit {min(int(10 * spec.fps), spec.frames)}",
+                 "never" if soonest is None else str(soonest)))
+    return rows
+
+
+def main() -> None:
+    for name, spec in RIVERS.items():
+        t0 = time.perf_counter()
+        rows = figures(spec)
+        print(f"{name}, {spec.width}x{spec.height}, period {PERIOD}, {OUTPUT} output frames "
+              f"({time.perf_counter() - t0:.0f} s)")
+        width = max(len(r[0]) for r in rows)
+        print(f"  {'figure':<{width}}  {'input':>18}  {'output':>18}")
+        for figure, given, got in rows:
+            print(f"  {figure:<{width}}  {given:>18}  {got:>18}")
+
+
+if __name__ == "__main__":
+    main()
