@@ -159,8 +159,14 @@ class PortraitMattes(Part):
         if cid not in self._clips:
             store = self.stores.get(cid)
             depth = clip_depth(store) if store is not None else None
-            self._clips[cid] = None if depth is None else _Clip(
-                FileFrames(store.path, store.size, frames=len(store)), depth.folder)
+            self._clips[cid] = None
+            if depth is not None:
+                try:
+                    frames = FileFrames(store.path, store.size, frames=len(store))
+                except Exception as exc:  # noqa: BLE001 - it left the library: drawn torn
+                    log.warning("portrait clip %s cannot be matted: %s (drawn torn)", cid, exc)
+                else:
+                    self._clips[cid] = _Clip(frames, depth.folder)
         return self._clips[cid]
 
     def _depth(self, clip: _Clip, index: int) -> np.ndarray:
