@@ -84,7 +84,8 @@ def test_caught_up_the_off_axis_portrait_is_matted(clip):
         beats = []
         while stage.mattes.step():  # the part's steps, here: one frame each
             beats.append(stage.mattes.heartbeat)
-        assert stage.mattes.prepared == FRAMES and len(stage.mattes.cached()[0]) == FRAMES
+        assert stage.mattes.prepared == FRAMES  # the missed frame first, then onward
+        assert [k[1] for k in stage.mattes.cached()[0]] == [2, 3, 4, 5, 0, 1]
         assert all(b > a for a, b in zip(beats, beats[1:]))  # it beat within every frame
         for index, yaw in itertools.product(range(FRAMES), (-30.0, 30.0)):
             image = stage.draw(index, yaw)

@@ -9,8 +9,9 @@ as matted meshes in its own thread, one frame a step (the part beats between fra
 drawing thread takes a frame's matted mesh when it is ready and draws the torn mesh otherwise:
 :meth:`PortraitMattes.ready` only looks, it never waits on a matte.
 
-Which frames: those the drawing asked for and did not find, newest first; then the frames of
-the clips the drawing shows, each onward from its last miss (a texture plays on from there).
+Which frames: those the drawing asked for and did not find, newest first (of the clips it
+still shows); then the frames of the clips the drawing shows, each onward from its last miss
+(a texture plays on from there).
 Each clip's background (the wall its visitor hid, as its other frames saw it:
 ``installation.depth.background``) is found once, before its first frame. The meshes are kept
 in an LRU bounded by bytes; when it is full, a frame of a clip no longer shown goes first, and
@@ -136,7 +137,11 @@ class PortraitMattes(Part):
         with self._lock:
             while self._misses:
                 key = self._misses.pop()
-                if key not in self._ready and self._clip_known(key[0]) is not False:
+                if key not in self._ready and key[0] in self._shown and \
+                        self._clip_known(key[0]) is not False:  # not a stale miss
+                    clip = self._clips.get(key[0])
+                    if clip is not None:  # ahead of the drawing: onward from here
+                        clip.next = key[1] + 1
                     return key, True
             full = self._bytes >= self.budget and all(k[0] in self._shown for k in self._ready)
         if full:
