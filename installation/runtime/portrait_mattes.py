@@ -111,6 +111,8 @@ class PortraitMattes(Part):
         clip = self._clip(key[0])
         if clip is None:
             return True
+        if miss:  # ahead of the drawing, onward from here
+            clip.next = key[1] + 1
         try:
             if not clip.looked:
                 self._find_background(clip)
@@ -139,9 +141,6 @@ class PortraitMattes(Part):
                 key = self._misses.pop()
                 if key not in self._ready and key[0] in self._shown and \
                         self._clip_known(key[0]) is not False:  # not a stale miss
-                    clip = self._clips.get(key[0])
-                    if clip is not None:  # ahead of the drawing: onward from here
-                        clip.next = key[1] + 1
                     return key, True
             full = self._bytes >= self.budget and all(k[0] in self._shown for k in self._ready)
         if full:
