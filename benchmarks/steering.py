@@ -12,6 +12,14 @@ the pendulum for range control). The delay is counted in output frames (the play
 the output clock, not the wall clock); floor 0: the frame right after the command already follows
 it. Decode: microseconds per DS4 report (benchmarks/controller_decode.py) against the floor
 of touching its 64 bytes once (one int.from_bytes of the whole report).
+
+Variety while steered (issue 23, clause 6: the control tables keep the variety of free play):
+on the held-out shuttle (fixtures/scenes.py), the stick held right, then left, for HELD output
+frames each, at the default jump rate and dwell; over the second half of each hold: the share
+of steps that move the held way, and coverage, evenness and top-jump share *among the frames
+that move that way* (a stick held right should show every right-moving frame, evenly), beside
+the same figures of free play (no stick) over the same frames, and the period (0: never
+repeats). Floor: free play's own figures.
 """
 from __future__ import annotations
 
@@ -32,12 +40,17 @@ from installation.texture.analysis import analyze_features  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
 from installation.texture.player import SteeredPlayer  # noqa: E402
 from installation.texture.steering import SteeringTables  # noqa: E402
+from installation.texture.variety import shortest_period  # noqa: E402
 from installation.texture.velocity import frame_velocities  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "fixtures"))
+from scenes import shuttle  # noqa: E402
 
 CLIPS = ROOT / "fixtures" / "clips"
 STICK = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 FPS = 30.0
 HOLD = 5
+HELD = 6000  # output frames the stick is held each way for the variety table
 
 
 def delays(tables, trials, mode, reached, rng) -> np.ndarray:
@@ -67,6 +80,61 @@ def delays(tables, trials, mode, reached, rng) -> np.ndarray:
                         out.append(t - HOLD + 1 - since)
                         since = None
     return np.array(out)
+
+
+def subset_variety(shown: np.ndarray, jumps: list, members: np.ndarray) -> tuple:
+    """(coverage, evenness, top-jump share) of play ``shown`` among the frames ``members``
+    (a boolean mask over the clip): how much of that part is shown, and how evenly."""
+    inside = shown[members[shown]]
+    shares = np.bincount(inside, minlength=members.size)[members] / max(inside.size, 1)
+    nz = shares[shares > 0]
+    even = float(np.exp(-np.sum(nz * np.log(nz)))) / members.sum() if nz.size else 0.0
+    if jumps:
+        _, counts = np.unique(np.array(jumps), axis=0, return_counts=True)
+        top = float(counts.max() / counts.sum())
+    else:
+        top = 0.0
+    return float(np.count_nonzero(shares)) / members.sum(), even, top
+
+
+def held_play(tables, vector, frames: int, seed: int = 0) -> tuple[np.ndarray, list]:
+    """The second half of ``frames`` output frames with the stick held at ``vector`` (None:
+    free play): the frames shown and the jumps taken."""
+    player = SteeredPlayer(tables, seed=seed)
+    player.steer("direction", vector)
+    shown, jumps = [], []
+    for t in range(frames):
+        prev = player.frame
+        frame, jumped = player.step()
+        if t >= frames // 2:
+            shown.append(frame)
+            if jumped:
+                jumps.append((prev, frame))
+    return np.array(shown), jumps
+
+
+def variety_rows() -> list[tuple[str, str, str, str]]:
+    frames, direction = shuttle()
+    a = analyze_features(frame_features(frames))
+    tables = SteeringTables(a, velocity=frame_velocities(frames))
+    free, free_jumps = held_play(tables, None, HELD)
+    rows = []
+    for name, side in (("right", 1), ("left", -1)):
+        shown, jumps = held_play(tables, (float(side), 0.0), HELD)
+        members = direction == side
+        follow = float((direction[shown] == side).mean())
+        cov, even, top = subset_variety(shown, jumps, members)
+        fcov, feven, ftop = subset_variety(free, free_jumps, members)
+        period = shortest_period(shown)
+        rows += [(f"held {name}: steps that move {name}", f"{follow:.3f}", "0.9 (the aim)",
+                  f"{follow / 0.9:.2f}"),
+                 (f"held {name}: coverage of {name}-moving frames", f"{cov:.2f}",
+                  f"{fcov:.2f} (free play)", f"{cov / max(fcov, 1e-9):.2f}"),
+                 (f"held {name}: evenness there", f"{even:.2f}", f"{feven:.2f} (free play)",
+                  f"{even / max(feven, 1e-9):.2f}"),
+                 (f"held {name}: top-jump share, period", f"{top:.2f}, {period}",
+                  f"{ftop:.2f} (free play), 0", "-")]
+    return rows
 
 
 def main(trials: int) -> None:
@@ -104,6 +172,7 @@ def main(trials: int) -> None:
         us = decode[stage]
         rows.append((f"report {stage}", f"{us:.1f} us", f"{floor_us:.1f} us (unpack)",
                      f"{us / floor_us:.1f}x"))
+    rows += variety_rows()
     widths = [max(len(r[k]) for r in rows) for k in range(4)]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))

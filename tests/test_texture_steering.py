@@ -20,6 +20,7 @@ from installation.texture.steering import (
     target_ranges,
 )
 from installation.texture.velocity import frame_velocities
+from scenes import shuttle
 
 RIGHT_LEFT = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
 FPS = 30.0
@@ -124,28 +125,6 @@ def test_synth_takes_the_mapping_and_ranges_from_a_gallery_config(fixture_clips,
     frames = np.array(json.loads(out.read_text())["frames"])  # 30 fps: 30..69 and 150..200
     assert ((frames[RIGHT] >= 150) & (frames[RIGHT] <= 200)).mean() > 0.95
     assert ((frames[LEFT] >= 30) & (frames[LEFT] <= 69)).mean() > 0.95
-
-
-def shuttle(period=64, cycles=7, seed=0):
-    """A held-out clip: a disc shuttling left and right with a sine speed profile (not the
-    fixture's constant speed), bobbing a little, over a noisy textured ground; and the true
-    direction of every frame."""
-    import math
-
-    import cv2
-    rng = np.random.default_rng(seed)
-    ground = cv2.resize(rng.normal(0, 1, (30, 80, 3)).astype(np.float32), (320, 120))
-    ground = np.clip(100 + 25 * ground, 0, 255)
-    frames, direction = [], []
-    for t in range(period * cycles):
-        phase = 2 * math.pi * t / period
-        x, y = 160 + 110 * math.sin(phase), 60 + 6 * math.sin(3 * phase)
-        img = ground.copy()
-        cv2.circle(img, (int(x), int(y)), 16, (40, 200, 250), -1, cv2.LINE_AA)
-        cv2.circle(img, (int(x) + 6, int(y) - 4), 4, (20, 20, 20), -1)
-        frames.append(np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8))
-        direction.append(1 if math.cos(phase) > 0 else -1)
-    return np.stack(frames), np.array(direction)
 
 
 @pytest.mark.parametrize("crossfade", [0, 3])

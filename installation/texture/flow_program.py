@@ -119,9 +119,12 @@ class _Rows:
 
 
 def solve_flows(jumps: Jumps, rate: float, dwell: int, variety: Variety,
-                cap: float) -> Flows | None:
+                cap: float, allowed: np.ndarray | None = None) -> Flows | None:
     """The least visible flow over ``jumps`` at ``rate`` jumps per output frame (see the
-    module); ``cap`` is the largest share of the jumps one may take. None if the solver fails."""
+    module); ``cap`` is the largest share of the jumps one may take. ``allowed`` (a mask over
+    the frames, for a steered table): play never shows another frame, so the last allowed
+    frame before one that is not must always jump (the jumps must land at least ``dwell``
+    frames before such an end). None if the solver fails."""
     from scipy.optimize import linprog
     n, s, d = jumps.n, jumps.src, jumps.dst
     w = np.round(jumps.weight, DIGITS)
@@ -165,11 +168,13 @@ def solve_flows(jumps: Jumps, rate: float, dwell: int, variety: Variety,
     k = eq.block(1, rate_n)
     eq.add(np.full(e_count, k), cf + e, 1.0)
     eq.add(np.full(4, k), cu + np.arange(4), np.array([1.0, -1.0, 1.0, -1.0]))
-    # a free frame jumps with at most MAX_JUMP of its free visits
+    # a free frame jumps with at most MAX_JUMP of its free visits; the end of an allowed run
+    # with all of them
+    ends = np.zeros(n, bool) if allowed is None else allowed & ~np.append(allowed[1:], True)
     k = ub.block(n - 1, 0.0)
     inner = s < n - 1
     ub.add(k + s[inner], cf + e[inner], 1.0)
-    ub.add(k + i[:-1], cF + i[:-1], -MAX_JUMP)
+    ub.add(k + i[:-1], cF + i[:-1], np.where(ends[:-1], -1.0, -MAX_JUMP))
     # variety: y_kj <= x_j, y_kj <= tau_k (a bound), sum_j y_kj + slack_k >= theta_k n
     for level in range(levels):
         k = ub.block(n, 0.0)
@@ -195,6 +200,9 @@ def solve_flows(jumps: Jumps, rate: float, dwell: int, variety: Variety,
     bounds[cu:cu + 2, 1] = RATE_BAND * rate_n
     for level in range(levels):
         bounds[cy + level * n:cy + (level + 1) * n, 1] = tau_n[level]
+    if allowed is not None:  # nothing shown outside, not even in a dwell
+        bounds[cx + np.flatnonzero(~allowed), 1] = 0.0
+        bounds[cF + np.flatnonzero(~allowed), 1] = 0.0
     res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds,
                   method="highs-ds" if n < SIMPLEX_BELOW else "highs-ipm")
     if res.status != 0 or res.x is None:

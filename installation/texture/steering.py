@@ -6,11 +6,14 @@ one. Direction control: the cost of
 landing on frame j grows with the angle between its velocity v_j and the wanted direction u
 (a * C + b * angle(v_j, u)); tables exist for the 8 compass directions, and the stick picks the
 nearest. No control (stick at rest) uses the unconstrained table. Every table is solved once,
-up front, so a change of control switches tables at once.
+up front, so a change of control switches tables at once. Inside the frames a table asks for
+(a range, or the frames moving within 90 degrees of the direction), its play has the variety
+of free play (:mod:`.steered_selection`), not the one cheapest loop there.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -18,6 +21,8 @@ import numpy as np
 from installation.errors import UserError
 from installation.texture.analysis import Analysis, control_sigma, with_penalty
 from installation.texture.control import mean_cost, range_penalty
+from installation.texture.probabilities import dense_options, dense_probabilities
+from installation.texture.steered_selection import steered_graph
 
 COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 STILL_ANGLE = math.pi / 2  # a frame that does not move counts as neither with nor against u
@@ -31,13 +36,22 @@ def angle_to(velocity: np.ndarray, u: tuple[float, float], min_speed: float) -> 
     return np.where(speed >= min_speed, ang, STILL_ANGLE)
 
 
+def moving_speed(velocity: np.ndarray) -> float:
+    """The speed under which a frame counts as still: a quarter of the median moving speed."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    moving = speed[speed > 0]
+    return 0.25 * float(np.median(moving)) if moving.size else np.inf
+
+
 def direction_penalty(velocity: np.ndarray, u: tuple[float, float], weight: float,
                       unit: float) -> np.ndarray:
     """b * angle(v_j, u), with b = ``weight`` mean costs per radian-over-pi."""
-    speed = np.hypot(velocity[:, 0], velocity[:, 1])
-    moving = speed[speed > 0]
-    min_speed = 0.25 * float(np.median(moving)) if moving.size else np.inf
-    return weight * unit * angle_to(velocity, u, min_speed) / math.pi
+    return weight * unit * angle_to(velocity, u, moving_speed(velocity)) / math.pi
+
+
+def moving_along(velocity: np.ndarray, u: tuple[float, float]) -> np.ndarray:
+    """The frames a held stick asks for: moving within 90 degrees of ``u`` (not still)."""
+    return angle_to(velocity, u, moving_speed(velocity)) < STILL_ANGLE
 
 
 def even_ranges(n: int, count: int) -> list[tuple[int, int]]:
@@ -77,19 +91,32 @@ class SteeringTables:
             if not 0 <= a <= b < base.n:
                 raise UserError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
         sigma = control_sigma(base, beat)
+        options = None
+        if base.selection is not None:  # the free play's jump options, for every table
+            p = base.params
+            options = dense_options(
+                base.future_matrix(),
+                np.power(base.distance, p.p, dtype=np.float64)
+                + p.alpha * base.future.min_cost[None, :], base.cost)
 
-        def table(penalty: np.ndarray) -> Analysis:
+        def table(penalty: np.ndarray, allowed: np.ndarray) -> Analysis:
             analysis = with_penalty(base, penalty, sigma)
+            if options is not None:
+                graph = steered_graph(base, analysis, allowed, options)
+                analysis = replace(analysis, graph=graph, prob=dense_probabilities(graph))
             beat()
             return analysis
 
-        self.by_range = [table(range_penalty(base.n, a, b, range_weight, unit))
+        frames = np.arange(base.n)
+        self.by_range = [table(range_penalty(base.n, a, b, range_weight, unit),
+                               (frames >= a) & (frames <= b))
                          for a, b in self.ranges]
         self.by_direction = []
         if velocity is not None:
             if len(velocity) != base.n:
                 raise ValueError("one velocity per frame is needed")
-            self.by_direction = [table(direction_penalty(velocity, u, direction_weight, unit))
+            self.by_direction = [table(direction_penalty(velocity, u, direction_weight, unit),
+                                       moving_along(velocity, u))
                                  for u in COMPASS]
 
     def select(self, mode: str, vector: tuple[float, float] | None) -> tuple[str, Analysis]:
