@@ -64,7 +64,8 @@ def test_memory_stays_flat_over_200k_frames(tmp_path, fixture_clips):
           f"{max(rss):.0f}) over {len(rss)} samples; {gallery.parts.camera.clips_recorded} clips "
           f"recorded, at most {max(library_sizes)} in the library, {gallery.frames_drawn} drawn")
     assert late - early < 50, f"memory grew by {late - early:.0f} MB"
-    assert gallery.parts.camera.clips_recorded > marks["clips_at_warmup"] + 10  # the pipeline kept on
+    # the pipeline kept on
+    assert gallery.parts.camera.clips_recorded > marks["clips_at_warmup"] + 10
     # retention holds all along: 3 clips, and for a moment a 4th (a recording just finished,
     # before retention runs on it)
     assert max(library_sizes) <= 4

@@ -112,7 +112,8 @@ class DisplaySection(Section):
     size: Annotated[tuple[Annotated[int, Field(gt=0, le=MAX_SIDE)],
                           Annotated[int, Field(gt=0, le=MAX_SIDE)]], Strict(False)] = (1920, 1080)
     fit: Literal["letterbox", "crop"] = "letterbox"
-    path: FilePath = Path("out/installation.avi")  # for output = "video" (a file) or "png" (a folder)
+    # for output = "video" (a file) or "png" (a folder)
+    path: FilePath = Path("out/installation.avi")
     fps: float | None = Field(None, gt=0)  # None: the clip's own rate
     # a clip recorded with depth plays as the 3D video portrait (a surface the stick looks
     # around); clips without depth play flat either way. Off: every clip flat
