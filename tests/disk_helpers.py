@@ -16,10 +16,13 @@ import capture.partial
 
 class Disk:
     """``open()`` for the store's files: once ``full`` every write raises ENOSPC, as a real full
-    disk does, whichever of the recorder, the AVI repair or the JSON writer is writing."""
+    disk does, whichever of the recorder, the AVI repair or the JSON writer is writing. With
+    ``room`` (bytes) set, writes take what is left of it, the part that fits is written, and
+    ENOSPC comes once it is spent: a disk filling in the middle of a write."""
 
     def __init__(self):
         self.full = False
+        self.room: int | None = None
 
     def open(self, path, mode="r", *args, **kwargs):
         real = builtins.open(path, mode, *args, **kwargs)
@@ -32,8 +35,13 @@ class Disk:
                 return getattr(real, name)
 
             def write(self, data):
+                if disk.room is not None and len(data) > disk.room:
+                    real.write(data[:disk.room])
+                    disk.room, disk.full = 0, True
                 if disk.full:
                     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), path)
+                if disk.room is not None:
+                    disk.room -= len(data)
                 return real.write(data)
 
             def __enter__(self):
