@@ -5,8 +5,9 @@ run by ``benchmarks/flow.py`` before its speed table (``--quality-only`` for thi
   highest, and the output's extremes over the input's mean;
 - the contrast spectrum's peak at the restart period (a quarter period) and at half a period
   (the old two-phase rhythm) over the bins around it: about 1 for no rhythm;
-- the inflow band (40 px where the water enters) against its own mirror image: the largest
-  correlation over fold columns, averaged over frames;
+- the inflow band (80 px where the water enters: the phases carry the inflow that far) against
+  its own mirror image: the largest correlation over frames (30 of each), fold columns and
+  24-row windows (``measure.mirror_correlation``);
 - repeats: the least difference between any two output frames against the input's median step
   (a repeat would be sensor noise, a few grey levels), and how soon a source frame came back
   against 10 s or the clip's length.
@@ -49,7 +50,7 @@ def figures(spec: flow_clip.RiverSpec) -> list[tuple[str, str, str]]:
         rows.append((f"contrast spectrum peak at the {name} ({period:.0f} frames)",
                      f"{measure.modulation_peak(given, period):.1f}",
                      f"{measure.modulation_peak(got, period):.1f}"))
-    band = slice(0, 40)
+    band = slice(0, 80)
     rows.append(("inflow band: correlation with its mirror image",
                  f"{measure.mirror_correlation(river[::6], plan.mask, band):.3f}",
                  f"{measure.mirror_correlation(out[::15], plan.mask, band):.3f}"))

@@ -134,7 +134,7 @@ def test_phase_clock_staggers_restarts_at_weight_zero():
     restarts = [clock.restart(k) for k in range(40)]
     assert restarts[0][0] == clock.start == -45
     gaps = np.diff([t for t, _, _ in restarts])
-    assert gaps.min() >= 7 and gaps.max() <= 23 and len(set(gaps)) > 3  # jittered quarters
+    assert gaps.min() >= 10 and gaps.max() <= 20 and len(set(gaps)) > 3  # jittered quarters
     for k, (t, phase, _) in enumerate(restarts):
         assert phase == k % 4
         if t >= 0:

@@ -93,7 +93,7 @@ def test_no_repeat_within_two_seconds_and_seeds_differ(context, river, prepared,
     plan = prepared.plan
     steps = measure.steps(river, plan.mask)
     least = measure.least_difference(output, plan.mask, window=int(2 * SPEC.fps))
-    assert least > 0.5 * np.median(steps)
+    assert least > measure.LIMITS["repeat"] * np.median(steps)  # a repeat differs by noise
     other, restarts = play(context, river, prepared, count=40, seed=5)
     assert np.abs(other[35].astype(np.int16) - output[35]).mean() > 5
     again, restarts_again = play(context, river, prepared, count=40, seed=5)

@@ -130,20 +130,22 @@ def modulation_peak(series: np.ndarray, period: float) -> float:
 
 
 def mirror_correlation(frames: np.ndarray, mask: np.ndarray, columns: slice,
-                       reach: int = 8) -> float:
+                       reach: int = 6, rows: int = 24) -> float:
     """How much the band ``columns`` looks like its own mirror image: the largest correlation,
-    over fold columns, of the high frequencies ``reach`` pixels either side of the fold read
-    outwards, inside ``mask`` (eroded); averaged over frames. A reflection at the fold gives 1."""
+    over frames, fold columns and windows of ``rows`` rows, of the high frequencies ``reach``
+    pixels either side of the fold read outwards, inside ``mask`` (eroded). A reflection at
+    the fold gives 1; a reflection carried in by the flow passes a given place in some frames."""
     inside = eroded(mask)[:, columns]
-    found = []
+    best = 0.0
     for grey in _grey(frames):
         band = (grey - cv2.GaussianBlur(grey, (0, 0), DETAIL_SIGMA))[:, columns]
-        best = 0.0
         for fold in range(reach, band.shape[1] - reach):
             left = band[:, fold - reach:fold][:, ::-1]
             right = band[:, fold + 1:fold + 1 + reach]
             both = inside[:, fold - reach:fold][:, ::-1] & inside[:, fold + 1:fold + 1 + reach]
-            if both.sum() > 16:
-                best = max(best, float(np.corrcoef(left[both], right[both])[0, 1]))
-        found.append(best)
-    return float(np.mean(found))
+            for top in range(0, band.shape[0] - rows + 1, rows // 2):
+                window = both[top:top + rows]
+                if window.sum() >= rows * reach // 2:
+                    a, b = left[top:top + rows][window], right[top:top + rows][window]
+                    best = max(best, float(np.corrcoef(a, b)[0, 1]))
+    return best

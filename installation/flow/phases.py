@@ -33,9 +33,9 @@ import numpy as np
 
 MAX_SPEED_GAIN = 2.0   # the controller may speed the flow up this much; the padding covers it
 TRACE_STRIDE = 4       # pixels between the inflow traces (a block moves with its trace)
-LATERAL_DEPTH = 8      # pixels: beside a bank the padding repeats the water this deep
+LATERAL_BLOCK = 16     # pixels: beside a bank the padding is blocks of water this size
 PHASES = 4             # blended at once (render.flow_advect.PHASES)
-JITTER = 0.5           # restart intervals: a quarter period times 1 +- this, uniformly
+JITTER = 0.3           # restart intervals: a quarter period times 1 +- this, uniformly
 OFFSET_GAP = 3         # frames between any two restarts' offsets in time (no same moment twice)
 REUSE_SECONDS = 10.0   # of output before a source frame may be drawn again
 # The shader reads a source bilinearly at the map's sub-pixel positions: at a fraction t of a
@@ -82,9 +82,10 @@ def inflow_maps(mask: np.ndarray, field: np.ndarray, margin: int, steps: int
     every :data:`TRACE_STRIDE`-th pixel and a block of pixels moves with its traced one (the
     field is smooth; the interior is eroded by a stride so the block lands inside). A pixel
     whose trace does not enter within ``steps`` frames (beside a bank, downstream) reads the
-    water now, moved straight towards its nearest flowing pixel b by a multiple of
-    :data:`LATERAL_DEPTH` (a translation in bands, never a mirror image), or b itself where the
-    area is not that deep: maps reach there only where a bank curves across the flow.
+    water now, in blocks of :data:`LATERAL_BLOCK` pixels: each a copy (a translation, never a
+    mirror image) of the block one block deep inside from its centre's nearest flowing pixel,
+    or that pixel where the area is not so deep: maps reach there only where a bank curves
+    across the flow.
     """
     h, w = mask.shape
     interior = cv2.erode(mask.astype(np.uint8), np.ones((2 * TRACE_STRIDE + 1,) * 2, np.uint8))
@@ -119,16 +120,22 @@ def inflow_maps(mask: np.ndarray, field: np.ndarray, margin: int, steps: int
     _, labels = cv2.distanceTransformWithLabels((~inside).astype(np.uint8), cv2.DIST_L2, 5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
     rows_in, cols_in = np.nonzero(inside)  # label n is the n-th inside pixel in scan order
-    nearest = labels[lost] - 1
-    bx, by = cols_in[nearest] - margin, rows_in[nearest] - margin
-    ox, oy = full[1][lost] - margin, full[0][lost] - margin
-    distance = np.maximum(np.hypot(bx - ox, by - oy), 1e-6)
-    shift = np.ceil(distance / LATERAL_DEPTH) * LATERAL_DEPTH / distance
-    tx = np.rint(ox + (bx - ox) * shift)
-    ty = np.rint(oy + (by - oy) * shift)
+    # a lost pixel's block (LATERAL_BLOCK square, padded coordinates) is a copy of the block
+    # one block deep inside the area from the block centre's nearest flowing pixel
+    ly, lx = full[0][lost], full[1][lost]
+    half = LATERAL_BLOCK // 2
+    cy = np.minimum(ly // LATERAL_BLOCK * LATERAL_BLOCK + half, shape[0] - 1)
+    cx = np.minimum(lx // LATERAL_BLOCK * LATERAL_BLOCK + half, shape[1] - 1)
+    centre = labels[cy, cx] - 1
+    bx, by = cols_in[centre], rows_in[centre]
+    distance = np.maximum(np.hypot(bx - cx, by - cy), 1e-6)
+    tx = bx + (bx - cx) / distance * LATERAL_BLOCK + (lx - cx) - margin
+    ty = by + (by - cy) / distance * LATERAL_BLOCK + (ly - cy) - margin
+    own = labels[lost] - 1
     deep = _inside(mask, tx, ty)
     k[lost] = 0
-    qx[lost], qy[lost] = np.where(deep, tx, bx), np.where(deep, ty, by)
+    qx[lost] = np.where(deep, tx, cols_in[own] - margin)
+    qy[lost] = np.where(deep, ty, rows_in[own] - margin)
     # a read between pixels stays there (bilinear): rounding it would jitter the texture
     qx = np.clip(qx, 0, w - 1)
     qy = np.clip(qy, 0, h - 1)
