@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import threading
 import sys
+import threading
 import time
 from pathlib import Path
 

@@ -14,10 +14,10 @@ import pytest
 
 os.environ["NDI_CONFIG_DIR"] = str(Path(__file__).with_name("ndi"))  # before libndi loads
 
-from render.ndi import NdiOutput, NdiUnavailable  # noqa: E402
 from render import RegionLayer  # noqa: E402
+from render.ndi import NdiOutput, NdiUnavailable  # noqa: E402
 from render.readback import PboRing  # noqa: E402
-from render_helpers import gl, make_renderer, smooth_noise  # noqa: E402,F401
+from render_helpers import make_renderer, smooth_noise  # noqa: E402 (gl fixture: conftest)
 
 W, H = 96, 64
 

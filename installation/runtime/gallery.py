@@ -38,8 +38,13 @@ from installation.runtime.config import GalleryConfig
 from installation.runtime.fade import ClipFade
 from installation.runtime.flow_layers import FlowShows
 from installation.runtime.frames import FrameStore
-from installation.runtime.gallery_parts import (CLOSED, GalleryHooks, GalleryParts, assemble,
-                                               texture_settings)
+from installation.runtime.gallery_parts import (
+    CLOSED,
+    GalleryHooks,
+    GalleryParts,
+    assemble,
+    texture_settings,
+)
 from installation.runtime.gallery_report import report
 from installation.runtime.live_clip import LiveClip
 from installation.runtime.prepare import PreparedClip, prepare_clip

@@ -33,7 +33,6 @@ from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStore, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.midi import MidiPart, open_midi
-from installation.runtime.sync import SyncLeader
 from installation.runtime.osc import OscLink
 from installation.runtime.parts import Supervisor
 from installation.runtime.portrait_display import PortraitDisplay
@@ -41,6 +40,7 @@ from installation.runtime.portrait_mattes import PortraitMattes
 from installation.runtime.prepare import TextureSettings
 from installation.runtime.sprite_pond import PondLayer
 from installation.runtime.status import StatusBoard
+from installation.runtime.sync import SyncLeader
 from installation.runtime.web_actions import Controls, GalleryActions, PreviewTap, config_for_page
 from installation.texture.incremental import DENSE_LIMIT
 

@@ -5,13 +5,13 @@ x right, y down) and ``/vt/trigger V`` (0..1) and ``/vt/range K`` (0..zones-1) s
 controller would and take over from it while they keep arriving (:data:`TAKEOVER_SECONDS`);
 ``/vt/next``, ``/vt/record`` and ``/vt/attract 0|1`` are actions, queued for the main loop like
 the page's. ``/vt/beat`` (no arguments) marks a beat of the music, heard now
-(:mod:`installation.runtime.beats`). A datagram that is not OSC (or that pythonosc cannot take apart: a bundle nested
-thousands deep), an unknown address or bad arguments are counted (``malformed``, ``unknown``)
-and otherwise ignored, each kind logged at most once a minute; senders other than loopback and
-``allow`` are ``refused``; past :data:`MAX_RATE` messages a second the rest are ``dropped``, so
-a flood costs the reader thread, never the picture. The reader is a supervised part (``osc``):
-it beats at least every :data:`READ_TIMEOUT` seconds, and the supervisor restarts it if it
-ever dies or hangs, as it does the camera; the page shows it with the other parts.
+(:mod:`installation.runtime.beats`). A datagram that is not OSC (or that pythonosc cannot take
+apart: a bundle nested thousands deep), an unknown address or bad arguments are counted
+(``malformed``, ``unknown``) and otherwise ignored, each kind logged at most once a minute; senders
+other than loopback and ``allow`` are ``refused``; past :data:`MAX_RATE` messages a second the rest
+are ``dropped``, so a flood costs the reader thread, never the picture. The reader is a supervised
+part (``osc``): it beats at least every :data:`READ_TIMEOUT` seconds, and the supervisor restarts it
+if it ever dies or hangs, as it does the camera; the page shows it with the other parts.
 
 Out (``[osc] send``): ``/vt/clip NAME`` when a clip starts playing, ``/vt/jump REGION FROM TO``
 on every jump of every region's player (so sound can follow the picture), ``/vt/recording 0|1``
@@ -31,9 +31,9 @@ from pythonosc import osc_packet
 from pythonosc.osc_message_builder import OscMessageBuilder
 
 from installation.controllers import Steering
+from installation.errors import UserError
 from installation.runtime.config import parse_listen, toml_value
 from installation.runtime.parts import Part
-from installation.errors import UserError
 
 log = logging.getLogger(__name__)
 
