@@ -30,6 +30,7 @@ COMMAND_MODULES = (
     "installation.commands.sprite",
     "installation.commands.flow",
     "installation.commands.portrait",
+    "installation.commands.loop",
 )
 
 
