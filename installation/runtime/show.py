@@ -120,7 +120,10 @@ class Show:
                 core = random_core(t.free or t.player)
                 if core is not None and core.beat is not None:
                     core.beat.analysis = analysis
+                # the fades measure the new analysis' distances: a jump into a frame the
+                # old one did not have must not index past its matrix
                 t.stepper.fader.n = analysis.n
+                t.stepper.fader.fades = jump_fades(analysis.distance, t.stepper.fader.k)
 
     def steers(self, region: int) -> bool:
         """Whether the controller steers ``region``."""
