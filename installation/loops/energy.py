@@ -7,9 +7,11 @@ constants (colours in [0, 1]):
   changes a lot anyway;
 - static: a still pixel costs e_static * min(1, lambda_static * m(x)), m its motion in the
   blurred clip, so that only what moves is worth looping. The paper's m is the median step;
-  here it is the 90th percentile (a motion that crosses a cell now and then counts) less the
-  clip's noise floor (``NOISE_MARGIN`` times the stillest tenth of the cells), since on a coarse
-  grid a still wall's noise otherwise costs more to freeze than to loop, and loops as flicker;
+  here it is the 90th percentile (a motion that crosses a cell now and then counts). Added
+  here: a looping pixel pays what freezing the clip's noise floor would cost (``NOISE_MARGIN``
+  times the stillest tenth of the cells' m), since on a coarse grid a still wall's noise
+  otherwise costs as much to freeze as to loop, and the cut lets it loop (as flicker) wherever
+  that shortens a seam;
 - spatial: neighbours x, z with labels a != b are each compared under both labels over the
   output loop, (|V_a(x) - V_b(x)|^2 + |V_a(z) - V_b(z)|^2) averaged over time, times gamma_s =
   1 / (1 + lambda_s * median_t |V(x, t) - V(z, t)|).
@@ -113,8 +115,9 @@ def build_energy(video: np.ndarray, labels: Labels) -> Energy:
     temporal = seam * gamma_t[None]
     blurred = np.stack([cv2.GaussianBlur(f, (0, 0), 1.0) for f in video])
     moves = motion(blurred).ravel()
-    floor = NOISE_MARGIN * np.percentile(moves, 10)
-    static = E_STATIC * np.minimum(1.0, LAMBDA_STATIC * np.maximum(moves - floor, 0.0))
+    static = E_STATIC * np.minimum(1.0, LAMBDA_STATIC * moves)
+    noise = E_STATIC * min(1.0, LAMBDA_STATIC * NOISE_MARGIN * np.percentile(moves, 10))
+    temporal = temporal + np.where(loop, noise, 0.0)[:, None]
     unary = temporal + np.where(loop, 0.0, 1.0)[:, None] * static[None]
     times = np.linspace(0, labels.length, min(SAMPLES, labels.length), endpoint=False)
     values = sample(flat, labels.phase(times))                   # (L, T, n, C)

@@ -104,6 +104,8 @@ def dynamism_levels(energy: Energy, labels: Labels, cells: np.ndarray,
             best, best_gap = np.where(loops, flat, still), gap
         if not loops.any():
             break
+    if goal < best_gap:  # the slider's low end: the still photo
+        best = still
     return best.reshape(cells.shape)
 
 
