@@ -67,3 +67,18 @@ class Played:
         show = gallery.show
         self.rows.append((time.monotonic() - self.start, show.clip_id if show else None,
                           show.shown[-1] if show and show.shown else None))
+
+
+HANG = 180.0  # a run that ends on a condition: only a hang gets this far, however loaded
+
+
+def until(done, each=None):
+    """An ``on_frame`` that ends the gallery's run once ``done(gallery)`` holds (after calling
+    ``each``, if given): a test waits for what it asserts, not for a fixed wall-clock time that
+    a loaded machine cannot keep."""
+    def on_frame(gallery) -> None:
+        if each is not None:
+            each(gallery)
+        if done(gallery):
+            gallery.stop_requested.set()
+    return on_frame

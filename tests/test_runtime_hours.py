@@ -10,15 +10,16 @@ import pytest
 
 from capture import load_clip
 from installation.runtime.gallery import Gallery
-from runtime_helpers import gallery_config
+from runtime_helpers import HANG, gallery_config, until
 
 HOURS = '[[schedule.hours]]\ndays = "daily"\nopen = "10:00"\nclose = "18:00"\n'
 
 
 def run_at(tmp_path, fixture_clips, when: datetime, closed: str = "black", *,
-           counted: bool = False):
-    """Three seconds of the gallery at ``when``; ``counted`` runs them on a clock that counts
-    frames drawn (30 a second, unpaced), for what does not need the camera's real time."""
+           counted: bool = False, done=None):
+    """The gallery at ``when``: with ``counted`` three seconds on a clock that counts frames
+    drawn (30 a second, unpaced), for what does not need the camera's real time; otherwise on
+    the wall clock until ``done(gallery)`` holds."""
     cfg = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
                          schedule=f'closed = "{closed}"\n' + HOURS)
     if counted:
@@ -27,7 +28,7 @@ def run_at(tmp_path, fixture_clips, when: datetime, closed: str = "black", *,
                           clock=lambda: holder[0].frames_drawn / 30.0 if holder else 0.0)
         holder.append(gallery)
     else:
-        gallery = Gallery(cfg, seconds=3.0, now=lambda: when)
+        gallery = Gallery(cfg, seconds=HANG, now=lambda: when, on_frame=until(done))
     assert gallery.run() == 0
     return gallery, load_clip(str(tmp_path / "out.avi")).frames
 
@@ -53,7 +54,13 @@ def test_closed_can_show_a_still(tmp_path, fixture_clips):
 
 @pytest.mark.realtime  # the camera and the library analysis run in their own threads
 def test_open_plays_and_records(tmp_path, fixture_clips):
-    gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 12, 0))
+    playing = []  # frames drawn with a clip on screen: a second's worth, past its fade in
+
+    def done(g):
+        playing.append(g.show is not None)
+        return g.parts.camera.frames_read > 30 and sum(playing) >= 30
+
+    gallery, frames = run_at(tmp_path, fixture_clips, datetime(2026, 12, 14, 12, 0), done=done)
     assert gallery.board.snapshot()["state"] != "closed"
     assert gallery.parts.camera.frames_read > 30
     assert max(float(f.mean()) for f in frames) > 30

@@ -15,14 +15,14 @@ from installation.runtime.osc import OscLink
 from installation.runtime.show import Show, Track
 from installation.texture.player import LoopPlayer, Stepper
 from render_helpers import assert_images_close, smooth_noise
-from runtime_helpers import gallery_config, some_parts
+from runtime_helpers import HANG, gallery_config, some_parts, until
 
 
 @pytest.mark.realtime  # a recording by the running gallery, on the wall clock
 def test_a_live_clip_plays_region_by_region(tmp_path, fixture_clips):
     cfg = gallery_config(
         tmp_path, f"replay:{fixture_clips['two_pendulums']}",
-        recording='seconds = 12\ntrigger = "motion"\nmotion_threshold = 0.005\n'
+        recording='seconds = 120\ntrigger = "motion"\nmotion_threshold = 0.005\n'
                   'cooldown_seconds = 600',
         texture='regions = "auto"')
     seen = []
@@ -32,9 +32,10 @@ def test_a_live_clip_plays_region_by_region(tmp_path, fixture_clips):
         if show is not None and show.clip_id.startswith("live-") and show.region_ids:
             seen.append((show.region_ids, show.masks is not None))
 
-    # 12 s of recording: regions are found after 2 s, then three analyzers (the clip, two
-    # regions) and their steering tables share two cores with the camera and the display
-    gallery = Gallery(cfg, seconds=13.0, on_frame=on_frame)
+    # regions are found after 2 s of recording, then three analyzers (the clip, two regions)
+    # and their steering tables share two cores with the camera and the display: the recording
+    # goes on (up to the config's maximum) until the live clip plays with regions
+    gallery = Gallery(cfg, seconds=HANG, on_frame=until(lambda g: seen, on_frame))
     assert gallery.run() == 0
     assert seen, "the live clip never played with regions"
     ids, masked = seen[0]
@@ -62,9 +63,8 @@ def test_a_region_file_in_the_config_shapes_the_live_clip(tmp_path, fixture_clip
         if show is not None and show.region_ids == [1, 2] and not masks:
             masks.extend(show.masks)
 
-    # long enough for the finished clip too: the masks are the point here, not how soon the
-    # live clip's regions play (the test above bounds that)
-    gallery = Gallery(cfg, seconds=16.0, on_frame=on_frame)
+    # the live or the finished clip: the masks are the point here, not how soon they play
+    gallery = Gallery(cfg, seconds=HANG, on_frame=until(lambda g: masks, on_frame))
     assert gallery.run() == 0
     assert len(masks) == 3, "the regions of the file never played"  # background + 2
     h, w = masks[1].shape

@@ -13,7 +13,7 @@ import pytest
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import ROOT, next_millisecond, wait_for
 from installation.runtime.gallery import Gallery
-from runtime_helpers import Played, gallery_config
+from runtime_helpers import HANG, Played, gallery_config, until
 
 BUTTONS = ROOT / "fixtures" / "controllers" / "ds4_buttons_trigger.jsonl"  # Triangle at 3.0 s
 
@@ -37,7 +37,9 @@ def test_the_record_button_starts_a_visitor_session(tmp_path, fixture_clips):
     cfg = gallery_config(tmp_path, f"replay:{fixture_clips['back_and_forth']}",
                          recording='seconds = 2\ntrigger = "button"\ncooldown_seconds = 600',
                          controller=f'device = "replay:{BUTTONS}"')
-    gallery = Gallery(cfg, seconds=9.0)  # the press at 3.0 s, its 2 s recording, and margin
+    # the press at 3.0 s, its 2 s recording, then the visitor's clip on screen once playable
+    gallery = Gallery(cfg, seconds=HANG, on_frame=until(
+        lambda g: g.board.snapshot()["counters"]["visitor_sessions"]))
     assert gallery.run() == 0
     assert gallery.parts.camera.clips_recorded == 1  # that press, and nothing else
     status = gallery.board.snapshot()
