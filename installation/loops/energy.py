@@ -6,12 +6,13 @@ constants (colours in [0, 1]):
   gamma_t = 1 / (1 + lambda_t * median_t |V(t) - V(t+1)|): a seam is less seen where the pixel
   changes a lot anyway;
 - static: a still pixel costs e_static * min(1, lambda_static * m(x)), m its motion in the
-  blurred clip, so that only what moves is worth looping. The paper's m is the median step;
-  here it is the 90th percentile (a motion that crosses a cell now and then counts). Added
-  here: a looping pixel pays what freezing the clip's noise floor would cost (``NOISE_MARGIN``
-  times the stillest tenth of the cells' m), since on a coarse grid a still wall's noise
-  otherwise costs as much to freeze as to loop, and the cut lets it loop (as flicker) wherever
-  that shortens a seam;
+  blurred clip, so that only what moves is worth looping. Changed here, since the paper's
+  lambda_static = 100 saturates at 2.5 grey levels, about a camera's noise on its own: m is
+  the 90th percentile of the cell's steps (a motion that crosses a cell now and then counts;
+  the cells are block averages, the paper's blur), measured above the clip's noise floor and in
+  its units (``NOISE_MARGIN`` times the stillest tenth of the cells, at most the motion
+  threshold), and a looping pixel pays ``LOOP_COST`` of e_static, else a still wall costs as
+  little to loop as to freeze and the cut loops it (as flicker) wherever that shortens a seam;
 - spatial: neighbours x, z with labels a != b are each compared under both labels over the
   output loop, (|V_a(x) - V_b(x)|^2 + |V_a(z) - V_b(z)|^2) averaged over time, times gamma_s =
   1 / (1 + lambda_s * median_t |V(x, t) - V(z, t)|).
@@ -21,19 +22,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from installation.loops.graphcut import grid_edges
-from installation.loops.periods import frame_steps, motion
+from installation.loops.periods import MOVING, frame_steps, motion
 
 BETA = 10.0
 LAMBDA_T = 400.0
 LAMBDA_S = 100.0
-LAMBDA_STATIC = 100.0
 E_STATIC = 0.03
 STARTS = 6      # starts per period (and still frames) offered as labels
 NOISE_MARGIN = 1.5
+LOOP_COST = 0.25
 SAMPLES = 96    # times of the output loop the spatial term is averaged over
 
 
@@ -113,11 +113,10 @@ def build_energy(video: np.ndarray, labels: Labels) -> Energy:
         seam[k] = (((flat[s[k]] - flat[s[k] + p[k]]) ** 2).sum(-1)
                    + ((flat[s[k] - 1] - flat[s[k] + p[k] - 1]) ** 2).sum(-1))
     temporal = seam * gamma_t[None]
-    blurred = np.stack([cv2.GaussianBlur(f, (0, 0), 1.0) for f in video])
-    moves = motion(blurred).ravel()
-    static = E_STATIC * np.minimum(1.0, LAMBDA_STATIC * moves)
-    noise = E_STATIC * min(1.0, LAMBDA_STATIC * NOISE_MARGIN * np.percentile(moves, 10))
-    temporal = temporal + np.where(loop, noise, 0.0)[:, None]
+    moves = motion(video).ravel()
+    floor = NOISE_MARGIN * max(min(np.percentile(moves, 10), MOVING), 1e-6)
+    static = E_STATIC * np.minimum(1.0, np.maximum(moves - floor, 0.0) / floor)
+    temporal = temporal + np.where(loop, LOOP_COST * E_STATIC, 0.0)[:, None]
     unary = temporal + np.where(loop, 0.0, 1.0)[:, None] * static[None]
     times = np.linspace(0, labels.length, min(SAMPLES, labels.length), endpoint=False)
     values = sample(flat, labels.phase(times))                   # (L, T, n, C)
