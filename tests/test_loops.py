@@ -35,7 +35,7 @@ def test_binary_cut_is_the_least_energy():
         w = rng.random(len(edges))
         pair = (np.zeros(len(edges)), w, 0.5 * w, np.zeros(len(edges)))
 
-        def energy(x):
+        def energy(x, u0=u0, u1=u1, w=w):
             xi, xj = x[edges[:, 0]], x[edges[:, 1]]
             return np.where(x, u1, u0).sum() + (w * (~xi & xj) + 0.5 * w * (xi & ~xj)).sum()
         best = min(energy(np.array(b, bool)) for b in itertools.product([0, 1], repeat=9))

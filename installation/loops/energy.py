@@ -85,19 +85,10 @@ class Energy:
     distance: np.ndarray  # (L, L, n) mean squared difference of a pixel under two labels
     gamma_s: np.ndarray   # (E,)
     edges: np.ndarray     # (E, 2)
-    still_mask: np.ndarray  # (L,) bool: the label is a still frame
 
     def pair_cost(self, a: np.ndarray, b: np.ndarray, e: np.ndarray) -> np.ndarray:
         i, j = self.edges[e, 0], self.edges[e, 1]
         return BETA * (self.distance[a, b, i] + self.distance[a, b, j]) * self.gamma_s[e]
-
-    def total(self, labels: np.ndarray, static_scale: float = 1.0) -> float:
-        nodes = np.arange(labels.size)
-        e = np.arange(len(self.edges))
-        unary = self.temporal[labels, nodes] + np.where(self.still_mask[labels],
-                                                        static_scale * self.static, 0.0)
-        return float(unary.sum() + self.pair_cost(labels[self.edges[:, 0]],
-                                                  labels[self.edges[:, 1]], e).sum())
 
 
 def build_energy(video: np.ndarray, labels: Labels) -> Energy:
@@ -126,4 +117,4 @@ def build_energy(video: np.ndarray, labels: Labels) -> Energy:
     edges = grid_edges((rows, cols))
     across = np.linalg.norm(flat[:, edges[:, 0]] - flat[:, edges[:, 1]], axis=-1)
     gamma_s = 1.0 / (1.0 + LAMBDA_S * np.median(across, 0))
-    return Energy(unary, temporal, static, distance, gamma_s, edges, still_mask=~loop)
+    return Energy(unary, temporal, static, distance, gamma_s, edges)
