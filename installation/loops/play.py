@@ -21,18 +21,23 @@ def loop_frames(frames: np.ndarray, plan: LoopPlan) -> Iterator[np.ndarray]:
     label = plan.full((rows, cols)).ravel()
     flat = frames.reshape(frames.shape[0], rows * cols, -1)
     groups = [(k, np.flatnonzero(label == k)) for k in np.unique(label)]
+    base = np.empty((rows * cols, flat.shape[2]), np.uint8)
+    for k, where in groups:  # still pixels never change: written once
+        base[where] = flat[plan.labels.start[k], where]
+    groups = [(k, where) for k, where in groups if plan.labels.period[k] > 1]
     length = plan.labels.length
     for t in range(length):
         phase = plan.labels.phase(np.array([t]))[:, 0]
-        out = np.empty((rows * cols, flat.shape[2]), np.uint8)
+        out = base.copy()
         for k, where in groups:
             lo = int(np.floor(phase[k]))
-            w = phase[k] - lo
+            w = np.float32(phase[k] - lo)
             if w < 1e-6:
                 out[where] = flat[lo, where]
             else:
                 hi = min(lo + 1, frames.shape[0] - 1)
-                out[where] = np.rint(flat[lo, where] * (1 - w) + flat[hi, where] * w)
+                mix = flat[lo, where] * (1 - w) + flat[hi, where] * w
+                out[where] = np.rint(mix)
         yield out.reshape(rows, cols, -1)
 
 
