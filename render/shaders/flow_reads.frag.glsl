@@ -28,8 +28,9 @@ void main() {
     vec4 maps = texelFetch(u_maps0, px, 0) + texelFetch(u_maps1, px, 0);
     vec2 at = (gl_FragCoord.xy + u_margin) / (u_size + 2.0 * u_margin);  // identity maps' reads
     vec4 sum = maps + texelFetch(u_mask, px, 0).r + texelFetch(u_background, px, 0);
-    for (int k = 0; k < 4; ++k)
-        sum += texture(u_source[k], at) + texture(u_mean[k], at);
+    sum += texture(u_source[0], at) + texture(u_source[1], at) + texture(u_source[2], at)
+         + texture(u_source[3], at) + texture(u_mean[0], at) + texture(u_mean[1], at)
+         + texture(u_mean[2], at) + texture(u_mean[3], at);
     f_color = vec4(sum.rgb, 1.0);
 #endif
 }
