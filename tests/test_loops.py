@@ -92,19 +92,46 @@ def test_a_still_clip_is_refused_with_its_still_frame(clip):
     assert (caught.value.still == clip[0]).all()
 
 
-@pytest.mark.parametrize("args, words", [(["--period", "500"], "longer than the clip"),
-                                         (["--dynamism", "1.5"], "out of range")])
-def test_bad_options_are_one_line(tmp_path, capsys, args, words):
+def write_clip(path: str, frames: np.ndarray) -> str:
     import cv2
-    path = str(tmp_path / "clip.mkv")
-    frames = periodic_clip.three_motions(frames=30)
-    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"FFV1"), 25, (128, 96))
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"FFV1"), 25,
+                             (frames.shape[2], frames.shape[1]))
     for f in frames:
         writer.write(f)
     writer.release()
+    return path
+
+
+def test_a_given_period_is_every_loop_and_the_loop_length(tmp_path, clip, capsys):
+    import cv2
+    path = write_clip(str(tmp_path / "clip.mkv"), clip)
+    out, plot = str(tmp_path / "loop.avi"), str(tmp_path / "maps.png")
+    assert main(["loop", path, "--period", "23", "--out", out, "--plot", plot]) == 0
+    printed = capsys.readouterr().out
+    assert "periods used: 23;" in printed and "the loop: 23 frames" in printed
+    video = cv2.VideoCapture(out)
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 23
+    video.release()
+    assert cv2.imread(plot) is not None
+
+
+@pytest.mark.parametrize("args, words", [(["--period", "500"], "longer than the clip"),
+                                         (["--dynamism", "1.5"], "out of range")])
+def test_bad_options_are_one_line(tmp_path, capsys, args, words):
+    path = write_clip(str(tmp_path / "clip.mkv"), periodic_clip.three_motions(frames=30))
     try:
         rc = main(["loop", path, *args])
     except SystemExit as exc:
         rc = exc.code
     err = capsys.readouterr().err.strip()
     assert rc == 2 and words in err and "\n" not in err
+
+
+def test_a_still_clip_writes_its_still_frame_and_says_so(tmp_path, clip, capsys):
+    import cv2
+    path = write_clip(str(tmp_path / "still.mkv"), np.repeat(clip[:1], 20, axis=0))
+    assert main(["loop", path, "--out", str(tmp_path / "loop.avi")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "nothing in the clip moves" in err and "loop.still.png" in err and "\n" not in err
+    assert cv2.imread(str(tmp_path / "loop.still.png")).shape == clip[0].shape
+    assert not (tmp_path / "loop.avi").exists()

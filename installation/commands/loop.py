@@ -68,8 +68,6 @@ def run_loop(args: argparse.Namespace) -> int:
     finally:
         decoding.close()
     frames = clip.frames
-    if frames.ndim == 3:
-        frames = frames[..., None]
     n = frames.shape[0]
     if args.period is not None and args.period > n - 2:
         raise UserError(f"--period {args.period}: longer than the clip allows ({n} frames: a "
