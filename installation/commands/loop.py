@@ -115,8 +115,10 @@ def run_loop(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     ratio = meter.wrap() / meter.median() if meter.median() > 0 else float("inf")
+    # a motion that speeds up and slows down (a pendulum) has steps well over the median where
+    # it is fastest: the largest step inside the loop says whether the wrap is a seam or not
     print(f"wrap step: {meter.wrap():.2f} grey levels, {ratio:.2f}x the median step "
-          f"{meter.median():.2f}")
+          f"{meter.median():.2f} (the largest inside the loop: {meter.largest():.2f})")
     return 0
 
 

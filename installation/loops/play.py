@@ -60,5 +60,8 @@ class StepMeter:
     def wrap(self) -> float:
         return float(np.abs(self.first - self.last).mean())
 
+    def largest(self) -> float:
+        return max(self.steps, default=0.0)
+
     def median(self) -> float:
         return float(np.median(self.steps)) if self.steps else 0.0
