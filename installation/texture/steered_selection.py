@@ -96,11 +96,20 @@ def merge_rows(first: TransitionGraph, second: TransitionGraph,
                            recovery=recovery.astype(np.int32), dwell=first.dwell)
 
 
-def steered_graph(base, table, allowed: np.ndarray, options: JumpOptions) -> TransitionGraph:
+def free_visits(base) -> np.ndarray:
+    """Each frame's share of free play on ``base`` (the clip's free analysis): what a steered
+    table's play is held to be about as even as, among its frames."""
+    fallback = int(np.argmin(base.future.min_cost))
+    return stationary_visits(base.graph, 0, fallback)[1]
+
+
+def steered_graph(base, table, allowed: np.ndarray, options: JumpOptions,
+                  visits: np.ndarray) -> TransitionGraph:
     """The graph a steered table plays (see the module): ``base`` is the clip's free analysis
     (chosen by the selection rule), ``table`` the control table's, ``allowed`` the frames the
-    control asks for, ``options`` the unsteered jump options of the clip. The control table's
-    own graph where the selection rule did not choose ``base``'s or no flow can be found."""
+    control asks for, ``options`` the unsteered jump options of the clip, ``visits`` free
+    play's (:func:`free_visits`). The control table's own graph where the selection rule did
+    not choose ``base``'s or no flow can be found."""
     sel = base.selection
     if sel is None or allowed.sum() < MIN_FRAMES:
         return table.graph
@@ -110,8 +119,6 @@ def steered_graph(base, table, allowed: np.ndarray, options: JumpOptions) -> Tra
     if found is None:
         return table.graph
     jumps, part = found
-    fallback = int(np.argmin(base.future.min_cost))
-    _, visits, _, _, _ = stationary_visits(base.graph, 0, fallback)
     there = np.where(part, visits, 0.0)
     if there.sum() <= 0:
         there = part.astype(np.float64)

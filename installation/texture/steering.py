@@ -22,7 +22,7 @@ from installation.errors import UserError
 from installation.texture.analysis import Analysis, control_sigma, with_penalty
 from installation.texture.control import mean_cost, range_penalty
 from installation.texture.probabilities import dense_options, dense_probabilities
-from installation.texture.steered_selection import steered_graph
+from installation.texture.steered_selection import free_visits, steered_graph
 
 COMPASS = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
 STILL_ANGLE = math.pi / 2  # a frame that does not move counts as neither with nor against u
@@ -91,18 +91,19 @@ class SteeringTables:
             if not 0 <= a <= b < base.n:
                 raise UserError(f"target range {a}:{b} lies outside frames 0:{base.n - 1}")
         sigma = control_sigma(base, beat)
-        options = None
-        if base.selection is not None:  # the free play's jump options, for every table
+        options = visits = None
+        if base.selection is not None:  # free play's jump options and visits, for every table
             p = base.params
             options = dense_options(
                 base.future_matrix(),
                 np.power(base.distance, p.p, dtype=np.float64)
                 + p.alpha * base.future.min_cost[None, :], base.cost)
+            visits = free_visits(base)
 
         def table(penalty: np.ndarray, allowed: np.ndarray) -> Analysis:
             analysis = with_penalty(base, penalty, sigma)
             if options is not None:
-                graph = steered_graph(base, analysis, allowed, options)
+                graph = steered_graph(base, analysis, allowed, options, visits)
                 analysis = replace(analysis, graph=graph, prob=dense_probabilities(graph))
             beat()
             return analysis
