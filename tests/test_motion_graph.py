@@ -193,8 +193,10 @@ def test_cli_stick_right_turns_the_walker_right_then_left_turns_it_left(tmp_path
     bvh = tmp_path / "w.bvh"
     bvh.write_text(walker()[0])
     stream = ROOT / "fixtures" / "controllers" / "ds4_right_left.jsonl"
+    # offline on the controller's own clock, about 25 s of CPU (ten searches of the steering's
+    # full budget): the bound only catches a hang, at a share of two loaded cores
     res = run_cli("motion", str(bvh), "--frames", "240", "--controller", f"replay:{stream}",
-                  "--sequence-out", str(tmp_path / "s.json"))
+                  "--sequence-out", str(tmp_path / "s.json"), timeout=900)
     assert res.returncode == 0, res.stderr
     root = np.array(json.loads((tmp_path / "s.json").read_text())["root"])
     assert len(root) == 240
