@@ -69,7 +69,7 @@ def best_of(fn, repeat=3):
 def bench(n: int) -> list[tuple[str, str, str, str]]:
     x = synthetic_features(n)
     x64 = x.astype(np.float64)
-    floor = best_of(lambda: x64 @ x64.T)
+    floor = best_of(lambda x64=x64: x64 @ x64.T)  # bound now: x64 is deleted below
     flops = n * n * DIMS  # syrk: half of 2 n^2 d
     del x64
     dist = best_of(lambda: pairwise_distances(x))
@@ -81,7 +81,8 @@ def bench(n: int) -> list[tuple[str, str, str, str]]:
     tracemalloc.stop()
     return [
         (f"N={n} distance stage", f"{dist * 1e3:.1f} ms",
-         f"float64 syrk {floor * 1e3:.1f} ms ({flops / floor / 1e9:.0f} GFLOP/s)", f"{dist / floor:.2f}x"),
+         f"float64 syrk {floor * 1e3:.1f} ms ({flops / floor / 1e9:.0f} GFLOP/s)",
+         f"{dist / floor:.2f}x"),
         (f"N={n} whole analysis", f"{whole:.2f} s", "", ""),
         (f"N={n} future-cost sweeps", f"{a.future.sweeps}", f"tolerance {a.future.tolerance:g}",
          ""),

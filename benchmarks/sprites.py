@@ -103,10 +103,10 @@ def render_rows(model, rows: list, single: float, frames: int = 60) -> None:
                 for _ in range(count):
                     pond.add(model)
                 pond.step(None)
-                fps = rate(lambda: pond.draw(renderer))
+                fps = rate(lambda pond=pond: pond.draw(renderer))
                 rows.append((f"render {count} sprites 1080p + read-back, fps", fps, floor,
                              "background blit + read-back, fps"))
-                step = best(lambda: [pond.step(None) for _ in range(10)], repeat=1) / 10
+                step = best(lambda pond=pond: [pond.step(None) for _ in range(10)], repeat=1) / 10
                 rows.append((f"pond step, {count} sprites (all players, avoidance), ms",
                              step * 1e3, count * single * 1e3, "that many lone control steps"))
 

@@ -114,7 +114,7 @@ def read_depth(clip_dir: str | os.PathLike, index: int) -> np.ndarray:
     except FileNotFoundError:
         require_depth(clip_dir)
         raise ClipError(f"{path}: no depth frame {index}; the clip has {len(_indices(clip_dir))}"
-                        " depth frames")
+                        " depth frames") from None
     return decode_depth(data, path)
 
 

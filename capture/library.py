@@ -80,9 +80,10 @@ def read_clip(folder: str) -> ClipInfo:
         with open(os.path.join(folder, META)) as f:
             meta = json.load(f)
     except FileNotFoundError:
-        raise ClipError(f"{folder}: no {META}; not a clip, or its recording never finished")
+        raise ClipError(
+            f"{folder}: no {META}; not a clip, or its recording never finished") from None
     except (OSError, ValueError) as exc:
-        raise ClipError(f"{folder}: unreadable {META} ({exc})")
+        raise ClipError(f"{folder}: unreadable {META} ({exc})") from exc
     try:
         info = ClipInfo(name=os.path.basename(folder), folder=folder, source=str(meta["source"]),
                         width=int(meta["width"]), height=int(meta["height"]),
@@ -91,14 +92,14 @@ def read_clip(folder: str) -> ClipInfo:
                         created=str(meta["created"]), recovered=bool(meta.get("recovered")),
                         size_bytes=tree_bytes(folder))
     except (KeyError, TypeError, ValueError) as exc:
-        raise ClipError(f"{folder}: {META} lacks or garbles a field ({exc!r})")
+        raise ClipError(f"{folder}: {META} lacks or garbles a field ({exc!r})") from exc
     if info.frames <= 0 or len(info.timestamps) != info.frames or info.fps <= 0:
         raise ClipError(f"{folder}: {META} is inconsistent ({info.frames} frames, "
                         f"{len(info.timestamps)} timestamps, fps {info.fps})")
     try:
         problem = check_avi(info.video, info.frames)
     except OSError as exc:
-        raise ClipError(f"{folder}: video missing ({exc})")
+        raise ClipError(f"{folder}: video missing ({exc})") from exc
     if problem is not None:
         raise ClipError(f"{folder}: {VIDEO} {problem}; remove the clip or restore it from a "
                         f"backup")
@@ -113,7 +114,7 @@ def _depth_frames(folder: str, declared, frames: int) -> int:
     try:
         units, count = declared["units"], int(declared["frames"])
     except (KeyError, TypeError, ValueError) as exc:
-        raise ClipError(f"{folder}: {META} garbles its depth entry ({exc!r})")
+        raise ClipError(f"{folder}: {META} garbles its depth entry ({exc!r})") from exc
     if units != DEPTH_UNITS or count != frames:
         raise ClipError(f"{folder}: {META} declares depth in {units!r} for {count} frames; "
                         f"a clip's depth is in {DEPTH_UNITS!r}, one per video frame ({frames})")

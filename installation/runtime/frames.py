@@ -30,8 +30,9 @@ class FrameStore(ABC):
     @abstractmethod
     def get(self, index: int) -> np.ndarray: ...
 
-    def close(self) -> None:
-        """Release what the store holds open (a file handle); safe to call twice."""
+    def close(self) -> None:  # noqa: B027 (a no-op default on purpose, not abstract)
+        """Release what the store holds open (a file handle); safe to call twice. The default
+        does nothing, so a store that holds nothing open need not override it."""
 
     def _fit(self, img: np.ndarray) -> np.ndarray:
         if (img.shape[1], img.shape[0]) != self.size:

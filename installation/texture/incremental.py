@@ -1,8 +1,7 @@
 """The incremental analyzer: the transition graph grows while the camera records.
 
-A recorder thread calls :meth:`IncrementalAnalyzer.append` with the features of each new frame
-(or a batch); a player thread reads :attr:`IncrementalAnalyzer.snapshot`. Two worker threads do
-the rest:
+A recorder thread calls :meth:`IncrementalAnalyzer.append` with the features of each new frame (or a
+batch); a player thread reads :attr:`IncrementalAnalyzer.snapshot`. Two worker threads do the rest:
 
 - *ingest* takes all frames pending (at most ``max_batch``) and runs them as one batch through
   :class:`~installation.texture.growing.GrowingCosts`: one matrix product against the stored
@@ -69,6 +68,7 @@ from installation.texture.snapshot import GraphSnapshot, build_snapshot
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode
 MAX_BATCH = 64  # frames per ingest batch at most
+DEFAULT_PARAMS = TextureParams()  # frozen, so one shared default instance is safe
 
 
 class IncrementalAnalyzer:
@@ -97,7 +97,7 @@ class IncrementalAnalyzer:
         Injectable (seconds, monotonic).
     """
 
-    def __init__(self, params: TextureParams = TextureParams(), *, dense_limit: int = DENSE_LIMIT,
+    def __init__(self, params: TextureParams = DEFAULT_PARAMS, *, dense_limit: int = DENSE_LIMIT,
                  k: int = CANDIDATES, max_batch: int = MAX_BATCH, background: bool = True,
                  clock: Callable[[], float] = time.monotonic):
         if k < 1 or max_batch < 1:
@@ -354,7 +354,7 @@ class IncrementalAnalyzer:
                         loops={lp.length: lp for lp in snap.loops}, selection=snap.selection)
 
 
-def feed(features: np.ndarray, params: TextureParams = TextureParams(), batch: int = 16,
+def feed(features: np.ndarray, params: TextureParams = DEFAULT_PARAMS, batch: int = 16,
          dense_limit: int | None = None, k: int = CANDIDATES,
          report: Callable[[int], None] | None = None) -> tuple[IncrementalAnalyzer, GraphSnapshot]:
     """Append ``features`` ``batch`` frames at a time to a background :class:`IncrementalAnalyzer`
@@ -373,7 +373,7 @@ def feed(features: np.ndarray, params: TextureParams = TextureParams(), batch: i
     return inc, snap
 
 
-def analyze_incrementally(features: np.ndarray, params: TextureParams = TextureParams(),
+def analyze_incrementally(features: np.ndarray, params: TextureParams = DEFAULT_PARAMS,
                           progress: Progress | None = None, batch: int = 16,
                           dense_limit: int | None = None) -> Analysis:
     """The analysis of ``features`` computed by feeding them ``batch`` frames at a time through
