@@ -4,10 +4,11 @@ baseline ``benchmarks/analyze.py`` measures the installation against.
     python benchmarks/paper_baseline.py CLIP
 
 Frames decoded one by one and shrunk to about 64 px wide (INTER_AREA) as they come; L2
-distances from the Gram matrix; the dynamics-preserving filter (2m binomial weights, m = 2: 1 3 3 1 / 8, eq. 4);
-the future cost F = D'^p + alpha min_k F (p = 2, alpha = 0.995) iterated to convergence
-(section 3.3); P ~ exp(-F / sigma), sigma a tenth of the mean non-zero cost; pruned to each
-row's local maxima above 1% (section 3.4). Prints N and the kept transitions.
+distances from the Gram matrix; the dynamics-preserving filter
+(2m binomial weights, m = 2: 1 3 3 1 / 8, eq. 4); the future cost F = D'^p + alpha min_k F
+(p = 2, alpha = 0.995) iterated to convergence
+(section 3.3); P ~ exp(-F / sigma), sigma a tenth of the mean non-zero cost; pruned to each row's
+local maxima above 1% (section 3.4). Prints N and the kept transitions.
 """
 from __future__ import annotations
 

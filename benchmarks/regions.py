@@ -5,9 +5,10 @@ render frames per second with 1, 4 and 8 regions at 1080p.
 
 Analysis runs on the two-pendulum fixture (2 regions) and on the real tree clip
 (fixtures/real/tree.avi); the global analysis of the same clip is printed beside it for
-comparison (it has no floor: nothing bounds what analysing regions must cost from below). Rendering draws 1, 4 or 8 feathered regions of a 1920x1080 source,
-each crossfading, as the runtime does, without readback; the floor is one full-picture region
-(the cost of drawing the picture once at all).
+comparison (it has no floor: nothing bounds what analysing regions must cost from below). Rendering
+draws 1, 4 or 8 feathered regions of a 1920x1080 source, each crossfading, as the runtime does,
+without readback; the floor is one full-picture region (the cost of drawing the picture once at
+all).
 
 Live regions: the gallery records a 12 s visitor clip of the two-pendulum fixture with
 ``texture.regions = "auto"``, and the figure is the time from the recording's start to the first
@@ -62,7 +63,8 @@ def region_masks(count: int, w: int, h: int) -> list[np.ndarray]:
     for k in range(count):
         m = np.zeros((h, w), np.float32)
         r, c = divmod(k, cols)
-        m[r * h // rows + 20:(r + 1) * h // rows - 20, c * w // cols + 20:(c + 1) * w // cols - 20] = 1
+        m[r * h // rows + 20:(r + 1) * h // rows - 20,
+          c * w // cols + 20:(c + 1) * w // cols - 20] = 1
         masks.append(m)
     return masks
 

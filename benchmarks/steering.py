@@ -54,8 +54,8 @@ HELD = 6000  # output frames the stick is held each way for the variety table
 
 
 def delays(tables, trials, mode, reached, rng) -> np.ndarray:
-    """Output frames from each stick command (a change of the stick's side in the replayed
-    reports) until the played frames follow it; ``reached(side, prev, frame)``, side +1 right, -1 left."""
+    """Output frames from each stick command (a change of the stick's side in the replayed reports)
+    until the played frames follow it; ``reached(side, prev, frame)``, side +1 right, -1 left."""
     out = []
     for k in range(trials):
         player = SteeredPlayer(tables, seed=k)
@@ -63,7 +63,8 @@ def delays(tables, trials, mode, reached, rng) -> np.ndarray:
             player.step()
         now = [0.0]
         mapper = SteeringMapper(mode=mode)
-        with open_controller(f"replay:{STICK}", clock=lambda now=now: now[0], threaded=False) as ctl:
+        with open_controller(f"replay:{STICK}", clock=lambda now=now: now[0],
+                             threaded=False) as ctl:
             side, since, run = 0, None, 0
             for t in range(int(6.5 * FPS)):
                 now[0] = t / FPS

@@ -4,9 +4,10 @@ A leaf package: it imports nothing else of ours and takes plain data. Per output
 caller passes one :class:`RegionLayer` per region: frames ``a`` and ``b`` as (clip_id, index),
 a blend ``weight`` (0 -> a, 1 -> b) and a ``transition`` (cut, crossfade or morph along DIS
 optical flow; ``flow_pair`` names the jump whose flow a fade's frames share, so it is computed
-once per jump), and an ``opacity`` that scales the region's mask. Regions are float masks at source resolution set once with
-:meth:`Renderer.set_regions`. Frames come from ``frame_provider(clip_id, index)`` (BGR uint8)
-and are cached on the GPU (LRU within ``cache_bytes``).
+once per jump), and an ``opacity`` that scales the region's mask. Regions are float masks at source
+resolution set once with :meth:`Renderer.set_regions`. Frames come from
+``frame_provider(clip_id, index)`` (BGR uint8) and are cached on the GPU (LRU within
+``cache_bytes``).
 
 A minimal end-to-end run, headless, writing a video::
 
@@ -64,7 +65,8 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "RenderError", "RenderInputError", "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl", "create_context",
+    "RenderError", "RenderInputError", "GLContext", "GPUMemoryError", "HeadlessContext", "check_gl",
+    "create_context",
     "FlowCache", "dense_flow", "FrameCache", "Placement", "place", "Output", "OutputError",
     "PngOutput", "VideoFileOutput", "WindowOutput", "FramePacer", "TRANSITIONS", "RegionLayer",
     "Renderer",

@@ -4,10 +4,11 @@
 of source positions; every frame each map is carried one step along the field
 (``flow_advect``), and the phases are blended with the caller's weights in a way that keeps the
 detail (``flow_blend``). The caller decides when a phase restarts and with which source (it
-restarts at weight 0, so it is never seen jumping), and passes the controller's rotation and speed per frame: the field is bent live
-without being uploaded again. Everything here is plain data in, pixels out (a leaf of the
-project); :meth:`FlowAdvect.publish` puts the result in a :class:`~render.frame_cache.FrameCache`
-layer on the GPU, so the region renderer composes a flow region like any other frame.
+restarts at weight 0, so it is never seen jumping), and passes the controller's rotation and speed
+per frame: the field is bent live without being uploaded again. Everything here is plain data in,
+pixels out (a leaf of the project); :meth:`FlowAdvect.publish` puts the result in a
+:class:`~render.frame_cache.FrameCache` layer on the GPU, so the region renderer composes a flow
+region like any other frame.
 """
 from __future__ import annotations
 

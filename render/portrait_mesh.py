@@ -16,9 +16,9 @@ keeps only the cell's pixels whose own depth is near or unmeasured, in their own
 body's edge to the pixel, whatever the mesh step). What is seen through the tear is the back
 layer, drawn first: a grid half as fine with everything nearer than the subject's back
 (``pivot * (1 + BODY_DEPTH)``) replaced by the farther surface around it, in depth and in
-colour, so the wall behind a visitor continues where the visitor hid it. Unmeasured vertices (stereo's holes) take
-the depth of their farthest measured neighbours: a hole at a body's edge is background the
-second camera could not see, and show the colour of the wall they were filled from. A
+colour, so the wall behind a visitor continues where the visitor hid it. Unmeasured vertices
+(stereo's holes) take the depth of their farthest measured neighbours: a hole at a body's edge is
+background the second camera could not see, and show the colour of the wall they were filled from. A
 crossfade between frames blends their depths as it blends their colours.
 
 That torn mesh, cut at the depth's own jumps, is what a frame without a matte gets; from the side

@@ -1,5 +1,5 @@
-"""How a visit starts and how attract mode moves on: the controller's record button, the
-crossfade between library clips, SIGTERM in the middle of a recording (the demo: test_cli_demo.py)."""
+"""How a visit starts and how attract mode moves on: the controller's record button, the crossfade
+between library clips, SIGTERM in the middle of a recording (the demo: test_cli_demo.py)."""
 from __future__ import annotations
 
 import os

@@ -13,7 +13,8 @@ Layers, lowest first (each module's docstring says why it is built the way it is
   parsed in this one place for the options, the config, the device checks and opening.
 * :mod:`.input` - :class:`ControllerInput` (hot-plug, deadlines).
 * :mod:`.opening` - :func:`open_controller`: the spec's kind picks its opener from one table.
-* :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` -> :class:`Steering`.
+* :mod:`.mapping` - :class:`ControlMapping` (config) and :class:`SteeringMapper` ->
+  :class:`Steering`.
 
 Typical use (the render loop)::
 

@@ -118,7 +118,8 @@ def check_clip_length(n: int, params: TextureParams) -> None:
 
 def backward_is_usable(best: float, step: float, params: TextureParams) -> bool:
     """Whether a best backward jump of cost ``best`` is usable, given the mean step between
-    consecutive frames: at most ``max_jump_factor`` steps (see :func:`check_backward_transition`)."""
+    consecutive frames: at most ``max_jump_factor`` steps (see
+    :func:`check_backward_transition`)."""
     return bool(np.isfinite(best) and best <= params.max_jump_factor * max(step, 1e-12))
 
 
@@ -199,9 +200,10 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
     """The stages after the transition cost (shared by the batch, control and incremental paths).
 
     The incremental analyzer passes what it already knows: ``auto_sigma`` (the unit of sigma,
-    (mean C)^p, from running sums of the costs), ``policy`` (a warm start for the future cost) and ``primitives`` (its running list
-    of the cheapest backward transitions); None computes them here from ``cost``. ``loops``
-    given (a steered variant of an analysed clip) skips the compound-loop search.
+    (mean C)^p, from running sums of the costs), ``policy`` (a warm start for the future cost) and
+    ``primitives`` (its running list of the cheapest backward transitions); None computes them here
+    from ``cost``. ``loops`` given (a steered variant of an analysed clip) skips the compound-loop
+    search.
     """
     cost_p = np.power(cost, params.p, dtype=np.float64)
     unit = auto_sigma if auto_sigma is not None else choose_sigma(cost, 1.0, params.p)
@@ -230,9 +232,10 @@ def analyze_cost(d: np.ndarray, cost: np.ndarray, params: TextureParams,
 def transition_graph(d: np.ndarray, cost: np.ndarray, cost_p: np.ndarray, fut: FutureCost,
                      unit: float, params: TextureParams,
                      tick: Callable[[], None] = lambda: None) -> "GraphChoice":
-    """The pruned graph of a solved future cost (dense): ``unit`` is (mean C)^p. A jump's score is its filtered cost C[i -> j]: adding the plain distance
-    of the frame shown to the one expected, D[i+1, j], measured no better on the quality
-    benchmark, and C alone is what the sparse mode keeps too."""
+    """The pruned graph of a solved future cost (dense): ``unit`` is (mean C)^p. A jump's score is
+    its filtered cost C[i -> j]: adding the plain distance of the frame shown to the one expected,
+    D[i+1, j], measured no better on the quality benchmark, and C alone is what the sparse mode
+    keeps too."""
     n = d.shape[0]
     future = fut.matrix(cost_p, params.alpha)
     recovery = np.power(d, params.p, dtype=np.float64) + params.alpha * fut.min_cost[None, :]
@@ -282,6 +285,7 @@ def choose_graph(options: JumpOptions, unit: float, min_cost: np.ndarray,
                        sigma=sigma)
 
 
-def clip_loops(prims: list[PrimitiveLoop], n: int, params: TextureParams) -> dict[int, CompoundLoop]:
+def clip_loops(prims: list[PrimitiveLoop], n: int,
+               params: TextureParams) -> dict[int, CompoundLoop]:
     """The compound loops of a clip of n frames from its primitive loops."""
     return compound_loops(prims, min(params.max_loop_length, 4 * n))

@@ -218,9 +218,9 @@ def solve_sparse(table: SparseTable, alpha: float, tolerance: float,
 
 def sparse_options(table: SparseTable, fut: FutureCost, alpha: float, near: Candidates,
                    p: float) -> JumpOptions:
-    """The dense rule's :class:`JumpOptions` on the kept candidates: a kept jump is an option
-    where it is a local minimum of F against its true neighbours j-1, j+1 (their costs are
-    stored with it); the successor always is (score 0). A frame with no option recovers to its cheapest
+    """The dense rule's :class:`JumpOptions` on the kept candidates: a kept jump is an option where
+    it is a local minimum of F against its true neighbours j-1, j+1 (their costs are stored with
+    it); the successor always is (score 0). A frame with no option recovers to its cheapest
     D^p + alpha m_j among its ``near`` list.
     """
     n = table.n
