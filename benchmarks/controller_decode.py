@@ -64,7 +64,8 @@ def decode_time_per_report(recording: str | Path = FIXTURE, repeats: int = 7) ->
 
 def main() -> int:
     r = decode_time_per_report()
-    print(f"controller decode, DS4 USB report 1 (64 bytes), {int(r['reports'])} reports, median of 7")
+    print(f"controller decode, DS4 USB report 1 (64 bytes), {int(r['reports'])} reports, "
+          "median of 7")
     print(f"{'stage':<14}{'us/report':>10}")
     for k in ("decode", "normalise", "replay_poll"):
         print(f"{k:<14}{r[k]:>10.1f}")

@@ -36,7 +36,8 @@ def main() -> None:
     print("| N | running sums, 2 threads | 1 thread | direct windowed (same run) |")
     print("| --- | --- | --- | --- |")
     for n in [n for n in (200, 1000, 4000, 10000) if n <= args.max_n]:
-        p = np.tile(base, (n // len(base) + 1, 1, 1))[:n] + rng.normal(0, 0.5, (n,) + base.shape[1:])
+        p = (np.tile(base, (n // len(base) + 1, 1, 1))[:n]
+             + rng.normal(0, 0.5, (n,) + base.shape[1:]))
         t0 = time.perf_counter()
         distance_matrix(p, p, 10)
         fast = time.perf_counter() - t0

@@ -44,8 +44,8 @@ def __getattr__(name: str):
 __all__ = [
     "Frame", "ClipError", "LoadedClip", "load_clip", "open_clip",
     "Source", "SourceProperties", "open_source", "make_source", "parse_spec", "register_backend",
-    "CaptureError", "SourceNotFound", "DeviceUnavailable", "DeviceLost", "SourceStalled", "EndOfStream",
-    "UnknownBackend", "BackendNotInstalled", "DiskFull",
+    "CaptureError", "SourceNotFound", "DeviceUnavailable", "DeviceLost", "SourceStalled",
+    "EndOfStream", "UnknownBackend", "BackendNotInstalled", "DiskFull",
     "ClipInfo", "ClipLibrary", "default_store", "Recorder",
     "NoDepth", "depth_count", "has_depth", "read_depth", "require_depth",
 ]

@@ -30,7 +30,8 @@ def register_backend(scheme: str, target: str, *, requires: tuple[str, ...] = ()
 
 
 register_backend("v4l2", "capture.v4l2:V4L2Source", requires=("cv2",),
-                 install="opencv-contrib-python-headless", usage="v4l2:/dev/video0, v4l2:0, v4l2:NAME")
+                 install="opencv-contrib-python-headless",
+                 usage="v4l2:/dev/video0, v4l2:0, v4l2:NAME")
 register_backend("depthai", "capture.oak:DepthaiSource", requires=("depthai",),
                  install="depthai>=3", usage="depthai, depthai:DEVICE_ID")
 register_backend("depthai-replay", "capture.oak_replay:DepthaiReplaySource", requires=("depthai",),
@@ -40,7 +41,8 @@ register_backend("replay", "capture.replay:ClipReplaySource", requires=("cv2",),
 
 
 def parse_spec(spec: str) -> tuple[str, str]:
-    """``"v4l2:/dev/video0"`` -> ``("v4l2", "/dev/video0")``; ``"depthai"`` -> ``("depthai", "")``."""
+    """``"v4l2:/dev/video0"`` -> ``("v4l2", "/dev/video0")``;
+    ``"depthai"`` -> ``("depthai", "")``."""
     scheme, _, argument = spec.partition(":")
     if scheme not in _BACKENDS:
         known = "; ".join(b.usage for b in _BACKENDS.values())

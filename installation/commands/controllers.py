@@ -30,7 +30,8 @@ def register(subparsers) -> None:
                    help="record the controller's reports to FILE")
     p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
     p.add_argument("--device", metavar="PATH",
-                   help="record this device path (e.g. /dev/hidraw3) instead of the first controller")
+                   help="record this device path (e.g. /dev/hidraw3) instead of the first "
+                        "controller")
     p.add_argument("--backend", choices=("auto", "hidraw", "hid"), default="auto",
                    help="hidapi backend: hidraw (/dev/hidraw, Linux), hid (libusb)")
     p.set_defaults(handler=run)
@@ -77,10 +78,11 @@ def _record(source, args) -> int:
         found = [i for i in found if i.path == want] or \
             [i for i in source.enumerate() if i.path == want]
         if not found:
-            raise UserError(f"no HID device at {args.device}; run 'installation controllers' to list them")
+            raise UserError(f"no HID device at {args.device}; run 'installation controllers' "
+                            "to list them")
     if not found:
-        raise UserError("no game controller found; plug one in (and check /dev/hidraw* permissions) "
-                        "or pass --device PATH")
+        raise UserError("no game controller found; plug one in (and check /dev/hidraw* "
+                        "permissions) or pass --device PATH")
     info = found[0]
     dev = source.open(info)
     try:

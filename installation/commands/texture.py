@@ -139,7 +139,8 @@ def save_graph(path: str, a: Analysis) -> None:
         fh, src=g.src.astype(np.int32), dst=g.dst.astype(np.int32),
         prob=g.prob.astype(np.float32),
         future_cost=a.future.min_cost.astype(np.float32),
-        sigma=np.float64(np.nan if a.sigma is None else a.sigma), sweeps=np.int32(a.future.sweeps), **params),
+        sigma=np.float64(np.nan if a.sigma is None else a.sigma),
+        sweeps=np.int32(a.future.sweeps), **params),
         binary=True)
 
 

@@ -171,7 +171,8 @@ class Report:
                 if len(picked) > f.count:
                     raise ValueError(f"{f.name}: at most {f.count} usages at once")
                 for k, usage in enumerate(picked):
-                    word |= ((names.index(usage) + f.logical_min) & mask) << (f.bit_offset + k * f.bit_size)
+                    word |= (((names.index(usage) + f.logical_min) & mask)
+                             << (f.bit_offset + k * f.bit_size))
             else:
                 word |= (int(v) & mask) << f.bit_offset  # type: ignore[arg-type]
         data = bytearray(word.to_bytes(self.size, "little"))

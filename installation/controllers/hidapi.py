@@ -46,7 +46,9 @@ class DeviceInfo:
 
     @property
     def path_str(self) -> str:
-        return self.path.decode(errors="replace") if isinstance(self.path, bytes) else str(self.path)
+        if isinstance(self.path, bytes):
+            return self.path.decode(errors="replace")
+        return str(self.path)
 
     @property
     def is_game_controller(self) -> bool:
@@ -56,7 +58,8 @@ class DeviceInfo:
     def usage_str(self) -> str:
         if not self.usage_page:
             return "unknown"
-        return f"{U.usage_name(self.usage_page, self.usage)} (0x{self.usage_page:02x}:0x{self.usage:02x})"
+        return (f"{U.usage_name(self.usage_page, self.usage)} "
+                f"(0x{self.usage_page:02x}:0x{self.usage:02x})")
 
     @classmethod
     def from_hidapi(cls, d: dict) -> "DeviceInfo":
@@ -67,7 +70,8 @@ class DeviceInfo:
             product=d.get("product_string") or "", manufacturer=d.get("manufacturer_string") or "",
             serial=d.get("serial_number") or "",
             usage_page=int(d.get("usage_page") or 0), usage=int(d.get("usage") or 0),
-            interface_number=int(d.get("interface_number") if d.get("interface_number") is not None else -1),
+            interface_number=int(d.get("interface_number")
+                                 if d.get("interface_number") is not None else -1),
         )
 
 

@@ -96,8 +96,8 @@ class Recording:
             raise
         except (ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
             what = (f"no {exc} key" if isinstance(exc, KeyError) else
-                    f"{exc.msg.removesuffix(' at')} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError)
-                    else str(exc))
+                    f"{exc.msg.removesuffix(' at')} at column {exc.colno}"
+                    if isinstance(exc, json.JSONDecodeError) else str(exc))
             raise RecordingError(f"{path}:{n}: not a controller recording line ({what}); see "
                                  "the format in the README (Controller specs)") from exc
         return rec
@@ -253,9 +253,11 @@ class ControllerReplaySource:
     hot-plug path (disconnect, neutral state, re-scan, reopen) runs on a replay."""
 
     def __init__(self, recording: Recording | str | Path, clock: Clock | None = None, *,
-                 unplug: Iterable[tuple[float, float]] = (), sleep: Callable[[float], None] = time.sleep,
+                 unplug: Iterable[tuple[float, float]] = (),
+                 sleep: Callable[[float], None] = time.sleep,
                  loop: bool = False, path: str = "replay") -> None:
-        self.recording = recording if isinstance(recording, Recording) else Recording.load(recording)
+        self.recording = (recording if isinstance(recording, Recording)
+                          else Recording.load(recording))
         self.clock = clock if clock is not None else RealTimeClock()
         self.intervals = [(float(a), float(b)) for a, b in unplug]
         self.sleep = sleep

@@ -112,8 +112,8 @@ def flow_graph(options: JumpOptions, jumps: Jumps, flows: Flows, dwell: int) -> 
     recovery = options.recovery.copy()
     recovery[ptr[1:] > ptr[:-1]] = -1
     return TransitionGraph(n=n, src=src.astype(np.int32), dst=dst.astype(np.int32),
-                           prob=prob.astype(np.float32), ptr=ptr, recovery=recovery.astype(np.int32),
-                           dwell=dwell)
+                           prob=prob.astype(np.float32), ptr=ptr,
+                           recovery=recovery.astype(np.int32), dwell=dwell)
 
 
 def fit_selection(options: JumpOptions, target: float, step: float, unit: float,
@@ -138,8 +138,8 @@ def fit_selection(options: JumpOptions, target: float, step: float, unit: float,
     top = float(flow.max()) if flow.size else 0.0
     jumps = candidate_jumps(options, step, dwell)
     tick()
-    flows = None if jumps is None else solve_flows(jumps, target, dwell, Variety.of(visits, variety),
-                                                   max(CAP, top))
+    flows = None if jumps is None else solve_flows(jumps, target, dwell,
+                                                   Variety.of(visits, variety), max(CAP, top))
     tick()
     if flows is None or flows.rate <= 0:
         if paper.jump_count == 0:

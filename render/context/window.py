@@ -21,7 +21,9 @@ class WindowUnavailableError(RenderError, RuntimeError):
 
 def _glfw_error() -> str:
     code, text = glfw.get_error()
-    return f"{text.decode() if isinstance(text, bytes) else text} (glfw error {code:#x})" if code else "no detail"
+    if not code:
+        return "no detail"
+    return f"{text.decode() if isinstance(text, bytes) else text} (glfw error {code:#x})"
 
 
 def list_monitors() -> list[str]:

@@ -66,7 +66,8 @@ def default_config() -> GalleryConfig:
     return GalleryConfig()
 
 
-_EXPECTED = {"finite_number": "a finite number", "int_type": "an integer", "int_from_float": "a whole number", "int_parsing": "an integer",
+_EXPECTED = {"finite_number": "a finite number", "int_type": "an integer",
+             "int_from_float": "a whole number", "int_parsing": "an integer",
              "float_type": "a number", "float_parsing": "a number", "string_type": "a string",
              "bool_type": "true or false", "bool_parsing": "true or false", "list_type": "a list",
              "tuple_type": "a list", "model_type": "a table", "model_attributes_type": "a table",

@@ -54,8 +54,9 @@ class StatusSection(Section):
     def _token_off_loopback(self) -> "StatusSection":
         if self.token is None and not is_loopback(self.host):
             raise keyed_error("token", f"is required because listen = {toml_value(self.listen)} is "
-                              "reachable from other machines; set a token (`python -c 'import secrets; "
-                              "print(secrets.token_urlsafe())'`) or listen on 127.0.0.1")
+                              "reachable from other machines; set a token (`python -c "
+                              "'import secrets; print(secrets.token_urlsafe())'`) or listen on "
+                              "127.0.0.1")
         return self
 
     @property
