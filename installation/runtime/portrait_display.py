@@ -30,10 +30,8 @@ flat or not, so a portrait that comes on screen continues the view the visitor i
 from __future__ import annotations
 
 import logging
-import os
 from collections import OrderedDict
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
@@ -43,7 +41,8 @@ import render
 from installation.depth.composite import composite_depth
 from installation.depth.orbit import Orbit
 from installation.runtime.fade import ClipFade
-from installation.runtime.frames import FileFrames, FrameStore
+from installation.runtime.frames import FrameStore
+from installation.runtime.portrait_depth import ClipDepth, clip_depth
 from installation.runtime.show import Show
 from render.portrait_mesh import MeshDepth, PortraitRenderer
 
@@ -52,31 +51,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 MESH_BYTES = 256 << 20  # the mesh cache: ~65 frames of 720p, ~230 of 360p
-
-
-@dataclass
-class ClipDepth:
-    """Where one clip's depth is, and the depth its camera orbits: the middle of the nearest
-    body's box in the first of its frames read (looked for once: the main thread cannot wait
-    for a look through the clip, 0.3 s of PNG decoding at 720p), else what the portrait
-    renderer takes from the frame it prepares first. None until then."""
-
-    folder: str
-    pivot_mm: float | None = None
-    looked: bool = False
-
-
-def clip_depth(store: FrameStore) -> ClipDepth | None:
-    """The depth of the clip a store plays, when it is a library clip with a depth frame for
-    every video frame; None otherwise (it plays flat)."""
-    from capture.depth_frames import depth_count
-    path = getattr(store, "path", None)
-    if not isinstance(store, FileFrames) or path is None:
-        return None
-    folder = os.path.dirname(os.path.abspath(path))
-    if depth_count(folder) < len(store):
-        return None
-    return ClipDepth(folder)
 
 
 class PortraitDisplay:

@@ -35,7 +35,7 @@ from installation.depth.box import subject_range
 from installation.depth.matte import portrait_matte
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.parts import Part
-from installation.runtime.portrait_display import clip_depth
+from installation.runtime.portrait_depth import clip_depth
 from render.portrait_grid import MeshDepth, MeshMaker, default_step
 
 log = logging.getLogger(__name__)
