@@ -80,7 +80,8 @@ def first_frame(queue, timeout: float, clock: Callable[[], float]):
 
 
 def frame_size(message, reading) -> tuple[int, int]:
-    """(width, height) delivered: the decoded image's, which the consumer gets; else the header's."""
+    """(width, height) delivered: the decoded image's, which the consumer gets; else the
+    header's."""
     image = reading[0] if isinstance(reading, tuple) else reading
     if isinstance(image, np.ndarray) and image.ndim >= 2 and image.size:
         return int(image.shape[1]), int(image.shape[0])

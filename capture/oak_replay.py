@@ -208,7 +208,8 @@ class DepthaiReplaySource(_PipelineSource):
             raise ClipError(f"depthai-replay: {self._path} has depth, which is never scaled; "
                             f"leave width and height out")
         cap = cv2.VideoCapture(self._video)
-        width, height = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+        height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         cap.release()
         if width <= 0 or height <= 0:

@@ -223,7 +223,8 @@ class ControllerInput:
             try:
                 dev.set_nonblocking(True)
                 descriptor = parse_descriptor(bytes(dev.get_report_descriptor()))
-                normaliser = Normaliser(descriptor, dead_zone=self.dead_zone, unipolar=self.unipolar)
+                normaliser = Normaliser(descriptor, dead_zone=self.dead_zone,
+                                        unipolar=self.unipolar)
                 if not normaliser.is_game_controller:
                     raise ValueError("its reports have no axes, hat or buttons")
             except (OSError, ValueError) as exc:

@@ -85,7 +85,8 @@ class ControlMapping:
             raise UserError(f"stick must name two axes (x, y), not {self.stick!r}")
         unknown = set(self.buttons) - set(ACTIONS)
         if unknown:
-            raise UserError(f"unknown controller action(s) {sorted(unknown)}; known: {', '.join(ACTIONS)}")
+            raise UserError(f"unknown controller action(s) {sorted(unknown)}; "
+                            f"known: {', '.join(ACTIONS)}")
         named = [*self.stick, *self.trigger, *(n for ns in self.buttons.values() for n in ns)]
         unknown_names = [n for n in named if not is_usage_name(n)]
         if unknown_names:
@@ -102,7 +103,8 @@ class ControlMapping:
         known = set(cls.__dataclass_fields__)
         extra = set(d) - known
         if extra:
-            raise UserError(f"unknown controller mapping key(s) {sorted(extra)}; known: {', '.join(sorted(known))}")
+            raise UserError(f"unknown controller mapping key(s) {sorted(extra)}; "
+                            f"known: {', '.join(sorted(known))}")
         if "stick" in d:
             d["stick"] = tuple(d["stick"])
         if "trigger" in d:

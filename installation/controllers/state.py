@@ -108,7 +108,8 @@ def _is_hat(f: Field) -> bool:
 
 
 def _is_button(f: Field) -> bool:
-    return f.usage_page == U.BUTTON or (f.usage_page == U.GENERIC_DESKTOP and f.usage in U.DPAD_USAGES)
+    return f.usage_page == U.BUTTON or (f.usage_page == U.GENERIC_DESKTOP
+                                        and f.usage in U.DPAD_USAGES)
 
 
 @dataclass

@@ -60,7 +60,8 @@ def page_name(page: int) -> str:
 
 
 def usage_name(page: int, usage_id: int) -> str:
-    """The name of one usage, e.g. ``usage_name(1, 0x30) == 'X'``, ``usage_name(9, 3) == 'Button 3'``."""
+    """The name of one usage, e.g. ``usage_name(1, 0x30) == 'X'``,
+    ``usage_name(9, 3) == 'Button 3'``."""
     if page == BUTTON:
         return f"Button {usage_id}"
     if page == GENERIC_DESKTOP and usage_id in _GENERIC_DESKTOP:

@@ -62,7 +62,8 @@ def check_devices(config: GalleryConfig) -> list[Problem]:
                         ("logging.path", config.logging.path.parent)):
         problems += _writable(key, folder)
     if config.display.output in ("video", "png"):
-        folder = config.display.path if config.display.output == "png" else config.display.path.parent
+        folder = (config.display.path if config.display.output == "png"
+                  else config.display.path.parent)
         problems += _writable("display.path", folder)
     if config.display.output == "window":
         problems += _display_problems(config.display.monitor)

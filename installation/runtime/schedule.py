@@ -31,7 +31,8 @@ class Opening:
     length: dt.timedelta
 
     def spans(self, first: dt.date, count: int) -> list[tuple[dt.datetime, dt.datetime]]:
-        """The (open, close) wall times of the openings that begin on ``count`` days from ``first``."""
+        """The (open, close) wall times of the openings that begin on ``count`` days from
+        ``first``."""
         out = []
         for k in range(count):
             day = first + dt.timedelta(days=k)
@@ -57,7 +58,8 @@ class GallerySchedule:
                                 if self.zone else dt.datetime.now())
 
     @classmethod
-    def from_config(cls, section: ScheduleSection, *, clock: Clock | None = None) -> "GallerySchedule":
+    def from_config(cls, section: ScheduleSection, *,
+                    clock: Clock | None = None) -> "GallerySchedule":
         openings = []
         for hours in section.hours:
             start = dt.datetime.combine(dt.date.min, hours.open)

@@ -242,7 +242,8 @@ class StatusBoard:
         s = self.snapshot()
         out: list[str] = []
 
-        def family(name: str, kind: str, help_text: str, samples: list[tuple[dict, object]]) -> None:
+        def family(name: str, kind: str, help_text: str,
+                   samples: list[tuple[dict, object]]) -> None:
             out.extend([f"# HELP {name} {help_text}", f"# TYPE {name} {kind}"])
             out.extend(f"{name}{_labels(labels)} {_number(value)}" for labels, value in samples
                        if value is not None)

@@ -7,7 +7,6 @@ demo's) and no unknown key allowed; a check about one key of a section raises
 from __future__ import annotations
 
 from dataclasses import replace
-
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -23,10 +22,20 @@ from installation.regions.region import MAX_FEATHER_PX
 from installation.runtime.config.hours import ScheduleSection
 from installation.runtime.config.network import OscSection, StatusSection
 from installation.runtime.config.rig import AudioSection, MidiSection, SyncSection
-from installation.runtime.config.show_control import (BlendSection, OutputName,
-                                                      blend_problem, main_output)
-from installation.runtime.config.values import (MAX_SIDE, FilePath, Section, keyed_error,
-                                                show_value, toml_value)
+from installation.runtime.config.show_control import (
+    BlendSection,
+    OutputName,
+    blend_problem,
+    main_output,
+)
+from installation.runtime.config.values import (
+    MAX_SIDE,
+    FilePath,
+    Section,
+    keyed_error,
+    show_value,
+    toml_value,
+)
 from installation.texture.analysis import TextureParams
 from installation.texture.settings import SETTINGS
 
@@ -46,7 +55,7 @@ class CameraSection(Section):
         try:
             parse_spec(value)
         except UnknownBackend as exc:
-            raise ValueError(f"{exc}; set source to one of them")
+            raise ValueError(f"{exc}; set source to one of them") from None
         return value
 
     @model_validator(mode="after")
@@ -230,11 +239,12 @@ def _mapping_problem(key: str, item: Any) -> str | None:
     names = ((isinstance(item, str) and key != "stick")  # "XY" must not pass as two axes
              or (isinstance(item, list) and all(isinstance(n, str) for n in item)))
     expected = ("true or false" if isinstance(default, bool) and not isinstance(item, bool) else
-                "a number" if isinstance(default, float) and (isinstance(item, bool) or
-                                                              not isinstance(item, (int, float))) else
+                "a number" if isinstance(default, float) and (
+                    isinstance(item, bool) or not isinstance(item, (int, float))) else
                 "a string" if isinstance(default, str) and not isinstance(item, str) else
                 "a name or a list of names" if isinstance(default, tuple) and not names else
-                "a table of action = names" if key == "buttons" and not isinstance(item, dict) else None)
+                "a table of action = names" if key == "buttons" and not isinstance(item, dict)
+                else None)
     if expected:
         return (f"must be {expected}, not {show_value(item)}; "
                 f"write e.g. {key} = {toml_value(default)}")

@@ -27,7 +27,8 @@ class Section(BaseModel):
 
 
 def keyed_error(key: str, message: str) -> PydanticCustomError:
-    """An error a section validator raises about one of its keys (pydantic would name the section)."""
+    """An error a section validator raises about one of its keys (pydantic would name the
+    section)."""
     return PydanticCustomError("keyed", "{message}", {"key": key, "message": message})
 
 
