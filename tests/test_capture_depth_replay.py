@@ -133,7 +133,8 @@ def fake_connection(monkeypatch, fake):
         def stop(self):
             fake.stop()
     monkeypatch.setattr(oak.DepthaiSource, "_connect",
-                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue), "FAKE"))
+                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue),
+                                      "FAKE"))
 
 
 def test_the_oak_consumer_takes_colour_and_depth_paired(monkeypatch):

@@ -266,7 +266,8 @@ def test_oak_properties_come_from_the_first_frames(monkeypatch, delivered, expec
             fake.stop()
 
     monkeypatch.setattr(oak.DepthaiSource, "_connect",
-                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue), "FAKE"))
+                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue),
+                                      "FAKE"))
     try:
         with open_source("depthai", width=1280, height=720, fps=30.0) as source:
             props = source.properties

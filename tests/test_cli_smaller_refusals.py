@@ -40,7 +40,8 @@ def test_an_unknown_monitor_is_refused_in_fullscreen(display):
     res = run_cli("play", CLIP, "--fullscreen", "--monitor", "99", "--seconds", "1",
                   "--controller", "none")
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert res.returncode == 2 and len(lines) == 1 and "monitor 99 not found" in lines[0], res.stderr
+    assert (res.returncode == 2 and len(lines) == 1
+            and "monitor 99 not found" in lines[0]), res.stderr
 
 
 @pytest.mark.parametrize("name", ["Button 2", "Button 13", "X", "Ry", "Hat switch", "D-pad Up",

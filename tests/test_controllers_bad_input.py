@@ -106,8 +106,10 @@ def write_recording(path: Path, descriptor_hex: str, *lines: str) -> Path:
 
 
 def test_a_recording_with_such_a_descriptor_names_file_and_line(tmp_path):
-    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["usage range"], '{"t": 0, "report": "00"}')
-    with pytest.raises(RecordingError, match=rf"^{path}:1: the report descriptor is refused: usage range"):
+    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["usage range"],
+                           '{"t": 0, "report": "00"}')
+    with pytest.raises(RecordingError,
+                       match=rf"^{path}:1: the report descriptor is refused: usage range"):
         Recording.load(path)
 
 
@@ -133,7 +135,8 @@ def test_a_bad_first_line_is_line_one(tmp_path):
 
 
 def test_synth_refuses_such_a_recording_in_one_line(tmp_path):
-    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["Report Count"], '{"t": 0, "report": "00"}')
+    path = write_recording(tmp_path / "bomb.jsonl", BOMBS["Report Count"],
+                           '{"t": 0, "report": "00"}')
     res = run_cli("synth", str(ROOT / "fixtures" / "clips" / "pendulum.avi"), "--frames", "5",
                   "--controller", f"replay:{path}", timeout=120)
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]

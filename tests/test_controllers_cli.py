@@ -88,7 +88,8 @@ def test_record_without_controller_is_a_clear_error(monkeypatch, tmp_path, capsy
     monkeypatch.setattr(command, "_source", lambda backend: _fake_source(present=False))
     assert cli.main(["controllers", "--record", str(tmp_path / "x.jsonl"), "--seconds", "1"]) == 2
     assert "no game controller found" in capsys.readouterr().err
-    assert cli.main(["controllers", "--record", str(tmp_path / "x.jsonl"), "--device", "/dev/hidraw9"]) == 2
+    assert cli.main(["controllers", "--record", str(tmp_path / "x.jsonl"),
+                     "--device", "/dev/hidraw9"]) == 2
 
 
 def test_decode_benchmark_function_runs():

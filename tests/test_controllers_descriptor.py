@@ -33,7 +33,8 @@ def _item(kind: int, tag: int, value: int | None = None, size: int | None = None
     if size is None:
         size = next(n for n in (1, 2, 4) if -(1 << (8 * n - 1)) <= value < (1 << (8 * n - 1)))
     code = {1: 1, 2: 2, 4: 3}[size]
-    return bytes([(tag << 4) | (kind << 2) | code]) + (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little")
+    return (bytes([(tag << 4) | (kind << 2) | code])
+            + (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little"))
 
 
 def usage_page(p): return _item(1, 0x0, p, 2 if p > 0xFF else 1)
@@ -47,7 +48,8 @@ def report_id(v): return _item(1, 0x8, v)
 def report_count(v): return _item(1, 0x9, v)
 def push(): return _item(1, 0xA)
 def pop(): return _item(1, 0xB)
-def usage(u, size=None): return _item(2, 0x0, u, size or (4 if u > 0xFFFF else (2 if u > 0xFF else 1)))
+def usage(u, size=None):
+    return _item(2, 0x0, u, size or (4 if u > 0xFFFF else (2 if u > 0xFF else 1)))
 def usage_min(u): return _item(2, 0x1, u, 2 if u > 0xFF else 1)
 def usage_max(u): return _item(2, 0x2, u, 2 if u > 0xFF else 1)
 def collection(t): return _item(0, 0xA, t)
@@ -70,8 +72,10 @@ PAD_16BIT = d(
     usage_page(1), usage(5), collection(1),
     usage(0x30), usage(0x31), logical_min(0), logical_max(65535), report_size(16), report_count(2),
     input_(DATA_VAR_ABS),
-    usage(0x33), usage(0x34), logical_min(-32768), logical_max(32767), report_count(2), input_(DATA_VAR_ABS),
-    usage(0x32), logical_min(-127), logical_max(127), report_size(8), report_count(1), input_(DATA_VAR_ABS),
+    usage(0x33), usage(0x34), logical_min(-32768), logical_max(32767), report_count(2),
+    input_(DATA_VAR_ABS),
+    usage(0x32), logical_min(-127), logical_max(127), report_size(8), report_count(1),
+    input_(DATA_VAR_ABS),
     usage(0x39), logical_min(0), logical_max(7), physical_min(0), physical_max(315), unit(0x14),
     report_size(4), report_count(1), input_(DATA_VAR_ABS | NULL), unit(0), physical_max(0),
     usage_page(9), usage_min(1), usage_max(12), logical_max(1), report_size(1), report_count(12),
@@ -100,8 +104,8 @@ MULTI_REPORT = d(
     report_count(16), input_(DATA_VAR_ABS),
     usage(0x00010035, size=4), logical_min(0), logical_max(1023), report_size(10), report_count(1),
     input_(DATA_VAR_ABS),
-    usage(0x32), usage_page(1), logical_min(-512), logical_max(511), report_size(10), report_count(1),
-    input_(DATA_VAR_ABS),
+    usage(0x32), usage_page(1), logical_min(-512), logical_max(511), report_size(10),
+    report_count(1), input_(DATA_VAR_ABS),
     report_size(4), report_count(1), input_(CONST),
     report_id(3),
     usage_page(9), usage_min(1), usage_max(32), logical_min(1), logical_max(32), report_size(8),
@@ -250,7 +254,8 @@ def test_built_attributes():
 
 def test_array_decodes_to_active_usages():
     rep = parse_descriptor(MULTI_REPORT).input_reports[3]
-    data = rep.encode({"Button array": ["Button 3", "Button 17"], "Keyboard array": ["Keyboard 0x0004"]})
+    data = rep.encode({"Button array": ["Button 3", "Button 17"],
+                       "Keyboard array": ["Keyboard 0x0004"]})
     out = parse_descriptor(MULTI_REPORT).decode(data)
     assert out["Button array"] == {"Button 3", "Button 17"}
     assert out["Keyboard array"] == {"Keyboard 0x0004"}      # index 0 ("no event") is not a usage

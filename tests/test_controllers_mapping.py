@@ -15,7 +15,8 @@ from installation.controllers import (
     open_controller,
 )
 
-BUTTONS = Path(__file__).resolve().parents[1] / "fixtures" / "controllers" / "ds4_buttons_trigger.jsonl"
+BUTTONS = (Path(__file__).resolve().parents[1] / "fixtures" / "controllers"
+           / "ds4_buttons_trigger.jsonl")
 
 
 def _state(axes=None, buttons=None, hat=None, connected=True):
@@ -29,7 +30,8 @@ def test_defaults_and_from_dict():
     c = ControlMapping.from_dict({"mode": "range", "stick": ["Z", "Rz"], "trigger": "Rx",
                                   "buttons": {"record": ["Button 9", "Button 10"]}})
     assert c.mode == "range" and c.stick == ("Z", "Rz") and c.trigger == ("Rx",)
-    assert c.buttons["record"] == ("Button 9", "Button 10") and c.buttons["next_clip"] == ("Button 2",)
+    assert c.buttons["record"] == ("Button 9", "Button 10")
+    assert c.buttons["next_clip"] == ("Button 2",)
     with pytest.raises(ValueError, match="unknown controller mapping key"):
         ControlMapping.from_dict({"stik": ["X", "Y"]})
     with pytest.raises(ValueError, match="mode"):
@@ -62,7 +64,8 @@ def test_events_are_edge_triggered():
     assert m.update(_state(buttons={"Button 2": True})).events == ("next_clip",)
     assert m.update(_state(buttons={"Button 2": True})).events == ()
     assert m.update(_state(buttons={"Button 2": False})).events == ()
-    assert m.update(_state(buttons={"Button 2": True, "Button 4": True})).events == ("next_clip", "record")
+    events = m.update(_state(buttons={"Button 2": True, "Button 4": True})).events
+    assert events == ("next_clip", "record")
     m.update(ControlState.neutral())                              # unplugged while held
     assert m.update(_state(buttons={"Button 2": True})).events == ("next_clip",)
 

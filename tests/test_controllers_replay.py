@@ -135,10 +135,11 @@ def test_fake_hidraw_backend_hotplug_and_usage_page_zero():
     def enumerate_(vid=0, pid=0):
         if not present["yes"]:
             return []
-        return [{"path": b"/dev/hidraw1", "vendor_id": 1, "product_id": 2, "usage_page": 1, "usage": 6,
-                 "product_string": "Keyboard"},
-                {"path": b"/dev/hidraw7", "vendor_id": 0x054C, "product_id": 0x05C4, "usage_page": 0,
-                 "usage": 0, "product_string": "Wireless Controller", "interface_number": 3}]
+        return [{"path": b"/dev/hidraw1", "vendor_id": 1, "product_id": 2, "usage_page": 1,
+                 "usage": 6, "product_string": "Keyboard"},
+                {"path": b"/dev/hidraw7", "vendor_id": 0x054C, "product_id": 0x05C4,
+                 "usage_page": 0, "usage": 0, "product_string": "Wireless Controller",
+                 "interface_number": 3}]
 
     backend = types.SimpleNamespace(__name__="hidraw", enumerate=enumerate_, device=FakeDevice)
     source = HidapiSource(backend)

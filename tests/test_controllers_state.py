@@ -35,8 +35,9 @@ def test_axis_range_and_dead_zone():
     assert apply_dead_zone(-1.0, 0.1) == -1.0 and apply_dead_zone(0.55, 0.1) == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("raw,vec", [(0, (0, -1)), (1, (math.sqrt(.5), -math.sqrt(.5))), (2, (1, 0)),
-                                     (4, (0, 1)), (6, (-1, 0)), (7, (-math.sqrt(.5), -math.sqrt(.5)))])
+@pytest.mark.parametrize("raw,vec", [(0, (0, -1)), (1, (math.sqrt(.5), -math.sqrt(.5))),
+                                     (2, (1, 0)), (4, (0, 1)), (6, (-1, 0)),
+                                     (7, (-math.sqrt(.5), -math.sqrt(.5)))])
 def test_hat_8_positions(raw, vec):
     hat = parse_descriptor(PAD_16BIT).input_reports[None].field("Hat switch")
     assert hat_direction(raw, hat) == pytest.approx(vec)

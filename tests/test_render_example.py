@@ -15,5 +15,6 @@ def test_package_docstring_example_writes_a_video(tmp_path, monkeypatch):
     exec(textwrap.dedent(code), {})
     capture = cv2.VideoCapture(str(tmp_path / "out.avi"))
     assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 29
-    assert (capture.get(cv2.CAP_PROP_FRAME_WIDTH), capture.get(cv2.CAP_PROP_FRAME_HEIGHT)) == (1280, 720)
+    assert (capture.get(cv2.CAP_PROP_FRAME_WIDTH),
+            capture.get(cv2.CAP_PROP_FRAME_HEIGHT)) == (1280, 720)
     capture.release()

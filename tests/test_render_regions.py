@@ -24,7 +24,8 @@ def test_tiles_cover_the_mask_exactly_once(seed):
     rng = np.random.default_rng(seed)
     mask = np.zeros((h, w), np.float32)
     for _ in range(4):
-        cv2.circle(mask, tuple(int(v) for v in rng.integers(0, (w, h))), int(rng.integers(10, 60)), 1.0, -1)
+        cv2.circle(mask, tuple(int(v) for v in rng.integers(0, (w, h))),
+                   int(rng.integers(10, 60)), 1.0, -1)
     tiles = prepare_masks([mask], (w, h), feather_px=6)
     opaque = coverage(tiles.vertices, tiles.opaque[0], w, h)
     partial = coverage(tiles.vertices, tiles.partial[0], w, h)

@@ -90,7 +90,8 @@ def test_wrong_values_name_the_key_and_the_choices():
 
 def test_every_problem_is_reported_at_once_one_per_line():
     found = problems("[camera]\nwidth = -1\nbogus = 1\n[display]\nfit = 'stretch'")
-    assert [line.split(": ")[1] for line in found] == ["camera.width", "camera.bogus", "display.fit"]
+    assert ([line.split(": ")[1] for line in found]
+            == ["camera.width", "camera.bogus", "display.fit"])
 
 
 def test_toml_syntax_errors_give_line_and_column():
@@ -195,7 +196,8 @@ closed = "{tmp_path}/closed.png"
     assert [p.fatal for p in found] == [False, False, True, True]  # devices may come later
     video = tmp_path / "clip.avi"
     video.write_bytes(b"RIFF")
-    config = parse_config(headless(f'[camera]\nsource = "replay:{video}"\n[controller]\ndevice = "none"'), "g")
+    config = parse_config(
+        headless(f'[camera]\nsource = "replay:{video}"\n[controller]\ndevice = "none"'), "g")
     assert check_devices(config) == []
 
 
@@ -250,10 +252,12 @@ def test_monitors_are_checked_on_the_display(xvfb, monkeypatch):
     base = f"[camera]\nsource = 'replay:{__file__}'\n[display]\n"
     assert check_devices(parse_config(base + "monitor = 0", "g")) == []
     found = check_devices(parse_config(base + "monitor = 3", "g"))
-    assert len(found) == 1 and str(found[0]).startswith("display.monitor: no connected monitor matches 3")
+    assert len(found) == 1
+    assert str(found[0]).startswith("display.monitor: no connected monitor matches 3")
     assert "0 = " in str(found[0])
     found = check_devices(parse_config(base + "monitor = 'HDMI-9'", "g"))
-    assert len(found) == 1 and str(found[0]).startswith('display.monitor: no connected monitor matches "HDMI-9"')
+    assert len(found) == 1
+    assert str(found[0]).startswith('display.monitor: no connected monitor matches "HDMI-9"')
 
 
 @pytest.mark.parametrize("scheme", ["replay", "depthai-replay"])

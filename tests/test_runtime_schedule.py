@@ -19,7 +19,8 @@ def at(text: str) -> dt.datetime:  # 2024-06-03 is a Monday
 
 def test_no_hours_is_always_open():
     s = GallerySchedule.from_config(parse_config("", "g").schedule)
-    assert s.always_open and s.is_open(at("2024-06-03 03:00")) and s.next_change(at("2024-06-03 03:00")) is None
+    assert s.always_open and s.is_open(at("2024-06-03 03:00"))
+    assert s.next_change(at("2024-06-03 03:00")) is None
     assert s.closed_image is None
 
 
@@ -66,7 +67,8 @@ def test_hours_that_join_up_never_change():
 
 
 def test_zone_conversion_and_answers_in_the_callers_form():
-    s = schedule("{days = 'daily', open = '10:00', close = '18:00'}", "timezone = 'America/New_York'")
+    s = schedule("{days = 'daily', open = '10:00', close = '18:00'}",
+                 "timezone = 'America/New_York'")
     noon_utc = dt.datetime(2024, 6, 3, 12, 0, tzinfo=dt.timezone.utc)  # 08:00 in New York
     assert not s.is_open(noon_utc)
     change = s.next_change(noon_utc)

@@ -237,7 +237,8 @@ def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
     assert max((o != w).sum() / w.sum() for o, w in zip(other, want)) > 0.1
     flat = still_clip(tmp_path / "flat", frames=10)
     with pytest.raises(NoDepth):
-        sprite_masks(decode_small(flat.video, 240, limit=10, at_most=True)[0], flat, "depth", lambda: None)
+        sprite_masks(decode_small(flat.video, 240, limit=10, at_most=True)[0], flat, "depth",
+                     lambda: None)
 
 
 # --- a whole gallery run ------------------------------------------------------------------

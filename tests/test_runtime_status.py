@@ -16,7 +16,8 @@ from installation.runtime.status import RECENT_ERRORS, StatusBoard
 from installation.runtime.web_server import StatusServer
 
 TOKEN = "0123456789abcdef-token"
-SAMPLE = re.compile(r'^([a-zA-Z_:][a-zA-Z0-9_:]*)(\{([a-zA-Z_][a-zA-Z0-9_]*="(\\.|[^"\\])*",?)*\})? '
+SAMPLE = re.compile(r'^([a-zA-Z_:][a-zA-Z0-9_:]*)'
+                    r'(\{([a-zA-Z_][a-zA-Z0-9_]*="(\\.|[^"\\])*",?)*\})? '
                     r'(-?[0-9.e+-]+|NaN|[+-]Inf)$')
 
 
@@ -187,4 +188,5 @@ def test_setup_is_idempotent_and_the_console_is_short(logging_config, capsys):
     finally:
         shutdown_logging(second)
     line = capsys.readouterr().err.strip().splitlines()[-1]
-    assert re.fullmatch(r"\d\d:\d\d:\d\d WARNING installation.capture: camera lost \(spec=v4l2:0\)", line)
+    assert re.fullmatch(r"\d\d:\d\d:\d\d WARNING installation.capture: "
+                        r"camera lost \(spec=v4l2:0\)", line)

@@ -15,7 +15,8 @@ def reference_gauss_seidel(cost_p, alpha, tol=1e-12, max_sweeps=200_000):
         for i in range(n - 1, -1, -1):
             new = np.min(cost_p[i] + alpha * m)
             change = max(change, abs(new - m[i]) / max(abs(new), 1e-300)
-                         if np.isfinite(new) and np.isfinite(m[i]) else (0.0 if new == m[i] else 1.0))
+                         if np.isfinite(new) and np.isfinite(m[i])
+                         else (0.0 if new == m[i] else 1.0))
             m[i] = new
         if change < tol:
             return m

@@ -323,6 +323,7 @@ def test_cli_incremental_prints_the_batch_output(fixture_clips):
     assert inc["selection"]["reach"] == batch["selection"]["reach"]
     assert [(t["from"], t["to"]) for t in inc["best_backward"]] == \
         [(t["from"], t["to"]) for t in batch["best_backward"]]
-    assert [lp["length"] for lp in inc["best_loops"]] == [lp["length"] for lp in batch["best_loops"]]
+    assert ([lp["length"] for lp in inc["best_loops"]]
+            == [lp["length"] for lp in batch["best_loops"]])
     for a, b in zip(inc["best_loops"], batch["best_loops"]):
         assert a["cost"] == pytest.approx(b["cost"], rel=1e-4)
