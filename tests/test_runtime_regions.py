@@ -125,7 +125,7 @@ def fading_gallery(tmp_path, gl, old_mask, new_mask, fade_frames: int = 5):
     gallery = Gallery(cfg)
     gallery.parts = some_parts(
         size=(W, H), fps=fade_frames / cfg.attract.crossfade_seconds,
-        renderer=render.Renderer(gl, (W, H), (W, H), frame_provider=gallery.frame_for),
+        renderer=render.Renderer(gl, (W, H), (W, H), frame_provider=gallery.stores.frame),
         osc=OscLink(cfg.osc, gallery.board, zones=1))  # cfg.osc is off: it sends nothing
     frames = {"old": clip_frames(0), "new": clip_frames(100)}
     old, new = make_show("old", old_mask), make_show("new", new_mask)

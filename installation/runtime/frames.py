@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 from abc import ABC, abstractmethod
 from collections import OrderedDict
+from collections.abc import Mapping
 
 import cv2
 import numpy as np
@@ -137,3 +138,47 @@ class StillFrames(FrameStore):
 
     def get(self, index: int) -> np.ndarray:
         return self._image
+
+
+class FrameStores(Mapping):
+    """The frame stores the renderer may draw from, by clip id: the one owner of that map.
+
+    The gallery puts a clip's store in when the clip comes on screen and keeps only what is on
+    screen (and the clip it fades from); the renderer's frames, the portrait and its matte part
+    read through it, from their own threads (iteration takes a snapshot)."""
+
+    def __init__(self):
+        self._stores: dict[str, FrameStore] = {}
+        self._lock = threading.Lock()
+
+    def __getitem__(self, clip_id: str) -> FrameStore:
+        return self._stores[clip_id]
+
+    def __iter__(self):
+        with self._lock:
+            return iter(list(self._stores))
+
+    def __len__(self) -> int:
+        return len(self._stores)
+
+    def put(self, clip_id: str, store: FrameStore) -> None:
+        with self._lock:
+            self._stores[clip_id] = store
+
+    def frame(self, clip_id: str, index: int) -> np.ndarray:
+        """The renderer's frame provider: frame ``index`` of clip ``clip_id``."""
+        return self._stores[clip_id].get(index)
+
+    def keep_only(self, keep: set[str]) -> None:
+        """Forget every store but those of ``keep`` (left open: a library clip's store is the
+        catalog's too, and closed with the gallery)."""
+        with self._lock:
+            for cid in [c for c in self._stores if c not in keep]:
+                del self._stores[cid]
+
+    def close(self) -> None:
+        """Close every store and forget them (the gallery's end)."""
+        with self._lock:
+            stores, self._stores = list(self._stores.values()), {}
+        for store in stores:
+            store.close()

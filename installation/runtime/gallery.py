@@ -37,7 +37,7 @@ from capture import ClipInfo
 from installation.runtime.config import GalleryConfig
 from installation.runtime.fade import ClipFade
 from installation.runtime.flow_layers import FlowShows
-from installation.runtime.frames import FrameStore
+from installation.runtime.frames import FrameStores
 from installation.runtime.gallery_parts import (
     CLOSED,
     GalleryHooks,
@@ -92,7 +92,7 @@ class Gallery:
         self.settings = texture_settings(config)
         self.schedule = GallerySchedule.from_config(config.schedule)
         self.stop_requested = threading.Event()
-        self.stores: dict[str, FrameStore] = {}
+        self.stores = FrameStores()
         self._library_lock = threading.Lock()  # retention vs. a prepared clip joining
         self.show: Show | None = None
         self.show_clip: PreparedClip | LiveClip | None = None
@@ -115,14 +115,10 @@ class Gallery:
         self.opening_path = opening
         self.opening: PreparedClip | None = None  # prepared by run() before the first frame
 
-    # --- frame pixels for the renderer -----------------------------------------------------
-    def frame_for(self, clip_id: str, index: int) -> np.ndarray:
-        return self.stores[clip_id].get(index)
-
     # --- what plays ------------------------------------------------------------------------
     def _play(self, clip: PreparedClip | LiveClip, show: Show, now: float) -> None:
         """Switch to ``show`` with a crossfade from what is on screen."""
-        self.stores[show.clip_id] = clip.store
+        self.stores.put(show.clip_id, clip.store)
         p = self.parts
         fade_frames = int(round(self.cfg.attract.crossfade_seconds * p.fps))
         self.fade = ClipFade(self.show, fade_frames, p.size) if self.show is not None else None
@@ -151,8 +147,7 @@ class Gallery:
         keep = {CLOSED, self.show.clip_id} if self.show else {CLOSED}
         if self.fade is not None:
             keep.add(self.fade.old.clip_id)
-        for cid in [c for c in self.stores if c not in keep]:
-            del self.stores[cid]
+        self.stores.keep_only(keep)
 
     def _next_attract(self, now: float, avoid: str | None = None) -> None:
         ready = [c for c in self.parts.catalog.ready() if c.clip_id != avoid]
@@ -349,7 +344,7 @@ class Gallery:
             stack.callback(self.notifier.close)
             self.parts = assemble(self.cfg, self.settings, GalleryHooks(
                 self.board, self.stores, self.pond, self.clock, self.pace, self.camera_pace,
-                self.controller_override, self.frame_for, self.on_prepared, self.on_live_clip,
+                self.controller_override, self.stores.frame, self.on_prepared, self.on_live_clip,
                 self.on_recorded, self.on_restart, lambda *a: GalleryActions(self, *a)), stack)
             self._prepare_opening(stack)
             if not self.schedule.is_open(self.now()):  # opening in closed hours: the camera
@@ -357,7 +352,7 @@ class Gallery:
                 self.parts.camera.paused = True
             self.parts.supervisor.start()
             stack.callback(self.parts.supervisor.stop)
-            stack.callback(self._close_stores)
+            stack.callback(self.stores.close)
             stack.callback(self.flows.release)
             self.notifier.ready()
             stack.callback(self.notifier.stopping)
@@ -428,11 +423,6 @@ class Gallery:
         """Counted on the status page; the reason is already there (the supervisor's warning
         reaches the recent errors through the board's log handler)."""
         self.board.record_restart(part.name)
-
-    def _close_stores(self) -> None:
-        for store in self.stores.values():
-            store.close()
-        self.stores.clear()
 
     def _install_signals(self) -> None:
         if threading.current_thread() is not threading.main_thread():

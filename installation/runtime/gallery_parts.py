@@ -30,7 +30,7 @@ from installation.runtime.camera import CameraPart
 from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
-from installation.runtime.frames import FrameStore, StillFrames
+from installation.runtime.frames import FrameStores, StillFrames
 from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
 from installation.runtime.midi import MidiPart, open_midi
 from installation.runtime.osc import OscLink
@@ -81,7 +81,7 @@ class GalleryHooks:
     the page's actions, which run on the gallery's loop)."""
 
     board: StatusBoard
-    stores: dict[str, FrameStore]
+    stores: FrameStores
     pond: PondLayer
     clock: Callable[[], float]
     pace: bool                        # headless output paced at the display rate
@@ -176,7 +176,7 @@ def range_zones(settings: TextureSettings) -> int:
 
 
 def closed_layers(cfg: GalleryConfig, size: tuple[int, int],
-                  stores: dict[str, FrameStore]) -> list[render.RegionLayer]:
+                  stores: FrameStores) -> list[render.RegionLayer]:
     """Black, or the configured still (put into ``stores``), for the hours the gallery is
     closed. An unreadable still is refused before the gallery opens, not when it first closes."""
     path = cfg.schedule.closed_image
@@ -186,7 +186,7 @@ def closed_layers(cfg: GalleryConfig, size: tuple[int, int],
     if image is None:
         raise UserError(f"schedule.closed: {path} is not an image OpenCV can read; give a "
                         "PNG or JPEG, or \"black\"")
-    stores[CLOSED] = StillFrames(image, size)
+    stores.put(CLOSED, StillFrames(image, size))
     return [render.RegionLayer(0, (CLOSED, 0), None, 0.0, "cut")]
 
 
