@@ -146,9 +146,8 @@ def run_motion(args: argparse.Namespace) -> int:
 
 
 def path_rms(path: Path, root: np.ndarray) -> float:
-    """RMS ground distance of the root to the path point at its arc length."""
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(root, axis=0), axis=1))])
-    return float(np.sqrt(((root - path.at(arc)) ** 2).sum(1).mean()))
+    """RMS ground distance of the root to the path point at its progress (:meth:`Path.errors`)."""
+    return float(np.sqrt((path.errors(root)[1] ** 2).mean()))
 
 
 def register(sub) -> None:

@@ -83,6 +83,11 @@ class Takes:
                                 for t in self.trans])
         return float(steps.mean())
 
+    def median_speed(self) -> float:
+        """The root's median ground distance per frame over all takes: the capture's pace."""
+        return float(np.median(np.concatenate([
+            np.linalg.norm(np.diff(t[:, 0][:, [0, 2]], axis=0), axis=1) for t in self.trans])))
+
     def step_limit(self, percentile: float) -> np.ndarray:
         """Per joint, that percentile of its frame-to-frame steps over all takes."""
         steps = np.concatenate([np.linalg.norm(np.diff(p, axis=0), axis=-1)

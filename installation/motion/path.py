@@ -1,12 +1,18 @@
 """Path fitting and steering on the motion graph: both search walks that follow a ground path.
 
-Path fitting minimises the sum over output frames of the squared ground distance between the
-root and the path point at the root's arc length (the walk is first placed on the path's start,
-facing along it). Branch and bound searches the walks of the next ``horizon`` frames, commits
-the first ``commit`` frames of the best, and searches again; the rest of that best walk is the
-next search's first bound. Steering (:class:`StickDriver`) fits, before each commit, a
-straight path the way the stick points. Both play their moves through
-:meth:`~installation.motion.synthesis.Walker.play`.
+Path fitting minimises, over output frames, the squared ground distance between the root and
+the path point at the root's progress, plus the squared lag of that progress behind the
+capture's median pace. Progress advances by each root step's component along the path's
+direction there (never backwards): a root that cuts a corner, or swings wide at a U-turn, is
+matched to the path beside it, not to a point further on. (Matching the root's own arc length
+instead, as before, let every metre of wandering count as progress, so the fit fell behind the
+path it claimed to have followed and stopped short: 18% of the length on a doubled-back path.)
+The lag term is what rewards progress: without it, turning on the spot beside the path is
+cheap. Branch and bound searches the walks of the next ``horizon`` frames, commits the first
+``commit`` frames of the best, and searches again; the rest of that best walk is the next
+search's first bound. The fit ends on the frame whose progress reaches the path's end.
+Steering (:class:`StickDriver`) fits, before each commit, a straight path the way the stick
+points. Both play their moves through :meth:`~installation.motion.synthesis.Walker.play`.
 """
 from __future__ import annotations
 
@@ -21,19 +27,55 @@ from installation.motion.synthesis import Walker
 from installation.texture.markov import sample_next
 
 
-class Path:
-    """A polyline on the ground, parametrised by arc length."""
+LAG_WEIGHT = 0.1  # of the squared lag behind the capture's pace, beside the squared distance
+# partial walks expanded per search: on the walker fixture 5,000 fits its paths as well as
+# 60,000, and steers as sharply, at a tenth of the time (a live commit must keep up)
+SEARCH_BUDGET = 5_000
 
-    def __init__(self, points):
+
+class Path:
+    """A polyline on the ground, parametrised by arc length. ``by_arc``: the root's own arc
+    length is its progress (steering's straight paths, which it tracked best that way: the
+    live stick test turned less with progress along the line)."""
+
+    def __init__(self, points, by_arc: bool = False):
+        self.by_arc = by_arc
         self.points = np.asarray(points, np.float64)
         seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
         self.cum = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(self.cum[-1])
         self._end = self.end_direction()
         self._cum, self._xz = self.cum.tolist(), self.points.tolist()
+        seg_dir = np.diff(self.points, axis=0) / np.maximum(seg, 1e-12)[:, None]
+        self._dir = [tuple(d) if n > 0 else tuple(self._end) for d, n in zip(seg_dir, seg)]
+
+    def follow(self, s: float, lx: float, lz: float, x: float, z: float):
+        """Progress after a root step from (lx, lz) to (x, z) at progress ``s``: the step's
+        component along the path's direction at ``s``, never backwards; with the path point
+        there. Plain floats (the search's inner loop)."""
+        if self.by_arc:
+            s += math.hypot(x - lx, z - lz)
+            return (s,) + self.point(s)
+        if s >= self.length:
+            dx, dz = self._end
+        else:
+            dx, dz = self._dir[max(0, bisect.bisect_right(self._cum, s) - 1)]
+        s += max(0.0, (x - lx) * dx + (z - lz) * dz)
+        return (s,) + self.point(s)
+
+    def errors(self, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per frame of a root track (n, 2): its progress and its distance to the path point
+        there (the first frame at progress 0)."""
+        s, out = 0.0, [(0.0, float(np.hypot(*(root[0] - self.points[0]))))]
+        for (lx, lz), (x, z) in zip(root[:-1].tolist(), root[1:].tolist()):
+            s, px, pz = self.follow(s, lx, lz, x, z)
+            out.append((s, math.hypot(x - px, z - pz)))
+        return tuple(np.array(c) for c in zip(*out))
 
     def point(self, s: float) -> tuple[float, float]:
-        """:meth:`at` for one arc length, in plain floats (the search's inner loop)."""
+        """The point at arc length ``s``, in plain floats (the search's inner loop); past the
+        end, the last segment goes on straight (a search that looks beyond the end scores
+        walking on, not turning back to the end)."""
         if s >= self.length:
             x, z = self._xz[-1]
             return x + (s - self.length) * self._end[0], z + (s - self.length) * self._end[1]
@@ -52,15 +94,6 @@ class Path:
         first = int(np.argmax(norm > 0)) if (norm > 0).any() else 0
         return seg[first] / norm[first] if norm[first] > 0 else np.array([0.0, 1.0])
 
-    def at(self, s: np.ndarray) -> np.ndarray:
-        """The point at arc length ``s``; past the end, the last segment goes on straight (a
-        search that looks beyond the end scores walking on, not turning back to the end)."""
-        s = np.asarray(s, np.float64)
-        inside = np.clip(s, 0.0, self.length)
-        out = np.column_stack([np.interp(inside, self.cum, self.points[:, 0]),
-                               np.interp(inside, self.cum, self.points[:, 1])])
-        return out + np.maximum(s - self.length, 0.0)[:, None] * self._end
-
     def end_direction(self) -> np.ndarray:
         """The unit direction of the last segment of non-zero length."""
         seg = np.diff(self.points, axis=0)
@@ -70,13 +103,14 @@ class Path:
 
 
 def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60_000,
-           seed: list[int] | tuple = ()) -> list[int]:
+           seed: list[int] | tuple = (), pace: float | None = None) -> list[int]:
     """The moves of the walk of ``horizon`` frames whose root follows ``path`` (from arc length
     ``s0``) best, by depth-first branch and bound.
 
     The first bound is a complete walk: ``seed`` (moves legal from the walker's node, such as
     the uncommitted rest of the previous search's best walk) extended greedily to the horizon.
-    A partial walk is dropped as soon as its error reaches the best complete one, and also when
+    ``pace``: the progress per frame expected (the capture's median speed), whose lag is
+    scored. A partial walk is dropped as soon as its error reaches the best complete one, and also when
     another partial walk has already reached the same node after the same number of frames with
     the same placement (to a tenth of a frame's travel and a degree) for no more error: the two
     have the same futures. Children are tried cheapest error per frame first. At most
@@ -84,19 +118,20 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
     start = (walker.node, walker.place, walker.last, s0)
     quantum = 0.1 * max(walker.takes.mean_speed(), 1e-9)
 
-    roots_of, options = walker.roots_of, walker.options
+    roots_of, options, follow = walker.roots_of, walker.options, path.follow
+    pace = walker.takes.median_speed() if pace is None else pace
 
     def step(state, used, move):
         node, place, (lx, lz), s = state
         points, nxt, after = roots_of(node, place, move)
-        err, arc = 0.0, s
+        err = 0.0
         for f, (wx, wz) in enumerate(points):
-            arc += math.hypot(wx - lx, wz - lz)
+            s, px, pz = follow(s, lx, lz, wx, wz)
             lx, lz = wx, wz
             if used + f < horizon:  # frames past the horizon are not scored
-                px, pz = path.point(arc)
-                err += (wx - px) ** 2 + (wz - pz) ** 2
-        return err, len(points), (nxt, after, (lx, lz), arc)
+                lag = max(0.0, s0 + pace * (used + f + 1) - s)
+                err += (wx - px) ** 2 + (wz - pz) ** 2 + LAG_WEIGHT * lag * lag
+        return err, len(points), (nxt, after, (lx, lz), s)
 
     # the incumbent: the seed, then the cheapest next move until the horizon
     state, used, cost, moves = start, 0, 0.0, []
@@ -140,28 +175,34 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
 
 
 def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
-             timings: list | None = None) -> None:
-    """Follow ``path`` until its end is reached (by arc length) or ``frames`` are out. The
-    character is first placed on the path's start, facing along it. The output ends at the
-    frame that reaches the path's end: the commit that got there may have played on past it
-    (the walker's own state is then past the output's end; the fit is over)."""
+             timings: list | None = None, budget: int = SEARCH_BUDGET) -> None:
+    """Follow ``path`` until the root's progress (:meth:`Path.follow`) reaches its end or
+    ``frames`` are out. The character is first placed on the path's start, facing along it.
+    The output ends at the frame that reaches the path's end: the commit that got there may
+    have played on past it (the walker's own state is then past the output's end; the fit is
+    over). ``budget``: partial walks expanded per search."""
     walker.face(path.points[0], path.direction())
     rest: list[int] = []
-    while len(walker.out.frames) < frames and walker.s < path.length:
+    s, (lx, lz), end = 0.0, walker.last.tolist(), frames
+    while len(walker.out.frames) < end:
         t0 = time.perf_counter()
-        moves = search(walker, path, walker.s, horizon, seed=rest)
+        moves = search(walker, path, s, horizon, budget, seed=rest)
         if timings is not None:
             timings.append(time.perf_counter() - t0)
         if not moves:  # a dead end: nothing more can be played
             break
         done = played = 0
         for move in moves:
-            done += walker.play(move)
-            played += 1
-            if done >= commit or len(walker.out.frames) >= frames or walker.s >= path.length:
+            n = walker.play(move)
+            for f, (x, z) in enumerate(p.tolist() for p in walker.out_roots(n)):
+                s, lx, lz = path.follow(s, lx, lz, x, z)[0], x, z
+                if s >= path.length:
+                    end = min(end, len(walker.out.frames) - n + f + 1)
+            done, played = done + n, played + 1
+            if done >= commit or len(walker.out.frames) >= end:
                 break
         rest = moves[played:]
-    walker.out.truncate(min(frames, walker.out.frames_within(path.length)))
+    walker.out.truncate(min(frames, end))
 
 
 class StickDriver:
@@ -186,8 +227,8 @@ class StickDriver:
             self.rest = []
             return True
         yaw = w.heading() - float(np.arctan2(stick[0], stick[1]))
-        path = Path([w.last, w.last + self.reach * np.array([np.sin(yaw), np.cos(yaw)])])
-        moves = search(w, path, 0.0, self.horizon, seed=self.rest)
+        path = Path([w.last, w.last + self.reach * np.array([np.sin(yaw), np.cos(yaw)])], True)
+        moves = search(w, path, 0.0, self.horizon, seed=self.rest, pace=0.0)
         if not moves:
             return False
         done = played = 0

@@ -41,13 +41,6 @@ class Output:
         del self.trans[n:], self.rot[n:], self.frames[n:]
         self.transitions = [t for t in self.transitions if t[0] < n]
 
-    def frames_within(self, length: float) -> int:
-        """How many frames it takes the root to travel ``length`` along the ground (all of
-        them where it travels less): the frame that reaches it is the last one counted."""
-        roots = np.array([t[0][[0, 2]] for t in self.trans])
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(roots, axis=0), axis=1))])
-        return int(min(np.searchsorted(arc, length) + 1, len(roots)))
-
 
 class Walker:
     def __init__(self, graph: MotionGraph, start: int):
@@ -73,8 +66,7 @@ class Walker:
                                t.theta, t.x0, t.z0)[[0, 2]]
             self.move_xz.append((np.vstack([b, end]).tolist(), (t.theta, t.x0, t.z0)))
         self._emit_plain()
-        self.s = 0.0  # the root's arc length on the ground
-        self.last = self.root_world(self.node)
+        self.last = self.root_world(self.node)  # the root's latest ground point
 
     def _take_travel(self, node: int) -> np.ndarray | None:
         """The root's ground travel over the next second of its own take from ``node``, in the
@@ -106,7 +98,7 @@ class Walker:
         self.place = (theta, float(point[0] - here[0]), float(point[1] - here[2]))
         self.out = Output()
         self._emit_plain()
-        self.s, self.last = 0.0, self.root_world(self.node)
+        self.last = self.root_world(self.node)
 
     def options(self, node: int) -> list[int]:
         """The moves from ``node`` (a shared list: do not change it)."""
@@ -151,9 +143,7 @@ class Walker:
             self.node = t.dst
             self._emit_plain()
             n = self.g.window + 1
-        for p in self.out_roots(n):
-            self.s += float(np.linalg.norm(p - self.last))
-            self.last = p
+        self.last = self.out_roots(1)[0]
         return n
 
     def out_roots(self, n: int) -> list[np.ndarray]:
