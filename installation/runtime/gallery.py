@@ -218,15 +218,23 @@ class Gallery:
                     self._play(clip, grown, now)
         if live is None:
             return
+        if self.show_clip is live or (live.prepared is not None
+                                      and self.show_clip is live.prepared):
+            self.live = None if live.done else live
+            return
+        # a slow machine may prepare the whole clip before its recording could play: the
+        # visitor's clip takes the screen all the same, from its file
+        whole = live.prepared is not None and os.path.exists(live.info.video)
+        clip = live.prepared if whole else live
+        show = clip.show(self.settings, self.frames_drawn) if whole or not live.done else None
         if live.done:
             self.live = None
-        elif self.show_clip is not live:
-            show = live.show(self.settings, self.frames_drawn)
-            if show is not None:
-                self._last_input = now  # the visitor's clip holds the screen
-                self._play(live, show, now)
+        if show is not None:
+            self._last_input = now  # the visitor's clip holds the screen
+            self._play(clip, show, now)
+            if live.time_to_playable is not None:
                 self.board.update(time_to_playable=live.time_to_playable)
-                self.board.count("visitor_sessions")
+            self.board.count("visitor_sessions")
 
     def on_recorded(self, info: ClipInfo) -> None:
         """A recording is finished (camera thread): the library's retention rule runs now, not
