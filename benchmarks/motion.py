@@ -1,5 +1,7 @@
 """Motion Graphs: the distance matrix against N (running sums beside the direct windowed
-implementation, same run), the path error of path fitting and its search time per commit.
+implementation, same run); path fitting on the paths of fixtures/mocap/paths.py: RMS, worst
+and arrival error against the path's length, the time taken against the path's length at the
+capture's median pace, and the search time per commit.
 
     .venv/bin/python benchmarks/motion.py [--max-n 10000]
 """
@@ -15,9 +17,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fixtures" / "mocap"))
+from paths import SHAPES, shape  # noqa: E402
 from walker import walker  # noqa: E402
 
-from installation.commands.motion import path_rms  # noqa: E402
 from installation.motion.blend import Takes  # noqa: E402
 from installation.motion.bvh import joint_positions, parse_bvh, read_bvh  # noqa: E402
 from installation.motion.graph import build_graph  # noqa: E402
@@ -52,15 +54,24 @@ def main() -> None:
     text, truth = walker()
     takes = Takes.load([parse_bvh(text)])
     graph = build_graph(takes, 10)
-    path = GroundPath(truth[::10] + [[40.0, 0.0]] * 1)  # the walk's own route, moved aside
-    w = Walker(graph, 0)
-    timings: list[float] = []
-    fit_path(w, path, 3000, 60, 15, timings)
-    root = np.array([t[0][[0, 2]] for t in w.out.trans])
-    print(f"\npath fitting (walker, {path.length:.0f} cm path, {len(root)} frames): "
-          f"RMS error {path_rms(path, root):.1f} cm; search per committed step "
-          f"median {np.median(timings) * 1000:.0f} ms, max {max(timings) * 1000:.0f} ms")
-
+    pace = takes.median_speed() * takes.motions[0].fps
+    print(f"\npath fitting on the walker fixture (median pace {pace:.0f} cm/s; horizon 60, "
+          f"commit 15 frames; --frames 9000): errors as % of the path's length")
+    print("| path | length | RMS | worst | arrival | taken | at the median pace | "
+          "search per commit, median / max |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name in SHAPES:
+        path = GroundPath(shape(name, 2400.0, truth[::5]))
+        w = Walker(graph, 0)
+        timings: list[float] = []
+        fit_path(w, path, 9000, 60, 15, timings)
+        root = np.array([t[0][[0, 2]] for t in w.out.trans])
+        err = path.errors(root)[1]
+        pct = 100 / path.length
+        print(f"| {name} | {path.length:.0f} cm | {np.sqrt((err ** 2).mean()) * pct:.1f}% | "
+              f"{err.max() * pct:.1f}% | {np.linalg.norm(root[-1] - path.points[-1]) * pct:.1f}% | "
+              f"{len(root) / takes.motions[0].fps:.1f} s | {path.length / pace:.1f} s | "
+              f"{np.median(timings) * 1000:.0f} / {max(timings) * 1000:.0f} ms |", flush=True)
 
 if __name__ == "__main__":
     main()
