@@ -39,7 +39,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from capture import ClipLibrary, Frame, Recorder  # noqa: E402
 from capture.depth_frames import encode_depth  # noqa: E402
 from capture.v4l2 import V4L2Source  # noqa: E402
-from installation.runtime.camera import CameraPart  # noqa: E402
+from installation.runtime.parts.camera import CameraPart  # noqa: E402
 
 W, H = 1280, 720
 

@@ -30,8 +30,8 @@ import sprite_clip  # noqa: E402
 from capture import ClipInfo  # noqa: E402
 from capture.partial import VIDEO  # noqa: E402
 from installation.runtime.config import SpritesSection  # noqa: E402
-from installation.runtime.prepare import decode_small  # noqa: E402
-from installation.runtime.sprite_pond import PondLayer, analyze_clip  # noqa: E402
+from installation.runtime.parts.prepare import decode_small  # noqa: E402
+from installation.runtime.parts.sprite_pond import PondLayer, analyze_clip  # noqa: E402
 
 HD = (1920, 1080)
 SPEC = sprite_clip.SpriteClipSpec(size=(480, 360), frames=300, body=(40, 14), seed=7)

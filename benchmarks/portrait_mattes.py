@@ -2,7 +2,7 @@
 
     python benchmarks/portrait_mattes.py [--size WxH] [--frames N]
 
-The part (``installation/runtime/portrait_mattes.py``) is stepped here, in this thread, over
+The part (``installation/runtime/parts/portrait_mattes.py``) is stepped here, in this thread, over
 every frame of an ``--frames`` clip of the capture fixture (with stereo's outliers) at
 ``--size``: the clip's background first (frames spread through it), then one matted frame a
 step. Printed: the seconds per matted frame (process CPU time, all threads, and wall time), the
@@ -26,7 +26,7 @@ from capture.depth_frames import read_depth  # noqa: E402
 from depth_clip import generate_depth_clip  # noqa: E402
 from installation.depth.matte import portrait_matte  # noqa: E402
 from installation.runtime.frames import FileFrames  # noqa: E402
-from installation.runtime.portrait_mattes import PortraitMattes  # noqa: E402
+from installation.runtime.parts.portrait_mattes import PortraitMattes  # noqa: E402
 
 
 def timed(run) -> tuple[float, float]:

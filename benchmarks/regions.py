@@ -133,7 +133,7 @@ listen = "127.0.0.1:0"
 
 def main() -> None:
     rows = [("figure", "measured", "floor", "ratio")]
-    from installation.runtime.live_clip import LiveClip
+    from installation.runtime.parts.live_clip import LiveClip
     delay, floor = live_region_delay(), LiveClip.REGION_SECONDS
     rows.append(("live regions: recording start to first region frame",
                  f"{delay:.1f} s" if delay is not None else "never", f"{floor:.1f} s",

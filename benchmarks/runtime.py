@@ -36,9 +36,9 @@ sys.path[0] = str(ROOT)
 import render  # noqa: E402
 from capture import load_clip  # noqa: E402
 from installation.runtime import live_clip as live_module  # noqa: E402
-from installation.runtime.camera import CameraPart  # noqa: E402
 from installation.runtime.config import parse_config  # noqa: E402
 from installation.runtime.gallery import Gallery  # noqa: E402
+from installation.runtime.parts.camera import CameraPart  # noqa: E402
 
 W, H, FPS = 1280, 720, 30.0
 

@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import render  # noqa: E402
-from installation.runtime.status import StatusBoard  # noqa: E402
-from installation.runtime.web_actions import PreviewTap  # noqa: E402
-from installation.runtime.web_server import StatusServer  # noqa: E402
+from installation.runtime.remote.board import StatusBoard  # noqa: E402
+from installation.runtime.remote.web_actions import PreviewTap  # noqa: E402
+from installation.runtime.remote.web_server import StatusServer  # noqa: E402
 
 OUTPUT = (1920, 1080)
 SOURCE = (640, 360)

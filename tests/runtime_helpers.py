@@ -6,8 +6,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from installation.runtime.assemble import GalleryParts
 from installation.runtime.config import GalleryConfig, parse_config
-from installation.runtime.gallery_parts import GalleryParts
 
 
 def gallery_config(tmp: Path, camera: str, **sections) -> GalleryConfig:

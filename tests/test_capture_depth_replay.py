@@ -162,7 +162,7 @@ def test_an_oak_depth_of_another_size_than_the_colour_is_refused_at_open(monkeyp
 
 
 def test_the_camera_part_records_the_depth_its_source_delivers(deep_clip, tmp_path):
-    from installation.runtime.camera import CameraPart
+    from installation.runtime.parts.camera import CameraPart
     library = ClipLibrary(tmp_path / "library")
     recorded = []
     part = CameraPart(f"replay:{deep_clip.folder}", library, width=W, height=H, fps=30.0,

@@ -7,8 +7,8 @@ import pytest
 from helpers import ROOT, run_cli
 from installation.controllers import ControlMapping
 from installation.controllers.usages import is_usage_name
-from installation.runtime.checks import check_devices
 from installation.runtime.config import ConfigError, parse_config
+from installation.runtime.ops.checks import check_devices
 
 CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
 

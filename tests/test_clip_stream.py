@@ -119,7 +119,7 @@ def test_a_reader_left_early_stops_its_decoder(tmp_path):
 def test_the_catalog_streams_a_clip_to_the_analysis_and_velocities_it_held():
     """Without regions a library clip is prepared from its small frames as they are decoded
     (none kept): the same graph, and the same velocities, as from the held small frames."""
-    from installation.runtime import prepare
+    from installation.runtime.parts import prepare
     from installation.texture.analysis import TextureParams
     from installation.texture.velocity import VelocityMaker, frame_velocities
     path = str(real_clip("tree.avi"))

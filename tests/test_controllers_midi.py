@@ -14,10 +14,10 @@ import pytest
 from installation.controllers.mapping import Steering
 from installation.controllers.midi import DEFAULT_MAP, MidiControls, control_of
 from installation.controllers.midi_recording import MidiRecording, MidiRecordingError, MidiReplay
-from installation.runtime.beats import BeatInbox, MidiClockBeats
 from installation.runtime.config import load_config, parse_config
-from installation.runtime.midi import MidiPart, store_map
-from installation.runtime.status import StatusBoard
+from installation.runtime.parts.beats import BeatInbox, MidiClockBeats
+from installation.runtime.parts.midi import MidiPart, store_map
+from installation.runtime.remote.board import StatusBoard
 
 MAP = {"stick_x": "cc:1:21", "stick_y": "cc:1:22", "trigger": "cc:1:7", "next": "note:10:36",
        "attract": "note:10:37"}
@@ -148,7 +148,7 @@ def test_hot_plug_is_logged_and_the_part_goes_on(monkeypatch, caplog):
             states.append(board.snapshot()["devices"]["midi"]["state"])
     assert states == ["missing", "missing", "ok", "missing", "ok"]  # the page's device list
     assert fake.opened == ["nanoKONTROL2 1", "nanoKONTROL2 1"]
-    said = [r.getMessage() for r in caplog.records if r.name == "installation.runtime.midi"]
+    said = [r.getMessage() for r in caplog.records if r.name == "installation.runtime.parts.midi"]
     assert said == ["MIDI port 'nanoKONTROL2 1' connected",
                     "MIDI port 'nanoKONTROL2 1' disconnected; the show goes on",
                     "MIDI port 'nanoKONTROL2 1' connected"]
@@ -217,9 +217,9 @@ def test_midi_learn_from_the_technicians_page(tmp_path):
     actions: the next knob moved steers, and the config file holds it."""
     import threading
 
-    from installation.runtime.status import StatusBoard
-    from installation.runtime.web_actions import GalleryActions
-    from installation.runtime.web_server import StatusServer
+    from installation.runtime.remote.board import StatusBoard
+    from installation.runtime.remote.web_actions import GalleryActions
+    from installation.runtime.remote.web_server import StatusServer
     from web_helpers import call_json
 
     config = tmp_path / "gallery.toml"

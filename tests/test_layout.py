@@ -20,8 +20,9 @@ PACKAGES = ("installation", "capture", "render")
 MAX_LINES = 400
 # A module that cannot be split now, and why. Every entry must still be over the limit.
 TOO_LONG: dict[str, str] = {
-    "installation/runtime/gallery.py": "the runtime's wings (issue 28, item 1) are being cut "
-                                       "from it by the engineer moving the runtime files now",
+    "installation/runtime/gallery.py": "the loop's state and tick, still one class; the "
+                                       "visitor's input (controller, OSC and MIDI merged, "
+                                       "recording requests) is the next to leave it",
 }
 
 

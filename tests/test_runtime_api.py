@@ -9,9 +9,9 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_api import API, ROUTES
-from installation.runtime.web_server import StatusServer
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_api import API, ROUTES
+from installation.runtime.remote.web_server import StatusServer
 from web_helpers import TOKEN, RunningGallery, call, wait_for
 
 DOC = json.loads((Path(__file__).parents[1] / "docs" / "openapi.json").read_text())

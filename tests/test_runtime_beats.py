@@ -10,16 +10,16 @@ import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
 from capture import load_clip
-from installation.runtime.beats import (
+from installation.runtime.parts.beats import (
     AudioBeats,
     BeatInbox,
     MidiClockBeats,
     OnsetTracker,
     open_beats,
 )
-from installation.runtime.osc import OscLink
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.osc import OscLink
 from installation.runtime.show import build_show
-from installation.runtime.status import StatusBoard
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
 from runtime_helpers import gallery_config

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from installation.controllers.mapping import ControlMapping
-from installation.runtime.checks import check_devices
 from installation.runtime.config import ConfigError, default_config, load_config, parse_config
+from installation.runtime.ops.checks import check_devices
 from installation.texture.analysis import TextureParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,7 +138,7 @@ def test_range_targets_are_checked():
     config = parse_config("[controller]\nranges = [{name = 'a', start = 0, end = 1.5}]", "g")
     import numpy as np
 
-    from installation.runtime.gallery_parts import texture_settings
+    from installation.runtime.assemble import texture_settings
     from installation.texture.analysis import analyze_features
     settings = texture_settings(config)
     assert settings.range_spans == ((0.0, 1.5),)

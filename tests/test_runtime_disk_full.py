@@ -11,10 +11,10 @@ from collections import namedtuple
 import pytest
 
 from capture import ClipLibrary, Recorder
-from installation.runtime.camera import SPACE_CHECK_SECONDS, CameraPart
+from installation.runtime.assemble import texture_settings
 from installation.runtime.gallery import Gallery
-from installation.runtime.gallery_parts import texture_settings
-from installation.runtime.live_clip import LiveClip
+from installation.runtime.parts.camera import SPACE_CHECK_SECONDS, CameraPart
+from installation.runtime.parts.live_clip import LiveClip
 from runtime_helpers import gallery_config
 
 FPS = 30.0

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-import installation.runtime.camera as camera_module
+import installation.runtime.parts.camera as camera_module
 from capture import ClipLibrary, Recorder, load_clip
 from capture.v4l2 import V4L2Source
 from helpers import run_cli

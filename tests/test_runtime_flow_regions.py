@@ -22,7 +22,7 @@ from installation.regions.mask_files import regions_from_config
 from installation.regions.region import Region
 from installation.runtime.frames import FileFrames, FrameStore
 from installation.runtime.gallery import Gallery
-from installation.runtime.prepare import prepare_flows
+from installation.runtime.parts.prepare import prepare_flows
 from runtime_helpers import gallery_config
 
 RIVER_W, PANEL_W, H, FRAMES, FPS = 160, 96, 120, 120, 30.0
@@ -109,8 +109,8 @@ def test_a_flow_region_where_nothing_streams_plays_as_a_texture(caplog):
 def test_a_finished_visitor_clip_gets_its_flow_plans(tmp_path):
     """A recording the live analysis prepares when it ends plans its flow regions as the
     catalog would, so a visitor's waterfall flows without waiting for a restart."""
-    from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
-    from installation.runtime.prepare import TextureSettings
+    from installation.runtime.parts.live_clip import LiveAnalysisPart, LiveClip
+    from installation.runtime.parts.prepare import TextureSettings
     frames = composite_clip()
     library = ClipLibrary(str(tmp_path / "library"))
     rec = Recorder(library).start("visitor", fps=FPS, size=SIZE, source="test")

@@ -9,11 +9,11 @@ import numpy as np
 import capture.library as library_module
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import next_millisecond
-from installation.runtime.catalog import Catalog
+from installation.runtime.assemble import texture_settings
 from installation.runtime.frames import FileFrames
 from installation.runtime.gallery import Gallery
-from installation.runtime.gallery_parts import texture_settings
-from installation.runtime.web_actions import GalleryActions
+from installation.runtime.parts.catalog import Catalog
+from installation.runtime.remote.web_actions import GalleryActions
 from runtime_helpers import gallery_config, some_parts
 
 

@@ -7,7 +7,7 @@ import logging
 
 import pytest
 
-from installation.runtime.logs import DurableFileHandler, JsonLinesFormatter, shutdown_logging
+from installation.runtime.ops.logs import DurableFileHandler, JsonLinesFormatter, shutdown_logging
 from tests.disk_helpers import Disk
 
 

@@ -14,11 +14,11 @@ from pythonosc.udp_client import SimpleUDPClient
 
 from helpers import ROOT, run_cli
 from installation.controllers import Steering
-from installation.runtime import osc
 from installation.runtime.config import ConfigError, parse_config
-from installation.runtime.osc import OscInput, OscLink, OscOutput
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_actions import QUEUE_SIZE
+from installation.runtime.remote import osc
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.osc import OscInput, OscLink, OscOutput
+from installation.runtime.remote.web_actions import QUEUE_SIZE
 from web_helpers import OscReceiver, wait_for
 
 

@@ -11,9 +11,9 @@ import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 
 from installation.controllers import Steering
-from installation.runtime.osc import OscInput, OscLink
-from installation.runtime.parts import Supervisor
-from installation.runtime.status import StatusBoard
+from installation.runtime.parts.supervisor import Supervisor
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.osc import OscInput, OscLink
 from web_helpers import wait_for
 
 
@@ -55,7 +55,7 @@ def test_a_bundle_nested_2000_deep_is_dropped_and_the_next_message_is_handled(re
     assert osc_in.counts["malformed"] == 2 and osc_in.alive
     assert osc_in.steer(Steering()).vector == (0.5, -0.25)
     assert board.page_info()["osc"]["malformed"] == 2
-    said = [r for r in caplog.records if r.name == "installation.runtime.osc"
+    said = [r for r in caplog.records if r.name == "installation.runtime.remote.osc"
             and "dropped" in r.getMessage()]
     assert len(said) == 1 and "RecursionError" in said[0].getMessage()  # once, not per datagram
     assert not any(r.exc_info for r in caplog.records)

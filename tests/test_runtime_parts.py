@@ -4,7 +4,7 @@ from __future__ import annotations
 import threading
 
 import helpers
-from installation.runtime.parts import Part, Supervisor
+from installation.runtime.parts.supervisor import Part, Supervisor
 
 
 class Clock:
@@ -91,8 +91,8 @@ def test_a_failed_part_stays_down_while_paused():
 
 
 def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alone(monkeypatch):
-    from installation.runtime import parts
-    monkeypatch.setattr(parts, "pool_activity", lambda: 0.0)  # no native pool works meanwhile
+    from installation.runtime.parts import supervisor
+    monkeypatch.setattr(supervisor, "pool_activity", lambda: 0.0)  # no native pool works meanwhile
     clock = Clock()
     release = threading.Event()
 
@@ -126,7 +126,7 @@ def test_a_long_step_ends_at_its_next_beat_when_the_part_is_stopped(caplog):
     beat: the supervisor's stop joins it, with no crash logged and its teardown run."""
     import threading
 
-    from installation.runtime.parts import Part, Supervisor
+    from installation.runtime.parts.supervisor import Part, Supervisor
 
     started, torn = threading.Event(), threading.Event()
 

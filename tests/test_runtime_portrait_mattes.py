@@ -22,8 +22,8 @@ from installation.depth import portrait_measures as measures
 from installation.depth.matte import portrait_matte
 from installation.runtime.frames import FileFrames
 from installation.runtime.gallery import Gallery
-from installation.runtime.portrait_display import PortraitDisplay
-from installation.runtime.portrait_mattes import PortraitMattes
+from installation.runtime.parts.portrait_display import PortraitDisplay
+from installation.runtime.parts.portrait_mattes import PortraitMattes
 from test_runtime_portrait import Recorded, config
 
 SIZE = (320, 180)  # the off-axis test's size: the bounds hold there on this fixture

@@ -3,7 +3,7 @@ list, with the same line the command line prints."""
 from __future__ import annotations
 
 from helpers import ROOT
-from installation.runtime.prepare import TextureSettings, prepare_clip
+from installation.runtime.parts.prepare import TextureSettings, prepare_clip
 from installation.texture.analysis import TextureParams
 
 TREE = str(ROOT / "fixtures" / "real" / "tree.avi")

@@ -11,7 +11,7 @@ import pytest
 
 import render
 from installation.runtime.gallery import Gallery
-from installation.runtime.osc import OscLink
+from installation.runtime.remote.osc import OscLink
 from installation.runtime.show import Show, Track
 from installation.texture.player import LoopPlayer, Stepper
 from render_helpers import assert_images_close, smooth_noise

@@ -15,16 +15,16 @@ from datetime import datetime
 import pytest
 
 import capture.partial
-import installation.runtime.live_clip as live_module
+import installation.runtime.parts.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import ROOT, run_cli, wait_for
 from installation.cli import main
-from installation.runtime.camera import CameraPart
-from installation.runtime.catalog import Catalog
+from installation.runtime.assemble import texture_settings
 from installation.runtime.gallery import Gallery
-from installation.runtime.gallery_parts import texture_settings
-from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
-from installation.runtime.status import BoardLogHandler, StatusBoard
+from installation.runtime.parts.camera import CameraPart
+from installation.runtime.parts.catalog import Catalog
+from installation.runtime.parts.live_clip import LiveAnalysisPart, LiveClip
+from installation.runtime.remote.board import BoardLogHandler, StatusBoard
 from runtime_helpers import gallery_config
 from test_capture_support import H, W, frame_image
 
@@ -332,7 +332,7 @@ class Prepared(Exception):
 
 
 def play_params(monkeypatch, *args: str):
-    import installation.runtime.prepare as prepare
+    import installation.runtime.parts.prepare as prepare
     seen = []
 
     def prepare_clip(path, clip_id, size, settings, **kwargs):

@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from installation.runtime import catalog, live_clip
 from installation.runtime.gallery import Gallery
+from installation.runtime.parts import catalog, live_clip
 from runtime_helpers import gallery_config
 from web_helpers import seed_library
 

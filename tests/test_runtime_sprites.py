@@ -16,7 +16,7 @@ from capture import ClipInfo, ClipLibrary
 from capture.partial import VIDEO
 from installation.runtime.config import ConfigError, SpritesSection, parse_config
 from installation.runtime.gallery import Gallery
-from installation.runtime.sprite_pond import PondLayer
+from installation.runtime.parts.sprite_pond import PondLayer
 from runtime_helpers import controller_recording, gallery_config
 from sprite_clip import FPS, SpriteClipSpec, write_sprite_clip
 
@@ -119,7 +119,7 @@ def analyse_all(layer, infos) -> None:
 
 
 def test_a_clip_without_a_sprite_is_said_in_one_line_and_joins_nothing(layer, caplog):
-    with caplog.at_level(logging.INFO, logger="installation.runtime.sprite_pond"):
+    with caplog.at_level(logging.INFO, logger="installation.runtime.parts.sprite_pond"):
         analyse_all(layer, [layer.still])
     lines = [r.getMessage() for r in caplog.records]
     assert len(lines) == 1 and lines[0].startswith("clip still has no sprite (no sprite found")
@@ -219,8 +219,8 @@ def test_the_matte_is_the_depth_one_when_the_clip_has_depth(tmp_path):
     from capture.depth_frames import NoDepth, read_depth
     from depth_clip import generate_depth_clip
     from installation.depth.matte import depth_mattes
-    from installation.runtime.prepare import decode_small
-    from installation.runtime.sprite_pond import sprite_masks
+    from installation.runtime.parts.prepare import decode_small
+    from installation.runtime.parts.sprite_pond import sprite_masks
     generate_depth_clip(tmp_path / "library", "deep", frames=24, size=(160, 120), seed=2)
     info = ClipLibrary(str(tmp_path / "library")).get("deep")
     assert info.has_depth

@@ -11,9 +11,9 @@ import urllib.request
 import pytest
 
 from installation.runtime.config import parse_config
-from installation.runtime.logs import setup_logging, shutdown_logging
-from installation.runtime.status import RECENT_ERRORS, StatusBoard
-from installation.runtime.web_server import StatusServer
+from installation.runtime.ops.logs import setup_logging, shutdown_logging
+from installation.runtime.remote.board import RECENT_ERRORS, StatusBoard
+from installation.runtime.remote.web_server import StatusServer
 
 TOKEN = "0123456789abcdef-token"
 SAMPLE = re.compile(r'^([a-zA-Z_:][a-zA-Z0-9_:]*)'

@@ -20,9 +20,9 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import ROOT
 from installation.runtime.config import parse_config
-from installation.runtime.status import StatusBoard
-from installation.runtime.sync import ADDRESS, FollowerInbox, FrameLog
-from installation.runtime.sync_follower import Follower
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.sync import ADDRESS, FollowerInbox, FrameLog
+from installation.runtime.remote.sync_follower import Follower
 from web_helpers import wait_for
 
 FPS = 30.0
@@ -204,7 +204,7 @@ def test_an_impossible_viewport_is_one_line(tmp_path):
 
 
 def test_the_store_takes_only_clip_names(tmp_path):
-    from installation.runtime.sync_follower import StoreFrames
+    from installation.runtime.remote.sync_follower import StoreFrames
 
     (tmp_path / "store" / "a").mkdir(parents=True)
     (tmp_path / "store" / "a" / "video.avi").write_bytes(b"")

@@ -6,8 +6,8 @@ import socket
 
 import pytest
 
-from installation.runtime.status import BoardLogHandler, RecentRate, StatusBoard
-from installation.runtime.watchdog import SystemdNotifier
+from installation.runtime.ops.watchdog import SystemdNotifier
+from installation.runtime.remote.board import BoardLogHandler, RecentRate, StatusBoard
 
 
 @pytest.fixture
@@ -64,24 +64,24 @@ def test_a_vanished_socket_is_logged_not_raised(systemd, caplog):
 def test_warnings_anywhere_reach_the_status_page():
     board = StatusBoard()
     handler = BoardLogHandler(board)
-    logger = logging.getLogger("installation.runtime.camera")
+    logger = logging.getLogger("installation.runtime.parts.camera")
     logger.addHandler(handler)
     try:
         logger.info("camera open")  # not a problem
         logger.warning("camera %s stalled: no frame for 1 s", "v4l2:0")
-        logging.getLogger("installation.runtime.parts").error(
+        logging.getLogger("installation.runtime.parts.supervisor").error(
             "capture crashed", extra={"part": "capture"})
     finally:
         logger.removeHandler(handler)
     errors = board.snapshot()["recent_errors"]
     assert [(e["part"], e["message"]) for e in errors] == [
         ("camera", "camera v4l2:0 stalled: no frame for 1 s")]
-    logging.getLogger("installation.runtime.parts").addHandler(handler)
+    logging.getLogger("installation.runtime.parts.supervisor").addHandler(handler)
     try:
-        logging.getLogger("installation.runtime.parts").error("capture crashed",
+        logging.getLogger("installation.runtime.parts.supervisor").error("capture crashed",
                                                               extra={"part": "capture"})
     finally:
-        logging.getLogger("installation.runtime.parts").removeHandler(handler)
+        logging.getLogger("installation.runtime.parts.supervisor").removeHandler(handler)
     assert board.snapshot()["recent_errors"][-1]["part"] == "capture"
 
 

@@ -13,8 +13,8 @@ import pytest
 
 from capture import load_clip
 from fake_clock import FakeClock
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_server import StatusServer
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_server import StatusServer
 from web_helpers import TOKEN, call, call_json, seed_library
 
 # What the standard-library server answered for the board below (recorded from it before the
@@ -286,7 +286,8 @@ def decoded(jpeg: bytes) -> np.ndarray:
 
 
 def test_the_preview_is_the_frame_the_loop_handed_over(monkeypatch):
-    from installation.runtime import status, web_routes
+    from installation.runtime.remote import board as board_module
+    from installation.runtime.remote import web_routes
     monkeypatch.setattr(web_routes, "PREVIEW_WAIT_SECONDS", 0.3)  # the bound, when none comes
     clock = FakeClock()
     board = StatusBoard(clock=clock)
@@ -299,7 +300,7 @@ def test_the_preview_is_the_frame_the_loop_handed_over(monkeypatch):
         red = np.zeros((60, 80, 3), np.uint8)
         red[:, 40:] = (0, 0, 255)  # right half red
         monkeypatch.setattr(web_routes, "PREVIEW_WAIT_SECONDS", 60.0)
-        clock.now += status.PREVIEW_WATCHED_SECONDS + 1  # nobody watched since
+        clock.now += board_module.PREVIEW_WATCHED_SECONDS + 1  # nobody watched since
         loop = Loop(board)
         try:
             loop.picture = red
@@ -309,7 +310,7 @@ def test_the_preview_is_the_frame_the_loop_handed_over(monkeypatch):
             assert decoded(jpeg).shape == (60, 80, 3) and np.abs(decoded(jpeg) - red).mean() < 8
             # watched again after a lapse: the red picture still on the board is old, the
             # answer is the loop's next one (the same picture at 1920x1440, scaled down)
-            clock.now += status.PREVIEW_WATCHED_SECONDS + 1
+            clock.now += board_module.PREVIEW_WATCHED_SECONDS + 1
             loop.picture, loop.handed = np.repeat(np.repeat(red[:, ::-1], 24, 0), 24, 1), 0
             code, _, jpeg = call(url + "/preview.jpg")
             big = decoded(jpeg)
@@ -323,7 +324,7 @@ def test_the_preview_is_the_frame_the_loop_handed_over(monkeypatch):
 
 
 def test_a_full_action_queue_refuses_at_once():
-    from installation.runtime.web_actions import QUEUE_SIZE, ActionError, Controls
+    from installation.runtime.remote.web_actions import QUEUE_SIZE, ActionError, Controls
     controls = Controls()
     controls.attached = True
     waiting = [controls.submit("next") for _ in range(QUEUE_SIZE)]
@@ -339,10 +340,10 @@ def test_retention_keeps_pinned_clips(tmp_path, fixture_clips):
     from types import SimpleNamespace
 
     from capture import ClipLibrary
-    from installation.runtime.catalog import Catalog
+    from installation.runtime.assemble import texture_settings
     from installation.runtime.gallery import Gallery
-    from installation.runtime.gallery_parts import texture_settings
-    from installation.runtime.web_actions import GalleryActions
+    from installation.runtime.parts.catalog import Catalog
+    from installation.runtime.remote.web_actions import GalleryActions
     from runtime_helpers import gallery_config, some_parts
 
     cfg = gallery_config(tmp_path, "v4l2:0",

@@ -11,9 +11,9 @@ import urllib.request
 
 import pytest
 
-from installation.runtime import web_server
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_server import PER_CLIENT, StatusServer
+from installation.runtime.remote import web_server
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_server import PER_CLIENT, StatusServer
 from web_helpers import wait_for
 
 

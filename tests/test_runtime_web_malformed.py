@@ -8,8 +8,8 @@ import socket
 
 import pytest
 
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_server import StatusServer
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_server import StatusServer
 from web_helpers import TOKEN, call
 
 
@@ -51,7 +51,7 @@ def test_a_json_body_8000_deep_is_400(server):
 
 
 def test_bad_requests_log_one_line_per_kind(server, caplog):
-    caplog.set_level(logging.DEBUG, logger="installation.runtime.web_server")
+    caplog.set_level(logging.DEBUG, logger="installation.runtime.remote.web_server")
     kinds = {b"GE\x00T / HTTP/1.1\r\nHost: x\r\n\r\n": b"400",  # not a method
              b"GET / HTTP/1.1\r\nHo\x01st: x\r\n\r\n": b"400"}  # not a header name
     for _ in range(5):
@@ -59,7 +59,7 @@ def test_bad_requests_log_one_line_per_kind(server, caplog):
             assert status in raw_request(server.address, request)
         raw_request(server.address, b"GET /status HTTP/1.1\r\nHost: x\r\nAuthorization: "
                     b"Bearer \xff\xfe\r\nConnection: close\r\n\r\n")
-    said = [r for r in caplog.records if r.name.startswith("installation.runtime.web_server")
+    said = [r for r in caplog.records if r.name.startswith("installation.runtime.remote.web_server")
             and "request" in r.getMessage() and "endpoint" not in r.getMessage()]
     assert len(said) == len(kinds), [r.getMessage() for r in said]
     assert all(r.exc_info is None and r.levelno <= logging.WARNING and "\n" not in r.getMessage()

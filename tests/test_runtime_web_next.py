@@ -11,9 +11,9 @@ from pythonosc.udp_client import SimpleUDPClient
 
 from installation.commands import demo
 from installation.runtime.gallery import OPENING, Gallery
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_actions import NO_OTHER_CLIP
-from installation.runtime.web_server import StatusServer
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_actions import NO_OTHER_CLIP
+from installation.runtime.remote.web_server import StatusServer
 from runtime_helpers import gallery_config
 from web_helpers import call_json, seed_library
 

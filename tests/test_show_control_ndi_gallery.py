@@ -16,7 +16,7 @@ import pytest  # noqa: E402
 
 from installation.runtime.display import ShowOutputs  # noqa: E402
 from installation.runtime.gallery import Gallery  # noqa: E402
-from installation.runtime.status import StatusBoard  # noqa: E402
+from installation.runtime.remote.board import StatusBoard  # noqa: E402
 from runtime_helpers import gallery_config  # noqa: E402
 
 

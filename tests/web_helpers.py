@@ -13,8 +13,8 @@ from pathlib import Path
 from capture import ClipLibrary, Recorder, load_clip
 from helpers import next_millisecond, wait_for
 from installation.runtime.gallery import Gallery
-from installation.runtime.status import StatusBoard
-from installation.runtime.web_server import StatusServer
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.web_server import StatusServer
 from runtime_helpers import gallery_config
 
 TOKEN = "0123456789abcdef-token"

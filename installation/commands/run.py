@@ -25,11 +25,11 @@ from installation.texture.analysis import TextureParams
 def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> int:
     """``on_frame(gallery)`` is called after every drawn frame (the demo counts what showed);
     ``opening``: a clip file that plays while no library clip is ready (the demo's)."""
-    from installation.runtime.checks import check_devices
     from installation.runtime.gallery import Gallery
-    from installation.runtime.logs import setup_logging, shutdown_logging
-    from installation.runtime.status import StatusBoard
-    from installation.runtime.web_server import StatusServer
+    from installation.runtime.ops.checks import check_devices
+    from installation.runtime.ops.logs import setup_logging, shutdown_logging
+    from installation.runtime.remote.board import StatusBoard
+    from installation.runtime.remote.web_server import StatusServer
 
     if config.sync.role == "follower":  # no camera, controller or analysis of its own
         return run_follower_gallery(config, seconds)
@@ -58,10 +58,10 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
 def run_follower_gallery(config, seconds: float | None) -> int:
     """``[sync] role = "follower"``: the leader's frames in this viewport, with the log and the
     status page as a gallery has them."""
-    from installation.runtime.logs import setup_logging, shutdown_logging
-    from installation.runtime.status import StatusBoard
-    from installation.runtime.sync_follower import run_follower
-    from installation.runtime.web_server import StatusServer
+    from installation.runtime.ops.logs import setup_logging, shutdown_logging
+    from installation.runtime.remote.board import StatusBoard
+    from installation.runtime.remote.sync_follower import run_follower
+    from installation.runtime.remote.web_server import StatusServer
 
     handlers = setup_logging(config.logging, console=True)
     board = StatusBoard()
@@ -88,7 +88,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     import render
     from installation.controllers import SteeringMapper, open_controller
-    from installation.runtime.prepare import TextureSettings, prepare_clip
+    from installation.runtime.parts.prepare import TextureSettings, prepare_clip
 
     if args.monitor is not None and not args.fullscreen:  # a window goes where the desktop puts it
         raise UserError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
@@ -103,8 +103,8 @@ def cmd_play(args: argparse.Namespace) -> int:
         raise UserError(f"{args.clip}: not a video OpenCV can read")
     settings, mapping = TextureSettings(), None
     if args.config:  # the gallery's texture settings, controller mapping and range targets
+        from installation.runtime.assemble import texture_settings
         from installation.runtime.config import load_config
-        from installation.runtime.gallery_parts import texture_settings
         gallery = load_config(args.config)
         settings, mapping = texture_settings(gallery), gallery.controller.mapping
     settings = replace(settings, params=method_params(args, settings.params))

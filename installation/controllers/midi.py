@@ -11,7 +11,7 @@ device takes) are decoded here:
   ``attract`` is an action, once per press (note-off and velocity 0 are the release); attract
   toggles the attract rotation;
 - MIDI clock (0xF8, start, continue, stop) goes to ``on_clock`` (the beats,
-  :class:`installation.runtime.beats.MidiClockBeats`).
+  :class:`installation.runtime.parts.beats.MidiClockBeats`).
 
 MIDI learn: :meth:`MidiControls.learn` arms a target; the next control that moves (a control
 change whose value changed, a note pressed) is mapped to it, and ``on_learned`` is told, so the

@@ -15,9 +15,9 @@ States, decided per tick:
   black; the first library clip that becomes ready takes over from it at once.
 
 The technician's page and OSC act through the board's queue, drained once per tick
-(:mod:`installation.runtime.web_actions`); pausing holds the last frame. While somebody watches
-the preview the loop reads its output back a few times a second, downscaled, for the server to
-encode; nobody watching, it reads nothing back.
+(:mod:`installation.runtime.remote.web_actions`); pausing holds the last frame. While somebody
+watches the preview the loop reads its output back a few times a second, downscaled, for the
+server to encode; nobody watching, it reads nothing back.
 """
 from __future__ import annotations
 
@@ -34,26 +34,31 @@ import numpy as np
 
 import render
 from capture import ClipInfo
-from installation.runtime.config import GalleryConfig
-from installation.runtime.fade import ClipFade
-from installation.runtime.flow_layers import FlowShows
-from installation.runtime.frames import FrameStores
-from installation.runtime.gallery_parts import (
+from installation.runtime.assemble import (
     CLOSED,
     GalleryHooks,
     GalleryParts,
     assemble,
     texture_settings,
 )
-from installation.runtime.gallery_report import report
-from installation.runtime.live_clip import LiveClip
-from installation.runtime.prepare import PreparedClip, prepare_clip
+from installation.runtime.config import GalleryConfig
+from installation.runtime.fade import ClipFade
+from installation.runtime.frames import FrameStores
+from installation.runtime.ops.watchdog import SystemdNotifier
+from installation.runtime.parts.flow_layers import FlowShows
+from installation.runtime.parts.live_clip import LiveClip
+from installation.runtime.parts.prepare import PreparedClip, prepare_clip
+from installation.runtime.parts.sprite_pond import PondLayer
+from installation.runtime.remote.board import (
+    BoardLogHandler,
+    BoardLogLines,
+    RecentRate,
+    StatusBoard,
+)
+from installation.runtime.remote.web_actions import GalleryActions
+from installation.runtime.report import report
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
-from installation.runtime.sprite_pond import PondLayer
-from installation.runtime.status import BoardLogHandler, BoardLogLines, RecentRate, StatusBoard
-from installation.runtime.watchdog import SystemdNotifier
-from installation.runtime.web_actions import GalleryActions
 
 log = logging.getLogger(__name__)
 OPENING = "opening"  # the clip id of the opening clip (never a library clip's name: no date)
@@ -62,7 +67,7 @@ OPENING = "opening"  # the clip id of the opening clip (never a library clip's n
 class Gallery:
     """The installation's state between ticks (what plays, who is there, what the page set)
     and the loop that moves it on; its devices and workers are :attr:`parts`, built by
-    :func:`installation.runtime.gallery_parts.assemble` when :meth:`run` starts."""
+    :func:`installation.runtime.assemble.assemble` when :meth:`run` starts."""
 
     def __init__(self, config: GalleryConfig, *, seconds: float | None = None,
                  board: StatusBoard | None = None, clock: Callable[[], float] = time.monotonic,

@@ -7,8 +7,8 @@ grows; loop mode toggles): a player reads its graph once per step, so a swap is 
 
 A region in flow mode keeps its texture track (it plays as that texture wherever its flow does
 not run: the offline commands, a live clip, a flow that could not start), but while its flow
-runs on the GL thread (:mod:`installation.runtime.flow_layers`, which fills :attr:`Show.flowing`)
-its layer shows the flow's picture instead.
+runs on the GL thread (:mod:`installation.runtime.parts.flow_layers`, which fills
+:attr:`Show.flowing`) its layer shows the flow's picture instead.
 """
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ cannot silently leave a default in force.
 
 Relative paths are taken relative to the working directory, as on the command line (the systemd
 unit sets ``WorkingDirectory``); ``~`` is expanded. :func:`check_devices` is separate from
-parsing (it lives in :mod:`installation.runtime.checks`) because it looks at the machine
+parsing (it lives in :mod:`installation.runtime.ops.checks`) because it looks at the machine
 (cameras, files, monitors): a config can be valid and still name a camera unplugged today.
 
 Modules, lowest first: :mod:`.values` (how values are written and shown, the base model),

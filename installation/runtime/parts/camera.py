@@ -29,8 +29,8 @@ import cv2
 import numpy as np
 
 from capture import ClipInfo, ClipLibrary, DiskFull, Recorder, open_source, parse_spec
-from installation.runtime.live_clip import LiveClip
-from installation.runtime.parts import Part
+from installation.runtime.parts.live_clip import LiveClip
+from installation.runtime.parts.supervisor import Part
 
 log = logging.getLogger(__name__)
 

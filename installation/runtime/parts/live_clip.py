@@ -27,8 +27,7 @@ from installation.regions.mask_files import regions_from_config
 from installation.regions.region import Region
 from installation.regions.textures import RegionTexture, still_frame
 from installation.runtime.frames import FileFrames, LiveFrames
-from installation.runtime.parts import Part
-from installation.runtime.prepare import (
+from installation.runtime.parts.prepare import (
     ANALYSIS_WIDTH,
     PreparedClip,
     TextureSettings,
@@ -36,6 +35,7 @@ from installation.runtime.prepare import (
     prepare_flows,
     resize_mask,
 )
+from installation.runtime.parts.supervisor import Part
 from installation.runtime.show import Show, build_show
 from installation.texture.analysis import Analysis
 from installation.texture.features import frame_features

@@ -75,7 +75,7 @@ class SyncLeader:
     """The leader's sender: :meth:`frame` after each drawn tick (see the module)."""
 
     def __init__(self, section, size: tuple[int, int]):
-        from installation.runtime.osc import OscOutput
+        from installation.runtime.remote.osc import OscOutput
         self.size = size
         self.output = OscOutput(list(section.peers))
         self.log = FrameLog(section.frame_log)

@@ -5,7 +5,7 @@ x right, y down) and ``/vt/trigger V`` (0..1) and ``/vt/range K`` (0..zones-1) s
 controller would and take over from it while they keep arriving (:data:`TAKEOVER_SECONDS`);
 ``/vt/next``, ``/vt/record`` and ``/vt/attract 0|1`` are actions, queued for the main loop like
 the page's. ``/vt/beat`` (no arguments) marks a beat of the music, heard now
-(:mod:`installation.runtime.beats`). A datagram that is not OSC (or that pythonosc cannot take
+(:mod:`installation.runtime.parts.beats`). A datagram that is not OSC (or that pythonosc cannot take
 apart: a bundle nested thousands deep), an unknown address or bad arguments are counted
 (``malformed``, ``unknown``) and otherwise ignored, each kind logged at most once a minute; senders
 other than loopback and ``allow`` are ``refused``; past :data:`MAX_RATE` messages a second the rest
@@ -33,7 +33,7 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 from installation.controllers import Steering
 from installation.errors import UserError
 from installation.runtime.config import parse_listen, toml_value
-from installation.runtime.parts import Part
+from installation.runtime.parts.supervisor import Part
 
 log = logging.getLogger(__name__)
 

@@ -31,8 +31,8 @@ import numpy as np
 from capture import ClipInfo
 from installation.errors import UserError
 from installation.runtime.config import SpritesSection
-from installation.runtime.parts import Part
-from installation.runtime.prepare import decode_small
+from installation.runtime.parts.prepare import decode_small
+from installation.runtime.parts.supervisor import Part
 from installation.sprites.background_matte import BackgroundMatte, background_plate
 from installation.sprites.extract import extract_sprites
 from installation.sprites.model import SpriteModel, analyze_sprite

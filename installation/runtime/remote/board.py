@@ -1,18 +1,18 @@
 """What the installation is doing, for the technician's browser and for Prometheus.
 
 Every part of the runtime writes to one :class:`StatusBoard` (thread-safe, cheap enough to call
-per frame); :class:`StatusServer` (:mod:`installation.runtime.web_server`) serves it over HTTP
-from its own event-loop thread, so no client can stall the picture:
+per frame); :class:`StatusServer` (:mod:`installation.runtime.remote.web_server`) serves it over
+HTTP from its own event-loop thread, so no client can stall the picture:
 
 * ``GET /status``: JSON (uptime, fps, dropped frames, current clip and regions, devices, parts,
   counters, the last 20 errors with their times);
 * ``GET /metrics``: the Prometheus text exposition format (version 0.0.4);
-* ``GET /`` and the routes of :mod:`installation.runtime.web_routes`: the technician's page.
+* ``GET /`` and the routes of :mod:`installation.runtime.remote.web_routes`: the technician's page.
 
 Beside what ``/status`` shows, the board carries what only the page needs (:meth:`page_info`:
 the config as loaded, the last log lines, OSC counts), the preview picture the main loop hands
 over while somebody watches it, and the queue actions cross to the main loop by
-(:class:`installation.runtime.web_actions.Controls`).
+(:class:`installation.runtime.remote.web_actions.Controls`).
 
 It listens on 127.0.0.1 by default. Off loopback a bearer token is required (the config refuses
 to start without one, and so does the server); with a token configured every request but the
@@ -29,7 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from installation.runtime.web_actions import Controls
+from installation.runtime.remote.web_actions import Controls
 
 log = logging.getLogger(__name__)
 

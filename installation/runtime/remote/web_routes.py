@@ -17,9 +17,9 @@ import cv2
 from aiohttp import web
 
 from capture import ClipLibrary
-from installation.runtime.web_actions import ActionError, clip_name
-from installation.runtime.web_api import add_api_routes
-from installation.runtime.web_json import error, json_response
+from installation.runtime.remote.web_actions import ActionError, clip_name
+from installation.runtime.remote.web_api import add_api_routes
+from installation.runtime.remote.web_json import error, json_response
 
 ACTION_SECONDS = 5.0  # for the main loop to answer an action (it drains every frame)
 LIBRARY_SECONDS = 2.0  # a library listing is reused this long (the page polls every second)
@@ -60,7 +60,7 @@ class Routes:
     # --- the page ----------------------------------------------------------------------------
     async def page_file(self, request: web.Request) -> web.Response:
         name, kind = PAGE_FILES[request.path]
-        body = resources.files("installation.runtime.web_page").joinpath(name).read_bytes()
+        body = resources.files("installation.runtime.remote.web_page").joinpath(name).read_bytes()
         return web.Response(body=body, content_type=kind, charset="utf-8",
                             headers={"Content-Security-Policy": "default-src 'self'; img-src "
                                      "'self' blob:; frame-ancestors 'none'"})

@@ -20,7 +20,7 @@ turned into meshes on demand, kept in a bounded cache, and a clip's entries go w
 
 A frame shown alone (one layer, or the two frames it crossfades) is drawn matted, the subject
 cut by its colour matte over the background plate, once the portrait matte part
-(:mod:`installation.runtime.portrait_mattes`) has prepared it; until then, and for several
+(:mod:`installation.runtime.parts.portrait_mattes`) has prepared it; until then, and for several
 layers composited, it is the torn depth mesh. The drawing only looks for a matted frame, it
 never waits for one.
 
@@ -42,12 +42,12 @@ from installation.depth.composite import composite_depth
 from installation.depth.orbit import Orbit
 from installation.runtime.fade import ClipFade
 from installation.runtime.frames import FrameStore
-from installation.runtime.portrait_depth import ClipDepth, clip_depth
+from installation.runtime.parts.portrait_depth import ClipDepth, clip_depth
 from installation.runtime.show import Show
 from render.portrait_mesh import MeshDepth, PortraitRenderer
 
 if TYPE_CHECKING:
-    from installation.runtime.portrait_mattes import PortraitMattes
+    from installation.runtime.parts.portrait_mattes import PortraitMattes
 
 log = logging.getLogger(__name__)
 MESH_BYTES = 256 << 20  # the mesh cache: ~65 frames of 720p, ~230 of 360p

@@ -1,7 +1,7 @@
 """The flow regions of the shows on screen, run on the GL thread.
 
 A show's regions in ``mode = "flow"`` come with a flow plan made where the clip was prepared
-(:func:`installation.runtime.prepare.prepare_flows`); here each becomes a
+(:func:`installation.runtime.parts.prepare.prepare_flows`); here each becomes a
 :class:`~installation.flow.playback.FlowRegion` when its show starts playing (its warm-up, half
 a period of advection, is paid once per show, not per frame), is ticked once per drawn frame,
 bent by the controller where the controller steers that region, and has its picture copied on

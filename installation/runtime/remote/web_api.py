@@ -3,7 +3,7 @@
 A show controller (Companion, a lighting desk's HTTP actions, TouchDesigner's Web Client) drives
 the runtime as it drives Resolume's: plain verbs on resources, JSON in and out, every answer
 described by ``docs/openapi.json`` (OpenAPI 3.1). The routes here only translate: each one is
-the page's own action (:mod:`installation.runtime.web_actions`, carried out by the main loop)
+the page's own action (:mod:`installation.runtime.remote.web_actions`, carried out by the main loop)
 or the page's own reading of the board and library (:class:`~.web_routes.Routes`), so the API
 and the page can never disagree. The server's guard (the token, the bounds) covers it as it
 covers the page.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from aiohttp import web
 
-from installation.runtime.web_json import json_response
+from installation.runtime.remote.web_json import json_response
 
 API = "/api/v1"
 

@@ -105,7 +105,7 @@ class StatusServer:
     """Serves ``board`` on ``listen`` ("host:port"; port 0 picks a free one, see ``address``)."""
 
     def __init__(self, board, listen: str = "127.0.0.1:8321", token: str | None = None):
-        from installation.runtime.web_routes import add_routes
+        from installation.runtime.remote.web_routes import add_routes
 
         host, port = parse_listen(listen)
         if token is None and not is_loopback(host):

@@ -34,8 +34,8 @@ from installation.depth.background import clip_background, spread
 from installation.depth.box import subject_range
 from installation.depth.matte import portrait_matte
 from installation.runtime.frames import FileFrames, FrameStore
-from installation.runtime.parts import Part
-from installation.runtime.portrait_depth import clip_depth
+from installation.runtime.parts.portrait_depth import clip_depth
+from installation.runtime.parts.supervisor import Part
 from render.portrait_grid import MeshDepth, MeshMaker, default_step
 
 log = logging.getLogger(__name__)

@@ -22,7 +22,7 @@ from pathlib import Path
 from capture.durable import atomic_file
 from installation.controllers.midi import DEFAULT_MAP, MidiControls
 from installation.controllers.midi_recording import MidiRecording, MidiReplay
-from installation.runtime.parts import Part
+from installation.runtime.parts.supervisor import Part
 
 log = logging.getLogger(__name__)
 SCAN_SECONDS = 1.0
@@ -160,5 +160,5 @@ def open_midi(cfg, beats, clock=time.monotonic, board=None) -> MidiPart | None:
     MIDI clock marks ``beats``."""
     if cfg.midi.port == "none":
         return None
-    from installation.runtime.beats import MidiClockBeats
+    from installation.runtime.parts.beats import MidiClockBeats
     return MidiPart(cfg.midi, MidiClockBeats(beats), cfg.source_path, clock, board)

@@ -25,23 +25,28 @@ import render
 from capture import ClipLibrary
 from installation.controllers import ControllerInput, SteeringMapper, open_controller
 from installation.errors import UserError
-from installation.runtime.beats import BeatInbox, open_beats
-from installation.runtime.camera import CameraPart
-from installation.runtime.catalog import Catalog
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStores, StillFrames
-from installation.runtime.live_clip import LiveAnalysisPart, LiveClip
-from installation.runtime.midi import MidiPart, open_midi
-from installation.runtime.osc import OscLink
-from installation.runtime.parts import Supervisor
-from installation.runtime.portrait_display import PortraitDisplay
-from installation.runtime.portrait_mattes import PortraitMattes
-from installation.runtime.prepare import TextureSettings
-from installation.runtime.sprite_pond import PondLayer
-from installation.runtime.status import StatusBoard
-from installation.runtime.sync import SyncLeader
-from installation.runtime.web_actions import Controls, GalleryActions, PreviewTap, config_for_page
+from installation.runtime.parts.beats import BeatInbox, open_beats
+from installation.runtime.parts.camera import CameraPart
+from installation.runtime.parts.catalog import Catalog
+from installation.runtime.parts.live_clip import LiveAnalysisPart, LiveClip
+from installation.runtime.parts.midi import MidiPart, open_midi
+from installation.runtime.parts.portrait_display import PortraitDisplay
+from installation.runtime.parts.portrait_mattes import PortraitMattes
+from installation.runtime.parts.prepare import TextureSettings
+from installation.runtime.parts.sprite_pond import PondLayer
+from installation.runtime.parts.supervisor import Supervisor
+from installation.runtime.remote.board import StatusBoard
+from installation.runtime.remote.osc import OscLink
+from installation.runtime.remote.sync import SyncLeader
+from installation.runtime.remote.web_actions import (
+    Controls,
+    GalleryActions,
+    PreviewTap,
+    config_for_page,
+)
 from installation.texture.incremental import DENSE_LIMIT
 
 log = logging.getLogger(__name__)

@@ -1,6 +1,6 @@
 """A follower runtime (``[sync] role = "follower"``): the leader's frames in this viewport.
 
-What it does and why is :mod:`installation.runtime.sync`'s docstring; this is its loop. It
+What it does and why is :mod:`installation.runtime.remote.sync`'s docstring; this is its loop. It
 opens no camera, no controller and no analysis: it waits for the leader's first frame (which
 gives the source size the leader composites at), builds its renderer on the canvas with its
 viewport, then draws each newest frame from the shared store's clip files as it arrives.
@@ -19,7 +19,7 @@ from capture import ClipError
 from capture.library import check_name
 from installation.runtime.display import make_output
 from installation.runtime.frames import FileFrames
-from installation.runtime.sync import FollowerInbox, FrameLog, layer_of
+from installation.runtime.remote.sync import FollowerInbox, FrameLog, layer_of
 
 log = logging.getLogger(__name__)
 MAX_WAIT = 0.5  # a frame due later than this is shown at once: the two clocks disagree

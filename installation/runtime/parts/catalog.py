@@ -13,8 +13,8 @@ import threading
 import time
 
 from capture import ClipLibrary
-from installation.runtime.parts import Part
-from installation.runtime.prepare import PreparedClip, TextureSettings, prepare_clip
+from installation.runtime.parts.prepare import PreparedClip, TextureSettings, prepare_clip
+from installation.runtime.parts.supervisor import Part
 
 log = logging.getLogger(__name__)
 
