@@ -26,7 +26,6 @@ import numpy as np
 from installation.motion.synthesis import Walker
 from installation.texture.markov import sample_next
 
-
 LAG_WEIGHT = 0.1  # of the squared lag behind the capture's pace, beside the squared distance
 # partial walks expanded per path-fit search: with it the walker fixture's 2,400 cm arc, S and
 # zig-zag are followed within 1.4% RMS, in 4-10 s each on a loaded core (steering keeps 60,000)
@@ -121,16 +120,24 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
     roots_of, options, follow = walker.roots_of, walker.options, path.follow
     pace = walker.takes.median_speed() if pace is None else pace
 
+    by_arc, point = path.by_arc, path.point
+
     def step(state, used, move):
         node, place, (lx, lz), s = state
         points, nxt, after = roots_of(node, place, move)
         err = 0.0
         for f, (wx, wz) in enumerate(points):
-            s, px, pz = follow(s, lx, lz, wx, wz)
+            if by_arc:  # follow()'s arc length, inlined: a live steering commit must keep up
+                s += math.hypot(wx - lx, wz - lz)
+                px, pz = point(s)
+            else:
+                s, px, pz = follow(s, lx, lz, wx, wz)
             lx, lz = wx, wz
             if used + f < horizon:  # frames past the horizon are not scored
-                lag = max(0.0, s0 + pace * (used + f + 1) - s)
-                err += (wx - px) ** 2 + (wz - pz) ** 2 + LAG_WEIGHT * lag * lag
+                err += (wx - px) ** 2 + (wz - pz) ** 2
+                lag = s0 + pace * (used + f + 1) - s if pace else 0.0
+                if lag > 0.0:
+                    err += LAG_WEIGHT * lag * lag
         return err, len(points), (nxt, after, (lx, lz), s)
 
     # the incumbent: the seed, then the cheapest next move until the horizon
