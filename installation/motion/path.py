@@ -103,7 +103,7 @@ class Path:
 
 def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60_000,
            seed: list[int] | tuple = (), pace: float | None = None) -> list[int]:
-    """The moves of the walk of ``horizon`` frames whose root follows ``path`` (from arc length
+    """The moves of the walk of ``horizon`` frames whose root follows ``path`` (from progress
     ``s0``) best, by depth-first branch and bound.
 
     The first bound is a complete walk: ``seed`` (moves legal from the walker's node, such as
