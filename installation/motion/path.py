@@ -108,8 +108,8 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
 
     The first bound is a complete walk: ``seed`` (moves legal from the walker's node, such as
     the uncommitted rest of the previous search's best walk) extended greedily to the horizon.
-    ``pace``: the progress per frame expected (the capture's median speed), whose lag is
-    scored. A partial walk is dropped as soon as its error reaches the best complete one, and also when
+    ``pace``: the progress per frame expected (the capture's median speed; 0 scores no lag).
+    A partial walk is dropped as soon as its error reaches the best complete one, and also when
     another partial walk has already reached the same node after the same number of frames with
     the same placement (to a tenth of a frame's travel and a degree) for no more error: the two
     have the same futures. Children are tried cheapest error per frame first. At most
