@@ -19,11 +19,7 @@ from helpers import ROOT
 PACKAGES = ("installation", "capture", "render")
 MAX_LINES = 400
 # A module that cannot be split now, and why. Every entry must still be over the limit.
-TOO_LONG: dict[str, str] = {
-    "installation/runtime/gallery.py": "the loop's state and tick, still one class; the "
-                                       "visitor's input (controller, OSC and MIDI merged, "
-                                       "recording requests) is the next to leave it",
-}
+TOO_LONG: dict[str, str] = {}
 
 
 def modules(root: Path, packages=PACKAGES) -> dict[str, Path]:

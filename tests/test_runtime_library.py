@@ -12,6 +12,7 @@ from helpers import next_millisecond
 from installation.runtime.assemble import texture_settings
 from installation.runtime.frames import FileFrames
 from installation.runtime.gallery import Gallery
+from installation.runtime.library_keeper import LibraryKeeper
 from installation.runtime.parts.catalog import Catalog
 from installation.runtime.remote.web_actions import GalleryActions
 from runtime_helpers import gallery_config, some_parts
@@ -33,7 +34,11 @@ def test_retention_runs_when_a_recording_finishes_and_spares_the_screen(tmp_path
                          library=f'store = "{tmp_path / "library"}"\nmax_clips = 2')
     gallery = Gallery(cfg)
     lib = ClipLibrary(str(cfg.library.store))
-    gallery.parts = some_parts(library=lib, catalog=Catalog(lib, texture_settings(cfg), (160, 120)),
+    catalog = Catalog(lib, texture_settings(cfg), (160, 120))
+    gallery.parts = some_parts(library=lib, catalog=catalog,
+                               keeper=LibraryKeeper(lib, catalog, gallery.pond,
+                                                    cfg.library.max_clips,
+                                                    cfg.library.max_bytes),
                                actions=GalleryActions(gallery, gallery.board.controls, lib.root))
     newest = [record(lib, fixture_clips["dead_end"], n) for n in ("a", "b", "c", "d")][-1]
     gallery.show = SimpleNamespace(clip_id="a")  # the oldest clip is on screen

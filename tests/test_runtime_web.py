@@ -342,6 +342,7 @@ def test_retention_keeps_pinned_clips(tmp_path, fixture_clips):
     from capture import ClipLibrary
     from installation.runtime.assemble import texture_settings
     from installation.runtime.gallery import Gallery
+    from installation.runtime.library_keeper import LibraryKeeper
     from installation.runtime.parts.catalog import Catalog
     from installation.runtime.remote.web_actions import GalleryActions
     from runtime_helpers import gallery_config, some_parts
@@ -353,8 +354,11 @@ def test_retention_keeps_pinned_clips(tmp_path, fixture_clips):
     gallery = Gallery(cfg)
     library = ClipLibrary(str(cfg.library.store))
     actions = GalleryActions(gallery, gallery.board.controls, library.root)
-    gallery.parts = some_parts(library=library, actions=actions,
-                               catalog=Catalog(library, texture_settings(cfg), (160, 120)))
+    catalog = Catalog(library, texture_settings(cfg), (160, 120))
+    gallery.parts = some_parts(library=library, actions=actions, catalog=catalog,
+                               keeper=LibraryKeeper(library, catalog, gallery.pond,
+                                                    cfg.library.max_clips,
+                                                    cfg.library.max_bytes))
     future = gallery.board.controls.submit("pin", name="a")
     actions.run_pending(0.0)
     assert future.result(timeout=0) == {"clip": "a", "pinned": True}

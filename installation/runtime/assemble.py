@@ -28,6 +28,7 @@ from installation.errors import UserError
 from installation.runtime.config import GalleryConfig
 from installation.runtime.display import make_output, source_size_for
 from installation.runtime.frames import FrameStores, StillFrames
+from installation.runtime.library_keeper import LibraryKeeper
 from installation.runtime.parts.beats import BeatInbox, open_beats
 from installation.runtime.parts.camera import CameraPart
 from installation.runtime.parts.catalog import Catalog
@@ -59,6 +60,7 @@ class GalleryParts:
     ``fps`` the display's rate."""
 
     library: ClipLibrary
+    keeper: LibraryKeeper
     size: tuple[int, int]
     fps: float
     catalog: Catalog
@@ -166,7 +168,9 @@ def assemble(cfg: GalleryConfig, settings: TextureSettings, gallery: GalleryHook
                             stall_after=cfg.supervision.heartbeat_seconds,
                             backoff_max=cfg.supervision.restart_backoff_max,
                             on_restart=gallery.on_restart)
-    return GalleryParts(library=library, size=size, fps=fps, catalog=catalog,
+    keeper = LibraryKeeper(library, catalog, gallery.pond, cfg.library.max_clips,
+                           cfg.library.max_bytes)
+    return GalleryParts(library=library, keeper=keeper, size=size, fps=fps, catalog=catalog,
                         live_part=live_part, camera=camera, renderer=renderer,
                         portrait=portrait, closed_layers=closed, output=output,
                         controller=controller, mapper=SteeringMapper(cfg.controller.mapping),

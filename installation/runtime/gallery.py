@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import logging
 import os
-import signal
 import threading
 import time
 from contextlib import ExitStack
@@ -44,6 +43,7 @@ from installation.runtime.assemble import (
 from installation.runtime.config import GalleryConfig
 from installation.runtime.fade import ClipFade
 from installation.runtime.frames import FrameStores
+from installation.runtime.ops.signals import stop_on_signals
 from installation.runtime.ops.watchdog import SystemdNotifier
 from installation.runtime.parts.flow_layers import FlowShows
 from installation.runtime.parts.live_clip import LiveClip
@@ -59,6 +59,7 @@ from installation.runtime.remote.web_actions import GalleryActions
 from installation.runtime.report import report
 from installation.runtime.schedule import GallerySchedule
 from installation.runtime.show import Show
+from installation.runtime.visitor import VisitorInput
 
 log = logging.getLogger(__name__)
 OPENING = "opening"  # the clip id of the opening clip (never a library clip's name: no date)
@@ -98,7 +99,6 @@ class Gallery:
         self.schedule = GallerySchedule.from_config(config.schedule)
         self.stop_requested = threading.Event()
         self.stores = FrameStores()
-        self._library_lock = threading.Lock()  # retention vs. a prepared clip joining
         self.show: Show | None = None
         self.show_clip: PreparedClip | LiveClip | None = None
         self.fade: ClipFade | None = None
@@ -107,8 +107,8 @@ class Gallery:
         self.frames_drawn = 0
         self._attract_index = -1
         self._show_since = 0.0
-        self._last_input = -1e9
-        self._last_recording = -1e9
+        self.visitor = VisitorInput(config.attract.idle_seconds,
+                                    config.recording.cooldown_seconds)
         self._open = True
         self.paused = False  # the page's pause: the last frame stays on screen
         self.attract = True  # the page's attract switch: off, the rotation holds its clip
@@ -168,20 +168,14 @@ class Gallery:
 
     # --- one tick --------------------------------------------------------------------------
     def _visitor_active(self, now: float) -> bool:
-        return (now - self._last_input < self.cfg.attract.idle_seconds
-                or (self.live is not None and not self.live.done))
+        return self.visitor.present(now) or (self.live is not None and not self.live.done)
 
     def _handle_input(self, now: float) -> None:
         p = self.parts
-        steering = p.osc.steer(p.mapper.update(p.controller.poll()))  # OSC's stick, if it speaks
-        if p.midi is not None:  # and a MIDI controller's knobs, faders and pads
-            p.midi.poll()
-            steering = p.midi.controls.steer(steering)
-        if steering.vector is not None or steering.jump_rate > 0 or steering.events:
-            self._last_input = now
+        steering = self.visitor.poll(p, now)
         for event in steering.events:
             if event == "record":
-                self._request_recording(now, "button")
+                self.visitor.request_recording(p.camera, self._open, now, "button")
             elif event == "next_clip":
                 self._next_attract(now)
             elif event == "attract":  # a MIDI pad toggles the rotation, as the page does
@@ -198,17 +192,7 @@ class Gallery:
         if cam.motion_seen:
             cam.motion_seen = False
             if self.cfg.recording.trigger in ("motion", "both"):
-                self._request_recording(now, "motion")
-
-    def _request_recording(self, now: float, why: str) -> None:
-        cam = self.parts.camera
-        if not self._open or cam.recording or not cam.connected or cam.disk_full:
-            return
-        if now - self._last_recording < self.cfg.recording.cooldown_seconds:
-            return
-        self._last_recording = now
-        log.info("recording requested (%s)", why)
-        cam.request_recording()
+                self.visitor.request_recording(cam, self._open, now, "motion")
 
     def _follow_live(self, now: float) -> None:
         live = self.live
@@ -235,41 +219,27 @@ class Gallery:
         if live.done:
             self.live = None
         if show is not None:
-            self._last_input = now  # the visitor's clip holds the screen
+            self.visitor.last_input = now  # the visitor's clip holds the screen
             self._play(clip, show, now)
             if live.time_to_playable is not None:
                 self.board.update(time_to_playable=live.time_to_playable)
             self.board.count("visitor_sessions")
 
     def on_recorded(self, info: ClipInfo) -> None:
-        """A recording is finished (camera thread): the library's retention rule runs now, not
-        when the analysis gets to the clip, so the disk stays bounded even when recordings
-        outrun the analysis. The new clip and whatever is on screen are never removed."""
-        keep = {info.name, *self.parts.actions.pins.names}
+        """A recording is finished (camera thread): retention now, keeping what is on screen
+        and the pinned clips (:class:`LibraryKeeper`); the pond may make a sprite of it."""
+        keep = set(self.parts.actions.pins.names)
         show, fade = self.show, self.fade
         if show is not None:
             keep.add(show.clip_id)
         if fade is not None:
             keep.add(fade.old.clip_id)
-        with self._library_lock:
-            removed = self.parts.library.enforce_retention(self.cfg.library.max_clips,
-                                                           self.cfg.library.max_bytes,
-                                                           keep=tuple(keep))
-        if removed:
-            self.parts.catalog.forget(removed)
-            self.pond.forget(removed)
-            log.info("retention removed %s", ", ".join(removed))
+        self.parts.keeper.recorded(info.name, keep)
         self.pond.recorded(info)
 
     def on_prepared(self, live: LiveClip) -> None:
-        """A visitor clip is finished and prepared (live-analysis thread): it joins the
-        rotation, unless retention removed it from the library meanwhile."""
-        with self._library_lock:
-            if os.path.exists(live.info.video):
-                self.parts.catalog.add(live.prepared)
-                return
-        log.info("clip %s left the library while it was prepared", live.prepared.clip_id)
-        live.prepared.store.close()
+        """A visitor clip is finished and prepared (live-analysis thread)."""
+        self.parts.keeper.prepared(live.info.video, live.prepared)
 
     def _layers(self) -> list[render.RegionLayer]:
         show = self.show
@@ -349,7 +319,7 @@ class Gallery:
         self.parts.live_part.follow(live)
 
     def run(self) -> int:
-        self._install_signals()
+        stop_on_signals(self.stop_requested)
         with ExitStack() as stack:
             for handler in (BoardLogHandler(self.board), BoardLogLines(self.board)):
                 logging.getLogger().addHandler(handler)
@@ -408,22 +378,13 @@ class Gallery:
             if now >= next_check:
                 next_check = now + 1.0
                 p.supervisor.check()
-                self._check_input()
+                self.visitor.check_controller(p.controller, self.cfg.supervision,
+                                              self.board)
                 report(self, now)
                 self.notifier.alive()  # the loop turns: systemd's watchdog is fed
         report(self, self.clock())
         log.info("stopping after %d frames", self.frames_drawn)
         return 0
-
-    def _check_input(self) -> None:
-        """The controller's reader thread has a heartbeat too: a dead or hung one is replaced
-        (the visitor sees a neutral stick for a moment, never a frozen one)."""
-        after = self.cfg.supervision.heartbeat_seconds
-        if self.parts.controller.stalled(after):
-            log.warning("controller input stalled (no turn for %.0f s); restarting it", after,
-                        extra={"part": "input"})
-            self.board.record_restart("input")
-            self.parts.controller.restart()
 
     def _recover_playback(self) -> None:
         """Drop what is playing: the next tick picks a clip again."""
@@ -436,12 +397,3 @@ class Gallery:
         """Counted on the status page; the reason is already there (the supervisor's warning
         reaches the recent errors through the board's log handler)."""
         self.board.record_restart(part.name)
-
-    def _install_signals(self) -> None:
-        if threading.current_thread() is not threading.main_thread():
-            return
-        def handler(signum, frame):
-            log.info("signal %d: finishing the clip being written, then exiting", signum)
-            self.stop_requested.set()
-        signal.signal(signal.SIGTERM, handler)
-        signal.signal(signal.SIGINT, handler)

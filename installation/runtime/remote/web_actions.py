@@ -236,7 +236,7 @@ class GalleryActions:
             raise ActionError(409, "the camera is not connected")
         if cam.disk_full:
             raise ActionError(409, "the clip store's disk is full")
-        self.gallery._last_recording = now  # the visitors' cooldown counts from here too
+        self.gallery.visitor.last_recording = now  # the visitors' cooldown counts from here too
         log.info("recording requested (page or OSC)")
         cam.request_recording()
         return {"recording": True}
