@@ -149,6 +149,8 @@ RUNS = {  # each command as it runs with the output asked for; its output's file
     ("portrait", "--masks-out"): (["portrait", "{portrait}", "--frames", "5", "--out",
                                    "{elsewhere}/v.avi"], "masks"),
     ("demo", "--out"): (["demo", "--seconds", "1", "--headless"], "demo"),
+    ("loop", "--out"): (["loop", "{clip}", "--period", "30"], "v.avi"),
+    ("loop", "--plot"): (["loop", "{clip}", "--period", "30"], "p.png"),
 }
 NOT_RUN = {  # need a device, so not run in a subprocess
     ("controllers", "--record"),  # a HID controller: in-process below

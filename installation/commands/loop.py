@@ -136,5 +136,6 @@ def register(sub) -> None:
     p.add_argument("--out", type=output_file, metavar="VIDEO",
                    help="write one pass of the loop (.avi, .mp4, .mkv); played over and over "
                         "it never jumps")
-    p.add_argument("--plot", metavar="PNG", help="write the period and start maps")
+    p.add_argument("--plot", type=output_file, metavar="PNG",
+                   help="write the period and start maps")
     p.set_defaults(handler=run_loop)
