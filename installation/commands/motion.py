@@ -99,8 +99,10 @@ def run_motion(args: argparse.Namespace) -> int:
     path = read_path(args.path) if args.path else None
     if args.play:
         from installation.commands.motion_play import play_live
-        play_live(walker, args.frames, StickDriver(walker, horizon, commit, rng), args.controller,
-                  fps, fullscreen=args.fullscreen, monitor=args.monitor)
+        # a search has half a commit's play time: the next commit is ready before it is due
+        driver = StickDriver(walker, horizon, commit, rng, search_seconds=COMMIT_SECONDS / 2)
+        play_live(walker, args.frames, driver, args.controller, fps,
+                  fullscreen=args.fullscreen, monitor=args.monitor)
     elif path is not None:
         fit_path(walker, path, args.frames, horizon, commit)
     elif parse_controller_spec(args.controller).steers:

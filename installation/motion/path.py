@@ -102,7 +102,8 @@ class Path:
 
 
 def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60_000,
-           seed: list[int] | tuple = (), pace: float | None = None) -> list[int]:
+           seed: list[int] | tuple = (), pace: float | None = None,
+           deadline: float | None = None) -> list[int]:
     """The moves of the walk of ``horizon`` frames whose root follows ``path`` (from progress
     ``s0``) best, by depth-first branch and bound.
 
@@ -113,7 +114,8 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
     another partial walk has already reached the same node after the same number of frames with
     the same placement (to a tenth of a frame's travel and a degree) for no more error: the two
     have the same futures. Children are tried cheapest error per frame first. At most
-    ``budget`` partial walks are expanded; the best found by then is used."""
+    ``budget`` partial walks are expanded, and none after ``deadline`` (a time.monotonic()
+    moment: live play, whose next commit is due); the best found by then is used."""
     start = (walker.node, walker.place, walker.last, s0)
     quantum = 0.1 * max(walker.takes.mean_speed(), 1e-9)
 
@@ -172,6 +174,8 @@ def search(walker: Walker, path: Path, s0: float, horizon: int, budget: int = 60
         for err, n, nxt, move in sorted(children, key=lambda c: c[0] / c[1]):
             if cost + err >= best[0] or expanded[0] >= budget:
                 continue
+            if deadline is not None and time.monotonic() > deadline:
+                continue
             expanded[0] += 1
             moves.append(move)
             visit(nxt, used + n, cost + err, moves)
@@ -220,8 +224,13 @@ class StickDriver:
     With the stick at rest the walk takes one random branch. Offline (:func:`steer_walk`) and
     live playback step it the same way, so what a test steers is what a visitor steers."""
 
-    def __init__(self, walker: Walker, horizon: int, commit: int, rng: np.random.Generator):
+    def __init__(self, walker: Walker, horizon: int, commit: int, rng: np.random.Generator,
+                 search_seconds: float | None = None):
+        """``search_seconds``: live play's bound on one search (its commit must be ready
+        before the poses before it are shown); None offline, where only the budget bounds it
+        and the same stick gives the same walk."""
         self.walker, self.horizon, self.commit, self.rng = walker, horizon, commit, rng
+        self.search_seconds = search_seconds
         self.reach = 2.0 * horizon * walker.takes.mean_speed()
         self.rest: list[int] = []
 
@@ -235,7 +244,9 @@ class StickDriver:
             return True
         yaw = w.heading() - float(np.arctan2(stick[0], stick[1]))
         path = Path([w.last, w.last + self.reach * np.array([np.sin(yaw), np.cos(yaw)])], True)
-        moves = search(w, path, 0.0, self.horizon, seed=self.rest, pace=0.0)
+        deadline = (None if self.search_seconds is None
+                    else time.monotonic() + self.search_seconds)
+        moves = search(w, path, 0.0, self.horizon, seed=self.rest, pace=0.0, deadline=deadline)
         if not moves:
             return False
         done = played = 0
