@@ -1,10 +1,10 @@
-"""The library's side of the gallery: retention as soon as a recording ends, and a visitor's
-prepared clip joining the rotation only if it is still in the library.
+"""The library's side of the gallery: retention as soon as a recording ends, a visitor's
+prepared clip joining the rotation only if it is still in the library, and the page's deletion.
 
 Retention runs when a recording is finished (the camera's thread), not when the analysis gets
 to the clip, so the disk stays bounded even when recordings outrun the analysis; the new clip,
 the pinned clips and whatever is on screen are never removed. A visitor clip prepared (the live
-analysis' thread) while retention removed it is closed, not added. One lock keeps the two
+analysis' thread) while retention removed it is closed, not added. One lock keeps the three
 apart."""
 from __future__ import annotations
 
@@ -40,3 +40,8 @@ class LibraryKeeper:
                 return
         log.info("clip %s left the library while it was prepared", clip.clip_id)
         clip.store.close()
+
+    def remove(self, name: str) -> None:
+        """Delete clip ``name`` from the library (the page's delete, on its worker thread)."""
+        with self._lock:
+            self.library.remove(name)

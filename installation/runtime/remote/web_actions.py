@@ -307,8 +307,7 @@ class GalleryActions:
 
         def remove() -> None:
             try:
-                with g._library_lock:
-                    g.parts.library.remove(name)
+                g.parts.keeper.remove(name)
             except (OSError, ClipError) as exc:
                 future.set_exception(ActionError(409, f"clip {name!r} could not be deleted: {exc}"))
                 return
