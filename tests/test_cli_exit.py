@@ -3,7 +3,9 @@
 HiGHS (the texture's jump selection) runs C++ worker threads; a process that exits while a
 daemon thread is in the middle of a solve dies of SIGABRT in the C++ exit handlers
 ("terminate called without an active exception") after its work is done. The gallery's
-SIGTERM test met this as a crash; here it is provoked on purpose, every time.
+SIGTERM test met this as a crash; here a solve is kept running at exit on purpose. Whether a
+plain exit aborts depends on where the solve is at that instant (it did in 3 of 3 runs by hand,
+not in one CI run), so only the console script's exit, which must never abort, is asserted.
 """
 from __future__ import annotations
 
@@ -39,11 +41,6 @@ def _exit_code(exit_call: str) -> int:
     done = subprocess.run([sys.executable, "-c", SCRIPT.format(exit=exit_call)], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     return done.returncode
-
-
-def test_a_plain_exit_under_a_native_solve_is_what_aborts():
-    """The hazard is real on this stack: without the console script's exit, SIGABRT."""
-    assert _exit_code("sys.exit(cli.main())") == -6
 
 
 def test_the_console_script_exits_with_the_commands_code_past_a_native_solve():

@@ -71,7 +71,8 @@ def test_a_stalled_network_never_holds_the_show(gl):
         for k in range(40):  # every write returns while the first send is stuck
             renderer.draw([RegionLayer(0, ("c", k))])
             out.write(renderer)
-        assert network.entered.is_set() and not network.received
+        # the sending thread takes the first frame when it runs: wait for it, not for time
+        assert network.entered.wait(30) and not network.received
         assert out.frames == 40 and out.skipped >= 36  # replaced in the mailbox, not queued
         last = cv2.cvtColor(renderer.read(), cv2.COLOR_BGR2RGBA)
         renderer.draw([RegionLayer(0, ("c", 39))])
