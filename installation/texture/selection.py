@@ -49,15 +49,7 @@ class Selection:
 def candidate_jumps(options: JumpOptions, step: float, dwell: int) -> Jumps | None:
     """The jumps the flow program may use (see the module), over frames 0..L where L is the
     last frame that can jump; None if no jump can be taken without running into the end."""
-    src, dst = options.src, options.dst
-    ok = (dst != src + 1) & (options.score <= WORST_JUMP * max(step, 1e-12))
-    s, d = src[ok], dst[ok]
-    w = options.score[ok] / max(step, 1e-12)
-    order = np.lexsort((w, s))
-    s, d, w = s[order], d[order], w[order]
-    rank = np.arange(s.size) - np.searchsorted(s, s)
-    keep = rank < PER_ROW
-    s, d, w = s[keep], d[keep], w[keep]
+    s, d, w = best_per_row(*scored_jumps(options, step))
     while s.size:
         last = int(s.max())
         back = closed_part(s, d, last)  # play landing past L would run off the end
@@ -66,6 +58,23 @@ def candidate_jumps(options: JumpOptions, step: float, dwell: int) -> Jumps | No
             return Jumps(n=last + 1, src=s, dst=d, weight=w)
         s, d, w = s[ok], d[ok], w[ok]
     return None
+
+
+def scored_jumps(options: JumpOptions, step: float):
+    """(src, dst, weight) of the options that are jumps scoring at most ``WORST_JUMP`` frame
+    steps (weight: the score in frame steps), sorted by source, then weight."""
+    src, dst = options.src, options.dst
+    ok = (dst != src + 1) & (options.score <= WORST_JUMP * max(step, 1e-12))
+    s, d = src[ok], dst[ok]
+    w = options.score[ok] / max(step, 1e-12)
+    order = np.lexsort((w, s))
+    return s[order], d[order], w[order]
+
+
+def best_per_row(s: np.ndarray, d: np.ndarray, w: np.ndarray):
+    """The ``PER_ROW`` best of each source's jumps (the input sorted as scored_jumps sorts)."""
+    keep = np.arange(s.size) - np.searchsorted(s, s) < PER_ROW
+    return s[keep], d[keep], w[keep]
 
 
 def closed_part(s: np.ndarray, d: np.ndarray, last: int) -> np.ndarray:

@@ -16,7 +16,13 @@ import numpy as np
 from installation.texture.flow_program import Jumps, Variety, solve_flows
 from installation.texture.probabilities import JumpOptions, TransitionGraph
 from installation.texture.rate import stationary_visits
-from installation.texture.selection import CAP, MIN_SHARE, PER_ROW, WORST_JUMP, flow_graph
+from installation.texture.selection import (
+    CAP,
+    MIN_SHARE,
+    best_per_row,
+    flow_graph,
+    scored_jumps,
+)
 
 MIN_FRAMES = 8  # fewer frames asked for than this: the control table plays as it is
 
@@ -44,20 +50,12 @@ def allowed_jumps(options: JumpOptions, step: float, dwell: int,
     (a mask). None where no such part exists."""
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
-    src, dst = options.src, options.dst
-    ok = (dst != src + 1) & (options.score <= WORST_JUMP * max(step, 1e-12))
-    s, d = src[ok], dst[ok]
-    w = options.score[ok] / max(step, 1e-12)
-    order = np.lexsort((w, s))
-    s, d, w = s[order], d[order], w[order]
+    s, d, w = scored_jumps(options, step)
     inside = allowed.copy()
     while inside.sum() >= MIN_FRAMES:
         end = run_ends(inside)
         keep = inside[s] & inside[d] & (d + dwell <= end[d])
-        ks, kd, kw = s[keep], d[keep], w[keep]
-        rank = np.arange(ks.size) - np.searchsorted(ks, ks)
-        best = rank < PER_ROW
-        ks, kd, kw = ks[best], kd[best], kw[best]
+        ks, kd, kw = best_per_row(s[keep], d[keep], w[keep])
         n = inside.size
         play = np.flatnonzero(inside[:-1] & inside[1:])
         graph = sparse.csr_matrix((np.ones(play.size + ks.size),
