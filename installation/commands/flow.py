@@ -11,7 +11,7 @@ import numpy as np
 
 from installation.commands import HelpFormatter, number, output_file
 from installation.commands.options import add_seed
-from installation.commands.progress import StageProgress
+from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
 if TYPE_CHECKING:  # the flow's modules load OpenCV: imported where used, not for --help
@@ -67,18 +67,12 @@ def sequence_document(prepared: PreparedFlow, restarts, fps: float, frames: int,
 
 def run_flow(args: argparse.Namespace) -> int:
     import render
-    from capture import load_clip
     from installation.flow.plan import prepare
     from installation.flow.playback import FlowRegion, render_frames
     from installation.offline.synth import write_json
     from render import OutputError
 
-    decoding = StageProgress("decoding", enabled=True)
-    try:
-        clip = load_clip(args.clip, progress=lambda done, total: decoding("decoding", done,
-                                                                          total))
-    finally:
-        decoding.close()
+    clip = load_with_progress(args.clip)
     frames = clip.frames
     size = (frames.shape[2], frames.shape[1])
     lines = read_lines(args.lines, size) if args.lines else None

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from installation.commands import HelpFormatter, number, output_file
-from installation.commands.progress import StageProgress
+from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
 
@@ -53,7 +53,6 @@ def period_map_plot(plan, frame: np.ndarray) -> np.ndarray:
 
 
 def run_loop(args: argparse.Namespace) -> int:
-    from capture import load_clip
     from installation.commands.plot import check_image_path, write_image
     from installation.loops.play import StepMeter, loop_frames
     from installation.loops.solve import NothingMoves, solve_loop
@@ -61,12 +60,7 @@ def run_loop(args: argparse.Namespace) -> int:
 
     if args.plot:
         check_image_path(args.plot)
-    decoding = StageProgress("decoding", enabled=True)
-    try:
-        clip = load_clip(args.clip, progress=lambda done, total: decoding("decoding", done,
-                                                                          total))
-    finally:
-        decoding.close()
+    clip = load_with_progress(args.clip)
     frames = clip.frames
     n = frames.shape[0]
     if args.period is not None and args.period > n - 2:

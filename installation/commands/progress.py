@@ -39,3 +39,14 @@ class StageProgress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+def load_with_progress(path: str):
+    """The clip at ``path``, whole, with a "decoding" bar (flow and loop need every frame)."""
+    from capture import load_clip
+
+    decoding = StageProgress("decoding", enabled=True)
+    try:
+        return load_clip(path, progress=lambda done, total: decoding("decoding", done, total))
+    finally:
+        decoding.close()
