@@ -37,6 +37,12 @@ class Output:
     def close(self) -> None:
         """Finish the output; safe to call twice."""
 
+    def shown(self, frame: Renderer | np.ndarray):
+        """What the viewer saw of ``frame`` once :meth:`write` took it: ``frame`` itself here;
+        an output that passes it through one more pass (the soft edges) returns that pass's
+        picture, so a preview of the output shows what the projector shows."""
+        return frame
+
     def __enter__(self):
         return self
 

@@ -2,7 +2,8 @@
 picture. Here the sprites' pond draws over the flat texture, and the picture the output
 writes is the pond's own, its band ramped with the documented weights: the fish in the band
 fades with the texture under it, where a blend of the flat picture alone would leave it whole.
-Then the whole gallery runs with the blend, the portrait and the pond on together.
+Then the whole gallery runs with the blend, the portrait and the pond on together, and the
+technician's preview shows the soft edges as the projector does.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from installation.runtime.config import parse_config
 from installation.runtime.display import BlendedOutput, make_output
 from installation.runtime.gallery import Gallery
 from installation.runtime.parts.sprite_pond import PondLayer
+from installation.runtime.remote.board import StatusBoard
 from render_helpers import gl  # noqa: F401 - the module's GL context
 from runtime_helpers import gallery_config
 from test_runtime_sprites import CANVAS, SPEC, fish_clip
@@ -78,7 +80,8 @@ def test_the_pond_picture_is_soft_edged_as_the_output_takes_it(gl, tmp_path):  #
 def test_a_gallery_with_the_portrait_and_the_pond_shows_its_edges_soft(tmp_path, fixture_clips):
     """The whole runtime with blend, portrait and sprites on (the config refused them together
     before): once a library clip plays, each picture the outputs take is ramped to black at
-    its left edge, where the flat picture under it is lit, and the clip shows beyond it."""
+    its left edge, where the flat picture under it is lit, and the clip shows beyond it; the
+    preview the status page serves is that picture, not the one before the soft edges."""
     clip = load_clip(str(fixture_clips["dead_end"]))
     rec = Recorder(ClipLibrary(str(tmp_path / "library"))).start(
         "dead_end", fps=30.0, size=(clip.frames.shape[2], clip.frames.shape[1]), source="test")
@@ -93,19 +96,30 @@ def test_a_gallery_with_the_portrait_and_the_pond_shows_its_edges_soft(tmp_path,
     taken: list[np.ndarray] = []
     flat: list[np.ndarray] = []  # the renderer's picture under the portrait and the pond
     outputs = []
+    previews: list[tuple[np.ndarray, np.ndarray]] = []  # (the preview, the output's picture)
+    board = StatusBoard()
+    last_seq = [0]
 
     def watch(g: Gallery) -> None:
         outputs.append(g.parts.output)
+        board.ask_preview()  # somebody watches the page: the loop hands it pictures
+        seq, image = board.preview()
         if g.show is not None and g.show.clip_id == "dead_end":
             taken.append(g.parts.output.picture.read())
             flat.append(g.parts.renderer.read())
-        if len(taken) >= 10:
+            if seq != last_seq[0]:  # handed over by this frame's present
+                previews.append((image, taken[-1]))
+        last_seq[0] = seq
+        if len(taken) >= 10 and previews:
             g.stop_requested.set()
 
-    gallery = Gallery(cfg, seconds=240.0, on_frame=watch)  # paced: the clip's analysis
+    gallery = Gallery(cfg, seconds=240.0, board=board, on_frame=watch)  # paced: the analysis
     assert gallery.run() == 0  # gets the cores while the loop waits for it
-    assert isinstance(outputs[-1], BlendedOutput) and len(taken) == 10
+    assert isinstance(outputs[-1], BlendedOutput) and len(taken) >= 10 and previews
     for picture, under in zip(taken, flat):
         assert under[:, 0].max() > 40  # unramped, the edge would show
         assert picture[:, 0].max() <= 8  # w^(1/2.2) of the first column: under 0.03
         assert picture[:, 60:].max() > 100  # the clip is there beyond the band
+    for preview, picture in previews:
+        assert np.array_equal(preview, picture)  # the ramped picture, its first column dark
+        assert preview[:, 0].max() <= 8

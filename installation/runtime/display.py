@@ -69,6 +69,9 @@ class ForwardedOutput(render.Output):
         frame's time from it)."""
         return getattr(self.main, "pacer", None)
 
+    def shown(self, frame):
+        return self.main.shown(frame)
+
 
 class ShowOutputs(ForwardedOutput):
     """The main output and the NDI source beside it: each picture goes to both. The main
@@ -108,6 +111,11 @@ class BlendedOutput(ForwardedOutput):
 
     def write(self, frame) -> None:
         self.main.write(self.picture.take(frame))
+
+    def shown(self, frame):
+        """The last picture with its bands ramped (what :meth:`write` passed on), not
+        ``frame``: the soft edges are part of what the projector shows."""
+        return self.main.shown(self.picture)
 
     def close(self) -> None:
         try:

@@ -3,7 +3,7 @@
 The picture is the 3D portrait's where the config has one (else the flat renderer's), with the
 motion figure and the sprites over it while the gallery is open (closed: the picture alone).
 A leader sends the frame to its followers before its output shows it and logs it once shown;
-the preview is offered what the output showed.
+the preview is offered what the output showed (after the soft edges, where a blend is set).
 """
 from __future__ import annotations
 
@@ -20,4 +20,4 @@ def present(gallery) -> None:
     p.output.write(picture)
     if p.sync is not None:
         p.sync.presented()
-    p.preview.offer(picture)
+    p.preview.offer(p.output.shown(picture))
