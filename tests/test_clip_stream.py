@@ -68,8 +68,8 @@ def test_strips_give_the_whole_frame_resize_bit_for_bit(monkeypatch, size):
     w, h = size
     frame = np.random.default_rng(3).integers(0, 256, (h, w, 3), dtype=np.uint8)
     for target in [(64, 48), (64, 36), (17, 13)]:
-        whole = cv2.resize(frame.astype(np.float32) * np.float32(1 / 255), target,
-                           interpolation=cv2.INTER_AREA)
+        whole = cv2.resize(frame.astype(np.float32), target,
+                           interpolation=cv2.INTER_AREA) * np.float32(1 / 255)
         np.testing.assert_array_equal(shrink_float(frame, target), whole)
 
 

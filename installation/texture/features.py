@@ -3,7 +3,9 @@
 A whole-number factor matters: INTER_AREA at a fractional scale is an order of magnitude slower
 here, and a whole factor averages exact pixel blocks, so features are a plain box filter. The
 box means are taken of float pixels: averaging uint8 rounds each mean to 8 bits, an error of up
-to a few percent of D at the noise floor, where the best jumps are told apart.
+to a few percent of D at the noise floor, where the best jumps are told apart. The means are
+taken of the pixel values themselves and scaled to 0..1 after (the box filter is linear): one
+float product per feature, not one per pixel, which was a third of the features' time.
 
 Frames are shrunk one at a time as they are decoded (:class:`FeatureMaker`), and each frame in
 strips of rows (:func:`shrink_float`): the float copy is of one strip, never of a whole clip or
@@ -28,19 +30,17 @@ def downsample_factor(width: int, height: int, feature_width: int) -> int:
     return max(1, min(round(width / feature_width), width, height))
 
 
-def to_unit(image: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``image / 255`` in float32 into ``out``: the exact cast, then one float32 product per
-    pixel (bit for bit ``np.multiply(image, TO_UNIT, dtype=np.float32)``, which casts through
-    a buffer and costs about a third more)."""
+def to_float(image: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``image`` cast exactly to float32 into ``out``."""
     np.copyto(out, image, casting="unsafe")
-    return np.multiply(out, TO_UNIT, out=out)
+    return out
 
 
 def shrink_float(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """``cv2.resize(image / 255 in float32, size, INTER_AREA)`` of a uint8 picture, made a strip
-    of rows at a time where the rows split evenly: a strip covers a whole group of output rows
-    whose source rows start and end on pixel boundaries, so each output pixel sums the same
-    source pixels with the same weights as in one resize of the whole picture."""
+    """``cv2.resize(image in float32, size, INTER_AREA) / 255`` of a uint8 picture, made a
+    strip of rows at a time where the rows split evenly: a strip covers a whole group of output
+    rows whose source rows start and end on pixel boundaries, so each output pixel sums the
+    same source pixels with the same weights as in one resize of the whole picture."""
     import cv2  # where used: the CLI loads this module for its --help, which needs no OpenCV
     h, w = image.shape[:2]
     tw, th = size
@@ -49,17 +49,18 @@ def shrink_float(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     per_row = w * (image.shape[2] if image.ndim == 3 else 1) * 4
     groups = max(1, STRIP_BYTES // max(1, rows * per_row))
     if rows * groups >= h or group == th:
-        return cv2.resize(to_unit(image, np.empty(image.shape, np.float32)), size,
-                          interpolation=cv2.INTER_AREA)
+        out = cv2.resize(to_float(image, np.empty(image.shape, np.float32)), size,
+                         interpolation=cv2.INTER_AREA)
+        return np.multiply(out, TO_UNIT, out=out)
     out = np.empty((th, tw) + image.shape[2:], np.float32)
     buf = np.empty((rows * groups,) + image.shape[1:], np.float32)
     for o0 in range(0, th, group * groups):
         o1 = min(th, o0 + group * groups)
         r0, r1 = o0 * h // th, o1 * h // th
-        strip = to_unit(image[r0:r1], buf[:r1 - r0])
+        strip = to_float(image[r0:r1], buf[:r1 - r0])
         out[o0:o1] = cv2.resize(strip, (tw, o1 - o0), interpolation=cv2.INTER_AREA).reshape(
             out[o0:o1].shape)
-    return out
+    return np.multiply(out, TO_UNIT, out=out)
 
 
 class FeatureMaker:
