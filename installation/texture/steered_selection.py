@@ -84,11 +84,15 @@ def spread_sources(s: np.ndarray, d: np.ndarray, w: np.ndarray, reach: int,
     frames of play did not settle. With one source per stretch, play gets through a stretch
     at least as often as it is sent back."""
     first = np.flatnonzero(np.r_[True, s[1:] != s[:-1]]) if s.size else np.zeros(0, int)
-    taken = [int(i) for i in np.unique(s) if ends[i]]
-    for k in first[np.argsort(w[first], kind="stable")]:
-        if all(abs(int(s[k]) - t) >= reach for t in taken):
-            taken.append(int(s[k]))
-    keep = np.isin(s, taken)
+    taken = np.zeros(ends.size, bool)
+    near = np.zeros(ends.size + reach, bool)  # within reach of a taken source
+    sources = s[first]
+    best_first = sources[np.argsort(w[first], kind="stable")]
+    for t in np.r_[sources[ends[sources]], best_first].tolist():  # the run ends first
+        if ends[t] or not near[t]:
+            taken[t] = True
+            near[max(t - reach + 1, 0):t + reach] = True
+    keep = taken[s]
     return s[keep], d[keep], w[keep]
 
 
