@@ -117,20 +117,36 @@ def top_share(jumps) -> float:
     return float(counts.max() / counts.sum())
 
 
-def test_a_held_stick_shows_much_of_a_clip_with_two_unrelated_motions():
+def test_a_stick_asks_for_the_frames_that_slow_down_to_turn():
+    """Two shuttles: the frames asked for held right (left) are the frames that truly move
+    that way, but for the turning frame itself. Before, a frame under a quarter of the median
+    speed counted as moving neither way unless both its moving neighbours went the held way,
+    so the last and first frames of every run were lost: 234 of 283 right, 234 of 293 left."""
+    frames, direction = two_shuttles()
+    velocity = frame_velocities(frames)
+    for side in (1, -1):
+        asked = moving_along(velocity, (float(side), 0.0))
+        members = direction == side
+        assert (asked & members).sum() >= 0.93 * members.sum()
+        assert (asked & ~members).sum() <= 0.02 * members.sum()
+
+
+def test_a_held_stick_shows_most_of_a_clip_with_two_unrelated_motions():
     """A disc going left and right and another up and down on an unrelated period: held
-    either way for 1,200 frames, at least 0.9 of the steps move that way (the true
-    direction), more than half of the frames moving that way are shown, and no jump takes
-    more than 0.3 of the jumps."""
+    either way for 6,000 frames, at least 0.9 of the steps move that way (the true
+    direction), at least 0.9 of the frames moving that way are shown (before: 0.73 right,
+    0.80 left, of free play's 0.94 and 1.00: the tables did not ask for the frames slowing
+    down to turn), and no jump takes more than 0.3 of the jumps."""
     frames, direction = two_shuttles()
     analysis = analyze_features(frame_features(frames))
     tables = SteeringTables(analysis, velocity=frame_velocities(frames))
     for side in (1, -1):
-        shown, jumps = held(tables, float(side), 1200)
+        shown, jumps = held(tables, float(side), 6000)
         members = direction == side
         assert (direction[shown] == side).mean() >= 0.9
-        assert np.unique(shown[members[shown]]).size >= 0.5 * members.sum()
+        assert np.unique(shown[members[shown]]).size >= 0.9 * members.sum()
         assert top_share(jumps) <= 0.3
+        assert shortest_period(shown) == 0
 
 
 @pytest.fixture(scope="module")
@@ -156,9 +172,9 @@ def test_box_held_right_is_no_loop(box, seed):
 def test_a_held_stick_shows_the_whole_of_each_run_of_a_shuttle():
     """The shuttling disc (generated, true directions), held either way for 6,000 frames:
     before, play looped near where the runs end (coverage of the frames moving that way 0.23
-    right, 0.30 left; free play 0.94, 0.88). Now it follows on every step, shows at least
-    0.75 of them (all but the turning frames, where the velocities see no motion) and never
-    repeats."""
+    right, 0.30 left; free play 0.94, 0.88; then 0.88 and 0.82, the frames slowing down to
+    turn not asked for). Now it follows on 0.9 of the steps, shows at least 0.85 of them and
+    never repeats."""
     frames, direction = shuttle()
     analysis = analyze_features(frame_features(frames))
     tables = SteeringTables(analysis, velocity=frame_velocities(frames))
@@ -166,7 +182,7 @@ def test_a_held_stick_shows_the_whole_of_each_run_of_a_shuttle():
         shown, jumps = held(tables, float(side), 6000)
         members = direction == side
         assert (direction[shown] == side).mean() >= 0.9
-        assert np.unique(shown[members[shown]]).size >= 0.75 * members.sum()
+        assert np.unique(shown[members[shown]]).size >= 0.85 * members.sum()
         assert shortest_period(shown) == 0
         assert top_share(jumps) <= 0.3
 

@@ -49,14 +49,26 @@ def direction_penalty(velocity: np.ndarray, u: tuple[float, float], weight: floa
     return weight * unit * angle_to(velocity, u, moving_speed(velocity)) / math.pi
 
 
+def _joined(along: np.ndarray, chain: np.ndarray) -> np.ndarray:
+    """The frames reached from an ``along`` frame, going forward, through ``chain`` frames
+    only (the ``along`` frames themselves among them)."""
+    index = np.arange(along.size)
+    last = np.maximum.accumulate(np.where(chain, -1, index))  # the last frame not in a chain
+    return (last >= 0) & along[np.maximum(last, 0)]
+
+
 def moving_along(velocity: np.ndarray, u: tuple[float, float]) -> np.ndarray:
-    """The frames a held stick asks for: moving within 90 degrees of ``u``, and the still
-    frames between two such frames (a motion that slows to turn and goes on the same way:
-    on a disc shuttling left and right, the turning frames cut every right-moving run in
-    two, and a held stick could not play through them)."""
+    """The frames a held stick asks for: moving within 90 degrees of ``u``; the still frames
+    between two such frames (a motion that slows to turn and goes on the same way: on a disc
+    shuttling left and right, the turning frames cut every right-moving run in two, and a held
+    stick could not play through them); and the still frames that go on from such a frame
+    still moving within 45 degrees of ``u``, until one does not (a motion slowing down to
+    reverse: counted still, under a quarter of the median speed, the last and first frames of
+    each run on two shuttles were neither way, 49 of the 283 frames that truly move right)."""
     least = moving_speed(velocity)
     along = angle_to(velocity, u, least) < STILL_ANGLE
-    moving = np.flatnonzero(np.hypot(velocity[:, 0], velocity[:, 1]) >= least)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    moving = np.flatnonzero(speed >= least)
     if moving.size == 0:
         return along
     index = np.arange(along.size)  # each still frame's nearest moving frames before and after
@@ -65,7 +77,9 @@ def moving_along(velocity: np.ndarray, u: tuple[float, float]) -> np.ndarray:
     inner = (before >= 0) & (after < moving.size)
     prev = moving[np.clip(before, 0, moving.size - 1)]
     nxt = moving[np.clip(after, 0, moving.size - 1)]
-    return along | (inner & along[prev] & along[nxt])
+    chain = (speed < least) & (angle_to(velocity, u, 0.0) < math.pi / 4)
+    return (along | (inner & along[prev] & along[nxt]) | _joined(along, chain)
+            | _joined(along[::-1], chain[::-1])[::-1])
 
 
 def even_ranges(n: int, count: int) -> list[tuple[int, int]]:
