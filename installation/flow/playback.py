@@ -19,6 +19,7 @@ import numpy as np
 
 from installation.flow.field import flow_summary, shrink_mask
 from installation.flow.phases import (
+    JITTER,
     MAX_SPEED_GAIN,
     PHASES,
     FlowPlan,
@@ -105,26 +106,58 @@ class FlowRegion:
         """The output frame the next :meth:`tick` draws."""
         return self._t
 
-    def _prepare(self, k: int) -> Future:
+    def _prepare(self, k: int, load: bool = True) -> Future | None:
+        """Restart ``k``'s source picture, on the worker; ``load`` False: only drawn from the
+        clock (a skip's frames before its last period, where no picture is needed)."""
         source = self.clock.restart(k)[2]
-        return self._worker.submit(source_picture, self.plan, self._frames, source)
+        return self._worker.submit(source_picture, self.plan, self._frames, source) if load \
+            else None
 
     def _apply_restart(self) -> None:
-        """Load the pending restart's source and start preparing the one after it."""
+        """Load the pending restart's source and start preparing the one after it (none
+        pending: the clock alone moves on)."""
         phase = self.clock.restart(self._next)[1]
-        self.gl.set_source(phase, self._pending.result())
+        load = self._pending is not None
+        if load:
+            self.gl.set_source(phase, self._pending.result())
         self._next += 1
-        self._pending = self._prepare(self._next)
+        self._pending = self._prepare(self._next, load)
 
-    def _advance(self, control: FlowControl) -> None:
+    def _advance(self, control: FlowControl | None) -> None:
+        """Carry the maps one frame on; ``control`` None: the clock alone (see :meth:`skip_to`)."""
         t, phase, _ = self.clock.restart(self._next)
         restarting = t == self._t + 1
-        gain = min(max(control.speed, 0.0), MAX_SPEED_GAIN)
-        self.gl.advect(self.plan.speed * gain, control.rotation_deg,
-                       restart=tuple(restarting and phase == k for k in range(PHASES)))
+        if control is not None:
+            gain = min(max(control.speed, 0.0), MAX_SPEED_GAIN)
+            self.gl.advect(self.plan.speed * gain, control.rotation_deg,
+                           restart=tuple(restarting and phase == k for k in range(PHASES)))
         if restarting:
             self._apply_restart()
         self._t += 1
+
+    def skip_to(self, t: int, control: FlowControl = FlowControl()) -> None:
+        """Carry the flow on to output frame ``t`` without drawing the frames before it, as if
+        ticked to it under ``control`` (a follower catching up with its leader's flow): the
+        next :meth:`tick` draws frame ``t``, the picture a region ticked there would draw.
+
+        A phase's map starts again at each of its restarts, so only the frames in which every
+        phase restarts once before ``t`` (a period and its jitter) are advected, with their
+        restarts' pictures; the frames before them only walk the clock, asking it what each
+        tick asks in the same order (its restart times and sources come from one generator,
+        drawn as first asked), so the restarts after are the ones the ticks would have drawn."""
+        if t < self._t:
+            raise ValueError(f"frame {t} is behind the flow's frame {self._t}")
+        last_period = int(math.ceil(self.plan.period * (1.0 + JITTER))) + PHASES
+        while self._t < t:
+            walk = t - self._t > last_period
+            if walk and self._pending is not None:
+                self._pending.cancel()  # no picture of these restarts is seen
+                self._pending = None
+            elif not walk and self._pending is None:
+                self._pending = self._prepare(self._next)
+            self.clock.ages(self._t)  # what :meth:`tick` asks, in its order
+            self.clock.weights(self._t)
+            self._advance(None if walk else control)
 
     def tick(self, control: FlowControl = FlowControl()) -> None:
         """Draw the next output frame, then carry the maps on along the bent field."""

@@ -16,7 +16,8 @@ def present(gallery) -> None:
         picture = g.figure.frame(picture, move=not g.paused)
         picture = g.pond.frame(picture, g.stick, g.show, g.show_clip, move=not g.paused)
     if p.sync is not None:  # the followers show it when this output does
-        p.sync.frame(g.frames_drawn, g._last_drawn, p.renderer, g.show, g.stick, p.output)
+        p.sync.frame(g.frames_drawn, g._last_drawn, p.renderer, g.show, g.stick, p.output,
+                     g.flows)
     p.output.write(picture)
     if p.sync is not None:
         p.sync.presented()

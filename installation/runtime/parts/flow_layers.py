@@ -43,15 +43,20 @@ class StoreFrames:
 
 
 class ShowFlows:
-    """The running flows of one show; fills ``show.flowing`` with the ones that started."""
+    """The running flows of one show; fills ``show.flowing`` with the ones that started.
+    ``seeds`` and ``controls`` (each region's seed and last tick's bend) are what a leader
+    sends its followers, which run the same flows
+    (:mod:`installation.runtime.remote.sync_flows`)."""
 
     def __init__(self, ctx, show: Show, store: FrameStore, seed: int = 0, serial: int = 0):
         self.show = show
         self.regions: dict[int, FlowRegion] = {}
+        self.seeds = {region: seed + region for region in show.flow_plans}
+        self.controls: dict[int, FlowControl] = {}
         frames = StoreFrames(store)
         for region, plan in show.flow_plans.items():
             try:
-                self.regions[region] = FlowRegion(ctx, frames, plan, seed + region)
+                self.regions[region] = FlowRegion(ctx, frames, plan, self.seeds[region])
             except Exception as exc:  # noqa: BLE001 - the region still has its texture
                 log.warning("clip %s: region %d plays as a texture; its flow did not start: %s",
                             show.clip_id, region, exc)
@@ -68,7 +73,8 @@ class ShowFlows:
     def tick(self, frames) -> None:
         """Draw each flow's next picture into ``frames`` (the renderer's frame cache)."""
         for region, flow in self.regions.items():
-            flow.tick(self.control(region, flow))
+            control = self.controls[region] = self.control(region, flow)
+            flow.tick(control)
             flow.publish(frames, self.show.flowing[region])
 
     def release(self) -> None:

@@ -6,7 +6,9 @@ output shows it, it sends one OSC/UDP datagram to every peer, ``/vt/sync/frame``
 JSON string: the frame number, the time it will be shown (the display pacer's next slot) on
 the system clock (``time.time()``, which chrony or PTP keeps the same on every machine),
 the source size, the renderer's regions, the layers it drew (clip, source frames, weight,
-transition) and the events of the tick (the clip on screen, the jumps, the stick).
+transition), its running flows (:mod:`installation.runtime.remote.sync_flows`: a flow
+region's picture is made again on each follower from the leader's plan, seed, frame and bend)
+and the events of the tick (the clip on screen, the jumps, the stick).
 
 The regions' masks are too big for a datagram and must not be derived again on the follower
 (a region found from motion, or feathered, could round differently): the leader publishes the
@@ -30,11 +32,9 @@ which the lockstep is measured (tests/test_runtime_sync.py).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
-import re
 import socket
 import threading
 import time
@@ -44,10 +44,11 @@ import numpy as np
 import render
 from installation.errors import UserError
 from installation.runtime.config import parse_listen, toml_value
+from installation.runtime.remote.sync_flows import LeaderFlows
+from installation.runtime.remote.sync_store import DIGEST, content_digest, write_whole
 
 log = logging.getLogger(__name__)
 ADDRESS = "/vt/sync/frame"
-DIGEST = re.compile(r"[0-9a-f]{16}")  # what names a published set of masks
 
 
 def masks_path(store: str, clip_id: str, digest: str) -> str:
@@ -61,13 +62,9 @@ def publish_masks(store: str, clip_id: str, levels: np.ndarray) -> str | None:
     recording: the followers hold their picture over until it is published anyway)."""
     if not os.path.isdir(os.path.join(store, clip_id)):
         return None
-    digest = hashlib.sha1(levels.tobytes() + repr(levels.shape).encode()).hexdigest()[:16]
-    path = masks_path(store, clip_id, digest)
-    if not os.path.exists(path):
-        temporary = f"{path}.{os.getpid()}.tmp.npz"
-        np.savez_compressed(temporary, masks=levels)
-        os.replace(temporary, path)  # whole or not at all, for a follower reading it
-    return digest
+    name = content_digest(levels.tobytes(), repr(levels.shape).encode())
+    write_whole(masks_path(store, clip_id, name), masks=levels)
+    return name
 
 
 def read_masks(store: str, clip_id: str, digest: str) -> list[np.ndarray] | None:
@@ -122,6 +119,7 @@ class SyncLeader:
     def __init__(self, section, size: tuple[int, int], store: str):
         from installation.runtime.remote.osc import OscOutput
         self.size, self.store = size, str(store)
+        self.flows = LeaderFlows(self.store)
         self._levels: np.ndarray | None = None  # the renderer's masks last published
         self._masks: list | None = None  # [clip, digest] of them (None: one all-ones region)
         self.output = OscOutput(list(section.peers))
@@ -129,9 +127,11 @@ class SyncLeader:
         self.session = f"{time.time():.6f}"  # a restarted leader is a new session
         self._sent: tuple[int, list] | None = None
 
-    def frame(self, number: int, layers: list, renderer, show, stick, output) -> None:
-        """Before ``output`` shows frame ``number`` (drawn by ``renderer``): send it, due when
-        ``output``'s pacer will show it (at once for an output that is not paced)."""
+    def frame(self, number: int, layers: list, renderer, show, stick, output,
+              flows=None) -> None:
+        """Before ``output`` shows frame ``number`` (drawn by ``renderer``, with ``flows``
+        running: the gallery's :class:`FlowShows`): send it, due when ``output``'s pacer will
+        show it (at once for an output that is not paced)."""
         self._publish(renderer.mask_levels, show)
         docs = [layer_doc(layer) for layer in layers]
         pacer = getattr(output, "pacer", None)
@@ -139,7 +139,8 @@ class SyncLeader:
         at = time.time() + (due or 0.0)
         payload = {"s": self.session, "f": number, "t": at, "size": list(self.size),
                    "regions": renderer.regions, "masks": self._masks,
-                   "layers": docs, "clip": show.clip_id if show is not None else None,
+                   "layers": docs, "flows": self.flows.docs(flows) if flows is not None else [],
+                   "clip": show.clip_id if show is not None else None,
                    "jumps": [list(j) for j in show.jumps] if show is not None else [],
                    "stick": list(stick) if stick is not None else None}
         self.output.send(ADDRESS, json.dumps(payload, separators=(",", ":")))

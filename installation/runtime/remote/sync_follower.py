@@ -4,7 +4,9 @@ What it does and why is :mod:`installation.runtime.remote.sync`'s docstring; thi
 opens no camera, no controller and no analysis: it waits for the leader's first frame (which
 gives the source size the leader composites at), builds its renderer on the canvas with its
 viewport, then draws each newest frame from the shared store's clip files as it arrives, with
-the regions' masks the leader published there (never found again here).
+the regions' masks the leader published there (never found again here) and its flow
+regions' pictures made here from the plans the leader published
+(:mod:`installation.runtime.remote.sync_flows`).
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from capture.library import check_name
 from installation.runtime.display import make_output
 from installation.runtime.frames import FileFrames
 from installation.runtime.remote.sync import FollowerInbox, FrameLog, layer_of, read_masks
+from installation.runtime.remote.sync_flows import FollowerFlows
 
 log = logging.getLogger(__name__)
 MAX_WAIT = 0.5  # a frame due later than this is shown at once: the two clocks disagree
@@ -35,13 +38,17 @@ class StoreFrames:
         self.open: dict[str, FileFrames] = {}
 
     def get(self, clip_id: str, index: int) -> np.ndarray:
+        return self.store(clip_id).get(index)
+
+    def store(self, clip_id: str) -> FileFrames:
+        """The clip's frames (opened once; a flow region reads its sources from them too)."""
         frames = self.open.get(clip_id)
         if frames is None:
             if not self.has(clip_id):
                 raise KeyError(clip_id)
             path = os.path.join(self.root, clip_id, "video.avi")
             frames = self.open[clip_id] = FileFrames(path, self.size)
-        return frames.get(index)
+        return frames
 
     def has(self, clip_id: str) -> bool:
         try:
@@ -85,8 +92,10 @@ def run_follower(cfg, seconds: float | None = None, board=None) -> int:
                                                  pace=False))
         frame_log = FrameLog(sync.frame_log)
         stack.callback(frame_log.close)
-        Follower(inbox, renderer, output, frames, frame_log, sync.lost_seconds,
-                 board).run(first, left)
+        follower = Follower(inbox, renderer, output, frames, frame_log, sync.lost_seconds,
+                            board)
+        stack.callback(follower.flows.release)  # before the renderer's context goes
+        follower.run(first, left)
     return 0
 
 
@@ -98,6 +107,7 @@ class Follower:
         self.board = board
         self.inbox, self.renderer, self.output = inbox, renderer, output
         self.frames, self.frame_log, self.lost_seconds = frames, frame_log, lost_seconds
+        self.flows = FollowerFlows(renderer, frames)
         self.masks: list | None = None  # [clip, digest] of the masks drawn with (None: none)
         self.lost = False
         self.shown = 0
@@ -155,7 +165,11 @@ class Follower:
 
     def present(self, doc: dict) -> None:
         self.last = doc
-        missing = {d[1][0] for d in doc["layers"] if not self.frames.has(d[1][0])}
+        flows = doc.get("flows", [])
+        carried = self.flows.keys(flows)  # drawn from the flows run here, not a clip's file
+        missing = {d[1][0] for d in doc["layers"]
+                   if tuple(d[1]) not in carried and not self.frames.has(d[1][0])}
+        missing |= {flow[0] for flow in flows if not self.frames.has(flow[0])}
         if missing:
             for clip in missing - self._missing:
                 log.warning("sync: clip %s is not in the shared store (still recording on the "
@@ -163,6 +177,8 @@ class Follower:
             self._missing |= missing
             return
         if not self._regions(doc.get("masks"), int(doc["regions"])):
+            return
+        if not self.flows.carry(flows):
             return
         self.renderer.draw([layer_of(d) for d in doc["layers"]])
         wait = float(doc["t"]) - time.time()  # the leader shows it then
