@@ -43,6 +43,8 @@ def plan_path(store: str, clip_id: str, region: int, digest: str) -> str:
 
 
 def plan_arrays(plan: FlowPlan) -> dict[str, np.ndarray]:
+    """The plan as the arrays its file holds (what its digest is of): a ``.npz`` takes
+    arrays only, so the scalars go as one and the padding maps one by one."""
     arrays = {"size": np.array(plan.size), "field": plan.field, "mask": plan.mask,
               "background": plan.background, "gains": plan.gains,
               "scalars": np.array([float(getattr(plan, name)) for name in SCALARS])}
