@@ -19,8 +19,7 @@ import moderngl
 import numpy as np
 
 from .context import check_gl
-from .frame_cache import FrameCache, FrameKey
-from .gl_owner import GLOwner
+from .frame_cache import PublishedPicture
 from .programs import build_program, set_uniforms
 
 MEAN_SHRINK = 8  # the local mean the blend keeps detail around: 8 x 8 pixel boxes
@@ -35,7 +34,7 @@ def control_matrix(speed: float = 1.0, rotation_deg: float = 0.0) -> tuple[float
     return (speed * c, speed * s, -speed * s, speed * c)
 
 
-class FlowAdvect(GLOwner):
+class FlowAdvect(PublishedPicture):
     """The :data:`PHASES`-phase flow-map renderer for one picture of ``size`` (w, h).
 
     ``field`` (rows, cols, 2) float32 source pixels a frame, on any grid over the picture;
@@ -53,7 +52,7 @@ class FlowAdvect(GLOwner):
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], field: np.ndarray,
                  mask: np.ndarray, background: np.ndarray, margin: int,
                  shaders: tuple[tuple[str, dict], tuple[str, dict]] = SHADERS):
-        GLOwner.__init__(self)
+        PublishedPicture.__init__(self)
         self.ctx = ctx
         self.size = w, h = int(size[0]), int(size[1])
         self.margin = int(margin)
@@ -77,15 +76,12 @@ class FlowAdvect(GLOwner):
                           for _ in range(2)]
             self._map_fbos = [self._own(ctx.framebuffer(color_attachments=pair))
                               for pair in self._maps]
-            self.output = self._texture((w, h), 4, None, "f1")
-            self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output]))
-            self._pbo = self._own(ctx.buffer(reserve=w * h * 4))
+            self._own_output(self._texture((w, h), 4, None, "f1"))
             units = dict(u_maps0=0, u_maps1=1, u_field=2, u_source=(3, 4, 5, 6),
                          u_mean=(7, 8, 9, 10), u_mask=11, u_background=12,
                          u_size=(float(w), float(h)))
             self._advect = self._program(*shaders[0], units)
             self._blend = self._program(*shaders[1], units)
-            self._readback = np.empty((h, w, 4), np.uint8)
             self.output.write(cv2.cvtColor(background, cv2.COLOR_BGR2RGBA))
             x, y, bw, bh = cv2.boundingRect((np.asarray(mask) > 0).astype(np.uint8))
             self.box = (x, y, bw, bh) if bw and bh else (0, 0, w, h)
@@ -167,19 +163,3 @@ class FlowAdvect(GLOwner):
                                         *self._sources, *self._means, self._mask,
                                         self._background)):
             texture.use(unit)
-
-    def read(self) -> np.ndarray:
-        """The last drawn picture, BGR uint8 (h, w, 3), top row first."""
-        self._fbo.read_into(self._readback, components=4)
-        return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
-
-    def publish(self, frames: FrameCache, key: FrameKey) -> int:
-        """Copy the last drawn picture into ``frames`` under ``key`` on the GPU (no readback
-        once the key has a layer); returns the layer. The frame cache must be this size."""
-        if frames.size != self.size:
-            raise ValueError(f"the frame cache holds {frames.size} frames; the flow is "
-                             f"{self.size}")
-        layer = frames.layers([key], lambda *_: self.read())[0]
-        self._fbo.read_into(self._pbo, components=4)
-        frames.texture.write(self._pbo, viewport=(0, 0, layer, *self.size, 1))
-        return layer

@@ -17,6 +17,7 @@ import numpy as np
 
 from .context import check_gl
 from .errors import RenderInputError
+from .gl_owner import GLOwner
 
 FrameKey = tuple[str, int]
 FrameProvider = Callable[[str, int], np.ndarray]
@@ -89,3 +90,35 @@ class FrameCache:
     def release(self) -> None:
         self.texture.release()
         self._layers.clear()
+
+
+class PublishedPicture(GLOwner):
+    """A GL owner that draws its picture into one RGBA8 texture of ``self.size``
+    (``self.output``), which the gallery either reads back or hands to the renderer as a
+    region's frame without it leaving the GPU: the one way every such drawer does both."""
+
+    def _own_output(self, output: moderngl.Texture) -> None:
+        """Take ``output`` (a texture already owned) as the picture, with the framebuffer that
+        draws into it and the buffers its pixels are copied through (once, in the set-up)."""
+        w, h = self.size
+        self.output = output
+        self._fbo = self._own(self.ctx.framebuffer(color_attachments=[output]))
+        self._pbo = self._own(self.ctx.buffer(reserve=w * h * 4))
+        self._readback = np.empty((h, w, 4), np.uint8)
+
+    def read(self) -> np.ndarray:
+        """The last drawn picture, BGR uint8 (h, w, 3), top row first."""
+        self._fbo.read_into(self._readback, components=4)
+        return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
+
+    def publish(self, frames: FrameCache, key: FrameKey) -> int:
+        """Copy the last drawn picture into ``frames`` (the renderer's frame cache, this size)
+        under ``key`` on the GPU (no readback once the key has a layer), for the renderer to
+        draw as a region's frame; its layer."""
+        if frames.size != self.size:
+            raise ValueError(f"the frame cache holds {frames.size} frames; the picture is "
+                             f"{self.size}")
+        layer = frames.layers([key], lambda *_: self.read())[0]
+        self._fbo.read_into(self._pbo, components=4)
+        frames.texture.write(self._pbo, viewport=(0, 0, layer, *self.size, 1))
+        return layer

@@ -16,14 +16,13 @@ import numpy as np
 
 from .context import check_gl
 from .errors import RenderInputError
-from .frame_cache import FrameCache, FrameKey
-from .gl_owner import GLOwner
+from .frame_cache import PublishedPicture
 from .programs import build_program, set_uniforms
 
 LABEL_MAX = 32767  # the label texture is RGBA16I: llvmpipe fetches RGBA32I texels 4x slower
 
 
-class LoopPlayback(GLOwner):
+class LoopPlayback(PublishedPicture):
     """Draws output frame ``t`` of a per-pixel loop at ``dynamism`` into :attr:`output`.
 
     ``labels`` (h, w, 3 or 4) int: each pixel's (period, start, loops in ``length``), period 1
@@ -44,7 +43,7 @@ class LoopPlayback(GLOwner):
                  length: int, first: int, depth: int, ramp: float = 0.0,
                  blend: tuple[np.ndarray, np.ndarray, float] | None = None,
                  still: int | None = None):
-        GLOwner.__init__(self)
+        PublishedPicture.__init__(self)
         self.ctx = ctx
         h, w = labels.shape[:2]
         self.size = (w, h)
@@ -76,9 +75,7 @@ class LoopPlayback(GLOwner):
                                                 dtype="f4"))
             for texture in (self._labels, self._onset):
                 texture.filter = moderngl.NEAREST, moderngl.NEAREST
-            self.output = self._own(ctx.texture((w, h), 4))
-            self._fbo = self._own(ctx.framebuffer(color_attachments=[self.output]))
-            self._pbo = self._own(ctx.buffer(reserve=w * h * 4))
+            self._own_output(self._own(ctx.texture((w, h), 4)))
             self._textures = [self._frames, self._labels, self._onset]
             if blend is not None:
                 self._textures += self._blend_textures(*blend)
@@ -93,7 +90,6 @@ class LoopPlayback(GLOwner):
             self.release()
             raise
         self._rgba = np.empty((h, w, 4), np.uint8)
-        self._readback = np.empty((h, w, 4), np.uint8)
 
     def _blend_textures(self, correction: np.ndarray, cells: np.ndarray,
                         factor: float) -> list:
@@ -159,19 +155,3 @@ class LoopPlayback(GLOwner):
         self._fbo.viewport = (0, 0, *self.size)
         self.ctx.disable(moderngl.BLEND)
         self._vao.render(moderngl.TRIANGLES, vertices=3)
-
-    def read(self) -> np.ndarray:
-        """The last drawn frame, BGR uint8 (h, w, 3), top row first."""
-        self._fbo.read_into(self._readback, components=4)
-        return cv2.cvtColor(self._readback, cv2.COLOR_RGBA2BGR)
-
-    def publish(self, frames: FrameCache, key: FrameKey) -> int:
-        """Copy the last drawn frame into ``frames`` (the renderer's frame cache, this size)
-        under ``key`` on the GPU, for the renderer to draw as a region's frame; its layer."""
-        if frames.size != self.size:
-            raise ValueError(f"the frame cache holds {frames.size} frames; the loop is "
-                             f"{self.size}")
-        layer = frames.layers([key], lambda *_: self.read())[0]
-        self._fbo.read_into(self._pbo, components=4)
-        frames.texture.write(self._pbo, viewport=(0, 0, layer, *self.size, 1))
-        return layer
