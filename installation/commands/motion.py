@@ -14,6 +14,7 @@ from installation.commands.options import (
     add_controller,
     add_seed,
     add_window,
+    frame_steering,
 )
 from installation.controllers.device_spec import parse_controller_spec
 from installation.errors import UserError
@@ -92,16 +93,9 @@ def take_styles(args: argparse.Namespace) -> list[str]:
 
 
 def stick_reader(spec: str, fps: float):
-    """Output frame t reads the controller at t / fps (offline, as synth does)."""
-    from installation.controllers import SteeringMapper, open_controller
-    now = [0.0]
-    ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
-    mapper = SteeringMapper()
-
-    def stick(t: int):
-        now[0] = t / fps
-        return mapper.update(ctl.poll()).heading
-    return ctl, stick
+    """(controller, stick(t)): the heading output frame t reads (offline, as synth does)."""
+    ctl, steering = frame_steering(spec, fps)
+    return ctl, lambda t: steering(t).heading
 
 
 def run_motion(args: argparse.Namespace) -> int:

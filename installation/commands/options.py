@@ -28,6 +28,21 @@ def add_controller(p: argparse.ArgumentParser, help: str, *, default: str | None
     p.add_argument("--controller", default=default, metavar="SPEC", help=help)
 
 
+def frame_steering(spec: str, fps: float, *, threaded: bool | None = False):
+    """(controller, steering(t)): the controller's steering as output frame ``t`` reads it,
+    :data:`OFFLINE_CLOCK`, so that a run written to a file is the same however fast it renders
+    (the frame count is the clock, live too); ``threaded`` as ``open_controller`` takes it."""
+    from installation.controllers import SteeringMapper, open_controller
+    now = [0.0]
+    controller = open_controller(spec, clock=lambda: now[0], threaded=threaded)
+    mapper = SteeringMapper()
+
+    def steering(t: int):
+        now[0] = t / fps
+        return mapper.update(controller.poll())
+    return controller, steering
+
+
 def add_window(p: argparse.ArgumentParser, *, monitor: str, fullscreen: str | None = None) -> None:
     """``--fullscreen`` and ``--monitor INDEX|NAME``, the two options of a command that shows a
     window."""

@@ -18,6 +18,7 @@ from installation.commands.options import (
     add_seed,
     add_texture_options,
     add_window,
+    frame_steering,
     params_from,
 )
 from installation.commands.texture import check_recording
@@ -85,19 +86,11 @@ def write_mattes(folder: str, frames: np.ndarray, depth_range, out: str) -> list
 def view_source(args: argparse.Namespace, fps: float, offline: bool):
     """(controller, view(t)): the view of output frame t, from ``--view`` and the stick read at
     t / fps (the frame count is the clock, offline and live)."""
-    from installation.controllers import SteeringMapper, open_controller
     from installation.depth.orbit import Orbit, parse_view
     orbit = Orbit(fps, rest=parse_view(args.view) if args.view else (0.0, 0.0))
-    now = [0.0]
-    spec = args.controller or "none"
-    controller = open_controller(spec, clock=lambda: now[0],
-                                 threaded=False if offline else None)
-    mapper = SteeringMapper()
-
-    def view(t: int) -> tuple[float, float]:
-        now[0] = t / fps
-        return orbit.step(mapper.update(controller.poll()).vector)
-    return controller, view
+    controller, steering = frame_steering(args.controller or "none", fps,
+                                          threaded=False if offline else None)
+    return controller, lambda t: orbit.step(steering(t).vector)
 
 
 def run_portrait(args: argparse.Namespace) -> int:

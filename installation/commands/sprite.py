@@ -15,6 +15,7 @@ from installation.commands.options import (
     add_controller,
     add_seed,
     add_texture_options,
+    frame_steering,
     params_from,
 )
 from installation.commands.progress import StageProgress
@@ -117,15 +118,8 @@ def stick_reader(spec: str | None, fps: float):
     stick as (x right, y down), length at most 1, or None at rest."""
     if not spec or spec == "none":
         return None, lambda t: None
-    from installation.controllers import SteeringMapper, open_controller
-    now = [0.0]
-    ctl = open_controller(spec, clock=lambda: now[0], threaded=False)
-    mapper = SteeringMapper()
-
-    def stick(t: int):
-        now[0] = t / fps
-        return mapper.update(ctl.poll()).vector
-    return ctl, stick
+    ctl, steering = frame_steering(spec, fps)
+    return ctl, lambda t: steering(t).vector
 
 
 def play(model, args, size, fps: float):
