@@ -10,20 +10,13 @@ from __future__ import annotations
 import threading
 
 import helpers
+from fake_clock import FakeClock
 from installation.runtime.parts import supervisor
 from installation.runtime.parts.supervisor import MIN_SHARE, Part, Supervisor
 
 STALL = 1.0  # stall_after, seconds on the injected clock
 BUSY = 8.0  # busy_limit: past this the slow part would be stuck too; the test stays under it
 STEP = 1.2  # the clock's advance between two checks
-
-
-class Clock:
-    def __init__(self):
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 class Beating(Part):
@@ -72,7 +65,7 @@ def test_only_the_stuck_part_is_restarted(monkeypatch, caplog):
     # hung part would be found only at busy_limit (that judgement has its own test)
     monkeypatch.setattr(supervisor, "pool_activity", lambda: 0.0)
     caplog.set_level("INFO", "installation")
-    clock = Clock()
+    clock = FakeClock(0.0)
     release = threading.Event()
     beating, computing, hanging = Beating(clock), Computing(clock, release), Hanging(clock,
                                                                                      release)
@@ -88,9 +81,9 @@ def test_only_the_stuck_part_is_restarted(monkeypatch, caplog):
             # the computing part's thread uses more than the 2 % of a core the check asks
             helpers.wait_for(lambda used=used: cpu(computing) > used + 3 * MIN_SHARE * STEP,
                              seconds=60, every=0.005)
-            clock.t += STEP
+            clock.now += STEP
             # the beating part beats on the new time, as it would have over those 1.2 s
-            helpers.wait_for(lambda: beating.heartbeat == clock.t, seconds=60, every=0.005)
+            helpers.wait_for(lambda: beating.heartbeat == clock.now, seconds=60, every=0.005)
             sup.check()
             assert computing.restarts == 0 and "analysis" not in sup._due
             assert beating.restarts == 0 and "camera" not in sup._due
@@ -98,7 +91,7 @@ def test_only_the_stuck_part_is_restarted(monkeypatch, caplog):
                 restarted_at = k
         assert restarted_at is not None, "the hung part was never restarted"
         assert hanging.restarts == 1 and hanging.generation == 2
-        helpers.wait_for(lambda: hanging.heartbeat == clock.t, seconds=60, every=0.005)
+        helpers.wait_for(lambda: hanging.heartbeat == clock.now, seconds=60, every=0.005)
         assert caplog.text.count("analysis: no heartbeat") == 1  # said once: slow, not stuck
         assert "slow, not stuck" in caplog.text
         assert "osc failed (no heartbeat for" in caplog.text

@@ -11,6 +11,7 @@ from collections import namedtuple
 import pytest
 
 from capture import ClipLibrary, Recorder
+from fake_clock import FakeClock
 from installation.runtime.assemble import texture_settings
 from installation.runtime.gallery import Gallery
 from installation.runtime.parts.camera import SPACE_CHECK_SECONDS, CameraPart
@@ -20,14 +21,6 @@ from runtime_helpers import gallery_config
 FPS = 30.0
 
 
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def test_a_full_disk_stops_recording_until_space_returns(tmp_path, fixture_clips, disk, caplog):
     spec = f"replay:{fixture_clips['pendulum']}"
     settings = texture_settings(gallery_config(tmp_path, spec))
@@ -35,7 +28,7 @@ def test_a_full_disk_stops_recording_until_space_returns(tmp_path, fixture_clips
     free = [1 << 40]
     recorder = Recorder(library, open_file=disk.open, sync_interval=0.0,
                         free_bytes=lambda path: free[0])
-    clock, started, recorded = Clock(), [], []
+    clock, started, recorded = FakeClock(0.0), [], []
     part = CameraPart(spec, library, width=160, height=120, fps=FPS, record_seconds=2.0,
                       motion_threshold=0.01, on_clip=started.append, on_recorded=recorded.append,
                       make_live=lambda fps, size: LiveClip(fps, size, size, settings),

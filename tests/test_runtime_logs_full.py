@@ -7,16 +7,9 @@ import logging
 
 import pytest
 
+from fake_clock import FakeClock
 from installation.runtime.ops.logs import DurableFileHandler, JsonLinesFormatter, shutdown_logging
 from tests.disk_helpers import Disk
-
-
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self):
-        return self.now
 
 
 @pytest.fixture
@@ -40,7 +33,7 @@ def test_a_log_on_dev_full_says_so_once_and_closes_quietly(logger, capsys):
     """/dev/full refuses every write with the kernel's own ENOSPC, at the flush, as a full disk
     does: the stock handler printed a "Logging error" traceback for each record and raised at
     close on the line still buffered."""
-    clock = Clock()
+    clock = FakeClock(0.0)
     handler = attach(logger, DurableFileHandler("/dev/full", 4096, 2, clock=clock))
     for i in range(40):
         logger.info("frame %d shown", i)
@@ -56,7 +49,7 @@ def test_a_log_on_dev_full_says_so_once_and_closes_quietly(logger, capsys):
 
 
 def test_the_log_resumes_whole_lines_when_space_returns(logger, tmp_path, capsys):
-    clock, disk = Clock(), Disk()
+    clock, disk = FakeClock(0.0), Disk()
     handler = DurableFileHandler(tmp_path / "run.log", 1 << 20, 2, clock=clock)
     handler._builtin_open = disk.open  # the handler's files on the filling disk
     attach(logger, handler)

@@ -12,6 +12,7 @@ import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import SimpleUDPClient
 
+from fake_clock import FakeClock
 from helpers import ROOT, run_cli
 from installation.controllers import Steering
 from installation.runtime.config import ConfigError, parse_config
@@ -20,14 +21,6 @@ from installation.runtime.remote.board import StatusBoard
 from installation.runtime.remote.osc import OscInput, OscLink, OscOutput
 from installation.runtime.remote.web_actions import QUEUE_SIZE
 from web_helpers import OscReceiver, wait_for
-
-
-class Clock:
-    def __init__(self):
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def message(address: str, *args) -> bytes:
@@ -39,7 +32,7 @@ def message(address: str, *args) -> bytes:
 
 @pytest.fixture
 def reader():
-    board, clock = StatusBoard(), Clock()
+    board, clock = StatusBoard(), FakeClock(1000.0)
     board.controls.attached = True  # as while a gallery runs; the test drains the queue itself
     osc_in = OscInput("127.0.0.1:0", [], board, zones=4, clock=clock)
     yield osc_in, board, clock
@@ -56,7 +49,7 @@ def test_the_stick_takes_over_while_messages_arrive(reader):
     wait_for(lambda: osc_in.counts["received"] == 2, 30, what="two messages read")
     steering = osc_in.steer(pad)
     assert steering == Steering("direction", (0.5, -0.25), 0.75, ("record",))
-    clock.t += osc.TAKEOVER_SECONDS + 0.01  # the messages stopped: the controller again
+    clock.now += osc.TAKEOVER_SECONDS + 0.01  # the messages stopped: the controller again
     assert osc_in.steer(pad) is pad
 
 
@@ -102,7 +95,7 @@ def test_a_flood_is_bounded_and_counted(reader):
         osc_in._packet(message("/vt/next"), "127.0.0.1")
     assert osc_in.counts["received"] == osc.BURST and osc_in.counts["dropped"] == 50
     assert len(board.controls.drain()) == QUEUE_SIZE  # the action queue refused the rest
-    clock.t += 10.5 / osc.MAX_RATE  # time refills the bucket at MAX_RATE a second
+    clock.now += 10.5 / osc.MAX_RATE  # time refills the bucket at MAX_RATE a second
     for _ in range(20):
         osc_in._packet(message("/vt/trigger", 0.5), "127.0.0.1")
     assert osc_in.counts["received"] == osc.BURST + 10

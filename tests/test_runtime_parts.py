@@ -4,15 +4,8 @@ from __future__ import annotations
 import threading
 
 import helpers
+from fake_clock import FakeClock
 from installation.runtime.parts.supervisor import Part, Supervisor
-
-
-class Clock:
-    def __init__(self):
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def wait_for(condition):
@@ -46,7 +39,7 @@ class Camera(Part):
 
 
 def test_a_crashed_part_restarts_after_a_growing_delay():
-    clock = Clock()
+    clock = FakeClock(0.0)
     cam = Camera(clock)
     cam.fail = True
     sup = Supervisor([cam], stall_after=5, backoff_max=4, clock=clock)
@@ -56,14 +49,14 @@ def test_a_crashed_part_restarts_after_a_growing_delay():
     for _ in range(4):
         sup.check()  # schedules the restart
         due = sup._due["camera"]
-        delays.append(due - clock.t)
-        clock.t = due
+        delays.append(due - clock.now)
+        clock.now = due
         sup.check()  # restarts it (and it fails again)
         wait_for(lambda: cam.failed and not cam.alive)
     assert delays == [1.0, 2.0, 4.0, 4.0] and cam.restarts == 4
     cam.fail = False
     sup.check()
-    clock.t = sup._due["camera"]
+    clock.now = sup._due["camera"]
     sup.check()
     wait_for(lambda: cam.opened == [0])
     assert cam.alive and not cam.failed
@@ -72,7 +65,7 @@ def test_a_crashed_part_restarts_after_a_growing_delay():
 
 
 def test_a_failed_part_stays_down_while_paused():
-    clock = Clock()
+    clock = FakeClock(0.0)
     cam = Camera(clock)
     cam.fail = True
     sup = Supervisor([cam], stall_after=5, backoff_max=1, clock=clock)
@@ -82,7 +75,7 @@ def test_a_failed_part_stays_down_while_paused():
     cam.pause()
     cam.fail = False  # the camera is plugged back in during the night
     for _ in range(20):
-        clock.t += 1.0
+        clock.now += 1.0
         sup.check()
     assert not cam.alive and cam.opened == [] and cam.restarts == 0
     cam.resume()  # morning
@@ -93,7 +86,7 @@ def test_a_failed_part_stays_down_while_paused():
 def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alone(monkeypatch):
     from installation.runtime.parts import supervisor
     monkeypatch.setattr(supervisor, "pool_activity", lambda: 0.0)  # no native pool works meanwhile
-    clock = Clock()
+    clock = FakeClock(0.0)
     release = threading.Event()
 
     class Hanging(Camera):
@@ -107,9 +100,9 @@ def test_a_stalled_part_is_replaced_and_its_old_thread_leaves_the_new_device_alo
     sup.start()
     wait_for(lambda: cam.opened == [0])
     hung = cam._thread
-    clock.t = 6.0
+    clock.now = 6.0
     sup.check()  # no heartbeat for 6 s: restart scheduled
-    clock.t = sup._due["camera"]
+    clock.now = sup._due["camera"]
     sup.check()
     wait_for(lambda: cam.opened == [0, 1])
     release.set()  # the old thread wakes up after its replacement started
@@ -157,7 +150,7 @@ def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(
     import numpy as np
 
     caplog.set_level("INFO", "installation")
-    clock = Clock()
+    clock = FakeClock(0.0)
     release = threading.Event()
 
     class Computing(Part):
@@ -178,16 +171,16 @@ def test_a_part_computing_without_a_beat_is_slow_not_stuck_until_the_busy_limit(
         for _ in range(3):  # 1.2, 2.4, 3.6 s without a beat, computing all along
             used = part.activity()[0]
             wait_for(lambda used=used: part.activity()[0] > used + 0.05)  # > 2 % of 1.2 s
-            clock.t += 1.2
+            clock.now += 1.2
             sup.check()
             assert sup._due == {} and part.restarts == 0
         assert caplog.text.count("slow, not stuck") == 1  # said once, not every check
         used = part.activity()[0]
         wait_for(lambda: part.activity()[0] > used + 0.05)
-        clock.t += 1.2  # 4.8 s: past busy_limit, a step that never ends
+        clock.now += 1.2  # 4.8 s: past busy_limit, a step that never ends
         sup.check()
         assert "active all along" in caplog.text and "analysis" in sup._due
-        clock.t = sup._due["analysis"]
+        clock.now = sup._due["analysis"]
         sup.check()
         assert part.restarts == 1
     finally:

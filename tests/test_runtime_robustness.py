@@ -17,6 +17,7 @@ import pytest
 import capture.partial
 import installation.runtime.parts.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
+from fake_clock import FakeClock
 from helpers import ROOT, run_cli, wait_for
 from installation.cli import main
 from installation.runtime.assemble import texture_settings
@@ -30,14 +31,6 @@ from test_capture_support import H, W, frame_image
 
 FPS = 30.0
 HOURS = '[[schedule.hours]]\ndays = "daily"\nopen = "10:00"\nclose = "18:00"\n'
-
-
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def record(library: ClipLibrary, name: str, frames: int) -> None:
@@ -59,7 +52,7 @@ def test_the_catalog_scan_gives_the_library_size(tmp_path, fixture_clips):
     record(library, "a", 20)
     record(library, "b", 40)
     settings = texture_settings(gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}"))
-    clock = Clock()
+    clock = FakeClock(0.0)
     catalog = Catalog(library, settings, (W, H), clock=clock)
     assert catalog.library_totals is None  # not scanned yet: the status says nothing
     catalog.step()
@@ -176,7 +169,7 @@ def camera_part(tmp_path, fixture_clips, make_live):
     part = CameraPart(spec, library, width=W, height=H, fps=FPS, record_seconds=1.0,
                       motion_threshold=0.01, on_clip=started.append, on_recorded=recorded.append,
                       make_live=make_live, source_options={"loop": True, "pace": False},
-                      clock=Clock())
+                      clock=FakeClock(0.0))
     return part, library, started, recorded
 
 
@@ -238,7 +231,7 @@ def test_the_live_part_gives_up_on_a_clip_whose_analysis_raises(tmp_path, fixtur
     def snapshot_analysis(snap=None):  # IncrementalAnalyzer.snapshot_analysis(snap)
         raise FloatingPointError("every frame is the same")
     clip.analyzer.snapshot, clip.analyzer.snapshot_analysis = Snapshot(), snapshot_analysis
-    part = LiveAnalysisPart(settings, (W, H), clock=Clock())
+    part = LiveAnalysisPart(settings, (W, H), clock=FakeClock(0.0))
     part.follow(clip)
     assert part.step()  # a raise here crashed the part, which then retried the clip forever
     assert clip.failed == "live analysis failed: every frame is the same" and clip.done
