@@ -156,20 +156,21 @@ def test_a_missing_recording_is_waited_for(tmp_path):
         open_controller(f"replay:{tmp_path / 'missing.jsonl'}")
 
 
-def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
+def play_20_frames_unconnected(tmp_path, clip, recording: Path) -> None:
+    """A gallery on ``clip`` whose controller replays ``recording`` plays 20 frames and ends
+    cleanly, the controller never connected."""
     from installation.runtime.gallery import Gallery
-    from runtime_helpers import gallery_config
+    from runtime_helpers import gallery_config, until
 
-    config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
-                            controller=f'device = "replay:{tmp_path / "missing.jsonl"}"')
-
-    def stop_after_frames(gallery):
-        if gallery.frames_drawn >= 20:
-            gallery.stop_requested.set()
-
-    gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
+    config = gallery_config(tmp_path, f"replay:{clip}",
+                            controller=f'device = "replay:{recording}"')
+    gallery = Gallery(config, pace=False, on_frame=until(lambda g: g.frames_drawn >= 20))
     assert gallery.run() == 0 and gallery.frames_drawn >= 20
     assert not gallery.parts.controller.connected
+
+
+def test_run_keeps_going_without_a_missing_recording(tmp_path, fixture_clips):
+    play_20_frames_unconnected(tmp_path, fixture_clips["pendulum"], tmp_path / "missing.jsonl")
 
 
 # A recording that is not one: a binary file, a line cut short by a crash, a garbled line
@@ -227,20 +228,8 @@ def test_a_binary_recording_is_said_once_and_waited_for_until_readable(tmp_path,
 @pytest.mark.parametrize("kind", ["binary", "truncated"])
 def test_run_keeps_playing_on_a_file_that_is_not_a_recording(tmp_path, fixture_clips, kind,
                                                              caplog):
-    from installation.runtime.gallery import Gallery
-    from runtime_helpers import gallery_config
-
     path = tmp_path / "r.jsonl"
     path.write_bytes(NOT_RECORDINGS[kind])
-    config = gallery_config(tmp_path, f"replay:{fixture_clips['pendulum']}",
-                            controller=f'device = "replay:{path}"')
-
-    def stop_after_frames(gallery):
-        if gallery.frames_drawn >= 20:
-            gallery.stop_requested.set()
-
-    gallery = Gallery(config, pace=False, on_frame=stop_after_frames)
-    assert gallery.run() == 0 and gallery.frames_drawn >= 20
-    assert not gallery.parts.controller.connected
+    play_20_frames_unconnected(tmp_path, fixture_clips["pendulum"], path)
     said = [r for r in caplog.records if "not a controller recording" in r.getMessage()]
     assert len(said) == 1 and not any(r.exc_info for r in caplog.records), caplog.text
