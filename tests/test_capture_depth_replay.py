@@ -14,7 +14,7 @@ import pytest
 from capture import ClipError, ClipLibrary, Recorder, SourceNotFound, open_source
 from capture.depth_frames import frame_path, read_depth
 from test_capture_depth import depth_image, record
-from test_capture_sources import best_match, lose_device, read_frames, replay_recording_connections
+from test_capture_sources import best_match, read_frames, read_through_one_loss
 from test_capture_support import H, W, frame_image
 
 dai = pytest.importorskip("depthai")
@@ -54,15 +54,8 @@ def test_depthai_replay_of_a_colour_only_clip_folder_has_no_depth(tmp_path):
 
 def test_depthai_replay_rebuilds_a_lost_pipeline_with_depth_from_the_start(deep_clip):
     images = [frame_image(i) for i in range(30)]
-    source, _, connections = replay_recording_connections(deep_clip.folder, pace=False)
-    with source:
-        before = read_frames(source, 8)
-        lose_device(connections[-1])
-        after = read_frames(source, 12)
-        reconnects = source.feed.reconnects
-    assert reconnects == 1 and len(connections) == 2
+    before, after = read_through_one_loss(deep_clip.folder, 8, 12)
     frames = before + after
-    assert [f.index for f in frames] == list(range(20))
     matches = [best_match(f.image, images) for f in frames]
     assert matches[:8] == list(range(8)) and 0 in matches[8:]  # played again from its start
     assert all(np.array_equal(f.depth, depth_image(m)) for m, f in zip(matches, frames))

@@ -157,19 +157,27 @@ def read_frames(source, count, timeout=5.0):
     return [source.read(timeout=timeout) for _ in range(count)]
 
 
+def read_through_one_loss(path, before: int, after: int):
+    """(before, after): the frames a depthai-replay of ``path`` (unpaced) delivers before its
+    device is lost and after, checked to have rebuilt the pipeline once and numbered every
+    frame on without a gap."""
+    source, _, connections = replay_recording_connections(path, pace=False)
+    with source:
+        first = read_frames(source, before)
+        lose_device(connections[-1])
+        then = read_frames(source, after)
+        reconnects = source.feed.reconnects
+    assert reconnects == 1 and len(connections) == 2
+    assert [f.index for f in first + then] == list(range(before + after))
+    return first, then
+
+
 def test_depthai_replay_reconnects_after_a_lost_queue(clip):
     """The OAK consumer path: a closed queue mid-stream rebuilds the pipeline, nothing skipped."""
     pytest.importorskip("depthai")
     path, images = clip
-    source, attempts, connections = replay_recording_connections(path, pace=False)
-    with source:
-        before = read_frames(source, 10)
-        lose_device(connections[-1])
-        after = read_frames(source, 20)
-        reconnects = source.feed.reconnects
-    assert reconnects == 1 and len(connections) == 2
+    before, after = read_through_one_loss(path, 10, 20)
     frames = before + after
-    assert [f.index for f in frames] == list(range(30))
     assert all(b.timestamp > a.timestamp for a, b in zip(frames, frames[1:]))
     assert [best_match(f.image, images) for f in before] == list(range(10))
     # the rebuilt pipeline plays the file from its start; at most one frame of the old one is
