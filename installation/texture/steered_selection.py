@@ -278,8 +278,21 @@ def relaxed_flows(options: JumpOptions, score: np.ndarray, step: float, dwell: i
                 break
         if best is not None:
             found.append(best + (int(np.count_nonzero(best[1].visits > MIN_SHARE)),))
+        pick = _least_limit(found)
+        if pick is not None and pick[2] >= NEAR_PART * allowed.sum():  # no larger limit can
+            # show enough more to pass it over (a flow shows only allowed frames): on the
+            # shuttle, the first limit shows 108 of 112 frames, and the other eight tries
+            # found the same jumps
+            break
+    pick = _least_limit(found)
+    return None if pick is None else pick[:2]
+
+
+def _least_limit(found: list) -> tuple | None:
+    """The first of ``found`` (jumps, flows, frames shown; by limit) that shows at least
+    ``NEAR_PART`` of the frames the most showing one does."""
     most = max((f[2] for f in found), default=0)
-    return next(((j, f) for j, f, shown in found if shown >= NEAR_PART * most), None)
+    return next((f for f in found if f[2] >= NEAR_PART * most), None)
 
 
 def merge_rows(lp: TransitionGraph, table: TransitionGraph, shown: np.ndarray,
