@@ -9,10 +9,10 @@ from __future__ import annotations
 import time
 from types import SimpleNamespace
 
-import cv2
 import numpy as np
 import pytest
 
+import flow_clip
 import periodic_clip
 from installation.runtime.frames import FileFrames
 from installation.runtime.parts.loop_layers import HANDOVER, ShowLoop
@@ -25,11 +25,7 @@ SHOWN = {1: 5, 2: 30}  # region: the frame its track shows
 def clip_path(tmp_path_factory):
     clip = periodic_clip.three_motions(frames=80)
     path = str(tmp_path_factory.mktemp("loop_regions") / "discs.mkv")
-    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"FFV1"), 25,
-                             (clip.shape[2], clip.shape[1]))
-    for frame in clip:
-        writer.write(frame)
-    writer.release()
+    flow_clip.write_clip(clip, path, 25)
     return path
 
 

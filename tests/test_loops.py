@@ -9,6 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
+import flow_clip
 import periodic_clip
 from installation.cli import main
 from installation.loops.graphcut import binary_cut, grid_edges
@@ -93,12 +94,8 @@ def test_a_still_clip_is_refused_with_its_still_frame(clip):
 
 
 def write_clip(path: str, frames: np.ndarray) -> str:
-    import cv2
-    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"FFV1"), 25,
-                             (frames.shape[2], frames.shape[1]))
-    for f in frames:
-        writer.write(f)
-    writer.release()
+    """``frames`` written losslessly at 25 fps to ``path``; the path."""
+    flow_clip.write_clip(frames, path, 25)
     return path
 
 
