@@ -12,7 +12,7 @@ import argparse
 import math
 import re
 
-from installation.errors import CannotWrite
+from installation.errors import CannotWrite, UserError
 from installation.files import check_output
 from installation.texture.settings import SETTINGS, Bounds
 
@@ -88,6 +88,13 @@ def output_folder(text: str) -> str:
     """An argparse ``type`` for a folder an option writes files into (``--masks-out DIR``):
     refused at once when a file is in its place or the folder above it does not exist."""
     return _output(text, folder=True)
+
+
+def cannot_write(option: str, path: str, exc: OSError) -> UserError:
+    """The one line a command says when the file an option names cannot be written there (the
+    folder is gone or takes no files): ``--out PATH: cannot write there (why); give ...``."""
+    return UserError(f"{option} {path}: cannot write there ({exc.strerror or exc}); give a path "
+                     "in a writable folder")
 
 
 def _output(text: str, folder: bool) -> str:

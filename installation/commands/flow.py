@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file
+from installation.commands import HelpFormatter, cannot_write, number, output_file
 from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
@@ -100,8 +100,7 @@ def run_flow(args: argparse.Namespace) -> int:
     except OutputError:
         raise
     except OSError as exc:
-        raise UserError(f"--out {args.out}: cannot write there ({exc.strerror or exc}); give "
-                        "a path in a writable folder") from None
+        raise cannot_write("--out", args.out, exc) from None
     finally:
         bar.close()
     if args.sequence_out:
@@ -109,8 +108,7 @@ def run_flow(args: argparse.Namespace) -> int:
             write_json(args.sequence_out, sequence_document(prepared, restarts, clip.fps,
                                                             args.frames, args.seed))
         except OSError as exc:
-            raise UserError(f"--sequence-out {args.sequence_out}: cannot write there "
-                            f"({exc.strerror or exc})") from None
+            raise cannot_write("--sequence-out", args.sequence_out, exc) from None
     if len(checked) >= CHECK_FRAMES:
         report_acceptance(frames, np.stack(checked), prepared, clip.fps)
     else:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file
+from installation.commands import HelpFormatter, cannot_write, number, output_file
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
@@ -132,8 +132,7 @@ def run_loop(args: argparse.Namespace) -> int:
     except OutputError:
         raise
     except OSError as exc:
-        raise UserError(f"--out {args.out}: cannot write there ({exc.strerror or exc}); give "
-                        "a path in a writable folder") from None
+        raise cannot_write("--out", args.out, exc) from None
     finally:
         bar.close()
     ratio = meter.wrap() / meter.median() if meter.median() > 0 else float("inf")

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file
+from installation.commands import HelpFormatter, cannot_write, number, output_file
 from installation.commands.options import (
     CONTROLLER_SPECS,
     OFFLINE_CLOCK,
@@ -153,8 +153,7 @@ def run_motion(args: argparse.Namespace) -> int:
         except OutputError:
             raise
         except OSError as exc:
-            raise UserError(f"--out {args.out}: cannot write there ({exc.strerror or exc}); "
-                            f"give a path in a writable folder") from None
+            raise cannot_write("--out", args.out, exc) from None
     summary = {"takes": len(takes.motions), "source_frames": takes.nodes,
                "method": args.method}
     if args.method == "matching":

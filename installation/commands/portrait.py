@@ -11,7 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, output_folder
+from installation.commands import HelpFormatter, cannot_write, number, output_file, output_folder
 from installation.commands.options import (
     CONTROLLER_SPECS,
     add_controller,
@@ -187,8 +187,7 @@ def open_output(path: str, fps: float, size: tuple[int, int]):
     try:
         return render.VideoFileOutput(path, fps=fps, size=size)
     except OSError as exc:
-        raise UserError(f"--out {path}: cannot write there ({exc.strerror or exc}); give a "
-                        "path in a writable folder") from None
+        raise cannot_write("--out", path, exc) from None
 
 
 def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | None,
