@@ -1,7 +1,7 @@
 """Helpers the tests import: where the repository and its real clips are, the command line
-run as a user runs it, and the one way a test waits for something another thread or process
-does (:func:`wait_for`: on the condition, never a fixed time). (Fixtures stay in conftest.py,
-where pytest finds them.)"""
+run (or started) as a user runs it, and the one way a test waits for something another thread
+or process does (:func:`wait_for`: on the condition, never a fixed time). (Fixtures stay in
+conftest.py, where pytest finds them.)"""
 from __future__ import annotations
 
 import subprocess
@@ -25,6 +25,13 @@ def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     """Run the installed ``installation`` command as a user would."""
     return subprocess.run([sys.executable, "-m", "installation.cli", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
+
+
+def start_cli(*args: str) -> subprocess.Popen:
+    """Start the ``installation`` command as a user would, its output piped as text, for a
+    test that waits on it or signals it while it runs."""
+    return subprocess.Popen([sys.executable, "-m", "installation.cli", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for(predicate, seconds: float = 60.0, every: float = 0.1, what: str = "a condition"):

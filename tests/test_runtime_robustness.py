@@ -7,8 +7,6 @@ import json
 import logging
 import os
 import signal
-import subprocess
-import sys
 import time
 from datetime import datetime
 
@@ -18,7 +16,7 @@ import capture.partial
 import installation.runtime.parts.live_clip as live_module
 from capture import ClipLibrary, Recorder, load_clip
 from fake_clock import FakeClock
-from helpers import ROOT, run_cli, wait_for
+from helpers import ROOT, run_cli, start_cli, wait_for
 from installation.cli import main
 from installation.runtime.assemble import texture_settings
 from installation.runtime.gallery import Gallery
@@ -286,9 +284,7 @@ listen = "127.0.0.1:0"
 [logging]
 path = "{log}"
 """)
-    proc = subprocess.Popen([sys.executable, "-m", "installation.cli", "run", "--config",
-                             str(config)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = start_cli("run", "--config", str(config))
     try:
         def refused() -> list:
             assert proc.poll() is None, "the gallery exited by itself"

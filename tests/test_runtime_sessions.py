@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from capture import ClipLibrary, Recorder, load_clip
-from helpers import ROOT, next_millisecond, wait_for
+from helpers import ROOT, next_millisecond, start_cli, wait_for
 from installation.runtime.gallery import Gallery
 from runtime_helpers import HANG, Played, gallery_config, until
 
@@ -99,9 +97,7 @@ listen = "127.0.0.1:0"
 [logging]
 path = "{tmp_path / 'log.jsonl'}"
 """)
-    proc = subprocess.Popen([sys.executable, "-m", "installation.cli", "run", "--config",
-                             str(config)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = start_cli("run", "--config", str(config))
     log = tmp_path / "log.jsonl"
 
     def recorded(frames: int) -> bool:  # synced to the recording's timestamps, once a second
