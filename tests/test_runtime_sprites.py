@@ -4,6 +4,7 @@ clip without a sprite stays a texture clip only."""
 from __future__ import annotations
 
 import logging
+from contextlib import contextmanager
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -60,24 +61,31 @@ class Board:
         self.info.update(info)
 
 
+@contextmanager
+def pond_over_texture(context, cfg: SpritesSection, tmp_path: Path, seed: int):
+    """(picture, texture): the pond's picture after one step with one fish clip, drawn over a
+    flat texture of seeded random colours, while the pond and its renderer are open."""
+    texture = cv2.resize(np.random.default_rng(seed).integers(0, 255, (9, 12, 3)).astype(
+        np.uint8), CANVAS)
+    info = fish_clip(tmp_path / "fish", seed=21, frames=90)
+    with (PondLayer(cfg, CANVAS).start(context, SPEC.size[0]) as pond,
+          render.Renderer(context, CANVAS, CANVAS, frame_provider=lambda c, i: texture) as flat):
+        pond.recorded(info)
+        pond.part.step()
+        flat.draw([render.RegionLayer(0, ("other", 0), None, 0.0, "cut")])
+        picture = pond.frame(flat, (1.0, 0.0), SimpleNamespace(clip_id="other"))
+        assert picture is pond.canvas
+        yield picture, texture
+
+
 def test_every_output_takes_the_pond_picture(tmp_path, display):
     """A window presents the pond's picture the right way up (on a private X server); PNG
     and video files get exactly what it holds. First in the module: a window cannot open
     while the headless context of the tests below is current."""
-    texture = cv2.resize(np.random.default_rng(2).integers(0, 255, (9, 12, 3)).astype(
-        np.uint8), CANVAS)
     cfg = SpritesSection(enabled=True, capacity=1, directions=8)
-    info = fish_clip(tmp_path / "fish", seed=21, frames=90)
     with render.create_context(headless=False, fullscreen=False, size=CANVAS,
                                vsync=False) as context:
-        with (PondLayer(cfg, CANVAS).start(context, SPEC.size[0]) as pond,
-              render.Renderer(context, CANVAS, CANVAS, frame_provider=lambda c, i: texture)
-              as flat):
-            pond.recorded(info)
-            pond.part.step()
-            flat.draw([render.RegionLayer(0, ("other", 0), None, 0.0, "cut")])
-            picture = pond.frame(flat, (1.0, 0.0), SimpleNamespace(clip_id="other"))
-            assert picture is pond.canvas
+        with pond_over_texture(context, cfg, tmp_path, seed=2) as (picture, texture):
             expected = picture.read()
             render.WindowOutput(context, fps=30).write(picture)
             picture.present(context.screen())  # what the next swap would show

@@ -7,21 +7,17 @@ technician's preview shows the soft edges as the projector does.
 """
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import cv2
 import numpy as np
 
-import render
 from capture import ClipLibrary, Recorder, load_clip
 from installation.runtime.config import parse_config
 from installation.runtime.display import BlendedOutput, make_output
 from installation.runtime.gallery import Gallery
-from installation.runtime.parts.sprite_pond import PondLayer
 from installation.runtime.remote.board import StatusBoard
 from render_helpers import gl  # noqa: F401 - the module's GL context
 from runtime_helpers import gallery_config
-from test_runtime_sprites import CANVAS, SPEC, fish_clip
+from test_runtime_sprites import CANVAS, pond_over_texture
 
 GAMMA = 2.2
 
@@ -41,17 +37,8 @@ directions = 8
 
 
 def test_the_pond_picture_is_soft_edged_as_the_output_takes_it(gl, tmp_path):  # noqa: F811
-    texture = cv2.resize(np.random.default_rng(4).integers(0, 255, (9, 12, 3)).astype(
-        np.uint8), CANVAS)
-    info = fish_clip(tmp_path / "fish", seed=21, frames=90)
     cfg = config(tmp_path, "left = 1")
-    with (PondLayer(cfg.sprites, CANVAS).start(gl, SPEC.size[0]) as pond,
-          render.Renderer(gl, CANVAS, CANVAS, frame_provider=lambda c, i: texture) as flat):
-        pond.recorded(info)
-        pond.part.step()
-        flat.draw([render.RegionLayer(0, ("other", 0), None, 0.0, "cut")])
-        picture = pond.frame(flat, (1.0, 0.0), SimpleNamespace(clip_id="other"))
-        assert picture is pond.canvas
+    with pond_over_texture(gl, cfg.sprites, tmp_path, seed=4) as (picture, texture):
         expected = picture.read()
         fish = np.abs(expected.astype(int) - texture).max(axis=2) > 30
         assert fish.sum() > 200
