@@ -234,3 +234,56 @@ def test_the_shutdown_stack_releases_in_reverse_and_times_each(caplog):
     assert timed == ["release list.append", "release test_the_shutdown_stack_releases_in_"
                      "reverse_and_times_each.<locals>.fail", "release Context", "release all"]
     assert all(r.seconds >= 0 for r in caplog.records if hasattr(r, "stop"))
+
+
+def test_the_shutdown_stack_gives_each_wait_what_is_left_of_one_deadline():
+    """A release that returns late (a part's join kept from the interpreter by threads still
+    computing) leaves the waits after it only the rest of the stack's budget, and whoever
+    waits after the stack (the status server's close) the rest of that: on an injected clock."""
+    now = [100.0]
+    given = []
+
+    def slow_part(timeout):  # asked for at most its cap, it came back 1.5 s later
+        given.append(("slow part", timeout))
+        now[0] += 1.5
+
+    def part(timeout):  # waits out whatever it is given
+        given.append(("part", timeout))
+        now[0] += timeout
+
+    stack = ShutdownStack(budget=2.0, clock=lambda: now[0])
+    assert stack.left() == 2.0  # before the unwinding: the whole budget
+    with stack:
+        stack.bounded(part, cap=1.0)
+        stack.bounded(slow_part, cap=1.0)
+    assert given == [("slow part", 1.0), ("part", 0.5)]
+    assert stack.left() == 0.0  # nothing left for a wait after the stack
+
+
+def test_the_status_server_closes_past_a_request_still_being_answered(monkeypatch):
+    """A preview waiting for a fresh picture when the loop has stopped (none will come; the
+    wait made endless here) is cancelled at the close: the server's thread ends within the
+    close's bound and the client gets an answer. Before, the close waited on the handler (for
+    aiohttp's default minute) and left the thread behind after its own 5 s."""
+    from installation.runtime.remote import web_routes
+    from installation.runtime.remote.board import StatusBoard
+    from installation.runtime.remote.web_server import StatusServer
+    from web_helpers import call
+
+    monkeypatch.setattr(web_routes, "PREVIEW_WAIT_SECONDS", 3600.0)
+    board = StatusBoard()
+    server = StatusServer(board, "127.0.0.1:0")
+    answers = []
+
+    def ask():
+        try:
+            answers.append(call(server.url + "/preview.jpg")[0])
+        except OSError as exc:  # the connection closed under the request: an answer too
+            answers.append(exc)
+
+    client = threading.Thread(target=ask, daemon=True)
+    client.start()
+    helpers.wait_for(board.preview_wanted, what="the preview waiting for a picture")
+    server.close(timeout=30.0)  # only a hang guard: the handler is cancelled at once
+    assert not server._thread.is_alive()
+    helpers.wait_for(lambda: answers, what="the client's answer")

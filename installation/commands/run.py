@@ -29,7 +29,7 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
     from installation.runtime.ops.checks import check_devices
     from installation.runtime.ops.logs import setup_logging, shutdown_logging
     from installation.runtime.remote.board import StatusBoard
-    from installation.runtime.remote.web_server import StatusServer
+    from installation.runtime.remote.web_server import CLOSE_SECONDS, StatusServer
 
     if config.sync.role == "follower":  # no camera, controller or analysis of its own
         return run_follower_gallery(config, seconds)
@@ -46,12 +46,14 @@ def run_gallery(config, seconds: float | None, on_frame=None, opening=None) -> i
         logging.getLogger("installation").warning("%s (starting without it)", problem)
     board = StatusBoard()
     server = StatusServer(board, config.status.listen, config.status.token)
+    gallery = None
     try:
         print(f"page: {server.url}/  status: {server.url}/status", file=sys.stderr)
-        return Gallery(config, seconds=seconds, board=board, on_frame=on_frame,
-                       opening=opening).run()
-    finally:
-        server.close()
+        gallery = Gallery(config, seconds=seconds, board=board, on_frame=on_frame,
+                          opening=opening)
+        return gallery.run()
+    finally:  # the server's close gets what is left of the gallery's shutdown deadline
+        server.close(CLOSE_SECONDS if gallery is None else gallery.shutdown.left())
         shutdown_logging(handlers)
 
 

@@ -50,6 +50,7 @@ from installation.runtime.parts.live_clip import LiveClip
 from installation.runtime.parts.motion_figure import MotionFigureLayer
 from installation.runtime.parts.prepare import PreparedClip, prepare_clip
 from installation.runtime.parts.sprite_pond import PondLayer
+from installation.runtime.parts.supervisor import STOP_SECONDS
 from installation.runtime.present import present
 from installation.runtime.remote.board import (
     BoardLogHandler,
@@ -100,6 +101,7 @@ class Gallery:
         self.settings = texture_settings(config)
         self.schedule = GallerySchedule.from_config(config.schedule)
         self.stop_requested = threading.Event()
+        self.shutdown = ShutdownStack()  # its deadline bounds the status server's close too
         self.stores = FrameStores()
         self.show: Show | None = None
         self.show_clip: PreparedClip | LiveClip | None = None
@@ -324,7 +326,7 @@ class Gallery:
 
     def run(self) -> int:
         stop_on_signals(self.stop_requested)
-        with ShutdownStack() as stack:
+        with self.shutdown as stack:
             for handler in (BoardLogHandler(self.board), BoardLogLines(self.board)):
                 logging.getLogger().addHandler(handler)
                 stack.callback(logging.getLogger().removeHandler, handler)
@@ -341,7 +343,8 @@ class Gallery:
             self.parts.supervisor.start()
             stack.callback(self.stores.close)
             stack.callback(self.flows.release)
-            stack.callback(self.parts.supervisor.stop)  # first: threads end before what they read
+            # released first: threads end before what they read
+            stack.bounded(self.parts.supervisor.stop, STOP_SECONDS)
             self.notifier.ready()
             stack.callback(self.notifier.stopping)
             return self._loop()

@@ -5,7 +5,10 @@ On a signal the loop finishes the clip being written and its frame, then exits, 
 dying with a half-written file. The run's releases (the parts' threads, the frame stores, GL,
 the output, the servers) unwind from a :class:`ShutdownStack`, which logs at DEBUG how long
 each took: a shutdown that overruns its deadline on a loaded machine says where its time went
-(``benchmarks/shutdown.py`` prints these per release, from the ``stop`` extra).
+(``benchmarks/shutdown.py`` prints these per release, from the ``stop`` extra). The unwinding
+has one deadline, :data:`SHUTDOWN_SECONDS` from its start, shared by every release that waits
+(the parts' joins) and by the status server's close after the gallery's stack: however late
+one wait returns on a loaded machine, the ones after it get only what is left.
 """
 from __future__ import annotations
 
@@ -16,6 +19,11 @@ import time
 from contextlib import ExitStack
 
 log = logging.getLogger(__name__)
+
+# seconds from the loop's end for everything that waits in the shutdown (the parts' joins, the
+# status server's close): the aim is an exit within 3 s of the gallery's deadline, and the rest
+# is the loop's last tick, the logs' close and the process's end
+SHUTDOWN_SECONDS = 2.0
 
 
 def stop_on_signals(stop: threading.Event) -> None:
@@ -58,7 +66,31 @@ class _TimedRelease:
 
 class ShutdownStack(ExitStack):
     """An ExitStack whose every release (a context's exit, a callback) and whose whole unwinding
-    are timed at DEBUG; otherwise exactly an ExitStack (the same order, the same exceptions)."""
+    are timed at DEBUG; otherwise exactly an ExitStack (the same order, the same exceptions).
+
+    Its deadline is ``budget`` seconds on ``clock`` after the unwinding begins; :meth:`left`
+    is what remains of it, for a release pushed with :meth:`bounded` and for whoever waits
+    after the stack (the status server)."""
+
+    def __init__(self, budget: float = SHUTDOWN_SECONDS, clock=time.monotonic):
+        super().__init__()
+        self.budget, self.clock = budget, clock
+        self.deadline: float | None = None  # set when the unwinding begins
+
+    def left(self) -> float:
+        """Seconds to the deadline, never below 0 (the whole budget before the unwinding)."""
+        if self.deadline is None:
+            return self.budget
+        return max(0.0, self.deadline - self.clock())
+
+    def bounded(self, fn, cap: float):
+        """Push ``fn(timeout=...)``, called at the unwinding with what is left of the deadline,
+        at most ``cap``; timed under ``fn``'s own name."""
+        def release():
+            return fn(timeout=min(cap, self.left()))
+
+        release.__qualname__ = getattr(fn, "__qualname__", type(fn).__name__)
+        return self.callback(release)
 
     def enter_context(self, cm):
         return super().enter_context(_TimedRelease(cm))
@@ -78,6 +110,7 @@ class ShutdownStack(ExitStack):
 
     def __exit__(self, *exc):
         began = time.monotonic()
+        self.deadline = self.clock() + self.budget
         try:
             return super().__exit__(*exc)
         finally:

@@ -45,6 +45,8 @@ OPEN_PATHS = frozenset({"/", "/page.js", "/page.css"})  # the shell: no state, n
 SAY_EVERY = 60.0  # seconds between two log lines about the same kind of bad request
 PER_CLIENT = 8  # connections one address may hold (a browser opens up to 6 to one server)
 HEAD_SECONDS = 2.0  # for a request's head to arrive (one packet from any phone on the network)
+CLOSE_SECONDS = 5.0  # for the server's thread to end at a close where the caller gives no bound
+HANDLER_GRACE = 0.1  # for a request being answered at a close to finish before it is cancelled
 
 
 class _OneLinePerKind(logging.Filter):
@@ -148,8 +150,12 @@ class StatusServer:
         self._loop.close()
 
     async def _start(self, app: web.Application) -> None:
+        # shutdown_timeout: a request still being answered at the close (a preview waiting
+        # for a fresh picture the stopped loop never draws, an action waiting for its answer)
+        # is cancelled after HANDLER_GRACE, not awaited for aiohttp's default minute
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False,
-                                     keepalive_timeout=self._deadline, logger=_request_logger())
+                                     keepalive_timeout=self._deadline, logger=_request_logger(),
+                                     shutdown_timeout=HANDLER_GRACE)
         await self._runner.setup()
         self._server = await self._loop.create_server(lambda: _Gate(self._admit),
                                                       sock=self._sock)
@@ -265,11 +271,18 @@ class StatusServer:
         host, port = self.address
         return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
 
-    def close(self) -> None:
-        """Stop serving and release the port."""
-        if self._loop.is_running():
+    def close(self, timeout: float = CLOSE_SECONDS) -> None:
+        """Stop serving and release the port, waiting at most ``timeout`` for the server's
+        thread (the gallery gives what is left of its shutdown's deadline). A thread not ended
+        by then is said and left: it is a daemon, and the process leaves past it."""
+        try:  # a loop not running yet stops as soon as it runs; a closed one has ended
             self._loop.call_soon_threadsafe(self._loop.stop)
-        self._thread.join(timeout=5)
+        except RuntimeError:
+            pass
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            log.warning("status server did not stop within %.1f s of being asked; left behind",
+                        timeout)
 
     def __enter__(self) -> "StatusServer":
         return self
