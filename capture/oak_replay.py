@@ -36,7 +36,7 @@ from capture.oak import (
     frame_size,
     pair,
 )
-from capture.replay import replay_problem, replayed_files
+from capture.replay import ReplayedClip
 from capture.source import SourceProperties
 
 
@@ -112,7 +112,7 @@ class _DepthFeeder(dai.node.ThreadedHostNode):
         return False
 
 
-class DepthaiReplaySource(_PipelineSource):
+class DepthaiReplaySource(ReplayedClip, _PipelineSource):
     """A video file or clip folder played by depthai's own ``ReplayVideo`` node on the host.
 
     It is read by the same consumer as an OAK (:class:`_PipelineSource`: a :class:`LiveFeed` over
@@ -135,6 +135,8 @@ class DepthaiReplaySource(_PipelineSource):
     frame is fetched only once the previous one was taken, so there is no stall watchdog).
     """
 
+    scheme = "depthai-replay"
+
     def __init__(self, path: str, *, pace: bool = True, loop: bool = False,
                  width: int | None = None, height: int | None = None,
                  first_frame_timeout: float = 5.0, stall_timeout: float = 3.0,
@@ -151,26 +153,14 @@ class DepthaiReplaySource(_PipelineSource):
                                   backoff_initial=backoff_initial, backoff_max=backoff_max,
                                   clock=clock)
         self._fps = 30.0
-        self._video, self._depth_clip = path, None
+        self._video = path
         self._feeder: _DepthFeeder | None = None
-
-    @classmethod
-    def from_spec(cls, argument: str, **options) -> "DepthaiReplaySource":
-        return cls(argument, **options)
-
-    @classmethod
-    def problem(cls, argument: str) -> str | None:
-        return replay_problem(argument, "depthai-replay")
-
-    @property
-    def has_depth(self) -> bool:
-        return self._depth_clip is not None
 
     def _connect(self) -> _PipelineConnection:
         """A started host-only pipeline playing the file from its start."""
         if self._ended is not None and self._ended.is_set():
             raise EndOfStream(f"{self.spec}: played to its end")
-        self._video, self._depth_clip = replayed_files(self._path, "depthai-replay")
+        self._resolve()
         pipeline = dai.Pipeline(False)
         replay = pipeline.create(dai.node.ReplayVideo)
         replay.setReplayVideoFile(self._video)
@@ -203,7 +193,7 @@ class DepthaiReplaySource(_PipelineSource):
             raise
 
     def _open(self) -> SourceProperties:
-        self._video, self._depth_clip = replayed_files(self._path, "depthai-replay")
+        self._resolve()
         if self._depth_clip is not None and self._size is not None:
             raise ClipError(f"depthai-replay: {self._path} has depth, which is never scaled; "
                             f"leave width and height out")

@@ -23,7 +23,36 @@ from capture.library import read_clip
 from capture.source import Source, SourceProperties
 
 
-class ClipReplaySource(Source):
+class ReplayedClip:
+    """What the two replays share (``replay:`` through OpenCV, ``depthai-replay:`` through
+    depthai's ReplayVideo): ``PATH`` is a video file or a library clip folder, checked and
+    resolved under the spec's ``scheme``, and a folder recorded with depth gives every frame
+    its depth. The replay sets ``_path`` (as given) and ``_video`` (the file until resolved)."""
+
+    scheme = ""
+    _depth_clip: str | None = None  # the clip folder whose depth frames are replayed
+
+    @classmethod
+    def from_spec(cls, argument: str, **options):
+        return cls(argument, **options)
+
+    @classmethod
+    def problem(cls, argument: str) -> str | None:
+        return replay_problem(argument, cls.scheme)
+
+    @property
+    def has_depth(self) -> bool:
+        """True once open when every frame carries depth (a clip folder recorded with it)."""
+        return self._depth_clip is not None
+
+    def _resolve(self) -> None:
+        """Find the video to play and the depth beside it, as they are now on disk."""
+        self._video, self._depth_clip = replayed_files(self._path, self.scheme)
+
+
+class ClipReplaySource(ReplayedClip, Source):
+    scheme = "replay"
+
     def __init__(self, path: str, *, pace: bool = True, loop: bool = False,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep):
@@ -36,23 +65,9 @@ class ClipReplaySource(Source):
         self._due = 0.0  # when the next frame is due, on ``clock``
         self._played = 0  # frames decoded in the current pass
         self._video = path
-        self._depth_clip: str | None = None  # the clip folder whose depth frames are replayed
-
-    @classmethod
-    def from_spec(cls, argument: str, **options) -> "ClipReplaySource":
-        return cls(argument, **options)
-
-    @classmethod
-    def problem(cls, argument: str) -> str | None:
-        return replay_problem(argument, "replay")
-
-    @property
-    def has_depth(self) -> bool:
-        """True once open when every frame carries depth (a clip folder recorded with it)."""
-        return self._depth_clip is not None
 
     def _open(self) -> SourceProperties:
-        self._video, self._depth_clip = replayed_files(self._path, "replay")
+        self._resolve()
         self._cap = cv2.VideoCapture(self._video)
         if not self._cap.isOpened():
             self._cap.release()
