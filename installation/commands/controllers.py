@@ -11,7 +11,8 @@ import argparse
 import sys
 import time
 
-from installation.commands import HelpFormatter, output_file, positive_seconds
+from installation.commands import HelpFormatter
+from installation.commands.options import add_record
 from installation.errors import UserError
 
 # The recording's time base; a test replaces it with the clock its fake device plays on, so
@@ -26,9 +27,7 @@ def register(subparsers) -> None:
                     "that hidapi sees, or record the reports of one to a JSON Lines file for "
                     "--controller replay:FILE.",
         formatter_class=HelpFormatter)
-    p.add_argument("--record", type=output_file, metavar="FILE",
-                   help="record the controller's reports to FILE")
-    p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
+    add_record(p, "controller's reports")
     p.add_argument("--device", metavar="PATH",
                    help="record this device path (e.g. /dev/hidraw3) instead of the first "
                         "controller")

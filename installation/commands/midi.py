@@ -13,7 +13,8 @@ import queue
 import sys
 import time
 
-from installation.commands import HelpFormatter, output_file, positive_seconds
+from installation.commands import HelpFormatter
+from installation.commands.options import add_record
 from installation.errors import UserError
 
 clock = time.monotonic  # the recording's time base (a test's fake port plays on its own)
@@ -26,9 +27,7 @@ def register(subparsers) -> None:
                     "messages of one to a JSON Lines file for [midi] port = \"replay:FILE\" "
                     "and synth --controller midi:replay:FILE.",
         formatter_class=HelpFormatter)
-    p.add_argument("--record", type=output_file, metavar="FILE",
-                   help="record the port's messages to FILE")
-    p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
+    add_record(p, "port's messages")
     p.add_argument("--port", default="auto", metavar="NAME",
                    help="the port to record: auto (the first) or part of its name")
     p.set_defaults(handler=run)

@@ -12,7 +12,14 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from installation.commands import monitor_choice, number, rng_seed, setting
+from installation.commands import (
+    monitor_choice,
+    number,
+    output_file,
+    positive_seconds,
+    rng_seed,
+    setting,
+)
 from installation.texture.analysis import TextureParams
 
 DEFAULTS = TextureParams()
@@ -41,6 +48,14 @@ def frame_steering(spec: str, fps: float, *, threaded: bool | None = False):
         now[0] = t / fps
         return mapper.update(controller.poll())
     return controller, steering
+
+
+def add_record(p: argparse.ArgumentParser, what: str) -> None:
+    """``--record FILE`` and ``--seconds``: a device's ``what`` recorded to a JSON Lines file
+    for a replay (``controllers``, ``midi``), for ten seconds unless told."""
+    p.add_argument("--record", type=output_file, metavar="FILE",
+                   help=f"record the {what} to FILE")
+    p.add_argument("--seconds", type=positive_seconds, default=10.0, help="how long to record")
 
 
 def add_window(p: argparse.ArgumentParser, *, monitor: str, fullscreen: str | None = None) -> None:
