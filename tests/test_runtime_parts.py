@@ -38,13 +38,20 @@ class Camera(Part):
             self.device = None
 
 
-def test_a_crashed_part_restarts_after_a_growing_delay():
+def failing_camera(backoff_max: float) -> tuple[FakeClock, Camera, Supervisor]:
+    """(clock, camera, supervisor): a camera with no device, started under a supervisor on a
+    test clock, returned once its first set-up has failed and its thread ended."""
     clock = FakeClock(0.0)
     cam = Camera(clock)
     cam.fail = True
-    sup = Supervisor([cam], stall_after=5, backoff_max=4, clock=clock)
+    sup = Supervisor([cam], stall_after=5, backoff_max=backoff_max, clock=clock)
     sup.start()
     wait_for(lambda: cam.failed and not cam.alive)
+    return clock, cam, sup
+
+
+def test_a_crashed_part_restarts_after_a_growing_delay():
+    clock, cam, sup = failing_camera(backoff_max=4)
     delays = []
     for _ in range(4):
         sup.check()  # schedules the restart
@@ -65,12 +72,7 @@ def test_a_crashed_part_restarts_after_a_growing_delay():
 
 
 def test_a_failed_part_stays_down_while_paused():
-    clock = FakeClock(0.0)
-    cam = Camera(clock)
-    cam.fail = True
-    sup = Supervisor([cam], stall_after=5, backoff_max=1, clock=clock)
-    sup.start()
-    wait_for(lambda: cam.failed)
+    clock, cam, sup = failing_camera(backoff_max=1)
     sup.check()  # a restart is pending when the gallery closes
     cam.pause()
     cam.fail = False  # the camera is plugged back in during the night
