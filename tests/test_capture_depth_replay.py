@@ -14,7 +14,12 @@ import pytest
 from capture import ClipError, ClipLibrary, Recorder, SourceNotFound, open_source
 from capture.depth_frames import frame_path, read_depth
 from test_capture_depth import depth_image, record
-from test_capture_sources import best_match, read_frames, read_through_one_loss
+from test_capture_sources import (
+    best_match,
+    fake_connection,
+    read_frames,
+    read_through_one_loss,
+)
 from test_capture_support import H, W, frame_image
 
 dai = pytest.importorskip("depthai")
@@ -117,17 +122,6 @@ class FakeDepthOak:
         self.stopped.set()
         self.thread.join(2)
         self.queue.close()
-
-
-def fake_connection(monkeypatch, fake):
-    from capture import oak
-
-    class Pipeline:
-        def stop(self):
-            fake.stop()
-    monkeypatch.setattr(oak.DepthaiSource, "_connect",
-                        lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue),
-                                      "FAKE"))
 
 
 def test_the_oak_consumer_takes_colour_and_depth_paired(monkeypatch):

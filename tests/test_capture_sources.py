@@ -261,21 +261,25 @@ class FakeOak:
         self.queue.close()
 
 
-@pytest.mark.parametrize("delivered, expected_fps", [((640, 400), 25.0), ((1280, 720), 30.0)])
-def test_oak_properties_come_from_the_first_frames(monkeypatch, delivered, expected_fps):
-    """An OAK asked for 1280x720 at 30 fps: properties say what its frames show."""
-    pytest.importorskip("depthai")
+def fake_connection(monkeypatch, fake):
+    """Every depthai source connects to ``fake`` (its ``queue`` the pipeline's output queue, its
+    ``stop`` the pipeline's), on a device named FAKE."""
     from capture import oak
-
-    fake = FakeOak(delivered, 25.0 if delivered == (640, 400) else 29.97)
 
     class Pipeline:
         def stop(self):
             fake.stop()
-
     monkeypatch.setattr(oak.DepthaiSource, "_connect",
                         lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue),
                                       "FAKE"))
+
+
+@pytest.mark.parametrize("delivered, expected_fps", [((640, 400), 25.0), ((1280, 720), 30.0)])
+def test_oak_properties_come_from_the_first_frames(monkeypatch, delivered, expected_fps):
+    """An OAK asked for 1280x720 at 30 fps: properties say what its frames show."""
+    pytest.importorskip("depthai")
+    fake = FakeOak(delivered, 25.0 if delivered == (640, 400) else 29.97)
+    fake_connection(monkeypatch, fake)
     try:
         with open_source("depthai", width=1280, height=720, fps=30.0) as source:
             props = source.properties
