@@ -11,6 +11,7 @@ exit code 2, never a traceback. Anything else is a bug and keeps its traceback.
 import argparse
 import math
 import re
+from contextlib import contextmanager
 
 from installation.errors import CannotWrite, UserError
 from installation.files import check_output
@@ -95,6 +96,19 @@ def cannot_write(option: str, path: str, exc: OSError) -> UserError:
     folder is gone or takes no files): ``--out PATH: cannot write there (why); give ...``."""
     return UserError(f"{option} {path}: cannot write there ({exc.strerror or exc}); give a path "
                      "in a writable folder")
+
+
+@contextmanager
+def writing_out(path: str | None):
+    """Around a command's rendering to ``--out PATH``: an OSError is :func:`cannot_write`'s one
+    line, but for the output's own :class:`render.OutputError`, which says more itself."""
+    try:
+        yield
+    except OSError as exc:
+        from render import OutputError
+        if isinstance(exc, OutputError):
+            raise
+        raise cannot_write("--out", path, exc) from None
 
 
 def _output(text: str, folder: bool) -> str:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from installation.commands import HelpFormatter, cannot_write, number, output_file
+from installation.commands import HelpFormatter, cannot_write, number, output_file, writing_out
 from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
@@ -70,7 +70,6 @@ def run_flow(args: argparse.Namespace) -> int:
     from installation.flow.plan import prepare
     from installation.flow.playback import FlowRegion, render_frames
     from installation.offline.synth import write_json
-    from render import OutputError
 
     clip = load_with_progress(args.clip)
     frames = clip.frames
@@ -84,7 +83,7 @@ def run_flow(args: argparse.Namespace) -> int:
     keep = int(round(CHECK_SECONDS * clip.fps))
     bar = StageProgress(f"flowing {args.frames} frames")
     try:
-        with ExitStack() as stack:
+        with writing_out(args.out), ExitStack() as stack:
             context = stack.enter_context(render.create_context(headless=True, size=size))
             region = stack.enter_context(FlowRegion(context.ctx, frames, plan, args.seed,
                                                                clip.fps))
@@ -97,10 +96,6 @@ def run_flow(args: argparse.Namespace) -> int:
                     checked.append(picture)
                 bar("rendering", t + 1, args.frames)
             restarts = [r for r in region.clock.restarts if r[0] < args.frames]
-    except OutputError:
-        raise
-    except OSError as exc:
-        raise cannot_write("--out", args.out, exc) from None
     finally:
         bar.close()
     if args.sequence_out:

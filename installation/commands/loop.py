@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from installation.commands import HelpFormatter, cannot_write, number, output_file
+from installation.commands import HelpFormatter, number, output_file, writing_out
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
@@ -77,7 +77,6 @@ def run_loop(args: argparse.Namespace) -> int:
     from installation.commands.plot import check_image_path, write_image
     from installation.loops.play import StepMeter
     from installation.loops.solve import NothingMoves, solve_loop
-    from render import OutputError
 
     if args.plot:
         check_image_path(args.plot)
@@ -116,7 +115,7 @@ def run_loop(args: argparse.Namespace) -> int:
     meter = StepMeter()
     bar = StageProgress(f"looping {length} frames")
     try:
-        with ExitStack() as stack:
+        with writing_out(args.out), ExitStack() as stack:
             output = None
             if args.out:
                 import render
@@ -129,10 +128,6 @@ def run_loop(args: argparse.Namespace) -> int:
                 if output is not None:
                     output.write(picture)
                 bar("looping", t + 1, length)
-    except OutputError:
-        raise
-    except OSError as exc:
-        raise cannot_write("--out", args.out, exc) from None
     finally:
         bar.close()
     ratio = meter.wrap() / meter.median() if meter.median() > 0 else float("inf")

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from installation.commands import HelpFormatter, cannot_write, number, output_file
+from installation.commands import HelpFormatter, number, output_file, writing_out
 from installation.commands.options import (
     CONTROLLER_SPECS,
     OFFLINE_CLOCK,
@@ -145,15 +145,10 @@ def run_motion(args: argparse.Namespace) -> int:
                             in out.transitions]})
     if args.out:
         from installation.offline.render_video import render_skeleton
-        from render import OutputError
         positions = forward_kinematics(takes.skeleton, np.array(out.trans), np.array(out.rot))[0]
-        try:
+        with writing_out(args.out):
             render_skeleton(positions, takes.skeleton.parents, args.out, fps,
                             names=[j.name for j in takes.skeleton.joints])
-        except OutputError:
-            raise
-        except OSError as exc:
-            raise cannot_write("--out", args.out, exc) from None
     summary = {"takes": len(takes.motions), "source_frames": takes.nodes,
                "method": args.method}
     if args.method == "matching":
