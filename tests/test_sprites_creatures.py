@@ -87,6 +87,29 @@ def test_a_hard_heading_limit_without_the_look_ahead_pins_the_fish(fish):
     assert blind.dead_ends >= 20 > seeing.dead_ends
 
 
+@pytest.mark.parametrize("name", ["issue", "big-fast", "leaves"])
+def test_a_wandering_creature_turns_from_the_walls_its_clip_can_turn_from(name):
+    """Creatures whose clip turns them only some ways (the issue's never turns down again once
+    it heads up: those turns were cut by the picture's edge; big-fast and leaves swing their
+    pictures past a wall turning along it) left to wander 60 s on their own canvas. They used
+    to hop along a wall, a jump every frame or two (12.6, 5.0 and 19.8 a second), 21 to 54
+    dead ends and 12 to 22 skates a minute, big-fast and leaves pinned there; now each plans
+    from the room its own ways on need from each wall, and snaps once, early, where the clip
+    has no turn away."""
+    frames, masks, _ = sprite_runs.make_runs_clip(sprite_runs.CREATURES[name])
+    model = analyze_sprite(extract_sprites(np.array(frames), masks, 30.0, mirror=True), PARAMS)
+    size = sprite_runs.CREATURES[name].size
+    steps, player = wander(model, size)
+    f = play_figures(model, steps, 30.0)
+    assert f.jumps_per_second <= 2.5, f"{name}: {f.jumps_per_second:.2f} jumps a second"
+    assert player.dead_ends <= 15, f"{name}: {player.dead_ends} dead ends"
+    assert player.pinned is None, player.pinned
+    assert f.skates_per_minute == 0 and f.ghost_frames_per_minute <= 2.0
+    pos = np.array([s.pos for s in steps])
+    e = model.extents[[s.frame for s in steps]]
+    assert (pos + e[:, :2] >= -1e-6).all() and (pos + e[:, 2:] <= np.array(size) + 1e-6).all()
+
+
 @pytest.mark.parametrize("every, says", [(3, False), (2, True), (1, True)])
 def test_a_sprite_pinned_at_a_wall_says_so_once(fish, every, says):
     """A wandering sprite whose own next frame crosses a wall, so that it is forced to jump on

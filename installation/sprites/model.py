@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 
 from installation.errors import UserError
+from installation.sprites.clearance import FAR, NEAR, wall_needs
 from installation.sprites.extract import SpriteClip
 from installation.sprites.sprite_distance import (
     SpriteCosts,
@@ -74,6 +75,15 @@ def sharp_turns(heading: tuple[np.ndarray, np.ndarray], src, dst, limit: float) 
     return turns(heading, src, dst) > limit
 
 
+def jump_ways(costs: SpriteCosts, velocity: np.ndarray, present: np.ndarray,
+              limit: float) -> np.ndarray:
+    """R x K bool over ``costs.dst``: what a wandering sprite may play next from each frame,
+    its successor or a candidate shown whole that turns it no more than ``limit``."""
+    turn = turns(headings(velocity, present), np.arange(costs.frames)[:, None], costs.dst)
+    turn[:, 0] = 0.0  # the successor is the clip itself
+    return np.isfinite(costs.cost_p) & present[costs.dst] & (turn <= limit + 1e-9)
+
+
 def without_sharp_turns(costs: SpriteCosts, velocity: np.ndarray, present: np.ndarray,
                         limit: float, price: float = TURN_COST) -> SpriteCosts:
     """``costs`` with the jumps that turn the sprite more than ``limit`` radians at once
@@ -97,6 +107,8 @@ class SpriteModel:
     extents: np.ndarray  # R x 4: (left, top, right, bottom) of each frame's picture
     present: np.ndarray  # R bool
     sigma: float  # temperature of the per-frame choice, P ~ exp(-excess / sigma)
+    walls: tuple  # (near, far): the room each frame needs from each wall to play on, within
+    # the turn rate, NEAR and FAR frames (installation.sprites.clearance)
     turn_rate: float = np.pi  # radians per frame the subject turns by itself (clip_turn_rate)
     turn_limit: float = np.inf  # radians: the most a jump may turn it (TURN_SLACK x turn_rate)
 
@@ -160,9 +172,12 @@ def analyze_sprite(clip: SpriteClip, params: TextureParams,
         raise UserError(no_return(clip, costs))
     sigma = params.sigma if params.sigma is not None else choose_sigma(
         costs.cost, params.sigma_multiple, params.p)
+    extents = clip.extents()
+    walls = tuple(wall_needs(costs.dst, jump_ways(costs, velocity, present, rate), velocity,
+                             extents, present, (NEAR, FAR)))
     report("done", total, total)
     return SpriteModel(clip=clip, costs=costs, tables=tables, velocity=velocity,
-                       extents=clip.extents(), present=present, sigma=sigma, turn_rate=rate,
+                       extents=extents, present=present, sigma=sigma, walls=walls, turn_rate=rate,
                        turn_limit=np.inf if turn_slack is None else rate * turn_slack)
 
 

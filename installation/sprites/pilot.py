@@ -4,11 +4,11 @@ if there is one, else a wander; then pushed away from the other sprites and bent
 
 A wander plans its turns: it looks ahead down its way as far as it swims while it turns a
 quarter turn at the clip's median pace, and turns from a wall it sees there
-(:func:`~installation.sprites.steer.clear_heading`), asking the player to jump at once where a
-jump turns it that way (``urgent``: no dwell). The player then holds its heading hard (no jump
-turns it faster than the subject turns, :mod:`installation.sprites.sprite_player`): turned
-early, the clip's own turns take it round, where a sprite that comes to a wall head on can only
-snap round or be pinned there."""
+(:func:`~installation.sprites.steer.clear_heading`). The player then holds its heading hard (no
+jump turns it faster than the subject turns, :mod:`installation.sprites.sprite_player`) and
+jumps early, or snaps once, where the repertoire's own ways on meet a wall
+(:mod:`installation.sprites.clearance`): turned early, the clip's own turns take it round,
+where a sprite that comes to a wall head on can only snap round or be pinned there."""
 from __future__ import annotations
 
 import math
@@ -53,7 +53,6 @@ class Pilot:
         p = self.player
         pos = p.pos + p.velocity  # where the next frame is shown
         p.wandering = stick is None and self.target is None
-        p.urgent = False
         if stick is not None:
             want = np.array(stick, np.float64)
         elif self.target is not None:
@@ -64,10 +63,9 @@ class Pilot:
         else:
             if self.look_ahead:
                 v = p.velocity
-                heading = clear_heading(pos, self.wander.heading, math.atan2(v[1], v[0]),
-                                        p.model.reach, p.size, self.ahead)
-                p.urgent = heading != self.wander.heading
-                self.wander.heading = heading
+                self.wander.heading = clear_heading(pos, self.wander.heading,
+                                                    math.atan2(v[1], v[0]), p.model.reach,
+                                                    p.size, self.ahead)
             want = self.wander()
         if others is not None and len(others[0]):
             want = want + away_from_others(pos, p.model.radius, *others)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from installation.errors import UserError
+from installation.sprites.clearance import DWELL, shortfall
 from installation.sprites.model import SpriteModel, headings, sharp_turns, turns
 from installation.sprites.steer import split
 from installation.texture.fades import fade_length
@@ -30,9 +31,9 @@ WALL_AHEAD = (5, 15)  # frames ahead at which a candidate's own motion is checke
 WALL_WEIGHT = 15.0  # walls: mean costs per sprite radius of overshoot there (it turns early:
 # a jump may turn the sprite only as fast as it turns, so it cannot wait for the wall)
 STUCK = 2  # recoveries in a row after which the sprite is pinned and must get off the walls
-DWELL = 8  # frames a sprite plays on after a jump before it may jump again (where it can)
-URGENT_DWELL = 1  # the dwell while the pilot turns the sprite from a wall: one that waits the
-# whole DWELL there drifts on into the band along it (3 frames: 5 flips a minute, 1: none)
+URGENT_DWELL = 1  # the dwell where the sprite's own way on meets a wall within NEAR frames
+# and a jump within the turn limit does not: one that waits the whole DWELL there drifts on
+# into the band along the wall
 PINNED_SECONDS = 1.0  # a wandering sprite forced to jump (its own next frame would cross a
 PINNED_SHARE = 0.5  # wall, or nothing plays on) on this share of the frames of that long
 # is pinned at a wall its clip cannot turn from on this canvas: the player says so, once
@@ -82,14 +83,14 @@ class SpritePlayer:
         self.say = say  # called once with that line (None: kept in ``pinned`` only)
         self._forced: list[int] = []  # output frames of its recent forced jumps
         self._clock = 0  # output frames played
-        self.urgent = False  # the pilot turns it from a wall: a jump may come before the dwell
         # heading continuity: a jump turning the sprite further at once than the subject
         # turns in TURN_SLACK frames (the model's turn_limit) is priced in the tables, and a
         # wandering sprite (whose pilot turns it from the walls early, so that its own turns
-        # take it round) never takes one while anything else plays on (``hold_heading``;
-        # without that look-ahead a hard limit pinned a fish at the walls, 8 jumps a
-        # second); where nothing else does (a true dead end, counted in ``dead_ends``) and
-        # in a recovery it takes the one that keeps it on the canvas
+        # take it round, and who plans from the room its ways on need from the walls) never
+        # takes one while anything else plays on (``hold_heading``; without that look-ahead
+        # a hard limit pinned a fish at the walls, 8 jumps a second); where nothing else
+        # does (a snap from a wall or a true dead end, counted in ``dead_ends``) and in a
+        # recovery it takes the one that keeps it on the canvas
         self.max_turn = model.turn_limit
         self.hold_heading = hold_heading
         self._headings = headings(model.velocity, model.present)
@@ -218,6 +219,54 @@ class SpritePlayer:
         if self.say is not None:
             self.say(self.pinned)
 
+    def _hold_heading(self, i: int, pos: np.ndarray, dst: np.ndarray, ok: np.ndarray,
+                      near: np.ndarray, far: np.ndarray, blend):
+        """(a frame to snap to, or None; the candidates left) for a wandering sprite.
+
+        Heading continuity, hard: a jump turns the sprite no more than the subject turns in a
+        frame where any does, no more than the model's limit where none does; and of those,
+        one whose ways on keep it off the walls for ``FAR`` frames, else for ``NEAR``
+        (``near``, ``far``: the candidates' shortfalls of room). Where nothing within the
+        limit keeps it off them for ``NEAR`` frames, the clip has no turn from that wall
+        there, and it snaps (:meth:`_snap`) once, now, to a frame that turns it away, rather
+        than swim on into the wall and hop along it. Where no frame keeps it off either (a
+        true dead end), it takes the candidate within the limit that meets a wall last.
+        Snaps and dead ends are counted in ``dead_ends``."""
+        turn = turns(self._headings, i, dst)
+        turn[0] = 0.0  # the successor is the clip itself
+        limits = [ok & (turn <= limit + 1e-9) for limit in (self.model.turn_rate, self.max_turn)]
+        for kept in [t & (far == 0) for t in limits] + [t & (near == 0) for t in limits]:
+            if kept.any():
+                return None, kept
+        snap = self._snap(i, pos, dst[ok], blend)
+        if snap is None:
+            for kept in limits:
+                if kept.any():
+                    return None, kept & (near <= near[kept].min() + 1e-9)
+        self.dead_ends += 1
+        return snap, ok
+
+    def _snap(self, i: int, pos: np.ndarray, listed: np.ndarray, blend) -> int | None:
+        """The frame a sprite no turn within the limit keeps off the walls jumps to: of the
+        frames that fit here and keep it off them for ``FAR`` frames (else ``NEAR``), those
+        that turn it least (within one frame's turn rate of the least), a candidate
+        (``listed``, crossfaded where its pose matches) before any other, then the one the
+        wanted direction's tables like best; None where no frame keeps it off."""
+        m = self.model
+        every = np.flatnonzero(m.present & (np.arange(m.frames) != i))
+        fits = self._fits(pos, every)
+        for need in m.walls[::-1]:
+            land = every[fits & (shortfall(need, every, 0, pos, self.size) == 0)]
+            if land.size:
+                break
+        else:
+            return None
+        turn = turns(self._headings, i, land)
+        land = land[turn <= turn.min() + m.turn_rate]
+        mine = np.isin(land, listed)
+        land = land[mine] if mine.any() else land
+        return int(land[np.argmin(m.tables.landing(blend, land))])
+
     def advance(self, want: np.ndarray | None, others=None) -> SpriteStep:
         """One output frame. ``want``: the wanted vector (direction times magnitude, at most 1;
         zero: keep still where the clip allows; None: free play). ``others``: (centres M x 2,
@@ -236,24 +285,21 @@ class SpritePlayer:
             score = score + self._wall_ahead(pos, dst)
         ok = np.isfinite(score) & m.present[dst] & self._fits(pos, dst)
         succ = dst[0] == i + 1 and ok[0]
-        if succ and self.wandering and self.since < (URGENT_DWELL if self.urgent else self.dwell):
+        plan = self.wandering and self.hold_heading
+        if plan:  # the walls ahead, as the repertoire's own ways on meet them
+            after = np.where(dst == i + 1, self.since + 1, 0)
+            near, far = (shortfall(need, dst, after, pos, self.size) for need in m.walls)
+            urgent = succ and near[0] > 0 and (ok[1:] & (near[1:] == 0)).any()
+        if succ and self.wandering and self.since < (URGENT_DWELL if plan and urgent
+                                                      else self.dwell):
             ok[1:] = False  # a jump just happened: play on for a while
-        if self.wandering and self.hold_heading and ok.any():
-            # heading continuity, hard: the pilot turns the wander away from the walls early
-            # enough for the clip's own turns to take it round, so a jump turns the sprite no
-            # more than the subject turns in a frame where any does, no more than the model's
-            # limit where none does, and snaps it round only where nothing else plays on (a
-            # true dead end)
-            turn = turns(self._headings, i, dst)
-            turn[0] = 0.0  # the successor is the clip itself
-            for limit in (self.model.turn_rate, self.max_turn):
-                smooth = ok & (turn <= limit + 1e-9)
-                if smooth.any():
-                    ok = smooth
-                    break
-            else:
-                self.dead_ends += 1
-        if ok.any():
+        forced = None
+        if plan and ok.any():
+            forced, ok = self._hold_heading(i, pos, dst, ok, near, far, blend)
+        if forced is not None:
+            nxt = forced
+            self._stuck = 0
+        elif ok.any():
             excess = score[ok] - score[ok].min()
             nxt = sample_next(dst[ok], np.exp(-excess / m.sigma), self.rng)
             self._stuck = 0
