@@ -43,7 +43,7 @@ from capture import load_clip  # noqa: E402
 from installation.controllers import Recording, SteeringMapper, open_controller  # noqa: E402
 from installation.texture.analysis import TextureParams, analyze_features  # noqa: E402
 from installation.texture.features import frame_features  # noqa: E402
-from installation.texture.player import SteeredPlayer  # noqa: E402
+from installation.texture.player import SteeredPlayer, held_play  # noqa: E402
 from installation.texture.steered_selection import cannot_follow  # noqa: E402
 from installation.texture.steering import SteeringTables, moving_along  # noqa: E402
 from installation.texture.variety import shortest_period  # noqa: E402
@@ -104,22 +104,6 @@ def subset_variety(shown: np.ndarray, jumps: list, members: np.ndarray) -> tuple
     else:
         top = 0.0
     return float(np.count_nonzero(shares)) / members.sum(), even, top
-
-
-def held_play(tables, vector, frames: int, seed: int = 0) -> tuple[np.ndarray, list]:
-    """The second half of ``frames`` output frames with the stick held at ``vector`` (None:
-    free play): the frames shown and the jumps taken."""
-    player = SteeredPlayer(tables, seed=seed)
-    player.steer("direction", vector)
-    shown, jumps = [], []
-    for t in range(frames):
-        prev = player.frame
-        frame, jumped = player.step()
-        if t >= frames // 2:
-            shown.append(frame)
-            if jumped:
-                jumps.append((prev, frame))
-    return np.array(shown), jumps
 
 
 def ratio(value: float, floor: float) -> str:

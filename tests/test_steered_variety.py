@@ -10,7 +10,7 @@ from capture import load_clip
 from helpers import ROOT, run_cli
 from installation.texture.analysis import TextureParams, analyze_features
 from installation.texture.features import frame_features
-from installation.texture.player import RandomPlayer, SteeredPlayer
+from installation.texture.player import RandomPlayer, held_play
 from installation.texture.probabilities import TransitionGraph
 from installation.texture.steered_selection import (
     cannot_follow,
@@ -96,22 +96,6 @@ def test_play_outside_the_shown_frames_is_led_in_not_held_by_the_tables_own_loop
     # there: the test would fail without the lead-in
 
 
-def held(tables, side: float, frames: int, seed: int = 0):
-    """The second half of ``frames`` output frames with the stick held right (+1) or left
-    (-1): frames shown and jumps taken."""
-    player = SteeredPlayer(tables, seed=seed)
-    player.steer("direction", (side, 0.0))
-    shown, jumps = [], []
-    for t in range(frames):
-        prev = player.frame
-        frame, jumped = player.step()
-        if t >= frames // 2:
-            shown.append(frame)
-            if jumped:
-                jumps.append((prev, frame))
-    return np.array(shown), jumps
-
-
 def top_share(jumps) -> float:
     _, counts = np.unique(np.array(jumps), axis=0, return_counts=True)
     return float(counts.max() / counts.sum())
@@ -141,7 +125,7 @@ def test_a_held_stick_shows_most_of_a_clip_with_two_unrelated_motions():
     analysis = analyze_features(frame_features(frames))
     tables = SteeringTables(analysis, velocity=frame_velocities(frames))
     for side in (1, -1):
-        shown, jumps = held(tables, float(side), 6000)
+        shown, jumps = held_play(tables, (float(side), 0.0), 6000)
         members = direction == side
         assert (direction[shown] == side).mean() >= 0.9
         assert np.unique(shown[members[shown]]).size >= 0.9 * members.sum()
@@ -162,7 +146,7 @@ def test_box_held_right_is_no_loop(box, seed):
     """box.mp4 held right for 1,200 frames (issue 23: before, the second half was one
     17-frame loop, 217 -> 201 every time): it follows the stick and never repeats."""
     tables, velocity = box
-    shown, jumps = held(tables, 1.0, 1200, seed)
+    shown, jumps = held_play(tables, (1.0, 0.0), 1200, seed)
     assert moving_along(velocity, (1.0, 0.0))[shown].mean() >= 0.9
     assert shortest_period(shown) == 0
     assert np.unique(shown).size >= 30
@@ -179,7 +163,7 @@ def test_a_held_stick_shows_the_whole_of_each_run_of_a_shuttle():
     analysis = analyze_features(frame_features(frames))
     tables = SteeringTables(analysis, velocity=frame_velocities(frames))
     for side in (1, -1):
-        shown, jumps = held(tables, float(side), 6000)
+        shown, jumps = held_play(tables, (float(side), 0.0), 6000)
         members = direction == side
         assert (direction[shown] == side).mean() >= 0.9
         assert np.unique(shown[members[shown]]).size >= 0.85 * members.sum()
@@ -199,7 +183,7 @@ def test_tree_cannot_follow_says_so_and_does_not_loop():
     ways = tables.notes[0].split("held at ")[1].split(" degrees")[0].split(", ")
     assert {"0", "180"} <= set(ways)
     for side in (1, -1):
-        shown, _ = held(tables, float(side), 1200)
+        shown, _ = held_play(tables, (float(side), 0.0), 1200)
         assert shortest_period(shown) == 0
         assert np.unique(shown).size >= 20
 

@@ -127,6 +127,24 @@ class SteeredPlayer:
         return self.inner.step()
 
 
+def held_play(tables, vector: tuple[float, float] | None, frames: int,
+              seed: int = 0) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """The frames shown and the jumps taken (from, to) over the second half of ``frames``
+    output frames of a :class:`SteeredPlayer` with the stick held at ``vector`` (None: free
+    play): the steady state over which a held stick's variety is measured."""
+    player = SteeredPlayer(tables, seed=seed)
+    player.steer("direction", vector)
+    shown, jumps = [], []
+    for t in range(frames):
+        prev = player.frame
+        frame, jumped = player.step()
+        if t >= frames // 2:
+            shown.append(frame)
+            if jumped:
+                jumps.append((prev, frame))
+    return np.array(shown), jumps
+
+
 class LoopPlayer:
     """Plays one period of a scheduled video loop forever."""
 
