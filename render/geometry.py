@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import RenderInputError
+
 FITS = ("letterbox", "crop")
 
 
@@ -39,3 +41,24 @@ def place(source: tuple[int, int], output: tuple[int, int], fit: str = "letterbo
     du, dv = ow / (sw * scale), oh / (sh * scale)
     u0, v0 = (1.0 - du) / 2, (1.0 - dv) / 2
     return Placement((0, 0, ow, oh), (u0, v0, u0 + du, v0 + dv))
+
+
+def inside(viewport: tuple[int, int, int, int] | None,
+           canvas: tuple[int, int]) -> tuple[int, int, int, int]:
+    """``viewport`` (x, y, w, h from the canvas's top left) checked to lie inside ``canvas``;
+    None is the whole canvas."""
+    if viewport is None:
+        return (0, 0, *canvas)
+    x, y, w, h = (int(v) for v in viewport)
+    if w <= 0 or h <= 0 or x < 0 or y < 0 or x + w > canvas[0] or y + h > canvas[1]:
+        raise RenderInputError(f"viewport {(x, y, w, h)} does not lie inside the "
+                               f"{canvas[0]}x{canvas[1]} canvas; give x, y >= 0 and x + w, "
+                               "y + h within it")
+    return x, y, w, h
+
+
+def seen_from(placement: Placement, viewport: tuple[int, int, int, int]) -> Placement:
+    """The canvas placement seen from the viewport's origin: one projector's part of a
+    picture spread over several (GL clips what lies outside)."""
+    x, y, w, h = placement.viewport
+    return Placement((x - viewport[0], y - viewport[1], w, h), placement.uv)

@@ -45,7 +45,7 @@ import numpy as np
 
 from .blit import Blit
 from .context import GLContext, check_gl
-from .geometry import place
+from .geometry import Placement, inside, place, seen_from
 from .gl_owner import GLOwner
 from .portrait_grid import MeshDepth, MeshMaker, default_step
 from .programs import set_uniforms, shader_source
@@ -70,6 +70,9 @@ class PortraitRenderer(GLOwner):
     """Draws frames as a torn depth mesh from an orbiting camera; see the module docstring.
 
     ``source_size`` (w, h) is the frames' size; ``output_size`` defaults to the context's.
+    Over several projectors, as the flat :class:`~render.renderer.Renderer`: ``output_size``
+    is the whole canvas the picture is fitted into and ``viewport`` (x, y, w, h from its top
+    left) the part this renderer draws; its output is w x h.
     ``step``: pixels between mesh vertices (None: :func:`default_step`).
     ``pivot_mm`` is the depth the camera orbits (the subject's); None takes the 20th
     percentile of the first frame's measured depth (a subject in front of a wall), kept after.
@@ -78,12 +81,14 @@ class PortraitRenderer(GLOwner):
     def __init__(self, context: GLContext | moderngl.Context, source_size: tuple[int, int],
                  output_size: tuple[int, int] | None = None, step: int | None = None,
                  hfov: float = HFOV_DEGREES, tear: float = TEAR, pivot_mm: float | None = None,
-                 fit: str = "letterbox"):
+                 fit: str = "letterbox", viewport: tuple[int, int, int, int] | None = None):
         self.ctx: moderngl.Context = getattr(context, "ctx", context)
         self.source_size = (int(source_size[0]), int(source_size[1]))
         if output_size is None and not hasattr(context, "size"):
             raise ValueError("output_size is needed with a bare moderngl context")
-        self.output_size = tuple(int(v) for v in (output_size or context.size))
+        self.canvas_size = tuple(int(v) for v in (output_size or context.size))
+        self.viewport = inside(viewport, self.canvas_size)
+        self.output_size = self.viewport[2:]
         step = default_step(self.source_size) if step is None else int(step)
         if not 1 <= step <= min(self.source_size):
             raise ValueError(f"step {step}: a vertex every 1 to {min(self.source_size)} pixels")
@@ -96,7 +101,7 @@ class PortraitRenderer(GLOwner):
         w, h = self.source_size
         fx = w / 2 / np.tan(np.radians(hfov) / 2)
         self.focal = (fx, fx)  # square pixels
-        self.placement = place(self.source_size, self.output_size, fit)
+        self.placement = seen_from(place(self.source_size, self.canvas_size, fit), self.viewport)
         self.step = step
         self._grids = self.maker.grids
         self._rgba = np.empty((h, w, 4), np.uint8)
@@ -154,7 +159,8 @@ class PortraitRenderer(GLOwner):
         check_gl(ctx, f"a {w}x{h} portrait target")
         self._fbo = self._own(ctx.framebuffer(color_attachments=[self._picture],
                                               depth_attachment=self._depth))
-        if self.output_size == self.source_size:  # no scaling pass
+        whole = Placement((0, 0, w, h), (0.0, 0.0, 1.0, 1.0))
+        if self.output_size == self.source_size and self.placement == whole:  # no scaling pass
             self.output_texture, self._output_fbo = self._picture, self._fbo
         else:
             self.output_texture = self._own(ctx.texture(self.output_size, 4))

@@ -19,9 +19,8 @@ import numpy as np
 
 from .blit import Blit
 from .context import GLContext, check_gl
-from .errors import RenderInputError
 from .frame_cache import FrameCache, FrameKey, FrameProvider
-from .geometry import Placement, place
+from .geometry import inside, place, seen_from
 from .gl_owner import GLOwner
 from .mask_tiles import prepare_masks
 from .morph_flow import FlowCache
@@ -76,24 +75,6 @@ class RegionLayer:
         return (_MORPH if self.transition == "morph" else _CROSSFADE), self.a, self.b
 
 
-def _viewport(viewport, canvas: tuple[int, int]) -> tuple[int, int, int, int]:
-    """``viewport`` checked to lie inside ``canvas``; None is the whole canvas."""
-    if viewport is None:
-        return (0, 0, *canvas)
-    x, y, w, h = (int(v) for v in viewport)
-    if w <= 0 or h <= 0 or x < 0 or y < 0 or x + w > canvas[0] or y + h > canvas[1]:
-        raise RenderInputError(f"viewport {(x, y, w, h)} does not lie inside the "
-                               f"{canvas[0]}x{canvas[1]} canvas; give x, y >= 0 and x + w, "
-                               "y + h within it")
-    return x, y, w, h
-
-
-def _shifted(placement: Placement, viewport: tuple[int, int, int, int]) -> Placement:
-    """The canvas placement seen from the viewport's origin (GL clips what lies outside)."""
-    x, y, w, h = placement.viewport
-    return Placement((x - viewport[0], y - viewport[1], w, h), placement.uv)
-
-
 def _no_provider(clip_id: str, index: int) -> np.ndarray:
     raise KeyError(f"frame ({clip_id!r}, {index}) is not in the frame cache and the renderer "
                    "has no frame_provider")
@@ -127,9 +108,9 @@ class Renderer(GLOwner):
         if output_size is None and not hasattr(context, "size"):
             raise ValueError("output_size is needed with a bare moderngl context")
         self.canvas_size = tuple(int(v) for v in (output_size or context.size))
-        self.viewport = _viewport(viewport, self.canvas_size)
+        self.viewport = inside(viewport, self.canvas_size)
         self.output_size = self.viewport[2:]
-        self.placement = _shifted(place(self.source_size, self.canvas_size, fit), self.viewport)
+        self.placement = seen_from(place(self.source_size, self.canvas_size, fit), self.viewport)
         self._readback = np.empty((self.output_size[1], self.output_size[0], 4), np.uint8)
         self.provider = frame_provider or _no_provider
         GLOwner.__init__(self)

@@ -67,6 +67,24 @@ def test_front_view_is_the_frame(clip, gl):
     assert inner.mean() < 3 and (inner > 24).mean() < 0.02, (inner.mean(), (inner > 24).mean())
 
 
+def test_viewports_are_their_slices_of_the_canvas_portrait(clip, gl):
+    """Over two projectors each portrait draws its part of the wall's canvas: the left and
+    right viewports of a 480x180 canvas are the halves of the portrait fitted into the whole
+    canvas (before, each fitted the whole picture into its own half)."""
+    frame, depth = load_clip(str(clip / "video.avi")).frames[3], read_depth(clip, 3)
+    canvas = (2 * SIZE[0], SIZE[1])
+    pictures = []
+    for viewport in (None, (0, 0, *SIZE), (SIZE[0], 0, *SIZE)):
+        with PortraitRenderer(gl, SIZE, canvas, viewport=viewport) as portrait:
+            portrait.draw(frame, depth, view=(12, 0))
+            pictures.append(portrait.read().astype(int))
+    whole, left, right = pictures
+    assert whole.shape[:2] == (SIZE[1], canvas[0]) and left.shape[:2] == (SIZE[1], SIZE[0])
+    assert np.abs(left - whole[:, :SIZE[0]]).max() <= 1
+    assert np.abs(right - whole[:, SIZE[0]:]).max() <= 1
+    assert np.abs(left - right).mean() > 10  # the halves differ: the test sees the slicing
+
+
 def project(point_mm, pivot: float, view, focal: float) -> float:
     """The image x of a camera-space point (x right, y down, z forward, mm) seen from ``view``:
     the pinhole the portrait claims, written out independently of the shaders."""

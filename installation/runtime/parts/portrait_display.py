@@ -115,8 +115,8 @@ class PortraitDisplay:
             self.orbit.view = self.view = (0.0, 0.0)  # the flat picture is the front view
             return self.renderer
         if self.portrait is None:
-            self.portrait = PortraitRenderer(self.context, self.size, self.renderer.output_size,
-                                             fit=self.fit)
+            self.portrait = PortraitRenderer(self.context, self.size, self.renderer.canvas_size,
+                                             fit=self.fit, viewport=self.renderer.viewport)
             self.made += 1
             log.info("portrait on for %s", show.clip_id)
         self._set_pivot(show, fade, clips, keys)
