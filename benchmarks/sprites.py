@@ -152,7 +152,8 @@ def wander_row(label: str, model, size, seed: int, base: float, player: dict,
 
 def playback_rows(quick: bool) -> None:
     """Issue 24's figures: the fish left to wander, as the issue found it, as the last round
-    left it (the turn a price) and now (held hard, with the look-ahead), on 320x240 and
+    left it (the turn a price) and now (held hard, with the look-ahead and the walls planned
+    from the repertoire's own ways on, installation/sprites/clearance.py), on 320x240 and
     640x480 and three seeds; then the seven straight-run creatures wandering on their own
     clip's canvas, last round and now; then the creatures steered (the sprite measures, and
     the same figures of the stick run), before their heading price and now."""
