@@ -287,3 +287,18 @@ def test_the_status_server_closes_past_a_request_still_being_answered(monkeypatc
     server.close(timeout=30.0)  # only a hang guard: the handler is cancelled at once
     assert not server._thread.is_alive()
     helpers.wait_for(lambda: answers, what="the client's answer")
+
+
+def test_the_gallery_holds_the_analyses_solver_before_any_part_starts():
+    """scipy.optimize comes with the gallery's modules, in the main thread. Imported lazily by
+    the first analysis, it was imported in a part's thread, in 6 of 11 slow shutdowns traced
+    at the moment the main thread was kept from the interpreter (an import holds it through)."""
+    import subprocess
+    import sys
+
+    probe = ("import sys; import installation.runtime.gallery; "
+             "print('scipy.optimize' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300, cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True"]

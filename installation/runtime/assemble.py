@@ -21,6 +21,12 @@ from typing import Callable
 
 import cv2
 
+# The analyses' solver (the selection's linear program), imported with the gallery, in the main
+# thread before any part starts: imported lazily by the first analysis, it ran in a part's thread,
+# often during a shutdown, holding the interpreter for its whole import (0.63 s at a load of 8,
+# 0.26 s of CPU) while the main thread waited to log, join and exit
+import scipy.optimize  # noqa: F401
+
 import render
 from capture import ClipLibrary
 from installation.controllers import ControllerInput, SteeringMapper, open_controller
