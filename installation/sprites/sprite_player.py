@@ -229,9 +229,10 @@ class SpritePlayer:
         (``near``, ``far``: the candidates' shortfalls of room). Where nothing within the
         limit keeps it off them for ``NEAR`` frames, the clip has no turn from that wall
         there, and it snaps (:meth:`_snap`) once, now, to a frame that turns it away, rather
-        than swim on into the wall and hop along it. Where no frame keeps it off either (a
-        true dead end), it takes the candidate within the limit that meets a wall last.
-        Snaps and dead ends are counted in ``dead_ends``."""
+        than swim on into the wall and hop along it. Where no frame keeps it off either, it
+        takes the candidate within the limit that meets a wall last, and where none is
+        within the limit (a true dead end), any. Snaps and true dead ends are counted in
+        ``dead_ends``."""
         turn = turns(self._headings, i, dst)
         turn[0] = 0.0  # the successor is the clip itself
         limits = [ok & (turn <= limit + 1e-9) for limit in (self.model.turn_rate, self.max_turn)]
