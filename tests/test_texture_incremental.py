@@ -307,6 +307,34 @@ def test_not_playable_before_a_loop_exists(fixture_clips):
     assert inc.time_to_playable is None
 
 
+def test_a_refresh_still_solving_ends_when_the_analyzer_closes(fixture_clips, monkeypatch):
+    """close() does not wait for the selection of a refresh in flight (on a loaded PC a
+    shutdown had waited seconds for it): the refresh ends at its next stage, unpublished."""
+    import installation.texture.snapshot as snapshot_module
+    real = snapshot_module.transition_graph
+    solving, released = threading.Event(), threading.Event()
+
+    def endless(*args):  # a selection that takes as long as it is let, ticking between stages
+        solving.set()
+        tick = args[6] if len(args) > 6 else (lambda: None)
+        while not released.wait(0.01):
+            tick()
+        return real(*args)
+
+    monkeypatch.setattr(snapshot_module, "transition_graph", endless)
+    inc = IncrementalAnalyzer(TextureParams())
+    inc.append(features_of(fixture_clips["pendulum"]))
+    assert solving.wait(300)
+    closer = threading.Thread(target=inc.close, daemon=True)
+    closer.start()
+    closer.join(60)
+    ended = not closer.is_alive()
+    released.set()  # the old code's close returns only now
+    closer.join()
+    assert ended, "close() waited for the refresh in flight"
+    assert inc._error is None  # noqa: SLF001 - ending early is not a failure
+
+
 def test_cli_incremental_prints_the_batch_output(fixture_clips):
     clip = str(fixture_clips["pendulum"])
     outs = []

@@ -53,19 +53,25 @@ from typing import Callable
 
 import numpy as np
 
-from installation.errors import UserError
-from installation.texture.analysis import NO_BACKWARD, Analysis, TextureParams, check_clip_length
+from installation.texture.analysis import Analysis, TextureParams
 from installation.texture.draft import draft_analysis
 from installation.texture.future_cost import FutureCost, initial_policy
 from installation.texture.growing import GrowingCosts
-from installation.texture.probabilities import dense_probabilities, sigma_from_mean
-from installation.texture.snapshot import GraphSnapshot, build_snapshot, warm_policy
+from installation.texture.snapshot import (
+    GraphSnapshot,
+    build_snapshot,
+    snapshot_as_analysis,
+    warm_policy,
+)
 
 DENSE_LIMIT = 2048  # frames (68 s at 30 fps) kept as N x N matrices; sparse beyond
 CANDIDATES = 32  # k: transitions kept per frame in sparse mode
 MAX_BATCH = 64  # frames per ingest batch at most
 DEFAULT_PARAMS = TextureParams()  # frozen, so one shared default instance is safe
 
+
+class _Closed(Exception):
+    """A refresh ended early: the analyzer was closed while it solved."""
 
 class IncrementalAnalyzer:
     """Grows a clip's transition graph as frames arrive; publishes immutable snapshots.
@@ -292,17 +298,29 @@ class IncrementalAnalyzer:
                     self._cv.wait()
                 if self._closed:
                     return
-            self.refresh()
+            try:
+                self.refresh(self._until_closed)
+            except _Closed:
+                return
+
+    def _until_closed(self) -> None:
+        """The refresh thread's tick: a refresh solving when the analyzer is stopped or closed
+        ends at its next stage, unpublished (a shutdown had waited seconds on a loaded PC for
+        the last snapshot's selection, and a stop's draft needs the CPU)."""
+        if self._closed:
+            raise _Closed
 
     # --- the refresh --------------------------------------------------------------------------
-    def refresh(self) -> GraphSnapshot | None:
+    def refresh(self, tick: Callable[[], None] = lambda: None) -> GraphSnapshot | None:
         """Solve and publish a snapshot of everything ingested so far (the refresh thread calls
-        this; call it yourself with ``background=False``)."""
+        this; call it yourself with ``background=False``). ``tick`` is called between the
+        solve's stages."""
         with self._state:
             view = self._read_state()
         if view is None:
             return None
-        snap, fut = self._build(view)
+        snap, fut = build_snapshot(view, self.params, self._future, self._clock, self._first,
+                                   tick)
         with self._cv:
             prev = self._snapshot.frames if self._snapshot is not None else 0
             if snap.frames > prev:
@@ -330,22 +348,13 @@ class IncrementalAnalyzer:
             view["near"] = g.near.copy(n)
         return view
 
-    def _build(self, view: dict) -> tuple[GraphSnapshot, FutureCost | None]:
-        return build_snapshot(view, self.params, self._future, self._clock, self._first)
-
     # --- the whole analysis -----------------------------------------------------------------
     def snapshot_analysis(self, snap: GraphSnapshot | None = None) -> Analysis:
         """An :class:`Analysis` of the published snapshot ``snap`` (default: the latest), dense
-        mode only. Frames ingested after ``snap`` are left out (the first ``snap.frames`` rows
-        and columns of D and C are final), so a recording in progress gets the analysis its
-        refresh thread already made, without solving it again.
-
-        The graph (pruned transitions, probabilities, recovery), the future cost (m, policy,
-        sweeps, residual), sigma, the primitive and compound loops are the snapshot's own, as the
-        refresh published them. Only what a snapshot does not hold comes from the analyzer: D and
-        C (its grown N x N matrices), C^p, and the dense unpruned P (for plots), which is
-        derived from the snapshot's m and sigma. Raises the batch's errors when the snapshot is
-        not playable (too short, no usable transition, no usable backward transition)."""
+        mode only (:func:`~installation.texture.snapshot.snapshot_as_analysis`). Frames ingested
+        after ``snap`` are left out (the first ``snap.frames`` rows and columns of D and C are
+        final), so a recording in progress gets the analysis its refresh thread already made,
+        without solving it again."""
         snap = self.snapshot if snap is None else snap
         if snap is None:
             raise ValueError("nothing has been analysed yet: no snapshot is published")
@@ -359,19 +368,7 @@ class IncrementalAnalyzer:
                 raise ValueError(f"the snapshot covers {n} frames, the analyzer holds only "
                                  f"{g.n}: it is not this analyzer's snapshot")
             d, cost = g.D[:n, :n].copy(), g.C[:n, :n].copy()
-        params = self.params
-        check_clip_length(n, params)
-        if not snap.playable:
-            if not np.isfinite(snap.sigma):
-                sigma_from_mean(None, params.sigma_multiple, params.p)  # raises the batch's error
-            raise UserError(NO_BACKWARD)
-        assert snap.future is not None  # a playable snapshot is solved
-        cost_p = np.power(cost, params.p, dtype=np.float64)
-        return Analysis(params=params, distance=d, cost=cost, cost_p=cost_p, sigma=snap.sigma,
-                        jump_rate=snap.jump_rate, future=snap.future,
-                        prob=dense_probabilities(snap.graph), graph=snap.graph,
-                        primitives=list(snap.primitives),
-                        loops={lp.length: lp for lp in snap.loops}, selection=snap.selection)
+        return snapshot_as_analysis(snap, d, cost, self.params)
 
     def draft_analysis(self, frames: int, tick: Callable[[], None] = lambda: None) -> Analysis:
         """A draft :class:`Analysis` of the first ``frames`` ingested frames (dense mode only):

@@ -14,7 +14,10 @@ from typing import Callable
 
 import numpy as np
 
+from installation.errors import UserError
 from installation.texture.analysis import (
+    NO_BACKWARD,
+    Analysis,
     TextureParams,
     backward_is_usable,
     check_clip_length,
@@ -24,7 +27,11 @@ from installation.texture.analysis import (
 )
 from installation.texture.future_cost import FutureCost, initial_policy, solve_future_cost
 from installation.texture.loops import CompoundLoop, PrimitiveLoop
-from installation.texture.probabilities import TransitionGraph, sigma_from_mean
+from installation.texture.probabilities import (
+    TransitionGraph,
+    dense_probabilities,
+    sigma_from_mean,
+)
 from installation.texture.sparse import (
     SparseTable,
     solve_sparse,
@@ -100,13 +107,15 @@ def warm_policy(prev: FutureCost | None, n: int, init: Callable[[], np.ndarray])
     return policy
 
 def build_snapshot(view: dict, params: TextureParams, previous: FutureCost | None,
-                   clock: Callable[[], float], first: float | None
+                   clock: Callable[[], float], first: float | None,
+                   tick: Callable[[], None] = lambda: None
                    ) -> tuple[GraphSnapshot, FutureCost | None]:
     """Solve ``view`` (what a refresh copied of the growing costs: ``n``, ``dense``,
     ``mean_cost``, ``mean_step``, ``primitives``, and ``cost`` and ``distance`` when dense,
     ``cand`` and ``near`` when sparse) into a snapshot, warm-started from the ``previous``
     solution; returns it and its solution (None before playable). ``created`` is ``clock()``
-    once solved, ``since_first`` counts from ``first``, the first frame's append."""
+    once solved, ``since_first`` counts from ``first``, the first frame's append. ``tick`` is
+    called between the graph's stages (what it raises ends the build there)."""
     n = view["n"]
     unit = _unit(view["mean_cost"], params)
     playable = _playable(view, unit, params)
@@ -119,15 +128,17 @@ def build_snapshot(view: dict, params: TextureParams, previous: FutureCost | Non
             cost_p = np.power(view["cost"], params.p, dtype=np.float64)
             policy = warm_policy(previous, n, lambda: initial_policy(cost_p))
             fut = solve_future_cost(cost_p, params.alpha, params.tolerance, policy=policy)
+            tick()
             choice = transition_graph(view["distance"], view["cost"], cost_p, fut, unit,
-                                      params)
+                                      params, tick)
         else:
             table = SparseTable.from_candidates(view["cand"], n, params.p)
             dst, cp = table.with_successor()
             policy = warm_policy(previous, n, lambda: sparse_initial_policy(dst, cp))
             fut = solve_sparse(table, params.alpha, params.tolerance, policy=policy)
             options = sparse_options(table, fut, params.alpha, view["near"], params.p)
-            choice = choose_graph(options, unit, fut.min_cost, params, view["mean_step"])
+            tick()
+            choice = choose_graph(options, unit, fut.min_cost, params, view["mean_step"], tick)
         graph = choice.graph
         m, sweeps = fut.min_cost, fut.sweeps
         converged = fut.residual <= fut.tolerance
@@ -152,3 +163,23 @@ def build_snapshot(view: dict, params: TextureParams, previous: FutureCost | Non
                          primitives=tuple(view["primitives"]), loops=loops,
                          future=published)
     return snap, fut
+
+
+def snapshot_as_analysis(snap: GraphSnapshot, distance: np.ndarray, cost: np.ndarray,
+                         params: TextureParams) -> Analysis:
+    """The :class:`Analysis` of a published dense snapshot, with the analyzer's D and C of its
+    frames: the snapshot's own graph, future cost, sigma and loops, and what it does not hold
+    (C^p, the dense unpruned P for plots) derived. Raises the batch's errors for a snapshot
+    that is not playable (too short, no usable transition, no usable backward transition)."""
+    check_clip_length(snap.frames, params)
+    if not snap.playable:
+        if not np.isfinite(snap.sigma):
+            sigma_from_mean(None, params.sigma_multiple, params.p)  # raises the batch's error
+        raise UserError(NO_BACKWARD)
+    assert snap.future is not None  # a playable snapshot is solved
+    cost_p = np.power(cost, params.p, dtype=np.float64)
+    return Analysis(params=params, distance=distance, cost=cost, cost_p=cost_p,
+                    sigma=snap.sigma, jump_rate=snap.jump_rate, future=snap.future,
+                    prob=dense_probabilities(snap.graph), graph=snap.graph,
+                    primitives=list(snap.primitives),
+                    loops={lp.length: lp for lp in snap.loops}, selection=snap.selection)
