@@ -61,10 +61,11 @@ def moving_along(velocity: np.ndarray, u: tuple[float, float]) -> np.ndarray:
     """The frames a held stick asks for: moving within 90 degrees of ``u``; the still frames
     between two such frames (a motion that slows to turn and goes on the same way: on a disc
     shuttling left and right, the turning frames cut every right-moving run in two, and a held
-    stick could not play through them); and the still frames that go on from such a frame
-    still moving within 45 degrees of ``u``, until one does not (a motion slowing down to
-    reverse: counted still, under a quarter of the median speed, the last and first frames of
-    each run on two shuttles were neither way, 49 of the 283 frames that truly move right)."""
+    stick could not play through them); and the still frames that go on from such a frame,
+    or lead into one, still moving within 45 degrees of ``u``, until one does not (a motion
+    slowing down to reverse and speeding up from it: counted still, under a quarter of the
+    median speed, the last and first frames of each run on two shuttles were neither way, 49
+    of the 283 frames that truly move right)."""
     least = moving_speed(velocity)
     along = angle_to(velocity, u, least) < STILL_ANGLE
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
