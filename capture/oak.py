@@ -204,9 +204,16 @@ class _PipelineConnection:
         return True
 
     def close(self) -> None:
+        """Stop the pipeline and join its host threads before anything lets go of it.
+
+        ``wait`` joins them with the GIL released. Left to the pipeline's destructor, the join
+        happens with the GIL held, while a node thread that ends by dropping a message made in
+        Python (the depth feeder's frames) needs the GIL to free it: the destructor then waits
+        for ever, and so does every Python thread."""
         if self.before_stop is not None:
             self.before_stop()
         self.pipeline.stop()
+        self.pipeline.wait()
         if self.device is not None:
             self.device.close()
 

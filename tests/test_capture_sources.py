@@ -269,6 +269,9 @@ def fake_connection(monkeypatch, fake):
     class Pipeline:
         def stop(self):
             fake.stop()
+
+        def wait(self):  # the real one joins the host threads: the fake's stop has joined its own
+            assert fake.stopped.is_set()
     monkeypatch.setattr(oak.DepthaiSource, "_connect",
                         lambda self: (oak._PipelineConnection(None, Pipeline(), fake.queue),
                                       "FAKE"))
