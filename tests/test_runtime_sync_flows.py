@@ -86,6 +86,8 @@ def test_the_follower_draws_the_leader_s_flow(gl, tmp_path, river, plan, caplog)
         flows.start(whole, show, store, seed=7)
         for n in range(64):
             show.steering = BENT if n >= 56 else None
+            if n == 40:
+                leader.publisher.drain()  # the plan, submitted at the first frame, is written
             flows.tick(whole, (show,))
             layers = [render.RegionLayer(0, ("river", n % SPEC.frames)),
                       render.RegionLayer(1, show.flowing[1])]

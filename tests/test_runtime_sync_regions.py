@@ -2,10 +2,13 @@
 8-bit feathered masks its renderer draws with beside the clip in the shared store and names
 them in the datagram; the follower's viewport is then the leader's canvas picture cropped, to
 the pixel. While the named masks are not readable (not yet copied, a live clip without a
-folder) the follower holds its last picture."""
+folder) the follower holds its last picture. The leader writes them beside its drawing, never
+in the way of it: until they are written its datagrams name the clip and no digest."""
 from __future__ import annotations
 
 import logging
+import threading
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -56,6 +59,19 @@ def region_masks() -> list[np.ndarray]:
 LAYERS = [render.RegionLayer(0, ("c", 2)), render.RegionLayer(1, ("c", 9))]
 
 
+def send_until_named(leader, whole, show, inbox, doc, number):
+    """Frames from ``number`` on sent (as a show would, a tick apart) until a datagram names
+    the masks by digest, or none (a live clip's); that datagram."""
+    deadline = time.monotonic() + 30.0
+    while True:
+        leader.frame(number, LAYERS, whole, show, None, SimpleNamespace())
+        doc = inbox.wait_after(doc, 10.0)
+        if doc["masks"] is None or doc["masks"][1] is not None or time.monotonic() > deadline:
+            return doc
+        number += 1
+        time.sleep(0.01)
+
+
 def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog):  # noqa: F811
     root = tmp_path / "library"
     store_with_clip(root)
@@ -71,8 +87,7 @@ def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog): 
         follower = Follower(inbox, part, shown, frames, FrameLog(None), lost_seconds=0.5)
         whole.set_regions(region_masks(), feather_px=12.0)
         whole.draw(LAYERS)
-        leader.frame(0, LAYERS, whole, show, None, SimpleNamespace())
-        doc = inbox.wait_after(None, 10.0)  # the datagram as a follower receives it
+        doc = send_until_named(leader, whole, show, inbox, None, 0)  # as a follower gets it
         assert len(str(doc)) < 1000  # the masks go by name, not in it
         clip, digest = doc["masks"]
         path = masks_path(str(root), clip, digest)
@@ -101,16 +116,17 @@ def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog): 
             assert (np.abs(hard.read().astype(int) - expected).max(axis=2) > 20).sum() > 200
         # the same masks again: nothing written, the same name sent
         before = Path(path).stat().st_mtime_ns
-        leader.frame(1, LAYERS, whole, show, None, SimpleNamespace())
+        number = doc["f"] + 1
+        leader.frame(number, LAYERS, whole, show, None, SimpleNamespace())
         doc = inbox.wait_after(doc, 10.0)
-        assert doc["f"] == 1 and doc["masks"] == [clip, digest]
+        assert doc["f"] == number and doc["masks"] == [clip, digest]
         assert Path(path).stat().st_mtime_ns == before
         # a live clip has no folder in the store: no masks to name, the follower holds
         whole.set_regions([region_masks()[0], 1 - region_masks()[1]], feather_px=4.0)
-        leader.frame(2, LAYERS, whole, SimpleNamespace(clip_id="live", jumps=[]), None,
+        leader.frame(number + 1, LAYERS, whole, SimpleNamespace(clip_id="live", jumps=[]), None,
                      SimpleNamespace())
         doc = inbox.wait_after(doc, 10.0)
-        assert doc["f"] == 2 and doc["masks"] is None and doc["regions"] == 2
+        assert doc["f"] == number + 1 and doc["masks"] is None and doc["regions"] == 2
         follower.present(doc)
         assert len(shown.pictures) == 1
     leader.close()
@@ -126,3 +142,48 @@ def test_a_name_that_is_not_a_published_digest_is_not_looked_up(tmp_path):
     assert read_masks(str(tmp_path), "c", "x") is None  # not a digest: never opened
     assert read_masks(str(tmp_path), "c", "../../etc/passwd") is None
     assert read_masks(str(tmp_path), "c", "0123456789abcdef") is None  # not in the store
+
+
+def test_the_leader_draws_on_while_its_masks_are_written(gl, tmp_path, monkeypatch,  # noqa: F811
+                                                          caplog):
+    """A write that takes long (a slow network folder) holds the followers, not the leader."""
+    from installation.runtime.remote import sync
+    root = tmp_path / "library"
+    store_with_clip(root)
+    frames = StoreFrames(str(root), CANVAS)
+    release, writing = threading.Event(), threading.Event()
+    write_whole = sync.write_whole
+
+    def slow_write(path, **arrays):
+        writing.set()
+        assert release.wait(30.0)
+        write_whole(path, **arrays)
+    monkeypatch.setattr(sync, "write_whole", slow_write)
+    inbox = FollowerInbox("127.0.0.1:0", [])
+    leader = SyncLeader(SimpleNamespace(peers=[f"127.0.0.1:{inbox.address[1]}"],
+                                        frame_log=None), CANVAS, str(root))
+    show = SimpleNamespace(clip_id="c", jumps=[])
+    shown = Shown()
+    with (render.Renderer(gl, CANVAS, CANVAS, frame_provider=frames.get) as whole,
+          render.Renderer(gl, CANVAS, CANVAS, frame_provider=frames.get,
+                          viewport=VIEWPORT) as part):
+        follower = Follower(inbox, part, shown, frames, FrameLog(None), lost_seconds=0.5)
+        whole.set_regions(region_masks(), feather_px=12.0)
+        whole.draw(LAYERS)
+        doc = None
+        with caplog.at_level(logging.WARNING):
+            for number in range(3):  # each sent at once, the write still under way
+                leader.frame(number, LAYERS, whole, show, None, SimpleNamespace())
+                doc = inbox.wait_after(doc, 10.0)
+                assert doc["f"] == number and doc["masks"] == ["c", None]
+                follower.present(doc)
+        assert writing.is_set() and shown.pictures == [] and not caplog.records
+        release.set()
+        doc = send_until_named(leader, whole, show, inbox, doc, 3)
+        follower.present(doc)
+        assert doc["masks"][0] == "c" and len(shown.pictures) == 1
+        expected = whole.read()[:, VIEWPORT[0]:VIEWPORT[0] + VIEWPORT[2]]
+        assert np.array_equal(shown.pictures[0], expected)
+    leader.close()
+    inbox.close()
+    frames.close()

@@ -14,7 +14,9 @@ The regions' masks are too big for a datagram and must not be derived again on t
 (a region found from motion, or feathered, could round differently): the leader publishes the
 masks its renderer draws with (8 bits, feathered) beside the clip in the shared store, as
 ``CLIP/regions-DIGEST.npz`` (written to a temporary name and renamed whole, once per set of
-masks, before the first frame that uses them), and the datagram names them by clip and digest.
+masks, by a :class:`~installation.runtime.remote.sync_store.Publisher` beside the drawing), and
+the datagram names them by clip and digest; until they are written it names the clip with no
+digest, and the followers hold their last picture.
 
 A follower does not choose: it draws exactly the layers the leader drew, from the clip files
 in the shared store (the library folder, a network mount), in its own viewport of the canvas,
@@ -45,7 +47,13 @@ import render
 from installation.errors import UserError
 from installation.runtime.config import parse_listen, toml_value
 from installation.runtime.remote.sync_flows import LeaderFlows
-from installation.runtime.remote.sync_store import DIGEST, content_digest, write_whole
+from installation.runtime.remote.sync_store import (
+    DIGEST,
+    Publisher,
+    content_digest,
+    published,
+    write_whole,
+)
 
 log = logging.getLogger(__name__)
 ADDRESS = "/vt/sync/frame"
@@ -119,9 +127,11 @@ class SyncLeader:
     def __init__(self, section, size: tuple[int, int], store: str):
         from installation.runtime.remote.osc import OscOutput
         self.size, self.store = size, str(store)
-        self.flows = LeaderFlows(self.store)
+        self.publisher = Publisher()
+        self.flows = LeaderFlows(self.store, self.publisher)
         self._levels: np.ndarray | None = None  # the renderer's masks last published
         self._masks: list | None = None  # [clip, digest] of them (None: one all-ones region)
+        self._writing = None  # the future of their digest while they are being published
         self.output = OscOutput(list(section.peers))
         self.log = FrameLog(section.frame_log)
         self.session = f"{time.time():.6f}"  # a restarted leader is a new session
@@ -147,17 +157,20 @@ class SyncLeader:
         self._sent = (number, docs)
 
     def _publish(self, levels: np.ndarray, show) -> None:
-        if levels is self._levels:
-            return
-        self._levels = levels
-        if len(levels) == 1 and levels.min() == 255:
-            self._masks = None
-        else:  # with the clip on screen (during a fade, the one coming in)
-            clip = show.clip_id if show is not None else None
-            digest = publish_masks(self.store, clip, levels) if clip else None
-            self._masks = [clip, digest] if digest else None
-            if digest is None:
-                self._levels = None  # try again next frame: the clip may be published then
+        if levels is not self._levels:
+            self._levels, self._writing = levels, None
+            clip = show.clip_id if show is not None else None  # during a fade, the one coming in
+            if len(levels) == 1 and levels.min() == 255:
+                self._masks = None
+            elif clip and os.path.isdir(os.path.join(self.store, clip)):
+                self._writing = self.publisher.submit(
+                    f"the masks of clip {clip}", lambda: publish_masks(self.store, clip, levels))
+                self._masks = [clip, None]  # named once written
+            else:  # a live recording's: try again next frame, the clip may be published then
+                self._masks, self._levels = None, None
+        digest = published(self._writing)
+        if digest is not None:
+            self._masks, self._writing = [self._masks[0], digest], None
 
     def presented(self) -> None:
         """The frame last sent is on this runtime's output now: its row of the frame log."""
@@ -166,6 +179,7 @@ class SyncLeader:
             self._sent = None
 
     def close(self) -> None:
+        self.publisher.close()
         self.output.close()
         self.log.close()
 

@@ -6,8 +6,9 @@ and decided by the leader: the flow's plan (made once per clip where the clip wa
 the field, the mask, the padding maps), the region's seed, the frame the flow has reached and
 the bend the controller gave it that tick. So the leader publishes each plan beside its clip
 in the shared store, ``CLIP/flow-REGION-DIGEST.npz`` (written under a temporary name and
-renamed whole, once per plan, before the first frame that names it; never made again on a
-follower, where a plan measured from the clip could round differently), and each datagram
+renamed whole, once per plan, by the leader's publisher beside its drawing, the flow left out
+of the datagrams until its plan is written; never made again on a follower, where a plan
+measured from the clip could round differently), and each datagram
 carries, per running flow, ``[clip, region, serial, digest, seed, frame, speed, rotation]``.
 
 A follower starts the same :class:`~installation.flow.playback.FlowRegion` from the published
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import os
+from concurrent.futures import Future
 
 import numpy as np
 
@@ -31,7 +33,13 @@ from installation.flow.phases import FlowPlan
 from installation.flow.playback import FlowControl, FlowRegion
 from installation.runtime.parts.flow_layers import FlowShows, flow_key
 from installation.runtime.parts.flow_layers import StoreFrames as FlowFrames
-from installation.runtime.remote.sync_store import DIGEST, content_digest, write_whole
+from installation.runtime.remote.sync_store import (
+    DIGEST,
+    Publisher,
+    content_digest,
+    published,
+    write_whole,
+)
 
 log = logging.getLogger(__name__)
 SCALARS = ("period", "speed", "margin", "sharpen")
@@ -85,9 +93,9 @@ def read_plan(store: str, clip_id: str, region: int, digest: str) -> FlowPlan | 
 class LeaderFlows:
     """The leader's side: each running flow as its datagram entry, its plan published first."""
 
-    def __init__(self, store: str):
-        self.store = store
-        self._digests: dict[tuple[str, int], tuple[FlowPlan, str]] = {}
+    def __init__(self, store: str, publisher: Publisher):
+        self.store, self.publisher = store, publisher
+        self._digests: dict[tuple[str, int], tuple[FlowPlan, Future]] = {}
 
     def docs(self, flows: FlowShows) -> list[list]:
         """The entries of the flows running now; a flow whose plan has no folder to go to (a
@@ -106,13 +114,16 @@ class LeaderFlows:
         return out
 
     def _digest(self, clip: str, region: int, plan: FlowPlan) -> str | None:
+        """The plan's digest once it is published (None while it is being written, or where
+        the clip has no folder yet: asked again next tick)."""
         known = self._digests.get((clip, region))
-        if known is not None and known[0] is plan:
-            return known[1]
-        digest = publish_plan(self.store, clip, region, plan)
-        if digest is not None:
-            self._digests[(clip, region)] = (plan, digest)
-        return digest
+        if known is None or known[0] is not plan:
+            if not os.path.isdir(os.path.join(self.store, clip)):
+                return None
+            known = self._digests[(clip, region)] = (plan, self.publisher.submit(
+                f"the flow plan of clip {clip}, region {region}",
+                lambda: publish_plan(self.store, clip, region, plan)))
+        return published(known[1])
 
 
 class FollowerFlows:

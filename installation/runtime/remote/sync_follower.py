@@ -149,7 +149,8 @@ class Follower:
             named = isinstance(masks, list) and len(masks) == 2 and self.frames.has(masks[0])
             levels = read_masks(self.frames.root, *masks) if named else None
             if levels is None or len(levels) != regions:
-                if repr(masks) not in self._missing:
+                writing = named and masks[1] is None  # the leader names them once written
+                if repr(masks) not in self._missing and not writing:
                     self._missing.add(repr(masks))
                     log.warning("sync: the masks %s of clip %s are not readable in the shared "
                                 "store yet; holding the last frame", masks[1], masks[0],
