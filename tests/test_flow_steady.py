@@ -97,9 +97,9 @@ def test_inflow_edge_is_not_a_mirror_image(river, played):
 def test_smoke_detail_held_at_every_age():
     """Smoke puffs on a curl flow: the phases' detail rose with their age (1.16-1.33 of the
     input's, a restart rhythm 4x the input's on 450 frames) where nothing corrects it; the
-    per-age gains measured on the clip hold every output frame within 15% of the input's mean
-    (1.02-1.11 measured on 450 frames; the clause asks 10%, not yet met on smoke) and leave no
-    restart rhythm beyond the input's own."""
+    per-age gains measured on the clip and the mix's scale (``FlowPlan.mix_scale``) hold
+    every output frame within 10% of the input's mean (0.98-1.09 here; the gains alone gave
+    1.01-1.13, the even mixes of sparse detail 3-5% too sharp) and leave no restart rhythm."""
     spec = smoke_clip.SmokeSpec(frames=90)
     smoke = smoke_clip.make_smoke(spec)
     plan = prepare(smoke, PERIOD).plan
@@ -109,5 +109,5 @@ def test_smoke_detail_held_at_every_age():
             frames = np.stack(list(render_frames(region, 240)))
     level = measure.contrast_series(smoke, plan.mask).mean()
     series = measure.contrast_series(frames, plan.mask) / level
-    assert (np.abs(series - 1) <= 0.15).all(), (series.min(), series.max())
+    assert (np.abs(series - 1) <= 0.10).all(), (series.min(), series.max())
     assert measure.modulation_peak(series, PERIOD / 4) < 10.0

@@ -35,6 +35,14 @@ import cv2
 import numpy as np
 
 from installation.flow.inflow import inflow_maps, read_linear
+from installation.flow.mixing import (
+    CALIBRATION_FRAMES,
+    calibration_crop,
+    calibration_greys,
+    measure_area,
+    mix_scale,
+    mixing_samples,
+)
 
 MAX_SPEED_GAIN = 2.0   # the controller may speed the flow up this much; the padding covers it
 PHASES = 4             # blended at once (render.flow_advect.PHASES)
@@ -49,8 +57,6 @@ REUSE_SECONDS = 10.0   # of output before a source frame may be drawn again
 # spread fractions keep the clip's own Laplacian contrast.
 SHARPEN_MAX = 0.5
 CALIBRATION_BISECTIONS = 10  # SHARPEN_MAX / 1024: well under a grey level of any change
-CALIBRATION_SIDE = 256  # pixels: the crop of the flowing area the calibration reads
-CALIBRATION_FRAMES = 8  # spread over the clip: its mean detail, not that of one moment
 GAIN_SIDE = 384         # pixels: the crop of the flowing area a phase's drift is measured on
 GAIN_SOURCES = 4        # source pictures run through a life for it
 GAIN_SMOOTH = 5         # ages the measured drift is averaged over (one source frame's noise)
@@ -72,9 +78,16 @@ class FlowPlan:
     fill: tuple[np.ndarray, ...] = dataclass_field(repr=False)  # inflow_maps: (k, x, y)
     gains: np.ndarray = dataclass_field(repr=False, default_factory=lambda: np.ones(1))
     # a phase's detail gain by its age in frames (detail_gains; the last for any older)
+    mixing: np.ndarray = dataclass_field(repr=False,
+                                         default_factory=lambda: np.zeros((0, PHASES), np.float32))
+    # (samples, PHASES) of the clip's Laplacian, a row one place at PHASES moments (mixing_samples)
 
     def gain(self, age: int) -> float:
         return float(self.gains[min(max(age, 0), len(self.gains) - 1)])
+
+    def mix_scale(self, weights: tuple[float, ...]) -> float:
+        """The blend's detail scale for ``weights``: :func:`mix_scale` on :attr:`mixing`."""
+        return mix_scale(self.mixing, weights)
 
 
 def still_background(frames: np.ndarray, samples: int = 25) -> np.ndarray:
@@ -104,7 +117,8 @@ def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: i
     beat()
     plan = FlowPlan(size=(w, h), field=field, mask=mask.astype(bool), background=background,
                     period=period, speed=float(speed), margin=margin, sharpen=sharpen,
-                    fill=inflow_maps(mask.astype(bool), field, margin, steps, beat))
+                    fill=inflow_maps(mask.astype(bool), field, margin, steps, beat),
+                    mixing=mixing_samples(frames, mask.astype(bool), PHASES))
     return replace(plan, gains=detail_gains(plan, frames, int(math.ceil(life)) + 1, beat))
 
 
@@ -132,15 +146,9 @@ def calibrate_sharpen(frames: np.ndarray, mask: np.ndarray) -> float:
     read's Laplacian is ``L0 + weight (a L1 + a^2 L2)``: three remaps a read, any ``a`` then
     costs an add. The contrast grows with ``a``: bisected in 0 .. :data:`SHARPEN_MAX`.
     """
-    ys, xs = np.nonzero(mask)
-    cy, cx = int(np.median(ys)), int(np.median(xs))
-    half = CALIBRATION_SIDE // 2
-    y0, x0 = max(0, cy - half), max(0, cx - half)
-    crop = (slice(y0, y0 + CALIBRATION_SIDE), slice(x0, x0 + CALIBRATION_SIDE))
+    crop = calibration_crop(mask)
     inside = measure_area(mask[crop])
-    picks = np.unique(np.linspace(0, len(frames) - 1, CALIBRATION_FRAMES).round().astype(int))
-    greys = [cv2.cvtColor(np.asarray(frames[int(i)])[crop], cv2.COLOR_BGR2GRAY).astype(np.float32)
-             for i in picks]
+    greys = calibration_greys(frames, crop)
     want = float(np.mean([contrast(g, inside) for g in greys]))
     h, w = greys[0].shape
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
@@ -236,12 +244,6 @@ def detail_gains(plan: FlowPlan, frames, ages: int,
     kernel = np.ones(GAIN_SMOOTH) / GAIN_SMOOTH
     smooth = np.convolve(np.pad(got, GAIN_SMOOTH // 2, mode="edge"), kernel, mode="valid")
     return np.clip(want / np.maximum(smooth, 1e-6), 1 / MAX_GAIN, MAX_GAIN).astype(np.float32)
-
-
-def measure_area(mask: np.ndarray) -> np.ndarray:
-    """``mask`` eroded by 3 pixels (the area's edge mixes in the banks), or all of it."""
-    core = cv2.erode(mask.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
-    return core if core.any() else mask
 
 
 def source_picture(plan: FlowPlan, frames: np.ndarray, index: int,

@@ -54,7 +54,7 @@ def plan_arrays(plan: FlowPlan) -> dict[str, np.ndarray]:
     """The plan as the arrays its file holds (what its digest is of): a ``.npz`` takes
     arrays only, so the scalars go as one and the padding maps one by one."""
     arrays = {"size": np.array(plan.size), "field": plan.field, "mask": plan.mask,
-              "background": plan.background, "gains": plan.gains,
+              "background": plan.background, "gains": plan.gains, "mixing": plan.mixing,
               "scalars": np.array([float(getattr(plan, name)) for name in SCALARS])}
     arrays.update({f"fill{k}": part for k, part in enumerate(plan.fill)})
     return arrays
@@ -85,7 +85,7 @@ def read_plan(store: str, clip_id: str, region: int, digest: str) -> FlowPlan | 
                             mask=data["mask"], background=data["background"],
                             period=int(period), speed=speed, margin=int(margin),
                             sharpen=sharpen, fill=tuple(data[name] for name in fills),
-                            gains=data["gains"])
+                            gains=data["gains"], mixing=data["mixing"])
     except (OSError, KeyError, ValueError):
         return None
 
