@@ -133,7 +133,8 @@ class FlowAdvect(PublishedPicture):
     def draw(self, weights: tuple[float, ...],
              gains: tuple[float, ...] = (1.0,) * PHASES) -> None:
         """Blend the phases into :attr:`output` with their current maps (``weights``: one a
-        phase, summing to 1; ``gains``: each phase's detail gain at its age)."""
+        phase, summing to 1; ``gains``: each phase's detail gain at its age, times the frame's
+        mix scale, ``installation.flow.mixing``)."""
         program, vao = self._blend
         set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)),
                      u_gain=tuple(map(float, gains)))

@@ -15,7 +15,9 @@
 // A phase's detail drifts with its age (its map shears and squeezes the source where the field
 // is not the clip's own motion, and reads more of the padding): u_gain scales each phase's
 // detail by the gain measured on the clip for its age (installation/flow/phases.py,
-// detail_gains), so the blend holds the input's detail whatever the phases' ages.
+// detail_gains), times the frame's mix scale (an even mix of sparse detail reads sharper than
+// its phases: installation/flow/mixing.py), so the blend holds the input's detail whatever the
+// phases' ages.
 //
 // Source pictures are the phase's clip frame padded by u_margin pixels on every side, the
 // padding filled with water that flows in from upstream (installation/flow/phases.py), so a
@@ -29,7 +31,7 @@ uniform sampler2D u_background;   // RGBA8
 uniform vec2 u_size;
 uniform float u_margin;
 uniform vec4 u_weight;
-uniform vec4 u_gain;              // each phase's detail gain at its age
+uniform vec4 u_gain;              // each phase's detail gain: at its age, times the mix scale
 
 out vec4 f_color;
 
