@@ -8,8 +8,9 @@ could have given at once; then written through :func:`capture.durable.atomic_fil
 file, fsync, rename; removed on failure), the one writer of whole files. What cannot be
 written there (a full disk, no permission) is a :class:`~installation.errors.CannotWrite`
 naming the path, which the command line prints as one line with exit code 2. Inputs that
-cannot be read (no permission, a folder, not UTF-8, JSON nested past what a parser can
-follow) are a :class:`~installation.errors.UserError` the same way.
+cannot be read (no permission, a folder, not UTF-8, more text than :data:`MAX_INPUT_BYTES`,
+JSON nested past what a parser can follow) are a :class:`~installation.errors.UserError` the
+same way.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from capture.durable import atomic_file
 from installation.errors import CannotWrite, UserError
 
 MAX_NAME_BYTES = 255 - 14  # a file name's limit, less what the atomic writer's temporary adds
+MAX_INPUT_BYTES = 256 * 2**20  # the most text read whole from one file a person names
 _WHY = {
     errno.ENOENT: "its folder does not exist",
     errno.ENOTDIR: "a part of the path is not a folder",
@@ -168,13 +170,38 @@ class JsonLines:
             self._finish(value)
 
 
+class InputTooLarge(OSError):
+    """More text than :func:`read_bounded` reads; its text is the reason alone, as the readers
+    that quote an OSError already name the file."""
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+def read_bounded(path: str | os.PathLike) -> str:
+    """The UTF-8 text of ``path`` read whole, but never more than :data:`MAX_INPUT_BYTES`: a
+    device (``/dev/zero``) or a huge file named by mistake would otherwise take the machine's
+    memory before anything could be said about it. More is an OSError (EFBIG) saying so, which
+    every reader of such a file already turns into its one line, as it does a missing file."""
+    path = os.fspath(path)
+    limit = MAX_INPUT_BYTES
+    too_large = InputTooLarge(errno.EFBIG, f"it holds more than {limit / 2**20:g} MB of text, "
+                              "more than any input of this program")
+    with open(path, encoding="utf-8") as fh:
+        if os.path.isfile(path) and os.fstat(fh.fileno()).st_size > limit:
+            raise too_large
+        text = fh.read(limit + 1)
+    if len(text) > limit:  # a device or a pipe, whose size is only known by reading
+        raise too_large
+    return text
+
+
 def read_text(path: str | os.PathLike, what: str) -> str:
     """The UTF-8 text of ``path``, or one :class:`UserError` saying why not and asking for
     ``what`` ("a BVH file")."""
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read()
+        return read_bounded(path)
     except UnicodeDecodeError:
         raise UserError(f"{path}: cannot read it (it is not UTF-8 text); give {what}") from None
     except OSError as exc:

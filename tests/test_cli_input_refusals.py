@@ -211,3 +211,27 @@ def test_an_unknown_option_is_still_one(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["portrait", "c", "--view", "-x"])
     assert "expected one argument" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [
+    ["text", "{big}", "--order", "2", "--words", "3"],
+    ["text", "/dev/zero", "--order", "2", "--words", "3"],
+    ["motion", "{big}", "--frames", "3"],
+    ["synth", CLIP, "--frames", "3", "--controller", "replay:/dev/zero"],
+    ["synth", CLIP, "--frames", "3", "--controller", "midi:replay:{big}"],
+    ["synth", CLIP, "--frames", "3", "--regions", "{big}"],
+    ["run", "--config", "/dev/zero"],
+])
+def test_a_text_input_is_read_up_to_its_limit(tmp_path, monkeypatch, capsys, argv):
+    """A text input (corpus, BVH, recording, region file, config) larger than the limit, or a
+    device that never ends, is one line before it can take the memory: /dev/zero was read until
+    a MemoryError's traceback. The limit is lowered to 1 MB here to keep the test small."""
+    from installation import files
+    from installation.cli import main
+    monkeypatch.setattr(files, "MAX_INPUT_BYTES", 2**20)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", os.environ.get("OPENBLAS_NUM_THREADS", "2"))
+    big = tmp_path / "big.json"
+    big.write_text("word " * (2**20 // 5 + 10))
+    assert main([a.replace("{big}", str(big)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "more than 1 MB of text" in err, err

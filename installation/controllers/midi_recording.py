@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Callable
 
 from installation.errors import UserError
-from installation.files import JsonLines
+from installation.files import JsonLines, read_bounded
 
 PREFIX = "midi:replay:"
 
@@ -45,7 +45,7 @@ class MidiRecording:
     def load(cls, path: str | Path) -> "MidiRecording":
         path = Path(path).expanduser()
         try:
-            lines = path.read_text(encoding="utf-8").splitlines()
+            lines = read_bounded(path).splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise MidiRecordingError(f"{path}: cannot read a MIDI recording ({exc}); record one "
                                      "with `installation midi --record FILE`") from None

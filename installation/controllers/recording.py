@@ -28,7 +28,7 @@ from installation.controllers.descriptor import DescriptorError
 from installation.controllers.hidapi import DeviceInfo
 from installation.controllers.parser import parse_descriptor
 from installation.errors import UserError
-from installation.files import JsonLines
+from installation.files import JsonLines, read_bounded
 
 Clock = Callable[[], float]
 
@@ -59,7 +59,7 @@ class Recording:
     def load(cls, path: str | Path) -> "Recording":
         path = Path(path)
         try:
-            lines = path.read_text(encoding="utf-8").splitlines()
+            lines = read_bounded(path).splitlines()
         except OSError as exc:
             raise RecordingError(f"{path}: cannot read controller recording: {exc}") from exc
         except UnicodeDecodeError as exc:  # a binary file, or another format's

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from installation.errors import UserError
-from installation.files import write_folder
+from installation.files import read_bounded, write_folder
 from installation.regions.region import MODES, Region
 
 MAX_REGIONS = 16  # given in a region file; each one is a texture of its own to analyse and draw
@@ -55,7 +55,7 @@ def _plain(value) -> bool:
 def _region_entries(path: Path) -> list:
     """The ``regions`` list of a region file, or a ValueError naming the file and the problem."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_bounded(path)
     except FileNotFoundError:
         raise UserError(f"{path}: no such region file") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -15,6 +15,7 @@ from typing import get_args
 from pydantic import BaseModel, ValidationError
 
 from installation.errors import UserError
+from installation.files import read_bounded
 from installation.runtime.config.sections import GalleryConfig
 from installation.runtime.config.values import show_value, toml_value
 
@@ -49,7 +50,7 @@ def parse_config(text: str, source: str) -> GalleryConfig:
 
 def load_config(path: str | os.PathLike) -> GalleryConfig:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_bounded(path)
     except FileNotFoundError:
         raise ConfigError([f"{path}: no such file; give the path of a gallery config (the "
                            "repository's gallery.toml is a commented example)"]) from None
