@@ -95,7 +95,8 @@ def require_depth(clip_dir: str | os.PathLike) -> None:
 def decode_depth(data: bytes, where: str) -> np.ndarray:
     """A depth PNG's bytes as (H, W) uint16 millimetres; ClipError naming ``where`` if it is not
     one (torn, 8-bit, colour)."""
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    # an empty buffer is not None but an OpenCV assertion: a zero-byte file is torn too
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None:
         raise ClipError(f"{where}: not a readable PNG (torn or corrupt); remove the clip or "
                         f"restore it from a backup")
@@ -105,8 +106,11 @@ def decode_depth(data: bytes, where: str) -> np.ndarray:
     return image
 
 
-def read_depth(clip_dir: str | os.PathLike, index: int) -> np.ndarray:
-    """Depth frame ``index`` of the clip: (H, W) uint16 millimetres, 0 = no measurement."""
+def read_depth(clip_dir: str | os.PathLike, index: int,
+               size: tuple[int, int] | None = None) -> np.ndarray:
+    """Depth frame ``index`` of the clip: (H, W) uint16 millimetres, 0 = no measurement.
+    ``size`` (W, H) is the clip's picture, which the frame must match (a ClipError naming both
+    otherwise): a depth frame of another size cannot lie under the colour frame's pixels."""
     path = frame_path(clip_dir, index)
     try:
         with open(path, "rb") as f:
@@ -115,7 +119,11 @@ def read_depth(clip_dir: str | os.PathLike, index: int) -> np.ndarray:
         require_depth(clip_dir)
         raise ClipError(f"{path}: no depth frame {index}; the clip has {len(_indices(clip_dir))}"
                         " depth frames") from None
-    return decode_depth(data, path)
+    depth = decode_depth(data, path)
+    if size is not None and depth.shape != (size[1], size[0]):
+        raise ClipError(f"{path}: a depth frame of {depth.shape[1]}x{depth.shape[0]} under a "
+                        f"{size[0]}x{size[1]} video; remove the clip or restore it from a backup")
+    return depth
 
 
 def encode_depth(depth: np.ndarray) -> bytes:

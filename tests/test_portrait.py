@@ -273,6 +273,23 @@ def test_cli_refuses_depth_that_ends_early(clip, tmp_path):
         done.stderr
 
 
+@pytest.mark.parametrize("damage, message", [
+    (lambda path: path.write_bytes(b""), "000005.png: not a readable PNG (torn or corrupt)"),
+    (lambda path: cv2.imwrite(str(path), cv2.resize(cv2.imread(str(path), -1), (40, 30))),
+     f"000005.png: a depth frame of 40x30 under a {SIZE[0]}x{SIZE[1]} video"),
+])
+def test_cli_refuses_a_damaged_depth_frame(clip, tmp_path, damage, message):
+    """A depth frame emptied (a zero-byte file was an OpenCV assertion's traceback) or of
+    another size than the video (an IndexError's) is one line naming the file."""
+    copy = tmp_path / "damaged"
+    shutil.copytree(clip, copy)
+    damage(copy / "depth" / "000005.png")
+    done = run_cli("portrait", str(copy), "--frames", "3", "--out", str(tmp_path / "x.avi"))
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and message in lines[0], done.stderr
+    assert not (tmp_path / "x.avi").exists()
+
+
 @pytest.mark.parametrize("args, message", [
     (["--out", "x.mov"], "no video codec"),
     (["--view", "100,0", "--out", "x.avi"], "--view"),

@@ -214,7 +214,7 @@ def draw_portrait(args: argparse.Namespace, folder: str, tex, pivot: float | Non
     controller, view = view_source(args, fps, offline=bool(args.out))
     context = render.create_context(headless=bool(args.out), fullscreen=args.fullscreen,
                                     monitor=args.monitor, size=size)
-    depth_of = lru_cache(MESH_CACHE)(lambda i: read_depth(folder, i))
+    depth_of = lru_cache(MESH_CACHE)(lambda i: read_depth(folder, i, size))
     with ExitStack() as stack:
         for part in (context, controller):
             stack.enter_context(part)
