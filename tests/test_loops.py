@@ -124,6 +124,16 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, words):
     assert rc == 2 and words in err and "\n" not in err
 
 
+@pytest.mark.parametrize("frames, args", [(1, []), (2, []), (3, ["--period", "2"])])
+def test_a_clip_too_short_for_any_loop_is_one_line(tmp_path, clip, capsys, frames, args):
+    """One frame was an IndexError's traceback; two or three asked for a --period that none of
+    them can hold (at least 2, at most the frames less 2)."""
+    path = write_clip(str(tmp_path / "short.mkv"), clip[:frames])
+    assert main(["loop", path, *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"the clip has {frames} frame(s); a loop needs at least 4" in err and "\n" not in err
+
+
 def test_a_still_clip_writes_its_still_frame_and_says_so(tmp_path, clip, capsys):
     import cv2
     path = write_clip(str(tmp_path / "still.mkv"), np.repeat(clip[:1], 20, axis=0))

@@ -12,6 +12,8 @@ from installation.commands import HelpFormatter, number, output_file, writing_ou
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
+MIN_FRAMES = 4  # a loop of 2 frames starts after frame 0 and ends before the last
+
 
 def period_map_plot(plan, frame: np.ndarray) -> np.ndarray:
     """The period map and the start map side by side over the clip's first frame, each label
@@ -83,6 +85,9 @@ def run_loop(args: argparse.Namespace) -> int:
     clip = load_with_progress(args.clip)
     frames = clip.frames
     n = frames.shape[0]
+    if n < MIN_FRAMES:  # no period of 2 fits (one frame had no frame steps to measure at all)
+        raise UserError(f"the clip has {n} frame(s); a loop needs at least {MIN_FRAMES} (a "
+                        "period of 2 frames and a frame on each side of it); give a longer clip")
     if args.period is not None and args.period > n - 2:
         raise UserError(f"--period {args.period}: longer than the clip allows ({n} frames: a "
                         f"period of at most {n - 2}); give a shorter period or a longer clip")
