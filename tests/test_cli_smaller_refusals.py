@@ -1,5 +1,6 @@
 """Smaller refusals: a listing that creates nothing, a store that cannot be written named by its
-key, --monitor without --fullscreen, and controller names no controller has."""
+key, --monitor without --fullscreen, controller names no controller has, and a still clip told
+that nothing in it moves."""
 from __future__ import annotations
 
 import pytest
@@ -96,3 +97,23 @@ def test_cli_main_turns_the_roots_into_one_line_and_lets_a_bug_raise(monkeypatch
     else:
         with pytest.raises(kind):
             cli.main(argv)
+
+
+@pytest.mark.parametrize("argv", [["analyze"], ["analyze", "--incremental"],
+                                  ["synth", "--frames", "5"]])
+def test_a_still_clip_is_told_it_does_not_move(tmp_path, capsys, argv):
+    """Sixty identical frames: every transition costs 0, which was told "too short, or every
+    frame differs too much", the wrong advice for a clip in which nothing moves."""
+    import cv2
+    import numpy as np
+
+    from installation.cli import main
+    path = str(tmp_path / "still.avi")
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (160, 120))
+    for _ in range(60):
+        writer.write(np.full((120, 160, 3), 128, np.uint8))
+    writer.release()
+    assert main([argv[0], path, *argv[1:]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "every frame of the clip is the same picture: nothing moves" in err, err
+    assert "\n" not in err

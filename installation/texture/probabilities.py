@@ -17,17 +17,28 @@ def choose_sigma(cost: np.ndarray, multiple: float, p: float) -> float:
     of all jumps then reverse the motion; with this choice none do.
     """
     vals = cost[np.isfinite(cost) & (cost > 0)]
-    return sigma_from_mean(vals.mean() if vals.size else None, multiple, p)
+    if not vals.size:
+        raise no_transition(cost)
+    return sigma_from_mean(vals.mean(), multiple, p)
 
 
-def sigma_from_mean(mean: float | None, multiple: float, p: float) -> float:
-    """sigma from the mean finite non-zero cost (None: there is none), as in :func:`choose_sigma`;
-    the incremental analyzer keeps that mean as running sums instead of rescanning C."""
+def no_transition(cost: np.ndarray) -> UserError:
+    """Why transition costs ``cost`` leave no jump: every frame is the same picture (each cost
+    0: a still clip, where "differs too much" would be the wrong advice), or no pair of frames
+    is alike enough, or none is allowed."""
+    finite = cost[np.isfinite(cost)]
+    if finite.size and not finite.any():
+        return UserError("every frame of the clip is the same picture: nothing moves, so there "
+                         "is nothing to loop; record something that moves")
+    return UserError("the clip has no usable transition besides plain playback "
+                     "(too short, or every frame differs too much)")
+
+
+def sigma_from_mean(mean: float, multiple: float, p: float) -> float:
+    """sigma from the mean finite non-zero cost, as in :func:`choose_sigma`; the incremental
+    analyzer keeps that mean as running sums instead of rescanning C."""
     if multiple <= 0:
         raise UserError(f"sigma multiple must be positive, got {multiple}")
-    if mean is None:
-        raise UserError("the clip has no usable transition besides plain playback "
-                        "(too short, or every frame differs too much)")
     return float((multiple * mean) ** p)
 
 

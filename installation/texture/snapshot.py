@@ -30,6 +30,7 @@ from installation.texture.loops import CompoundLoop, PrimitiveLoop
 from installation.texture.probabilities import (
     TransitionGraph,
     dense_probabilities,
+    no_transition,
     sigma_from_mean,
 )
 from installation.texture.sparse import (
@@ -174,7 +175,7 @@ def snapshot_as_analysis(snap: GraphSnapshot, distance: np.ndarray, cost: np.nda
     check_clip_length(snap.frames, params)
     if not snap.playable:
         if not np.isfinite(snap.sigma):
-            sigma_from_mean(None, params.sigma_multiple, params.p)  # raises the batch's error
+            raise no_transition(cost)  # the batch's error
         raise UserError(NO_BACKWARD)
     assert snap.future is not None  # a playable snapshot is solved
     cost_p = np.power(cost, params.p, dtype=np.float64)
