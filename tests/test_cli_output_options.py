@@ -19,7 +19,7 @@ from capture.clip_file import open_clip
 from helpers import ROOT
 from installation import cli
 from installation.commands import controllers as controllers_command
-from installation.commands import output_file, output_folder
+from installation.commands import output_file, output_folder, output_video
 
 CLIP = str(ROOT / "fixtures" / "clips" / "pendulum.avi")
 
@@ -52,7 +52,28 @@ def test_the_walk_finds_the_outputs_it_must():
 @pytest.mark.parametrize("command, option, action", OPTIONS, ids=IDS)
 def test_every_output_is_checked_when_parsed(command, option, action):
     """Through one of the two output types, so the refusals below come before any work."""
-    assert action.type in (output_file, output_folder), f"{command} {option}: no output type"
+    assert action.type in (output_file, output_folder, output_video), \
+        f"{command} {option}: no output type"
+
+
+VIDEOS = [(c, o) for c, o, action in OPTIONS if action.metavar == "VIDEO"]
+
+
+def test_every_video_out_is_a_video_type():
+    assert {c for c, _ in VIDEOS} == {"synth", "flow", "loop", "sprite", "portrait", "motion"}
+    assert all(a.type is output_video for c, o, a in OPTIONS if (c, o) in VIDEOS)
+
+
+@pytest.mark.parametrize("command, option", VIDEOS, ids=[f"{c} {o}" for c, o in VIDEOS])
+def test_a_video_suffix_without_a_codec_is_refused_when_parsed(capsys, tmp_path, command,
+                                                               option):
+    """synth, flow and loop found it only after the analysis and said "or pass fourcc", an
+    option none of them has; motion, sprite and portrait each checked it in their own copy."""
+    target = tmp_path / "out.txt"
+    line = refused(capsys, minimal_argv(command) + [option, str(target)])
+    assert line.startswith(f"installation {command}: error: argument {option}: {target}: no "
+                           "video codec for that suffix; use one of .avi, .mkv, .mp4"), line
+    assert os.listdir(tmp_path) == []
 
 
 def minimal_argv(command: str) -> list[str]:

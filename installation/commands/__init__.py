@@ -10,6 +10,7 @@ exit code 2, never a traceback. Anything else is a bug and keeps its traceback.
 
 import argparse
 import math
+import os
 import re
 from contextlib import contextmanager
 
@@ -83,6 +84,18 @@ def output_file(text: str) -> str:
     """An argparse ``type`` for a file an option writes (``--out``, ``--sequence-out``):
     refused at once when a folder is in its place or its folder does not exist."""
     return _output(text, folder=False)
+
+
+def output_video(text: str) -> str:
+    """An argparse ``type`` for a video an option writes (``--out VIDEO``): an
+    :func:`output_file` whose suffix names a codec, so that a typo in it is refused with the
+    options instead of after the analysis and the rendering it would end."""
+    from render.outputs import FOURCC_BY_SUFFIX
+    output_file(text)
+    if os.path.splitext(text)[1].lower() not in FOURCC_BY_SUFFIX:
+        raise argparse.ArgumentTypeError(f"{text}: no video codec for that suffix; use one of "
+                                         f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
+    return text
 
 
 def output_folder(text: str) -> str:

@@ -9,7 +9,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from installation.commands import HelpFormatter, cannot_write, number, output_file, writing_out
+from installation.commands import (
+    HelpFormatter,
+    cannot_write,
+    number,
+    output_file,
+    output_video,
+    writing_out,
+)
 from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
@@ -158,7 +165,7 @@ def register(sub) -> None:
                    help="each phase's life: a new source frame of the clip starts flowing "
                         "every half period (the output never loops)")
     add_seed(p, "random seed of the source frames", metavar="S")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="write the output (.avi, .mp4, .mkv)")
     p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write what reproduces the output: fps, frames, seed, period, the "

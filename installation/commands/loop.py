@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, writing_out
+from installation.commands import HelpFormatter, number, output_file, output_video, writing_out
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
 
@@ -157,7 +157,7 @@ def register(sub) -> None:
     p.add_argument("--no-blend", dest="blend", action="store_false",
                    help="leave the seams as the cut made them (default: the screened Poisson "
                         "blend in space and time)")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="write one pass of the loop (.avi, .mp4, .mkv); played over and over "
                         "it never jumps")
     p.add_argument("--plot", type=output_file, metavar="PNG",

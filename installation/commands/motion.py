@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, writing_out
+from installation.commands import HelpFormatter, number, output_file, output_video, writing_out
 from installation.commands.options import (
     CONTROLLER_SPECS,
     OFFLINE_CLOCK,
@@ -99,11 +99,6 @@ def stick_reader(spec: str, fps: float):
 
 
 def run_motion(args: argparse.Namespace) -> int:
-    if args.out:
-        from render.outputs import FOURCC_BY_SUFFIX
-        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
-            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
-                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
     if args.play and args.path:
         raise UserError("--play is steered by --controller as it plays; --path is followed "
                         "offline: give one of them")
@@ -252,7 +247,7 @@ def register(sub) -> None:
     p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write fps, frames [[file, frame]], root [[x, z]], transitions "
                         "[[t, [file, frame], [file, frame]]]")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="render the motion as a stick figure on a ground grid, the camera "
                         "following the root (.avi, .mp4 or .mkv)")
     p.add_argument("--play", action="store_true",

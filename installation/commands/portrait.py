@@ -11,7 +11,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from installation.commands import HelpFormatter, cannot_write, number, output_file, output_folder
+from installation.commands import (
+    HelpFormatter,
+    cannot_write,
+    number,
+    output_folder,
+    output_video,
+)
 from installation.commands.options import (
     CONTROLLER_SPECS,
     add_controller,
@@ -98,12 +104,7 @@ def run_portrait(args: argparse.Namespace) -> int:
     if args.monitor is not None and not args.fullscreen:
         raise UserError(f"--monitor {args.monitor}: picks the monitor for --fullscreen; add "
                         "--fullscreen, or leave --monitor out for a window")
-    if args.out:
-        from render.outputs import FOURCC_BY_SUFFIX
-        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
-            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
-                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
-    elif not os.environ.get("DISPLAY"):
+    if not args.out and not os.environ.get("DISPLAY"):
         raise UserError("no display: the portrait needs a screen (DISPLAY is unset); render it "
                         "to a file with --out VIDEO instead")
     depth_range = parse_depth_range(args.depth_range) if args.depth_range else None
@@ -275,7 +276,7 @@ def register(sub) -> None:
     add_seed(p, "seed of the texture's random walk")
     p.add_argument("--crossfade", type=number(int, 0, 1000), default=3, metavar="K",
                    help="frames of crossfade after each jump (colour and depth; 0: cuts)")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="render to a video file (.avi, .mp4, .mkv) instead of a window")
     add_window(p, monitor="monitor index (0, 1, ...) or name (or part of it), with --fullscreen")
     p.add_argument("--depth-range", metavar="A:B", default=None,

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file, output_folder
+from installation.commands import HelpFormatter, number, output_file, output_folder, output_video
 from installation.commands.options import (
     CONTROLLER_SPECS,
     OFFLINE_CLOCK,
@@ -183,11 +183,6 @@ def run_sprite(args: argparse.Namespace) -> int:
         sprite_boxes,
         sprites_of,
     )
-    if args.out:
-        from render.outputs import FOURCC_BY_SUFFIX
-        if os.path.splitext(args.out)[1].lower() not in FOURCC_BY_SUFFIX:
-            raise UserError(f"--out {args.out}: no video codec for that suffix; use one of "
-                            f"{', '.join(sorted(FOURCC_BY_SUFFIX))}")
     if args.controller and args.controller != "none":
         if args.target:
             raise UserError("--target and --controller both steer; give one of them")
@@ -271,7 +266,7 @@ def register(sub) -> None:
                    help="write every source frame's matte as NNNNNN.png (8-bit, 255 = sprite)")
     p.add_argument("--sequence-out", type=output_file, metavar="SEQ.json",
                    help="write fps, size, frames, positions, mirrored and jumps per output frame")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="render the sprite over the background plate (.avi, .mp4 or .mkv)")
     add_seed(p, "random seed")
     add_texture_options(p, target=False)

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from installation.commands import HelpFormatter, number, output_file
+from installation.commands import HelpFormatter, number, output_file, output_video
 from installation.commands.analyze import (
     random_play,
     rate_note,
@@ -271,7 +271,7 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="GALLERY.toml", default=None,
                    help="take the controller mapping and range targets from a gallery config's "
                         "[controller] section")
-    p.add_argument("--out", type=output_file, metavar="VIDEO",
+    p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="render the texture to a video file")
     p.add_argument("--steer-region", default="all", metavar="ID|all",
                    help="with --regions: which region the controller steers")
