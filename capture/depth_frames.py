@@ -89,7 +89,7 @@ def require_depth(clip_dir: str | os.PathLike) -> None:
     """Raise :class:`NoDepth`, saying what to do, unless the clip has depth."""
     if not has_depth(clip_dir):
         raise NoDepth(f"{os.fspath(clip_dir)}: the clip has no depth; record it with an OAK "
-                      f"camera with [camera] depth = true, or give masks")
+                      f"camera with [camera] depth = true")
 
 
 def decode_depth(data: bytes, where: str) -> np.ndarray:

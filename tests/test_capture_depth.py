@@ -128,7 +128,7 @@ def test_no_depth_says_what_to_do(tmp_path, fixture_clips):
     flat = recorder.finish()
     for call in (lambda: require_depth(flat.folder), lambda: read_depth(flat.folder, 0)):
         with pytest.raises(NoDepth, match="has no depth; record it with an OAK camera with "
-                                          r"\[camera\] depth = true, or give masks"):
+                                          r"\[camera\] depth = true$"):
             call()
     assert issubclass(NoDepth, ClipError) and not has_depth(fixture_clips["pendulum"])
 

@@ -110,7 +110,13 @@ def test_depth_matte_of_a_clip_with_depth(tmp_path):
 
 def test_depth_matte_without_depth(clip):
     one_line_error(run_cli("sprite", str(clip[0]), "--frames", "10", "--matte", "depth"),
-                   "depth")
+                   "depth", "or give --matte background or a folder of NNNNNN.png masks")
+
+
+def test_a_matte_that_is_a_file_is_named_so(clip):
+    """It was told "no such folder", of a path that exists."""
+    one_line_error(run_cli("sprite", str(clip[0]), "--frames", "5", "--matte", str(clip[0])),
+                   f"--matte {clip[0]}: a file, not a folder; give background, depth or a folder")
 
 
 def test_masks_of_the_wrong_size_or_count(clip, tmp_path):

@@ -75,14 +75,26 @@ def folder_masks(folder: str, count: int):
     return lambda i, size: read_mask(Path(folder) / want[i], size)
 
 
+def depth_folder(clip: str) -> str:
+    """The library folder of a clip recorded with depth; without depth, the one line says what
+    else a sprite's matte can be (a portrait has no other way)."""
+    from capture.depth_frames import NoDepth
+    from installation.commands.portrait import clip_folder
+    try:
+        return clip_folder(clip)[0]
+    except NoDepth as exc:
+        raise NoDepth(f"{exc}, or give --matte background or a folder of NNNNNN.png masks") \
+            from None
+
+
 def depth_masks(clip: str, video: str, count: int):
     """The depth matte of a library clip recorded with depth, (index, size) -> mask; one line
     when it has none. The depth matte steadies its subject box over the whole clip, so this
     holds the clip's frames at their own size (never at the sprite's scale)."""
     from capture import load_clip
-    from installation.commands.portrait import clip_folder, read_depths
+    from installation.commands.portrait import read_depths
     from installation.depth.matte import depth_mattes
-    folder, _ = clip_folder(clip)
+    folder = depth_folder(clip)
     frames = load_clip(video).frames
     bar = StageProgress(f"matting {len(frames)} frames")
     try:
@@ -106,8 +118,9 @@ def mattes(args, video: str, sample):
     elif os.path.isdir(args.matte):
         masks = folder_masks(args.matte, sample.count)
     else:
-        raise UserError(f"--matte {args.matte}: no such folder; give background, depth or a "
-                        f"folder of NNNNNN.png masks")
+        what = "a file, not a folder" if os.path.exists(args.matte) else "no such folder"
+        raise UserError(f"--matte {args.matte}: {what}; give background, depth or a folder of "
+                        "NNNNNN.png masks")
     spread = np.unique(np.linspace(0, sample.count - 1, min(16, sample.count)).astype(int))
     return None, masks, background_plate(sample.frames), [masks(int(i), sample.size)
                                                           for i in spread]
@@ -188,8 +201,7 @@ def run_sprite(args: argparse.Namespace) -> int:
             raise UserError("--target and --controller both steer; give one of them")
         check_recording(args.controller)
     if args.matte == "depth":  # a clip without depth is refused before it is decoded
-        from installation.commands.portrait import clip_folder
-        clip_folder(args.clip)
+        depth_folder(args.clip)
     params = params_from(args)
     video = clip_video(args.clip)
     decoding = StageProgress(f"decoding {os.path.basename(args.clip)}")
