@@ -50,6 +50,29 @@ def failing_camera(backoff_max: float) -> tuple[FakeClock, Camera, Supervisor]:
     return clock, cam, sup
 
 
+def test_a_part_failing_with_a_clip_error_is_one_line_and_restarts(caplog):
+    """A replayed camera clip that cannot be read (an empty file) is a ClipError, written for
+    people: it was logged as a crash with its traceback at every restart."""
+    from capture.clip_file import ClipError
+    clock = FakeClock(0.0)
+    cam = Camera(clock)
+
+    def broken():
+        raise ClipError("replay: empty.avi: not a video OpenCV can read")
+
+    cam.setup = broken
+    sup = Supervisor([cam], stall_after=5, backoff_max=4, clock=clock)
+    sup.start()
+    wait_for(lambda: cam.failed and not cam.alive)
+    assert "camera stopped: replay: empty.avi: not a video OpenCV can read" in caplog.text
+    assert "crashed" not in caplog.text and "Traceback" not in caplog.text
+    sup.check()  # schedules the restart
+    clock.now = sup._due["camera"]
+    sup.check()
+    assert cam.restarts == 1
+    sup.stop()
+
+
 def test_a_crashed_part_restarts_after_a_growing_delay():
     clock, cam, sup = failing_camera(backoff_max=4)
     delays = []

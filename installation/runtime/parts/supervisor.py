@@ -29,7 +29,14 @@ import threading
 import time
 from typing import Callable
 
+from capture.errors import CaptureError
+from installation.errors import InstallationError
+
 log = logging.getLogger(__name__)
+# what a part may fail with that is not a bug: a device missing, lost or stalled, and the two
+# packages' errors written for people (a replayed clip that is corrupt or cannot loop), each
+# one line in the log; anything else is a bug and keeps its traceback
+EXPECTED = (OSError, CaptureError, InstallationError)
 # how long the gallery's shutdown waits for the parts' threads, all together: the aim is
 # for the process gone within 3 s of its deadline on a loaded two-core PC, where the loop's last
 # tick took up to 2 s at a load of 15 to 20 and the main thread, starved of the interpreter by
@@ -180,7 +187,7 @@ class Part:
                     self._stop.wait(self.idle_sleep)
         except PartStopped:  # asked to stop in the middle of a long step: stopped
             pass
-        except OSError as exc:  # a device missing, lost or stalled: expected, no traceback
+        except EXPECTED as exc:
             self._failed = True
             self.last_error = f"{type(exc).__name__}: {exc}"
             log.warning("%s stopped: %s", self.name, exc, extra={"part": self.name})
