@@ -144,6 +144,20 @@ def test_synth_refuses_such_a_recording_in_one_line(tmp_path):
     assert f"{path}:1: the report descriptor is refused: Report Count" in lines[0]
 
 
+@pytest.mark.parametrize("argv", [
+    ["synth", str(ROOT / "fixtures" / "clips" / "pendulum.avi"), "--frames", "5"],
+    ["motion", str(ROOT / "fixtures" / "mocap" / "mocapbank.bvh"), "--frames", "5"],
+])
+@pytest.mark.parametrize("device", ["/dev/hidraw-none", str(FIXTURES / "ds4_usb.rdesc")])
+def test_an_offline_command_refuses_a_hidraw_path_that_is_no_device(argv, device):
+    """A typo in the device, or a plain file: the command rendered unsteered without a word."""
+    res = run_cli(*argv, "--controller", f"hidraw:{device}", timeout=120)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert lines[0].endswith(f"no HID device at {device}; run 'installation controllers' to "
+                             "list them"), lines[0]
+
+
 def test_a_missing_recording_is_waited_for(tmp_path):
     path = tmp_path / "later.jsonl"
     clock = ManualClock()

@@ -120,6 +120,9 @@ def run_motion(args: argparse.Namespace) -> int:
             raise UserError(f"{args.path} names styles, which --method graph fits; matching "
                             f"follows the points only")
     steered = parse_controller_spec(args.controller).steers
+    if steered:  # a bad recording or no such device, before the graph is built
+        from installation.commands.texture import check_recording
+        check_recording(args.controller)
     if args.method == "matching":
         walker = run_matching(takes, args, path, steered)
     else:

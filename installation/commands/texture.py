@@ -3,6 +3,8 @@ batch video-texture pipeline on one clip."""
 from __future__ import annotations
 
 import argparse
+import os
+import stat
 import sys
 
 import numpy as np
@@ -80,7 +82,8 @@ def run_rate_note(a: Analysis, frames: int, jumps: list[tuple[int, int, int]], s
 
 def check_recording(controller: str) -> None:
     """A ``replay:FILE`` controller is read before the clip is analysed: a bad recording is
-    refused at once, not after the analysis and its progress bar."""
+    refused at once, not after the analysis and its progress bar. So is a ``hidraw:`` path
+    that is no device at all (a typo, a plain file): offline, it steered nothing, unsaid."""
     from installation.controllers.midi_recording import MidiRecording
     from installation.controllers.recording import Recording
     spec = parse_controller_spec(controller)
@@ -88,6 +91,10 @@ def check_recording(controller: str) -> None:
         Recording.load(spec.file)
     elif spec.kind == "midi":
         MidiRecording.load(spec.file)
+    elif spec.kind == "hidraw" and not (os.path.exists(spec.argument)
+                                        and stat.S_ISCHR(os.stat(spec.argument).st_mode)):
+        raise UserError(f"no HID device at {spec.argument}; run 'installation controllers' "
+                        "to list them")
 
 
 def check_steer_region(steer, region_ids: list[int]) -> None:
