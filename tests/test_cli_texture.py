@@ -114,6 +114,18 @@ def test_play_shows_a_texture_in_a_window(display, fixture_clips, tmp_path):
         "play", str(fixture_clips["pendulum"]), "--seconds", "1", "--config", str(config)))
 
 
+@pytest.mark.parametrize("config, words", [("missing.toml", "no such file"),
+                                            ("bad.toml", "TOML syntax error")])
+def test_synth_refuses_a_bad_config_even_with_nothing_steering(fixture_clips, tmp_path,
+                                                                config, words):
+    """--config was read only with a --controller: without one, a path to nothing or a file
+    that is no config went by unsaid."""
+    (tmp_path / "bad.toml").write_text("[controller\n")
+    err = one_line_error(run_cli("synth", str(fixture_clips["pendulum"]), "--frames", "5",
+                                 "--config", str(tmp_path / config)))
+    assert f"{tmp_path / config}" in err and words in err, err
+
+
 def test_play_without_a_display_says_what_to_do(fixture_clips, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     res = run_cli("play", str(fixture_clips["pendulum"]), "--seconds", "1")

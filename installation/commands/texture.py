@@ -120,15 +120,15 @@ def run_synth(args: argparse.Namespace) -> int:
                            crossfade=args.crossfade,
                            loop_range=parse_span(args.loop_range, "--loop-range", low=1)
                            if args.loop_range else None)
-    steer = None
+    steer, loaded = None, None
+    if args.config:  # read even when nothing steers: a config that is not one is said at once
+        from installation.runtime.config import load_config
+        loaded = load_config(args.config)
     if parse_controller_spec(args.controller).steers:
         if args.target:
             raise UserError("--target and --controller both steer; give one of them")
-        gallery, midi_map = None, None
-        if args.config:
-            from installation.runtime.config import load_config
-            loaded = load_config(args.config)
-            gallery, midi_map = loaded.controller, loaded.midi.map or None
+        gallery = loaded.controller if loaded else None
+        midi_map = (loaded.midi.map or None) if loaded else None
         mapping = gallery.mapping if gallery else None
         range_count = args.range_count or (gallery.range_count if gallery else 4)
         steer = Steer(args.controller, args.control or (mapping.mode if mapping else "direction"),
