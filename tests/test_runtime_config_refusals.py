@@ -51,3 +51,26 @@ def test_deeply_nested_toml_is_one_line(tmp_path):
     res = run_cli("run", "--config", str(path), "--seconds", "1", timeout=60)
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert res.returncode == 2 and len(lines) == 1 and "nested too deeply" in lines[0], res.stderr
+
+
+@pytest.mark.parametrize("content, words", [
+    ('{"regions": [{"polygon": [[0, 0], [10, 0], [0, "x"]]}]}', "a polygon needs at least three"),
+    ('{"regions": [{"mask": "missing.png"}]}', "missing.png: not a readable PNG mask"),
+    ('{"regions": [{"polygon": [[0, 0], [10, 0], [0, 10]], "mode": "fog"}]}', "mode must be"),
+    ('{"regions": [{"points": []}]}', "each region needs 'mask'"),
+    ("not json", "not valid JSON"),
+])
+def test_a_region_file_that_cannot_play_is_refused_at_start(tmp_path, content, words):
+    """It was found only once a visitor clip was analysed, and every clip then could not play
+    as a texture; now the start's device and file checks read it as a clip would."""
+    from installation.runtime.ops.checks import check_devices
+    regions = tmp_path / "regions.json"
+    regions.write_text(content)
+    config = parse_config(f'[texture]\nregions = "{regions}"\n[display]\noutput = "headless"\n'
+                          f'[library]\nstore = "{tmp_path / "store"}"\n'
+                          f'[logging]\npath = "{tmp_path / "log.jsonl"}"\n'
+                          '[controller]\ndevice = "none"\n', "g.toml")
+    problems = [str(p) for p in check_devices(config) if p.key == "texture.regions"]
+    assert len(problems) == 1 and words in problems[0], problems
+    regions.write_text('{"regions": [{"polygon": [[0, 0], [10, 0], [0, 10]]}]}')
+    assert not [p for p in check_devices(config) if p.key == "texture.regions"]

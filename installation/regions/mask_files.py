@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from capture.clip_file import MAX_SIDE
 from installation.errors import UserError
 from installation.files import read_bounded, write_folder
 from installation.regions.region import MODES, Region
@@ -36,6 +37,29 @@ def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
     if len(masks) > MAX_REGIONS:
         raise UserError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
     return [Region(i + 1, m, mode) for i, (m, mode) in enumerate(zip(masks, modes))]
+
+
+def check_region_file(path: Path) -> None:
+    """Read the region file (or the one PNG mask) a gallery config names as a clip's analysis
+    will, before any clip exists: what is wrong with it is one line at start, not a warning
+    that every visitor clip cannot play. The clip's size is not known yet, so masks need only
+    be readable and polygons lie within the largest picture's bounds."""
+    if path.suffix.lower() not in (".json", ".toml"):
+        entries, wheres, base = [{"mask": path.name}], [str(path)], path.parent
+    else:
+        entries, base = _region_entries(path), path.parent
+        wheres = [f"{path}: regions[{k}]" for k in range(len(entries))]
+    if len(entries) > MAX_REGIONS:
+        raise UserError(f"{path}: {len(entries)} regions; at most {MAX_REGIONS} can play at once")
+    for entry, where in zip(entries, wheres):
+        _entry_mode(entry, where)
+        if isinstance(entry, dict) and isinstance(entry.get("mask"), str):
+            if cv2.imread(str(base / entry["mask"]), cv2.IMREAD_GRAYSCALE) is None:
+                raise UserError(f"{base / entry['mask']}: not a readable PNG mask")
+        elif isinstance(entry, dict) and "polygon" in entry:
+            _polygon(entry["polygon"], (MAX_SIDE, MAX_SIDE), where)
+        else:
+            raise _neither(where)
 
 
 def _entry_mode(entry, where: str) -> str:
@@ -84,8 +108,12 @@ def _entry_mask(entry, base: Path, size: tuple[int, int], where: str) -> np.ndar
         mask = np.zeros(size[::-1], np.uint8)
         cv2.fillPoly(mask, [_polygon(entry["polygon"], size, where)], 1)
         return mask.astype(bool)
-    raise UserError(f"{where}: each region needs 'mask' (a PNG file name) or 'polygon' "
-                    "([[x, y], ...])")
+    raise _neither(where)
+
+
+def _neither(where: str) -> UserError:
+    return UserError(f"{where}: each region needs 'mask' (a PNG file name) or 'polygon' "
+                     "([[x, y], ...])")
 
 
 def _polygon(points, size: tuple[int, int], where: str) -> np.ndarray:

@@ -19,6 +19,8 @@ from installation.controllers.device_spec import (
     controller_problem,
     parse_controller_spec,
 )
+from installation.errors import UserError
+from installation.regions.mask_files import check_region_file
 from installation.runtime.config import GalleryConfig, toml_value
 
 
@@ -54,6 +56,11 @@ def check_devices(config: GalleryConfig) -> list[Problem]:
     if region_file and not region_file.is_file():
         problems.append(Problem("texture.regions", f"no region file at {region_file}; fix the "
                                 "path, or use \"auto\" (regions from motion) or \"none\""))
+    elif region_file:
+        try:
+            check_region_file(region_file)
+        except UserError as exc:
+            problems.append(Problem("texture.regions", str(exc)))
     still = config.schedule.closed_image
     if still and not still.is_file():
         problems.append(Problem("schedule.closed", f"no image at {still}; fix the path or use "
