@@ -95,7 +95,10 @@ class ClipReader:
         if not os.path.exists(path):
             raise ClipError(f"{path}: no such file; give the path of a video clip")
         if os.path.isdir(path):
-            raise ClipError(f"{path}: is a folder, not a video file")
+            from capture.partial import VIDEO  # a library clip's; here, as partial imports us
+            video = os.path.join(path, VIDEO)
+            hint = f"; give its video, {video}" if os.path.isfile(video) else ""
+            raise ClipError(f"{path}: is a folder, not a video file{hint}")
         self.decoded = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

@@ -235,3 +235,16 @@ def test_a_text_input_is_read_up_to_its_limit(tmp_path, monkeypatch, capsys, arg
     assert main([a.replace("{big}", str(big)) for a in argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "more than 1 MB of text" in err, err
+
+
+def test_a_clip_folder_given_for_a_video_names_its_video(tmp_path, capsys):
+    """analyze, synth, regions, loop and flow take a video file; a library clip's folder was
+    only refused, without the path that would have done."""
+    from installation.cli import main
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    shutil.copy(CLIP, folder / "video.avi")
+    assert main(["analyze", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"{folder}: is a folder, not a video file; give its video, "
+                        f"{folder / 'video.avi'}"), err
