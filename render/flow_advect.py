@@ -69,7 +69,7 @@ class FlowAdvect(PublishedPicture):
             padded = (w + 2 * self.margin, h + 2 * self.margin)
             self._sources = [self._texture(padded, 4, None, "f1") for _ in range(PHASES)]
             self._mean_size = tuple(-(-side // MEAN_SHRINK) for side in padded)
-            self._means = [self._texture(self._mean_size, 4, None, "f1")
+            self._means = [self._texture(self._mean_size, 4, None, "f4")
                            for _ in range(PHASES)]
             # two generations (ping-pong) of the two map textures (two phases each)
             self._maps = [[self._texture((w, h), 4, None, "f4") for _ in range(2)]
@@ -117,8 +117,10 @@ class FlowAdvect(PublishedPicture):
         rgba = cv2.cvtColor(picture, cv2.COLOR_BGRA2RGBA)
         self._sources[phase].write(rgba)
         # box means, read linearly: a mip level's trilinear mean for a fraction of its cost
-        # (no mipmaps to build at each restart, one bilinear read of a small texture)
-        self._means[phase].write(cv2.resize(rgba, self._mean_size, interpolation=cv2.INTER_AREA))
+        # (no mipmaps to build at each restart, one bilinear read of a small texture); float,
+        # so the read is not rounded to 8 bits (flow_blend)
+        means = cv2.resize(rgba, self._mean_size, interpolation=cv2.INTER_AREA)
+        self._means[phase].write(means.astype(np.float32) / 255.0)
 
     def restart(self, phases: tuple[bool, ...]) -> None:
         """Give the chosen phases the identity map now (each pixel reads its own place)."""

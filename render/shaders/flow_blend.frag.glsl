@@ -22,10 +22,16 @@
 // Source pictures are the phase's clip frame padded by u_margin pixels on every side, the
 // padding filled with water that flows in from upstream (installation/flow/phases.py), so a
 // map that has travelled upstream out of the flowing area (or out of the picture) reads water.
+//
+// A GL may filter an 8-bit texture to 8 bits: llvmpipe rounds every linear read of one to a
+// whole grey level (half up), noise that is structured at fractions of 1/4 and 1/2 and had a
+// phase read there with 4-7% more Laplacian contrast than the same read done exactly. So a
+// source is read texel by texel and weighed in float (the GL rule for linear reads clamped to
+// the edge), and the box means are float textures, which are filtered in float.
 uniform sampler2D u_maps0;
 uniform sampler2D u_maps1;
 uniform sampler2D u_source[4];
-uniform sampler2D u_mean[4];      // the sources' box means, over the same padded picture
+uniform sampler2D u_mean[4];      // the sources' box means (RGBA32F), over the same padded picture
 uniform sampler2D u_mask;         // R8, 1 where the picture flows
 uniform sampler2D u_background;   // RGBA8
 uniform vec2 u_size;
@@ -35,11 +41,22 @@ uniform vec4 u_gain;              // each phase's detail gain: at its age, times
 
 out vec4 f_color;
 
+// The linear read of ``source`` (``padded`` pixels) at ``at`` (pixels, centres at +0.5), in
+// float; ``t`` its sub-pixel fraction.
+vec4 linear_read(sampler2D source, vec2 at, vec2 padded, out vec2 t) {
+    vec2 corner = floor(at - 0.5);
+    t = at - 0.5 - corner;
+    ivec2 last = ivec2(padded) - 1;
+    ivec2 i0 = clamp(ivec2(corner), ivec2(0), last), i1 = clamp(ivec2(corner) + 1, ivec2(0), last);
+    vec4 top = mix(texelFetch(source, i0, 0), texelFetch(source, ivec2(i1.x, i0.y), 0), t.x);
+    vec4 bottom = mix(texelFetch(source, ivec2(i0.x, i1.y), 0), texelFetch(source, i1, 0), t.x);
+    return mix(top, bottom, t.y);
+}
+
 vec3 detail(sampler2D source, sampler2D mean, vec2 map, vec2 padded, out vec3 local) {
-    vec2 uv = (map + u_margin) / padded;
-    vec4 texel = texture(source, uv);
-    local = texture(mean, uv).rgb;
-    vec2 t = fract(map - 0.5);
+    vec2 t;
+    vec4 texel = linear_read(source, map + u_margin, padded, t);
+    local = texture(mean, (map + u_margin) / padded).rgb;
     float fraction = 3.0 * (t.x * (1.0 - t.x) + t.y * (1.0 - t.y));  // 1 on average
     return texel.rgb + fraction * (texel.a - 128.0 / 255.0) - local;
 }
