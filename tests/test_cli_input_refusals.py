@@ -220,10 +220,11 @@ def test_an_unknown_option_is_still_one(capsys):
     ["synth", CLIP, "--frames", "3", "--controller", "replay:/dev/zero"],
     ["synth", CLIP, "--frames", "3", "--controller", "midi:replay:{big}"],
     ["synth", CLIP, "--frames", "3", "--regions", "{big}"],
+    ["flow", CLIP, "--frames", "3", "--lines", "{big}"],
     ["run", "--config", "/dev/zero"],
 ])
 def test_a_text_input_is_read_up_to_its_limit(tmp_path, monkeypatch, capsys, argv):
-    """A text input (corpus, BVH, recording, region file, config) larger than the limit, or a
+    """A text input (corpus, BVH, recording, region or lines file, config) over the limit, or a
     device that never ends, is one line before it can take the memory: /dev/zero was read until
     a MemoryError's traceback. The limit is lowered to 1 MB here to keep the test small."""
     from installation import files

@@ -20,6 +20,7 @@ from installation.commands import (
 from installation.commands.options import add_seed
 from installation.commands.progress import StageProgress, load_with_progress
 from installation.errors import UserError
+from installation.files import read_bounded
 
 if TYPE_CHECKING:  # the flow's modules load OpenCV: imported where used, not for --help
     from installation.flow.plan import PreparedFlow
@@ -31,8 +32,7 @@ CHECK_FRAMES = 3    # fewer give no frame steps or flow to measure
 
 def read_lines(path: str, size: tuple[int, int]):
     try:
-        with open(path) as fh:
-            doc = json.load(fh)
+        doc = json.loads(read_bounded(path))
     except FileNotFoundError:
         raise UserError(f"{path}: no such lines file") from None
     except (OSError, UnicodeDecodeError) as exc:
