@@ -67,7 +67,9 @@ def test_a_path_asks_for_a_style_from_a_point_on():
 
 @pytest.mark.parametrize("name,order", [("s", ("walk", "run", "walk")),
                                         ("s", ("run", "walk", "run")),
-                                        ("arc", ("run", "walk", "run"))])
+                                        ("arc", ("run", "walk", "run")),
+                                        # the run is asked for from a 90-degree corner on
+                                        ("zigzag", ("run", "walk", "run"))])
 def test_the_fit_walks_and_runs_where_the_path_says(graph, name, order):
     points, styles = thirds(name, order)
     path = Path(points, styles=styles)

@@ -9,8 +9,9 @@ instead, as before, let every metre of wandering count as progress, so the fit f
 path it claimed to have followed and stopped short: 18% of the length on a doubled-back path.)
 The lag term is what rewards progress: without it, turning on the spot beside the path is
 cheap. Branch and bound searches the walks of the next ``horizon`` frames, commits the first
-``commit`` frames of the best, and searches again; the rest of that best walk is the next
-search's first bound. The fit ends on the frame whose progress reaches the path's end.
+``commit`` frames of the best (a path fit: at most a sixth of the horizon), and searches
+again; the rest of that best walk is the next search's first bound. The fit ends on the frame
+whose progress reaches the path's end.
 Steering (:class:`StickDriver`) fits, before each commit, a straight path the way the stick
 points. Both play their moves through :meth:`~installation.motion.synthesis.Walker.play`.
 
@@ -36,6 +37,12 @@ LAG_WEIGHT = 0.1  # of the squared lag behind the capture's pace, beside the squ
 # partial walks expanded per path-fit search: with it the walker fixture's 2,400 cm arc, S and
 # zig-zag are followed within 1.4% RMS, in 4-10 s each on a loaded core (steering keeps 60,000)
 SEARCH_BUDGET = 5_000
+# a path fit commits at most 1/FIT_COMMIT_PARTS of its horizon, so each frame it commits was
+# chosen seeing at least the rest of the horizon ahead: committing a quarter (15 frames of 60,
+# 45 ahead) the walker fixture's walk came onto a 90-degree corner where the path asks for the
+# run next, looped there and left it on the walk (0.80 of that run stretch from the run); a
+# sixth (50 ahead) takes >= 0.97 of every stretch on the zig-zags, S and arc, at ~1.2x the CPU
+FIT_COMMIT_PARTS = 6
 # a frame of the wrong style costs as much as a frame this many seconds of travel (at the
 # capture's median pace) off the path: a switch of style is worth a detour, not losing the path
 STYLE_SECONDS = 1.0
@@ -254,7 +261,9 @@ def fit_path(walker: Walker, path: Path, frames: int, horizon: int, commit: int,
     (on a frame of the style the path starts with, if it names one).
     The output ends at the frame that reaches the path's end: the commit that got there may
     have played on past it (the walker's own state is then past the output's end; the fit is
-    over). ``budget``: partial walks expanded per search."""
+    over). ``commit``: frames played per search, at most ``horizon // FIT_COMMIT_PARTS``.
+    ``budget``: partial walks expanded per search."""
+    commit = max(1, min(commit, horizon // FIT_COMMIT_PARTS))
     missing = sorted({label for _, label in path.styles} - set(walker.styles))
     if missing:
         raise ValueError(f"the path asks for style(s) {', '.join(missing)} that no take has "
