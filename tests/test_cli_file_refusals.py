@@ -98,3 +98,10 @@ def test_out_is_written_under_the_name_given(tmp_path):
     assert res.returncode == 0, res.stderr
     assert [p.name for p in tmp_path.iterdir()] == ["graph"]
     assert np.load(tmp_path / "graph")["src"].dtype == np.int32
+
+
+@pytest.mark.parametrize("spec", [",", ",,"])
+def test_a_mask_list_naming_no_mask_is_refused(spec):
+    """It gave no region at all, which synth played as none and regions listed as nothing."""
+    with pytest.raises(ValueError, match=f"{spec!r} names no mask; give PNG masks"):
+        regions_from_config(spec, SIZE)

@@ -102,3 +102,12 @@ def test_a_method_setting_has_one_bound_on_the_command_line_in_the_config_and_th
         assert getattr(args, name) == inside
         assert getattr(parse_config(f"[texture]\n{name} = {inside!r}", "g.toml").texture_params(),
                        name) == inside
+
+
+@pytest.mark.parametrize("value", ["x", "-1", "1.5", ""])
+def test_a_steer_region_that_is_no_region_number_is_refused(capsys, value):
+    """Once a controller steered, a word was int()'s ValueError with a traceback."""
+    line = refused(capsys, "synth", CLIP, "--frames", "5", "--steer-region", value)
+    assert f"argument --steer-region: {value!r} is neither a region's number nor all" in line
+    assert build_parser().parse_args(["synth", CLIP, "--frames", "5", "--steer-region",
+                                      "2"]).steer_region == 2

@@ -97,6 +97,16 @@ def check_recording(controller: str) -> None:
                         "to list them")
 
 
+def region_choice(text: str) -> int | str:
+    """An argparse ``type`` for ``--steer-region``: ``all`` or a region's number (0 is the
+    whole picture); another word was a ValueError's traceback once a controller steered."""
+    if text == "all":
+        return text
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a region's number nor all")
+    return int(text)
+
+
 def check_steer_region(steer, region_ids: list[int]) -> None:
     """--steer-region must name a region the clip has (0 is the whole picture)."""
     if steer is not None and steer.region is not None and steer.region not in [0, *region_ids]:
@@ -280,7 +290,7 @@ def register(sub) -> None:
                         "[controller] section")
     p.add_argument("--out", type=output_video, metavar="VIDEO",
                    help="render the texture to a video file")
-    p.add_argument("--steer-region", default="all", metavar="ID|all",
+    p.add_argument("--steer-region", type=region_choice, default="all", metavar="ID|all",
                    help="with --regions: which region the controller steers")
     p.add_argument("--regions", metavar="auto|MASKS", default=None,
                    help="loop parts of the picture independently: auto (from motion), PNG "

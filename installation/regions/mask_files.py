@@ -34,6 +34,9 @@ def regions_from_config(spec: str, size: tuple[int, int]) -> list[Region]:
     else:
         masks = [read_mask(Path(p), size) for p in spec.split(",") if p]
         modes = ["texture"] * len(masks)
+        if not masks:  # "," or "": no region at all, which played as none without a word
+            raise UserError(f"{spec!r} names no mask; give PNG masks (comma-separated) or a "
+                            ".json/.toml region file")
     if len(masks) > MAX_REGIONS:
         raise UserError(f"{spec}: {len(masks)} regions; at most {MAX_REGIONS} can play at once")
     return [Region(i + 1, m, mode) for i, (m, mode) in enumerate(zip(masks, modes))]
