@@ -56,6 +56,12 @@ def test_a_clip_17000_pixels_wide_is_refused_before_any_frame(tmp_path):
 def test_play_refuses_it_too(tmp_path, display):
     clip = write_clip(tmp_path / "wide.avi", (17000, 16), frames=3)
     one_line(run_cli("play", clip, "--seconds", "1"), "17000x16 pixels")
+    # a clip folder, as analyze says it (play said only "not a video OpenCV can read")
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    shutil.copy(CLIP, folder / "video.avi")
+    one_line(run_cli("play", str(folder), "--seconds", "1"),
+             f"is a folder, not a video file; give its video, {folder / 'video.avi'}")
 
 
 def test_frames_larger_than_the_gpu_draws_are_refused_before_gl():

@@ -86,9 +86,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    import cv2
-
     import render
+    from capture.clip_file import open_clip
     from installation.controllers import SteeringMapper, open_controller
     from installation.runtime.parts.prepare import TextureSettings, prepare_clip
 
@@ -98,11 +97,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     if not os.environ.get("DISPLAY"):
         raise UserError("no display: play needs a screen (DISPLAY is unset); render to a file "
                         "with 'installation synth CLIP --frames N --out VIDEO' instead")
-    probe = cv2.VideoCapture(args.clip)
-    size = (int(probe.get(cv2.CAP_PROP_FRAME_WIDTH)), int(probe.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-    probe.release()
-    if size[0] <= 0:
-        raise UserError(f"{args.clip}: not a video OpenCV can read")
+    with open_clip(args.clip) as reader:  # missing, a folder, not a video: said as analyze says
+        size = (reader.header.width, reader.header.height)
     settings, mapping = TextureSettings(), None
     if args.config:  # the gallery's texture settings, controller mapping and range targets
         from installation.runtime.assemble import texture_settings
