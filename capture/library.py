@@ -93,7 +93,9 @@ def read_clip(folder: str) -> ClipInfo:
                         size_bytes=tree_bytes(folder))
     except (KeyError, TypeError, ValueError) as exc:
         raise ClipError(f"{folder}: {META} lacks or garbles a field ({exc!r})") from exc
-    if info.frames <= 0 or len(info.timestamps) != info.frames or info.fps <= 0:
+    # NaN and Infinity are JSON to Python's reader: a clip of NaN fps lasted "nan" seconds
+    if (info.frames <= 0 or len(info.timestamps) != info.frames
+            or not 0 < info.fps < float("inf")):
         raise ClipError(f"{folder}: {META} is inconsistent ({info.frames} frames, "
                         f"{len(info.timestamps)} timestamps, fps {info.fps})")
     try:

@@ -236,6 +236,19 @@ def test_damaged_clips_are_reported_and_skipped(tmp_path):
         library.get("no-meta")
 
 
+@pytest.mark.parametrize("fps", [float("nan"), float("inf")])
+def test_a_frame_rate_that_is_no_number_is_inconsistent(tmp_path, fps):
+    """Python's JSON reader takes NaN and Infinity: such a clip was listed, lasting nan s."""
+    library = ClipLibrary(tmp_path)
+    folder = Path(record(library, 3, name="odd").folder)
+    meta = json.loads((folder / "meta.json").read_text())
+    meta["fps"] = fps
+    (folder / "meta.json").write_text(json.dumps(meta))
+    clips, problems = library.scan()
+    assert clips == [] and len(problems) == 1, (clips, problems)
+    assert f"meta.json is inconsistent (3 frames, 3 timestamps, fps {fps})" in str(problems[0])
+
+
 def test_truncated_or_garbled_videos_are_reported_and_skipped(tmp_path):
     """A cheap structural check (sizes and the index) finds damage without decoding anything."""
     library = ClipLibrary(tmp_path)
