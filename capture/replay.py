@@ -95,6 +95,10 @@ class ClipReplaySource(ReplayedClip, Source):
             self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
             self._played = 0
             ok, image = self._cap.read()
+            if not ok:  # OpenCV seeks no clip of one frame back to it: open the file again
+                self._cap.release()
+                self._cap = cv2.VideoCapture(self._video)
+                ok, image = self._cap.read()
             if not ok:
                 raise ClipError(f"replay: {self._path}: cannot seek back to the start to loop")
         self._played += 1

@@ -79,6 +79,17 @@ def test_replay_loops_with_monotonic_indices(clip):
     assert close_to(frames[60].image, images[0]) and close_to(frames[149].image, images[29])
 
 
+def test_replay_loops_a_clip_of_one_frame(tmp_path):
+    """OpenCV cannot seek a one-frame clip back to its frame: the camera of a gallery replaying
+    one failed with "cannot seek back to the start to loop" at every restart."""
+    path = tmp_path / "one.avi"
+    images = write_clip(path, frames=1, fps=30.0)
+    with open_source(f"replay:{path}", pace=False, loop=True) as source:
+        frames = [source.read() for _ in range(5)]
+    assert [f.index for f in frames] == list(range(5))
+    assert all(close_to(f.image, images[0]) for f in frames)
+
+
 def test_replay_of_the_real_tree_clip():
     with open_source(f"replay:{TREE}", pace=False) as source:
         assert sum(1 for _ in source.frames()) == 68
