@@ -93,7 +93,8 @@ def paths_table() -> None:
     graph = build_graph(takes, 10)
     pace = takes.median_speed() * takes.motions[0].fps
     print(f"\npath fitting on the walker fixture (median pace {pace:.0f} cm/s; horizon 60, "
-          f"commit 15 frames; --frames 9000): errors as % of the path's length")
+          f"commit 15 frames, which a fit caps at 10; --frames 9000): errors as % of the path's "
+          "length")
     print("| path | length | RMS | worst | arrival | taken | at the median pace | "
           "search per commit, median / max |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -127,8 +128,9 @@ def retimed(m: Motion, rate: float, name: str) -> Motion:
 def styles_table() -> None:
     """Multi-style path fitting (issue 29, clause 4): a walk and its run-like twin (1.6 times
     the cadence, the same stride) in one graph; paths whose thirds ask for walk, run, walk (or
-    run, walk, run); per stretch, the share of output frames from the asked style's take, and
-    the path error. A path with no styles is the control: the shares it happens to reach."""
+    run, walk, run; the zig-zag also walk, run, walk, run, a leg each); per stretch, the share
+    of output frames from the asked style's take, and the path error. A path with no styles is
+    the control: the shares it happens to reach."""
     turns = [(1.0, 0.0), (1.5, 45.0), (1.0, 0.0), (1.5, -60.0), (1.0, 0.0)]
     bank = read_bvh(ROOT / "fixtures" / "mocap" / "mocapbank.bvh")
     # (label, takes, path length, shapes): on mocapbank and its twin even the S's points are
@@ -148,11 +150,13 @@ def styles_table() -> None:
         for name in names:
             points = shape(name, length)
             n = len(points)
-            for order in (("walk", "run", "walk"), ("run", "walk", "run"), None):
+            # the zig-zag's four legs also ask for a style each, each switch on a corner
+            per_leg = [("walk", "run", "walk", "run")] if name == "zigzag" else []
+            for order in [("walk", "run", "walk"), ("run", "walk", "run"), *per_leg, None]:
                 if order is None and name != "s":
                     continue
                 asked = order or ("walk", "run", "walk")
-                marks = [(0, asked[0]), (n // 3, asked[1]), (2 * n // 3, asked[2])]
+                marks = [(k * n // len(asked), label) for k, label in enumerate(asked)]
                 path = GroundPath(points, styles=marks if order else ())
                 w = Walker(graph, 0, styles=["walk", "run"])
                 t0 = time.process_time()
