@@ -113,6 +113,16 @@ def test_a_recording_with_such_a_descriptor_names_file_and_line(tmp_path):
         Recording.load(path)
 
 
+@pytest.mark.parametrize("descriptor", ["", GAMEPAD + "c0"])
+def test_a_recording_whose_descriptor_has_no_input_is_refused(tmp_path, descriptor):
+    """An empty descriptor (or a game pad that declares no control) was taken, and synth
+    rendered unsteered without a word."""
+    path = write_recording(tmp_path / "empty.jsonl", descriptor, '{"t": 0, "report": "00"}')
+    with pytest.raises(RecordingError, match=f"^{path}:1: the report descriptor declares no "
+                                             "input report"):
+        Recording.load(path)
+
+
 @pytest.mark.parametrize("line, number", [
     ('{"t": 0.1, "report": zz}', 3),
     ('{"t": 0.1}', 3),

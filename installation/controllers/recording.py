@@ -76,7 +76,7 @@ class Recording:
             rec = cls(bytes.fromhex(head["descriptor"]), int(head.get("vendor_id", 0)),
                       int(head.get("product_id", 0)), str(head.get("product", "")))
             try:  # refused here, naming the file, rather than later by the controller input
-                parse_descriptor(rec.descriptor)
+                parsed = parse_descriptor(rec.descriptor)
             except DescriptorError as exc:
                 raise RecordingError(f"{path}:1: the report descriptor is refused: {exc}; "
                                      "record the controller again") from None
@@ -100,6 +100,10 @@ class Recording:
                     if isinstance(exc, json.JSONDecodeError) else str(exc))
             raise RecordingError(f"{path}:{n}: not a controller recording line ({what}); see "
                                  "the format in the README (Controller specs)") from exc
+        if not parsed.input_reports:  # an empty one ("descriptor": ""): it steered nothing
+            raise RecordingError(f"{path}:1: the report descriptor declares no input report, "
+                                 "so nothing in the recording can steer; record the "
+                                 "controller again")
         return rec
 
 
