@@ -42,3 +42,19 @@ def test_a_path_not_from_the_capture_is_followed_to_its_end(graph, name):
     assert np.linalg.norm(root[-1] - path.points[-1]) <= 0.05 * path.length
     # it ends on the frame that arrives, long before the 9,000 frames asked for
     assert progress[-1] >= path.length > progress[-2] and len(root) < 1.2 * path.length / 4.0
+
+
+@pytest.mark.parametrize("x", [1e300, -2e9])
+def test_a_path_point_beyond_any_room_is_refused(tmp_path, x):
+    """1e300 passed as finite: the fit's squared distances overflowed, numpy's warnings on
+    stderr and a walk that went nowhere, exit code 0."""
+    import json
+
+    from installation.commands.motion import read_path
+    from installation.errors import UserError
+    path = tmp_path / "far.json"
+    path.write_text(json.dumps({"points": [[0, 0], [x, 0]]}))
+    with pytest.raises(UserError, match="points must lie within 1e\\+09 of the origin"):
+        read_path(str(path))
+    path.write_text(json.dumps({"points": [[0, 0], [300, 0]]}))
+    assert read_path(str(path)).points.shape == (2, 2)

@@ -35,6 +35,7 @@ from installation.motion.path import Path, StickDriver, fit_path, steer_walk, st
 from installation.motion.synthesis import Walker, output_motion, random_walk
 
 MAX_FRAMES = 1_000_000
+MAX_COORD = 1e9  # of a path point: far beyond any room, well short of overflowing a square
 HORIZON_SECONDS = 2.0  # path search: walks this far ahead ...
 COMMIT_SECONDS = 0.5  # ... of which this much is kept before searching again
 
@@ -66,6 +67,9 @@ def read_path(path: str) -> Path:
             from None
     if points.ndim != 2 or points.shape[1] != 2 or not np.isfinite(points).all():
         raise UserError(f"{path}: points must be finite [x, z] pairs")
+    if np.abs(points).max(initial=0) > MAX_COORD:  # squared distances overflowed near 1e154
+        raise UserError(f"{path}: points must lie within {MAX_COORD:g} of the origin (in the "
+                        "takes' units); fix the path file")
     if len(points) < 2:
         raise UserError(f"{path} has {len(points)} point(s); a path needs at least 2")
     styles = doc.get("styles", [])
