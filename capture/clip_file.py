@@ -23,6 +23,7 @@ import numpy as np
 from capture.errors import CaptureError
 
 MAX_SIDE = 8192  # pixels of a picture side: 8K fits; more is a typo (and gigabytes a frame)
+VIDEO, META = "video.avi", "meta.json"  # a clip folder's video and side file (capture.partial)
 WINDOW_BYTES = 32 << 20  # the decoded frames the reader may hold ahead of its caller
 
 
@@ -95,7 +96,6 @@ class ClipReader:
         if not os.path.exists(path):
             raise ClipError(f"{path}: no such file; give the path of a video clip")
         if os.path.isdir(path):
-            from capture.partial import VIDEO  # a library clip's; here, as partial imports us
             video = os.path.join(path, VIDEO)
             hint = f"; give its video, {video}" if os.path.isfile(video) else ""
             raise ClipError(f"{path}: is a folder, not a video file{hint}")

@@ -27,11 +27,11 @@ import numpy as np
 
 from capture import depth_frames
 from capture.avi import AviWriter, read_header, repair
+from capture.clip_file import META, VIDEO
 from capture.depth_frames import DepthWriter
 from capture.durable import fsync_dir, write_json
 
 PREFIX = ".recording-"
-VIDEO, META = "video.avi", "meta.json"
 _PLAN, _TIMES, _LOCK = "partial.json", "timestamps.txt", "lock"
 
 
