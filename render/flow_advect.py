@@ -66,6 +66,9 @@ class FlowAdvect(PublishedPicture):
                 np.uint8), "f1")
             self._background = self._texture((w, h), 4, cv2.cvtColor(background,
                                                                       cv2.COLOR_BGR2RGBA), "f1")
+            flowing = np.asarray(mask) > 0.5
+            level = background[flowing].mean(axis=0) if flowing.any() else np.zeros(3)
+            self._level = tuple(float(v) / 255.0 for v in level[::-1])  # BGR to RGB
             padded = (w + 2 * self.margin, h + 2 * self.margin)
             self._sources = [self._texture(padded, 4, None, "f1") for _ in range(PHASES)]
             self._mean_size = tuple(-(-side // MEAN_SHRINK) for side in padded)
@@ -133,13 +136,15 @@ class FlowAdvect(PublishedPicture):
             texture.write(np.where(keep, current, identity).astype(np.float32))
 
     def draw(self, weights: tuple[float, ...],
-             gains: tuple[float, ...] = (1.0,) * PHASES) -> None:
+             gains: tuple[float, ...] = (1.0,) * PHASES, spread: float = 1.0) -> None:
         """Blend the phases into :attr:`output` with their current maps (``weights``: one a
         phase, summing to 1; ``gains``: each phase's detail gain at its age, times the frame's
-        mix scale, ``installation.flow.mixing``)."""
+        mix scale; ``spread``: the scale of the local means' mix around the flowing area's mean
+        colour; both from ``installation.flow.mixing``)."""
         program, vao = self._blend
         set_uniforms(program, u_margin=float(self.margin), u_weight=tuple(map(float, weights)),
-                     u_gain=tuple(map(float, gains)))
+                     u_gain=tuple(map(float, gains)), u_level=self._level,
+                     u_spread=float(spread))
         self._bind()
         self._fbo.use()
         self._fbo.viewport = (0, 0, *self.size)

@@ -12,7 +12,13 @@ import pytest
 import flow_clip
 import smoke_clip
 from installation.flow.field import moving_mask
-from installation.flow.mixing import measure_area, mix_scale, mixing_samples
+from installation.flow.mixing import (
+    coherence,
+    measure_area,
+    mix_scale,
+    mixing_samples,
+    spread_scale,
+)
 
 WEIGHTS = ((0.5, 0.5, 0.0, 0.0), (0.1, 0.45, 0.45, 0.0), (0.25, 0.25, 0.25, 0.25))
 
@@ -56,3 +62,25 @@ def test_a_mix_of_river_is_left_as_it_mixes():
     for w in WEIGHTS:
         assert abs(mix_scale(samples, w) - 1) <= 0.01, w
         assert abs(mixed_contrast(river, mask, w, mix_scale(samples, w)) - 1) <= 0.015, w
+
+
+def test_the_local_means_mix_is_scaled_by_what_the_moments_share():
+    """Flowing smoke's moments share nothing at one place: an even mix of four is scaled by
+    2 (its departure from the mean would keep a half); a still picture shares everything: a
+    plain mix; a phase alone is left as it is."""
+    spec = smoke_clip.SmokeSpec(frames=90)
+    smoke = smoke_clip.make_smoke(spec)
+    mask = smoke_clip.smoke_mask(spec)
+    flowing = coherence(smoke, mask)
+    still = coherence(np.repeat(smoke[:1], 90, axis=0), mask)
+    assert flowing < 0.05 and still == pytest.approx(1.0)
+    even = (0.25, 0.25, 0.25, 0.25)
+    assert spread_scale(flowing, even) == pytest.approx(2.0, abs=0.1)
+    assert spread_scale(still, even) == pytest.approx(1.0)
+    assert spread_scale(flowing, (0.0, 1.0, 0.0, 0.0)) == pytest.approx(1.0)
+    # a pattern that stays put under the smoke: shared in part, scaled up less
+    yy, xx = np.mgrid[:spec.height, :spec.width]
+    stays = (60 * np.sin(xx / 9.0) * np.cos(yy / 7.0))[None, :, :, None]
+    mixed = np.clip(smoke.astype(np.float32) * 0.5 + 64 + stays, 0, 255).astype(np.uint8)
+    shared = coherence(mixed, mask)
+    assert 0.2 < shared < 0.95 and 1.0 < spread_scale(shared, even) < 1.8

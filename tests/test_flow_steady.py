@@ -94,19 +94,42 @@ def test_inflow_edge_is_not_a_mirror_image(river, played):
     assert measure.mirror_correlation(folded, plan.mask, band) > 0.95
 
 
-def test_smoke_detail_held_at_every_age():
+def test_the_swells_are_not_washed_out(river, played):
+    """A plain mix of the phases' local means kept 0.72 of the river's large-scale contrast;
+    mixed around the flowing area's mean colour at the scale the clip's coherence asks
+    (``FlowPlan.spread_scale``), the output's mean is the input's within 10%."""
+    plan, frames, _ = played
+    assert plan.coherence < 0.1  # flowing water: its moments are unrelated
+    level = measure.spread_series(river, plan.mask).mean()
+    assert abs(measure.spread_series(frames, plan.mask).mean() / level - 1) <= 0.10
+
+
+@pytest.fixture(scope="module")
+def smoke_played():
+    spec = smoke_clip.SmokeSpec(frames=90)
+    smoke = smoke_clip.make_smoke(spec)
+    plan = prepare(smoke, PERIOD).plan
+    with render.create_context(headless=True, size=(spec.width, spec.height)) as context:
+        with FlowRegion(context.ctx, smoke, plan, seed=1, fps=spec.fps) as region:
+            return smoke, plan, np.stack(list(render_frames(region, 240)))
+
+
+def test_smoke_puffs_keep_their_contrast(smoke_played):
+    """The smoke's puffs are larger than the blend's 8 px local means: a plain mix of four
+    even phases left them grey, 0.66 of the input's large-scale contrast on average."""
+    smoke, plan, frames = smoke_played
+    level = measure.spread_series(smoke, plan.mask).mean()
+    assert abs(measure.spread_series(frames, plan.mask).mean() / level - 1) <= 0.10
+
+
+def test_smoke_detail_held_at_every_age(smoke_played):
     """Smoke puffs on a curl flow: the phases' detail rose with their age (1.16-1.33 of the
     input's, a restart rhythm 4x the input's on 450 frames) where nothing corrects it; the
     per-age gains measured on the clip and the mix's scale (``FlowPlan.mix_scale``) hold
     every output frame within 10% of the input's mean (0.98-1.09 here; the gains alone gave
     1.01-1.13, the even mixes of sparse detail 3-5% too sharp) and leave no restart rhythm."""
-    spec = smoke_clip.SmokeSpec(frames=90)
-    smoke = smoke_clip.make_smoke(spec)
-    plan = prepare(smoke, PERIOD).plan
+    smoke, plan, frames = smoke_played
     assert plan.gain(PERIOD) < 0.9 * plan.gain(0)  # the drift is there to correct
-    with render.create_context(headless=True, size=(spec.width, spec.height)) as context:
-        with FlowRegion(context.ctx, smoke, plan, seed=1, fps=spec.fps) as region:
-            frames = np.stack(list(render_frames(region, 240)))
     level = measure.contrast_series(smoke, plan.mask).mean()
     series = measure.contrast_series(frames, plan.mask) / level
     assert (np.abs(series - 1) <= 0.10).all(), (series.min(), series.max())

@@ -119,6 +119,14 @@ def contrast_series(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.array([np.abs(cv2.Laplacian(g, cv2.CV_32F))[inside].mean() for g in _grey(frames)])
 
 
+def spread_series(frames: np.ndarray, mask: np.ndarray, blur: float = 6.0) -> np.ndarray:
+    """Each frame's large-scale contrast: the standard deviation of its grey blurred by
+    ``blur`` px inside ``mask`` (eroded), the puffs and swells a plain mix of phases washes
+    out, which the Laplacian contrast (the fine detail) does not see."""
+    inside = eroded(mask)
+    return np.array([cv2.GaussianBlur(g, (0, 0), blur)[inside].std() for g in _grey(frames)])
+
+
 def modulation_peak(series: np.ndarray, period: float) -> float:
     """Power of ``series``' spectrum at ``period`` frames (the bins next to it included, the
     largest taken) over the median power of the bins around it (2 to 8 away), the mean

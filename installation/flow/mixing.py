@@ -1,7 +1,8 @@
 """How the flow blend's phases mix, measured on the clip: its Laplacian at one place in
 unrelated moments, as the phases show it, and the scale that keeps a mix's Laplacian
-contrast the clip's (:func:`mix_scale`); and the crop of the flowing area the plan's
-calibrations read.
+contrast the clip's (:func:`mix_scale`); how alike its local means are at one place in
+unrelated moments, and the scale that keeps a mix's large-scale contrast (:func:`coherence`,
+:func:`spread_scale`); and the crop of the flowing area the plan's calibrations read.
 """
 from __future__ import annotations
 
@@ -32,6 +33,47 @@ def mix_scale(mixing: np.ndarray, weights: tuple[float, ...]) -> float:
     turns = np.stack([np.roll(w, k) for k in range(len(w))], axis=1)
     mixed = float(np.abs(mixing @ turns).mean())
     return float(np.linalg.norm(w)) * float(np.abs(mixing).mean()) / max(mixed, 1e-12)
+
+
+def spread_scale(coherence: float, weights: tuple[float, ...]) -> float:
+    """What the mix of the phases' local means is scaled by around the flowing area's mean
+    colour for ``weights`` (one a phase), so that it varies as much as one phase's does:
+    ``1 / sqrt(c + (1 - c) |w|^2)`` for a clip whose local means at one place in unrelated
+    moments correlate by ``c`` (:func:`coherence`).
+
+    The blend mixes the phases' detail at unit energy, but their local means (the 8 px box
+    means the detail is taken from) linearly, and a linear mix of unrelated pictures keeps
+    ``|w|`` of their departure from the mean: at four even weights a half. On smoke, whose
+    puffs are larger than the box, the output kept 0.66 of the input's large-scale contrast
+    (the standard deviation of its grey blurred by 6 px), 0.72 on the rivers: the water looked
+    washed out and grey. What the phases share (a bank's reflection that stays put: ``c``
+    near 1) a linear mix keeps whole, and is not scaled up; a phase alone is left as it is."""
+    w = np.asarray(weights, np.float64)
+    c = min(max(float(coherence), 0.0), 1.0)
+    energy = float(w @ w)
+    return 1.0 if energy <= 0 else 1.0 / float(np.sqrt(c + (1.0 - c) * energy))
+
+
+def coherence(frames: np.ndarray, mask: np.ndarray, box: int = 8) -> float:
+    """How alike the clip's local means (``box`` px box means, as the blend reads them) are at
+    one place in unrelated moments: the mean correlation, over pairs of the calibration
+    frames (:func:`calibration_greys`, spread over the clip), of their departures from the
+    flowing area's mean, clipped to 0 .. 1. Flowing water or smoke: about 0 (the generated
+    river and smoke: -0.03 to -0.01); a still picture: 1. Fewer than two frames: 1, the plain
+    mix."""
+    crop = calibration_crop(mask)
+    inside = measure_area(mask[crop])
+    means = np.stack([cv2.blur(g, (box, box))[inside] for g in calibration_greys(frames, crop)])
+    if len(means) < 2:
+        return 1.0
+    departures = means - means.mean()
+    norms = np.sqrt((departures ** 2).sum(axis=1))
+    if not np.all(norms > 0):
+        return 1.0
+    unit = departures / norms[:, None]
+    pairs = unit @ unit.T
+    k = len(means)
+    return min(max(float((pairs.sum() - np.trace(pairs)) / (k * (k - 1))), 0.0), 1.0)
 
 
 def calibration_crop(mask: np.ndarray) -> tuple[slice, slice]:

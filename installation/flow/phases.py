@@ -39,9 +39,11 @@ from installation.flow.mixing import (
     CALIBRATION_FRAMES,
     calibration_crop,
     calibration_greys,
+    coherence,
     measure_area,
     mix_scale,
     mixing_samples,
+    spread_scale,
 )
 
 MAX_SPEED_GAIN = 2.0   # the controller may speed the flow up this much; the padding covers it
@@ -81,6 +83,8 @@ class FlowPlan:
     mixing: np.ndarray = dataclass_field(repr=False,
                                          default_factory=lambda: np.zeros((0, PHASES), np.float32))
     # (samples, PHASES) of the clip's Laplacian, a row one place at PHASES moments (mixing_samples)
+    coherence: float = 1.0  # of its local means in unrelated moments (mixing.coherence; 1: a
+    # plain mix of the phases' local means)
 
     def gain(self, age: int) -> float:
         return float(self.gains[min(max(age, 0), len(self.gains) - 1)])
@@ -88,6 +92,10 @@ class FlowPlan:
     def mix_scale(self, weights: tuple[float, ...]) -> float:
         """The blend's detail scale for ``weights``: :func:`mix_scale` on :attr:`mixing`."""
         return mix_scale(self.mixing, weights)
+
+    def spread_scale(self, weights: tuple[float, ...]) -> float:
+        """The blend's local means' scale for ``weights``: :func:`spread_scale`."""
+        return spread_scale(self.coherence, weights)
 
 
 def still_background(frames: np.ndarray, samples: int = 25) -> np.ndarray:
@@ -118,7 +126,8 @@ def make_plan(frames: np.ndarray, mask: np.ndarray, field: np.ndarray, period: i
     plan = FlowPlan(size=(w, h), field=field, mask=mask.astype(bool), background=background,
                     period=period, speed=float(speed), margin=margin, sharpen=sharpen,
                     fill=inflow_maps(mask.astype(bool), field, margin, steps, beat),
-                    mixing=mixing_samples(frames, mask.astype(bool), PHASES))
+                    mixing=mixing_samples(frames, mask.astype(bool), PHASES),
+                    coherence=coherence(frames, mask.astype(bool)))
     return replace(plan, gains=detail_gains(plan, frames, int(math.ceil(life)) + 1, beat))
 
 

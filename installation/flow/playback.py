@@ -162,11 +162,13 @@ class FlowRegion:
     def tick(self, control: FlowControl = FlowControl()) -> None:
         """Draw the next output frame, then carry the maps on along the bent field: each
         phase's detail scaled by its gain at its age and all by the mix's scale for the
-        weights (``FlowPlan.mix_scale``)."""
+        weights (``FlowPlan.mix_scale``), the local means' mix by its own
+        (``FlowPlan.spread_scale``)."""
         gains = [self.plan.gain(age) for age in self.clock.ages(self._t)]
         weights = self.clock.weights(self._t)
         mix = self.plan.mix_scale(weights)
-        self.gl.draw(weights, tuple(mix * gain for gain in gains))
+        self.gl.draw(weights, tuple(mix * gain for gain in gains),
+                     self.plan.spread_scale(weights))
         self._advance(control)
 
     def read(self) -> np.ndarray:

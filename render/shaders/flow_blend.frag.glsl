@@ -3,8 +3,11 @@
 // through its map, weighted by u_weight (sums to 1; a phase restarts at weight 0, so it never
 // pops). A plain mix of unrelated textures loses contrast (at equal weights of two their detail
 // falls to 1/sqrt(2)), so the detail (a source minus its local mean: u_mean*, 8 x 8 box means
-// read linearly) is mixed with weights renormalised to unit energy, and only the local means
-// mix linearly. Outside the flowing area (u_mask) the clip's still background shows.
+// read linearly) is mixed with weights renormalised to unit energy; the local means mix
+// linearly, and their mix's departure from the flowing area's mean colour (u_level) is scaled
+// by u_spread (installation/flow/mixing.py, spread_scale), which gives it back the variance
+// one phase has: a plain mix of four even phases of smoke kept 0.66 of its puffs' contrast.
+// Outside the flowing area (u_mask) the clip's still background shows.
 //
 // A bilinear read at sub-pixel fraction t keeps 1 - 2 t (1 - t) (1 - cos w) of a frequency's
 // energy per axis: nothing at t = 0 (a fresh map), most at t = 1/2. A source's alpha holds its
@@ -37,6 +40,8 @@ uniform sampler2D u_background;   // RGBA8
 uniform vec2 u_size;
 uniform float u_margin;
 uniform vec4 u_weight;
+uniform vec3 u_level;             // the flowing area's mean colour in the still background
+uniform float u_spread;            // the local means' mix scale around u_level
 uniform vec4 u_gain;              // each phase's detail gain: at its age, times the mix scale
 
 out vec4 f_color;
@@ -71,7 +76,8 @@ void main() {
     vec3 d2 = detail(u_source[2], u_mean[2], m1.xy, padded, mean2);
     vec3 d3 = detail(u_source[3], u_mean[3], m1.zw, padded, mean3);
     vec4 w = u_weight;
-    vec3 mean = w.x * mean0 + w.y * mean1 + w.z * mean2 + w.w * mean3;
+    vec3 mean = u_level + u_spread * (w.x * mean0 + w.y * mean1 + w.z * mean2 + w.w * mean3
+                                      - u_level);
     vec4 g = w * u_gain;
     vec3 sharp = (g.x * d0 + g.y * d1 + g.z * d2 + g.w * d3) / length(w);
     float mask = texelFetch(u_mask, px, 0).r;

@@ -42,7 +42,7 @@ from installation.runtime.remote.sync_store import (
 )
 
 log = logging.getLogger(__name__)
-SCALARS = ("period", "speed", "margin", "sharpen")
+SCALARS = ("period", "speed", "margin", "sharpen", "coherence")
 
 
 def plan_path(store: str, clip_id: str, region: int, digest: str) -> str:
@@ -78,14 +78,14 @@ def read_plan(store: str, clip_id: str, region: int, digest: str) -> FlowPlan | 
         return None
     try:
         with np.load(plan_path(store, clip_id, region, digest)) as data:
-            period, speed, margin, sharpen = (float(v) for v in data["scalars"])
+            period, speed, margin, sharpen, coherence = (float(v) for v in data["scalars"])
             fills = sorted((name for name in data.files if name.startswith("fill")),
                            key=lambda name: int(name[4:]))
             return FlowPlan(size=tuple(int(v) for v in data["size"]), field=data["field"],
                             mask=data["mask"], background=data["background"],
                             period=int(period), speed=speed, margin=int(margin),
                             sharpen=sharpen, fill=tuple(data[name] for name in fills),
-                            gains=data["gains"], mixing=data["mixing"])
+                            gains=data["gains"], mixing=data["mixing"], coherence=coherence)
     except (OSError, KeyError, ValueError):
         return None
 
