@@ -196,7 +196,9 @@ def played(tmp_path_factory):
         attract="clip_seconds = 600\ncrossfade_seconds = 0.2\nidle_seconds = 600",
         texture=f'regions = "{regions}"\nfeather = 0')
     script = Script({"river-a", "river-b"})
-    gallery = Gallery(cfg, seconds=90.0, pace=False, camera_pace=True, on_frame=script)
+    # a bound, not a wait: the script stops the gallery once the clip change is seen (the
+    # two library clips are prepared by then: over 90 s at a load of 9 on two cores)
+    gallery = Gallery(cfg, seconds=400.0, pace=False, camera_pace=True, on_frame=script)
     assert gallery.run() == 0
     clip = FileFrames(library.video_path(script.first.clip_id), SIZE)
     decoded = np.stack([clip.get(i) for i in range(len(clip))])
