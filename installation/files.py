@@ -17,6 +17,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import stat
 from pathlib import Path
 from typing import IO, Callable, Iterable
 
@@ -170,28 +171,33 @@ class JsonLines:
             self._finish(value)
 
 
-class InputTooLarge(OSError):
-    """More text than :func:`read_bounded` reads; its text is the reason alone, as the readers
-    that quote an OSError already name the file."""
+class InputRefused(OSError):
+    """An input :func:`read_bounded` does not read (a device, too much text); its text is the
+    reason alone, as the readers that quote an OSError already name the file."""
 
     def __str__(self) -> str:
         return self.strerror
 
 
 def read_bounded(path: str | os.PathLike) -> str:
-    """The UTF-8 text of ``path`` read whole, but never more than :data:`MAX_INPUT_BYTES`: a
-    device (``/dev/zero``) or a huge file named by mistake would otherwise take the machine's
-    memory before anything could be said about it. More is an OSError (EFBIG) saying so, which
-    every reader of such a file already turns into its one line, as it does a missing file."""
+    """The UTF-8 text of ``path`` read whole, but never more than :data:`MAX_INPUT_BYTES`, and
+    never from a device: a huge file or ``/dev/zero`` named by mistake would otherwise take the
+    machine's memory before anything could be said about it (and a device is refused at once,
+    not read to the limit: a controller recording waited for is tried again and again). Either
+    is an OSError saying so, which every reader of such a file already turns into its one
+    line, as it does a missing file. A pipe is read (``/dev/stdin`` from ``|``)."""
     path = os.fspath(path)
+    mode = os.stat(path).st_mode
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        raise InputRefused(errno.ENODEV, "it is a device, not a file")
     limit = MAX_INPUT_BYTES
-    too_large = InputTooLarge(errno.EFBIG, f"it holds more than {limit / 2**20:g} MB of text, "
-                              "more than any input of this program")
+    too_large = InputRefused(errno.EFBIG, f"it holds more than {limit / 2**20:g} MB of text, "
+                             "more than any input of this program")
     with open(path, encoding="utf-8") as fh:
         if os.path.isfile(path) and os.fstat(fh.fileno()).st_size > limit:
             raise too_large
         text = fh.read(limit + 1)
-    if len(text) > limit:  # a device or a pipe, whose size is only known by reading
+    if len(text) > limit:  # a pipe, whose size is only known by reading
         raise too_large
     return text
 

@@ -231,8 +231,8 @@ def test_an_unknown_option_is_still_one(capsys):
 ])
 def test_a_text_input_is_read_up_to_its_limit(tmp_path, monkeypatch, capsys, argv):
     """A text input (corpus, BVH, recording, region or lines file, config) over the limit, or a
-    device that never ends, is one line before it can take the memory: /dev/zero was read until
-    a MemoryError's traceback. The limit is lowered to 1 MB here to keep the test small."""
+    device (which may never end), is one line before it can take the memory: /dev/zero was read
+    until a MemoryError's traceback. The limit is lowered to 1 MB here to keep the test small."""
     from installation import files
     from installation.cli import main
     monkeypatch.setattr(files, "MAX_INPUT_BYTES", 2**20)
@@ -241,7 +241,9 @@ def test_a_text_input_is_read_up_to_its_limit(tmp_path, monkeypatch, capsys, arg
     big.write_text("word " * (2**20 // 5 + 10))
     assert main([a.replace("{big}", str(big)) for a in argv]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "more than 1 MB of text" in err, err
+    device = any("/dev/zero" in a for a in argv)
+    why = "it is a device, not a file" if device else "more than 1 MB of text"
+    assert err.count("\n") == 1 and why in err, err
 
 
 def test_a_clip_folder_given_for_a_video_names_its_video(tmp_path, capsys):
