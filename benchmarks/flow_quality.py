@@ -7,6 +7,9 @@ frame along each streamline, so the maps shear and squeeze their sources).
 
 - Laplacian contrast (mean absolute Laplacian of grey in the flowing area) per frame: lowest,
   highest, and the output's extremes over the input's mean;
+- large-scale contrast (the standard deviation of grey blurred by 6 px in the flowing area:
+  the puffs and swells a plain mix of phases washed out, which the Laplacian does not see):
+  the mean over frames, and the output's over the input's;
 - the contrast spectrum's peak at the restart period (a quarter period) and at half a period
   (the old two-phase rhythm) over the bins around it: about 1 for no rhythm;
 - the inflow band (80 px where the water enters: the phases carry the inflow that far) against
@@ -54,6 +57,9 @@ def figures(clip: np.ndarray, fps: float) -> list[tuple[str, str, str]]:
              f"{got.min():.2f} .. {got.max():.2f}"),
             ("contrast extremes / input mean", "1.00",
              f"{got.min() / level:.3f} .. {got.max() / level:.3f}")]
+    spread_given, spread_got = (measure.spread_series(f, plan.mask) for f in (clip, out))
+    rows.append(("large-scale contrast (grey blurred 6 px: std) mean", f"{spread_given.mean():.2f}",
+                 f"{spread_got.mean():.2f} ({spread_got.mean() / spread_given.mean():.3f})"))
     for name, period in (("restart period", PERIOD / 4), ("half period", PERIOD / 2)):
         rows.append((f"contrast spectrum peak at the {name} ({period:.0f} frames)",
                      f"{measure.modulation_peak(given, period):.1f}",
