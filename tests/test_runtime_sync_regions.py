@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -72,8 +73,11 @@ def send_until_named(leader, whole, show, inbox, doc, number):
         time.sleep(0.01)
 
 
-def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog):  # noqa: F811
-    root = tmp_path / "library"
+@contextmanager
+def leader_and_follower(gl, root):  # noqa: F811
+    """A store holding clip c, a leader sending to a follower on loopback, the leader's whole
+    canvas drawn with the feathered masks and the follower's viewport of it: (leader, inbox,
+    follower, whole, part, shown, frames, show); all closed after."""
     store_with_clip(root)
     frames = StoreFrames(str(root), CANVAS)
     inbox = FollowerInbox("127.0.0.1:0", [])
@@ -87,6 +91,16 @@ def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog): 
         follower = Follower(inbox, part, shown, frames, FrameLog(None), lost_seconds=0.5)
         whole.set_regions(region_masks(), feather_px=12.0)
         whole.draw(LAYERS)
+        yield leader, inbox, follower, whole, part, shown, frames, show
+    leader.close()
+    inbox.close()
+    frames.close()
+
+
+def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog):  # noqa: F811
+    root = tmp_path / "library"
+    with leader_and_follower(gl, root) as (leader, inbox, follower, whole, part, shown, frames,
+                                           show):
         doc = send_until_named(leader, whole, show, inbox, None, 0)  # as a follower gets it
         assert len(str(doc)) < 1000  # the masks go by name, not in it
         clip, digest = doc["masks"]
@@ -129,9 +143,6 @@ def test_the_follower_draws_the_leader_s_feathered_masks(gl, tmp_path, caplog): 
         assert doc["f"] == number + 1 and doc["masks"] is None and doc["regions"] == 2
         follower.present(doc)
         assert len(shown.pictures) == 1
-    leader.close()
-    inbox.close()
-    frames.close()
     levels = read_masks(str(root), clip, digest)
     assert len(levels) == 2 and levels[0].min() == 1.0 and 0 < levels[1].mean() < 1
 
@@ -148,9 +159,6 @@ def test_the_leader_draws_on_while_its_masks_are_written(gl, tmp_path, monkeypat
                                                           caplog):
     """A write that takes long (a slow network folder) holds the followers, not the leader."""
     from installation.runtime.remote import sync
-    root = tmp_path / "library"
-    store_with_clip(root)
-    frames = StoreFrames(str(root), CANVAS)
     release, writing = threading.Event(), threading.Event()
     write_whole = sync.write_whole
 
@@ -159,17 +167,8 @@ def test_the_leader_draws_on_while_its_masks_are_written(gl, tmp_path, monkeypat
         assert release.wait(30.0)
         write_whole(path, **arrays)
     monkeypatch.setattr(sync, "write_whole", slow_write)
-    inbox = FollowerInbox("127.0.0.1:0", [])
-    leader = SyncLeader(SimpleNamespace(peers=[f"127.0.0.1:{inbox.address[1]}"],
-                                        frame_log=None), CANVAS, str(root))
-    show = SimpleNamespace(clip_id="c", jumps=[])
-    shown = Shown()
-    with (render.Renderer(gl, CANVAS, CANVAS, frame_provider=frames.get) as whole,
-          render.Renderer(gl, CANVAS, CANVAS, frame_provider=frames.get,
-                          viewport=VIEWPORT) as part):
-        follower = Follower(inbox, part, shown, frames, FrameLog(None), lost_seconds=0.5)
-        whole.set_regions(region_masks(), feather_px=12.0)
-        whole.draw(LAYERS)
+    with leader_and_follower(gl, tmp_path / "library") as (leader, inbox, follower, whole, _,
+                                                           shown, _, show):
         doc = None
         with caplog.at_level(logging.WARNING):
             for number in range(3):  # each sent at once, the write still under way
@@ -177,13 +176,11 @@ def test_the_leader_draws_on_while_its_masks_are_written(gl, tmp_path, monkeypat
                 doc = inbox.wait_after(doc, 10.0)
                 assert doc["f"] == number and doc["masks"] == ["c", None]
                 follower.present(doc)
-        assert writing.is_set() and shown.pictures == [] and not caplog.records
+        assert writing.wait(30.0)  # the publisher took the write up (its thread may start late)
+        assert shown.pictures == [] and not caplog.records
         release.set()
         doc = send_until_named(leader, whole, show, inbox, doc, 3)
         follower.present(doc)
         assert doc["masks"][0] == "c" and len(shown.pictures) == 1
         expected = whole.read()[:, VIEWPORT[0]:VIEWPORT[0] + VIEWPORT[2]]
         assert np.array_equal(shown.pictures[0], expected)
-    leader.close()
-    inbox.close()
-    frames.close()
